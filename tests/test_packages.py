@@ -1,0 +1,32 @@
+"""Every folder with Python files installs as a package and every module imports (no import-time side effects)."""
+
+import importlib
+import pkgutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from setup import FOLDERS, discover  # noqa: E402
+
+PACKAGES, _ = discover()
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_package_and_its_modules_import(package):
+    module = importlib.import_module(package)
+    for info in pkgutil.iter_modules(module.__path__):
+        importlib.import_module(f"{package}.{info.name}")
+
+
+def test_every_top_level_folder_is_a_package():
+    assert {p.split(".")[1] for p in PACKAGES} == {f for f in FOLDERS if any((ROOT / f).rglob("*.py"))}
+
+
+def test_operator_folder_does_not_shadow_stdlib():
+    out = subprocess.run([sys.executable, "-c", "import operator, numpy; print(operator.__file__)"],
+                         cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    assert "site-packages" not in out and out.strip().endswith("operator.py") and str(ROOT) not in out
