@@ -30,6 +30,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.simworld import modes
+from zenswarm.simworld.params import ParamTable
 from zenswarm.simworld.telemetry import TelemetryEncoder
 from zenswarm.simworld.vehicle import VehicleParams, VehicleState, ned_to_world, step
 
@@ -115,6 +116,7 @@ class Autopilot:
         self.next_due = {mid: now for mid in self.intervals_s}
         self.encoder = encoder or TelemetryEncoder(config)
         self.events: list[tuple[float, str]] = []  # (time, description): mode changes, failsafes
+        self.params = ParamTable.for_flavour(self.flavour, config.takeoff_alt_m, config.offboard_loss_s)
 
     # ----------------------------------------------------------------- queries
     @property
@@ -122,9 +124,16 @@ class Autopilot:
         return not self.vehicle.on_ground
 
     def stream_ok(self, now: float) -> bool:
-        """PX4's offboard proof of life: > 2 setpoints in the last second, the last one fresh."""
-        recent = [t for t in self.setpoint_times if now - t <= 1.0]
-        return len(recent) > 2 and now - recent[-1] < 0.5
+        """PX4's offboard proof of life at > 2 Hz: the last setpoint younger than 0.5 s, and the
+        setpoints of the last 2 s (if more than one) spaced by less than 0.5 s on average.
+
+        A single fresh setpoint passes, as in PX4 (its offboard check tests freshness), so that a
+        client may send one setpoint and switch at once (MAVSDK's ``offboard.start()`` does).
+        """
+        recent = [t for t in self.setpoint_times if now - t <= 2.0]
+        if not recent or now - recent[-1] >= 0.5:
+            return False
+        return len(recent) == 1 or (recent[-1] - recent[0]) / (len(recent) - 1) < 0.5
 
     def landed_state(self) -> int:
         if self.vehicle.on_ground:
@@ -162,6 +171,10 @@ class Autopilot:
                 return [self.encoder.timesync(int((now - self.boot) * 1e9), msg.ts1)]
             return []
         if kind == "HEARTBEAT":
+            return []
+        if kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
+            if msg.target_system in (0, self.config.system_id):
+                return self.params.handle(msg, self.encoder)
             return []
         self.counters["unexpected"] += 1
         return []
@@ -257,7 +270,8 @@ class Autopilot:
             return R.MAV_RESULT_TEMPORARILY_REJECTED  # ArduPilot takes off only in GUIDED
         alt = _finite(altitude, None)
         if alt is None:
-            target = self.config.takeoff_alt_m
+            target = self.params.get("MIS_TAKEOFF_ALT") if self.flavour == "px4" else \
+                self.params.get("PILOT_TKOFF_ALT") / 100.0
         elif self.flavour == "px4":
             target = alt - self.config.home_alt_m  # PX4: param7 is AMSL
         else:
@@ -345,7 +359,7 @@ class Autopilot:
 
     def _rules(self, now: float) -> None:
         if (self.flavour == "px4" and self.armed and self.mode == "OFFBOARD"
-                and (self.setpoint is None or now - self.setpoint.received_at > self.config.offboard_loss_s)):
+                and (self.setpoint is None or now - self.setpoint.received_at > self.params.get("COM_OF_LOSS_T"))):
             target = "AUTO.LAND" if self.config.failsafe == "land" else "AUTO.LOITER"
             self._enter(target, now)
             self.failsafe_active = True
@@ -388,7 +402,9 @@ class Autopilot:
     def _after_motion(self, now: float) -> None:
         p = self.vehicle.position_m
         if self.mode == "AUTO.TAKEOFF" and abs(p[2] - self.hold_m[2]) < 0.1:
+            target = self.hold_m.copy()
             self._enter("AUTO.LOITER", now)  # PX4 switches to Hold when the takeoff is done
+            self.hold_m = target
         if self.armed and self.vehicle.on_ground and self.mode in ("AUTO.LAND", "LAND"):
             if self.landed_at is None:
                 self.landed_at = now

@@ -140,10 +140,12 @@ def test_offboard_refused_without_stream_when_armed_and_accepted_with_one():
     ap = airborne()
     main, sub = modes.PX4_MAIN["OFFBOARD"], 0
     assert command(ap, mav.MAV_CMD_DO_SET_MODE, 1, main, sub, now=8.0)[0] == mav.MAV_RESULT_TEMPORARILY_REJECTED
-    fly(ap, 8.0, 8.2, vn=0.0, ve=0.0, rate=5.0)  # one setpoint: not a stream yet
-    assert command(ap, mav.MAV_CMD_DO_SET_MODE, 1, main, sub, now=8.2)[0] == mav.MAV_RESULT_TEMPORARILY_REJECTED
-    t = fly(ap, 8.2, 9.2, vn=0.0, ve=0.0, rate=5.0)
-    assert command(ap, mav.MAV_CMD_DO_SET_MODE, 1, main, sub, now=t)[0] == mav.MAV_RESULT_ACCEPTED
+    t = fly(ap, 8.0, 11.0, vn=0.0, ve=0.0, rate=1.0)  # a 1 Hz stream is too slow
+    assert command(ap, mav.MAV_CMD_DO_SET_MODE, 1, main, sub, now=t + 0.4)[0] == mav.MAV_RESULT_TEMPORARILY_REJECTED
+    assert ap.mode == "AUTO.LOITER"
+    t = fly(ap, t, t + 1.0, vn=0.0, ve=0.0, rate=5.0)
+    assert command(ap, mav.MAV_CMD_DO_SET_MODE, 1, main, sub, now=t + 0.6)[0] == mav.MAV_RESULT_TEMPORARILY_REJECTED
+    assert command(ap, mav.MAV_CMD_DO_SET_MODE, 1, main, sub, now=t + 0.1)[0] == mav.MAV_RESULT_ACCEPTED
     assert ap.mode == "OFFBOARD"
 
 

@@ -1,0 +1,65 @@
+"""Run N simulated autopilots on loopback UDP as a process (no Zenoh needed).
+
+    python -m zenswarm.simworld.uav_fleet --count 3 --port-offset 1000 --wind '{"velocity": [0.1, 0]}'
+
+On SIGTERM / SIGINT (or after ``--duration``) it prints one JSON line of per-vehicle counters on
+stdout. simworld's own process (``zenswarm sim``) embeds the same ``Fleet`` when a scenario has
+UAVs; this entry point is for tests, benchmarks and connecting a ground station by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+
+from zenswarm.core.wind import wind_from_dict
+from zenswarm.simworld.autopilot import AutopilotConfig
+from zenswarm.simworld.endpoint import Fleet, Ports
+from zenswarm.simworld.vehicle import VehicleParams
+
+
+def build_fleet(count: int, wind, ports: Ports, flavour: str = "px4", starts=None, params=None,
+                tick_hz: float = 50.0, **config) -> Fleet:
+    starts = starts or [(2.0 * i, 0.0) for i in range(count)]
+    configs = [AutopilotConfig(index=i, flavour=flavour, start_m=tuple(starts[i]), params=params or VehicleParams(),
+                               **config) for i in range(count)]
+    return Fleet(configs, wind, ports, tick_hz=tick_hz)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m zenswarm.simworld.uav_fleet")
+    ap.add_argument("--count", type=int, default=1)
+    ap.add_argument("--port-offset", type=int, default=0, help="added to both 14540 and 14580")
+    ap.add_argument("--send-base", type=int, default=None)
+    ap.add_argument("--listen-base", type=int, default=None)
+    ap.add_argument("--flavour", choices=["px4", "ardupilot"], default="px4")
+    ap.add_argument("--wind", default='{"kind": "uniform", "velocity": [0, 0]}', help="wind model as JSON")
+    ap.add_argument("--duration", type=float, default=None)
+    args = ap.parse_args(argv)
+    ports = Ports.with_offset(args.port_offset)
+    if args.send_base is not None or args.listen_base is not None:
+        ports = Ports(args.send_base or ports.send_base, args.listen_base or ports.listen_base)
+    fleet = build_fleet(args.count, wind_from_dict(json.loads(args.wind)), ports, args.flavour)
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    if args.duration is not None:
+        threading.Timer(args.duration, stop.set).start()
+    print(json.dumps({"ready": True, "count": args.count, "listen_base": ports.listen_base}), flush=True)
+    try:
+        fleet.run(stop)
+    finally:
+        stats = fleet.stats()
+        for s, a in zip(stats, fleet.autopilots):
+            s["position_m"] = [round(float(x), 3) for x in a.vehicle.position_m]
+            s["mode"], s["armed"] = a.mode, a.armed
+        fleet.close()
+        print(json.dumps({"vehicles": stats}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
