@@ -1,0 +1,134 @@
+"""Per-agent step benchmark (``zenswarm coverage bench``, ``benchmarks/coverage_step.py``).
+
+One agent's whole step (cell from 6-8 neighbours + area integrals + dc/dt + dc/dp blocks) by the
+adaptive quadrature, against two centroid-only baselines on the same cells:
+
+- Monte Carlo: 10^4 uniform samples in the cell's bounding box, kept if inside the cell, weighted
+  by phi (what the public research script does, per cell);
+- raster: the 256^2 pixel centres of the domain's bounding box, each given to the nearest of the
+  agent and its neighbours, weighted by phi.
+
+Errors are max-norm centroid errors against a converged reference (tol 1e-14, checked against a
+second reference at 1e-13), divided by the domain size. Times are medians over agents of the
+minimum over repeats.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+
+import numpy as np
+
+from zenswarm.core.density import density_from_dict
+from zenswarm.coverage.cells import voronoi_cell
+from zenswarm.coverage.integrals import delaunay_candidates, local_quantities
+
+DOMAIN = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+DENSITY = {"floor": 0.05, "gaussian": [
+    {"name": "a", "weight": 1.0, "mean": [0.3, 0.4], "sigma": 0.12, "velocity": [0.02, 0.0]},
+    {"name": "b", "weight": 0.6, "cov": [[0.02, 0.006], [0.006, 0.01]],
+     "orbit": {"center": [0.6, 0.6], "radius": 0.1, "omega": 0.5}},
+    {"name": "c", "weight": 0.4, "mean": [0.7, 0.2], "sigma": 0.08},
+]}
+
+
+def _best_of(fn, repeats: int) -> tuple[float, object]:
+    best, out = float("inf"), None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def monte_carlo_centroid(cell, density, t, rng, samples: int = 10_000) -> np.ndarray:
+    lo, hi = cell.polygon.min(axis=0), cell.polygon.max(axis=0)
+    q = rng.uniform(lo, hi, size=(samples, 2))
+    e = np.roll(cell.polygon, -1, axis=0) - cell.polygon
+    d = q[:, None, :] - cell.polygon[None]
+    inside = np.all(e[:, 0] * d[..., 1] - e[:, 1] * d[..., 0] >= 0, axis=1)
+    q = q[inside]
+    w = density.phi(q, t)
+    return (w @ q) / w.sum()
+
+
+def raster_centroid(p_i, neighbor_positions: np.ndarray, density, t, pixels: int = 256) -> np.ndarray:
+    lo, hi = DOMAIN.min(axis=0), DOMAIN.max(axis=0)
+    xs = lo[0] + (np.arange(pixels) + 0.5) * (hi[0] - lo[0]) / pixels
+    ys = lo[1] + (np.arange(pixels) + 0.5) * (hi[1] - lo[1]) / pixels
+    q = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    agents = np.vstack([p_i, neighbor_positions])
+    d2 = ((q[:, None, :] - agents[None]) ** 2).sum(axis=2)
+    q = q[np.argmin(d2, axis=1) == 0]
+    w = density.phi(q, t)
+    return (w @ q) / w.sum()
+
+
+def run_bench(n_agents: int = 60, measured: int = 20, repeats: int = 5, tols=(1e-8, 1e-10), seed: int = 7,
+              t: float = 1.0) -> dict:
+    density = density_from_dict(DENSITY)
+    rng = np.random.default_rng(seed)
+    positions = rng.uniform(0.02, 0.98, size=(n_agents, 2))
+    cand = delaunay_candidates(positions)
+    chosen = [i for i in range(n_agents) if 6 <= len(cand[i]) <= 8][:measured]
+    size = float(np.ptp(DOMAIN, axis=0).max())
+    neigh = {i: {j: positions[j] for j in cand[i]} for i in chosen}
+    ref = {i: local_quantities(DOMAIN, positions[i], neigh[i], density, t, 1e-14) for i in chosen}
+    ref2 = {i: local_quantities(DOMAIN, positions[i], neigh[i], density, t, 1e-13) for i in chosen}
+    ref_spread = max(float(np.abs(ref[i].centroid - ref2[i].centroid).max()) for i in chosen) / size
+
+    rows = {}
+    for tol in tols:
+        times, errs = [], []
+        for i in chosen:
+            dt, q = _best_of(lambda: local_quantities(DOMAIN, positions[i], neigh[i], density, t, tol), repeats)
+            times.append(dt)
+            errs.append(float(np.abs(q.centroid - ref[i].centroid).max()) / size)
+        rows[f"quadrature tol={tol:g} (cell+integrals+dc/dt+dc/dp)"] = _row(times, errs)
+    times, errs = [], []
+    for i in chosen:
+        def mc():
+            cell = voronoi_cell(DOMAIN, positions[i], neigh[i])
+            return monte_carlo_centroid(cell, density, t, rng)
+        dt, c = _best_of(mc, repeats)
+        times.append(dt)
+        errs.append(float(np.abs(c - ref[i].centroid).max()) / size)
+    rows["monte carlo 1e4 samples (cell+centroid)"] = _row(times, errs)
+    times, errs = [], []
+    for i in chosen:
+        nb = np.array(list(neigh[i].values()))
+        dt, c = _best_of(lambda: raster_centroid(positions[i], nb, density, t), repeats)
+        times.append(dt)
+        errs.append(float(np.abs(c - ref[i].centroid).max()) / size)
+    rows["raster 256^2 (centroid only)"] = _row(times, errs)
+    counts = [len(cand[i]) for i in chosen]
+    return {
+        "conditions": {
+            "agents_total": n_agents, "agents_measured": len(chosen), "neighbors_min": min(counts),
+            "neighbors_max": max(counts), "gaussians": len(density.components), "t": t, "repeats": repeats,
+            "reference_tol": 1e-14, "reference_spread": ref_spread, "numpy": np.__version__,
+            "python": platform.python_version(), "load_avg": [round(x, 2) for x in os.getloadavg()],
+            "cpu_count": os.cpu_count(),
+        },
+        "methods": rows,
+    }
+
+
+def _row(times, errs) -> dict:
+    return {"median_ms": 1e3 * float(np.median(times)), "p90_ms": 1e3 * float(np.percentile(times, 90)),
+            "median_centroid_error": float(np.median(errs)), "max_centroid_error": float(np.max(errs))}
+
+
+def format_bench(result: dict) -> str:
+    c = result["conditions"]
+    lines = [f"per-agent coverage step: {c['agents_measured']} agents of {c['agents_total']} "
+             f"({c['neighbors_min']}-{c['neighbors_max']} neighbours), {c['gaussians']} Gaussians, t = {c['t']}",
+             f"numpy {c['numpy']}, python {c['python']}, {c['cpu_count']} cpus, load {c['load_avg']}, "
+             f"best of {c['repeats']}; reference tol {c['reference_tol']:g} (spread {c['reference_spread']:.1e})",
+             f"{'method':<52} {'median ms':>10} {'p90 ms':>8} {'median err':>11} {'max err':>9}"]
+    for name, r in result["methods"].items():
+        lines.append(f"{name:<52} {r['median_ms']:>10.3f} {r['p90_ms']:>8.3f} "
+                     f"{r['median_centroid_error']:>11.1e} {r['max_centroid_error']:>9.1e}")
+    return "\n".join(lines)

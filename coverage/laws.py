@@ -1,0 +1,122 @@
+r"""Coverage laws as pure functions of local (or, for TVD-C, stacked) quantities.
+
+    Lloyd       p_i' = kappa (c_i - p_i)                                             (static baseline)
+    TVD-C       p'   = (I - dc/dp)^{-1} (dc/dt + kappa (c - p))                      (30)
+    TVD-D1      round 1: e_i = dc_i/dt + kappa (c_i - p_i)
+                round 2: p_i' = e_i + sum_{j in closed nbhd} dc_i/dp_j e_j           (38)
+    k-hop       z_0 = e, z_{r+1} = e + (dc/dp) z_r, p' = z_k = sum_{l<=k} (dc/dp)^l e  (39, Horner form)
+
+A distributed agent runs ``tvd_d1_error`` once, publishes e_i, then ``khop_round`` k times, each
+time publishing its z and hearing its neighbours' (TVD-D1 is k = 1). Missing neighbour values (a
+neighbour that died or has not answered yet) count as zero: the law degrades to fewer terms
+rather than stopping.
+
+    >>> import numpy as np
+    >>> from zenswarm.core.density import Density
+    >>> from zenswarm.coverage.integrals import local_quantities
+    >>> q = local_quantities([[0, 0], [1, 0], [1, 1], [0, 1]], [0.2, 0.5], {1: [0.8, 0.5]}, Density(1.0), 0.0)
+    >>> (lloyd(q, [0.2, 0.5], 2.0).round(12) + 0.0).tolist()
+    [0.1, 0.0]
+    >>> saturate(np.array([6.0, 8.0]), 5.0).tolist()
+    [3.0, 4.0]
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from zenswarm.core.errors import ZenswarmError
+from zenswarm.coverage.integrals import LocalQuantities
+
+log = logging.getLogger(__name__)
+
+__all__ = ["lloyd", "tvd_d1_error", "khop_round", "tvd_c", "saturate", "jacobian", "velocities", "MAX_COND"]
+
+#: TVD-C refuses to solve with a worse condition number of I - dc/dp than this
+MAX_COND = 1e8
+
+
+def lloyd(q: LocalQuantities, p_i, kappa: float) -> np.ndarray:
+    """kappa (c_i - p_i): gradient descent on H (eq. 28) for a frozen density."""
+    return kappa * (q.centroid - np.asarray(p_i, dtype=float))
+
+
+def tvd_d1_error(q: LocalQuantities, p_i, kappa: float) -> np.ndarray:
+    """Round 1 of TVD-D1 / k-hop: e_i = dc_i/dt + kappa (c_i - p_i)."""
+    return q.dcdt + kappa * (q.centroid - np.asarray(p_i, dtype=float))
+
+
+def khop_round(q: LocalQuantities, e_i, z_self, z_neighbors: Mapping[int, object]) -> np.ndarray:
+    """One exchange round: e_i + dc_i/dp_i z_self + sum_j dc_i/dp_j z_j (unknown z_j count as zero)."""
+    out = np.asarray(e_i, dtype=float) + q.dcdp_self @ np.asarray(z_self, dtype=float)
+    for j, block in q.dcdp.items():
+        z = z_neighbors.get(j)
+        if z is None:
+            log.debug("khop_round: no value from neighbour %s; its term is left out", j)
+            continue
+        out = out + block @ np.asarray(z, dtype=float)
+    return out
+
+
+def saturate(v, vmax: float | None) -> np.ndarray:
+    """v scaled down to speed vmax if faster (direction kept); vmax None means no limit."""
+    v = np.asarray(v, dtype=float)
+    if vmax is None:
+        return v
+    speed = float(np.hypot(v[0], v[1]))
+    return v * (vmax / speed) if speed > vmax else v
+
+
+def jacobian(quantities: Sequence[LocalQuantities]) -> np.ndarray:
+    """The stacked (2n, 2n) dc/dp from everyone's blocks (ids are indices into the list)."""
+    n = len(quantities)
+    J = np.zeros((2 * n, 2 * n))
+    for i, q in enumerate(quantities):
+        J[2 * i:2 * i + 2, 2 * i:2 * i + 2] = q.dcdp_self
+        for j, block in q.dcdp.items():
+            J[2 * i:2 * i + 2, 2 * j:2 * j + 2] = block
+    return J
+
+
+def tvd_c(quantities: Sequence[LocalQuantities], positions, kappa: float, max_cond: float = MAX_COND) -> np.ndarray:
+    """Eq. 30 by one dense solve; (n, 2) velocities.
+
+    Raises ``ZenswarmError`` when I - dc/dp is singular or its condition number exceeds
+    ``max_cond`` (Corollary 1 only guarantees the inverse near a strongly convex CVT): no fallback
+    is silently substituted; callers may switch to k-hop (eq. 39) explicitly.
+    """
+    p = np.asarray(positions, dtype=float)
+    e = np.stack([tvd_d1_error(q, p[i], kappa) for i, q in enumerate(quantities)]).ravel()
+    A = np.eye(len(e)) - jacobian(quantities)
+    cond = np.linalg.cond(A)
+    if not np.isfinite(cond) or cond > max_cond:
+        raise ZenswarmError(f"tvd-c: I - dc/dp is singular or ill-conditioned (condition number {cond:.3g} "
+                            f"> {max_cond:.3g}); use the k-hop law instead")
+    return np.linalg.solve(A, e).reshape(-1, 2)
+
+
+def velocities(law: str, quantities: Sequence[LocalQuantities], positions, kappa: float, hops: int = 2,
+               vmax: float | None = None) -> np.ndarray:
+    """Everyone's velocity under ``law`` (lloyd | tvd-c | tvd-d1 | khop), computed as the agents would."""
+    p = np.asarray(positions, dtype=float)
+    if law == "lloyd":
+        v = np.stack([lloyd(q, p[i], kappa) for i, q in enumerate(quantities)])
+    elif law == "tvd-c":
+        v = tvd_c(quantities, p, kappa)
+    elif law in ("tvd-d1", "khop"):
+        rounds = 1 if law == "tvd-d1" else int(hops)
+        if rounds < 1:
+            raise ZenswarmError(f"khop: hops must be >= 1, got {hops}")
+        e = [tvd_d1_error(q, p[i], kappa) for i, q in enumerate(quantities)]
+        z = list(e)
+        for _ in range(rounds):
+            z = [khop_round(q, e[i], z[i], {j: z[j] for j in q.dcdp}) for i, q in enumerate(quantities)]
+        v = np.stack(z)
+    else:
+        raise ZenswarmError(f"unknown coverage law {law!r} (expected lloyd, tvd-c, tvd-d1 or khop)")
+    if vmax is not None:
+        v = np.stack([saturate(x, vmax) for x in v])
+    return v

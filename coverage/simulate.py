@@ -1,0 +1,110 @@
+"""Deterministic fixed-step simulation of a coverage law (single integrator p_i' = u_i).
+
+Every step evaluates the law exactly as the agents would (``laws.velocities``) and advances with
+classical RK4 or explicit Euler. A stage position that leaves the convex domain is projected back
+onto it (a wall; counted in ``Run.projections``, zero for the shipped scenarios). At each recorded
+time the run stores the positions, the stacked centroid error ||p - c|| (Theorem 2) and the
+locational cost H (eq. 22).
+
+    >>> from zenswarm.core.density import Density
+    >>> run = simulate([[0, 0], [1, 0], [1, 1], [0, 1]], [[0.1, 0.5], [0.6, 0.5]], Density(1.0),
+    ...                law="lloyd", kappa=1.0, dt=0.5, duration=20.0, integrator="euler")
+    >>> np.round(run.positions[-1], 4).tolist()                  # the two-strip CVT of the unit square
+    [[0.25, 0.5], [0.75, 0.5]]
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from zenswarm.core.density import Density
+from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.geometry import inside_convex, project_into
+from zenswarm.coverage.cells import as_domain
+from zenswarm.coverage.integrals import global_quantities
+from zenswarm.coverage.laws import velocities
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Run", "simulate", "simulate_scenario", "INTEGRATORS"]
+
+INTEGRATORS = ("rk4", "euler")
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    law: str
+    t: np.ndarray                    # (K,)
+    positions: np.ndarray            # (K, n, 2)
+    centroids: np.ndarray            # (K, n, 2)
+    centroid_error: np.ndarray       # (K,) ||p - c|| stacked over agents
+    cost: np.ndarray                 # (K,) H(p, t), eq. 22
+    projections: int                 # stage positions pulled back into the domain
+
+
+def simulate(domain, positions, density: Density, law: str = "tvd-d1", kappa: float = 1.0, dt: float = 0.01,
+             duration: float = 10.0, hops: int = 2, integrator: str = "rk4", vmax: float | None = None,
+             tol: float = 1e-10, t0: float = 0.0) -> Run:
+    """Integrate ``law`` from ``positions`` (n, 2) at ``t0`` for ``duration`` seconds in steps of ``dt``."""
+    if integrator not in INTEGRATORS:
+        raise ZenswarmError(f"unknown integrator {integrator!r} (expected rk4 or euler)")
+    if not (dt > 0 and duration > 0):
+        raise ZenswarmError(f"dt and duration must be > 0, got dt={dt}, duration={duration}")
+    steps = int(round(duration / dt))
+    if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
+        raise ZenswarmError(f"duration {duration} is not a whole number of steps dt={dt}")
+    dom = as_domain(domain)
+    p = np.array(positions, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ZenswarmError(f"positions must be (n, 2), got shape {p.shape}")
+    projections = 0
+
+    def inside(x):
+        nonlocal projections
+        bad = ~inside_convex(dom, x)
+        if bad.any():
+            projections += int(bad.sum())
+            x = x.copy()
+            for i in np.flatnonzero(bad):
+                x[i] = project_into(dom, x[i])
+        return x
+
+    def rhs(x, t, quantities=None):
+        qs = quantities if quantities is not None else global_quantities(dom, x, density, t, tol)
+        return velocities(law, qs, x, kappa, hops, vmax)
+
+    ts, ps, cs, errs, costs = [], [], [], [], []
+    for k in range(steps + 1):
+        t = t0 + k * dt
+        qs = global_quantities(dom, p, density, t, tol)
+        c = np.stack([q.centroid for q in qs])
+        ts.append(t)
+        ps.append(p.copy())
+        cs.append(c)
+        errs.append(float(np.sqrt(np.sum((p - c) ** 2))))
+        costs.append(float(sum(q.cost for q in qs)))
+        if k == steps:
+            break
+        k1 = rhs(p, t, qs)
+        if integrator == "euler":
+            p = inside(p + dt * k1)
+            continue
+        k2 = rhs(inside(p + 0.5 * dt * k1), t + 0.5 * dt)
+        k3 = rhs(inside(p + 0.5 * dt * k2), t + 0.5 * dt)
+        k4 = rhs(inside(p + dt * k3), t + dt)
+        p = inside(p + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4))
+    if projections:
+        log.info("%d stage positions were projected back into the domain", projections)
+    return Run(law, np.array(ts), np.array(ps), np.array(cs), np.array(errs), np.array(costs), projections)
+
+
+def simulate_scenario(scenario, law: str | None = None, hops: int | None = None, duration: float | None = None,
+                      dt: float | None = None) -> Run:
+    """Run a ``core.scenario.Scenario`` with its [control] settings, optionally overridden."""
+    c = scenario.control
+    return simulate(scenario.domain_polygon(), scenario.initial_positions(), scenario.density_field(),
+                    law=law or c.law, kappa=c.kappa, dt=dt or c.dt, duration=duration or c.duration,
+                    hops=hops or c.hops, integrator=c.integrator, vmax=c.vmax, tol=c.tol)
