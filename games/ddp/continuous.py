@@ -16,7 +16,8 @@ user's weights, so the saddle condition is checked once and cannot fail later (t
 about continuous GT-DDP's stability).
 
 Forward: ``dx/dt = F(x, ubar + gamma l_u + K_u (x - xbar), vbar + gamma l_v + K_v (x - xbar))``
-with the cost integrated alongside; ``gamma`` is the report's multiplier (0.8 for the pendulum).
+with the cost integrated alongside by classical RK4 on the grid (scipy's adaptive RK45 took ~30x
+more evaluations on the quadrotor's stiff closed loop for no visible gain); ``gamma`` is the report's multiplier (0.8 for the pendulum).
 Nominal quantities are linear in time between grid points.
 """
 
@@ -66,16 +67,25 @@ def rollout(problem: GameProblem, ts, xbar, ubar, vbar, l=None, K=None, gamma=1.
     def rhs(t, y):
         x = y[:n]
         w = control(t, x)
-        u, v = w[:m], w[m:]
-        return np.concatenate([problem.f(x, u, v), [problem.running_cost(x, u, v)]])
+        return np.concatenate([problem.f(x, w[:m], w[m:]), [problem.running_cost(x, w[:m], w[m:])]])
 
-    sol = solve_ivp(rhs, (0.0, ts[-1]), np.concatenate([problem.x0, [0.0]]), t_eval=ts,
-                    rtol=settings.rtol, atol=settings.atol, max_step=4 * problem.dt)
-    if not sol.success or not np.all(np.isfinite(sol.y)):
-        return None
-    xs = sol.y[:n].T
+    # classical RK4 on the grid (the nominal is piecewise linear in t, so steps align with its kinks)
+    h = problem.dt
+    ys = np.empty((len(ts), n + 1))
+    ys[0] = np.concatenate([problem.x0, [0.0]])
+    with np.errstate(all="ignore"):
+        for k in range(len(ts) - 1):
+            t, y = ts[k], ys[k]
+            k1 = rhs(t, y)
+            k2 = rhs(t + h / 2, y + h / 2 * k1)
+            k3 = rhs(t + h / 2, y + h / 2 * k2)
+            k4 = rhs(t + h, y + h * k3)
+            ys[k + 1] = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            if not np.all(np.isfinite(ys[k + 1])):
+                return None
+    xs = ys[:, :n]
     ws = np.array([control(t, x) for t, x in zip(ts, xs)])
-    cost = float(sol.y[n, -1] + problem.terminal_cost(xs[-1]))
+    cost = float(ys[-1, n] + problem.terminal_cost(xs[-1]))
     return xs, ws[:, :m], ws[:, m:], cost
 
 

@@ -90,7 +90,8 @@ def solve_discrete(game: DiscreteGame, settings: DDPSettings = DDPSettings()) ->
         good = gains
         band = settings.tolerance * (1 + abs(cost))
         if abs(gains.dV[0]) + abs(gains.dV[1]) < band:
-            converged = True
+            converged = mu <= settings.mu_min  # a tiny step under heavy regularisation is a stall
+            info["stalled"] = not converged
             break
         accepted = None
         for alpha in settings.alphas:
@@ -116,7 +117,7 @@ def solve_discrete(game: DiscreteGame, settings: DDPSettings = DDPSettings()) ->
         change, cost = abs(new_cost - cost), new_cost
         costs.append(cost)
         log.debug("iteration %d: cost %.10g alpha %.3g mu %.3g", len(costs) - 1, cost, alpha, mu)
-        if change < settings.tolerance * (1 + abs(cost)):
+        if change < settings.tolerance * (1 + abs(cost)) and mu <= settings.mu_min:
             converged = True
             break
     if good is None:
