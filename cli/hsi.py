@@ -1,0 +1,169 @@
+"""``zenswarm hsi``: manipulability (eq. 4), haptic force (eqs. 5-10), achievability (eqs. 11-21).
+
+    zenswarm hsi manipulability --positions '[[0,0],[1,0],[0.5,0.8]]' --edges '[[0,1],[1,2],[0,2]]' \\
+        --leaders 2 --velocity 1,0 --json
+    zenswarm hsi force --M 1.5 --followers 4 --map exp --alpha -2 --device 0.02,0.01 --json
+    zenswarm hsi achievable --structure single-leader --graph star --n 4 --leaders 0 \\
+        --target '[0,1,2,3]' --json
+    zenswarm hsi simulate --json          # the leader-follower loop in-process (scripted device)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import click
+import numpy as np
+
+from zenswarm.cli.common import emit, json_option
+from zenswarm.core.errors import ZenswarmError
+
+
+def _json_arg(text: str, name: str):
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ZenswarmError(f"{name} is not valid JSON ({exc.msg} at column {exc.colno})") from None
+    _finite(value, name)
+    return value
+
+
+def _finite(value, name: str) -> None:
+    if isinstance(value, list):
+        for v in value:
+            _finite(v, name)
+    elif isinstance(value, dict):
+        for v in value.values():
+            _finite(v, name)
+    elif isinstance(value, bool) or value is None:
+        return
+    elif isinstance(value, int | float):
+        if not math.isfinite(value):
+            raise ZenswarmError(f"{name} must hold finite numbers, got {value}")
+
+
+def _numbers(text: str, name: str, count: int | None = None) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ZenswarmError(f"{name} must be comma-separated numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise ZenswarmError(f"{name} must be finite numbers, got {text!r}")
+    if count is not None and len(values) != count:
+        raise ZenswarmError(f"{name} must have {count} components, got {len(values)}")
+    return values
+
+
+def _ids(text: str, name: str = "--leaders") -> list[int]:
+    try:
+        return [int(v) for v in text.split(",") if v.strip() != ""]
+    except ValueError:
+        raise ZenswarmError(f"{name} must be comma-separated agent ids, got {text!r}") from None
+
+
+@click.group("hsi")
+def hsi() -> None:
+    """Human-swarm interaction: manipulability, haptic force, achievability."""
+
+
+@hsi.command("manipulability")
+@click.option("--positions", required=True, help="JSON list of N points, 2-D or 3-D: '[[0,0],[1,0]]'.")
+@click.option("--edges", required=True, help="JSON list of [i, j] pairs (agents keeping their distance).")
+@click.option("--leaders", required=True, help="Leader ids, comma-separated (e.g. 4).")
+@click.option("--velocity", required=True, help="Leader velocity VX,VY[,VZ] (stacked for several leaders).")
+@json_option
+def manipulability(positions, edges, leaders, velocity, as_json):
+    """M~ (eq. 4), J = -R_f^+ R_l (eq. 3) and the best and worst push directions."""
+    from zenswarm.hsi import manipulability as m
+    from zenswarm.hsi.rigidity import as_edges, as_leaders, as_positions, is_connected
+
+    x = as_positions(_json_arg(positions, "--positions"))
+    n, d = x.shape
+    e = as_edges(_json_arg(edges, "--edges"), n)
+    ls = as_leaders(_ids(leaders), n)
+    if not is_connected(n, e):
+        raise ZenswarmError("the graph in --edges is disconnected: every follower needs a path to a leader")
+    v = np.array(_numbers(velocity, "--velocity", len(ls) * d))
+    j = m.jacobian(x, e, ls)
+    dirs = m.push_directions(j)
+    result = {"M": m.approximate_from_jacobian(j, v), "J": j, "best_direction": dirs.best,
+              "worst_direction": dirs.worst, "M_max": dirs.m_max, "M_min": dirs.m_min,
+              "followers": n - len(ls)}
+    emit(result, as_json)
+
+
+@hsi.command("force")
+@click.option("--M", "m", type=float, required=True, help="Approximate manipulability M~ (0..N_f).")
+@click.option("--followers", type=int, required=True, help="Number of followers N_f.")
+@click.option("--map", "kind", type=click.Choice(["linear", "exp"]), required=True, help="eq. 5 or eq. 6.")
+@click.option("--alpha", type=float, default=1.0, show_default=True, help="Rate of the exp map (eq. 6).")
+@click.option("--H", "h", type=float, default=1.0, show_default=True, help="Maximum force H.")
+@click.option("--device", required=True, help="Device deflection X,Z (eqs. 7-8).")
+@json_option
+def force(m, followers, kind, alpha, h, device, as_json):
+    """F(M~) (eq. 5 or 6) rendered on the device as (F_x, 0, F_z) (eqs. 7-10, atan2)."""
+    from zenswarm.hsi import haptics
+
+    x, z = _numbers(device, "--device", 2)
+    magnitude = haptics.force_magnitude(m, followers, kind, alpha, h)
+    emit({"magnitude": magnitude, "F": list(haptics.render(magnitude, x, z, h))}, as_json)
+
+
+@hsi.command("achievable")
+@click.option("--structure", required=True, help="single-leader | multi-leader | broadcast | a TOML file.")
+@click.option("--graph", "graph_spec", required=True, help="path | star (centre 0) | cycle | JSON edge list.")
+@click.option("--n", type=int, default=None, help="Number of agents (needed for path/star/cycle).")
+@click.option("--leaders", default="", help="Leader ids, comma-separated.")
+@click.option("--target", required=True,
+              help="JSON: N values or N points (a configuration), or {\"point\": ..., \"translate\": true, "
+                   "\"directions\": [...]} for a set.")
+@click.option("--time", "t_final", type=float, default=5.0, show_default=True, help="Steering time T.")
+@click.option("--initial", default=None, help="JSON initial configuration (default: all agents at 0).")
+@json_option
+def achievable(structure, graph_spec, n, leaders, target, t_final, initial, as_json):
+    """Is the target set reachable and holdable (eq. 20)? Steers there and reports d(x(T), S) (eq. 21)."""
+    from zenswarm.hsi import achievability as ach
+    from zenswarm.hsi.structures import graph_from_spec, structure_from_spec
+
+    graph = graph_from_spec(graph_spec, n)
+    s = structure_from_spec(structure, graph, _ids(leaders))
+    target_set, d = _target(_json_arg(target, "--target"), graph.n)
+    a, b = np.kron(s.a, np.eye(d)), np.kron(s.b, np.eye(d))
+    x0 = np.zeros(graph.n * d) if initial is None else _config(_json_arg(initial, "--initial"), graph.n, d)
+    pl = ach.plan(a, b, target_set, d)
+    sim = ach.simulate(a, b, target_set, pl, x0, t_final)
+    result = {"achievable": pl.achievable, "controllable_dim": pl.controllable_dim,
+              "final_distance": sim.final_distance, "hold_distance": sim.hold_distance,
+              "x_final": sim.x_final.reshape(graph.n, d) if d > 1 else sim.x_final}
+    if pl.reason:
+        result["reason"] = pl.reason
+    emit(result, as_json)
+
+
+def _config(raw, n: int, d: int | None = None) -> np.ndarray:
+    arr = np.asarray(raw, dtype=float) if isinstance(raw, list) else None
+    if arr is None or arr.shape[0] != n or arr.ndim not in (1, 2) or (d is not None and (arr.ndim == 1) != (d == 1)):
+        raise ZenswarmError(f"a configuration must be {n} numbers or {n} points, got {raw!r}")
+    if d is not None and arr.ndim == 2 and arr.shape[1] != d:
+        raise ZenswarmError(f"a configuration must have points of dimension {d}, got {arr.shape[1]}")
+    return arr.reshape(-1)
+
+
+def _target(raw, n: int):
+    from zenswarm.hsi.achievability import affine
+
+    spec = raw if isinstance(raw, dict) else {"point": raw}
+    unknown = set(spec) - {"point", "translate", "directions"}
+    if unknown:
+        raise ZenswarmError(f"--target has unknown key(s) {sorted(unknown)}: use point, translate, directions")
+    if "point" not in spec:
+        raise ZenswarmError("--target needs a 'point'")
+    point = _config(spec["point"], n)
+    d = point.size // n
+    dirs = [np.asarray(v, dtype=float).reshape(-1) for v in spec.get("directions", [])]
+    if any(v.size != n * d for v in dirs):
+        raise ZenswarmError(f"--target directions must each have {n * d} components")
+    if spec.get("translate", False):
+        dirs += [np.kron(np.ones(n), np.eye(d)[k]) for k in range(d)]
+    return affine(point, np.stack(dirs, axis=1) if dirs else None), d
