@@ -181,11 +181,11 @@ def plan(a: np.ndarray, b: np.ndarray, s: AffineSet, d: int = 1) -> Plan:
     return Plan(True, k, None, v, stable)
 
 
-def steering_input(a, b, x0, x_target, t_final):
-    """Minimum-energy v(t) taking x0 to x_target at t_final (x_target - e^{AT} x0 must lie in C)."""
+def steering_costate(a, b, x0, x_target, t_final) -> np.ndarray:
+    """lambda(0) for the minimum-energy input v(t) = B^T lambda(t), lambda' = -A^T lambda, which takes
+    x0 to x_target at t_final: lambda(t) = e^{A^T (T-t)} W(T)^+ (x_target - e^{AT} x0)."""
     w_pinv = np.linalg.pinv(gramian(a, b, t_final), rcond=1e-12)
-    eta = w_pinv @ (x_target - expm(a * t_final) @ x0)
-    return lambda t: b.T @ expm(a.T * (t_final - t)) @ eta
+    return expm(a.T * t_final) @ (w_pinv @ (x_target - expm(a * t_final) @ x0))
 
 
 def nearest_reachable(a, c, x0, target: AffineSet, t_final) -> np.ndarray:
@@ -218,10 +218,16 @@ def simulate(a, b, s: AffineSet, pl: Plan, x0, t_final: float) -> Simulation:
     c = controllable_basis(a, b)
     goal = pl.holdable if not pl.holdable.empty else s
     x_t = nearest_reachable(a, c, x0, goal, t_final)
-    v = steering_input(a, b, x0, x_t, t_final)
-    opts = dict(rtol=1e-10, atol=1e-12, method="DOP853")
-    first = solve_ivp(lambda t, x: a @ x + b @ v(t), (0.0, t_final), x0, **opts)
-    x1 = first.y[:, -1]
+    n = a.shape[0]
+    lam0 = steering_costate(a, b, x0, x_t, t_final)
+    opts = dict(rtol=1e-12, atol=1e-13, method="DOP853")
+
+    def steer(t, y):                      # state and costate together: no matrix exponential per step
+        x, lam = y[:n], y[n:]
+        return np.concatenate([a @ x + b @ (b.T @ lam), -a.T @ lam])
+
+    first = solve_ivp(steer, (0.0, t_final), np.concatenate([x0, lam0]), **opts)
+    x1 = first.y[:n, -1]
     hold = hold_feedback(a, b, goal) if not pl.holdable.empty else (lambda x: np.zeros(b.shape[1]))
     second = solve_ivp(lambda t, x: a @ x + b @ hold(x), (t_final, 2 * t_final), x1, **opts)
     return Simulation(s.distance(x1), s.distance(second.y[:, -1]), x1)
