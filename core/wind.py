@@ -87,6 +87,12 @@ class UniformWind:
         """w(t) as a (2,) array."""
         return np.array([float(f(t)) for f in self._functions])
 
+    def at_many(self, times) -> np.ndarray:
+        """w at many times at once, (k, 2) for k times (vectorised; used by quadratures)."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        return np.stack([np.broadcast_to(np.asarray(f(times), dtype=float), times.shape)
+                         for f in self._functions], axis=-1)
+
     def velocity(self, x, t: float) -> np.ndarray:
         x = _points(x)
         return np.broadcast_to(self.at(t), x.shape).copy()

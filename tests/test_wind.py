@@ -67,3 +67,10 @@ def test_round_trip_and_equality():
 def test_bad_specs_name_the_problem(spec, words):
     with pytest.raises(ZenswarmError, match=words.replace("(", r"\(").replace("[", r"\[")):
         wind_from_dict(spec)
+
+
+def test_uniform_at_many_matches_at():
+    w = UniformWind(("-0.2 - 0.2*cos(t)", "0.3"))
+    ts = np.linspace(0, 7, 11)
+    np.testing.assert_allclose(w.at_many(ts), np.array([w.at(t) for t in ts]))
+    assert UniformWind((0.1, -0.2)).at_many([0.0, 1.0]).tolist() == [[0.1, -0.2], [0.1, -0.2]]

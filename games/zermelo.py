@@ -1,0 +1,345 @@
+"""Zermelo navigation: the time-optimal heading of a vehicle of airspeed v in a wind w(x, t).
+
+Dynamics (eq. 54-55, 115): x' = v (cos phi, sin phi) + w(x, t).
+
+* Spatially uniform wind w(t) (eq. 118-120): the optimal heading is constant, and the vehicle
+  reaches the point X at the first T > 0 with  v T = |X - x0 - W(t0, t0 + T)|,
+  W = integral of w.  With a target moving at a known constant velocity v_T, X becomes
+  X0 + v_T T.  For constant w this is a quadratic with the closed form of ``_first_root_constant``;
+  for w(t) the root is bracketed and polished (no fixed initial guess).
+* General w(x, t) (affine, vortex): Zermelo's navigation formula (eq. 56)
+  phi' = sin^2 phi Q_x + sin phi cos phi (U_x - Q_y) - cos^2 phi U_y  with (U, Q) = w, and
+  shooting on the initial heading (``zermelo_shoot``).
+* ``pursuit_command`` / ``time_to_reach`` are the live law the UAV agents call every tick
+  (the contract in /work/coord/CONTRACTS.md); ``pure_pursuit_command`` is the baseline.
+
+    >>> from zenswarm.core.wind import UniformWind
+    >>> round(time_to_reach([0, 0], [3, 0], UniformWind((0.5, 0.0)), 0.0, 1.0), 6)
+    2.0
+    >>> pursuit_command([0, 0], [0, 1], UniformWind((0.6, 0.0)), 0.0, 1.0).round(6).tolist()
+    [-0.6, 0.8]
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from zenswarm.core.errors import ZenswarmError
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
+_PANEL = 0.5  # seconds per Gauss-Legendre panel: exact to ~1e-13 for the report's winds
+
+
+def _vec(value, name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise ZenswarmError(f"{name}: expected two finite numbers, got {value!r}")
+    return arr
+
+
+def _check_airspeed(airspeed: float) -> float:
+    airspeed = float(airspeed)
+    if not (math.isfinite(airspeed) and airspeed > 0):
+        raise ZenswarmError(f"airspeed must be a positive number, got {airspeed!r}")
+    return airspeed
+
+
+def _require_uniform(wind) -> None:
+    if not getattr(wind, "is_uniform", False):
+        raise ZenswarmError(f"{type(wind).__name__} is not spatially uniform: use zermelo_shoot for w(x, t)")
+
+
+def displacement(wind, t0: float, T) -> np.ndarray:
+    """W(t0, t0 + T) = integral of a uniform w over [t0, t0 + T], vectorised over T: shape T.shape + (2,).
+
+    Constant wind is exact; w(t) uses composite 8-point Gauss-Legendre with panels of at most
+    0.5 s (the same panel count for every T of one call), fast enough for a 50 Hz law.
+    """
+    T = np.asarray(T, dtype=float)
+    if wind.is_constant:
+        return T[..., None] * wind.at(t0)
+    flat = T.reshape(-1)
+    panels = max(1, int(math.ceil(float(np.max(np.abs(flat), initial=0.0)) / _PANEL)))
+    s = ((np.arange(panels)[:, None] + (_GL_X[None, :] + 1) / 2) / panels).reshape(-1)  # in (0, 1)
+    weights = np.tile(_GL_W / 2, panels) / panels
+    times = t0 + flat[:, None] * s[None, :]
+    values = wind.at_many(times.reshape(-1)).reshape(len(flat), len(s), 2)
+    out = flat[:, None] * np.einsum("k,mkd->md", weights, values)
+    return out.reshape(T.shape + (2,))
+
+
+def _first_root_constant(d0: np.ndarray, r: np.ndarray, v: float) -> float:
+    """First T >= 0 with |d0 + r T| = v T (r = target velocity - wind).
+
+    (v^2 - |r|^2) T^2 - 2 (d0.r) T - |d0|^2 = 0; the smallest non-negative root is
+    T = |d0|^2 / (sqrt(D) - d0.r), D = (d0.r)^2 + (v^2 - |r|^2)|d0|^2, valid for every sign of
+    v^2 - |r|^2 (the stable form of the quadratic formula); no root means the target escapes.
+    """
+    dd = float(d0 @ d0)
+    if dd == 0.0:
+        return 0.0
+    b = float(d0 @ r)
+    disc = b * b + (v * v - float(r @ r)) * dd
+    if disc < 0:
+        return math.inf
+    den = math.sqrt(disc) - b
+    return dd / den if den > 0 else math.inf
+
+
+def _wind_bound_error(speed: float, airspeed: float, t: float) -> ZenswarmError:
+    return ZenswarmError(
+        f"wind speed {speed:.4g} at t={t:.4g} is not below the airspeed {airspeed:.4g}: the Zermelo law "
+        "needs |w(t)| < airspeed (eq. 116) to reach a point")
+
+
+def time_to_reach(own, target, wind, t0: float, airspeed: float, target_velocity=None,
+                  horizon: float = 1.0e3) -> float:
+    """Minimum time for a vehicle at ``own`` (time ``t0``) to reach ``target`` in a uniform wind.
+
+    With ``target_velocity`` the target moves as target + v_T (t - t0) and the result is the
+    interception time (``math.inf`` if the target can never be reached within ``horizon``).
+    Without it the target is a fixed point (eq. 118) and |w| < airspeed is required.
+    """
+    _require_uniform(wind)
+    own, target = _vec(own, "own position"), _vec(target, "target position")
+    v = _check_airspeed(airspeed)
+    vt = np.zeros(2) if target_velocity is None else _vec(target_velocity, "target velocity")
+    d0 = target - own
+    if wind.is_constant:
+        w = wind.at(t0)
+        if target_velocity is None and float(np.hypot(*w)) >= v:
+            raise _wind_bound_error(float(np.hypot(*w)), v, t0)
+        return _first_root_constant(d0, vt - w, v)
+    if float(d0 @ d0) == 0.0:
+        return 0.0
+
+    def f(T):
+        return v * T - np.linalg.norm(d0 + np.multiply.outer(T, vt) - displacement(wind, t0, T), axis=-1)
+
+    def g(T):  # f and f' = v - e.(v_T - w(t0 + T)), e = d/|d|, from one quadrature
+        d = d0 + vt * T - displacement(wind, t0, T)
+        n = float(np.hypot(*d))
+        return v * T - n, v - (float(d @ (vt - wind.at(t0 + T))) / n if n > 0 else 0.0)
+
+    guess = _first_root_constant(d0, vt - wind.at(t0), v)  # frozen-wind estimate
+    if target_velocity is None:  # f is increasing while |w| < v: bracket by doubling
+        lo, hi = 0.0, max(float(np.linalg.norm(d0)) / v, guess if math.isfinite(guess) else 0.0)
+        while True:
+            speeds = np.linalg.norm(wind.at_many(np.linspace(t0 + lo, t0 + hi, 33)), axis=-1)
+            if speeds.max() >= v:
+                k = int(np.argmax(speeds))
+                raise _wind_bound_error(float(speeds[k]), v, t0 + lo + (hi - lo) * k / 32)
+            if f(hi) >= 0:
+                break
+            lo, hi = hi, 2 * hi
+            if hi > horizon:
+                return math.inf
+        return _newton_in_bracket(g, lo, hi, guess)
+    # moving target: f need not be monotone, so scan for the first sign change on windows
+    # [0, T1], [T1, 2 T1], ... (T1 from the frozen-wind estimate), 17 samples each
+    a = 0.0
+    b = min(horizon, 1.5 * guess if math.isfinite(guess) and guess > 0 else float(np.linalg.norm(d0)) / v)
+    while a < horizon:
+        seg = np.linspace(a, b, 17)
+        hit = np.nonzero(f(seg) >= 0)[0]
+        if len(hit):
+            k = int(hit[0])
+            return _newton_in_bracket(g, float(seg[k - 1]), float(seg[k]), guess) if k > 0 else float(seg[0])
+        a, b = b, min(horizon, 2 * b)
+    return math.inf
+
+
+def _newton_in_bracket(g, lo: float, hi: float, guess: float, tol: float = 1e-12) -> float:
+    """Root of f on [lo, hi] (f(lo) < 0 <= f(hi)), g(x) = (f(x), f'(x)): Newton steps kept inside
+    the shrinking bracket, bisection whenever a step leaves it, so it cannot diverge whatever the
+    wind; from a good guess it takes 3-4 quadratures."""
+    x = guess if lo < guess < hi else 0.5 * (lo + hi)
+    for _ in range(200):
+        fx, slope = g(x)
+        if fx == 0.0:
+            return x
+        if fx < 0:
+            lo = x
+        else:
+            hi = x
+        x_new = x - fx / slope if slope > 0 else 0.5 * (lo + hi)
+        if not (lo < x_new < hi):
+            x_new = 0.5 * (lo + hi)
+        if abs(x_new - x) < tol * max(1.0, abs(x)) or hi - lo < tol * max(1.0, hi):
+            return x_new
+        x = x_new
+    return x
+
+
+def aim_point(own, target, wind, t0: float, airspeed: float, target_velocity=None) -> tuple[float, np.ndarray]:
+    """(T, d) with d = X(T) - own - W(t0, t0 + T): the constant heading is d/|d| (eq. 120)."""
+    own, target = _vec(own, "own position"), _vec(target, "target position")
+    T = time_to_reach(own, target, wind, t0, airspeed, target_velocity)
+    if not math.isfinite(T):  # target outruns us: fall back to the stroboscopic law (eq. 118-120)
+        target_velocity = None
+        T = time_to_reach(own, target, wind, t0, airspeed)
+    vt = np.zeros(2) if target_velocity is None else np.asarray(target_velocity, dtype=float)
+    return T, target + vt * T - own - displacement(wind, t0, T)
+
+
+def pursuit_command(own, target, wind, t: float, airspeed: float, target_velocity=None) -> np.ndarray:
+    """Air-velocity command (heading * airspeed), (2,), of the Zermelo law (eq. 119-120).
+
+    Uniform wind: the closed form / bracketed root (well under 1 ms). Non-uniform wind: the initial
+    heading of the time-optimal path found by ``zermelo_shoot`` (tens of ms; moving targets are
+    aimed at their predicted position by a short fixed-point iteration on the arrival time).
+    At the target the command is zero.
+    """
+    v = _check_airspeed(airspeed)
+    if getattr(wind, "is_uniform", False):
+        _, d = aim_point(own, target, wind, t, v, target_velocity)
+        n = float(np.hypot(*d))
+        return np.zeros(2) if n == 0.0 else v * d / n
+    own, target = _vec(own, "own position"), _vec(target, "target position")
+    vt = np.zeros(2) if target_velocity is None else _vec(target_velocity, "target velocity")
+    goal, path = target, None
+    for _ in range(1 if target_velocity is None else 4):
+        path = zermelo_shoot(own, goal, wind, t, v)
+        goal = target + vt * path.time
+    if path.time == 0.0:
+        return np.zeros(2)
+    return v * np.array([math.cos(path.heading0), math.sin(path.heading0)])
+
+
+def pure_pursuit_command(own, target, airspeed: float) -> np.ndarray:
+    """Baseline: point the air velocity at the target's current position, ignoring the wind."""
+    own, target = _vec(own, "own position"), _vec(target, "target position")
+    v = _check_airspeed(airspeed)
+    d = target - own
+    n = float(np.hypot(*d))
+    return np.zeros(2) if n == 0.0 else v * d / n
+
+
+def heading_rate(phi, J) -> np.ndarray:
+    """Zermelo's navigation formula (eq. 56), vectorised: J = d(U, Q)/d(x, y) with J[..., 0, 1] = U_y.
+
+    It is the heading of -lambda for the costate lambda' = -J^T lambda (checked in the tests).
+    """
+    phi = np.asarray(phi, dtype=float)
+    J = np.asarray(J, dtype=float)
+    s, c = np.sin(phi), np.cos(phi)
+    return s * s * J[..., 1, 0] + s * c * (J[..., 0, 0] - J[..., 1, 1]) - c * c * J[..., 0, 1]
+
+
+@dataclass(frozen=True)
+class ShootingSettings:
+    """Shooting on the initial heading: a scan of ``headings`` RK4 paths of ``steps`` steps over
+    ``horizon`` seconds (default 4 |goal - start| / airspeed + 1), then brentq on each sign change of
+    the signed miss distance and a Newton polish of (heading, T) with DOP853."""
+
+    headings: int = 48
+    steps: int = 400
+    horizon: float | None = None
+    tol: float = 1e-9
+
+
+@dataclass(frozen=True)
+class ZermeloPath:
+    time: float  # arrival time T (seconds after t0)
+    heading0: float  # initial heading (rad)
+    times: np.ndarray  # (k,) absolute times
+    states: np.ndarray  # (k, 2) positions
+    headings: np.ndarray  # (k,) headings
+
+
+def _rhs(wind, v):
+    def rhs(t, X, phi):
+        vel = v * np.stack([np.cos(phi), np.sin(phi)], axis=-1) + wind.velocity(X, t)
+        return vel, heading_rate(phi, wind.jacobian(X, t))
+    return rhs
+
+
+def _rk4(rhs, t0, X, phi, dt, steps):
+    Xs, Ps = [X], [phi]
+    t = t0
+    for _ in range(steps):
+        k1x, k1p = rhs(t, X, phi)
+        k2x, k2p = rhs(t + dt / 2, X + dt / 2 * k1x, phi + dt / 2 * k1p)
+        k3x, k3p = rhs(t + dt / 2, X + dt / 2 * k2x, phi + dt / 2 * k2p)
+        k4x, k4p = rhs(t + dt, X + dt * k3x, phi + dt * k3p)
+        X = X + dt / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
+        phi = phi + dt / 6 * (k1p + 2 * k2p + 2 * k3p + k4p)
+        t += dt
+        Xs.append(X)
+        Ps.append(phi)
+    return np.stack(Xs), np.stack(Ps)
+
+
+def _signed_miss(path: np.ndarray, goal: np.ndarray, dt: float) -> tuple[float, float]:
+    """Signed distance from goal to the polyline (left of travel > 0) and the time of closest approach."""
+    a, b = path[:-1], path[1:]
+    seg = b - a
+    L2 = np.maximum(np.einsum("ki,ki->k", seg, seg), 1e-300)
+    s = np.clip(np.einsum("ki,ki->k", goal - a, seg) / L2, 0.0, 1.0)
+    closest = a + s[:, None] * seg
+    dist = np.linalg.norm(goal - closest, axis=1)
+    k = int(np.argmin(dist))
+    e = goal - a[k]
+    side = 1.0 if seg[k, 0] * e[1] - seg[k, 1] * e[0] >= 0 else -1.0
+    return side * float(dist[k]), (k + float(s[k])) * dt
+
+
+def zermelo_shoot(start, goal, wind, t0: float, airspeed: float,
+                  settings: ShootingSettings = ShootingSettings()) -> ZermeloPath:
+    """Time-optimal path from ``start`` to ``goal`` in a general wind w(x, t) (eq. 54-56)."""
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import brentq, fsolve
+
+    start, goal = _vec(start, "start"), _vec(goal, "goal")
+    v = _check_airspeed(airspeed)
+    dist0 = float(np.hypot(*(goal - start)))
+    if dist0 == 0.0:
+        return ZermeloPath(0.0, 0.0, np.array([t0]), start[None, :], np.array([0.0]))
+    horizon = settings.horizon or 4.0 * dist0 / v + 1.0
+    rhs = _rhs(wind, v)
+    dt = horizon / settings.steps
+    phis = np.linspace(-math.pi, math.pi, settings.headings, endpoint=False)
+    paths, _ = _rk4(rhs, t0, np.repeat(start[None, :], len(phis), 0), phis, dt, settings.steps)
+    misses = np.array([_signed_miss(paths[:, j], goal, dt)[0] for j in range(len(phis))])
+
+    def miss(phi0):
+        X, _ = _rk4(rhs, t0, start[None, :], np.array([phi0]), dt, settings.steps)
+        return _signed_miss(X[:, 0], goal, dt)
+
+    candidates = []
+    for j in range(len(phis)):
+        a, b = phis[j], phis[(j + 1) % len(phis)] + (2 * math.pi if j + 1 == len(phis) else 0.0)
+        if misses[j] == 0.0 or misses[j] * misses[(j + 1) % len(phis)] < 0:
+            phi0 = a if misses[j] == 0.0 else brentq(lambda p: miss(p)[0], a, b, xtol=1e-5)
+            m, T = miss(phi0)
+            if abs(m) < 1e-3 * max(1.0, dist0):
+                candidates.append((T, phi0))
+    if not candidates:
+        raise ZenswarmError(
+            f"zermelo_shoot: no heading reaches the goal within {horizon:.3g} s "
+            "(is the wind weaker than the airspeed along the way?)")
+
+    def ode(t, y):
+        vel, rate = rhs(t, y[None, :2], np.array([y[2]]))
+        return np.concatenate([vel[0], rate])
+
+    def endpoint(z):
+        phi0, T = z
+        sol = solve_ivp(ode, (t0, t0 + max(T, 1e-9)), [*start, phi0], method="DOP853", rtol=1e-11, atol=1e-12)
+        return sol.y[:2, -1] - goal
+
+    best = None
+    for T, phi0 in candidates:
+        z, _, ok, _ = fsolve(endpoint, [phi0, T], full_output=True, xtol=settings.tol)
+        if ok == 1 and z[1] > 0 and np.linalg.norm(endpoint(z)) < 1e-6 * max(1.0, dist0):
+            if best is None or z[1] < best[1]:
+                best = z
+    if best is None:  # polish failed: keep the scan estimate
+        best = np.array(min(candidates)[::-1])
+    phi0, T = float(best[0]), float(best[1])
+    ts = np.linspace(t0, t0 + T, 201)
+    sol = solve_ivp(ode, (t0, t0 + T), [*start, phi0], method="DOP853", rtol=1e-11, atol=1e-12, t_eval=ts)
+    return ZermeloPath(T, math.atan2(math.sin(phi0), math.cos(phi0)), sol.t, sol.y[:2].T, sol.y[2])
