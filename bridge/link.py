@@ -1,0 +1,266 @@
+"""One vehicle's MAVLink link as the bridge sees it: a pure state machine, no socket, no clock.
+
+``VehicleLink.on_message(msg, now)`` digests what the vehicle sent; ``VehicleLink.poll(now)``
+returns the messages to send now (GCS heartbeat at 1 Hz, command retries, the setpoint stream).
+simworld/endpoint.py's counterpart on the bridge side is bridge/runner.py.
+
+Bring-up, one step at a time, each a COMMAND_LONG retried every ``retry_s`` until acknowledged:
+
+    wait heartbeat -> message rates -> [GUIDED] -> arm -> takeoff -> climb -> stream -> OFFBOARD -> ready
+
+(ArduPilot flavour: GUIDED before arming, since it takes off only in GUIDED; PX4: OFFBOARD after
+the climb, once setpoints already stream.) A TEMPORARILY_REJECTED answer is retried; DENIED,
+UNSUPPORTED or FAILED stop the bring-up with a ``LinkError`` naming command, result and what to
+check (pattern 7: a typed error carrying result and origin).
+
+Setpoints: zero velocity (hold) until the agent's first setpoint; then the agent's last one is
+re-sent at ``stream_hz`` (>= 10 Hz) until it is older than ``setpoint_timeout_s``; then the bridge
+stops streaming on purpose, so that a dead agent
+makes the vehicle fail safe (PX4 Hold after COM_OF_LOSS_T) instead of flying its last command on.
+
+Link loss: no HEARTBEAT for ``link_timeout_s`` (3 s) makes ``alive`` False; a heartbeat brings it
+back (the bring-up resumes from where the vehicle says it is).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mav
+
+from zenswarm.core.errors import ZenswarmError
+
+VELOCITY_MASK = 0b0000_1101_1100_0111  # use vx, vy, vz only (MAVSDK's velocity-NED mask without yaw)
+PX4_OFFBOARD = 6
+ARDUPILOT_GUIDED = 4
+RESULT_NAMES = {v.name: k for k, v in mav.enums["MAV_RESULT"].items()}
+
+
+class LinkError(ZenswarmError):
+    """A bring-up command the vehicle refused for good; carries ``result`` and ``origin``."""
+
+    def __init__(self, system_id: int, origin: str, result: int, hint: str):
+        name = mav.enums["MAV_RESULT"][result].name if result in mav.enums["MAV_RESULT"] else str(result)
+        super().__init__(f"vehicle {system_id}: {origin} refused with {name}; {hint}")
+        self.result, self.origin = result, origin
+
+
+@dataclass(frozen=True)
+class LinkSettings:
+    takeoff_alt_m: float = 2.5
+    stream_hz: float = 10.0
+    setpoint_timeout_s: float = 0.5
+    link_timeout_s: float = 3.0
+    retry_s: float = 1.0
+    max_retries: int = 10
+    telemetry_hz: float = 20.0  # LOCAL_POSITION_NED rate asked for
+
+
+@dataclass
+class VehicleTelemetry:
+    """What the bridge knows of one vehicle, in the world frame (x east, y north, z up)."""
+
+    position_m: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    velocity_m_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    armed: bool = False
+    custom_mode: int = 0
+    system_status: int = 0
+    landed_state: int = 0
+    vehicle_time_s: float = 0.0  # time_boot of the last LOCAL_POSITION_NED
+    received_at: float = -math.inf
+
+
+class VehicleLink:
+    STEPS = ("heartbeat", "rates", "guided", "arm", "takeoff", "climb", "stream", "offboard", "ready")
+
+    def __init__(self, system_id: int, flavour: str = "px4", settings: LinkSettings = LinkSettings(),
+                 source_system: int = 255, source_component: int = 190):
+        self.system_id = system_id
+        self.flavour = flavour
+        self.settings = settings
+        self.mav = mav.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
+        self.telemetry = VehicleTelemetry()
+        self.step = "heartbeat"
+        self.last_heartbeat = -math.inf
+        self.alive = False
+        self.error: LinkError | None = None
+        self._pending: tuple[int, tuple, float, int] | None = None  # command, params, sent_at, tries
+        self._next_gcs_heartbeat = -math.inf
+        self._next_setpoint = -math.inf
+        self._stream_started = math.inf
+        self._rates_left: list[tuple[int, float]] = []
+        self.setpoint_world: np.ndarray | None = None
+        self.setpoint_stamp = -math.inf
+        self.counters = {"received": 0, "setpoints_sent": 0, "heartbeats": 0, "acks": 0, "unexpected": 0,
+                         "link_losses": 0, "retries": 0}
+
+    # ------------------------------------------------------------------ input from the agent
+    def set_velocity(self, velocity_world_m_s, now: float) -> None:
+        v = np.zeros(3)
+        given = np.asarray(velocity_world_m_s, dtype=float).reshape(-1)
+        v[: len(given)] = given
+        if np.all(np.isfinite(v)):
+            self.setpoint_world, self.setpoint_stamp = v, now
+
+    # ------------------------------------------------------------------ input from the vehicle
+    def on_message(self, msg, now: float) -> None:
+        if msg.get_srcSystem() != self.system_id:
+            return
+        self.counters["received"] += 1
+        kind = msg.get_type()
+        t = self.telemetry
+        if kind == "HEARTBEAT":
+            if msg.get_srcComponent() != mav.MAV_COMP_ID_AUTOPILOT1:
+                return
+            self.counters["heartbeats"] += 1
+            self.last_heartbeat = now
+            self.alive = True
+            t.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+            t.custom_mode, t.system_status = msg.custom_mode, msg.system_status
+            if self.step == "heartbeat":
+                self._begin_rates()
+        elif kind == "LOCAL_POSITION_NED":
+            t.position_m = np.array([msg.y, msg.x, -msg.z])
+            t.velocity_m_s = np.array([msg.vy, msg.vx, -msg.vz])
+            t.vehicle_time_s = msg.time_boot_ms / 1000.0
+            t.received_at = now
+        elif kind == "EXTENDED_SYS_STATE":
+            t.landed_state = msg.landed_state
+        elif kind == "COMMAND_ACK":
+            self.counters["acks"] += 1
+            self._on_ack(msg.command, msg.result, now)
+        elif kind in ("SYS_STATUS", "ATTITUDE", "GLOBAL_POSITION_INT", "HOME_POSITION", "PARAM_VALUE",
+                      "AUTOPILOT_VERSION", "STATUSTEXT", "TIMESYNC"):
+            pass
+        else:
+            self.counters["unexpected"] += 1
+
+    @property
+    def in_offboard(self) -> bool:
+        mode = self.telemetry.custom_mode
+        return ((mode >> 16) & 0xFF) == PX4_OFFBOARD if self.flavour == "px4" else mode == ARDUPILOT_GUIDED
+
+    @property
+    def ready(self) -> bool:
+        return self.step == "ready" and self.alive
+
+    # ------------------------------------------------------------------ bring-up
+    def _begin_rates(self) -> None:
+        hz = self.settings.telemetry_hz
+        self._rates_left = [(mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, hz), (mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 2.0)]
+        self.step = "rates"
+
+    def _command(self, command: int, *params: float, now: float) -> None:
+        p = tuple(params) + (math.nan,) * (7 - len(params))
+        self._pending = (command, p, -math.inf, 0)
+
+    def _on_ack(self, command: int, result: int, now: float) -> None:
+        if self._pending is None or command != self._pending[0]:
+            return
+        if result in (mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_IN_PROGRESS):
+            if result == mav.MAV_RESULT_ACCEPTED:
+                self._pending = None
+                self._advance(now)
+            return
+        if result == mav.MAV_RESULT_TEMPORARILY_REJECTED:
+            return  # retried by poll() after retry_s
+        origin = mav.enums["MAV_CMD"][command].name if command in mav.enums["MAV_CMD"] else str(command)
+        self.error = LinkError(self.system_id, origin, result, "check the vehicle's mode, flavour and pre-arm state")
+        self._pending = None
+        self.step = "failed"
+
+    def _advance(self, now: float) -> None:
+        order = self.STEPS
+        if self.step == "rates" and self._rates_left:
+            self._rates_left.pop(0)
+            if self._rates_left:
+                return
+        self.step = order[order.index(self.step) + 1]
+        if self.step == "guided" and self.flavour != "ardupilot":
+            self.step = "arm"
+        if self.step == "stream":
+            self._stream_started = now
+
+    def _bring_up(self, now: float) -> None:
+        s = self.step
+        if self._pending is not None:
+            return
+        if s == "rates":
+            mid, hz = self._rates_left[0]
+            self._command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 1e6 / hz, now=now)
+        elif s == "guided":
+            self._command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ARDUPILOT_GUIDED, now=now)
+        elif s == "arm":
+            if self.telemetry.armed and not math.isnan(self.telemetry.position_m[2]):
+                self._advance(now)
+            else:
+                self._command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, now=now)
+        elif s == "takeoff":
+            if self.telemetry.position_m[2] > 0.9 * self.settings.takeoff_alt_m:
+                self.step = "climb"
+            elif self.flavour == "px4":
+                self._command(mav.MAV_CMD_NAV_TAKEOFF, now=now)  # altitude from MIS_TAKEOFF_ALT
+            else:
+                self._command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
+                              self.settings.takeoff_alt_m, now=now)
+        elif s == "climb":
+            if self.telemetry.position_m[2] > 0.9 * self.settings.takeoff_alt_m:
+                self.step = "stream"
+                self._stream_started = now
+        elif s == "stream":
+            if now - self._stream_started >= 0.5:
+                self.step = "offboard"
+        elif s == "offboard":
+            if self.flavour == "ardupilot" or self.in_offboard:
+                self.step = "ready"
+            else:
+                self._command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_OFFBOARD, now=now)
+        elif s == "ready" and self.flavour == "px4" and not self.in_offboard and self.telemetry.armed:
+            # the vehicle left offboard (failsafe after a stream gap): re-enter once streaming again
+            if self._fresh_setpoint(now):
+                self.step = "offboard"
+
+    def _fresh_setpoint(self, now: float) -> bool:
+        return self.setpoint_world is not None and now - self.setpoint_stamp <= self.settings.setpoint_timeout_s
+
+    # ------------------------------------------------------------------ output
+    def poll(self, now: float) -> list:
+        """Messages due now (to be packed with ``self.mav`` and sent to the vehicle)."""
+        out = []
+        if now >= self._next_gcs_heartbeat:
+            out.append(self.mav.heartbeat_encode(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE, 3))
+            self._next_gcs_heartbeat = now + 1.0
+        if self.alive and now - self.last_heartbeat > self.settings.link_timeout_s:
+            self.alive = False
+            self.counters["link_losses"] += 1
+            self._pending = None
+        if not self.alive or self.step == "failed":
+            return out
+        self._bring_up(now)
+        if self._pending is not None:
+            command, params, sent_at, tries = self._pending
+            if now - sent_at >= self.settings.retry_s:
+                if tries >= self.settings.max_retries:
+                    self.error = LinkError(self.system_id, mav.enums["MAV_CMD"][command].name, mav.MAV_RESULT_FAILED,
+                                           f"no acceptance after {tries} tries")
+                    self.step, self._pending = "failed", None
+                    return out
+                if tries:
+                    self.counters["retries"] += 1
+                out.append(self.mav.command_long_encode(self.system_id, 1, command, min(tries, 255), *params))
+                self._pending = (command, params, now, tries + 1)
+        streaming = self.step in ("stream", "offboard", "ready")
+        if streaming and now >= self._next_setpoint:
+            v = self.setpoint_world if self._fresh_setpoint(now) else None
+            if v is None and (self.step in ("stream", "offboard") or self.setpoint_world is None):
+                v = np.zeros(3)  # hold while entering offboard and until the agent's first setpoint
+            if v is not None:
+                out.append(self.mav.set_position_target_local_ned_encode(
+                    int(now * 1000) & 0xFFFFFFFF, self.system_id, 1, mav.MAV_FRAME_LOCAL_NED, VELOCITY_MASK,
+                    0, 0, 0, float(v[1]), float(v[0]), float(-v[2]), 0, 0, 0, 0, 0))
+                self.counters["setpoints_sent"] += 1
+            period = 1.0 / self.settings.stream_hz
+            self._next_setpoint = max(self._next_setpoint, now - period) + period
+        return out
