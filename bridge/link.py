@@ -6,7 +6,11 @@ simworld/endpoint.py's counterpart on the bridge side is bridge/runner.py.
 
 Bring-up, one step at a time, each a COMMAND_LONG retried every ``retry_s`` until acknowledged:
 
-    wait heartbeat -> message rates -> [GUIDED] -> arm -> takeoff -> climb -> stream -> OFFBOARD -> ready
+    wait heartbeat -> message rates -> home -> [GUIDED] -> arm -> takeoff -> climb -> stream -> OFFBOARD -> ready
+
+World positions: LOCAL_POSITION_NED is relative to each vehicle's own home, so the link asks for
+HOME_POSITION and places the home in the world frame from its latitude/longitude about the
+scenario's geodetic origin (``origin_lat_deg``/``origin_lon_deg``); world = home + local.
 
 (ArduPilot flavour: GUIDED before arming, since it takes off only in GUIDED; PX4: OFFBOARD after
 the climb, once setpoints already stream.) A TEMPORARILY_REJECTED answer is retried; DENIED,
@@ -31,6 +35,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.simworld.telemetry import global_to_local
 
 VELOCITY_MASK = 0b0000_1101_1100_0111  # use vx, vy, vz only (MAVSDK's velocity-NED mask without yaw)
 PX4_OFFBOARD = 6
@@ -56,6 +61,8 @@ class LinkSettings:
     retry_s: float = 1.0
     max_retries: int = 10
     telemetry_hz: float = 20.0  # LOCAL_POSITION_NED rate asked for
+    origin_lat_deg: float = 47.397742  # geodetic world origin (simworld's default)
+    origin_lon_deg: float = 8.545594
 
 
 @dataclass
@@ -73,7 +80,7 @@ class VehicleTelemetry:
 
 
 class VehicleLink:
-    STEPS = ("heartbeat", "rates", "guided", "arm", "takeoff", "climb", "stream", "offboard", "ready")
+    STEPS = ("heartbeat", "rates", "home", "guided", "arm", "takeoff", "climb", "stream", "offboard", "ready")
 
     def __init__(self, system_id: int, flavour: str = "px4", settings: LinkSettings = LinkSettings(),
                  source_system: int = 255, source_component: int = 190):
@@ -91,6 +98,8 @@ class VehicleLink:
         self._next_setpoint = -math.inf
         self._stream_started = math.inf
         self._rates_left: list[tuple[int, float]] = []
+        self.home_world: np.ndarray | None = None
+        self._offboard_accepted_at = -math.inf
         self.setpoint_world: np.ndarray | None = None
         self.setpoint_stamp = -math.inf
         self.counters = {"received": 0, "setpoints_sent": 0, "heartbeats": 0, "acks": 0, "unexpected": 0,
@@ -122,7 +131,8 @@ class VehicleLink:
             if self.step == "heartbeat":
                 self._begin_rates()
         elif kind == "LOCAL_POSITION_NED":
-            t.position_m = np.array([msg.y, msg.x, -msg.z])
+            home = self.home_world if self.home_world is not None else np.zeros(3)
+            t.position_m = home + np.array([msg.y, msg.x, -msg.z])
             t.velocity_m_s = np.array([msg.vy, msg.vx, -msg.vz])
             t.vehicle_time_s = msg.time_boot_ms / 1000.0
             t.received_at = now
@@ -131,7 +141,13 @@ class VehicleLink:
         elif kind == "COMMAND_ACK":
             self.counters["acks"] += 1
             self._on_ack(msg.command, msg.result, now)
-        elif kind in ("SYS_STATUS", "ATTITUDE", "GLOBAL_POSITION_INT", "HOME_POSITION", "PARAM_VALUE",
+        elif kind == "HOME_POSITION":
+            north, east = global_to_local(msg.latitude * 1e-7, msg.longitude * 1e-7,
+                                          self.settings.origin_lat_deg, self.settings.origin_lon_deg)
+            self.home_world = np.array([east, north, 0.0])
+            if self.step == "home":
+                self._advance(now)
+        elif kind in ("SYS_STATUS", "ATTITUDE", "GLOBAL_POSITION_INT", "PARAM_VALUE",
                       "AUTOPILOT_VERSION", "STATUSTEXT", "TIMESYNC"):
             pass
         else:
@@ -162,6 +178,10 @@ class VehicleLink:
         if result in (mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_IN_PROGRESS):
             if result == mav.MAV_RESULT_ACCEPTED:
                 self._pending = None
+                if command == mav.MAV_CMD_REQUEST_MESSAGE:
+                    return  # the step advances when HOME_POSITION itself arrives
+                if command == mav.MAV_CMD_DO_SET_MODE and self.step == "offboard":
+                    self._offboard_accepted_at = now
                 self._advance(now)
             return
         if result == mav.MAV_RESULT_TEMPORARILY_REJECTED:
@@ -190,6 +210,11 @@ class VehicleLink:
         if s == "rates":
             mid, hz = self._rates_left[0]
             self._command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 1e6 / hz, now=now)
+        elif s == "home":
+            if self.home_world is not None:
+                self._advance(now)
+            else:
+                self._command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_HOME_POSITION, now=now)
         elif s == "guided":
             self._command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ARDUPILOT_GUIDED, now=now)
         elif s == "arm":
@@ -217,8 +242,10 @@ class VehicleLink:
                 self.step = "ready"
             else:
                 self._command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_OFFBOARD, now=now)
-        elif s == "ready" and self.flavour == "px4" and not self.in_offboard and self.telemetry.armed:
-            # the vehicle left offboard (failsafe after a stream gap): re-enter once streaming again
+        elif (s == "ready" and self.flavour == "px4" and not self.in_offboard and self.telemetry.armed
+              and self.last_heartbeat > self._offboard_accepted_at + 0.05):
+            # a heartbeat newer than our mode switch says the vehicle left offboard (failsafe after
+            # a stream gap): re-enter once the agent streams again
             if self._fresh_setpoint(now):
                 self.step = "offboard"
 

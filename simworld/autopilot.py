@@ -56,7 +56,7 @@ class AutopilotConfig:
     index: int = 0  # vehicle i: system id i + 1
     flavour: str = "px4"  # "px4" | "ardupilot"
     start_m: tuple[float, ...] = (0.0, 0.0)  # world frame x east, y north (, z up)
-    home_lat_deg: float = 47.397742  # PX4 SITL's default home (Zurich)
+    home_lat_deg: float = 47.397742  # geodetic world origin (PX4 SITL's default home, Zurich)
     home_lon_deg: float = 8.545594
     home_alt_m: float = 488.0
     takeoff_alt_m: float = 2.5  # MIS_TAKEOFF_ALT

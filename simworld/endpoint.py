@@ -22,11 +22,11 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import common as mav
 
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.mavlink_udp import HOST, parse_datagram
 from zenswarm.simworld.autopilot import Autopilot, AutopilotConfig
 
 log = logging.getLogger(__name__)
 
-HOST = "127.0.0.1"
 DEFAULT_SEND_BASE = 14540
 DEFAULT_LISTEN_BASE = 14580
 
@@ -46,28 +46,6 @@ class Ports:
         if sends & listens:
             raise ZenswarmError(f"{count} vehicles: send ports {self.send_base}+i and listen ports "
                                 f"{self.listen_base}+i overlap; choose bases at least {count} apart")
-
-
-def parse_datagram(parser, data: bytes) -> tuple[list, int]:
-    """Parse one UDP datagram; returns (messages, number of bad frames).
-
-    Over UDP every datagram carries whole frames, so the parser starts afresh on each one: a
-    truncated or garbled datagram can never swallow the frames of the next.
-    """
-    parser.buf = bytearray()
-    parser.buf_index = 0
-    parser.expected_length = 8  # HEADER_LEN_V1 + 2, pymavlink's initial state
-    parser.have_prefix_error = False
-    bad = 0
-    try:
-        messages = parser.parse_buffer(data) or []
-    except Exception:  # pymavlink raises MAVError on some malformed frames
-        return [], 1
-    good = [m for m in messages if m.get_type() != "BAD_DATA"]
-    bad += len(messages) - len(good)
-    if len(parser.buf) - parser.buf_index > 0:
-        bad += 1  # an incomplete frame left over at the end of the datagram
-    return good, bad
 
 
 class _Link:

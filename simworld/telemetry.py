@@ -1,8 +1,11 @@
 """MAVLink encoding of a simulated vehicle's state: one place for units and frames on the wire.
 
-Positions and velocities go out in NED (simworld/vehicle.py has the mapping); GLOBAL_POSITION_INT
-and HOME_POSITION use a flat-earth projection about the configured home, which is exact enough
-over the few hundred metres a scenario spans (error ~ d^2 / R_earth).
+Positions and velocities go out in NED (simworld/vehicle.py has the mapping). LOCAL_POSITION_NED
+is relative to the vehicle's home (where it was switched on), as on a real autopilot; the
+configured ``home_lat_deg`` / ``home_lon_deg`` / ``home_alt_m`` are the geodetic coordinates of the
+*world origin*, so GLOBAL_POSITION_INT and HOME_POSITION place every vehicle in one common frame
+(flat-earth projection, error ~ d^2 / R_earth over a scenario's few hundred metres). The bridge
+recovers world positions as home (from HOME_POSITION) + local.
 
 SYS_STATUS keeps the sensor bits consistent with what the simulation provides: gyro, accelerometer,
 magnetometer, barometer, GPS, AHRS and motor outputs present, enabled and healthy, and the
@@ -27,6 +30,13 @@ SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCE
            | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mav.MAV_SYS_STATUS_PREARM_CHECK)
 CAPABILITIES = (mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
+
+
+def global_to_local(lat_deg: float, lon_deg: float, lat0_deg: float, lon0_deg: float) -> tuple[float, float]:
+    """Inverse of local_to_global: (north_m, east_m) of a point from the origin."""
+    north = math.radians(lat_deg - lat0_deg) * EARTH_RADIUS_M
+    east = math.radians(lon_deg - lon0_deg) * EARTH_RADIUS_M * math.cos(math.radians(lat0_deg))
+    return north, east
 
 
 def local_to_global(north_m: float, east_m: float, lat0_deg: float, lon0_deg: float) -> tuple[float, float]:
@@ -94,7 +104,7 @@ class TelemetryEncoder:
 
     def global_position(self, ap, now: float):
         c = self.config
-        n, e, d = world_to_ned(ap.vehicle.position_m - np.array([*ap.home_m[:2], 0.0]))
+        n, e, d = world_to_ned(ap.vehicle.position_m)
         lat, lon = local_to_global(n, e, c.home_lat_deg, c.home_lon_deg)
         v = world_to_ned(ap.vehicle.ground_velocity_m_s)
         hdg = int(math.degrees(ap.yaw_rad) % 360 * 100)
@@ -108,8 +118,10 @@ class TelemetryEncoder:
 
     def home_position(self, ap, now: float):
         c = self.config
+        n, e, _ = world_to_ned(ap.home_m)
+        lat, lon = local_to_global(n, e, c.home_lat_deg, c.home_lon_deg)
         return self.mav.home_position_encode(
-            int(round(c.home_lat_deg * 1e7)), int(round(c.home_lon_deg * 1e7)), int(round(c.home_alt_m * 1000)),
+            int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(c.home_alt_m * 1000)),
             0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(max(0.0, now - ap.boot) * 1e6))
 
     def autopilot_version(self):

@@ -9,6 +9,7 @@ from pymavlink.dialects.v20 import common as mav
 from zenswarm.core.wind import UniformWind, wind_from_dict
 from zenswarm.simworld import modes
 from zenswarm.simworld.autopilot import Autopilot, AutopilotConfig
+from zenswarm.simworld.telemetry import global_to_local
 
 NAN = float("nan")
 GCS = mav.MAVLink(None, srcSystem=255, srcComponent=190)
@@ -97,6 +98,9 @@ def test_request_message_autopilot_version_and_home():
     assert version.capabilities & mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     result, (home,) = command(ap, mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_HOME_POSITION)
     assert (home.latitude, home.longitude, home.altitude) == (100_000_000, 200_000_000, 100_000)
+    away = Autopilot(AutopilotConfig(start_m=(100.0, 50.0), home_lat_deg=10.0, home_lon_deg=20.0), UniformWind())
+    home = command(away, mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_HOME_POSITION)[1][0]
+    assert global_to_local(home.latitude * 1e-7, home.longitude * 1e-7, 10.0, 20.0) == pytest.approx((50.0, 100.0), abs=0.02)
     assert command(ap, mav.MAV_CMD_REQUEST_MESSAGE, 12345)[0] == mav.MAV_RESULT_UNSUPPORTED
     assert command(ap, mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1)[1][0].get_type() == "AUTOPILOT_VERSION"
 
