@@ -30,6 +30,7 @@ from zenswarm.core.config import convert_toml_text, load_toml
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import convex_polygon, inside_convex
+from zenswarm.core.scenario_uav import EvaderSpec, PursuitSpec, UavSpec, check_uav_tables
 
 __all__ = ["Scenario", "Domain", "Agents", "DensitySpec", "GaussianSpec", "Control", "load_scenario",
            "convert_toml_text", "LAWS"]
@@ -106,6 +107,10 @@ class Scenario(msgspec.Struct, **_STRUCT):
     agents: Agents = msgspec.field(default_factory=Agents)
     density: DensitySpec = msgspec.field(default_factory=DensitySpec)
     control: Control = msgspec.field(default_factory=Control)
+    wind: dict = msgspec.field(default_factory=lambda: {"kind": "uniform", "velocity": [0.0, 0.0]})  # mavlink
+    uav: UavSpec = msgspec.field(default_factory=UavSpec)  # mavlink
+    pursuit: PursuitSpec = msgspec.field(default_factory=PursuitSpec)  # mavlink
+    evader: EvaderSpec = msgspec.field(default_factory=EvaderSpec)  # mavlink
 
     def __post_init__(self):
         poly = convex_polygon(self.domain.polygon, "domain.polygon")
@@ -135,6 +140,7 @@ class Scenario(msgspec.Struct, **_STRUCT):
             raise ZenswarmError(f"control.vmax must be > 0, got {c.vmax}")
         if not 0 < c.tol < 1:
             raise ZenswarmError(f"control.tol must be in (0, 1), got {c.tol}")
+        check_uav_tables(self.wind, self.uav, self.pursuit, self.evader)
 
     def domain_polygon(self) -> np.ndarray:
         """The domain as a counter-clockwise (m, 2) array."""

@@ -48,6 +48,14 @@ class Ports:
                                 f"{self.listen_base}+i overlap; choose bases at least {count} apart")
 
 
+def ports_of(scenario) -> Ports:
+    """The ports of a scenario's [uav] table (port_offset, listen_base)."""
+    ports = Ports.with_offset(scenario.uav.port_offset)
+    if scenario.uav.listen_base is not None:
+        ports = Ports(ports.send_base, scenario.uav.listen_base)
+    return ports
+
+
 class _Link:
     """One vehicle's socket, parser and counters."""
 

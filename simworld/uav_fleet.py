@@ -17,7 +17,7 @@ import threading
 
 from zenswarm.core.wind import wind_from_dict
 from zenswarm.simworld.autopilot import AutopilotConfig
-from zenswarm.simworld.endpoint import Fleet, Ports
+from zenswarm.simworld.endpoint import Fleet, Ports, ports_of
 from zenswarm.simworld.vehicle import VehicleParams
 
 
@@ -29,6 +29,28 @@ def build_fleet(count: int, wind, ports: Ports, flavour: str = "px4", starts=Non
     return Fleet(configs, wind, ports, tick_hz=tick_hz)
 
 
+class ChaseClockWind:
+    """The scenario's wind on the chase clock: w(x, t - start_s) (see core/scenario_uav.py)."""
+
+    def __init__(self, wind, start_s: float):
+        self.wind, self.start_s = wind, start_s
+
+    def velocity(self, x, t: float):
+        return self.wind.velocity(x, t - self.start_s)
+
+
+def fleet_from_scenario(scenario, tick_hz: float = 50.0) -> Fleet:
+    """All pursuers of a scenario as simulated vehicles (ids 0..n-1 at their initial positions)."""
+    u = scenario.uav
+    params = VehicleParams(airspeed_max_m_s=u.airspeed_max_m_s, climb_max_m_s=u.climb_max_m_s,
+                           accel_max_m_s2=u.accel_max_m_s2, tau_s=u.tau_s)
+    wind = ChaseClockWind(wind_from_dict(scenario.wind), scenario.pursuit.start_s)
+    return build_fleet(len(scenario.initial_positions()), wind, ports_of(scenario), u.flavour,
+                       starts=scenario.initial_positions().tolist(), params=params, tick_hz=tick_hz,
+                       home_lat_deg=u.origin_lat_deg, home_lon_deg=u.origin_lon_deg, home_alt_m=u.origin_alt_m,
+                       takeoff_alt_m=u.takeoff_alt_m, failsafe=u.failsafe)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m zenswarm.simworld.uav_fleet")
     ap.add_argument("--count", type=int, default=1)
@@ -38,17 +60,25 @@ def main(argv=None) -> int:
     ap.add_argument("--flavour", choices=["px4", "ardupilot"], default="px4")
     ap.add_argument("--wind", default='{"kind": "uniform", "velocity": [0, 0]}', help="wind model as JSON")
     ap.add_argument("--duration", type=float, default=None)
+    ap.add_argument("--scenario", default=None, help="take count, positions, wind, ports from a scenario file")
     args = ap.parse_args(argv)
-    ports = Ports.with_offset(args.port_offset)
-    if args.send_base is not None or args.listen_base is not None:
-        ports = Ports(args.send_base or ports.send_base, args.listen_base or ports.listen_base)
-    fleet = build_fleet(args.count, wind_from_dict(json.loads(args.wind)), ports, args.flavour)
+    if args.scenario:
+        from zenswarm.core.scenario import load_scenario
+
+        fleet = fleet_from_scenario(load_scenario(args.scenario))
+        args.count = len(fleet.links)
+        ports = None
+    else:
+        ports = Ports.with_offset(args.port_offset)
+        if args.send_base is not None or args.listen_base is not None:
+            ports = Ports(args.send_base or ports.send_base, args.listen_base or ports.listen_base)
+        fleet = build_fleet(args.count, wind_from_dict(json.loads(args.wind)), ports, args.flavour)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     if args.duration is not None:
         threading.Timer(args.duration, stop.set).start()
-    print(json.dumps({"ready": True, "count": args.count, "listen_base": ports.listen_base}), flush=True)
+    print(json.dumps({"ready": True, "count": args.count}), flush=True)
     try:
         fleet.run(stop)
     finally:

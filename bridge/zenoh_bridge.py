@@ -1,0 +1,98 @@
+"""The bridge process: MAVLink links (bridge/runner.py) on one side, the wire language on the other.
+
+    zenswarm bridge scenarios/pursuit_wind.toml --listen tcp/127.0.0.1:7447 --mode router
+
+Publishes each vehicle's telemetry as ``VehicleState`` on ``uav/<id>/state``, takes agents'
+``VehicleSetpoint`` from ``uav/<id>/setpoint``, and holds a liveliness token
+``alive/uav/<id>`` while the vehicle's heartbeat is heard (dropped after 3 s of silence,
+declared again on recovery). On SIGINT/SIGTERM it prints one JSON summary line: per-vehicle
+MAVLink counters and setpoint-to-motion latency percentiles.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import signal
+import threading
+import time
+
+import numpy as np
+
+from zenswarm.bridge.link import LinkSettings
+from zenswarm.bridge.runner import BridgeRunner
+from zenswarm.core import uav_wire as wire
+from zenswarm.core.uav_session import open_session
+from zenswarm.simworld.endpoint import ports_of
+
+log = logging.getLogger(__name__)
+
+
+def percentiles(values, qs=(50, 90, 99)) -> dict:
+    if not len(values):
+        return {f"p{q}": None for q in qs} | {"n": 0}
+    arr = np.asarray(values) * 1000.0
+    return {f"p{q}_ms": round(float(np.percentile(arr, q)), 1) for q in qs} | {"n": int(len(arr))}
+
+
+def main(scenario, swarm: str = "default", mode: str = "client", connect=(), listen=(),
+         stop: threading.Event | None = None) -> dict:
+    n = len(scenario.initial_positions())
+    u = scenario.uav
+    ports = ports_of(scenario)
+    settings = LinkSettings(takeoff_alt_m=u.takeoff_alt_m, stream_hz=u.stream_hz, telemetry_hz=u.telemetry_hz,
+                            origin_lat_deg=u.origin_lat_deg, origin_lon_deg=u.origin_lon_deg)
+    stop = stop or threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    with open_session(mode, connect, listen) as session:
+        pubs = [session.declare_publisher(wire.keys.vehicle_state(swarm, i)) for i in range(n)]
+        tokens: dict[int, object] = {}
+        published = [0] * n
+
+        def on_state(i, link, now):
+            t = link.telemetry
+            if np.isnan(t.position_m).any() or link.home_world is None:
+                return
+            msg = wire.VehicleState(id=i, sim_time_s=t.vehicle_time_s, position_m=tuple(map(float, t.position_m)),
+                                    velocity_m_s=tuple(map(float, t.velocity_m_s)), armed=t.armed,
+                                    mode=t.custom_mode, ready=link.ready, stamp_s=time.time())
+            pubs[i].put(wire.encode(msg))
+            published[i] += 1
+
+        def on_alive(i, alive):
+            if alive and i not in tokens:
+                tokens[i] = session.liveliness().declare_token(wire.keys.vehicle_alive(swarm, i))
+            elif not alive and i in tokens:
+                tokens.pop(i).undeclare()
+
+        runner = BridgeRunner(n, u.flavour, ports.send_base, ports.listen_base, settings, on_state, on_alive)
+        rejected = [0]
+
+        def on_setpoint(sample):
+            msg = wire.decode(wire.VehicleSetpoint, sample.payload.to_bytes())
+            if msg is None or not 0 <= msg.id < n:
+                rejected[0] += 1
+                return
+            runner.set_velocity(msg.id, msg.velocity_m_s, msg.stamp_s)
+
+        sub = session.declare_subscriber(wire.keys.vehicle_setpoint(swarm, "*"), on_setpoint)
+        print(json.dumps({"ready": True, "vehicles": n, "send_base": ports.send_base}), flush=True)
+        try:
+            runner.run(stop)
+        finally:
+            sub.undeclare()
+            stats = runner.stats()
+            all_lat = [x for lat in runner.latencies_s for x in lat]
+            summary = {
+                "vehicles": [s | {"states_published": published[i],
+                                  "latency": percentiles(runner.latencies_s[i])} for i, s in enumerate(stats)],
+                "latency_setpoint_to_motion": percentiles(all_lat),
+                "rejected_setpoints": rejected[0],
+                "decode_errors": dict(wire.DECODE_ERRORS),
+            }
+            runner.close()
+            for token in tokens.values():
+                token.undeclare()
+    print(json.dumps(summary), flush=True)
+    return summary

@@ -1,0 +1,84 @@
+"""The UAV pursuit tables of the scenario schema: [wind], [uav], [pursuit], [evader].
+
+Imported by core/scenario.py (one field per table on ``Scenario``). Pursuers are the scenario's
+[agents] (their ``positions`` are the initial positions, the world frame x east, y north).
+
+Times: ``pursuit.start_s`` is the simulation time (the simulated vehicles' boot clock) at which the
+chase begins; the vehicles take off before it. Every time-dependent quantity of the chase, the
+wind w(t) included, is evaluated at t - start_s, so the report's w(t) = [-0.2 - 0.2 cos t, 0.3]
+has its t = 0 at the start of the chase, as in section 3.4.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import msgspec
+
+from zenswarm.core.errors import ZenswarmError
+
+_STRUCT = dict(forbid_unknown_fields=True, frozen=True)
+
+
+class UavSpec(msgspec.Struct, **_STRUCT):
+    """[uav] simulated airframes and their MAVLink links."""
+    flavour: Literal["px4", "ardupilot"] = "px4"
+    airspeed_max_m_s: float = 1.0
+    accel_max_m_s2: float = 3.0
+    tau_s: float = 0.3
+    climb_max_m_s: float = 1.0
+    takeoff_alt_m: float = 2.5
+    failsafe: Literal["hold", "land"] = "hold"
+    port_offset: int = 0  # vehicle i: sends to 14540 + offset + i, listens on 14580 + offset + i
+    listen_base: int | None = None  # override (needed beyond 40 vehicles)
+    origin_lat_deg: float = 47.397742
+    origin_lon_deg: float = 8.545594
+    origin_alt_m: float = 488.0
+    stream_hz: float = 10.0  # bridge -> vehicle setpoint rate
+    telemetry_hz: float = 20.0  # vehicle -> bridge LOCAL_POSITION_NED rate
+
+
+class PursuitSpec(msgspec.Struct, **_STRUCT):
+    """[pursuit] the Zermelo relay pursuit (report section 3.4)."""
+    airspeed_m_s: float = 1.0  # u-bar of eq. 116, the pursuers' commanded airspeed
+    capture_radius_m: float = 0.25
+    start_s: float = 12.0
+    max_duration_s: float = 30.0
+    round_hz: float = 10.0  # claim exchange and law update rate
+    claim_timeout_s: float = 0.5
+    abs_margin_s: float = 0.05
+    rel_margin: float = 0.02
+    single_pursuer: int | None = None  # baseline: only this pursuer chases
+    inactive: Literal["hold"] = "hold"
+
+
+class EvaderSpec(msgspec.Struct, **_STRUCT):
+    """[evader] the target."""
+    strategy: Literal["straight", "relay-suboptimal", "spdg"] = "straight"
+    start: list[float] = msgspec.field(default_factory=lambda: [4.0, 4.0])
+    velocity: list[float] = msgspec.field(default_factory=lambda: [-0.4, -0.5])  # straight line
+    speed_m_s: float = 0.64  # reacting strategies (|[-0.4, -0.5]|)
+    rate_hz: float = 20.0
+
+
+def check_uav_tables(wind: dict[str, Any], uav: UavSpec, pursuit: PursuitSpec, evader: EvaderSpec) -> None:
+    from zenswarm.core.wind import wind_from_dict
+
+    try:
+        wind_from_dict(wind)
+    except ZenswarmError as exc:
+        raise ZenswarmError(f"[wind] {exc}") from None
+    for name in ("airspeed_max_m_s", "accel_max_m_s2", "tau_s", "climb_max_m_s", "takeoff_alt_m", "stream_hz",
+                 "telemetry_hz"):
+        if not getattr(uav, name) > 0:
+            raise ZenswarmError(f"uav.{name} must be > 0, got {getattr(uav, name)}")
+    if uav.stream_hz < 10:
+        raise ZenswarmError(f"uav.stream_hz must be >= 10 (offboard needs > 2 Hz with margin), got {uav.stream_hz}")
+    for name in ("airspeed_m_s", "capture_radius_m", "max_duration_s", "round_hz", "claim_timeout_s"):
+        if not getattr(pursuit, name) > 0:
+            raise ZenswarmError(f"pursuit.{name} must be > 0, got {getattr(pursuit, name)}")
+    if pursuit.airspeed_m_s > uav.airspeed_max_m_s:
+        raise ZenswarmError(f"pursuit.airspeed_m_s = {pursuit.airspeed_m_s} exceeds uav.airspeed_max_m_s = "
+                            f"{uav.airspeed_max_m_s}")
+    if len(evader.start) != 2 or len(evader.velocity) != 2:
+        raise ZenswarmError("evader.start and evader.velocity must be [x, y]")
