@@ -42,7 +42,7 @@ class PursuitSpec(msgspec.Struct, **_STRUCT):
     """[pursuit] the Zermelo relay pursuit (report section 3.4)."""
     airspeed_m_s: float = 1.0  # u-bar of eq. 116, the pursuers' commanded airspeed
     capture_radius_m: float = 0.25
-    start_s: float = 12.0
+    start_s: float = 20.0
     max_duration_s: float = 30.0
     round_hz: float = 10.0  # claim exchange and law update rate
     claim_timeout_s: float = 0.5

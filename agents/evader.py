@@ -1,0 +1,185 @@
+"""The evader agent (``zenswarm agent --role evader``): the target, and the referee of the chase.
+
+The target is a ground vehicle unaffected by the wind (report section 3.4, eq. 117), published as
+``TargetState`` at ``evader.rate_hz`` like a motion-capture fix. Strategies:
+
+- ``straight``: X_T(tau) = start + v_T tau from the chase start (tau = t - pursuit.start_s), the
+  report's case (v_T = [-0.4, -0.5]);
+- ``relay-suboptimal`` / ``spdg``: the games library's reacting strategies (need
+  ``zenswarm.games.relay_evasion`` / ``zenswarm.games.spdg``; refused with a clear error otherwise).
+
+As referee it watches every VehicleState and PursuerClaim: capture is the first moment a pursuer is
+within ``capture_radius_m`` of the target in the plane; it records the active sequence and its
+switch times from the claims, then prints one JSON summary and exits (also on max_duration_s).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import signal
+import threading
+import time
+
+import numpy as np
+
+from zenswarm.core import uav_wire as wire
+from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.uav_session import open_session
+
+log = logging.getLogger(__name__)
+
+
+def straight_line(start, velocity, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """Target position and velocity at chase time tau (held at ``start`` before tau = 0)."""
+    v = np.asarray(velocity, dtype=float)
+    return np.asarray(start, dtype=float) + v * max(tau, 0.0), (v if tau >= 0 else np.zeros(2))
+
+
+def strategy_function(spec):
+    if spec.strategy == "straight":
+        return None
+    module = {"relay-suboptimal": "zenswarm.games.relay_evasion", "spdg": "zenswarm.games.spdg"}[spec.strategy]
+    try:
+        __import__(module)
+    except ModuleNotFoundError:
+        raise ZenswarmError(f"evader.strategy = {spec.strategy!r} needs {module}, which is not in this build; "
+                            f"use 'straight'") from None
+    raise ZenswarmError(f"evader.strategy = {spec.strategy!r} is not wired to the agent yet; use 'straight'")
+
+
+class Referee:
+    """Pure bookkeeping of the chase: active sequence, overlaps, capture."""
+
+    def __init__(self, capture_radius: float):
+        self.radius = capture_radius
+        self.active: dict[int, bool] = {}
+        self.sequence: list[tuple[float, tuple[int, ...]]] = []  # (tau, active set) whenever it changes
+        self.capture: tuple[float, int] | None = None
+        self.positions: dict[int, np.ndarray] = {}
+
+    def on_claim(self, pursuer: int, active: bool, tau: float) -> None:
+        self.active[pursuer] = active
+        now = tuple(sorted(i for i, a in self.active.items() if a))
+        if not self.sequence or self.sequence[-1][1] != now:
+            self.sequence.append((round(tau, 3), now))
+
+    def on_position(self, pursuer: int, xy, target_xy, tau: float) -> bool:
+        self.positions[pursuer] = np.asarray(xy)
+        if self.capture is None and tau >= 0 and float(np.hypot(*(np.asarray(xy) - target_xy))) <= self.radius:
+            self.capture = (tau, pursuer)
+            return True
+        return False
+
+    def summary(self, end_tau: float | None = None, min_hold_s: float = 0.15) -> dict:
+        """Active sequence: holders that kept the role alone for at least ``min_hold_s`` (a
+        claimant that yields within a round is counted in ``transient_holders``, not as a switch)."""
+        chase = [(t, s) for t, s in self.sequence if t >= 0]
+        before = [s for t, s in self.sequence if t < 0]
+        if before and (not chase or chase[0][0] > 0):
+            chase.insert(0, (0.0, before[-1]))
+        end = end_tau if end_tau is not None else (chase[-1][0] if chase else 0.0)
+        spans = [(t0, s, (chase[k + 1][0] if k + 1 < len(chase) else end) - t0) for k, (t0, s) in enumerate(chase)]
+        holders = [(t, s[0]) for t, s, d in spans if len(s) == 1 and d >= min_hold_s]
+        transient = sum(1 for t, s, d in spans if len(s) == 1 and d < min_hold_s)
+        switches = [(t, b) for (_, a), (t, b) in zip(holders, holders[1:]) if a != b]
+        holders = [h for k, h in enumerate(holders) if k == 0 or h[1] != holders[k - 1][1]]
+        durations = [d for t, s, d in spans if len(s) > 1]
+        return {
+            "captured": self.capture is not None,
+            "capture_time_s": None if self.capture is None else round(self.capture[0], 3),
+            "captured_by": None if self.capture is None else self.capture[1],
+            "active_sequence": [h for _, h in [(0, holders[0][1])] + switches] if holders else [],
+            "switch_times_s": [round(t, 3) for t, _ in switches],
+            "max_overlap_s": round(max(durations), 3) if durations else 0.0,
+            "transient_holders": transient,
+        }
+
+
+def main(scenario, swarm: str = "default", mode: str = "client", connect=(), listen=(),
+         stop: threading.Event | None = None) -> dict:
+    e, p = scenario.evader, scenario.pursuit
+    strategy_function(e)
+    n = len(scenario.initial_positions())
+    stop = stop or threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    lock = threading.Lock()
+    clock = {"t": None, "at": None}
+    referee = Referee(p.capture_radius_m)
+    ready: set[int] = set()
+    target_now = {"xy": np.asarray(e.start, dtype=float)}
+
+    def sim_time():
+        return None if clock["t"] is None else clock["t"] + (time.monotonic() - clock["at"])
+
+    def on_state(sample):
+        msg = wire.decode(wire.VehicleState, sample.payload.to_bytes())
+        if msg is None:
+            return
+        with lock:
+            if clock["t"] is None or msg.sim_time_s > clock["t"]:
+                clock["t"], clock["at"] = msg.sim_time_s, time.monotonic()
+            if msg.ready:
+                ready.add(msg.id)
+            t = sim_time()
+            tau = t - p.start_s
+            referee.on_position(msg.id, msg.position_m[:2], target_now["xy"], tau)
+
+    def on_claim(sample):
+        msg = wire.decode(wire.PursuerClaim, sample.payload.to_bytes())
+        if msg is not None:
+            with lock:
+                referee.on_claim(msg.id, msg.active, msg.sim_time_s - p.start_s)
+
+    with open_session(mode, connect, listen) as session:
+        subs = [session.declare_subscriber(wire.keys.vehicle_state(swarm, "*"), on_state),
+                session.declare_subscriber(wire.keys.pursuer_claim(swarm, "*"), on_claim)]
+        pub = session.declare_publisher(wire.keys.target_state(swarm))
+        events = session.declare_publisher(wire.keys.pursuit_event(swarm))
+        ready_at_start = None
+        end_reason = "stopped"
+        period = 1.0 / e.rate_hz
+        next_tick = time.monotonic()
+        linger_until = None
+        while not stop.is_set():
+            stop.wait(max(0.0, next_tick - time.monotonic()))
+            next_tick += period
+            with lock:
+                t = sim_time()
+                if t is None:
+                    continue
+                tau = t - p.start_s
+                xy, v = straight_line(e.start, e.velocity, tau)
+                if referee.capture is not None:
+                    xy = target_now["xy"]
+                    v = np.zeros(2)
+                target_now["xy"] = xy
+                captured = referee.capture is not None
+                if ready_at_start is None and tau >= 0:
+                    ready_at_start = len(ready)
+                    events.put(wire.encode(wire.PursuitEvent(kind="start", sim_time_s=t, stamp_s=time.time())))
+            pub.put(wire.encode(wire.TargetState(sim_time_s=t, position_m=tuple(map(float, xy)),
+                                                 velocity_m_s=tuple(map(float, v)), moving=tau >= 0 and not captured,
+                                                 captured=captured, stamp_s=time.time())))
+            if linger_until is None and (captured or tau > p.max_duration_s):
+                end_reason = "capture" if captured else "timeout"
+                events.put(wire.encode(wire.PursuitEvent(
+                    kind=end_reason, sim_time_s=t, pursuer=referee.capture[1] if captured else None,
+                    stamp_s=time.time())))
+                linger_until = time.monotonic() + 0.5  # let the pursuers hear "captured"
+            if linger_until is not None and time.monotonic() >= linger_until:
+                break
+        for s in subs:
+            s.undeclare()
+    with lock:
+        summary = referee.summary(referee.capture[0] if referee.capture else None) | {
+            "end": end_reason,
+            "vehicles_ready_at_start": ready_at_start,
+            "pursuers": n,
+            "single_pursuer": p.single_pursuer,
+            "target_final_m": [round(float(x), 3) for x in target_now["xy"]],
+        }
+    print(json.dumps(summary), flush=True)
+    return summary

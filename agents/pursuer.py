@@ -1,0 +1,152 @@
+"""The pursuer agent (``zenswarm agent --role pursuer``): one UAV's Zermelo law and relay claim.
+
+A thin shell (style pattern 4) around two pure functions: ``games.zermelo`` (the law, eq. 118-120)
+and ``agents.relay.decide`` (the distributed assignment). Every round (``pursuit.round_hz``):
+
+1. time t from the own vehicle's clock (VehicleState.sim_time_s, extrapolated since receipt);
+   chase time tau = t - pursuit.start_s, the wind's clock;
+2. own Zermelo time T_i to the target's current position (stationary-target law, eq. 118);
+3. relay round on the claims heard (a peer whose liveliness token goes is dropped at once, a
+   silent one after claim_timeout_s); publish the own claim. A pursuer that just joined only
+   listens (claims inactive) for one claim timeout first, so a start does not begin with every
+   pursuer claiming the role;
+4. setpoint: active and tau >= 0: ground velocity = u_ZN (eq. 119-120) + w(tau), the autopilot
+   subtracting the true wind again; otherwise hold (zero ground velocity). Altitude is held at the
+   takeoff altitude by a P term on z.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import signal
+import threading
+import time
+
+import numpy as np
+
+from zenswarm.agents.relay import Claim, RelaySettings, decide
+from zenswarm.core import uav_wire as wire
+from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.uav_session import open_session
+from zenswarm.core.wind import wind_from_dict
+
+log = logging.getLogger(__name__)
+ALT_GAIN = 1.0
+
+
+def pursuit_setpoint(own_xyz, target_xy, wind, tau: float, airspeed: float, alt_m: float, active: bool):
+    """World-frame ground-velocity setpoint (3,) of one round (pure)."""
+    from zenswarm.games.zermelo import pursuit_command
+
+    v = np.zeros(3)
+    v[2] = ALT_GAIN * (alt_m - own_xyz[2])
+    if active and tau >= 0:
+        u = pursuit_command(np.asarray(own_xyz[:2]), np.asarray(target_xy), wind, tau, airspeed)
+        v[:2] = u + wind.velocity(np.asarray(own_xyz[:2]), tau)
+    return v
+
+
+def zermelo_time(own_xy, target_xy, wind, tau: float, airspeed: float) -> float:
+    from zenswarm.games.zermelo import time_to_reach
+
+    try:
+        return float(time_to_reach(np.asarray(own_xy), np.asarray(target_xy), wind, max(tau, 0.0), airspeed))
+    except ZenswarmError:
+        return math.inf
+
+
+def main(scenario, pursuer_id: int, swarm: str = "default", mode: str = "client", connect=(), listen=(),
+         stop: threading.Event | None = None) -> None:
+    n = len(scenario.initial_positions())
+    if not 0 <= pursuer_id < n:
+        raise ZenswarmError(f"--id {pursuer_id}: the scenario has pursuers 0..{n - 1}")
+    p = scenario.pursuit
+    wind = wind_from_dict(scenario.wind)
+    settings = RelaySettings(p.claim_timeout_s, p.abs_margin_s, p.rel_margin)
+    stop = stop or threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    lock = threading.Lock()
+    own: dict = {}
+    target: dict = {}
+    claims: dict[int, Claim] = {}
+
+    def on_state(sample):
+        msg = wire.decode(wire.VehicleState, sample.payload.to_bytes())
+        if msg is not None and msg.id == pursuer_id:
+            with lock:
+                own["msg"], own["at"] = msg, time.monotonic()
+
+    def on_target(sample):
+        msg = wire.decode(wire.TargetState, sample.payload.to_bytes())
+        if msg is not None:
+            with lock:
+                target["msg"] = msg
+
+    def on_claim(sample):
+        msg = wire.decode(wire.PursuerClaim, sample.payload.to_bytes())
+        if msg is not None and msg.id != pursuer_id:
+            t = math.inf if msg.time_to_target_s is None else msg.time_to_target_s
+            with lock:
+                claims[msg.id] = Claim(msg.id, t, msg.active, msg.sim_time_s)
+
+    def on_alive(sample):
+        import zenoh
+
+        if sample.kind == zenoh.SampleKind.DELETE:
+            try:
+                gone = int(str(sample.key_expr).rsplit("/", 1)[1])
+            except ValueError:
+                return
+            with lock:
+                claims.pop(gone, None)
+
+    with open_session(mode, connect, listen) as session:
+        token = session.liveliness().declare_token(wire.keys.pursuer_alive(swarm, pursuer_id))
+        subs = [session.declare_subscriber(wire.keys.vehicle_state(swarm, pursuer_id), on_state),
+                session.declare_subscriber(wire.keys.target_state(swarm), on_target),
+                session.declare_subscriber(wire.keys.pursuer_claim(swarm, "*"), on_claim),
+                session.liveliness().declare_subscriber(wire.keys.pursuer_alive(swarm, "*"), on_alive)]
+        setpoint_pub = session.declare_publisher(wire.keys.vehicle_setpoint(swarm, pursuer_id))
+        claim_pub = session.declare_publisher(wire.keys.pursuer_claim(swarm, pursuer_id))
+        own_claim: Claim | None = None
+        listen_until = None  # listen one claim timeout before claiming: no start-up storm of claims
+        period = 1.0 / p.round_hz
+        next_round = time.monotonic()
+        while not stop.is_set():
+            stop.wait(max(0.0, next_round - time.monotonic()))
+            next_round += period
+            with lock:
+                state, at = own.get("msg"), own.get("at")
+                tgt = target.get("msg")
+                heard = dict(claims)
+            if state is None:
+                continue
+            t = state.sim_time_s + (time.monotonic() - at)
+            tau = t - p.start_s
+            pos = np.array(state.position_m)
+            active = False
+            if tgt is not None and not tgt.captured:
+                xt = np.array(tgt.position_m) + np.array(tgt.velocity_m_s) * max(0.0, time.time() - tgt.stamp_s)
+                T = zermelo_time(pos[:2], xt, wind, tau, p.airspeed_m_s)
+                if listen_until is None:
+                    listen_until = t + p.claim_timeout_s
+                if p.single_pursuer is not None:
+                    active = pursuer_id == p.single_pursuer
+                elif t >= listen_until:
+                    active = decide(pursuer_id, T, own_claim, heard, t, settings).active
+                own_claim = Claim(pursuer_id, T, active, t)
+                claim_pub.put(wire.encode(wire.PursuerClaim(
+                    id=pursuer_id, sim_time_s=t, time_to_target_s=T if math.isfinite(T) else None,
+                    active=active, stamp_s=time.time())))
+                v = pursuit_setpoint(pos, xt, wind, tau, p.airspeed_m_s, scenario.uav.takeoff_alt_m,
+                                     active and state.ready)
+            else:
+                v = pursuit_setpoint(pos, pos[:2], wind, tau, p.airspeed_m_s, scenario.uav.takeoff_alt_m, False)
+            if state.armed:  # also while the bridge re-enters offboard after a failsafe
+                setpoint_pub.put(wire.encode(wire.VehicleSetpoint(id=pursuer_id, velocity_m_s=tuple(map(float, v)),
+                                                                  stamp_s=time.time())))
+        for s in subs:
+            s.undeclare()
+        token.undeclare()

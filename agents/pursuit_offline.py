@@ -1,0 +1,59 @@
+"""Offline relay pursuit (report section 3.4) with the same law and assignment as the live agents,
+but ideal kinematics (no actuator lag, no network): the reference the live run is compared with.
+
+Pursuer i moves as X_P' = u_ZN + w(t) (eq. 115, 119-120) while active and stays put otherwise;
+the active pursuer is the argmin of the Zermelo time (eq. 118), i.e. the owner of the ZVD cell
+holding the target, switched with the same hysteresis as agents/relay.py (``margin`` 0 gives the
+report's exact rule). Capture: the target within ``capture_radius`` of the active pursuer.
+"""
+
+from __future__ import annotations
+
+
+import numpy as np
+
+from zenswarm.agents.relay import RelaySettings
+
+
+def relay_pursuit(pursuers, target0, target_velocity, wind, airspeed: float = 1.0, capture_radius: float = 0.25,
+                  dt: float = 0.01, t_max: float = 30.0, single: int | None = None,
+                  settings: RelaySettings = RelaySettings()) -> dict:
+    from zenswarm.games.zermelo import pursuit_command, time_to_reach
+
+    P = np.array(pursuers, dtype=float)
+    X = np.array(target0, dtype=float)
+    vt = np.asarray(target_velocity, dtype=float)
+    t, active, sequence, switches = 0.0, None, [], []
+    while t <= t_max:
+        if single is None:
+            times = np.array([time_to_reach(p, X, wind, t, airspeed) for p in P])
+            best = int(np.argmin(times))
+            if active is None or (best != active and times[best] < times[active] - settings.margin(times[active])):
+                if active is not None:
+                    switches.append(round(t, 3))
+                active = best
+                sequence.append(active)
+        elif active is None:
+            active = single
+            sequence.append(active)
+        if float(np.hypot(*(P[active] - X))) <= capture_radius:
+            return {"captured": True, "capture_time_s": round(t, 3), "captured_by": active,
+                    "active_sequence": sequence, "switch_times_s": switches}
+        u = pursuit_command(P[active], X, wind, t, airspeed)
+        P[active] = P[active] + (u + wind.velocity(P[active], t)) * dt
+        X = X + vt * dt
+        t += dt
+    return {"captured": False, "capture_time_s": None, "captured_by": None, "active_sequence": sequence,
+            "switch_times_s": switches}
+
+
+def offline_for_scenario(scenario, single: int | None = None) -> dict:
+    from zenswarm.core.wind import wind_from_dict
+
+    p, e = scenario.pursuit, scenario.evader
+    settings = RelaySettings(p.claim_timeout_s, p.abs_margin_s, p.rel_margin)
+    return relay_pursuit(scenario.initial_positions(), e.start, e.velocity, wind_from_dict(scenario.wind),
+                         p.airspeed_m_s, p.capture_radius_m, single=single, t_max=p.max_duration_s,
+                         settings=settings)
+
+

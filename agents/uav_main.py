@@ -1,0 +1,66 @@
+"""Entry point of the UAV agent roles: ``python -m zenswarm.agents.uav_main --role pursuer --id 3 SCENARIO``.
+
+``zenswarm agent --role pursuer|evader`` calls ``run_role`` (the same options); this module also
+runs on its own so the roles can be started before the shared ``zenswarm agent`` command exists.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.uav_session import DEFAULT_ENDPOINT
+
+ROLES = ("pursuer", "evader")
+
+
+def run_role(role: str, scenario_path, pursuer_id: int | None = None, swarm: str = "default", mode: str = "client",
+             connect=(), listen=(), single_pursuer: int | None = None):
+    from zenswarm.core.scenario import load_scenario
+
+    scenario = load_scenario(scenario_path)
+    if single_pursuer is not None:
+        import msgspec
+
+        scenario = msgspec.structs.replace(scenario, pursuit=msgspec.structs.replace(
+            scenario.pursuit, single_pursuer=single_pursuer))
+    if mode == "client" and not connect:
+        connect = (DEFAULT_ENDPOINT,)
+    if role == "pursuer":
+        if pursuer_id is None:
+            raise ZenswarmError("--role pursuer needs --id")
+        from zenswarm.agents.pursuer import main
+
+        return main(scenario, pursuer_id, swarm, mode, connect, listen)
+    if role == "evader":
+        from zenswarm.agents.evader import main
+
+        return main(scenario, swarm, mode, connect, listen)
+    raise ZenswarmError(f"unknown role {role!r} (expected one of: {', '.join(ROLES)})")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m zenswarm.agents.uav_main")
+    ap.add_argument("scenario")
+    ap.add_argument("--role", required=True, choices=ROLES)
+    ap.add_argument("--id", type=int, default=None)
+    ap.add_argument("--swarm", default="default")
+    ap.add_argument("--mode", default="client", choices=["client", "peer", "router"])
+    ap.add_argument("--connect", action="append", default=[])
+    ap.add_argument("--listen", action="append", default=[])
+    ap.add_argument("--single-pursuer", type=int, default=None)
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s: %(message)s")
+    try:
+        run_role(args.role, args.scenario, args.id, args.swarm, args.mode, args.connect, args.listen,
+                 args.single_pursuer)
+    except ZenswarmError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

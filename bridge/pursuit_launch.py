@@ -1,0 +1,133 @@
+"""Start, supervise and stop a whole UAV pursuit scenario; print one summary.
+
+    python -m zenswarm.bridge.pursuit_launch scenarios/pursuit_wind.toml [--single-pursuer 11] [--json]
+
+Processes (all on loopback): the simulated vehicles (simworld/uav_fleet.py), the bridge (router
+of the Zenoh session, listening on ``tcp/127.0.0.1:<zenoh-port>``), one pursuer agent per UAV and
+the evader (also the referee), all clients. The run ends when the evader reports capture or
+timeout; the others are then stopped with SIGTERM and their summaries merged. ``zenswarm launch``
+uses ``launch_pursuit`` for scenarios with a [pursuit] table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from zenswarm.core.errors import ZenswarmError
+
+PY = [sys.executable, "-m"]
+
+
+def _start(args, name, procs, log_dir):
+    err = open(Path(log_dir) / f"{name}.log", "w") if log_dir else subprocess.DEVNULL
+    proc = subprocess.Popen(PY + args, stdout=subprocess.PIPE, stderr=err, text=True)
+    procs.append((name, proc))
+    return proc
+
+
+def _wait_ready(proc, name, timeout=30.0):
+    line = proc.stdout.readline()
+    if not line.startswith("{"):
+        raise ZenswarmError(f"{name} did not start (exit code {proc.poll()}): {line.strip()!r}")
+    return json.loads(line)
+
+
+def _stop(proc, timeout=10.0) -> dict | None:
+    if proc.poll() is None:
+        proc.terminate()
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+    lines = [l for l in (out or "").strip().splitlines() if l.startswith("{")]
+    return json.loads(lines[-1]) if lines else None
+
+
+def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port: int = 7447, swarm: str = "default",
+                   log_dir=None, kill: dict[int, float] | None = None) -> dict:
+    """Run the scenario; ``kill`` = {pursuer id: chase time} SIGKILLs pursuer agents mid-chase (tests)."""
+    from zenswarm.agents.pursuit_offline import offline_for_scenario
+    from zenswarm.core.scenario import load_scenario
+
+    scenario = load_scenario(scenario_path)
+    n = len(scenario.initial_positions())
+    endpoint = f"tcp/127.0.0.1:{zenoh_port}"
+    common = ["--swarm", swarm, "--connect", endpoint]
+    single = ["--single-pursuer", str(single_pursuer)] if single_pursuer is not None else []
+    procs: list = []
+    started = time.monotonic()
+    load_before = os.getloadavg()
+    try:
+        fleet = _start(["zenswarm.simworld.uav_fleet", "--scenario", str(scenario_path)], "fleet", procs, log_dir)
+        _wait_ready(fleet, "fleet")
+        bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), "--swarm", swarm, "--mode", "router",
+                         "--listen", endpoint], "bridge", procs, log_dir)
+        _wait_ready(bridge, "bridge")
+        pursuers = [_start(["zenswarm.agents.uav_main", str(scenario_path), "--role", "pursuer", "--id", str(i),
+                            *common, *single], f"pursuer{i}", procs, log_dir) for i in range(n)]
+        evader = _start(["zenswarm.agents.uav_main", str(scenario_path), "--role", "evader", *common, *single],
+                        "evader", procs, log_dir)
+        deadline = time.monotonic() + scenario.pursuit.start_s + scenario.pursuit.max_duration_s + 60.0
+        kills = dict(kill or {})
+        while evader.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+            elapsed = time.monotonic() - started
+            for pid, at in list(kills.items()):
+                if elapsed >= scenario.pursuit.start_s + at:  # approximate: the fleet clock starts ~at launch
+                    pursuers[pid].kill()
+                    kills.pop(pid)
+        referee = _stop(evader, timeout=5.0)
+        if referee is None:
+            raise ZenswarmError("the evader/referee ended without a summary (see its log)")
+        for p in pursuers:
+            _stop(p, timeout=5.0)
+        bridge_summary = _stop(bridge) or {}
+        fleet_summary = _stop(fleet) or {}
+    finally:
+        for _, proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    vehicles = []
+    for b, f in zip(bridge_summary.get("vehicles", []), fleet_summary.get("vehicles", [])):
+        vehicles.append({"id": b["system_id"] - 1, "bridge_received": b["received"],
+                         "bridge_setpoints_sent": b["setpoints_sent"], "vehicle_sent": f["sent"],
+                         "vehicle_received": f["received"], "vehicle_setpoints": f["setpoints"],
+                         "bad_datagrams": b["bad_datagrams"] + f["bad_datagrams"], "failsafes": f["failsafes"],
+                         "link_losses": b["link_losses"], "latency": b["latency"]})
+    return referee | {
+        "offline": offline_for_scenario(scenario, single_pursuer if single_pursuer is not None
+                                        else scenario.pursuit.single_pursuer),
+        "latency_setpoint_to_motion": bridge_summary.get("latency_setpoint_to_motion"),
+        "mavlink": vehicles,
+        "conditions": {"wall_s": round(time.monotonic() - started, 1), "load_before": [round(x, 2) for x in load_before],
+                       "load_after": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count()},
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m zenswarm.bridge.pursuit_launch")
+    ap.add_argument("scenario")
+    ap.add_argument("--single-pursuer", type=int, default=None)
+    ap.add_argument("--zenoh-port", type=int, default=7447)
+    ap.add_argument("--log-dir", default=None)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    summary = launch_pursuit(args.scenario, args.single_pursuer, args.zenoh_port, log_dir=args.log_dir)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for key, value in summary.items():
+            print(f"{key}: {json.dumps(value)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
