@@ -8,8 +8,8 @@ The target is a ground vehicle unaffected by the wind (report section 3.4, eq. 1
 - ``relay-suboptimal`` / ``spdg``: the games library's reacting strategies (need
   ``zenswarm.games.relay_evasion`` / ``zenswarm.games.spdg``; refused with a clear error otherwise).
 
-As referee it watches every VehicleState and PursuerClaim: capture is the first moment a pursuer is
-within ``capture_radius_m`` of the target in the plane; it records the active sequence and its
+As referee it watches every VehicleState and PursuerClaim: capture is the first moment the active
+pursuer (by its last claim) is within ``capture_radius_m`` of the target in the plane; it records the active sequence and its
 switch times from the claims, then prints one JSON summary and exits (also on max_duration_s).
 """
 
@@ -61,12 +61,24 @@ class Referee:
 
     def on_claim(self, pursuer: int, active: bool, tau: float) -> None:
         self.active[pursuer] = active
+        self._record(tau)
+
+    def on_gone(self, pursuer: int, tau: float) -> None:
+        """A pursuer's liveliness token went (its process died): it holds nothing any more."""
+        if self.active.pop(pursuer, False):
+            self._record(tau)
+
+    def _record(self, tau: float) -> None:
         now = tuple(sorted(i for i, a in self.active.items() if a))
         if not self.sequence or self.sequence[-1][1] != now:
             self.sequence.append((round(tau, 3), now))
 
     def on_position(self, pursuer: int, xy, target_xy, tau: float) -> bool:
+        """Capture is by the active pursuer (the report's rule, step c): a target that brushes a
+        holding pursuer is not caught by it."""
         self.positions[pursuer] = np.asarray(xy)
+        if not self.active.get(pursuer, False):
+            return False
         if self.capture is None and tau >= 0 and float(np.hypot(*(np.asarray(xy) - target_xy))) <= self.radius:
             self.capture = (tau, pursuer)
             return True
@@ -133,9 +145,22 @@ def main(scenario, swarm: str = "default", mode: str = "client", connect=(), lis
             with lock:
                 referee.on_claim(msg.id, msg.active, msg.sim_time_s - p.start_s)
 
+    def on_alive(sample):
+        import zenoh
+
+        if sample.kind == zenoh.SampleKind.DELETE:
+            try:
+                gone = int(str(sample.key_expr).rsplit("/", 1)[1])
+            except ValueError:
+                return
+            with lock:
+                t = sim_time()
+                referee.on_gone(gone, (t if t is not None else 0.0) - p.start_s)
+
     with open_session(mode, connect, listen) as session:
         subs = [session.declare_subscriber(wire.keys.vehicle_state(swarm, "*"), on_state),
-                session.declare_subscriber(wire.keys.pursuer_claim(swarm, "*"), on_claim)]
+                session.declare_subscriber(wire.keys.pursuer_claim(swarm, "*"), on_claim),
+                session.liveliness().declare_subscriber(wire.keys.pursuer_alive(swarm, "*"), on_alive)]
         pub = session.declare_publisher(wire.keys.target_state(swarm))
         events = session.declare_publisher(wire.keys.pursuit_event(swarm))
         ready_at_start = None

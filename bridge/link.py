@@ -23,7 +23,9 @@ stops streaming on purpose, so that a dead agent
 makes the vehicle fail safe (PX4 Hold after COM_OF_LOSS_T) instead of flying its last command on.
 
 Link loss: no HEARTBEAT for ``link_timeout_s`` (3 s) makes ``alive`` False; a heartbeat brings it
-back (the bring-up resumes from where the vehicle says it is).
+back and the bring-up runs again from the message rates: every step is idempotent (already armed,
+already at altitude, already in offboard are skipped), so a vehicle that merely lost its link
+resumes at once and one that rebooted is brought up again.
 """
 
 from __future__ import annotations
@@ -125,6 +127,9 @@ class VehicleLink:
                 return
             self.counters["heartbeats"] += 1
             self.last_heartbeat = now
+            if not self.alive and self.step not in ("heartbeat", "failed"):
+                self._pending = None
+                self._begin_rates()  # back after a loss (maybe rebooted): redo the idempotent bring-up
             self.alive = True
             t.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
             t.custom_mode, t.system_status = msg.custom_mode, msg.system_status
@@ -238,7 +243,7 @@ class VehicleLink:
             if now - self._stream_started >= 0.5:
                 self.step = "offboard"
         elif s == "offboard":
-            if self.flavour == "ardupilot" or self.in_offboard:
+            if self.flavour == "ardupilot" or (self.in_offboard and self.last_heartbeat > self._stream_started):
                 self.step = "ready"
             else:
                 self._command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_OFFBOARD, now=now)

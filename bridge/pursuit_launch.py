@@ -50,6 +50,30 @@ def _stop(proc, timeout=10.0) -> dict | None:
     return json.loads(lines[-1]) if lines else None
 
 
+class _sim_clock:
+    """The simulation clock as the target's TargetState carries it (for timed fault injection)."""
+
+    def __init__(self, endpoint: str, swarm: str):
+        from zenswarm.core import uav_wire as wire
+        from zenswarm.core.uav_session import open_session
+
+        self.t = None
+        self.session = open_session("client", [endpoint], [])
+
+        def on_target(sample):
+            msg = wire.decode(wire.TargetState, sample.payload.to_bytes())
+            if msg is not None:
+                self.t = msg.sim_time_s
+
+        self.sub = self.session.declare_subscriber(wire.keys.target_state(swarm), on_target)
+
+    def tau(self, start_s: float):
+        return None if self.t is None else self.t - start_s
+
+    def close(self):
+        self.session.close()
+
+
 def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port: int = 7447, swarm: str = "default",
                    log_dir=None, kill: dict[int, float] | None = None) -> dict:
     """Run the scenario; ``kill`` = {pursuer id: chase time} SIGKILLs pursuer agents mid-chase (tests)."""
@@ -76,13 +100,16 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                         "evader", procs, log_dir)
         deadline = time.monotonic() + scenario.pursuit.start_s + scenario.pursuit.max_duration_s + 60.0
         kills = dict(kill or {})
+        clock = _sim_clock(endpoint, swarm) if kills else None
         while evader.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.05)
-            elapsed = time.monotonic() - started
+            time.sleep(0.02)
+            tau = clock.tau(scenario.pursuit.start_s) if clock else None
             for pid, at in list(kills.items()):
-                if elapsed >= scenario.pursuit.start_s + at:  # approximate: the fleet clock starts ~at launch
+                if tau is not None and tau >= at:
                     pursuers[pid].kill()
                     kills.pop(pid)
+        if clock:
+            clock.close()
         referee = _stop(evader, timeout=5.0)
         if referee is None:
             raise ZenswarmError("the evader/referee ended without a summary (see its log)")

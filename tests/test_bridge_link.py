@@ -69,8 +69,19 @@ def test_link_loss_after_3_s_and_recovery():
     assert link.alive  # 2.5 s without heartbeat: not yet
     t = run(link, ap, t, t + 1.6, command=[0.0, 0.0], deliver_to_bridge=False)
     assert not link.alive and link.counters["link_losses"] == 1
-    run(link, ap, t, t + 1.5, command=[0.0, 0.0])
-    assert link.alive and link.ready
+    run(link, ap, t, t + 3.0, command=[0.0, 0.0])
+    assert link.alive and link.ready and ap.mode == "OFFBOARD"
+
+
+def test_a_rebooted_vehicle_is_brought_up_again():
+    ap = Autopilot(AutopilotConfig(), UniformWind())
+    link = VehicleLink(1)
+    t = run(link, ap, 0.0, 15.0, command=[0.0, 0.0])
+    t = run(link, ap, t, t + 3.5, deliver_to_bridge=False, deliver_to_vehicle=False)
+    assert not link.alive
+    fresh = Autopilot(AutopilotConfig(), UniformWind(), now=t)  # power-cycled: on the ground, disarmed
+    run(link, fresh, t, t + 15.0, command=[0.0, 0.0])
+    assert link.ready and fresh.armed and fresh.mode == "OFFBOARD" and fresh.vehicle.position_m[2] > 2.0
 
 
 def test_refused_command_is_a_typed_error():

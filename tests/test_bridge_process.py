@@ -1,0 +1,95 @@
+"""The bridge as a process with 3 simulated vehicles: telemetry on Zenoh, setpoints forwarded,
+link loss as liveliness loss, and recovery when the vehicles come back."""
+
+import json
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+import zenoh
+
+from zenswarm.core import uav_wire as wire
+from zenswarm.core.uav_session import open_session
+
+pytestmark = pytest.mark.processes
+OFFSET, ZPORT = 2700, 17510
+
+SCENARIO = f"""
+[domain]
+polygon = [[-10.0, -10.0], [10.0, -10.0], [10.0, 10.0], [-10.0, 10.0]]
+[agents]
+positions = [[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]]
+[uav]
+port_offset = {OFFSET}
+"""
+
+
+def fleet(path):
+    proc = subprocess.Popen([sys.executable, "-m", "zenswarm.simworld.uav_fleet", "--scenario", str(path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    assert proc.stdout.readline().startswith("{")
+    return proc
+
+
+def wait_for(predicate, timeout):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_bridge_with_three_vehicles(tmp_path):
+    path = tmp_path / "three.toml"
+    path.write_text(SCENARIO)
+    vehicles = fleet(path)
+    bridge = subprocess.Popen([sys.executable, "-m", "zenswarm.cli.main", "bridge", str(path), "--mode", "router",
+                               "--listen", f"tcp/127.0.0.1:{ZPORT}"], stdout=subprocess.PIPE,
+                              stderr=subprocess.DEVNULL, text=True)
+    lock = threading.Lock()
+    states, alive = {}, {}
+    try:
+        assert bridge.stdout.readline().startswith("{")
+        session = open_session("client", [f"tcp/127.0.0.1:{ZPORT}"], [])
+
+        def on_state(sample):
+            msg = wire.decode(wire.VehicleState, sample.payload.to_bytes())
+            with lock:
+                states[msg.id] = msg
+
+        def on_alive(sample):
+            with lock:
+                alive[str(sample.key_expr).rsplit("/", 1)[1]] = sample.kind == zenoh.SampleKind.PUT
+
+        session.declare_subscriber(wire.keys.vehicle_state("default", "*"), on_state)
+        session.liveliness().declare_subscriber(wire.keys.vehicle_alive("default", "*"), on_alive, history=True)
+        assert wait_for(lambda: len(states) == 3 and all(s.ready for s in states.values()), 40), states
+        assert states[1].position_m[:2] == pytest.approx((3.0, 0.0), abs=0.2)  # world frame via HOME_POSITION
+        assert states[2].position_m[:2] == pytest.approx((0.0, 3.0), abs=0.2)
+        assert wait_for(lambda: alive == {"0": True, "1": True, "2": True}, 5)
+        pub = session.declare_publisher(wire.keys.vehicle_setpoint("default", 1))
+        for _ in range(25):
+            pub.put(wire.encode(wire.VehicleSetpoint(id=1, velocity_m_s=(0.5, 0.0, 0.0), stamp_s=time.time())))
+            time.sleep(0.1)
+        with lock:
+            assert states[1].velocity_m_s[0] == pytest.approx(0.5, abs=0.1)
+            assert abs(states[0].velocity_m_s[0]) < 0.1 and abs(states[2].velocity_m_s[0]) < 0.1
+        vehicles.kill()
+        vehicles.wait()
+        assert wait_for(lambda: alive == {"0": False, "1": False, "2": False}, 8), alive  # 3 s + margin
+        vehicles = fleet(path)  # power-cycled vehicles come back on the ground
+        assert wait_for(lambda: alive == {"0": True, "1": True, "2": True}, 8), alive
+        session.close()
+    finally:
+        vehicles.terminate()
+        bridge.terminate()
+        out, _ = bridge.communicate(timeout=10)
+        vehicles.communicate(timeout=10)
+    summary = json.loads(out.strip().splitlines()[-1])
+    v = summary["vehicles"]
+    assert [x["link_losses"] for x in v] == [1, 1, 1]
+    assert all(x["bad_datagrams"] == 0 for x in v) and v[1]["setpoints_sent"] > 25
+    assert summary["latency_setpoint_to_motion"]["n"] >= 1

@@ -1,0 +1,60 @@
+"""End to end with real processes: simulated vehicles, bridge, pursuer agents, evader/referee.
+
+The section-3.4 scenario captures the target, and the relay captures faster than the
+single-pursuer baseline; killing the active pursuer's process hands the role to another, never
+with two active for longer than about one round.
+"""
+
+import re
+
+import pytest
+
+from zenswarm.bridge.pursuit_launch import launch_pursuit
+
+pytestmark = pytest.mark.processes
+ROUND_S = 0.1
+
+
+def copy_scenario(tmp_path, offset, **replace):
+    text = open("scenarios/pursuit_wind.toml").read()
+    text = text.replace("port_offset = 0", f"port_offset = {offset}")
+    for key, value in replace.items():
+        text = re.sub(rf"(?m)^{key} = .*$", f"{key} = {value}", text)
+    path = tmp_path / "scenario.toml"
+    path.write_text(text)
+    return path
+
+
+def test_relay_captures_and_beats_the_single_pursuer(tmp_path):
+    path = copy_scenario(tmp_path, 2800)
+    relay = launch_pursuit(path, zenoh_port=17520)
+    single = launch_pursuit(path, single_pursuer=relay["active_sequence"][0], zenoh_port=17521)
+    assert relay["captured"] and relay["vehicles_ready_at_start"] == 12
+    assert relay["active_sequence"][0] == relay["offline"]["active_sequence"][0] == 11
+    assert len(relay["active_sequence"]) >= 2  # a real relay: the role was handed over
+    assert relay["max_overlap_s"] <= 2 * ROUND_S
+    single_time = single["capture_time_s"] if single["captured"] else float("inf")
+    assert relay["capture_time_s"] < single_time
+    assert single["active_sequence"] == [11]
+    for v in relay["mavlink"]:
+        assert v["bad_datagrams"] == 0 and v["vehicle_setpoints"] > 0 and v["bridge_received"] > 0
+    assert relay["latency_setpoint_to_motion"]["n"] >= 1
+
+
+SMALL = """
+[agents]
+positions = [[-0.8, -0.1], [1.8, 0.9], [2.6, 7.3], [6.5, 4.9]]
+"""
+
+
+def test_killed_active_pursuer_is_replaced(tmp_path):
+    path = copy_scenario(tmp_path, 2900, start_s="14.0")
+    text = path.read_text()
+    text = re.sub(r"(?ms)^positions = \[.*?^\]\n", "positions = [[-0.8, -0.1], [1.8, 0.9], [2.6, 7.3], [6.5, 4.9]]\n",
+                  text)
+    path.write_text(text)
+    result = launch_pursuit(path, zenoh_port=17522, kill={3: 0.5})  # pursuer 3 is the first active one; killed at tau = 0.5 s
+    seq = result["active_sequence"]
+    assert seq[0] == 3 and len(seq) >= 2 and 3 not in seq[1:]
+    assert result["captured"] and result["captured_by"] != 3
+    assert result["max_overlap_s"] <= 2 * ROUND_S
