@@ -1,0 +1,53 @@
+"""The embedded Zenoh hub: a router-mode session on loopback and nothing else.
+
+The launcher runs it as a child (``python -m zenswarm.core.hub --endpoint tcp/127.0.0.1:7447``)
+so that it can watch it and restart it: clients reconnect by themselves. Kept apart from simworld
+so that a crashing simulator does not take the network down with it.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+
+import click
+
+from zenswarm.core import keys
+from zenswarm.core.session import SessionOptions, open_session, session_options
+
+
+def wait_for_signal(stop: threading.Event | None = None) -> threading.Event:
+    """Install SIGTERM/SIGINT handlers that set (and return) an Event; call from the main thread."""
+    stop = stop or threading.Event()
+
+    def handler(signum, frame):
+        stop.set()
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+    return stop
+
+
+def run_hub(opts: SessionOptions, stop: threading.Event) -> None:
+    session = open_session(opts, role="hub")
+    try:
+        token = session.liveliness().declare_token(keys.alive(opts.swarm, "hub", "0"))
+        print(f"hub listening on {', '.join(opts.listen or (opts.endpoint,))}", flush=True)
+        while not stop.wait(0.5):
+            pass
+        token.undeclare()
+    finally:
+        session.close()
+
+
+@click.command()
+@session_options
+def main(session: SessionOptions) -> None:
+    """Host a router-mode Zenoh session until SIGTERM/SIGINT."""
+    run_hub(session, wait_for_signal())
+
+
+if __name__ == "__main__":
+    from zenswarm.cli.common import run_cli
+
+    raise SystemExit(run_cli(main, None))

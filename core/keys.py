@@ -1,0 +1,141 @@
+"""Key expressions of the zenswarm wire language: every process builds its keys here.
+
+The examples below are the schema (they run as doctests). All keys start with
+``zenswarm/<swarm>/`` so two swarms on one Zenoh network never hear each other.
+
+    >>> agent_state("demo", 3, (1, 2))
+    'zenswarm/demo/agent/3/state/1_2'
+    >>> agent_state_sub("demo")                  # everyone, any region
+    'zenswarm/demo/agent/*/state/*'
+    >>> agent_state_sub("demo", (1, 2))          # everyone in region (1, 2)
+    'zenswarm/demo/agent/*/state/1_2'
+    >>> agent_law("demo", 3, (1, 2))
+    'zenswarm/demo/agent/3/law/1_2'
+    >>> agent_cmd("demo", 3), agent_cmd("demo")
+    ('zenswarm/demo/agent/3/cmd', 'zenswarm/demo/agent/*/cmd')
+    >>> agent_stats("demo", 3), agent_stats("demo")
+    ('zenswarm/demo/agent/3/stats', 'zenswarm/demo/agent/*/stats')
+    >>> sim_pose("demo", 3), sim_pose("demo")
+    ('zenswarm/demo/sim/pose/3', 'zenswarm/demo/sim/pose/*')
+    >>> sim_clock("demo"), sim_frame("demo")
+    ('zenswarm/demo/sim/clock', 'zenswarm/demo/sim/frame')
+    >>> density_state("demo"), density_edit("demo")
+    ('zenswarm/demo/density/state', 'zenswarm/demo/density/edit')
+    >>> alive("demo", "agent", 3), alive("demo", "agent"), alive("demo")
+    ('zenswarm/demo/alive/agent/3', 'zenswarm/demo/alive/agent/*', 'zenswarm/demo/alive/**')
+    >>> swarm_all("demo")
+    'zenswarm/demo/**'
+    >>> agent_id_of("zenswarm/demo/agent/12/state/0_1"), agent_id_of("zenswarm/demo/sim/pose/4")
+    (12, 4)
+    >>> agent_id_of("zenswarm/demo/agent/x/state/0_1") is None
+    True
+    >>> alive_of("zenswarm/demo/alive/agent/7")
+    ('agent', '7')
+
+Region keys (the last chunk ``<ix>_<iy>`` of state and law keys) let an agent subscribe only to the
+grid regions near it, so the router drops far agents' traffic before it reaches the agent.
+"""
+
+from __future__ import annotations
+
+import re
+
+from zenswarm.core.errors import ZenswarmError
+
+ROOT = "zenswarm"
+_NAME = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
+
+Region = tuple[int, int]
+
+
+def check_swarm(swarm: str) -> str:
+    """A swarm name is 1-64 letters, digits, '_' or '-' (no key-expression syntax)."""
+    if not isinstance(swarm, str) or not _NAME.match(swarm):
+        raise ZenswarmError(f"swarm name must be 1-64 of [A-Za-z0-9_-], got {swarm!r}")
+    return swarm
+
+
+def _base(swarm: str) -> str:
+    return f"{ROOT}/{check_swarm(swarm)}"
+
+
+def region_chunk(region: Region) -> str:
+    """``(1, 2)`` -> ``'1_2'``."""
+    return f"{int(region[0])}_{int(region[1])}"
+
+
+def _agent(swarm: str, agent_id: int | None) -> str:
+    return f"{_base(swarm)}/agent/{'*' if agent_id is None else int(agent_id)}"
+
+
+def agent_state(swarm: str, agent_id: int, region: Region) -> str:
+    return f"{_agent(swarm, agent_id)}/state/{region_chunk(region)}"
+
+
+def agent_state_sub(swarm: str, region: Region | None = None) -> str:
+    return f"{_agent(swarm, None)}/state/{'*' if region is None else region_chunk(region)}"
+
+
+def agent_law(swarm: str, agent_id: int, region: Region) -> str:
+    return f"{_agent(swarm, agent_id)}/law/{region_chunk(region)}"
+
+
+def agent_law_sub(swarm: str, region: Region | None = None) -> str:
+    return f"{_agent(swarm, None)}/law/{'*' if region is None else region_chunk(region)}"
+
+
+def agent_cmd(swarm: str, agent_id: int | None = None) -> str:
+    return f"{_agent(swarm, agent_id)}/cmd"
+
+
+def agent_stats(swarm: str, agent_id: int | None = None) -> str:
+    return f"{_agent(swarm, agent_id)}/stats"
+
+
+def sim_pose(swarm: str, agent_id: int | None = None) -> str:
+    return f"{_base(swarm)}/sim/pose/{'*' if agent_id is None else int(agent_id)}"
+
+
+def sim_clock(swarm: str) -> str:
+    return f"{_base(swarm)}/sim/clock"
+
+
+def sim_frame(swarm: str) -> str:
+    return f"{_base(swarm)}/sim/frame"
+
+
+def density_state(swarm: str) -> str:
+    """Published on every change and answered by the queryable that holds the current density."""
+    return f"{_base(swarm)}/density/state"
+
+
+def density_edit(swarm: str) -> str:
+    """Queried by the operator with a ``DensityEdit``; the holder replies with an ``EditReply``."""
+    return f"{_base(swarm)}/density/edit"
+
+
+def alive(swarm: str, kind: str | None = None, name: int | str | None = None) -> str:
+    """Liveliness token of one process (``kind`` is agent, sim, operator, coordinator, ...)."""
+    if kind is None:
+        return f"{_base(swarm)}/alive/**"
+    return f"{_base(swarm)}/alive/{kind}/{'*' if name is None else name}"
+
+
+def swarm_all(swarm: str) -> str:
+    return f"{_base(swarm)}/**"
+
+
+_ID_IN_KEY = re.compile(r"^zenswarm/[^/]+/(?:agent|sim/pose)/(\d{1,6})(?:/|$)")
+_ALIVE = re.compile(r"^zenswarm/[^/]+/alive/([^/]+)/([^/]+)$")
+
+
+def agent_id_of(key: str) -> int | None:
+    """The agent id carried by a key (agent/<id>/... or sim/pose/<id>), None if there is none."""
+    m = _ID_IN_KEY.match(str(key))
+    return int(m.group(1)) if m else None
+
+
+def alive_of(key: str) -> tuple[str, str] | None:
+    """``(kind, name)`` of a liveliness key, None if it is not one."""
+    m = _ALIVE.match(str(key))
+    return (m.group(1), m.group(2)) if m else None

@@ -1,0 +1,272 @@
+"""The wire language: typed messages, their encoding, and decoding that never raises.
+
+Every message is a frozen msgspec Struct, tagged with its type name and carrying the schema version
+``v`` and the sender's wall-clock timestamp ``stamp`` (seconds since the epoch; age is the only
+signal of a queued link, since Zenoh does not drop under load). Units are in field names.
+Messages travel as msgpack maps (field names included: robust to field order, ~2x larger than
+arrays, still < 200 bytes), with unknown fields refused.
+
+``decode(payload, Type)`` returns the message or ``None``. A malformed payload, a wrong type, a
+wrong schema version, a non-finite number, an out-of-range id or an oversized list is counted in
+``WireStats`` and logged at most once per second per reason; it never raises.
+
+    >>> msg = Command(stamp=1.5, tick=7, id=3, vx_m_s=0.1, vy_m_s=-0.2)
+    >>> decode(encode(msg), Command) == msg
+    True
+    >>> stats = WireStats()
+    >>> decode(b"garbage", Command, stats) is None, stats.malformed
+    (True, 1)
+    >>> decode(encode(msg), Pose, stats) is None, stats.malformed    # right bytes, wrong type
+    (True, 2)
+    >>> bad = Command(stamp=1.5, tick=7, id=3, vx_m_s=float("nan"), vy_m_s=0.0)
+    >>> decode(encode(bad), Command, stats) is None, stats.by_reason["non-finite"]
+    (True, 1)
+    >>> old = msgspec.msgpack.encode(dict(type="cmd", v=0, stamp=1.5, tick=7, id=3, vx_m_s=0.1, vy_m_s=0.2))
+    >>> decode(old, Command, stats) is None, stats.by_reason["version"]
+    (True, 1)
+
+Other areas add their messages here (vehicle state/setpoint, leader input, haptic force, ...):
+subclass ``Message`` with a unique ``tag`` and list the type in ``MESSAGES``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections import Counter
+from typing import Annotated, Any, TypeVar
+
+import msgspec
+
+from zenswarm.core import keys  # noqa: F401  (re-exported: wire.keys.agent_state(...))
+
+log = logging.getLogger(__name__)
+
+WIRE_VERSION = 1
+MAX_ID = 9999
+MAX_LIST = 4096
+MAX_PAYLOAD = 1 << 20
+
+AgentId = Annotated[int, msgspec.Meta(ge=0, le=MAX_ID)]
+Tick = Annotated[int, msgspec.Meta(ge=0)]
+Round = Annotated[int, msgspec.Meta(ge=0, le=16)]
+Name = Annotated[str, msgspec.Meta(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_\-]+$")]
+Floats = Annotated[list[float], msgspec.Meta(max_length=MAX_LIST)]
+Ids = Annotated[list[AgentId], msgspec.Meta(max_length=MAX_LIST)]
+
+
+class Message(msgspec.Struct, frozen=True, tag_field="type", kw_only=True, forbid_unknown_fields=True):
+    """Base of every wire message: schema version and sender wall-clock stamp (s since epoch)."""
+
+    v: int = WIRE_VERSION
+    stamp: float = 0.0
+
+
+class Pose(Message, tag="pose"):
+    """Motion-capture pose of one robot at sim tick ``tick`` (time ``t_s``)."""
+
+    tick: Tick
+    t_s: float
+    id: AgentId
+    x_m: float
+    y_m: float
+    theta_rad: float
+
+
+class Frame(Message, tag="frame"):
+    """All poses of one tick, for viewers, monitors and the operator's status."""
+
+    tick: Tick
+    t_s: float
+    ids: Ids
+    x_m: Floats
+    y_m: Floats
+    theta_rad: Floats
+
+
+class Clock(Message, tag="clock"):
+    """Sim time; ``mode`` is 'lockstep' or 'realtime'; ``dt_s`` the tick length."""
+
+    tick: Tick
+    t_s: float
+    dt_s: float
+    mode: str
+
+
+class AgentState(Message, tag="state"):
+    """Round 0 of the exchange: position and cell radius (0 if unknown) at a tick."""
+
+    tick: Tick
+    id: AgentId
+    x_m: float
+    y_m: float
+    cell_radius_m: float = 0.0
+
+
+class LawMsg(Message, tag="law"):
+    """Round r >= 1 of the exchange: the agent's current vector z^(r-1) (e_i for r = 1), in m/s."""
+
+    tick: Tick
+    id: AgentId
+    round: Round
+    zx_m_s: float
+    zy_m_s: float
+
+
+class Command(Message, tag="cmd"):
+    """Planar velocity command of one robot for one tick."""
+
+    tick: Tick
+    id: AgentId
+    vx_m_s: float
+    vy_m_s: float
+
+
+class AgentStats(Message, tag="stats"):
+    """Counters and message ages an agent publishes about itself (about once a second)."""
+
+    id: AgentId
+    pid: int
+    ticks: int
+    sent: int
+    received: int
+    dropped_malformed: int
+    dropped_stale: int
+    age_p50_ms: float
+    age_p99_ms: float
+    rate_hz: float
+    centroid_error_m: float = 0.0
+    neighbors: Ids = []
+
+
+class DensityState(Message, tag="density"):
+    """The shared density: ``version`` increases by one per change, in force from ``t_effective_s``.
+
+    ``density`` is ``zenswarm.core.density.Density.to_dict()``; receivers validate it with
+    ``Density.from_dict`` (a bad one is dropped and counted like any malformed message).
+    """
+
+    version: Annotated[int, msgspec.Meta(ge=0)]
+    t_effective_s: float
+    density: dict[str, Any]
+
+
+class DensityEdit(Message, tag="edit"):
+    """An operator's request: op is add | move | remove | set; fields used by the op only."""
+
+    op: str
+    name: str = ""
+    mean: Floats = []
+    sigma: float = 0.0
+    weight: float = 0.0
+    velocity: Floats = []
+    to: Floats = []
+    over_s: float = 0.0
+    density: dict[str, Any] = {}
+
+
+class EditReply(Message, tag="reply"):
+    ok: bool
+    message: str
+    version: int = 0
+    t_effective_s: float = 0.0
+
+
+MESSAGES: tuple[type[Message], ...] = (
+    Pose, Frame, Clock, AgentState, LawMsg, Command, AgentStats, DensityState, DensityEdit, EditReply,
+)
+
+M = TypeVar("M", bound=Message)
+_encoder = msgspec.msgpack.Encoder()
+_decoders: dict[type, msgspec.msgpack.Decoder] = {}
+
+
+def encode(msg: Message) -> bytes:
+    return _encoder.encode(msg)
+
+
+def stamped(msg: M) -> M:
+    """A copy of ``msg`` with ``stamp`` set to now."""
+    return msgspec.structs.replace(msg, stamp=time.time())
+
+
+class WireStats:
+    """Counts of dropped messages by reason, with a rate-limited log (one line per reason per second)."""
+
+    def __init__(self, log_interval_s: float = 1.0):
+        self.by_reason: Counter[str] = Counter()
+        self.received = 0
+        self._last_log: dict[str, float] = {}
+        self._interval = log_interval_s
+
+    @property
+    def malformed(self) -> int:
+        return sum(n for reason, n in self.by_reason.items() if reason != "stale")
+
+    @property
+    def stale(self) -> int:
+        return self.by_reason["stale"]
+
+    def drop(self, reason: str, detail: str = "") -> None:
+        self.by_reason[reason] += 1
+        now = time.monotonic()
+        if now - self._last_log.get(reason, -math.inf) >= self._interval:
+            self._last_log[reason] = now
+            log.warning("dropped message (%s, %d so far): %s", reason, self.by_reason[reason], detail[:200])
+
+
+def _finite(value: Any) -> bool:
+    if isinstance(value, float):
+        return math.isfinite(value)
+    if isinstance(value, list | tuple):
+        return all(_finite(v) for v in value)
+    if isinstance(value, dict):
+        return all(_finite(v) for v in value.values())
+    return True
+
+
+def decode(payload: Any, kind: type[M], stats: WireStats | None = None) -> M | None:
+    """Decode ``payload`` (bytes, ZBytes) as ``kind``; on any problem count, log and return None."""
+    stats = stats if stats is not None else WireStats()
+    try:
+        data = payload if isinstance(payload, bytes | bytearray | memoryview) else payload.to_bytes()
+    except Exception as exc:  # noqa: BLE001 - whatever the transport hands us
+        stats.drop("malformed", f"unreadable payload: {exc}")
+        return None
+    if len(data) > MAX_PAYLOAD:
+        stats.drop("oversize", f"{len(data)} bytes")
+        return None
+    decoder = _decoders.get(kind)
+    if decoder is None:
+        decoder = _decoders[kind] = msgspec.msgpack.Decoder(kind)
+    try:
+        msg = decoder.decode(data)
+    except msgspec.ValidationError as exc:
+        reason = "version" if _looks_like_other_version(data, kind) else "schema"
+        stats.drop(reason, f"{kind.__name__}: {exc}")
+        return None
+    except Exception as exc:  # noqa: BLE001 - msgspec.DecodeError and anything a fuzzer finds
+        stats.drop("malformed", f"{kind.__name__}: {exc}")
+        return None
+    if msg.v != WIRE_VERSION:
+        stats.drop("version", f"{kind.__name__} v{msg.v}, expected v{WIRE_VERSION}")
+        return None
+    if not all(_finite(getattr(msg, f)) for f in msg.__struct_fields__):
+        stats.drop("non-finite", f"{kind.__name__}: {msg!r}")
+        return None
+    stats.received += 1
+    return msg
+
+
+def _looks_like_other_version(data: bytes, kind: type) -> bool:
+    try:
+        raw = msgspec.msgpack.decode(data)
+        return isinstance(raw, dict) and raw.get("type") == kind.__struct_config__.tag and raw.get("v") != WIRE_VERSION
+    except Exception:  # noqa: BLE001
+        return False
+
+
+def age_s(msg: Message, now: float | None = None) -> float:
+    """Wall-clock age of a message (sender and receiver on one clock, or NTP-synchronised hosts)."""
+    return (time.time() if now is None else now) - msg.stamp

@@ -1,0 +1,85 @@
+"""The wire language: keys, round trips, and decoding that drops (and counts) anything bad."""
+
+import math
+import random
+
+import msgspec
+import pytest
+
+from zenswarm.core import keys, wire
+from zenswarm.core.errors import ZenswarmError
+
+SAMPLES = [
+    wire.Pose(stamp=1.0, tick=3, t_s=0.15, id=2, x_m=0.1, y_m=0.2, theta_rad=1.0),
+    wire.Frame(stamp=1.0, tick=3, t_s=0.15, ids=[0, 1], x_m=[0.1, 0.2], y_m=[0.3, 0.4], theta_rad=[0.0, 1.0]),
+    wire.Clock(stamp=1.0, tick=3, t_s=0.15, dt_s=0.05, mode="lockstep"),
+    wire.AgentState(stamp=1.0, tick=3, id=2, x_m=0.1, y_m=0.2, cell_radius_m=0.3),
+    wire.LawMsg(stamp=1.0, tick=3, id=2, round=1, zx_m_s=0.01, zy_m_s=-0.02),
+    wire.Command(stamp=1.0, tick=3, id=2, vx_m_s=0.01, vy_m_s=-0.02),
+    wire.AgentStats(stamp=1.0, id=2, pid=123, ticks=5, sent=10, received=20, dropped_malformed=0,
+                    dropped_stale=1, age_p50_ms=0.5, age_p99_ms=2.0, rate_hz=20.0, neighbors=[1, 3]),
+    wire.DensityState(stamp=1.0, version=2, t_effective_s=3.0, density={"floor": 0.1, "gaussian": []}),
+    wire.DensityEdit(stamp=1.0, op="move", name="blob", to=[0.5, 0.5], over_s=2.0),
+    wire.EditReply(stamp=1.0, ok=True, message="ok", version=3, t_effective_s=2.0),
+]
+
+
+@pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).__name__)
+def test_round_trip_and_wrong_type_is_dropped(msg):
+    assert wire.decode(wire.encode(msg), type(msg)) == msg
+    stats = wire.WireStats()
+    for other in wire.MESSAGES:
+        if other is not type(msg):
+            assert wire.decode(wire.encode(msg), other, stats) is None
+    assert stats.malformed == len(wire.MESSAGES) - 1 and stats.received == 0
+
+
+def test_every_message_has_a_unique_tag_version_and_stamp():
+    tags = [m.__struct_config__.tag for m in wire.MESSAGES]
+    assert len(set(tags)) == len(tags)
+    for m in wire.MESSAGES:
+        assert {"v", "stamp"} <= set(m.__struct_fields__)
+
+
+@pytest.mark.parametrize("field,value,reason", [
+    ("id", -1, "schema"), ("id", wire.MAX_ID + 1, "schema"), ("x_m", math.inf, "non-finite"),
+    ("v", 2, "version"), ("tick", "7", "schema"), ("extra", 1, "schema"),
+])
+def test_bad_fields_are_dropped_with_reason(field, value, reason):
+    raw = msgspec.to_builtins(SAMPLES[3])
+    raw[field] = value
+    stats = wire.WireStats()
+    assert wire.decode(msgspec.msgpack.encode(raw), wire.AgentState, stats) is None
+    assert stats.by_reason[reason] == 1
+
+
+def test_oversized_list_and_payload_are_dropped():
+    stats = wire.WireStats()
+    n = wire.MAX_LIST + 1
+    big = dict(type="frame", v=1, stamp=0.0, tick=0, t_s=0.0, ids=[0] * n, x_m=[0.0] * n, y_m=[0.0] * n,
+               theta_rad=[0.0] * n)
+    assert wire.decode(msgspec.msgpack.encode(big), wire.Frame, stats) is None
+    assert wire.decode(b"\x00" * (wire.MAX_PAYLOAD + 1), wire.Frame, stats) is None
+    assert stats.by_reason["schema"] == 1 and stats.by_reason["oversize"] == 1
+
+
+def test_random_bytes_never_raise():
+    rng = random.Random(0)
+    stats = wire.WireStats()
+    good = [wire.encode(m) for m in SAMPLES]
+    for _ in range(3000):
+        data = bytearray(rng.choice(good))
+        for _ in range(rng.randint(1, 4)):
+            data[rng.randrange(len(data))] = rng.randrange(256)
+        for kind in wire.MESSAGES:
+            msg = wire.decode(bytes(data), kind, stats)
+            assert msg is None or isinstance(msg, kind)
+    assert stats.malformed > 0
+
+
+def test_keys_reject_bad_swarm_names_and_parse_ids():
+    for bad in ["", "a/b", "a*", "x" * 65, "$*"]:
+        with pytest.raises(ZenswarmError, match="swarm name"):
+            keys.agent_cmd(bad, 1)
+    assert keys.agent_id_of(keys.agent_state("s", 42, (0, 3))) == 42
+    assert keys.agent_id_of(keys.sim_clock("s")) is None
