@@ -293,6 +293,12 @@ class Density:
         self.component(name)
         return replace(self, components=tuple(x for x in self.components if x.name != name))
 
+    def frozen(self, t: float) -> Density:
+        """The snapshot at time t: every component static at its mean and weight at t."""
+        return replace(self, components=tuple(
+            replace(c, weight=c.weight_at(t), motion=Static(tuple(float(v) for v in c.mean(t))), weight_ramp=None)
+            for c in self.components))
+
     def moved(self, name: str, target, t_now: float, over: float) -> Density:
         """Operator ``density move NAME --to X,Y --over S``: keyframes from mu(t_now) to target."""
         c = self.component(name)

@@ -1,0 +1,93 @@
+"""``zenswarm coverage cells|run|bench``: the coverage library from the command line.
+
+JSON keys are a contract (tests/test_coverage_cli.py):
+- cells: ``{"time": T, "agents": [{"id", "position", "mass", "centroid", "dcdt", "neighbors"}, ...]}``
+- run:   ``{"law", "t", "centroid_error", "cost", "final_positions", ...}``
+- bench: ``{"conditions": {...}, "methods": {name: {"median_ms", "p90_ms", "median_centroid_error",
+  "max_centroid_error"}}}``
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from zenswarm.cli.common import emit, json_option, plot_option
+
+scenario_argument = click.argument("scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+
+
+@click.group("coverage")
+def coverage() -> None:
+    """Time-varying-density coverage (report section 2.3): cells, runs, benchmark."""
+
+
+@coverage.command("cells")
+@scenario_argument
+@click.option("--time", "t", type=float, default=0.0, show_default=True, help="Density time (s).")
+@json_option
+def cells(scenario: Path, t: float, as_json: bool) -> None:
+    """Every agent's cell, mass, centroid, dc/dt and face neighbours at the initial positions."""
+    from zenswarm.core.scenario import load_scenario
+    from zenswarm.coverage.integrals import global_quantities
+
+    s = load_scenario(scenario)
+    positions = s.initial_positions()
+    qs = global_quantities(s.domain_polygon(), positions, s.density_field(), t, s.control.tol)
+    agents = [{"id": i, "position": positions[i], "mass": q.mass, "centroid": q.centroid, "dcdt": q.dcdt,
+               "neighbors": list(q.cell.neighbors)} for i, q in enumerate(qs)]
+    human = "\n".join(
+        [f"{'id':>3} {'position':>18} {'mass':>10} {'centroid':>18} {'dc/dt':>20}  neighbors"]
+        + [f"{a['id']:>3} {_xy(a['position']):>18} {a['mass']:>10.5f} {_xy(a['centroid']):>18} "
+           f"{_xy(a['dcdt'], 5):>20}  {a['neighbors']}" for a in agents])
+    emit({"time": t, "agents": agents}, as_json, human)
+
+
+@coverage.command("run")
+@scenario_argument
+@click.option("--law", type=click.Choice(["lloyd", "tvd-c", "tvd-d1", "khop"]), default=None,
+              help="Coverage law (default: the scenario's [control].law).")
+@click.option("--hops", type=click.IntRange(min=1), default=None, help="k of the k-hop law (default: [control].hops).")
+@click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None, help="Seconds to simulate.")
+@click.option("--dt", type=click.FloatRange(min=0, min_open=True), default=None, help="Fixed step (s).")
+@json_option
+@plot_option
+def run(scenario: Path, law: str | None, hops: int | None, duration: float | None, dt: float | None,
+        as_json: bool, plot: Path | None) -> None:
+    """Simulate a law on the scenario; report centroid error ||p - c|| and cost H over time."""
+    from zenswarm.core.scenario import load_scenario
+    from zenswarm.coverage.simulate import simulate_scenario
+
+    s = load_scenario(scenario)
+    r = simulate_scenario(s, law=law, hops=hops, duration=duration, dt=dt)
+    result = {"law": r.law, "hops": (hops or s.control.hops) if r.law == "khop" else None, "t": r.t,
+              "centroid_error": r.centroid_error, "cost": r.cost, "final_positions": r.positions[-1],
+              "projections": r.projections}
+    if plot is not None:
+        from zenswarm.coverage.plot import plot_run
+
+        plot_run(r, s.domain_polygon(), s.density_field(), plot, title=f"{scenario.name}: {r.law}")
+    human = (f"law {r.law}: {len(r.t) - 1} steps to t = {r.t[-1]:g} s\n"
+             f"centroid error ||p - c||: {r.centroid_error[0]:.4g} -> {r.centroid_error[-1]:.4g} "
+             f"(time average {float(r.centroid_error.mean()):.4g})\n"
+             f"cost H: {r.cost[0]:.5g} -> {r.cost[-1]:.5g}" + (f"\nplot: {plot}" if plot else ""))
+    emit(result, as_json, human)
+
+
+@coverage.command("bench")
+@click.option("--agents", type=click.IntRange(min=10), default=60, show_default=True, help="Agents in the domain.")
+@click.option("--measured", type=click.IntRange(min=1), default=20, show_default=True,
+              help="Agents (with 6-8 neighbours) timed.")
+@click.option("--repeats", type=click.IntRange(min=1), default=5, show_default=True, help="Best of this many.")
+@json_option
+def bench(agents: int, measured: int, repeats: int, as_json: bool) -> None:
+    """Per-agent step time and centroid error: quadrature vs Monte Carlo 10^4 vs raster 256^2."""
+    from zenswarm.coverage.bench import format_bench, run_bench
+
+    result = run_bench(n_agents=agents, measured=measured, repeats=repeats)
+    emit(result, as_json, format_bench(result))
+
+
+def _xy(v, digits: int = 4) -> str:
+    return f"({v[0]:.{digits}f}, {v[1]:.{digits}f})"
