@@ -8,8 +8,9 @@ adaptive quadrature, against two centroid-only baselines on the same cells:
 - raster: the 256^2 pixel centres of the domain's bounding box, each given to the nearest of the
   agent and its neighbours, weighted by phi.
 
-Errors are max-norm centroid errors against a converged reference (tol 1e-14, checked against a
-second reference at 1e-13), divided by the domain size. Times are medians over agents of the
+Errors are max-norm centroid errors, divided by the domain size, against an independent reference:
+the same cell split into 4^3 sub-triangles per fan triangle with a fixed 20 x 20 collapsed rule
+(other points, no adaptivity); its own spread is reported against a 4^4-split 16 x 16 version. Times are medians over agents of the
 minimum over repeats.
 """
 
@@ -24,6 +25,7 @@ import numpy as np
 from zenswarm.core.density import density_from_dict
 from zenswarm.coverage.cells import voronoi_cell
 from zenswarm.coverage.integrals import delaunay_candidates, local_quantities
+from zenswarm.coverage.quadrature import _split4, _tri_points, fan_triangles
 
 DOMAIN = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
 DENSITY = {"floor": 0.05, "gaussian": [
@@ -41,6 +43,15 @@ def _best_of(fn, repeats: int) -> tuple[float, object]:
         out = fn()
         best = min(best, time.perf_counter() - t0)
     return best, out
+
+
+def reference_centroid(cell, density, t, splits: int = 3, order: int = 20) -> np.ndarray:
+    tris = fan_triangles(cell.polygon)
+    for _ in range(splits):
+        tris = _split4(tris)
+    pts, w = _tri_points(tris, order)
+    w = w.ravel() * density.phi(pts, t)
+    return (w @ pts) / w.sum()
 
 
 def monte_carlo_centroid(cell, density, t, rng, samples: int = 10_000) -> np.ndarray:
@@ -75,9 +86,10 @@ def run_bench(n_agents: int = 60, measured: int = 20, repeats: int = 5, tols=(1e
     chosen = [i for i in range(n_agents) if 6 <= len(cand[i]) <= 8][:measured]
     size = float(np.ptp(DOMAIN, axis=0).max())
     neigh = {i: {j: positions[j] for j in cand[i]} for i in chosen}
-    ref = {i: local_quantities(DOMAIN, positions[i], neigh[i], density, t, 1e-14) for i in chosen}
-    ref2 = {i: local_quantities(DOMAIN, positions[i], neigh[i], density, t, 1e-13) for i in chosen}
-    ref_spread = max(float(np.abs(ref[i].centroid - ref2[i].centroid).max()) for i in chosen) / size
+    cells = {i: voronoi_cell(DOMAIN, positions[i], neigh[i]) for i in chosen}
+    ref = {i: reference_centroid(cells[i], density, t) for i in chosen}
+    ref_spread = max(float(np.abs(ref[i] - reference_centroid(cells[i], density, t, 4, 16)).max())
+                     for i in chosen) / size
 
     rows = {}
     for tol in tols:
@@ -85,7 +97,7 @@ def run_bench(n_agents: int = 60, measured: int = 20, repeats: int = 5, tols=(1e
         for i in chosen:
             dt, q = _best_of(lambda: local_quantities(DOMAIN, positions[i], neigh[i], density, t, tol), repeats)
             times.append(dt)
-            errs.append(float(np.abs(q.centroid - ref[i].centroid).max()) / size)
+            errs.append(float(np.abs(q.centroid - ref[i]).max()) / size)
         rows[f"quadrature tol={tol:g} (cell+integrals+dc/dt+dc/dp)"] = _row(times, errs)
     times, errs = [], []
     for i in chosen:
@@ -94,21 +106,21 @@ def run_bench(n_agents: int = 60, measured: int = 20, repeats: int = 5, tols=(1e
             return monte_carlo_centroid(cell, density, t, rng)
         dt, c = _best_of(mc, repeats)
         times.append(dt)
-        errs.append(float(np.abs(c - ref[i].centroid).max()) / size)
+        errs.append(float(np.abs(c - ref[i]).max()) / size)
     rows["monte carlo 1e4 samples (cell+centroid)"] = _row(times, errs)
     times, errs = [], []
     for i in chosen:
         nb = np.array(list(neigh[i].values()))
         dt, c = _best_of(lambda: raster_centroid(positions[i], nb, density, t), repeats)
         times.append(dt)
-        errs.append(float(np.abs(c - ref[i].centroid).max()) / size)
+        errs.append(float(np.abs(c - ref[i]).max()) / size)
     rows["raster 256^2 (centroid only)"] = _row(times, errs)
     counts = [len(cand[i]) for i in chosen]
     return {
         "conditions": {
             "agents_total": n_agents, "agents_measured": len(chosen), "neighbors_min": min(counts),
             "neighbors_max": max(counts), "gaussians": len(density.components), "t": t, "repeats": repeats,
-            "reference_tol": 1e-14, "reference_spread": ref_spread, "numpy": np.__version__,
+            "reference_spread": ref_spread, "numpy": np.__version__,
             "python": platform.python_version(), "load_avg": [round(x, 2) for x in os.getloadavg()],
             "cpu_count": os.cpu_count(),
         },
@@ -126,7 +138,7 @@ def format_bench(result: dict) -> str:
     lines = [f"per-agent coverage step: {c['agents_measured']} agents of {c['agents_total']} "
              f"({c['neighbors_min']}-{c['neighbors_max']} neighbours), {c['gaussians']} Gaussians, t = {c['t']}",
              f"numpy {c['numpy']}, python {c['python']}, {c['cpu_count']} cpus, load {c['load_avg']}, "
-             f"best of {c['repeats']}; reference tol {c['reference_tol']:g} (spread {c['reference_spread']:.1e})",
+             f"best of {c['repeats']}; reference spread {c['reference_spread']:.1e}",
              f"{'method':<52} {'median ms':>10} {'p90 ms':>8} {'median err':>11} {'max err':>9}"]
     for name, r in result["methods"].items():
         lines.append(f"{name:<52} {r['median_ms']:>10.3f} {r['p90_ms']:>8.3f} "

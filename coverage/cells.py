@@ -25,6 +25,7 @@ Degenerate input is handled deliberately:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Mapping
 
@@ -76,31 +77,36 @@ def voronoi_cell(domain, p_i, neighbors: Mapping[int, object]) -> Cell:
         raise ZenswarmError(f"p_i must be two finite numbers, got {p_i!r}")
     if not inside_convex(poly, p, 1e-9 * scale):
         raise ZenswarmError(f"p_i = {p.tolist()} is outside the domain")
-    verts = [tuple(v) for v in poly]
+    px, py = float(p[0]), float(p[1])
+    verts = [(float(x), float(y)) for x, y in poly]
     labels: list = [DOMAIN_EDGE] * len(verts)
+    eps = 1e-14 * scale
     for j, pj in neighbors.items():
-        pj = np.asarray(pj, dtype=float)
-        if pj.shape != (2,) or not np.all(np.isfinite(pj)):
+        try:
+            qx, qy = (float(v) for v in pj)
+        except (TypeError, ValueError):
+            raise ZenswarmError(f"neighbor {j}: position must be two finite numbers, got {pj!r}") from None
+        if not (math.isfinite(qx) and math.isfinite(qy)):
             raise ZenswarmError(f"neighbor {j}: position must be two finite numbers, got {pj!r}")
-        n = pj - p
-        dist = float(np.hypot(*n))
+        nx, ny = qx - px, qy - py
+        dist = math.hypot(nx, ny)
         if dist <= 1e-12 * scale:
             raise ZenswarmError(f"neighbor {j} coincides with p_i = {p.tolist()}: the Voronoi bisector is undefined")
-        n = n / dist
-        offset = float(n @ (0.5 * (p + pj)))
-        verts, labels = _clip(verts, labels, n, offset, j, 1e-14 * scale)
+        nx, ny = nx / dist, ny / dist
+        offset = nx * 0.5 * (px + qx) + ny * 0.5 * (py + qy)
+        verts, labels = _clip(verts, labels, (nx, ny), offset, j, eps)
         if len(verts) < 3:     # cannot happen while p_i is inside the domain; keep the guard explicit
             raise ZenswarmError(f"the cell became empty when clipped by neighbor {j}")
-    polygon = np.array(verts)
     faces: dict[int, np.ndarray] = {}
     min_len = 1e-12 * scale
+    m = len(verts)
     for k, lab in enumerate(labels):
         if lab is DOMAIN_EDGE:
             continue
-        seg = np.array([polygon[k], polygon[(k + 1) % len(polygon)]])
-        if np.hypot(*(seg[1] - seg[0])) > min_len:
-            faces[lab] = seg
-    return Cell(polygon, tuple(sorted(faces)), {j: faces[j] for j in sorted(faces)})
+        a, b = verts[k], verts[(k + 1) % m]
+        if math.hypot(b[0] - a[0], b[1] - a[1]) > min_len:
+            faces[lab] = np.array([a, b])
+    return Cell(np.array(verts), tuple(sorted(faces)), {j: faces[j] for j in sorted(faces)})
 
 
 def _clip(verts, labels, n, offset, label, eps):

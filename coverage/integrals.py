@@ -68,8 +68,12 @@ def local_quantities(domain, p_i, neighbors: Mapping[int, object], density: Dens
     def area_integrand(q):
         phi, rate = density.phi_and_rate(q, t)
         r = q - p
-        return np.stack([phi, phi * r[:, 0], phi * r[:, 1], phi * (r[:, 0] ** 2 + r[:, 1] ** 2),
-                         rate, rate * r[:, 0], rate * r[:, 1]], axis=1)
+        out = np.empty((len(q), 7))
+        out[:, 0], out[:, 4] = phi, rate
+        out[:, 1:3] = phi[:, None] * r
+        out[:, 3] = phi * (r[:, 0] ** 2 + r[:, 1] ** 2)
+        out[:, 5:7] = rate[:, None] * r
+        return out
 
     def scale(est):
         m = abs(est[0])

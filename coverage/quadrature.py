@@ -65,10 +65,20 @@ def triangle_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fan_triangles(polygon: np.ndarray) -> np.ndarray:
-    """(v, 3, 2) triangles fanning from the vertex mean of a convex CCW polygon."""
-    center = polygon.mean(axis=0)
-    nxt = np.roll(polygon, -1, axis=0)
-    return np.stack([np.broadcast_to(center, polygon.shape), polygon, nxt], axis=1)
+    """(v - 2, 3, 2) triangles fanning from vertex 0 of a convex CCW polygon (fewest triangles)."""
+    v = len(polygon)
+    return np.stack([np.broadcast_to(polygon[0], (v - 2, 2)), polygon[1:-1], polygon[2:]], axis=1)
+
+
+@lru_cache(maxsize=None)
+def _pair_rule(nh: int, nl: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Both rules' points stacked (Nh + Nl, 2) and a (2, Nh + Nl) weight matrix: one evaluation call."""
+    ch, wh = triangle_rule(nh)
+    cl, wl = triangle_rule(nl)
+    weights = np.zeros((2, len(wh) + len(wl)))
+    weights[0, : len(wh)] = wh
+    weights[1, len(wh):] = wl
+    return np.concatenate([ch, cl]), weights, len(wh)
 
 
 def _tri_points(tris: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -95,7 +105,7 @@ def integrate_triangles(tris: np.ndarray, f: Callable[[np.ndarray], np.ndarray],
     A triangle is accepted when max_k |high_k - low_k| / scale_k <= tol * area_T / area_total;
     ``scale(total_high) -> (K,)`` sets the magnitudes (default: |total_high| with a tiny floor).
     """
-    nh, nl = orders
+    coef, wpair, _ = _pair_rule(*orders)
     area_total = float(np.sum(_areas(tris)))
     total = None
     count, level = 0, 0
@@ -103,12 +113,14 @@ def integrate_triangles(tris: np.ndarray, f: Callable[[np.ndarray], np.ndarray],
     scales = None
     while len(active):
         T = len(active)
-        ph, wh = _tri_points(active, nh)
-        pl, wl = _tri_points(active, nl)
-        vals = f(np.concatenate([ph, pl]))
+        a = active[:, 0]
+        e1, e2 = active[:, 1] - a, active[:, 2] - a
+        pts = a[:, None, :] + coef[None, :, :1] * e1[:, None, :] + coef[None, :, 1:] * e2[:, None, :]
+        jac = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])          # = 2 |T|
+        vals = f(pts.reshape(-1, 2))
         K = vals.shape[1]
-        hi = np.einsum("tn,tnk->tk", wh, vals[: len(ph)].reshape(T, -1, K))
-        lo = np.einsum("tn,tnk->tk", wl, vals[len(ph):].reshape(T, -1, K))
+        both = jac[:, None, None] * np.einsum("rn,tnk->trk", wpair, vals.reshape(T, -1, K))
+        hi, lo = both[:, 0], both[:, 1]
         if scales is None:
             est = hi.sum(axis=0)
             scales = np.asarray(scale(est) if scale is not None else np.abs(est), dtype=float)
