@@ -75,9 +75,18 @@ def _table(value: Any, name: str, allowed: tuple[str, ...], required: tuple[str,
 
 # --- motions of a component's mean ---------------------------------------------------------------
 
+def _fix(obj, **fields):
+    """Store validated float tuples on a frozen dataclass (array inputs compare and hash like tuples)."""
+    for name, value in fields.items():
+        object.__setattr__(obj, name, value)
+
+
 @dataclass(frozen=True)
 class Static:
     mean: tuple[float, float]
+
+    def __post_init__(self):
+        _fix(self, mean=_vec2(self.mean, "static.mean"))
 
     def position(self, t: float) -> np.ndarray:
         return np.array(self.mean, dtype=float)
@@ -94,6 +103,10 @@ class ConstantVelocity:
     mean: tuple[float, float]          # position at time t0
     velocity: tuple[float, float]
     t0: float = 0.0
+
+    def __post_init__(self):
+        _fix(self, mean=_vec2(self.mean, "velocity motion mean"), velocity=_vec2(self.velocity, "velocity"),
+             t0=_finite(self.t0, "t0"))
 
     def position(self, t: float) -> np.ndarray:
         return np.array(self.mean) + (float(t) - self.t0) * np.array(self.velocity)
@@ -112,6 +125,12 @@ class Orbit:
     omega: float                       # rad/s, positive counter-clockwise
     phase: float = 0.0                 # angle at t = 0
 
+    def __post_init__(self):
+        _fix(self, center=_vec2(self.center, "orbit.center"), radius=_finite(self.radius, "orbit.radius"),
+             omega=_finite(self.omega, "orbit.omega"), phase=_finite(self.phase, "orbit.phase"))
+        if self.radius < 0:
+            raise ZenswarmError(f"orbit.radius must be >= 0, got {self.radius}")
+
     def position(self, t: float) -> np.ndarray:
         a = self.omega * float(t) + self.phase
         return np.array(self.center) + self.radius * np.array([math.cos(a), math.sin(a)])
@@ -129,6 +148,16 @@ class Orbit:
 class Keyframes:
     times: tuple[float, ...]           # strictly increasing
     points: tuple[tuple[float, float], ...]
+
+    def __post_init__(self):
+        times = tuple(_finite(x, f"keyframes.times[{i}]") for i, x in enumerate(self.times))
+        points = tuple(_vec2(p, f"keyframes.points[{i}]") for i, p in enumerate(self.points))
+        if not times or len(times) != len(points):
+            raise ZenswarmError(f"keyframes: need as many times as points (at least one), "
+                                f"got {len(times)} and {len(points)}")
+        if any(b <= a for a, b in zip(times, times[1:])):
+            raise ZenswarmError(f"keyframes.times must be strictly increasing, got {list(times)}")
+        _fix(self, times=times, points=points)
 
     def _segment(self, t: float) -> int:
         """Index k of the segment [times[k], times[k+1]) holding t, or -1 / len-1 outside."""
@@ -167,6 +196,14 @@ class WeightRamp:
     t1: float
     to: float
 
+    def __post_init__(self):
+        _fix(self, t0=_finite(self.t0, "weight_ramp.t0"), t1=_finite(self.t1, "weight_ramp.t1"),
+             to=_finite(self.to, "weight_ramp.to"))
+        if self.t1 <= self.t0:
+            raise ZenswarmError(f"weight_ramp.t1 must be > t0, got {self.t1} <= {self.t0}")
+        if self.to < 0:
+            raise ZenswarmError(f"weight_ramp.to must be >= 0, got {self.to}")
+
     def to_dict(self) -> dict:
         return {"t0": self.t0, "t1": self.t1, "to": self.to}
 
@@ -188,7 +225,14 @@ class GaussianComponent:
             raise ZenswarmError(f"gaussian: name must be a non-empty string, got {self.name!r}")
         if not (math.isfinite(self.weight) and self.weight >= 0):
             raise ZenswarmError(f"gaussian '{self.name}': weight must be finite and >= 0, got {self.weight}")
-        (a, b), (c, d) = self.cov
+        try:
+            (a, b), (c, d) = ((float(x) for x in row) for row in self.cov)
+        except (TypeError, ValueError):
+            raise ZenswarmError(f"gaussian '{self.name}': cov must be a 2x2 matrix, got {self.cov!r}") from None
+        if not all(math.isfinite(x) for x in (a, b, c, d)):
+            raise ZenswarmError(f"gaussian '{self.name}': cov must be finite, got {self.cov!r}")
+        object.__setattr__(self, "cov", ((a, b), (c, d)))
+        object.__setattr__(self, "weight", float(self.weight))
         det = a * d - b * c
         if b != c or a <= 0 or det <= 0:
             raise ZenswarmError(f"gaussian '{self.name}': cov must be symmetric positive definite, got {self.cov}")

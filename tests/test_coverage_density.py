@@ -96,3 +96,14 @@ def test_bad_component_names_the_field(patch, message):
 def test_bad_floor():
     with pytest.raises(ZenswarmError, match="density.floor must be > 0"):
         density_from_dict({"floor": 0.0})
+
+
+def test_array_inputs_normalise_to_tuples():
+    a = GaussianComponent("a", np.float64(1.0), np.eye(2) * 0.01, Static(np.array([0.2, 0.3])))
+    b = GaussianComponent("a", 1.0, ((0.01, 0.0), (0.0, 0.01)), Static((0.2, 0.3)))
+    assert a == b and hash(a.motion) == hash(b.motion)
+    assert Density(0.1, (a,)).to_dict() == Density(0.1, (b,)).to_dict()
+    with pytest.raises(ZenswarmError, match="orbit.radius must be >= 0"):
+        Orbit((0, 0), -1.0, 1.0)
+    with pytest.raises(ZenswarmError, match="strictly increasing"):
+        Keyframes((1.0, 1.0), ((0, 0), (1, 1)))
