@@ -294,30 +294,29 @@ class Density:
         object.__setattr__(self, "components", tuple(self.components))
 
     # evaluation ---------------------------------------------------------------------------------
+    def at(self, t: float) -> DensityAt:
+        """The mixture's parameters at time t, stacked: evaluate many point sets at one t cheaply."""
+        k = len(self.components)
+        return DensityAt(
+            float(t), self.floor,
+            np.array([c.mean(t) for c in self.components]).reshape(k, 2),
+            np.array([c._inv for c in self.components]).reshape(k, 2, 2),
+            np.array([c._norm for c in self.components]),
+            np.array([c.weight_at(t) for c in self.components]),
+            np.array([c.weight_rate(t) for c in self.components]),
+            np.array([c.mean_velocity(t) for c in self.components]).reshape(k, 2))
+
     def phi(self, q, t: float) -> np.ndarray:
         """phi(q, t) for points q (..., 2) -> (...)."""
-        q = _points(q)
-        out = np.full(q.shape[:-1], self.floor)
-        for c in self.components:
-            n, _ = c.pdf(q, t)
-            out = out + c.weight_at(t) * n
-        return out
+        return self.at(t).phi(q)
 
     def dphi_dt(self, q, t: float) -> np.ndarray:
         """Exact d(phi)/dt at points q (..., 2) -> (...)."""
-        return self.phi_and_rate(q, t)[1]
+        return self.at(t).phi_and_rate(q)[1]
 
     def phi_and_rate(self, q, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(phi, dphi/dt) sharing the exponentials: what the quadrature calls."""
-        q = _points(q)
-        phi = np.full(q.shape[:-1], self.floor)
-        rate = np.zeros(q.shape[:-1])
-        for c in self.components:
-            n, s = c.pdf(q, t)
-            w = c.weight_at(t)
-            phi = phi + w * n
-            rate = rate + n * (c.weight_rate(t) + w * (s @ c.mean_velocity(t)))
-        return phi, rate
+        return self.at(t).phi_and_rate(q)
 
     # immutable edits ----------------------------------------------------------------------------
     def component(self, name: str) -> GaussianComponent:
@@ -373,6 +372,41 @@ class Density:
 
 
 density_from_dict = Density.from_dict
+
+
+@dataclass(frozen=True, eq=False)
+class DensityAt:
+    """``Density.at(t)``: K components' means, inverse covariances, normalisers, weights, dw/dt, dmu/dt."""
+
+    t: float
+    floor: float
+    means: np.ndarray          # (K, 2)
+    inv: np.ndarray            # (K, 2, 2)
+    norm: np.ndarray           # (K,)
+    weights: np.ndarray        # (K,)
+    weight_rates: np.ndarray   # (K,)
+    velocities: np.ndarray     # (K, 2)
+
+    def _gauss(self, q: np.ndarray):
+        d = q[None] - self.means[:, None, :]                            # (K, N, 2)
+        s = np.matmul(d, self.inv)                                      # Sigma^{-1} d (symmetric)
+        n = self.norm[:, None] * np.exp(-0.5 * (s[..., 0] * d[..., 0] + s[..., 1] * d[..., 1]))
+        return n, s
+
+    def phi(self, q) -> np.ndarray:
+        q = _points(q)
+        flat = q.reshape(-1, 2)
+        n, _ = self._gauss(flat)
+        return (self.floor + self.weights @ n).reshape(q.shape[:-1])
+
+    def phi_and_rate(self, q) -> tuple[np.ndarray, np.ndarray]:
+        q = _points(q)
+        flat = q.reshape(-1, 2)
+        n, s = self._gauss(flat)
+        sv = s[..., 0] * self.velocities[:, 0, None] + s[..., 1] * self.velocities[:, 1, None]   # (K, N)
+        phi = self.floor + self.weights @ n
+        rate = self.weight_rates @ n + self.weights @ (n * sv)
+        return phi.reshape(q.shape[:-1]), rate.reshape(q.shape[:-1])
 
 _COMPONENT_KEYS = ("name", "weight", "mean", "sigma", "cov", "velocity", "t0", "orbit", "keyframes", "weight_ramp")
 

@@ -64,9 +64,10 @@ def local_quantities(domain, p_i, neighbors: Mapping[int, object], density: Dens
     p = np.asarray(p_i, dtype=float)
     poly = cell.polygon
     size = float(np.ptp(poly, axis=0).max())
+    field = density.at(t)
 
     def area_integrand(q):
-        phi, rate = density.phi_and_rate(q, t)
+        phi, rate = field.phi_and_rate(q)
         r = q - p
         out = np.empty((len(q), 7))
         out[:, 0], out[:, 4] = phi, rate
@@ -93,7 +94,7 @@ def local_quantities(domain, p_i, neighbors: Mapping[int, object], density: Dens
         dist = np.hypot(dvec[:, 0], dvec[:, 1])
 
         def face_integrand(q):
-            phi = density.phi(q, t)
+            phi = field.phi(q)
             u, w = q - c, q - p
             return np.stack([phi * u[:, 0], phi * u[:, 1], phi * u[:, 0] * w[:, 0], phi * u[:, 0] * w[:, 1],
                              phi * u[:, 1] * w[:, 0], phi * u[:, 1] * w[:, 1]], axis=1)
