@@ -1,0 +1,206 @@
+r"""Time-to-capture by set inclusion (Proposition 3, Remark 2) and the modified front of eq. (128).
+
+Both fronts advance together with one CFL-limited step: the pursuer's phi_P by (126) at speed u-bar,
+the evader's phi_E by (127) at v-bar when u-bar >= v-bar, or by (128)-(129) -- speed v-bar outside
+the pursuer's set, u-bar inside it -- when v-bar > u-bar. The evader's safe set is empty, so capture
+is certain, once
+
+    g(t) = max_{X in R_E(t)} phi_P(X, t) - l  <=  0,          l = capture radius (0 in the report)
+
+(the pursuer's set, grown by l, covers the evader's). g is evaluated with sub-cell accuracy on the
+points where the evader's front crosses grid edges (phi_P interpolated along the edge) and on the
+grid nodes inside R_E; T is the root of g between the last two steps (quadratic through three).
+
+Both sets start as points; the first ``t0`` (2.5 cells of travel for the slower player) is taken
+analytically: the set at t0 is, to second order in t0, the ellipse c(t0) + t0 s (I + J t0/2) B
+with c the drifting start point, J the wind Jacobian there and s the player's speed -- exact for
+uniform wind. This keeps the cone's apex, where no scheme is accurate, away from the fronts.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from zenswarm.core.errors import ZenswarmError
+from zenswarm.games.reach.grid import Grid
+from zenswarm.games.reach.reinit import reinitialize
+from zenswarm.games.reach.solver import SolverSettings, Workspace, cfl_step, step
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Player:
+    start: tuple[float, float]
+    speed: float
+
+
+@dataclass(frozen=True, eq=False)
+class ReachGame:
+    grid: Grid
+    wind: object
+    pursuer: Player
+    evader: Player
+    capture_radius: float = 0.0
+    t_max: float = 60.0
+
+
+@dataclass(frozen=True, eq=False)
+class History:
+    """Snapshots (float32, cropped to the grid) of both fronts at ``times``."""
+
+    times: np.ndarray
+    pursuer: np.ndarray  # (k, nx, ny)
+    evader: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class CaptureResult:
+    captured: bool
+    time_to_capture: float | None
+    capture_point: np.ndarray | None
+    t0: float
+    steps: int
+    wall_time_s: float
+    history: History | None = field(repr=False, default=None)
+
+
+def _drift(wind, x0, t0, n=16):
+    """Start point carried by the wind to t0 (RK4)."""
+    x, h = np.asarray(x0, float), t0 / n
+    for k in range(n):
+        t = k * h
+        k1 = wind.velocity(x, t)
+        k2 = wind.velocity(x + 0.5 * h * k1, t + 0.5 * h)
+        k3 = wind.velocity(x + 0.5 * h * k2, t + 0.5 * h)
+        k4 = wind.velocity(x + h * k3, t + h)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+def initial_front(ws: Workspace, player: Player, t0: float) -> np.ndarray:
+    """phi at t0 on the workspace: |M^-1 (X - c)| - s t0, M = I + J t0 / 2 (second order in t0)."""
+    x0 = np.asarray(player.start, float)
+    c = _drift(ws.wind, x0, t0)
+    M = np.eye(2) + 0.5 * t0 * np.asarray(ws.wind.jacobian(x0, 0.0))
+    Mi = np.linalg.inv(M)
+    dX, dY = ws.X - c[0], ws.Y - c[1]
+    phi = np.hypot(Mi[0, 0] * dX + Mi[0, 1] * dY, Mi[1, 0] * dX + Mi[1, 1] * dY) - player.speed * t0
+    return np.clip(phi, -ws.clip, ws.clip) if math.isfinite(ws.clip) else phi
+
+
+def inclusion_gap(grid: Grid, phi_p: np.ndarray, phi_e: np.ndarray) -> tuple[float, np.ndarray | None]:
+    """g = max of phi_P over the evader's set (sub-cell on its front) and the point attaining it."""
+    best, point = -math.inf, None
+    inside = phi_e <= 0
+    if inside.any():
+        k = np.argmax(np.where(inside, phi_p, -np.inf))
+        i, j = np.unravel_index(k, phi_p.shape)
+        best, point = float(phi_p[i, j]), np.array([grid.x[i], grid.y[j]])
+    dx, dy = grid.spacing
+    for axis in (0, 1):
+        a = phi_e[:-1] if axis == 0 else phi_e[:, :-1]
+        b = phi_e[1:] if axis == 0 else phi_e[:, 1:]
+        i, j = np.nonzero((a <= 0) != (b <= 0))
+        if i.size == 0:
+            continue
+        ea, eb = a[i, j], b[i, j]
+        s = ea / (ea - eb)
+        i2, j2 = (i + 1, j) if axis == 0 else (i, j + 1)
+        vals = phi_p[i, j] + s * (phi_p[i2, j2] - phi_p[i, j])
+        k = int(np.argmax(vals))
+        if vals[k] > best:
+            best = float(vals[k])
+            point = np.array([grid.x[i[k]] + (s[k] * dx if axis == 0 else 0.0),
+                              grid.y[j[k]] + (s[k] * dy if axis == 1 else 0.0)])
+    return best, point
+
+
+def _root(ts, gs):
+    """First zero of g between the last two samples, quadratic through the last three if possible."""
+    t1, t2 = ts[-2], ts[-1]
+    g1, g2 = gs[-2], gs[-1]
+    lin = t1 + (t2 - t1) * g1 / (g1 - g2) if g1 != g2 else t2
+    if len(ts) < 3 or not math.isfinite(gs[-3]):
+        return lin
+    c = np.polyfit(ts[-3:], gs[-3:], 2)
+    roots = [r.real for r in np.roots(c) if abs(r.imag) < 1e-12 and t1 - 1e-12 <= r.real <= t2 + 1e-12]
+    return min(roots) if roots else lin
+
+
+def _edge_touched(phi_e: np.ndarray) -> bool:
+    return bool((phi_e[0] <= 0).any() or (phi_e[-1] <= 0).any() or (phi_e[:, 0] <= 0).any() or (phi_e[:, -1] <= 0).any())
+
+
+def solve_capture(game: ReachGame, settings: SolverSettings | None = None, keep_history: bool = True,
+                  max_snapshots: int = 96) -> CaptureResult:
+    """Advance both fronts until the evader's safe set is empty or ``t_max``; see the module doc."""
+    settings = settings or SolverSettings()
+    start = _time.perf_counter()
+    grid, u, v = game.grid, game.pursuer.speed, game.evader.speed
+    ws = Workspace(grid, game.wind, settings)
+    h = max(grid.spacing)
+    t = 2.5 * h / min(u, v)
+    t0 = t
+    phi_p, phi_e = initial_front(ws, game.pursuer, t), initial_front(ws, game.evader, t)
+    modified = v > u  # eq. (128)-(129)
+    times, snaps_p, snaps_e, stride = [], [], [], 1
+
+    def record(n, force=False):
+        nonlocal stride
+        if not keep_history or (n % stride and not force):
+            return
+        times.append(t)
+        snaps_p.append(ws.crop(phi_p).astype(np.float32))
+        snaps_e.append(ws.crop(phi_e).astype(np.float32))
+        if len(times) > max_snapshots:
+            for lst in (times, snaps_p, snaps_e):
+                del lst[1::2]
+            stride *= 2
+
+    ts, gs, pts = [], [], []
+    n = 0
+    g, pt = inclusion_gap(grid, ws.crop(phi_p), ws.crop(phi_e))
+    ts.append(t), gs.append(g - game.capture_radius), pts.append(pt)
+    record(0, force=True)
+    captured = gs[-1] <= 0
+    while not captured and t < game.t_max:
+        speed_e = np.where(phi_p >= 0, v, u) if modified else v
+        dt = min(cfl_step(ws, u, t), cfl_step(ws, v if not modified else max(u, v), t), game.t_max - t)
+        phi_p, phi_e = step(ws, phi_p, t, dt, u), step(ws, phi_e, t, dt, speed_e)
+        t += dt
+        n += 1
+        if settings.reinit_every and n % settings.reinit_every == 0:
+            phi_p = _reinit(ws, phi_p, settings)
+            phi_e = _reinit(ws, phi_e, settings)
+        cp, ce = ws.crop(phi_p), ws.crop(phi_e)
+        if _edge_touched(ce):
+            raise ZenswarmError(
+                f"the evader's reachable set reached the edge of the domain at t={t:.3f} before capture: "
+                f"enlarge the domain")
+        g, pt = inclusion_gap(grid, cp, ce)
+        ts.append(t), gs.append(g - game.capture_radius), pts.append(pt)
+        captured = gs[-1] <= 0
+        record(n, force=captured)
+    wall = _time.perf_counter() - start
+    history = History(np.array(times), np.array(snaps_p), np.array(snaps_e)) if keep_history else None
+    if not captured:
+        return CaptureResult(False, None, None, t0, n, wall, history)
+    T = _root(ts, gs) if len(ts) > 1 else ts[-1]
+    if len(ts) > 1 and pts[-2] is not None:
+        a = (T - ts[-2]) / (ts[-1] - ts[-2])
+        point = (1 - a) * pts[-2] + a * pts[-1]
+    else:
+        point = pts[-1]
+    log.info("capture at T=%.4f after %d steps (%.2f s)", T, n, wall)
+    return CaptureResult(True, float(T), point, t0, n, wall, history)
+
+
+def _reinit(ws, phi, settings):
+    out = reinitialize(phi, ws.grid.spacing, settings.reinit_iterations, settings.scheme)
+    return np.clip(out, -ws.clip, ws.clip) if math.isfinite(ws.clip) else out

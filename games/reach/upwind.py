@@ -1,0 +1,129 @@
+"""One-sided (upwind) first derivatives: first order, ENO2 and WENO5.
+
+Every scheme takes values ``P`` that already carry ``GHOST`` = 3 ghost nodes on both ends of the
+last two (spatial) axes -- any leading axes are a batch, e.g. narrow-band tiles -- and returns the
+pair (D-phi, D+phi) along ``axis`` (-2 for x, -1 for y) on the interior nodes only. ``pad_linear``
+fills the ghosts of a whole grid by linear extrapolation (outflow: fronts leave the box undisturbed).
+WENO5 is Jiang & Shu's fifth-order scheme in the Hamilton-Jacobi form of Osher & Fedkiw, *Level Set
+Methods* (2003), eqs. 3.25-3.35; ENO2 their second-order ENO taking the smaller second difference.
+
+    >>> import numpy as np
+    >>> x = np.linspace(0.0, 1.0, 11)
+    >>> P = pad_linear(np.tile(x**2, (11, 1)).T)
+    >>> m, p = SCHEMES["weno5"](P, 0.1, axis=-2)
+    >>> bool(np.allclose(m, 2 * x[:, None]) and np.allclose(p, 2 * x[:, None]))
+    True
+    >>> get_scheme("weno7")
+    Traceback (most recent call last):
+    ...
+    ValueError: unknown upwind scheme 'weno7' (expected one of: first, eno2, weno5)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+GHOST = 3
+
+
+def pad_linear(phi: np.ndarray, k: int = GHOST) -> np.ndarray:
+    """``phi`` (..., nx, ny) with k ghost nodes on each side of both last axes, linearly extrapolated."""
+    out = phi
+    for axis in (-2, -1):
+        a = np.moveaxis(out, axis, 0)
+        steps = np.arange(k, 0, -1).reshape((k,) + (1,) * (a.ndim - 1))
+        lo = a[0] + steps * (a[0] - a[1])
+        hi = a[-1] + steps[::-1] * (a[-1] - a[-2])
+        out = np.moveaxis(np.concatenate([lo, a, hi], axis=0), 0, axis)
+    return out
+
+
+def _slab(P, axis, start, length):
+    """Slice ``length`` nodes from ``start`` along ``axis`` and the interior along the other axis."""
+    other = -1 if axis == -2 else -2
+    index = [slice(None)] * P.ndim
+    index[axis] = slice(start, start + length)
+    index[other] = slice(GHOST, P.shape[other] - GHOST)
+    return P[tuple(index)]
+
+
+def _diffs(P, dx, axis):
+    """D_m = (P_{m+1} - P_m)/dx along axis (interior of the other axis); node i <-> m = i + GHOST."""
+    n = P.shape[axis] - 2 * GHOST
+    a = _slab(P, axis, 0, n + 2 * GHOST)
+    d = np.diff(a, axis=axis)
+    d *= 1.0 / dx
+    return d, n
+
+
+def _take(a, axis, start, n):
+    index = [slice(None)] * a.ndim
+    index[axis] = slice(start, start + n)
+    return a[tuple(index)]
+
+
+def first_order(P: np.ndarray, dx: float, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    d, n = _diffs(P, dx, axis)  # D-phi_i = d_{i+2}, D+phi_i = d_{i+3}
+    return _take(d, axis, GHOST - 1, n), _take(d, axis, GHOST, n)
+
+
+def eno2(P: np.ndarray, dx: float, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    d, n = _diffs(P, dx, axis)
+    dd = np.diff(d, axis=axis) * 0.5  # dd_m = (d_{m+1} - d_m)/2: second difference at node m + 1 - GHOST
+    a = _take(dd, axis, GHOST - 2, n)  # centred at node i - 1
+    b = _take(dd, axis, GHOST - 1, n)  # at node i
+    c = _take(dd, axis, GHOST, n)  # at node i + 1
+    minus = _take(d, axis, GHOST - 1, n) + np.where(np.abs(a) < np.abs(b), a, b)
+    plus = _take(d, axis, GHOST, n) - np.where(np.abs(b) < np.abs(c), b, c)
+    return minus, plus
+
+
+def _weno(v1, v2, v3, v4, v5):
+    """Jiang-Shu WENO5 combination of five consecutive differences (Osher-Fedkiw 3.28-3.35)."""
+    t = v1 - 2 * v2 + v3
+    s1 = t * t * (13.0 / 12.0)
+    t = v1 - 4 * v2 + 3 * v3
+    s1 += 0.25 * t * t
+    t = v2 - 2 * v3 + v4
+    s2 = t * t * (13.0 / 12.0)
+    t = v2 - v4
+    s2 += 0.25 * t * t
+    t = v3 - 2 * v4 + v5
+    s3 = t * t * (13.0 / 12.0)
+    t = 3 * v3 - 4 * v4 + v5
+    s3 += 0.25 * t * t
+    eps = np.maximum(np.maximum(np.maximum(v1 * v1, v2 * v2), np.maximum(v3 * v3, v4 * v4)), v5 * v5)
+    eps *= 1e-6
+    eps += 1e-99
+    s1 += eps
+    s2 += eps
+    s3 += eps
+    a1 = 0.1 / (s1 * s1)
+    a2 = 0.6 / (s2 * s2)
+    a3 = 0.3 / (s3 * s3)
+    q = a1 * (v1 / 3 - 7 * v2 / 6 + 11 * v3 / 6)
+    q += a2 * (-v2 / 6 + 5 * v3 / 6 + v4 / 3)
+    q += a3 * (v3 / 3 + 5 * v4 / 6 - v5 / 6)
+    a1 += a2
+    a1 += a3
+    q /= a1
+    return q
+
+
+def weno5(P: np.ndarray, dx: float, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    d, n = _diffs(P, dx, axis)  # D-phi_{i+j} = d_{i+2+j}, D+phi_{i+j} = d_{i+3+j}
+    s = [_take(d, axis, m, n) for m in range(6)]
+    return _weno(s[0], s[1], s[2], s[3], s[4]), _weno(s[5], s[4], s[3], s[2], s[1])
+
+
+SCHEMES = {"first": first_order, "eno2": eno2, "weno5": weno5}
+#: Spatial order of accuracy of each scheme on smooth data.
+ORDER = {"first": 1, "eno2": 2, "weno5": 5}
+
+
+def get_scheme(name: str):
+    """Scheme by name; an unknown name is a ValueError that echoes it."""
+    try:
+        return SCHEMES[name]
+    except KeyError:
+        raise ValueError(f"unknown upwind scheme {name!r} (expected one of: {', '.join(SCHEMES)})") from None
