@@ -11,10 +11,13 @@ is certain, once
 points where the evader's front crosses grid edges (phi_P interpolated along the edge) and on the
 grid nodes inside R_E; T is the root of g between the last two steps (quadratic through three).
 
-Both sets start as points; the first ``t0`` (2.5 cells of travel for the slower player) is taken
-analytically: the set at t0 is, to second order in t0, the ellipse c(t0) + t0 s (I + J t0/2) B
+Both sets start as points; the first ``t0`` (``start_cells`` = 8 cells of travel for the slower
+player in uniform wind, 5 otherwise) is taken analytically: the set at t0 is, to second order in t0, the ellipse c(t0) + t0 s (I + J t0/2) B
 with c the drifting start point, J the wind Jacobian there and s the player's speed -- exact for
-uniform wind. This keeps the cone's apex, where no scheme is accurate, away from the fronts.
+uniform wind. A front that starts as a circle of radius r0 keeps, at distance r0 behind it, the
+edge of a flat bottom (the viscosity solution's min over the ball): a kink in phi. Starting at 8 cells
+keeps that kink (and the narrow band's clip, at ``band`` cells) out of the WENO5 stencils of the front
+nodes; at 2.5 cells the time-to-capture converges only at first order.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.games.reach.crossings import max_on_front
 from zenswarm.games.reach.grid import Grid
 from zenswarm.games.reach.reinit import reinitialize
 from zenswarm.games.reach.solver import SolverSettings, Workspace, cfl_step, step
@@ -95,29 +99,14 @@ def initial_front(ws: Workspace, player: Player, t0: float) -> np.ndarray:
 
 
 def inclusion_gap(grid: Grid, phi_p: np.ndarray, phi_e: np.ndarray) -> tuple[float, np.ndarray | None]:
-    """g = max of phi_P over the evader's set (sub-cell on its front) and the point attaining it."""
-    best, point = -math.inf, None
+    """g = max of phi_P over the evader's set (sub-cell on its front, nodes inside) and where."""
+    best, point = max_on_front(grid, phi_e, phi_p)
     inside = phi_e <= 0
     if inside.any():
         k = np.argmax(np.where(inside, phi_p, -np.inf))
         i, j = np.unravel_index(k, phi_p.shape)
-        best, point = float(phi_p[i, j]), np.array([grid.x[i], grid.y[j]])
-    dx, dy = grid.spacing
-    for axis in (0, 1):
-        a = phi_e[:-1] if axis == 0 else phi_e[:, :-1]
-        b = phi_e[1:] if axis == 0 else phi_e[:, 1:]
-        i, j = np.nonzero((a <= 0) != (b <= 0))
-        if i.size == 0:
-            continue
-        ea, eb = a[i, j], b[i, j]
-        s = ea / (ea - eb)
-        i2, j2 = (i + 1, j) if axis == 0 else (i, j + 1)
-        vals = phi_p[i, j] + s * (phi_p[i2, j2] - phi_p[i, j])
-        k = int(np.argmax(vals))
-        if vals[k] > best:
-            best = float(vals[k])
-            point = np.array([grid.x[i[k]] + (s[k] * dx if axis == 0 else 0.0),
-                              grid.y[j[k]] + (s[k] * dy if axis == 1 else 0.0)])
+        if phi_p[i, j] > best:
+            best, point = float(phi_p[i, j]), np.array([grid.x[i], grid.y[j]])
     return best, point
 
 
@@ -138,14 +127,17 @@ def _edge_touched(phi_e: np.ndarray) -> bool:
 
 
 def solve_capture(game: ReachGame, settings: SolverSettings | None = None, keep_history: bool = True,
-                  max_snapshots: int = 96) -> CaptureResult:
+                  max_snapshots: int = 96, start_cells: float | None = None,
+                  start_time: float | None = None) -> CaptureResult:
     """Advance both fronts until the evader's safe set is empty or ``t_max``; see the module doc."""
     settings = settings or SolverSettings()
     start = _time.perf_counter()
     grid, u, v = game.grid, game.pursuer.speed, game.evader.speed
     ws = Workspace(grid, game.wind, settings)
     h = max(grid.spacing)
-    t = 2.5 * h / min(u, v)
+    if start_cells is None:  # exact start for uniform wind; keep the ellipse's O(t0^3) error small otherwise
+        start_cells = 8.0 if game.wind.is_uniform else 5.0
+    t = start_cells * h / min(u, v) if start_time is None else float(start_time)
     t0 = t
     phi_p, phi_e = initial_front(ws, game.pursuer, t), initial_front(ws, game.evader, t)
     modified = v > u  # eq. (128)-(129)

@@ -40,8 +40,8 @@ class SolverSettings:
     scheme: str = "weno5"
     hamiltonian: str = "godunov"
     time_order: int = 3
-    cfl: float = 0.5
-    band: float | None = 6.0
+    cfl: float = 0.75
+    band: float | None = 10.0
     tile: int = 8
     reinit_every: int = 0
     reinit_iterations: int = 4
@@ -163,7 +163,7 @@ def _gather(value, ti, tj, b):
     return value if np.ndim(value) == 0 else _blocks(value, b)[ti, :, tj, :]
 
 
-def rhs(ws: Workspace, phi: np.ndarray, t: float, speed, active=None, chunk: int = 64) -> np.ndarray:
+def rhs(ws: Workspace, phi: np.ndarray, t: float, speed, active=None, chunk: int = 96) -> np.ndarray:
     """d phi / dt = -H, evaluated on the whole workspace or on the ``active`` tiles only."""
     settings = ws.settings
     dx, dy = ws.grid.spacing

@@ -111,6 +111,71 @@ def _weno(v1, v2, v3, v4, v5):
 
 
 def weno5(P: np.ndarray, dx: float, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """Both one-sided WENO5 derivatives from one pass (Jiang & Peng 2000 form).
+
+    With e_k the second differences of the first differences D, D-phi and D+phi share the centred
+    part (-D_{i-1} + 7 D_i + 7 D_{i+1} - D_{i+2})/12 and every smoothness indicator (each is a
+    window of the same three arrays, shifted by one node), so the pair costs about half of two
+    separate ``_weno`` calls. ``_weno`` stays as the readable reference (tests compare the two).
+    """
+    d, n = _diffs(P, dx, axis)  # d_m, m = 0..n+4; node i uses d_i..d_{i+5}
+    e = np.diff(d, axis=axis)  # e_m = d_{m+1} - d_m, m = 0..n+3
+    e0, e1 = _take(e, axis, 0, n + 3), _take(e, axis, 1, n + 3)  # windows (e_m, e_{m+1})
+    t = e0 - e1
+    t *= t
+    t *= 13.0
+    u = e0 - 3.0 * e1
+    u *= u
+    g = t + 3.0 * u  # 13 (x - y)^2 + 3 (x - 3y)^2  (IS0 of D-, IS2 of D+)
+    u = e0 + e1
+    u *= u
+    f = t + 3.0 * u  # 13 (x - y)^2 + 3 (x + y)^2  (IS1)
+    u = 3.0 * e0 - e1
+    u *= u
+    hh = t + 3.0 * u  # 13 (x - y)^2 + 3 (3x - y)^2  (IS2 of D-, IS0 of D+)
+    eps = 12e-6  # Jiang-Shu's 1e-6 on indicators scaled by 12, for O(1) slopes (distance functions)
+    alpha_g = g
+    alpha_g += eps
+    np.square(alpha_g, out=alpha_g)
+    np.divide(1.0, alpha_g, out=alpha_g)
+    alpha_f = f
+    alpha_f += eps
+    np.square(alpha_f, out=alpha_f)
+    np.divide(1.0, alpha_f, out=alpha_f)
+    alpha_h = hh
+    alpha_h += eps
+    np.square(alpha_h, out=alpha_h)
+    np.divide(1.0, alpha_h, out=alpha_h)
+    third = _take(e, axis, 0, n + 2) - 2.0 * _take(e, axis, 1, n + 2)
+    third += _take(e, axis, 2, n + 2)  # E_m = e_m - 2 e_{m+1} + e_{m+2}
+    centre = _take(d, axis, 2, n) + _take(d, axis, 3, n)
+    centre *= 7.0
+    centre -= _take(d, axis, 1, n)
+    centre -= _take(d, axis, 4, n)
+    centre *= 1.0 / 12.0
+
+    def phi_weno(a0, a1, a2, ea, eb):  # a_k = 1/(eps + IS_k)^2; linear weights 1, 6, 3
+        s = 6.0 * a1
+        s += a0
+        a2 = 3.0 * a2
+        s += a2
+        out = a0 * ea
+        out *= 1.0 / 3.0
+        a2 -= 0.5 * s
+        a2 *= eb
+        a2 *= 1.0 / 6.0
+        out += a2
+        out /= s
+        return out
+
+    sl = lambda a, m: _take(a, axis, m, n)  # noqa: E731
+    minus = centre - phi_weno(sl(alpha_g, 0), sl(alpha_f, 1), sl(alpha_h, 2), sl(third, 0), sl(third, 1))
+    plus = centre + phi_weno(sl(alpha_h, 3), sl(alpha_f, 2), sl(alpha_g, 1), sl(third, 2), sl(third, 1))
+    return minus, plus
+
+
+def weno5_reference(P: np.ndarray, dx: float, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """Textbook WENO5 (two separate ``_weno`` calls); the reference for ``weno5``."""
     d, n = _diffs(P, dx, axis)  # D-phi_{i+j} = d_{i+2+j}, D+phi_{i+j} = d_{i+3+j}
     s = [_take(d, axis, m, n) for m in range(6)]
     return _weno(s[0], s[1], s[2], s[3], s[4]), _weno(s[5], s[4], s[3], s[2], s[1])
