@@ -1,0 +1,119 @@
+"""Least-squares Monte Carlo for the decoupled FBSDE (eqs. 182-192).
+
+Forward: M Euler-Maruyama paths of the *uncontrolled* process ``dX = f dt + Sigma dW`` (eq. 169).
+Backward, from ``Y_N = g(X_N)``, ``V_x,N = g_x(X_N)`` (eq. 185), for i = N-1 .. 0:
+
+    alpha_i = argmin || Phi(X_i) alpha - (Y_{i+1} + dt h(t_{i+1}, X_{i+1}, Z_{i+1})) ||^2    (eq. 191)
+    Y_i = Phi(X_i) alpha_i,   V_x,i = grad Phi(X_i) alpha_i,   Z_i = Sigma' V_x,i          (eq. 190)
+
+The normal equations of eq. 192 square the condition number of ``Phi``; here each column is scaled
+to unit norm and the problem solved by ``numpy.linalg.lstsq`` (SVD), which also returns the
+minimum-norm answer when the paths do not yet spread (all paths start at ``x0``, so at ``t = 0``
+only ``V(0, x0)`` is identified, not every coefficient). ``x0_spread > 0`` starts the paths from
+``x0 + x0_spread N(0, 1)`` instead; the Markov property (eq. 171) makes the same ``alpha_i`` valid,
+and the coefficients near ``t = 0`` become identifiable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from zenswarm.core.errors import ZenswarmError
+from zenswarm.games.fbsde.game import StochasticGame
+from zenswarm.games.fbsde.sde import euler_maruyama
+
+
+@dataclass(frozen=True)
+class LSMCSettings:
+    horizon: float = 1.0
+    dt: float = 0.004
+    paths: int = 2000
+    seed: int = 0
+    x0_spread: float = 0.0
+
+    def __post_init__(self):
+        for name in ("horizon", "dt"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ZenswarmError(f"{name} must be finite and > 0, got {value}")
+        if self.dt > self.horizon:
+            raise ZenswarmError(f"dt ({self.dt}) must not exceed the horizon ({self.horizon})")
+        if self.paths < 2:
+            raise ZenswarmError(f"paths must be >= 2, got {self.paths}")
+        if not (np.isfinite(self.x0_spread) and self.x0_spread >= 0):
+            raise ZenswarmError(f"x0_spread must be >= 0, got {self.x0_spread}")
+
+    @property
+    def steps(self) -> int:
+        return max(1, int(round(self.horizon / self.dt)))
+
+
+@dataclass(frozen=True)
+class LSMCResult:
+    ts: np.ndarray  # (N+1,)
+    alphas: np.ndarray  # (N+1, k) value coefficients; V(t_i, x) ~ Phi(x) alpha_i
+    X: np.ndarray  # (N+1, M, n) uncontrolled forward paths
+    dW: np.ndarray  # (N, M, p)
+    basis: object
+    game: StochasticGame
+    x0: np.ndarray
+
+    def value(self, i: int, x: np.ndarray) -> np.ndarray:
+        return self.basis.values(np.atleast_2d(x)) @ self.alphas[i]
+
+    def value_gradient(self, i: int, x: np.ndarray) -> np.ndarray:
+        return np.einsum("mkn,k->mn", self.basis.gradients(np.atleast_2d(x)), self.alphas[i])
+
+    @property
+    def value_at_x0(self) -> float:
+        return float(self.value(0, self.x0)[0])
+
+    def feedback(self, i: int, x: np.ndarray):
+        """u*(t_i, x), v*(t_i, x) from the regressed value (eqs. 166-167)."""
+        return self.game.controls(self.ts[i], np.atleast_2d(x), self.value_gradient(i, x))
+
+    def controlled_paths(self) -> np.ndarray:
+        """Replay the same noise with both players' feedback laws: the controlled system."""
+        def control(i, t, x):
+            u, v = self.feedback(i, x)
+            return (np.einsum("mnj,mj->mn", self.game.G(t, x), u) + np.einsum("mnj,mj->mn", self.game.L(t, x), v))
+        X, _ = euler_maruyama(self.game.f, self.game.Sigma, self.X[0], self.ts, None, control=control, dW=self.dW)
+        return X
+
+
+def solve_lsmc(game: StochasticGame, x0, basis, settings: LSMCSettings = LSMCSettings()) -> LSMCResult:
+    """Run the scheme of eq. 191; reproducible for a given ``settings.seed``."""
+    rng = np.random.default_rng(settings.seed)
+    x0 = np.atleast_1d(np.asarray(x0, dtype=float))
+    if not np.all(np.isfinite(x0)):
+        raise ZenswarmError(f"x0 must be finite, got {x0.tolist()}")
+    N, M = settings.steps, settings.paths
+    ts = np.linspace(0.0, settings.horizon, N + 1)
+    start = np.broadcast_to(x0, (M, x0.size)).copy()
+    if settings.x0_spread > 0:
+        start = start + settings.x0_spread * rng.normal(size=start.shape)
+    game.check_assumption_2(ts[0], start[:1])
+    X, dW = euler_maruyama(game.f, game.Sigma, start, ts, rng)
+    if not np.all(np.isfinite(X)):
+        raise ZenswarmError("the forward paths diverged (reduce dt or the horizon)")
+    alphas = np.empty((N + 1, basis.size))
+    Y, vx = game.g(X[N]), game.g_x(X[N])
+    alphas[N] = _regress(basis.values(X[N]), Y)
+    for i in range(N - 1, -1, -1):
+        target = Y + (ts[i + 1] - ts[i]) * game.driver(ts[i + 1], X[i + 1], vx)
+        Phi = basis.values(X[i])
+        alphas[i] = _regress(Phi, target)
+        Y = Phi @ alphas[i]
+        vx = np.einsum("mkn,k->mn", basis.gradients(X[i]), alphas[i])
+        if not np.all(np.isfinite(Y)):
+            raise ZenswarmError(f"the backward regression diverged at t = {ts[i]:.4g}")
+    return LSMCResult(ts=ts, alphas=alphas, X=X, dW=dW, basis=basis, game=game, x0=x0)
+
+
+def _regress(Phi: np.ndarray, target: np.ndarray) -> np.ndarray:
+    scale = np.linalg.norm(Phi, axis=0)
+    scale[scale == 0] = 1.0
+    coef, *_ = np.linalg.lstsq(Phi / scale, target, rcond=None)
+    return coef / scale
