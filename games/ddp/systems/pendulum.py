@@ -10,7 +10,7 @@ grid (the report gives none) is ``steps = 100`` (dt = 0.01 s).
 
     >>> p = pendulum()
     >>> [round(float(a), 4) for a in p.f(p.x0 * 0 + [0.1, 0.0], [0.0], [0.0])]
-    [0.0, 19.5873]
+    [0.0, 1.9587]
 """
 
 from __future__ import annotations
