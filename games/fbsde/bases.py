@@ -51,7 +51,8 @@ class PolynomialBasis:
 
     def labels(self) -> list[str]:
         def term(e):
-            parts = [f"x{j}^{p}" if p > 1 else f"x{j}" for j, p in enumerate(e) if p]
+            name = (lambda j: "x") if len(e) == 1 else (lambda j: f"x{j}")
+            parts = [f"{name(j)}^{p}" if p > 1 else name(j) for j, p in enumerate(e) if p]
             return "*".join(parts) or "1"
         return [term(e) for e in self.exponents]
 
