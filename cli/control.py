@@ -58,9 +58,11 @@ def _load_problem(name: str):
 @click.option("--tolerance", type=float, default=1e-6, show_default=True, help="Relative cost change to stop.")
 @click.option("--derivatives", type=click.Choice(["complex-step", "finite-difference", "analytic"]),
               default="complex-step", show_default=True, help="analytic: TOML problems only.")
+@click.option("--check-derivatives", is_flag=True,
+              help="Also compute the other numerical method each iteration; report the worst relative gap.")
 @json_option
 @plot_option
-def gtddp(problem_name, mode, iterations, tolerance, derivatives, as_json, plot):
+def gtddp(problem_name, mode, iterations, tolerance, derivatives, check_derivatives, as_json, plot):
     """Min-max differential dynamic programming on a named or TOML problem."""
     from zenswarm.games.ddp.continuous import solve_continuous
     from zenswarm.games.ddp.discrete import solve_discrete
@@ -70,7 +72,7 @@ def gtddp(problem_name, mode, iterations, tolerance, derivatives, as_json, plot)
     problem, labels, targets, discrete_game = _load_problem(problem_name)
     default_iterations = {"pendulum": 30, "quadrotor": 50}.get(problem_name, 20)
     settings = DDPSettings(max_iterations=iterations or default_iterations, tolerance=tolerance,
-                           derivatives=derivatives)
+                           derivatives=derivatives, check_derivatives=check_derivatives)
     if derivatives == "analytic" and (mode == "continuous" or discrete_game is None):
         raise ZenswarmError("--derivatives analytic is available for TOML problems in discrete mode only")
     started = time.perf_counter()
@@ -85,6 +87,8 @@ def gtddp(problem_name, mode, iterations, tolerance, derivatives, as_json, plot)
         "converged": result.converged, "iterations": result.iterations, "final_cost": result.costs[-1],
         "seconds": round(seconds, 4), "steps": problem.steps, "dt": problem.dt,
     }
+    if "derivative_check" in result.info:
+        out["derivative_check"] = result.info["derivative_check"]
     if discrete_game is not None and mode == "discrete":
         from zenswarm.games.ddp.systems.lq import load_lq, lq_discrete_reference
 

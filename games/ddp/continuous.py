@@ -31,7 +31,7 @@ from scipy.integrate import solve_ivp
 
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.games.ddp.backward import saddle_eigs
-from zenswarm.games.ddp.derivatives import expand
+from zenswarm.games.ddp.derivatives import compare, expand
 from zenswarm.games.ddp.problem import GameProblem
 from zenswarm.games.ddp.settings import DDPResult, DDPSettings, iterations_to_converge
 
@@ -153,8 +153,14 @@ def solve_continuous(problem: GameProblem, settings: DDPSettings = DDPSettings()
     l = K = Vx0 = Vxx0 = None
     for _ in range(settings.max_iterations):
         started = time.perf_counter()
-        exp = expand(problem.f, problem.running_cost, problem.terminal_cost,
-                     np.concatenate([xs, xs[-1:]]), us, vs, settings.derivatives)
+        points = (problem.f, problem.running_cost, problem.terminal_cost, np.concatenate([xs, xs[-1:]]), us, vs)
+        if settings.derivatives == "analytic":
+            raise ZenswarmError(f"{problem.name}: the continuous solver differentiates numerically; "
+                                "use complex-step or finite-difference")
+        exp = expand(*points, settings.derivatives)
+        if settings.check_derivatives:
+            other = "finite-difference" if settings.derivatives == "complex-step" else "complex-step"
+            info["derivative_check"] = {"against": other, **compare(exp, expand(*points, other))}
         l, K, Vx0, Vxx0, dV = backward(problem, ts, exp, settings)
         if abs(dV[0]) + abs(dV[1]) < settings.tolerance * (1 + abs(cost)):
             converged = True

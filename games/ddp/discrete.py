@@ -57,7 +57,7 @@ def forward_pass(game: DiscreteGame, xs, us, vs, gains: Gains, alpha: float):
     return new_x, new_u, new_v, total_cost(game, new_x, new_u, new_v)
 
 
-def expansion_of(game: DiscreteGame, xs, us, vs, settings: DDPSettings):
+def expansion_of(game: DiscreteGame, xs, us, vs, settings: DDPSettings, info: dict | None = None):
     if settings.derivatives == "analytic":
         if game.expansion is None:
             raise ZenswarmError(f"{game.name}: derivatives='analytic' but the problem supplies none")
@@ -69,6 +69,8 @@ def expansion_of(game: DiscreteGame, xs, us, vs, settings: DDPSettings):
         gap = compare(exp, expand(game.step, game.stage_cost, game.terminal_cost, xs, us, vs, other))
         log.info("derivative check %s vs %s: worst %s = %.2e", settings.derivatives, other,
                  max(gap, key=gap.get), max(gap.values()))
+        if info is not None:
+            info["derivative_check"] = {"against": other, **gap}
     return exp
 
 
@@ -83,7 +85,7 @@ def solve_discrete(game: DiscreteGame, settings: DDPSettings = DDPSettings()) ->
     info = {"mu": [], "alpha": [], "seconds": []}
     for _ in range(settings.max_iterations):
         started = time.perf_counter()
-        exp = expansion_of(game, xs, us, vs, settings)
+        exp = expansion_of(game, xs, us, vs, settings, info)
         gains, mu = _backward_with_regularisation(exp, mu, settings)
         if gains is None:
             break

@@ -170,4 +170,4 @@ def lq_continuous_reference(spec: LQGameSpec, ts=None):
 
 
 def _quad(z, M):
-    return np.einsum("...i,ij,...j->...", z, M, z) if M.size else np.zeros(z.shape[:-1])
+    return ((z @ M) * z).sum(-1) if M.size else np.zeros(z.shape[:-1])

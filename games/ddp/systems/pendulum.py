@@ -33,7 +33,7 @@ def pendulum(m=1.0, length=0.5, b=0.1, g=9.81, q=(1.0, 0.1), r_u=0.01, r_v=1.0, 
 
     def cost(x, u, v):
         x, u, v = np.asarray(x), np.asarray(u), np.asarray(v)
-        return np.einsum("...i,ij,...j->...", x, Q, x) + r_u * u[..., 0] ** 2 - r_v * v[..., 0] ** 2
+        return ((x @ Q) * x).sum(-1) + r_u * u[..., 0] ** 2 - r_v * v[..., 0] ** 2
 
     def terminal(x):
         return 0.0 * np.asarray(x)[..., 0]

@@ -72,17 +72,17 @@ def quadrotor_f(x, u, v):
 def quadrotor(horizon=2.0, steps=100, qf_diag=QF_DIAG, q_ratio=0.01, r_u=1e-4, r_v=5e-4, gamma=0.5) -> GameProblem:
     target = np.zeros(16)
     target[4] = 2 * np.pi
-    Qf = np.diag(qf_diag)
-    Q = q_ratio * Qf
+    qf = np.asarray(qf_diag, dtype=float)
+    q_diag = q_ratio * qf  # Q = 0.01 Q_f (diagonal)
 
     def cost(x, u, v):
         e = np.asarray(x) - target
-        return 0.5 * (np.einsum("...i,ij,...j->...", e, Q, e) + r_u * (np.asarray(u) ** 2).sum(-1)
+        return 0.5 * ((e * e * q_diag).sum(-1) + r_u * (np.asarray(u) ** 2).sum(-1)
                       - r_v * (np.asarray(v) ** 2).sum(-1))
 
     def terminal(x):
         e = np.asarray(x) - target
-        return 0.5 * np.einsum("...i,ij,...j->...", e, Qf, e)
+        return 0.5 * (e * e * qf).sum(-1)
 
     return GameProblem("quadrotor", quadrotor_f, cost, terminal, x0=np.zeros(16), n_u=4, n_v=4,
                        horizon=horizon, steps=steps, gamma=gamma,
