@@ -41,18 +41,20 @@ def plot_value(result, path, title=""):
     """(a) paths, (b) V(t, x) over a grid, (c) coefficients (Fig. 32)."""
     plt = _plt()
     controlled = result.controlled_paths()
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    fig = plt.figure(figsize=(13, 3.8))
+    axes = [fig.add_subplot(1, 3, 1), fig.add_subplot(1, 3, 2, projection="3d"), fig.add_subplot(1, 3, 3)]
     ts = result.ts
     axes[0].plot(ts, result.X[:, :60, 0], color="tab:blue", lw=0.5, alpha=0.5)
     axes[0].plot(ts, controlled[:, :60, 0], color="tab:red", lw=0.5, alpha=0.6)
     axes[0].set(xlabel="t", ylabel="x", title="uncontrolled (blue) vs controlled (red)")
     lo, hi = np.percentile(result.X[..., 0], [1, 99])
-    xs = np.linspace(lo, hi, 80)
-    every = max(1, len(ts) // 100)
-    V = np.array([result.value(i, xs[:, None]) for i in range(0, len(ts), every)])
-    mesh = axes[1].pcolormesh(xs, ts[::every], V, shading="auto", cmap="viridis")
-    fig.colorbar(mesh, ax=axes[1], label="V(t, x)")
-    axes[1].set(xlabel="x", ylabel="t", title="value function (visited region: 1-99 %)")
+    xs = np.linspace(lo, hi, 40)
+    # from the first step on: with every path at x0, t = 0 identifies V(0, x0) only
+    rows = np.unique(np.linspace(1, len(ts) - 1, 50).astype(int))
+    V = np.array([result.value(i, xs[:, None]) for i in rows])
+    T, Xg = np.meshgrid(ts[rows], xs, indexing="ij")
+    axes[1].plot_surface(Xg, T, V, cmap="viridis", linewidth=0, antialiased=True)
+    axes[1].set(xlabel="x", ylabel="t", zlabel="V", title="value function (visited x: 1-99 %)")
     for j in range(result.alphas.shape[1]):
         axes[2].plot(ts, result.alphas[:, j], label=f"alpha[{result.basis.labels()[j]}]")
     axes[2].set(xlabel="t", title="value coefficients")

@@ -1,0 +1,82 @@
+"""Regenerate the figures and numbers of docs/control.md (not run by CI).
+
+    python benchmarks/control_figures.py [OUTDIR]     # default docs/img
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def main(outdir: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from zenswarm.games.ddp.continuous import solve_continuous
+    from zenswarm.games.ddp.discrete import solve_discrete
+    from zenswarm.games.ddp.plots import plot_ddp
+    from zenswarm.games.ddp.problem import discretize
+    from zenswarm.games.ddp.settings import DDPSettings, iterations_to_converge
+    from zenswarm.games.ddp.systems.pendulum import pendulum
+    from zenswarm.games.ddp.systems.quadrotor import quadrotor
+    from zenswarm.games.fbsde.examples import lqr_coefficients, report_linear
+    from zenswarm.games.fbsde.plots import plot_lsmc, plot_value
+
+    outdir.mkdir(parents=True, exist_ok=True)
+    p = pendulum()
+    runs = {"discrete": solve_discrete(discretize(p), DDPSettings(max_iterations=30)),
+            "continuous": solve_continuous(p, DDPSettings(max_iterations=30))}
+    plot_ddp(runs, outdir / "control_pendulum.png", ["theta", "theta_dot"], None,
+             "Inverted pendulum, conflicting controls (report Fig. 28)")
+    print("pendulum: iterations to converge at relative tolerance")
+    for name, r in runs.items():
+        print(f"  {name:10s} costs {np.round(r.costs, 5).tolist()}")
+        print("   ", {tol: iterations_to_converge(r.costs, tol) for tol in (1e-2, 1e-3, 1e-4, 1e-6)})
+    print(f"  max |x_discrete - x_continuous| = {np.abs(runs['discrete'].xs - runs['continuous'].xs).max():.4f}")
+
+    q = quadrotor()
+    t0 = time.perf_counter()
+    rq = solve_continuous(q, DDPSettings(max_iterations=50))
+    print(f"quadrotor continuous: {rq.iterations} iterations in {time.perf_counter() - t0:.1f} s, "
+          f"cost {rq.costs[0]:.1f} -> {rq.costs[-1]:.3f}; final pitch {rq.xs[-1, 4]:.4f} "
+          f"(2 pi = {2 * math.pi:.4f}), final position {np.round(rq.xs[-1, :3], 4).tolist()}")
+    print("   ", {tol: iterations_to_converge(rq.costs, tol) for tol in (1e-2, 1e-3, 1e-4, 1e-6)})
+    plot_ddp({"continuous": rq}, outdir / "control_quadrotor.png", ["x", "y", "z", "phi", "theta", "psi"],
+             q.meta["target"], "Quadrotor pitch flip, conflicting controls (report Fig. 29)")
+
+    for Q in (50_000.0, 5.0):
+        r = report_linear(Q)
+        plot_lsmc(r, outdir / f"control_fbsde_q{int(Q)}.png", lqr_coefficients(r.ts),
+                  f"dx = (0.2x + u + 0.5xv)dt + 0.5dW, Q = {Q:g}, 2000 paths, dt = 0.004 (Figs. 30-31)")
+    rn = report_linear(5.0, nonlinear=True)
+    plot_value(rn, outdir / "control_fbsde_nonlinear.png", "dx = (4 cos x + u + 0.5xv)dt + 0.5dW, Q = 5 (Fig. 32)")
+    print(f"nonlinear V(0, 1) = {rn.value_at_x0:.4f}")
+
+    Qs = [5, 50, 500, 5000, 50_000]
+    ts = np.linspace(0, 1, 251)
+    lqr = lqr_coefficients(ts)
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    print("Q sweep (state-dependent adversary, 2000 paths, 8 seeds): V(0,1) mean +- sd, LQR", lqr[0].sum())
+    for Q in Qs:
+        vals = [report_linear(float(Q), seed=s).value_at_x0 for s in range(8)]
+        spread = [report_linear(float(Q), seed=s, x0_spread=0.5).alphas[125] for s in range(8)]
+        print(f"  Q = {Q:6d}: V = {np.mean(vals):.3f} +- {np.std(vals, ddof=1):.3f};  "
+              f"alpha(0.5) with spread 0.5 = {np.round(np.mean(spread, 0), 3).tolist()} (LQR {np.round(lqr[125], 3).tolist()})")
+        ax.errorbar(Q, np.mean(vals), yerr=np.std(vals, ddof=1), fmt="o", color="tab:blue")
+    ax.axhline(lqr[0].sum(), color="k", ls="--", label="LQR V(0, 1)")
+    ax.set(xscale="log", xlabel="Q (maximiser weight)", ylabel="V(0, 1)", title="LSMC value vs Q (8 seeds, +- 1 sd)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(outdir / "control_fbsde_q_sweep.png", dpi=90)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path("docs/img"))
