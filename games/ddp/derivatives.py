@@ -66,7 +66,7 @@ def _steps(z: np.ndarray) -> np.ndarray:
 
 def jacobian(fun: Callable, z: np.ndarray, method: str) -> np.ndarray:
     """Jacobian of a vector function ``fun(z) -> (N, p)`` at ``z`` (N, d): returns (N, p, d)."""
-    n_pts, d = z.shape
+    d = z.shape[1]
     eye = np.eye(d)
     if method == "complex-step":
         out = fun(z[:, None, :] + 1j * _CS_STEP * eye[None])  # (N, d, p)

@@ -31,7 +31,7 @@ import msgspec
 import numpy as np
 
 from zenswarm.core.config import convert_toml_text, locate
-from zenswarm.core.errors import ScenarioError, ZenswarmError
+from zenswarm.core.errors import ScenarioError
 from zenswarm.games.ddp.derivatives import Expansion
 from zenswarm.games.ddp.problem import DiscreteGame, GameProblem, discretize
 from zenswarm.games.ddp.riccati import continuous_game_riccati, discrete_game_riccati
