@@ -167,3 +167,36 @@ def _target(raw, n: int):
     if spec.get("translate", False):
         dirs += [np.kron(np.ones(n), np.eye(d)[k]) for k in range(d)]
     return affine(point, np.stack(dirs, axis=1) if dirs else None), d
+
+
+@hsi.command("simulate")
+@click.argument("scenario", required=False, type=click.Path(dir_okay=False, path_type=__import__("pathlib").Path))
+@click.option("--device", type=click.Choice(["scripted", "keyboard"]), default=None,
+              help="Override the scenario's device.")
+@click.option("--script", "script", default=None, help="Timed device path file (scripted device).")
+@click.option("--duration", type=float, default=None, help="Seconds to run (default: the scenario's).")
+@click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write a PNG figure.")
+@json_option
+def simulate(scenario, device, script, duration, plot_path, as_json):
+    """The leader-follower loop in one process (leader, followers, haptic force); prints the summary."""
+    from pathlib import Path
+
+    from zenswarm.hsi import loop
+    from zenswarm.hsi.devices import load_path
+    from zenswarm.hsi.settings import LeaderFollower, load_leader_follower
+
+    settings = load_leader_follower(scenario) if scenario else LeaderFollower()
+    kind = device or settings.device
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise ZenswarmError(f"--duration must be > 0, got {duration}")
+    if kind == "keyboard":
+        from zenswarm.hsi.terminal import drive
+
+        trace = drive(settings, duration or settings.duration_s)
+    else:
+        base = Path(scenario).parent if scenario else Path("scenarios")
+        path = Path(script) if script else base / settings.script
+        trace = loop.run(settings, load_path(path), duration)
+    if plot_path:
+        loop.plot(trace, settings, plot_path)
+    emit(loop.summarise(trace, settings), as_json)

@@ -1,0 +1,87 @@
+r"""Drive the simulated team from a terminal: the keyboard virtual device in real time.
+
+Arrow keys or WASD push the device (each press one ``step`` of deflection), space centres it, q
+quits. The status line shows M~, the force (as a fraction of your deflection it takes away), the
+direction of the best push as an arrow, and which marks are reached. Imperative shell only: the
+key parsing is ``parse_keys`` (pure), the loop is ``loop.Team.tick``.
+
+    >>> parse_keys("\x1b[Aw \x1b[Dq")
+    ['up', 'w', ' ', 'left', 'q']
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import select
+import sys
+import time
+
+import numpy as np
+
+from zenswarm.hsi.devices import KeyboardDevice
+from zenswarm.hsi.loop import Team, Trace, mark_times
+
+ARROWS = {"A": "up", "B": "down", "C": "right", "D": "left"}
+COMPASS = "→↗↑↖←↙↓↘"
+
+
+def parse_keys(text: str) -> list[str]:
+    keys, k = [], 0
+    while k < len(text):
+        if text[k] == "\x1b" and text[k + 1:k + 2] == "[" and text[k + 2:k + 3] in ARROWS:
+            keys.append(ARROWS[text[k + 2]])
+            k += 3
+        else:
+            keys.append(text[k])
+            k += 1
+    return keys
+
+
+def arrow(direction) -> str:
+    """An arrow for a leader direction (up to sign: a push and its opposite give the same M~)."""
+    angle = math.atan2(direction[1], direction[0]) % math.pi
+    return COMPASS[int(round(angle / (math.pi / 4))) % 8] + COMPASS[(int(round(angle / (math.pi / 4))) + 4) % 8]
+
+
+def drive(settings, duration: float, out=sys.stdout) -> Trace:  # pragma: no cover - needs a terminal
+    import termios
+    import tty
+
+    device, team, trace = KeyboardDevice(), Team(settings), Trace()
+    fd = sys.stdin.fileno()
+    old = termios.tcgetattr(fd)
+    out.write("arrows/WASD push, space centres, q quits\n")
+    try:
+        tty.setcbreak(fd)
+        start = time.monotonic()
+        k = 0
+        while k * team.dt <= duration:
+            t = k * team.dt
+            wait = start + t - time.monotonic()
+            ready, _, _ = select.select([fd], [], [], max(wait, 0.0))
+            if ready:
+                keys = parse_keys(os.read(fd, 64).decode(errors="ignore"))
+                if "q" in keys:
+                    break
+                for key in keys:
+                    device.press(key)
+                continue
+            fb = team.tick(t, device, trace)
+            k += 1
+            track = np.array([p[settings.leaders[0]] for p in trace.positions])
+            reached = mark_times(trace.t, track, settings.marks, settings.mark_radius_m)
+            mag = math.hypot(*device.deflection)
+            felt = math.hypot(fb.force[0], fb.force[2]) / mag if mag else 0.0
+            m = "  -  " if fb.m is None else f"{fb.m:5.2f}"
+            marks = " ".join("X" if r is not None else "." for r in reached)
+            out.write(f"\rt {t:5.1f} s  M~ {m}/{len(team.tables)}  resist {felt:4.0%}  best {arrow(fb.best)}"
+                      f"  marks {marks}   ")
+            out.flush()
+            if all(r is not None for r in reached):
+                out.write("\nboth marks reached\n")
+                break
+    finally:
+        termios.tcsetattr(fd, termios.TCSADRAIN, old)
+        out.write("\n")
+    return trace
