@@ -30,6 +30,7 @@ from zenswarm.core.config import convert_toml_text, load_toml
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import convex_polygon, inside_convex
+from zenswarm.hsi.settings import LeaderFollower
 
 __all__ = ["Scenario", "Domain", "Agents", "DensitySpec", "GaussianSpec", "Control", "load_scenario",
            "convert_toml_text", "LAWS"]
@@ -106,6 +107,7 @@ class Scenario(msgspec.Struct, **_STRUCT):
     agents: Agents = msgspec.field(default_factory=Agents)
     density: DensitySpec = msgspec.field(default_factory=DensitySpec)
     control: Control = msgspec.field(default_factory=Control)
+    leader_follower: LeaderFollower | None = None      # hsi: see hsi/settings.py
 
     def __post_init__(self):
         poly = convex_polygon(self.domain.polygon, "domain.polygon")

@@ -5,7 +5,7 @@ a ``Feedback`` out. With the leader at rest M~ (a ratio, eq. 4) is undefined and
 so the force is zero and ``m`` is None; the push directions are still given.
 
     >>> from zenswarm.hsi.settings import LeaderFollower
-    >>> s = LeaderFollower()
+    >>> s = LeaderFollower().resolved()
     >>> f = feedback(s.positions, s.edges, s.leaders, [0.1, 0.0], (0.01, 0.0), s)   # pull the chain
     >>> round(f.m, 3), [round(c, 5) for c in f.force]
     (3.4, [-0.003, 0.0, 0.0])

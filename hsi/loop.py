@@ -50,6 +50,7 @@ def mark_times(t, leader_track, marks, radius) -> list[float | None]:
 
 
 def summarise(trace: Trace, settings: LeaderFollower) -> dict:
+    settings = settings.resolved()
     leader = settings.leaders[0]
     track = np.array([p[leader] for p in trace.positions])
     moving = [k for k, m in enumerate(trace.m) if m is not None]
@@ -74,7 +75,7 @@ class Team:
     """The simulated team and the per-tick exchange; ``tick`` is one control period."""
 
     def __init__(self, settings: LeaderFollower):
-        self.settings = settings
+        self.settings = settings = settings.resolved()
         self.x = np.array(settings.positions, dtype=float)
         self.edges = [tuple(e) for e in settings.edges]
         self.lengths = desired_lengths(self.x, self.edges)
@@ -117,6 +118,7 @@ def run(settings: LeaderFollower, device, duration: float | None = None) -> Trac
 
 def plot(trace: Trace, settings: LeaderFollower, path) -> None:
     """Trajectories with the graph at start and end, and M~ and |F| over time."""
+    settings = settings.resolved()
     import matplotlib
 
     matplotlib.use("Agg")

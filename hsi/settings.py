@@ -8,12 +8,10 @@ is not rigid (the pendants swing), which is what makes M~ vary as the operator d
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 import msgspec
 
-from zenswarm.core.config import convert_dict
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.hsi.haptics import MAPS
 from zenswarm.hsi.rigidity import as_edges, as_leaders, as_positions, is_connected
@@ -23,7 +21,10 @@ REPORT_EDGES = [[0, 1], [1, 2], [2, 3], [1, 3], [3, 4]]
 
 
 class LeaderFollower(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
-    positions: list[list[float]] = msgspec.field(default_factory=lambda: [list(p) for p in REPORT_POSITIONS])
+    """[leader_follower]; ``positions`` default to the scenario's [agents] positions (or, with no
+    scenario, the report's five); ``resolved()`` fills them in and checks the graph against them."""
+
+    positions: list[list[float]] | None = None
     edges: list[list[int]] = msgspec.field(default_factory=lambda: [list(e) for e in REPORT_EDGES])
     leaders: list[int] = msgspec.field(default_factory=lambda: [4])
     marks: list[list[float]] = msgspec.field(default_factory=lambda: [[1.6, 0.6], [1.6, -0.6]])
@@ -40,11 +41,8 @@ class LeaderFollower(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
     duration_s: float = 40.0
 
     def __post_init__(self):
-        x = as_positions(self.positions)
-        edges = as_edges(self.edges, x.shape[0])
-        as_leaders(self.leaders, x.shape[0])
-        if not is_connected(x.shape[0], edges):
-            raise ZenswarmError("leader_follower.edges: the graph must be connected")
+        if self.positions is not None:
+            self._check_graph()
         if self.map not in MAPS:
             raise ZenswarmError(f"leader_follower.map must be one of {', '.join(MAPS)}, got {self.map!r}")
         if self.device not in ("scripted", "keyboard"):
@@ -52,23 +50,34 @@ class LeaderFollower(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
         for name in ("gain", "vmax_m_s", "device_gain", "H", "rate_hz", "duration_s", "mark_radius_m"):
             if not getattr(self, name) > 0:
                 raise ZenswarmError(f"leader_follower.{name} must be > 0, got {getattr(self, name)}")
+
+    def _check_graph(self) -> None:
+        x = as_positions(self.positions)
+        edges = as_edges(self.edges, x.shape[0])
+        as_leaders(self.leaders, x.shape[0])
+        if not is_connected(x.shape[0], edges):
+            raise ZenswarmError("leader_follower.edges: the graph must be connected")
         if any(len(m) != x.shape[1] for m in self.marks):
             raise ZenswarmError(f"leader_follower.marks must be points of dimension {x.shape[1]}")
 
+    def resolved(self, positions=None) -> "LeaderFollower":
+        """These settings with positions filled in (own, else ``positions``, else the report's) and checked."""
+        if self.positions is not None:
+            return self
+        chosen = REPORT_POSITIONS if positions is None else [list(map(float, p)) for p in positions]
+        out = msgspec.structs.replace(self, positions=[list(p) for p in chosen])
+        out._check_graph()
+        return out
+
 
 def load_leader_follower(path: str | Path) -> LeaderFollower:
-    """The ``[leader_follower]`` table of a scenario file (other tables belong to other schemas)."""
-    path = Path(path)
+    """The scenario's [leader_follower] table (validated with the whole file by ``load_scenario``),
+    with the team's positions taken from [agents] unless the table gives its own."""
+    from zenswarm.core.scenario import load_scenario
+
+    scenario = load_scenario(path)
+    settings = scenario.leader_follower or LeaderFollower()
     try:
-        text = path.read_text()
-        raw = tomllib.loads(text)
-    except OSError as exc:
-        raise ZenswarmError(f"{path}: cannot read scenario file ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ZenswarmError(f"{path}: invalid TOML: {exc}") from None
-    table = raw.get("leader_follower", {})
-    return convert_dict({"leader_follower": table}, _Wrapper, str(path), text).leader_follower
-
-
-class _Wrapper(msgspec.Struct, frozen=True):
-    leader_follower: LeaderFollower
+        return settings.resolved(scenario.initial_positions() if settings.positions is None else None)
+    except ZenswarmError as exc:
+        raise ZenswarmError(f"{path}: {exc}") from None

@@ -56,17 +56,23 @@ def test_keyboard_device_feels_resistance_as_slower_motion():
 
 def test_settings_errors_name_the_field(tmp_path):
     bad = tmp_path / "s.toml"
-    bad.write_text("[leader_follower]\nleaders = [4]\nmap = 'cubic'\n")
+    head = "[agents]\npositions = [[0.1, 0.1], [0.2, 0.1], [0.3, 0.1], [0.4, 0.1], [0.5, 0.1]]\n"
+    bad.write_text(head + "[leader_follower]\nleaders = [4]\nmap = 'cubic'\n")
     with pytest.raises(ZenswarmError, match="leader_follower.map"):
         load_leader_follower(bad)
-    bad.write_text("[leader_follower]\nleaderz = [4]\n")
-    with pytest.raises(ZenswarmError, match=r"s.toml:2: unknown key .leaderz."):
+    bad.write_text(head + "[leader_follower]\nleaderz = [4]\n")
+    with pytest.raises(ZenswarmError, match=r"s.toml:4: unknown key .leaderz."):
         load_leader_follower(bad)
-    bad.write_text("[leader_follower]\nedges = [[0, 1], [3, 4]]\n")
+    bad.write_text(head + "[leader_follower]\nedges = [[0, 1], [3, 4]]\n")
     with pytest.raises(ZenswarmError, match="connected"):
         load_leader_follower(bad)
     with pytest.raises(ZenswarmError, match="increase"):
         ScriptedDevice(((1.0, 0.0, 0.0), (1.0, 0.0, 0.0)))
+    bad.write_text(head + "[leader_follower]\nleaders = [7]\n")
+    with pytest.raises(ZenswarmError, match="leader id 7"):
+        load_leader_follower(bad)
+    good = load_leader_follower(SCENARIO)
+    assert good.positions == [[0.0, 0.0], [0.3, 0.0], [0.45, 0.26], [0.6, 0.0], [0.9, 0.0]]
 
 
 def test_simulate_cli_json(tmp_path):
