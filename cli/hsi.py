@@ -62,6 +62,11 @@ def _ids(text: str, name: str = "--leaders") -> list[int]:
         raise ZenswarmError(f"{name} must be comma-separated agent ids, got {text!r}") from None
 
 
+def _clean(a: np.ndarray) -> np.ndarray:
+    """Round-off (|v| < 1e-12) printed as 0."""
+    return np.where(np.abs(a) < 1e-12, 0.0, a)
+
+
 @click.group("hsi")
 def hsi() -> None:
     """Human-swarm interaction: manipulability, haptic force, achievability."""
@@ -87,8 +92,8 @@ def manipulability(positions, edges, leaders, velocity, as_json):
     v = np.array(_numbers(velocity, "--velocity", len(ls) * d))
     j = m.jacobian(x, e, ls)
     dirs = m.push_directions(j)
-    result = {"M": m.approximate_from_jacobian(j, v), "J": j, "best_direction": dirs.best,
-              "worst_direction": dirs.worst, "M_max": dirs.m_max, "M_min": dirs.m_min,
+    result = {"M": m.approximate_from_jacobian(j, v), "J": _clean(j), "best_direction": _clean(dirs.best),
+              "worst_direction": _clean(dirs.worst), "M_max": dirs.m_max, "M_min": dirs.m_min,
               "followers": n - len(ls)}
     emit(result, as_json)
 
