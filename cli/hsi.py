@@ -77,8 +77,10 @@ def hsi() -> None:
 @click.option("--edges", required=True, help="JSON list of [i, j] pairs (agents keeping their distance).")
 @click.option("--leaders", required=True, help="Leader ids, comma-separated (e.g. 4).")
 @click.option("--velocity", required=True, help="Leader velocity VX,VY[,VZ] (stacked for several leaders).")
+@click.option("--law-gain", type=float, default=None,
+              help="Also run the distance-keeping followers (gain k) for 0.5 s and report M_exact (eq. 1).")
 @json_option
-def manipulability(positions, edges, leaders, velocity, as_json):
+def manipulability(positions, edges, leaders, velocity, law_gain, as_json):
     """M~ (eq. 4), J = -R_f^+ R_l (eq. 3) and the best and worst push directions."""
     from zenswarm.hsi import manipulability as m
     from zenswarm.hsi.rigidity import as_edges, as_leaders, as_positions, is_connected
@@ -95,6 +97,14 @@ def manipulability(positions, edges, leaders, velocity, as_json):
     result = {"M": m.approximate_from_jacobian(j, v), "J": _clean(j), "best_direction": _clean(dirs.best),
               "worst_direction": _clean(dirs.worst), "M_max": dirs.m_max, "M_min": dirs.m_min,
               "followers": n - len(ls)}
+    if law_gain is not None:
+        from zenswarm.hsi.followers import settled_ratio
+
+        if not (math.isfinite(law_gain) and law_gain > 0):
+            raise ZenswarmError(f"--law-gain must be > 0, got {law_gain}")
+        exact, x_t = settled_ratio(x, e, ls, v, law_gain)
+        result["M_exact"] = exact
+        result["M_at_settled"] = m.approximate(x_t, e, ls, v)
     emit(result, as_json)
 
 

@@ -69,3 +69,20 @@ def team_velocity(x, edges, lengths, leaders: Sequence[int], v_leaders, gain: fl
         table = neighbour_table(edges, lengths, i)
         v[i] = keep_distances(x[i], {j: x[j] for j in table}, table, gain, vmax)
     return v
+
+
+def settled_ratio(x, edges, leaders: Sequence[int], v_leaders, gain: float, settle_s: float = 0.5):
+    """Eq. 1 measured on this law: run the team with the leaders at constant velocity for
+    ``settle_s`` seconds (stiff integrator), then return (M exact at that instant, positions then)."""
+    from scipy.integrate import solve_ivp
+
+    x = np.asarray(x, dtype=float)
+    n, d = x.shape
+    lengths = desired_lengths(x, edges)
+    rhs = lambda t, y: team_velocity(y.reshape(n, d), edges, lengths, leaders, v_leaders, gain).reshape(-1)  # noqa: E731
+    y = solve_ivp(rhs, (0.0, settle_s), x.reshape(-1), method="LSODA", rtol=1e-9, atol=1e-12).y[:, -1]
+    x_t = y.reshape(n, d)
+    v = team_velocity(x_t, edges, lengths, leaders, v_leaders, gain)
+    followers = [i for i in range(n) if i not in set(leaders)]
+    v_l = np.asarray(v_leaders, dtype=float).reshape(-1)
+    return float(np.sum(v[followers] ** 2) / np.sum(v_l**2)), x_t

@@ -40,8 +40,8 @@ def parse_keys(text: str) -> list[str]:
 
 def arrow(direction) -> str:
     """An arrow for a leader direction (up to sign: a push and its opposite give the same M~)."""
-    angle = math.atan2(direction[1], direction[0]) % math.pi
-    return COMPASS[int(round(angle / (math.pi / 4))) % 8] + COMPASS[(int(round(angle / (math.pi / 4))) + 4) % 8]
+    k = int(round(math.atan2(direction[1], direction[0]) / (math.pi / 4))) % 4
+    return COMPASS[k] + COMPASS[k + 4]
 
 
 def drive(settings, duration: float, out=sys.stdout) -> Trace:  # pragma: no cover - needs a terminal

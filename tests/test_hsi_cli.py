@@ -27,6 +27,14 @@ def test_manipulability_json():
     assert data["worst_direction"] == pytest.approx([1.0, 0.0], abs=1e-9)
 
 
+def test_manipulability_against_the_running_law():
+    out = run("manipulability", "--positions", "[[0,0],[1,0],[0.5,0.8]]", "--edges", "[[0,1],[1,2],[0,2]]",
+              "--leaders", "2", "--velocity", "0.05,0", "--law-gain", "500", "--json")
+    data = json.loads(out.output)
+    assert data["M_exact"] == pytest.approx(data["M_at_settled"], rel=1e-3)
+    assert data["M_exact"] == pytest.approx(data["M"], rel=1e-2)     # the team has barely turned
+
+
 def test_force_json():
     out = run("force", "--M", "0", "--followers", "4", "--map", "linear", "--device", "-0.03,0.04", "--json")
     data = json.loads(out.output)
@@ -85,3 +93,41 @@ def test_subprocess_entry_point():
     proc = subprocess.run([sys.executable, "-m", "zenswarm.cli.main", "hsi", "force", "--M", "1", "--followers",
                            "2", "--map", "linear", "--device", "0,0.5", "--json"], capture_output=True, text=True)
     assert proc.returncode == 0 and json.loads(proc.stdout)["F"] == pytest.approx([0.0, 0.0, -0.25])
+
+
+@pytest.mark.processes
+def test_keyboard_device_in_a_terminal():
+    """The real-time keyboard shell: keys in through a pseudo-terminal, summary out."""
+    import os
+    import pty
+    import select
+    import time
+
+    pid, fd = pty.fork()
+    if pid == 0:  # pragma: no cover - child
+        os.execv(sys.executable, [sys.executable, "-m", "zenswarm.cli.main", "hsi", "simulate", "--device",
+                                  "keyboard", "--duration", "20", "--json"])
+    out = b""
+
+    def pump(seconds):
+        nonlocal out
+        end = time.time() + seconds
+        while time.time() < end:
+            ready, _, _ = select.select([fd], [], [], 0.05)
+            if ready:
+                try:
+                    out += os.read(fd, 4096)
+                except OSError:
+                    return
+
+    pump(2.0)
+    os.write(fd, b"dd\x1b[A")
+    pump(1.0)
+    os.write(fd, b"q")
+    pump(2.0)
+    _, status = os.waitpid(pid, 0)
+    text = out.decode(errors="replace")
+    assert os.waitstatus_to_exitcode(status) == 0, text
+    assert "M~" in text and "resist" in text
+    summary = json.loads(text[text.index("{"):text.rindex("}") + 1])
+    assert summary["M_max"] is not None and summary["ticks"] > 5
