@@ -191,8 +191,10 @@ def _target(raw, n: int):
 @click.option("--script", "script", default=None, help="Timed device path file (scripted device).")
 @click.option("--duration", type=float, default=None, help="Seconds to run (default: the scenario's).")
 @click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write a PNG figure.")
+@click.option("--rrd", "rrd_path", default=None, type=click.Path(dir_okay=False),
+              help="Write a Rerun recording (graph, M~, best push, force) to this .rrd file.")
 @json_option
-def simulate(scenario, device, script, duration, plot_path, as_json):
+def simulate(scenario, device, script, duration, plot_path, rrd_path, as_json):
     """The leader-follower loop in one process (leader, followers, haptic force); prints the summary."""
     from pathlib import Path
 
@@ -214,4 +216,8 @@ def simulate(scenario, device, script, duration, plot_path, as_json):
         trace = loop.run(settings, load_path(path), duration)
     if plot_path:
         loop.plot(trace, settings, plot_path)
+    if rrd_path:
+        from zenswarm.hsi.view import save_recording
+
+        save_recording(trace, settings, rrd_path)
     emit(loop.summarise(trace, settings), as_json)

@@ -80,9 +80,9 @@ def test_simulate_cli_json(tmp_path):
 
     from zenswarm.cli.hsi import hsi
 
-    png = tmp_path / "lf.png"
-    out = CliRunner().invoke(hsi, ["simulate", str(SCENARIO), "--plot", str(png), "--json"])
+    png, rrd = tmp_path / "lf.png", tmp_path / "lf.rrd"
+    out = CliRunner().invoke(hsi, ["simulate", str(SCENARIO), "--plot", str(png), "--rrd", str(rrd), "--json"])
     assert out.exit_code == 0, out.output
     data = json.loads(out.output)
     assert data["reached_all"] and set(data) >= {"time_to_mark", "mean_force", "M_min", "M_max"}
-    assert png.stat().st_size > 10_000
+    assert png.stat().st_size > 10_000 and rrd.stat().st_size > 10_000
