@@ -62,6 +62,11 @@ def _ids(text: str, name: str = "--leaders") -> list[int]:
         raise ZenswarmError(f"{name} must be comma-separated agent ids, got {text!r}") from None
 
 
+def _clean(a: np.ndarray) -> np.ndarray:
+    """Round-off (|v| < 1e-12) printed as 0."""
+    return np.where(np.abs(a) < 1e-12, 0.0, a)
+
+
 @click.group("hsi")
 def hsi() -> None:
     """Human-swarm interaction: manipulability, haptic force, achievability."""
@@ -72,8 +77,10 @@ def hsi() -> None:
 @click.option("--edges", required=True, help="JSON list of [i, j] pairs (agents keeping their distance).")
 @click.option("--leaders", required=True, help="Leader ids, comma-separated (e.g. 4).")
 @click.option("--velocity", required=True, help="Leader velocity VX,VY[,VZ] (stacked for several leaders).")
+@click.option("--law-gain", type=float, default=None,
+              help="Also run the distance-keeping followers (gain k) for 0.5 s and report M_exact (eq. 1).")
 @json_option
-def manipulability(positions, edges, leaders, velocity, as_json):
+def manipulability(positions, edges, leaders, velocity, law_gain, as_json):
     """M~ (eq. 4), J = -R_f^+ R_l (eq. 3) and the best and worst push directions."""
     from zenswarm.hsi import manipulability as m
     from zenswarm.hsi.rigidity import as_edges, as_leaders, as_positions, is_connected
@@ -87,9 +94,17 @@ def manipulability(positions, edges, leaders, velocity, as_json):
     v = np.array(_numbers(velocity, "--velocity", len(ls) * d))
     j = m.jacobian(x, e, ls)
     dirs = m.push_directions(j)
-    result = {"M": m.approximate_from_jacobian(j, v), "J": j, "best_direction": dirs.best,
-              "worst_direction": dirs.worst, "M_max": dirs.m_max, "M_min": dirs.m_min,
+    result = {"M": m.approximate_from_jacobian(j, v), "J": _clean(j), "best_direction": _clean(dirs.best),
+              "worst_direction": _clean(dirs.worst), "M_max": dirs.m_max, "M_min": dirs.m_min,
               "followers": n - len(ls)}
+    if law_gain is not None:
+        from zenswarm.hsi.followers import settled_ratio
+
+        if not (math.isfinite(law_gain) and law_gain > 0):
+            raise ZenswarmError(f"--law-gain must be > 0, got {law_gain}")
+        exact, x_t = settled_ratio(x, e, ls, v, law_gain)
+        result["M_exact"] = exact
+        result["M_at_settled"] = m.approximate(x_t, e, ls, v)
     emit(result, as_json)
 
 
@@ -167,3 +182,42 @@ def _target(raw, n: int):
     if spec.get("translate", False):
         dirs += [np.kron(np.ones(n), np.eye(d)[k]) for k in range(d)]
     return affine(point, np.stack(dirs, axis=1) if dirs else None), d
+
+
+@hsi.command("simulate")
+@click.argument("scenario", required=False, type=click.Path(dir_okay=False, path_type=__import__("pathlib").Path))
+@click.option("--device", type=click.Choice(["scripted", "keyboard"]), default=None,
+              help="Override the scenario's device.")
+@click.option("--script", "script", default=None, help="Timed device path file (scripted device).")
+@click.option("--duration", type=float, default=None, help="Seconds to run (default: the scenario's).")
+@click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write a PNG figure.")
+@click.option("--rrd", "rrd_path", default=None, type=click.Path(dir_okay=False),
+              help="Write a Rerun recording (graph, M~, best push, force) to this .rrd file.")
+@json_option
+def simulate(scenario, device, script, duration, plot_path, rrd_path, as_json):
+    """The leader-follower loop in one process (leader, followers, haptic force); prints the summary."""
+    from pathlib import Path
+
+    from zenswarm.hsi import loop
+    from zenswarm.hsi.devices import load_path
+    from zenswarm.hsi.settings import LeaderFollower, load_leader_follower
+
+    settings = load_leader_follower(scenario) if scenario else LeaderFollower()
+    kind = device or settings.device
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise ZenswarmError(f"--duration must be > 0, got {duration}")
+    if kind == "keyboard":
+        from zenswarm.hsi.terminal import drive
+
+        trace = drive(settings, duration or settings.duration_s)
+    else:
+        base = Path(scenario).parent if scenario else Path("scenarios")
+        path = Path(script) if script else base / settings.script
+        trace = loop.run(settings, load_path(path), duration)
+    if plot_path:
+        loop.plot(trace, settings, plot_path)
+    if rrd_path:
+        from zenswarm.hsi.view import save_recording
+
+        save_recording(trace, settings, rrd_path)
+    emit(loop.summarise(trace, settings), as_json)
