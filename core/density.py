@@ -75,9 +75,18 @@ def _table(value: Any, name: str, allowed: tuple[str, ...], required: tuple[str,
 
 # --- motions of a component's mean ---------------------------------------------------------------
 
+def _fix(obj, **fields):
+    """Store validated float tuples on a frozen dataclass (array inputs compare and hash like tuples)."""
+    for name, value in fields.items():
+        object.__setattr__(obj, name, value)
+
+
 @dataclass(frozen=True)
 class Static:
     mean: tuple[float, float]
+
+    def __post_init__(self):
+        _fix(self, mean=_vec2(self.mean, "static.mean"))
 
     def position(self, t: float) -> np.ndarray:
         return np.array(self.mean, dtype=float)
@@ -94,6 +103,10 @@ class ConstantVelocity:
     mean: tuple[float, float]          # position at time t0
     velocity: tuple[float, float]
     t0: float = 0.0
+
+    def __post_init__(self):
+        _fix(self, mean=_vec2(self.mean, "velocity motion mean"), velocity=_vec2(self.velocity, "velocity"),
+             t0=_finite(self.t0, "t0"))
 
     def position(self, t: float) -> np.ndarray:
         return np.array(self.mean) + (float(t) - self.t0) * np.array(self.velocity)
@@ -112,6 +125,12 @@ class Orbit:
     omega: float                       # rad/s, positive counter-clockwise
     phase: float = 0.0                 # angle at t = 0
 
+    def __post_init__(self):
+        _fix(self, center=_vec2(self.center, "orbit.center"), radius=_finite(self.radius, "orbit.radius"),
+             omega=_finite(self.omega, "orbit.omega"), phase=_finite(self.phase, "orbit.phase"))
+        if self.radius < 0:
+            raise ZenswarmError(f"orbit.radius must be >= 0, got {self.radius}")
+
     def position(self, t: float) -> np.ndarray:
         a = self.omega * float(t) + self.phase
         return np.array(self.center) + self.radius * np.array([math.cos(a), math.sin(a)])
@@ -129,6 +148,16 @@ class Orbit:
 class Keyframes:
     times: tuple[float, ...]           # strictly increasing
     points: tuple[tuple[float, float], ...]
+
+    def __post_init__(self):
+        times = tuple(_finite(x, f"keyframes.times[{i}]") for i, x in enumerate(self.times))
+        points = tuple(_vec2(p, f"keyframes.points[{i}]") for i, p in enumerate(self.points))
+        if not times or len(times) != len(points):
+            raise ZenswarmError(f"keyframes: need as many times as points (at least one), "
+                                f"got {len(times)} and {len(points)}")
+        if any(b <= a for a, b in zip(times, times[1:])):
+            raise ZenswarmError(f"keyframes.times must be strictly increasing, got {list(times)}")
+        _fix(self, times=times, points=points)
 
     def _segment(self, t: float) -> int:
         """Index k of the segment [times[k], times[k+1]) holding t, or -1 / len-1 outside."""
@@ -167,6 +196,14 @@ class WeightRamp:
     t1: float
     to: float
 
+    def __post_init__(self):
+        _fix(self, t0=_finite(self.t0, "weight_ramp.t0"), t1=_finite(self.t1, "weight_ramp.t1"),
+             to=_finite(self.to, "weight_ramp.to"))
+        if self.t1 <= self.t0:
+            raise ZenswarmError(f"weight_ramp.t1 must be > t0, got {self.t1} <= {self.t0}")
+        if self.to < 0:
+            raise ZenswarmError(f"weight_ramp.to must be >= 0, got {self.to}")
+
     def to_dict(self) -> dict:
         return {"t0": self.t0, "t1": self.t1, "to": self.to}
 
@@ -188,7 +225,14 @@ class GaussianComponent:
             raise ZenswarmError(f"gaussian: name must be a non-empty string, got {self.name!r}")
         if not (math.isfinite(self.weight) and self.weight >= 0):
             raise ZenswarmError(f"gaussian '{self.name}': weight must be finite and >= 0, got {self.weight}")
-        (a, b), (c, d) = self.cov
+        try:
+            (a, b), (c, d) = ((float(x) for x in row) for row in self.cov)
+        except (TypeError, ValueError):
+            raise ZenswarmError(f"gaussian '{self.name}': cov must be a 2x2 matrix, got {self.cov!r}") from None
+        if not all(math.isfinite(x) for x in (a, b, c, d)):
+            raise ZenswarmError(f"gaussian '{self.name}': cov must be finite, got {self.cov!r}")
+        object.__setattr__(self, "cov", ((a, b), (c, d)))
+        object.__setattr__(self, "weight", float(self.weight))
         det = a * d - b * c
         if b != c or a <= 0 or det <= 0:
             raise ZenswarmError(f"gaussian '{self.name}': cov must be symmetric positive definite, got {self.cov}")
@@ -250,30 +294,29 @@ class Density:
         object.__setattr__(self, "components", tuple(self.components))
 
     # evaluation ---------------------------------------------------------------------------------
+    def at(self, t: float) -> DensityAt:
+        """The mixture's parameters at time t, stacked: evaluate many point sets at one t cheaply."""
+        k = len(self.components)
+        return DensityAt(
+            float(t), self.floor,
+            np.array([c.mean(t) for c in self.components]).reshape(k, 2),
+            np.array([c._inv for c in self.components]).reshape(k, 2, 2),
+            np.array([c._norm for c in self.components]),
+            np.array([c.weight_at(t) for c in self.components]),
+            np.array([c.weight_rate(t) for c in self.components]),
+            np.array([c.mean_velocity(t) for c in self.components]).reshape(k, 2))
+
     def phi(self, q, t: float) -> np.ndarray:
         """phi(q, t) for points q (..., 2) -> (...)."""
-        q = _points(q)
-        out = np.full(q.shape[:-1], self.floor)
-        for c in self.components:
-            n, _ = c.pdf(q, t)
-            out = out + c.weight_at(t) * n
-        return out
+        return self.at(t).phi(q)
 
     def dphi_dt(self, q, t: float) -> np.ndarray:
         """Exact d(phi)/dt at points q (..., 2) -> (...)."""
-        return self.phi_and_rate(q, t)[1]
+        return self.at(t).phi_and_rate(q)[1]
 
     def phi_and_rate(self, q, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(phi, dphi/dt) sharing the exponentials: what the quadrature calls."""
-        q = _points(q)
-        phi = np.full(q.shape[:-1], self.floor)
-        rate = np.zeros(q.shape[:-1])
-        for c in self.components:
-            n, s = c.pdf(q, t)
-            w = c.weight_at(t)
-            phi = phi + w * n
-            rate = rate + n * (c.weight_rate(t) + w * (s @ c.mean_velocity(t)))
-        return phi, rate
+        return self.at(t).phi_and_rate(q)
 
     # immutable edits ----------------------------------------------------------------------------
     def component(self, name: str) -> GaussianComponent:
@@ -292,6 +335,12 @@ class Density:
     def without(self, name: str) -> Density:
         self.component(name)
         return replace(self, components=tuple(x for x in self.components if x.name != name))
+
+    def frozen(self, t: float) -> Density:
+        """The snapshot at time t: every component static at its mean and weight at t."""
+        return replace(self, components=tuple(
+            replace(c, weight=c.weight_at(t), motion=Static(tuple(float(v) for v in c.mean(t))), weight_ramp=None)
+            for c in self.components))
 
     def moved(self, name: str, target, t_now: float, over: float) -> Density:
         """Operator ``density move NAME --to X,Y --over S``: keyframes from mu(t_now) to target."""
@@ -323,6 +372,41 @@ class Density:
 
 
 density_from_dict = Density.from_dict
+
+
+@dataclass(frozen=True, eq=False)
+class DensityAt:
+    """``Density.at(t)``: K components' means, inverse covariances, normalisers, weights, dw/dt, dmu/dt."""
+
+    t: float
+    floor: float
+    means: np.ndarray          # (K, 2)
+    inv: np.ndarray            # (K, 2, 2)
+    norm: np.ndarray           # (K,)
+    weights: np.ndarray        # (K,)
+    weight_rates: np.ndarray   # (K,)
+    velocities: np.ndarray     # (K, 2)
+
+    def _gauss(self, q: np.ndarray):
+        d = q[None] - self.means[:, None, :]                            # (K, N, 2)
+        s = np.matmul(d, self.inv)                                      # Sigma^{-1} d (symmetric)
+        n = self.norm[:, None] * np.exp(-0.5 * (s[..., 0] * d[..., 0] + s[..., 1] * d[..., 1]))
+        return n, s
+
+    def phi(self, q) -> np.ndarray:
+        q = _points(q)
+        flat = q.reshape(-1, 2)
+        n, _ = self._gauss(flat)
+        return (self.floor + self.weights @ n).reshape(q.shape[:-1])
+
+    def phi_and_rate(self, q) -> tuple[np.ndarray, np.ndarray]:
+        q = _points(q)
+        flat = q.reshape(-1, 2)
+        n, s = self._gauss(flat)
+        sv = s[..., 0] * self.velocities[:, 0, None] + s[..., 1] * self.velocities[:, 1, None]   # (K, N)
+        phi = self.floor + self.weights @ n
+        rate = self.weight_rates @ n + self.weights @ (n * sv)
+        return phi.reshape(q.shape[:-1]), rate.reshape(q.shape[:-1])
 
 _COMPONENT_KEYS = ("name", "weight", "mean", "sigma", "cov", "velocity", "t0", "orbit", "keyframes", "weight_ramp")
 

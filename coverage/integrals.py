@@ -64,12 +64,17 @@ def local_quantities(domain, p_i, neighbors: Mapping[int, object], density: Dens
     p = np.asarray(p_i, dtype=float)
     poly = cell.polygon
     size = float(np.ptp(poly, axis=0).max())
+    field = density.at(t)
 
     def area_integrand(q):
-        phi, rate = density.phi_and_rate(q, t)
+        phi, rate = field.phi_and_rate(q)
         r = q - p
-        return np.stack([phi, phi * r[:, 0], phi * r[:, 1], phi * (r[:, 0] ** 2 + r[:, 1] ** 2),
-                         rate, rate * r[:, 0], rate * r[:, 1]], axis=1)
+        out = np.empty((len(q), 7))
+        out[:, 0], out[:, 4] = phi, rate
+        out[:, 1:3] = phi[:, None] * r
+        out[:, 3] = phi * (r[:, 0] ** 2 + r[:, 1] ** 2)
+        out[:, 5:7] = rate[:, None] * r
+        return out
 
     def scale(est):
         m = abs(est[0])
@@ -89,7 +94,7 @@ def local_quantities(domain, p_i, neighbors: Mapping[int, object], density: Dens
         dist = np.hypot(dvec[:, 0], dvec[:, 1])
 
         def face_integrand(q):
-            phi = density.phi(q, t)
+            phi = field.phi(q)
             u, w = q - c, q - p
             return np.stack([phi * u[:, 0], phi * u[:, 1], phi * u[:, 0] * w[:, 0], phi * u[:, 0] * w[:, 1],
                              phi * u[:, 1] * w[:, 0], phi * u[:, 1] * w[:, 1]], axis=1)

@@ -31,7 +31,7 @@ import msgspec
 import numpy as np
 
 from zenswarm.core.config import convert_toml_text, locate
-from zenswarm.core.errors import ScenarioError, ZenswarmError
+from zenswarm.core.errors import ScenarioError
 from zenswarm.games.ddp.derivatives import Expansion
 from zenswarm.games.ddp.problem import DiscreteGame, GameProblem, discretize
 from zenswarm.games.ddp.riccati import continuous_game_riccati, discrete_game_riccati
@@ -170,4 +170,4 @@ def lq_continuous_reference(spec: LQGameSpec, ts=None):
 
 
 def _quad(z, M):
-    return np.einsum("...i,ij,...j->...", z, M, z) if M.size else np.zeros(z.shape[:-1])
+    return ((z @ M) * z).sum(-1) if M.size else np.zeros(z.shape[:-1])
