@@ -24,9 +24,9 @@ import time
 
 import numpy as np
 
-from zenswarm.core import uav_wire as wire
+from zenswarm.core import keys, wire
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.uav_session import open_session
+from zenswarm.core.session import SessionOptions, open_session
 
 log = logging.getLogger(__name__)
 
@@ -109,14 +109,15 @@ class Referee:
         }
 
 
-def main(scenario, swarm: str = "default", mode: str = "client", connect=(), listen=(),
-         stop: threading.Event | None = None) -> dict:
+def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: threading.Event | None = None) -> dict:
     e, p = scenario.evader, scenario.pursuit
     strategy_function(e)
     n = len(scenario.initial_positions())
     stop = stop or threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
+    swarm = session_opts.swarm
+    stats = wire.WireStats()
     lock = threading.Lock()
     clock = {"t": None, "at": None}
     referee = Referee(p.capture_radius_m)
@@ -127,42 +128,40 @@ def main(scenario, swarm: str = "default", mode: str = "client", connect=(), lis
         return None if clock["t"] is None else clock["t"] + (time.monotonic() - clock["at"])
 
     def on_state(sample):
-        msg = wire.decode(wire.VehicleState, sample.payload.to_bytes())
+        msg = wire.decode(sample.payload, wire.VehicleState, stats)
         if msg is None:
             return
         with lock:
-            if clock["t"] is None or msg.sim_time_s > clock["t"]:
-                clock["t"], clock["at"] = msg.sim_time_s, time.monotonic()
+            if clock["t"] is None or msg.t_s > clock["t"]:
+                clock["t"], clock["at"] = msg.t_s, time.monotonic()
             if msg.ready:
                 ready.add(msg.id)
             t = sim_time()
             tau = t - p.start_s
-            referee.on_position(msg.id, msg.position_m[:2], target_now["xy"], tau)
+            referee.on_position(msg.id, (msg.x_m, msg.y_m), target_now["xy"], tau)
 
     def on_claim(sample):
-        msg = wire.decode(wire.PursuerClaim, sample.payload.to_bytes())
+        msg = wire.decode(sample.payload, wire.PursuerClaim, stats)
         if msg is not None:
             with lock:
-                referee.on_claim(msg.id, msg.active, msg.sim_time_s - p.start_s)
+                referee.on_claim(msg.id, msg.active, msg.t_s - p.start_s)
 
     def on_alive(sample):
         import zenoh
 
-        if sample.kind == zenoh.SampleKind.DELETE:
-            try:
-                gone = int(str(sample.key_expr).rsplit("/", 1)[1])
-            except ValueError:
-                return
+        who = keys.alive_of(str(sample.key_expr))
+        if sample.kind == zenoh.SampleKind.DELETE and who is not None and who[1].isdigit():
+            gone = int(who[1])
             with lock:
                 t = sim_time()
                 referee.on_gone(gone, (t if t is not None else 0.0) - p.start_s)
 
-    with open_session(mode, connect, listen) as session:
-        subs = [session.declare_subscriber(wire.keys.vehicle_state(swarm, "*"), on_state),
-                session.declare_subscriber(wire.keys.pursuer_claim(swarm, "*"), on_claim),
-                session.liveliness().declare_subscriber(wire.keys.pursuer_alive(swarm, "*"), on_alive)]
-        pub = session.declare_publisher(wire.keys.target_state(swarm))
-        events = session.declare_publisher(wire.keys.pursuit_event(swarm))
+    with open_session(session_opts, "client") as session:
+        subs = [session.declare_subscriber(keys.uav_state(swarm), on_state),
+                session.declare_subscriber(keys.pursuit_claim(swarm), on_claim),
+                session.liveliness().declare_subscriber(keys.alive(swarm, "pursuer"), on_alive)]
+        pub = session.declare_publisher(keys.target_state(swarm))
+        events = session.declare_publisher(keys.pursuit_event(swarm))
         ready_at_start = None
         end_reason = "stopped"
         period = 1.0 / e.rate_hz
@@ -184,15 +183,14 @@ def main(scenario, swarm: str = "default", mode: str = "client", connect=(), lis
                 captured = referee.capture is not None
                 if ready_at_start is None and tau >= 0:
                     ready_at_start = len(ready)
-                    events.put(wire.encode(wire.PursuitEvent(kind="start", sim_time_s=t, stamp_s=time.time())))
-            pub.put(wire.encode(wire.TargetState(sim_time_s=t, position_m=tuple(map(float, xy)),
-                                                 velocity_m_s=tuple(map(float, v)), moving=tau >= 0 and not captured,
-                                                 captured=captured, stamp_s=time.time())))
+                    events.put(wire.encode(wire.PursuitEvent(kind="start", t_s=t, stamp=time.time())))
+            pub.put(wire.encode(wire.TargetState(t_s=t, x_m=float(xy[0]), y_m=float(xy[1]), vx_m_s=float(v[0]),
+                                                 vy_m_s=float(v[1]), moving=tau >= 0 and not captured,
+                                                 captured=captured, stamp=time.time())))
             if linger_until is None and (captured or tau > p.max_duration_s):
                 end_reason = "capture" if captured else "timeout"
                 events.put(wire.encode(wire.PursuitEvent(
-                    kind=end_reason, sim_time_s=t, pursuer=referee.capture[1] if captured else None,
-                    stamp_s=time.time())))
+                    kind=end_reason, t_s=t, pursuer=referee.capture[1] if captured else None, stamp=time.time())))
                 linger_until = time.monotonic() + 0.5  # let the pursuers hear "captured"
             if linger_until is not None and time.monotonic() >= linger_until:
                 break
@@ -205,6 +203,7 @@ def main(scenario, swarm: str = "default", mode: str = "client", connect=(), lis
             "pursuers": n,
             "single_pursuer": p.single_pursuer,
             "target_final_m": [round(float(x), 3) for x in target_now["xy"]],
+            "dropped_messages": dict(stats.by_reason),
         }
     print(json.dumps(summary), flush=True)
     return summary

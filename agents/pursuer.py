@@ -3,7 +3,7 @@
 A thin shell (style pattern 4) around two pure functions: ``games.zermelo`` (the law, eq. 118-120)
 and ``agents.relay.decide`` (the distributed assignment). Every round (``pursuit.round_hz``):
 
-1. time t from the own vehicle's clock (VehicleState.sim_time_s, extrapolated since receipt);
+1. time t from the own vehicle's clock (VehicleState.t_s, extrapolated since receipt);
    chase time tau = t - pursuit.start_s, the wind's clock;
 2. own Zermelo time T_i to the target's current position (stationary-target law, eq. 118);
 3. relay round on the claims heard (a peer whose liveliness token goes is dropped at once, a
@@ -26,9 +26,9 @@ import time
 import numpy as np
 
 from zenswarm.agents.relay import Claim, RelaySettings, decide
-from zenswarm.core import uav_wire as wire
+from zenswarm.core import keys, wire
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.uav_session import open_session
+from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.core.wind import wind_from_dict
 
 log = logging.getLogger(__name__)
@@ -56,8 +56,8 @@ def zermelo_time(own_xy, target_xy, wind, tau: float, airspeed: float) -> float:
         return math.inf
 
 
-def main(scenario, pursuer_id: int, swarm: str = "default", mode: str = "client", connect=(), listen=(),
-         stop: threading.Event | None = None) -> None:
+def main(scenario, pursuer_id: int, session_opts: SessionOptions = SessionOptions(),
+         stop: threading.Event | None = None) -> dict:
     n = len(scenario.initial_positions())
     if not 0 <= pursuer_id < n:
         raise ZenswarmError(f"--id {pursuer_id}: the scenario has pursuers 0..{n - 1}")
@@ -67,49 +67,49 @@ def main(scenario, pursuer_id: int, swarm: str = "default", mode: str = "client"
     stop = stop or threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
+    swarm = session_opts.swarm
+    stats = wire.WireStats()
     lock = threading.Lock()
     own: dict = {}
     target: dict = {}
     claims: dict[int, Claim] = {}
 
     def on_state(sample):
-        msg = wire.decode(wire.VehicleState, sample.payload.to_bytes())
+        msg = wire.decode(sample.payload, wire.VehicleState, stats)
         if msg is not None and msg.id == pursuer_id:
             with lock:
                 own["msg"], own["at"] = msg, time.monotonic()
 
     def on_target(sample):
-        msg = wire.decode(wire.TargetState, sample.payload.to_bytes())
+        msg = wire.decode(sample.payload, wire.TargetState, stats)
         if msg is not None:
             with lock:
                 target["msg"] = msg
 
     def on_claim(sample):
-        msg = wire.decode(wire.PursuerClaim, sample.payload.to_bytes())
+        msg = wire.decode(sample.payload, wire.PursuerClaim, stats)
         if msg is not None and msg.id != pursuer_id:
             t = math.inf if msg.time_to_target_s is None else msg.time_to_target_s
             with lock:
-                claims[msg.id] = Claim(msg.id, t, msg.active, msg.sim_time_s)
+                claims[msg.id] = Claim(msg.id, t, msg.active, msg.t_s)
 
     def on_alive(sample):
         import zenoh
 
-        if sample.kind == zenoh.SampleKind.DELETE:
-            try:
-                gone = int(str(sample.key_expr).rsplit("/", 1)[1])
-            except ValueError:
-                return
+        who = keys.alive_of(str(sample.key_expr))
+        if sample.kind == zenoh.SampleKind.DELETE and who is not None and who[1].isdigit():
             with lock:
-                claims.pop(gone, None)
+                claims.pop(int(who[1]), None)
 
-    with open_session(mode, connect, listen) as session:
-        token = session.liveliness().declare_token(wire.keys.pursuer_alive(swarm, pursuer_id))
-        subs = [session.declare_subscriber(wire.keys.vehicle_state(swarm, pursuer_id), on_state),
-                session.declare_subscriber(wire.keys.target_state(swarm), on_target),
-                session.declare_subscriber(wire.keys.pursuer_claim(swarm, "*"), on_claim),
-                session.liveliness().declare_subscriber(wire.keys.pursuer_alive(swarm, "*"), on_alive)]
-        setpoint_pub = session.declare_publisher(wire.keys.vehicle_setpoint(swarm, pursuer_id))
-        claim_pub = session.declare_publisher(wire.keys.pursuer_claim(swarm, pursuer_id))
+    rounds = claims_sent = 0
+    with open_session(session_opts, "client") as session:
+        token = session.liveliness().declare_token(keys.alive(swarm, "pursuer", pursuer_id))
+        subs = [session.declare_subscriber(keys.uav_state(swarm, pursuer_id), on_state),
+                session.declare_subscriber(keys.target_state(swarm), on_target),
+                session.declare_subscriber(keys.pursuit_claim(swarm), on_claim),
+                session.liveliness().declare_subscriber(keys.alive(swarm, "pursuer"), on_alive)]
+        setpoint_pub = session.declare_publisher(keys.uav_setpoint(swarm, pursuer_id))
+        claim_pub = session.declare_publisher(keys.pursuit_claim(swarm, pursuer_id))
         own_claim: Claim | None = None
         listen_until = None  # listen one claim timeout before claiming: no start-up storm of claims
         period = 1.0 / p.round_hz
@@ -123,12 +123,14 @@ def main(scenario, pursuer_id: int, swarm: str = "default", mode: str = "client"
                 heard = dict(claims)
             if state is None:
                 continue
-            t = state.sim_time_s + (time.monotonic() - at)
+            rounds += 1
+            t = state.t_s + (time.monotonic() - at)
             tau = t - p.start_s
-            pos = np.array(state.position_m)
+            pos = np.array([state.x_m, state.y_m, state.z_m])
             active = False
             if tgt is not None and not tgt.captured:
-                xt = np.array(tgt.position_m) + np.array(tgt.velocity_m_s) * max(0.0, time.time() - tgt.stamp_s)
+                xt = np.array([tgt.x_m + tgt.vx_m_s * max(0.0, time.time() - tgt.stamp),
+                               tgt.y_m + tgt.vy_m_s * max(0.0, time.time() - tgt.stamp)])
                 T = zermelo_time(pos[:2], xt, wind, tau, p.airspeed_m_s)
                 if listen_until is None:
                     listen_until = t + p.claim_timeout_s
@@ -138,15 +140,17 @@ def main(scenario, pursuer_id: int, swarm: str = "default", mode: str = "client"
                     active = decide(pursuer_id, T, own_claim, heard, t, settings).active
                 own_claim = Claim(pursuer_id, T, active, t)
                 claim_pub.put(wire.encode(wire.PursuerClaim(
-                    id=pursuer_id, sim_time_s=t, time_to_target_s=T if math.isfinite(T) else None,
-                    active=active, stamp_s=time.time())))
+                    id=pursuer_id, t_s=t, time_to_target_s=T if math.isfinite(T) else None,
+                    active=active, stamp=time.time())))
+                claims_sent += 1
                 v = pursuit_setpoint(pos, xt, wind, tau, p.airspeed_m_s, scenario.uav.takeoff_alt_m,
                                      active and state.ready)
             else:
                 v = pursuit_setpoint(pos, pos[:2], wind, tau, p.airspeed_m_s, scenario.uav.takeoff_alt_m, False)
             if state.armed:  # also while the bridge re-enters offboard after a failsafe
-                setpoint_pub.put(wire.encode(wire.VehicleSetpoint(id=pursuer_id, velocity_m_s=tuple(map(float, v)),
-                                                                  stamp_s=time.time())))
-        for s in subs:
-            s.undeclare()
+                setpoint_pub.put(wire.encode(wire.VehicleSetpoint(
+                    id=pursuer_id, vx_m_s=float(v[0]), vy_m_s=float(v[1]), vz_m_s=float(v[2]), stamp=time.time())))
+        for sub in subs:
+            sub.undeclare()
         token.undeclare()
+    return {"id": pursuer_id, "rounds": rounds, "claims_sent": claims_sent, "dropped": dict(stats.by_reason)}

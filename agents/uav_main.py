@@ -7,17 +7,18 @@ runs on its own so the roles can be started before the shared ``zenswarm agent``
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.uav_session import DEFAULT_ENDPOINT
+from zenswarm.core.session import DEFAULT_ENDPOINT, SessionOptions
 
 ROLES = ("pursuer", "evader")
 
 
-def run_role(role: str, scenario_path, pursuer_id: int | None = None, swarm: str = "default", mode: str = "client",
-             connect=(), listen=(), single_pursuer: int | None = None):
+def run_role(role: str, scenario_path, pursuer_id: int | None = None, session: SessionOptions = SessionOptions(),
+             single_pursuer: int | None = None) -> dict:
     from zenswarm.core.scenario import load_scenario
 
     scenario = load_scenario(scenario_path)
@@ -26,18 +27,16 @@ def run_role(role: str, scenario_path, pursuer_id: int | None = None, swarm: str
 
         scenario = msgspec.structs.replace(scenario, pursuit=msgspec.structs.replace(
             scenario.pursuit, single_pursuer=single_pursuer))
-    if mode == "client" and not connect:
-        connect = (DEFAULT_ENDPOINT,)
     if role == "pursuer":
         if pursuer_id is None:
             raise ZenswarmError("--role pursuer needs --id")
         from zenswarm.agents.pursuer import main
 
-        return main(scenario, pursuer_id, swarm, mode, connect, listen)
+        return main(scenario, pursuer_id, session)
     if role == "evader":
         from zenswarm.agents.evader import main
 
-        return main(scenario, swarm, mode, connect, listen)
+        return main(scenario, session)
     raise ZenswarmError(f"unknown role {role!r} (expected one of: {', '.join(ROLES)})")
 
 
@@ -47,15 +46,15 @@ def main(argv=None) -> int:
     ap.add_argument("--role", required=True, choices=ROLES)
     ap.add_argument("--id", type=int, default=None)
     ap.add_argument("--swarm", default="default")
-    ap.add_argument("--mode", default="client", choices=["client", "peer", "router"])
-    ap.add_argument("--connect", action="append", default=[])
-    ap.add_argument("--listen", action="append", default=[])
+    ap.add_argument("--endpoint", default=DEFAULT_ENDPOINT, help="the hub's endpoint")
     ap.add_argument("--single-pursuer", type=int, default=None)
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s: %(message)s")
     try:
-        run_role(args.role, args.scenario, args.id, args.swarm, args.mode, args.connect, args.listen,
-                 args.single_pursuer)
+        summary = run_role(args.role, args.scenario, args.id, SessionOptions(args.swarm, args.endpoint),
+                           args.single_pursuer)
+        if args.role == "pursuer":
+            print(json.dumps(summary), flush=True)
     except ZenswarmError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

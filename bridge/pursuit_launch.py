@@ -54,18 +54,18 @@ class _sim_clock:
     """The simulation clock as the target's TargetState carries it (for timed fault injection)."""
 
     def __init__(self, endpoint: str, swarm: str):
-        from zenswarm.core import uav_wire as wire
-        from zenswarm.core.uav_session import open_session
+        from zenswarm.core import keys, wire
+        from zenswarm.core.session import SessionOptions, open_session
 
         self.t = None
-        self.session = open_session("client", [endpoint], [])
+        self.session = open_session(SessionOptions(swarm, endpoint), "client")
 
         def on_target(sample):
-            msg = wire.decode(wire.TargetState, sample.payload.to_bytes())
+            msg = wire.decode(sample.payload, wire.TargetState)
             if msg is not None:
-                self.t = msg.sim_time_s
+                self.t = msg.t_s
 
-        self.sub = self.session.declare_subscriber(wire.keys.target_state(swarm), on_target)
+        self.sub = self.session.declare_subscriber(keys.target_state(swarm), on_target)
 
     def tau(self, start_s: float):
         return None if self.t is None else self.t - start_s
@@ -83,7 +83,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     scenario = load_scenario(scenario_path)
     n = len(scenario.initial_positions())
     endpoint = f"tcp/127.0.0.1:{zenoh_port}"
-    common = ["--swarm", swarm, "--connect", endpoint]
+    common = ["--swarm", swarm, "--endpoint", endpoint]
     single = ["--single-pursuer", str(single_pursuer)] if single_pursuer is not None else []
     procs: list = []
     started = time.monotonic()
@@ -91,8 +91,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     try:
         fleet = _start(["zenswarm.simworld.uav_fleet", "--scenario", str(scenario_path)], "fleet", procs, log_dir)
         _wait_ready(fleet, "fleet")
-        bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), "--swarm", swarm, "--mode", "router",
-                         "--listen", endpoint], "bridge", procs, log_dir)
+        bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), "--hub", *common], "bridge", procs,
+                        log_dir)
         _wait_ready(bridge, "bridge")
         pursuers = [_start(["zenswarm.agents.uav_main", str(scenario_path), "--role", "pursuer", "--id", str(i),
                             *common, *single], f"pursuer{i}", procs, log_dir) for i in range(n)]

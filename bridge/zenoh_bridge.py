@@ -1,10 +1,11 @@
 """The bridge process: MAVLink links (bridge/runner.py) on one side, the wire language on the other.
 
-    zenswarm bridge scenarios/pursuit_wind.toml --listen tcp/127.0.0.1:7447 --mode router
+    zenswarm bridge scenarios/pursuit_wind.toml            # a client of the hub on tcp/127.0.0.1:7447
+    zenswarm bridge scenarios/pursuit_wind.toml --hub      # or be the hub itself
 
-Publishes each vehicle's telemetry as ``VehicleState`` on ``uav/<id>/state``, takes agents'
-``VehicleSetpoint`` from ``uav/<id>/setpoint``, and holds a liveliness token
-``alive/uav/<id>`` while the vehicle's heartbeat is heard (dropped after 3 s of silence,
+Publishes each vehicle's telemetry as ``wire.VehicleState`` on ``keys.uav_state``, takes agents'
+``wire.VehicleSetpoint`` from ``keys.uav_setpoint``, and holds a liveliness token
+``keys.alive(swarm, "uav", id)`` while the vehicle's heartbeat is heard (dropped after 3 s of silence,
 declared again on recovery). On SIGINT/SIGTERM it prints one JSON summary line: per-vehicle
 MAVLink counters and setpoint-to-motion latency percentiles.
 """
@@ -21,8 +22,8 @@ import numpy as np
 
 from zenswarm.bridge.link import LinkSettings
 from zenswarm.bridge.runner import BridgeRunner
-from zenswarm.core import uav_wire as wire
-from zenswarm.core.uav_session import open_session
+from zenswarm.core import keys, wire
+from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.simworld.endpoint import ports_of
 
 log = logging.getLogger(__name__)
@@ -35,7 +36,7 @@ def percentiles(values, qs=(50, 90, 99)) -> dict:
     return {f"p{q}_ms": round(float(np.percentile(arr, q)), 1) for q in qs} | {"n": int(len(arr))}
 
 
-def main(scenario, swarm: str = "default", mode: str = "client", connect=(), listen=(),
+def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = "client",
          stop: threading.Event | None = None) -> dict:
     n = len(scenario.initial_positions())
     u = scenario.uav
@@ -45,8 +46,10 @@ def main(scenario, swarm: str = "default", mode: str = "client", connect=(), lis
     stop = stop or threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
-    with open_session(mode, connect, listen) as session:
-        pubs = [session.declare_publisher(wire.keys.vehicle_state(swarm, i)) for i in range(n)]
+    swarm = session_opts.swarm
+    wire_stats = wire.WireStats()
+    with open_session(session_opts, role) as session:
+        pubs = [session.declare_publisher(keys.uav_state(swarm, i)) for i in range(n)]
         tokens: dict[int, object] = {}
         published = [0] * n
 
@@ -54,15 +57,16 @@ def main(scenario, swarm: str = "default", mode: str = "client", connect=(), lis
             t = link.telemetry
             if np.isnan(t.position_m).any() or link.home_world is None:
                 return
-            msg = wire.VehicleState(id=i, sim_time_s=t.vehicle_time_s, position_m=tuple(map(float, t.position_m)),
-                                    velocity_m_s=tuple(map(float, t.velocity_m_s)), armed=t.armed,
-                                    mode=t.custom_mode, ready=link.ready, stamp_s=time.time())
+            p, v = t.position_m, t.velocity_m_s
+            msg = wire.VehicleState(id=i, t_s=t.vehicle_time_s, x_m=float(p[0]), y_m=float(p[1]), z_m=float(p[2]),
+                                    vx_m_s=float(v[0]), vy_m_s=float(v[1]), vz_m_s=float(v[2]), armed=t.armed,
+                                    mode=t.custom_mode, ready=link.ready, stamp=time.time())
             pubs[i].put(wire.encode(msg))
             published[i] += 1
 
         def on_alive(i, alive):
             if alive and i not in tokens:
-                tokens[i] = session.liveliness().declare_token(wire.keys.vehicle_alive(swarm, i))
+                tokens[i] = session.liveliness().declare_token(keys.alive(swarm, "uav", i))
             elif not alive and i in tokens:
                 tokens.pop(i).undeclare()
 
@@ -70,13 +74,13 @@ def main(scenario, swarm: str = "default", mode: str = "client", connect=(), lis
         rejected = [0]
 
         def on_setpoint(sample):
-            msg = wire.decode(wire.VehicleSetpoint, sample.payload.to_bytes())
+            msg = wire.decode(sample.payload, wire.VehicleSetpoint, wire_stats)
             if msg is None or not 0 <= msg.id < n:
                 rejected[0] += 1
                 return
-            runner.set_velocity(msg.id, msg.velocity_m_s, msg.stamp_s)
+            runner.set_velocity(msg.id, (msg.vx_m_s, msg.vy_m_s, msg.vz_m_s), msg.stamp)
 
-        sub = session.declare_subscriber(wire.keys.vehicle_setpoint(swarm, "*"), on_setpoint)
+        sub = session.declare_subscriber(keys.uav_setpoint(swarm), on_setpoint)
         print(json.dumps({"ready": True, "vehicles": n, "send_base": ports.send_base}), flush=True)
         try:
             runner.run(stop)
@@ -89,7 +93,7 @@ def main(scenario, swarm: str = "default", mode: str = "client", connect=(), lis
                                   "latency": percentiles(runner.latencies_s[i])} for i, s in enumerate(stats)],
                 "latency_setpoint_to_motion": percentiles(all_lat),
                 "rejected_setpoints": rejected[0],
-                "decode_errors": dict(wire.DECODE_ERRORS),
+                "dropped_messages": dict(wire_stats.by_reason),
             }
             runner.close()
             for token in tokens.values():

@@ -23,6 +23,12 @@ The examples below are the schema (they run as doctests). All keys start with
     ('zenswarm/demo/density/state', 'zenswarm/demo/density/edit')
     >>> alive("demo", "agent", 3), alive("demo", "agent"), alive("demo")
     ('zenswarm/demo/alive/agent/3', 'zenswarm/demo/alive/agent/*', 'zenswarm/demo/alive/**')
+    >>> uav_state("demo", 3), uav_state("demo"), uav_setpoint("demo", 3)
+    ('zenswarm/demo/uav/3/state', 'zenswarm/demo/uav/*/state', 'zenswarm/demo/uav/3/setpoint')
+    >>> pursuit_claim("demo", 3), target_state("demo"), pursuit_event("demo")
+    ('zenswarm/demo/pursuit/claim/3', 'zenswarm/demo/pursuit/target', 'zenswarm/demo/pursuit/event')
+    >>> alive("demo", "uav", 3), alive("demo", "pursuer")
+    ('zenswarm/demo/alive/uav/3', 'zenswarm/demo/alive/pursuer/*')
     >>> swarm_all("demo")
     'zenswarm/demo/**'
     >>> agent_id_of("zenswarm/demo/agent/12/state/0_1"), agent_id_of("zenswarm/demo/sim/pose/4")
@@ -119,6 +125,31 @@ def alive(swarm: str, kind: str | None = None, name: int | str | None = None) ->
     if kind is None:
         return f"{_base(swarm)}/alive/**"
     return f"{_base(swarm)}/alive/{kind}/{'*' if name is None else name}"
+
+
+def uav_state(swarm: str, uav_id: int | None = None) -> str:
+    """Telemetry of one UAV as the bridge publishes it (mavlink area)."""
+    return f"{_base(swarm)}/uav/{'*' if uav_id is None else int(uav_id)}/state"
+
+
+def uav_setpoint(swarm: str, uav_id: int | None = None) -> str:
+    """Velocity setpoint of one UAV from its agent to the bridge."""
+    return f"{_base(swarm)}/uav/{'*' if uav_id is None else int(uav_id)}/setpoint"
+
+
+def pursuit_claim(swarm: str, pursuer_id: int | None = None) -> str:
+    """One pursuer's relay-assignment claim (agents/relay.py)."""
+    return f"{_base(swarm)}/pursuit/claim/{'*' if pursuer_id is None else int(pursuer_id)}"
+
+
+def target_state(swarm: str) -> str:
+    """The pursued target's truth, published like a motion-capture fix."""
+    return f"{_base(swarm)}/pursuit/target"
+
+
+def pursuit_event(swarm: str) -> str:
+    """Chase start, capture, timeout."""
+    return f"{_base(swarm)}/pursuit/event"
 
 
 def swarm_all(swarm: str) -> str:

@@ -173,8 +173,68 @@ class EditReply(Message, tag="reply"):
     t_effective_s: float = 0.0
 
 
+# ---- UAV pursuit (mavlink area). Vectors in the world frame (x east, y north, z up).
+
+class VehicleState(Message, tag="uav_state"):
+    """One UAV's telemetry as the bridge publishes it. ``t_s`` is the vehicle's clock (simulated
+    vehicles: the simulation clock); ``mode`` the autopilot's MAVLink custom_mode; ``ready`` means
+    airborne and taking velocity setpoints (PX4 offboard / ArduPilot guided)."""
+
+    id: AgentId
+    t_s: float
+    x_m: float
+    y_m: float
+    z_m: float
+    vx_m_s: float
+    vy_m_s: float
+    vz_m_s: float
+    armed: bool
+    mode: int
+    ready: bool
+
+
+class VehicleSetpoint(Message, tag="uav_setpoint"):
+    """A ground-velocity setpoint from a UAV's agent to the bridge."""
+
+    id: AgentId
+    vx_m_s: float
+    vy_m_s: float
+    vz_m_s: float = 0.0
+
+
+class PursuerClaim(Message, tag="claim"):
+    """One round of the distributed relay assignment: own Zermelo time (eq. 118; None when the
+    target is unreachable) and whether this pursuer holds the active role."""
+
+    id: AgentId
+    t_s: float
+    time_to_target_s: float | None
+    active: bool
+
+
+class TargetState(Message, tag="target"):
+    """The target's truth at sim time ``t_s``; ``moving`` once the chase has started."""
+
+    t_s: float
+    x_m: float
+    y_m: float
+    vx_m_s: float
+    vy_m_s: float
+    moving: bool
+    captured: bool = False
+
+
+class PursuitEvent(Message, tag="pursuit_event"):
+    """``kind``: start | capture | timeout."""
+
+    kind: str
+    t_s: float
+    pursuer: int | None = None
+
+
 MESSAGES: tuple[type[Message], ...] = (
     Pose, Frame, Clock, AgentState, LawMsg, Command, AgentStats, DensityState, DensityEdit, EditReply,
+    VehicleState, VehicleSetpoint, PursuerClaim, TargetState, PursuitEvent,
 )
 
 M = TypeVar("M", bound=Message)

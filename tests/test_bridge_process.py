@@ -10,8 +10,8 @@ import time
 import pytest
 import zenoh
 
-from zenswarm.core import uav_wire as wire
-from zenswarm.core.uav_session import open_session
+from zenswarm.core import keys, wire
+from zenswarm.core.session import SessionOptions, open_session
 
 pytestmark = pytest.mark.processes
 OFFSET, ZPORT = 2700, 17510
@@ -46,17 +46,17 @@ def test_bridge_with_three_vehicles(tmp_path):
     path = tmp_path / "three.toml"
     path.write_text(SCENARIO)
     vehicles = fleet(path)
-    bridge = subprocess.Popen([sys.executable, "-m", "zenswarm.cli.main", "bridge", str(path), "--mode", "router",
-                               "--listen", f"tcp/127.0.0.1:{ZPORT}"], stdout=subprocess.PIPE,
+    bridge = subprocess.Popen([sys.executable, "-m", "zenswarm.cli.main", "bridge", str(path), "--hub",
+                               "--endpoint", f"tcp/127.0.0.1:{ZPORT}"], stdout=subprocess.PIPE,
                               stderr=subprocess.DEVNULL, text=True)
     lock = threading.Lock()
     states, alive = {}, {}
     try:
         assert bridge.stdout.readline().startswith("{")
-        session = open_session("client", [f"tcp/127.0.0.1:{ZPORT}"], [])
+        session = open_session(SessionOptions(endpoint=f"tcp/127.0.0.1:{ZPORT}"), "client")
 
         def on_state(sample):
-            msg = wire.decode(wire.VehicleState, sample.payload.to_bytes())
+            msg = wire.decode(sample.payload, wire.VehicleState)
             with lock:
                 states[msg.id] = msg
 
@@ -64,19 +64,19 @@ def test_bridge_with_three_vehicles(tmp_path):
             with lock:
                 alive[str(sample.key_expr).rsplit("/", 1)[1]] = sample.kind == zenoh.SampleKind.PUT
 
-        session.declare_subscriber(wire.keys.vehicle_state("default", "*"), on_state)
-        session.liveliness().declare_subscriber(wire.keys.vehicle_alive("default", "*"), on_alive, history=True)
+        session.declare_subscriber(keys.uav_state("default"), on_state)
+        session.liveliness().declare_subscriber(keys.alive("default", "uav"), on_alive, history=True)
         assert wait_for(lambda: len(states) == 3 and all(s.ready for s in states.values()), 40), states
-        assert states[1].position_m[:2] == pytest.approx((3.0, 0.0), abs=0.2)  # world frame via HOME_POSITION
-        assert states[2].position_m[:2] == pytest.approx((0.0, 3.0), abs=0.2)
+        assert (states[1].x_m, states[1].y_m) == pytest.approx((3.0, 0.0), abs=0.2)  # world frame via HOME_POSITION
+        assert (states[2].x_m, states[2].y_m) == pytest.approx((0.0, 3.0), abs=0.2)
         assert wait_for(lambda: alive == {"0": True, "1": True, "2": True}, 5)
-        pub = session.declare_publisher(wire.keys.vehicle_setpoint("default", 1))
+        pub = session.declare_publisher(keys.uav_setpoint("default", 1))
         for _ in range(25):
-            pub.put(wire.encode(wire.VehicleSetpoint(id=1, velocity_m_s=(0.5, 0.0, 0.0), stamp_s=time.time())))
+            pub.put(wire.encode(wire.VehicleSetpoint(id=1, vx_m_s=0.5, vy_m_s=0.0, stamp=time.time())))
             time.sleep(0.1)
         with lock:
-            assert states[1].velocity_m_s[0] == pytest.approx(0.5, abs=0.1)
-            assert abs(states[0].velocity_m_s[0]) < 0.1 and abs(states[2].velocity_m_s[0]) < 0.1
+            assert states[1].vx_m_s == pytest.approx(0.5, abs=0.1)
+            assert abs(states[0].vx_m_s) < 0.1 and abs(states[2].vx_m_s) < 0.1
         vehicles.kill()
         vehicles.wait()
         assert wait_for(lambda: alive == {"0": False, "1": False, "2": False}, 8), alive  # 3 s + margin
