@@ -3,8 +3,14 @@
 The target is a ground vehicle unaffected by the wind (report section 3.4, eq. 117), published as
 ``TargetState`` at ``evader.rate_hz`` like a motion-capture fix. Strategies:
 
-- ``straight``: X_T(tau) = start + v_T tau from the chase start (tau = t - pursuit.start_s), the
-  report's case (v_T = [-0.4, -0.5]);
+- ``straight``: X_T(tau) = start + v_T tau from the chase start, the report's case
+  (v_T = [-0.4, -0.5]);
+
+The chase starts at sim time t0 >= pursuit.start_s, once every vehicle reports ready and every
+pursuer has been heard (or ``START_WAIT_S`` after start_s at the latest): a loaded machine then
+delays the chase instead of spoiling it. The wind keeps its own clock (t - start_s), so a delay
+shifts the wind's phase relative to the chase; the summary reports it (``start_delay_s``) and the
+offline reference is computed with the same shift.
 - ``relay-suboptimal`` / ``spdg``: the games library's reacting strategies (need
   ``zenswarm.games.relay_evasion`` / ``zenswarm.games.spdg``; refused with a clear error otherwise).
 
@@ -29,6 +35,7 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, open_session
 
 log = logging.getLogger(__name__)
+START_WAIT_S = 30.0
 
 
 def straight_line(start, velocity, tau: float) -> tuple[np.ndarray, np.ndarray]:
@@ -122,7 +129,9 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
     clock = {"t": None, "at": None}
     referee = Referee(p.capture_radius_m)
     ready: set[int] = set()
+    claimed: set[int] = set()
     target_now = {"xy": np.asarray(e.start, dtype=float)}
+    chase = {"t0": None}
 
     def sim_time():
         return None if clock["t"] is None else clock["t"] + (time.monotonic() - clock["at"])
@@ -136,15 +145,16 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
                 clock["t"], clock["at"] = msg.t_s, time.monotonic()
             if msg.ready:
                 ready.add(msg.id)
-            t = sim_time()
-            tau = t - p.start_s
-            referee.on_position(msg.id, (msg.x_m, msg.y_m), target_now["xy"], tau)
+            if chase["t0"] is not None:
+                referee.on_position(msg.id, (msg.x_m, msg.y_m), target_now["xy"], sim_time() - chase["t0"])
 
     def on_claim(sample):
         msg = wire.decode(sample.payload, wire.PursuerClaim, stats)
         if msg is not None:
             with lock:
-                referee.on_claim(msg.id, msg.active, msg.t_s - p.start_s)
+                claimed.add(msg.id)
+                t0 = chase["t0"] if chase["t0"] is not None else math.inf
+                referee.on_claim(msg.id, msg.active, msg.t_s - t0)
 
     def on_alive(sample):
         import zenoh
@@ -153,8 +163,8 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
         if sample.kind == zenoh.SampleKind.DELETE and who is not None and who[1].isdigit():
             gone = int(who[1])
             with lock:
-                t = sim_time()
-                referee.on_gone(gone, (t if t is not None else 0.0) - p.start_s)
+                t, t0 = sim_time(), chase["t0"]
+                referee.on_gone(gone, (t - t0) if t is not None and t0 is not None else -math.inf)
 
     with open_session(session_opts, "client") as session:
         subs = [session.declare_subscriber(keys.uav_state(swarm), on_state),
@@ -174,16 +184,18 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
                 t = sim_time()
                 if t is None:
                     continue
-                tau = t - p.start_s
+                if chase["t0"] is None and t >= p.start_s and (
+                        (len(ready) == n and len(claimed) == n) or t >= p.start_s + START_WAIT_S):
+                    chase["t0"] = t
+                    ready_at_start = len(ready)
+                    events.put(wire.encode(wire.PursuitEvent(kind="start", t_s=t, stamp=time.time())))
+                tau = -math.inf if chase["t0"] is None else t - chase["t0"]
                 xy, v = straight_line(e.start, e.velocity, tau)
                 if referee.capture is not None:
                     xy = target_now["xy"]
                     v = np.zeros(2)
                 target_now["xy"] = xy
                 captured = referee.capture is not None
-                if ready_at_start is None and tau >= 0:
-                    ready_at_start = len(ready)
-                    events.put(wire.encode(wire.PursuitEvent(kind="start", t_s=t, stamp=time.time())))
             pub.put(wire.encode(wire.TargetState(t_s=t, x_m=float(xy[0]), y_m=float(xy[1]), vx_m_s=float(v[0]),
                                                  vy_m_s=float(v[1]), moving=tau >= 0 and not captured,
                                                  captured=captured, stamp=time.time())))
@@ -200,6 +212,8 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
         summary = referee.summary(referee.capture[0] if referee.capture else None) | {
             "end": end_reason,
             "vehicles_ready_at_start": ready_at_start,
+            "chase_start_s": None if chase["t0"] is None else round(chase["t0"], 3),
+            "start_delay_s": None if chase["t0"] is None else round(chase["t0"] - p.start_s, 3),
             "pursuers": n,
             "single_pursuer": p.single_pursuer,
             "target_final_m": [round(float(x), 3) for x in target_now["xy"]],

@@ -3,14 +3,15 @@
 A thin shell (style pattern 4) around two pure functions: ``games.zermelo`` (the law, eq. 118-120)
 and ``agents.relay.decide`` (the distributed assignment). Every round (``pursuit.round_hz``):
 
-1. time t from the own vehicle's clock (VehicleState.t_s, extrapolated since receipt);
-   chase time tau = t - pursuit.start_s, the wind's clock;
+1. time t from the own vehicle's clock (VehicleState.t_s, extrapolated since receipt); the wind's
+   clock is t_w = t - pursuit.start_s (core/scenario_uav.py), the same for the simulated world;
 2. own Zermelo time T_i to the target's current position (stationary-target law, eq. 118);
 3. relay round on the claims heard (a peer whose liveliness token goes is dropped at once, a
    silent one after claim_timeout_s); publish the own claim. A pursuer that just joined only
    listens (claims inactive) for one claim timeout first, so a start does not begin with every
    pursuer claiming the role;
-4. setpoint: active and tau >= 0: ground velocity = u_ZN (eq. 119-120) + w(tau), the autopilot
+4. setpoint: active and the target moving (the referee started the chase): ground velocity =
+   u_ZN (eq. 119-120) + w(t_w), the autopilot
    subtracting the true wind again; otherwise hold (zero ground velocity). Altitude is held at the
    takeoff altitude by a P term on z.
 """
@@ -36,12 +37,12 @@ ALT_GAIN = 1.0
 
 
 def pursuit_setpoint(own_xyz, target_xy, wind, tau: float, airspeed: float, alt_m: float, active: bool):
-    """World-frame ground-velocity setpoint (3,) of one round (pure)."""
+    """World-frame ground-velocity setpoint (3,) of one round at wind time ``tau`` (pure)."""
     from zenswarm.games.zermelo import pursuit_command
 
     v = np.zeros(3)
     v[2] = ALT_GAIN * (alt_m - own_xyz[2])
-    if active and tau >= 0:
+    if active:
         u = pursuit_command(np.asarray(own_xyz[:2]), np.asarray(target_xy), wind, tau, airspeed)
         v[:2] = u + wind.velocity(np.asarray(own_xyz[:2]), tau)
     return v
@@ -51,7 +52,7 @@ def zermelo_time(own_xy, target_xy, wind, tau: float, airspeed: float) -> float:
     from zenswarm.games.zermelo import time_to_reach
 
     try:
-        return float(time_to_reach(np.asarray(own_xy), np.asarray(target_xy), wind, max(tau, 0.0), airspeed))
+        return float(time_to_reach(np.asarray(own_xy), np.asarray(target_xy), wind, tau, airspeed))
     except ZenswarmError:
         return math.inf
 
@@ -144,7 +145,7 @@ def main(scenario, pursuer_id: int, session_opts: SessionOptions = SessionOption
                     active=active, stamp=time.time())))
                 claims_sent += 1
                 v = pursuit_setpoint(pos, xt, wind, tau, p.airspeed_m_s, scenario.uav.takeoff_alt_m,
-                                     active and state.ready)
+                                     active and state.ready and tgt.moving)
             else:
                 v = pursuit_setpoint(pos, pos[:2], wind, tau, p.airspeed_m_s, scenario.uav.takeoff_alt_m, False)
             if state.armed:  # also while the bridge re-enters offboard after a failsafe

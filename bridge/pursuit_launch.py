@@ -57,18 +57,21 @@ class _sim_clock:
         from zenswarm.core import keys, wire
         from zenswarm.core.session import SessionOptions, open_session
 
-        self.t = None
+        self.t = self.t0 = None
         self.session = open_session(SessionOptions(swarm, endpoint), "client")
 
         def on_target(sample):
             msg = wire.decode(sample.payload, wire.TargetState)
             if msg is not None:
                 self.t = msg.t_s
+                if msg.moving and self.t0 is None:
+                    self.t0 = msg.t_s
 
         self.sub = self.session.declare_subscriber(keys.target_state(swarm), on_target)
 
-    def tau(self, start_s: float):
-        return None if self.t is None else self.t - start_s
+    def tau(self):
+        """Chase time: since the target started moving."""
+        return None if self.t0 is None else self.t - self.t0
 
     def close(self):
         self.session.close()
@@ -103,7 +106,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         clock = _sim_clock(endpoint, swarm) if kills else None
         while evader.poll() is None and time.monotonic() < deadline:
             time.sleep(0.02)
-            tau = clock.tau(scenario.pursuit.start_s) if clock else None
+            tau = clock.tau() if clock else None
             for pid, at in list(kills.items()):
                 if tau is not None and tau >= at:
                     pursuers[pid].kill()
@@ -131,7 +134,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                          "link_losses": b["link_losses"], "latency": b["latency"]})
     return referee | {
         "offline": offline_for_scenario(scenario, single_pursuer if single_pursuer is not None
-                                        else scenario.pursuit.single_pursuer),
+                                        else scenario.pursuit.single_pursuer, referee.get("start_delay_s") or 0.0),
         "latency_setpoint_to_motion": bridge_summary.get("latency_setpoint_to_motion"),
         "mavlink": vehicles,
         "conditions": {"wall_s": round(time.monotonic() - started, 1), "load_before": [round(x, 2) for x in load_before],

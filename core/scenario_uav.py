@@ -4,9 +4,10 @@ Imported by core/scenario.py (one field per table on ``Scenario``). Pursuers are
 [agents] (their ``positions`` are the initial positions, the world frame x east, y north).
 
 Times: ``pursuit.start_s`` is the simulation time (the simulated vehicles' boot clock) at which the
-chase begins; the vehicles take off before it. Every time-dependent quantity of the chase, the
-wind w(t) included, is evaluated at t - start_s, so the report's w(t) = [-0.2 - 0.2 cos t, 0.3]
-has its t = 0 at the start of the chase, as in section 3.4.
+chase begins at the earliest; the vehicles take off before it, and the referee (the evader agent)
+starts the chase once every vehicle and pursuer is up. The wind w(t) is evaluated at t - start_s
+by the simulated world and the agents alike, so the report's w(t) = [-0.2 - 0.2 cos t, 0.3] has its
+t = 0 at the nominal start (a late start shifts its phase; the run summary says by how much).
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ class PursuitSpec(msgspec.Struct, **_STRUCT):
     """[pursuit] the Zermelo relay pursuit (report section 3.4)."""
     airspeed_m_s: float = 1.0  # u-bar of eq. 116, the pursuers' commanded airspeed
     capture_radius_m: float = 0.25
-    start_s: float = 20.0
+    start_s: float = 12.0
     max_duration_s: float = 30.0
     round_hz: float = 10.0  # claim exchange and law update rate
     claim_timeout_s: float = 0.5

@@ -48,7 +48,7 @@ positions = [[-0.8, -0.1], [1.8, 0.9], [2.6, 7.3], [6.5, 4.9]]
 
 
 def test_killed_active_pursuer_is_replaced(tmp_path):
-    path = copy_scenario(tmp_path, 2900, start_s="14.0")
+    path = copy_scenario(tmp_path, 2900, start_s="10.0")
     text = path.read_text()
     text = re.sub(r"(?ms)^positions = \[.*?^\]\n", "positions = [[-0.8, -0.1], [1.8, 0.9], [2.6, 7.3], [6.5, 4.9]]\n",
                   text)
