@@ -388,22 +388,27 @@ class DensityAt:
     velocities: np.ndarray     # (K, 2)
 
     def _gauss(self, q: np.ndarray):
-        d = q[None] - self.means[:, None, :]                            # (K, N, 2)
-        s = np.matmul(d, self.inv)                                      # Sigma^{-1} d (symmetric)
-        n = self.norm[:, None] * np.exp(-0.5 * (s[..., 0] * d[..., 0] + s[..., 1] * d[..., 1]))
-        return n, s
+        """N_k(q) and Sigma_k^{-1} (q - mu_k) as (K, N) arrays (coordinates split: faster than (K, N, 2))."""
+        x, y = q[:, 0], q[:, 1]
+        dx = x[None, :] - self.means[:, 0, None]
+        dy = y[None, :] - self.means[:, 1, None]
+        a, b, c = self.inv[:, 0, 0, None], self.inv[:, 0, 1, None], self.inv[:, 1, 1, None]
+        sx = a * dx + b * dy
+        sy = b * dx + c * dy
+        n = self.norm[:, None] * np.exp(-0.5 * (sx * dx + sy * dy))
+        return n, sx, sy
 
     def phi(self, q) -> np.ndarray:
         q = _points(q)
         flat = q.reshape(-1, 2)
-        n, _ = self._gauss(flat)
+        n, _, _ = self._gauss(flat)
         return (self.floor + self.weights @ n).reshape(q.shape[:-1])
 
     def phi_and_rate(self, q) -> tuple[np.ndarray, np.ndarray]:
         q = _points(q)
         flat = q.reshape(-1, 2)
-        n, s = self._gauss(flat)
-        sv = s[..., 0] * self.velocities[:, 0, None] + s[..., 1] * self.velocities[:, 1, None]   # (K, N)
+        n, sx, sy = self._gauss(flat)
+        sv = sx * self.velocities[:, 0, None] + sy * self.velocities[:, 1, None]     # (K, N)
         phi = self.floor + self.weights @ n
         rate = self.weight_rates @ n + self.weights @ (n * sv)
         return phi.reshape(q.shape[:-1]), rate.reshape(q.shape[:-1])
