@@ -107,3 +107,13 @@ def test_array_inputs_normalise_to_tuples():
         Orbit((0, 0), -1.0, 1.0)
     with pytest.raises(ZenswarmError, match="strictly increasing"):
         Keyframes((1.0, 1.0), ((0, 0), (1, 1)))
+
+
+def test_json_round_trip_for_the_wire(density):
+    import json
+
+    import msgspec
+
+    moved = density.moved("cv", (0.9, 0.9), t_now=1.0, over=2.0)
+    assert density_from_dict(json.loads(json.dumps(moved.to_dict()))) == moved
+    assert density_from_dict(msgspec.json.decode(msgspec.json.encode(moved.to_dict()))) == moved
