@@ -5,6 +5,8 @@ adaptive quadrature, against two centroid-only baselines on the same cells:
 
 - Monte Carlo: 10^4 uniform samples in the cell's bounding box, kept if inside the cell, weighted
   by phi (what the public research script does, per cell);
+- Monte Carlo over the domain: 10^4 uniform samples of the whole domain, each given to the nearest
+  of the agent and its neighbours (the research script's estimator: ~10^4 / n samples per cell);
 - raster: the 256^2 pixel centres of the domain's bounding box, each given to the nearest of the
   agent and its neighbours, weighted by phi.
 
@@ -65,6 +67,17 @@ def monte_carlo_centroid(cell, density, t, rng, samples: int = 10_000) -> np.nda
     return (w @ q) / w.sum()
 
 
+def domain_monte_carlo_centroid(p_i, neighbor_positions: np.ndarray, density, t, rng,
+                                samples: int = 10_000) -> np.ndarray:
+    lo, hi = DOMAIN.min(axis=0), DOMAIN.max(axis=0)
+    q = rng.uniform(lo, hi, size=(samples, 2))
+    agents = np.vstack([p_i, neighbor_positions])
+    d2 = ((q[:, None, :] - agents[None]) ** 2).sum(axis=2)
+    q = q[np.argmin(d2, axis=1) == 0]
+    w = density.phi(q, t)
+    return (w @ q) / w.sum()
+
+
 def raster_centroid(p_i, neighbor_positions: np.ndarray, density, t, pixels: int = 256) -> np.ndarray:
     lo, hi = DOMAIN.min(axis=0), DOMAIN.max(axis=0)
     xs = lo[0] + (np.arange(pixels) + 0.5) * (hi[0] - lo[0]) / pixels
@@ -108,6 +121,13 @@ def run_bench(n_agents: int = 60, measured: int = 20, repeats: int = 5, tols=(1e
         times.append(dt)
         errs.append(float(np.abs(c - ref[i]).max()) / size)
     rows["monte carlo 1e4 samples (cell+centroid)"] = _row(times, errs)
+    times, errs = [], []
+    for i in chosen:
+        nb = np.array(list(neigh[i].values()))
+        dt, c = _best_of(lambda: domain_monte_carlo_centroid(positions[i], nb, density, t, rng), repeats)
+        times.append(dt)
+        errs.append(float(np.abs(c - ref[i]).max()) / size)
+    rows["monte carlo 1e4 over the domain (nearest agent)"] = _row(times, errs)
     times, errs = [], []
     for i in chosen:
         nb = np.array(list(neigh[i].values()))

@@ -75,6 +75,6 @@ def test_bad_scenario_key_is_a_one_line_error(tmp_path):
 def test_bench_json_keys(capsys):
     out = run_json(capsys, "coverage", "bench", "--agents", "30", "--measured", "2", "--repeats", "1", "--json")
     assert {"numpy", "agents_measured", "neighbors_min", "load_avg"} <= set(out["conditions"])
-    assert len(out["methods"]) == 4
+    assert len(out["methods"]) == 5
     for row in out["methods"].values():
         assert set(row) == {"median_ms", "p90_ms", "median_centroid_error", "max_centroid_error"}
