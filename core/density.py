@@ -35,6 +35,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.motion import (ConstantVelocity, Keyframes, Motion, Orbit, Static, WeightRamp, check_finite,
+                                  check_table, check_vec2, mean_velocity)
 
 __all__ = [
     "Static", "ConstantVelocity", "Orbit", "Keyframes", "WeightRamp", "GaussianComponent", "Density",
@@ -43,169 +45,6 @@ __all__ = [
 
 #: keys of a component dict that declare its motion (at most one of them)
 MOTION_KEYS = ("velocity", "orbit", "keyframes")
-
-
-def _finite(value: Any, name: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ZenswarmError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise ZenswarmError(f"{name} must be finite, got {value!r}")
-    return x
-
-
-def _vec2(value: Any, name: str) -> tuple[float, float]:
-    if isinstance(value, str) or not hasattr(value, "__len__") or len(value) != 2:
-        raise ZenswarmError(f"{name} must be two numbers [x, y], got {value!r}")
-    return (_finite(value[0], f"{name}[0]"), _finite(value[1], f"{name}[1]"))
-
-
-def _table(value: Any, name: str, allowed: tuple[str, ...], required: tuple[str, ...]) -> Mapping:
-    if not isinstance(value, Mapping):
-        raise ZenswarmError(f"{name} must be a table, got {value!r}")
-    unknown = sorted(set(value) - set(allowed))
-    if unknown:
-        raise ZenswarmError(f"{name}: unknown key '{unknown[0]}' (expected: {', '.join(allowed)})")
-    missing = [k for k in required if k not in value]
-    if missing:
-        raise ZenswarmError(f"{name}.{missing[0]} is required")
-    return value
-
-
-# --- motions of a component's mean ---------------------------------------------------------------
-
-def _fix(obj, **fields):
-    """Store validated float tuples on a frozen dataclass (array inputs compare and hash like tuples)."""
-    for name, value in fields.items():
-        object.__setattr__(obj, name, value)
-
-
-@dataclass(frozen=True)
-class Static:
-    mean: tuple[float, float]
-
-    def __post_init__(self):
-        _fix(self, mean=_vec2(self.mean, "static.mean"))
-
-    def position(self, t: float) -> np.ndarray:
-        return np.array(self.mean, dtype=float)
-
-    def velocity(self, t: float) -> np.ndarray:
-        return np.zeros(2)
-
-    def to_dict(self) -> dict:
-        return {"mean": list(self.mean)}
-
-
-@dataclass(frozen=True)
-class ConstantVelocity:
-    mean: tuple[float, float]          # position at time t0
-    velocity: tuple[float, float]
-    t0: float = 0.0
-
-    def __post_init__(self):
-        _fix(self, mean=_vec2(self.mean, "velocity motion mean"), velocity=_vec2(self.velocity, "velocity"),
-             t0=_finite(self.t0, "t0"))
-
-    def position(self, t: float) -> np.ndarray:
-        return np.array(self.mean) + (float(t) - self.t0) * np.array(self.velocity)
-
-    def to_dict(self) -> dict:
-        out = {"mean": list(self.mean), "velocity": list(self.velocity)}
-        if self.t0:
-            out["t0"] = self.t0
-        return out
-
-
-@dataclass(frozen=True)
-class Orbit:
-    center: tuple[float, float]
-    radius: float
-    omega: float                       # rad/s, positive counter-clockwise
-    phase: float = 0.0                 # angle at t = 0
-
-    def __post_init__(self):
-        _fix(self, center=_vec2(self.center, "orbit.center"), radius=_finite(self.radius, "orbit.radius"),
-             omega=_finite(self.omega, "orbit.omega"), phase=_finite(self.phase, "orbit.phase"))
-        if self.radius < 0:
-            raise ZenswarmError(f"orbit.radius must be >= 0, got {self.radius}")
-
-    def position(self, t: float) -> np.ndarray:
-        a = self.omega * float(t) + self.phase
-        return np.array(self.center) + self.radius * np.array([math.cos(a), math.sin(a)])
-
-    def velocity(self, t: float) -> np.ndarray:
-        a = self.omega * float(t) + self.phase
-        return self.radius * self.omega * np.array([-math.sin(a), math.cos(a)])
-
-    def to_dict(self) -> dict:
-        return {"orbit": {"center": list(self.center), "radius": self.radius, "omega": self.omega,
-                          "phase": self.phase}}
-
-
-@dataclass(frozen=True)
-class Keyframes:
-    times: tuple[float, ...]           # strictly increasing
-    points: tuple[tuple[float, float], ...]
-
-    def __post_init__(self):
-        times = tuple(_finite(x, f"keyframes.times[{i}]") for i, x in enumerate(self.times))
-        points = tuple(_vec2(p, f"keyframes.points[{i}]") for i, p in enumerate(self.points))
-        if not times or len(times) != len(points):
-            raise ZenswarmError(f"keyframes: need as many times as points (at least one), "
-                                f"got {len(times)} and {len(points)}")
-        if any(b <= a for a, b in zip(times, times[1:])):
-            raise ZenswarmError(f"keyframes.times must be strictly increasing, got {list(times)}")
-        _fix(self, times=times, points=points)
-
-    def _segment(self, t: float) -> int:
-        """Index k of the segment [times[k], times[k+1]) holding t, or -1 / len-1 outside."""
-        return int(np.searchsorted(self.times, float(t), side="right")) - 1
-
-    def position(self, t: float) -> np.ndarray:
-        x = np.interp(float(t), self.times, [p[0] for p in self.points])
-        y = np.interp(float(t), self.times, [p[1] for p in self.points])
-        return np.array([x, y])
-
-    def velocity(self, t: float) -> np.ndarray:
-        k = self._segment(t)
-        if k < 0 or k >= len(self.times) - 1:
-            return np.zeros(2)
-        dt = self.times[k + 1] - self.times[k]
-        return (np.array(self.points[k + 1]) - np.array(self.points[k])) / dt
-
-    def to_dict(self) -> dict:
-        return {"keyframes": {"times": list(self.times), "points": [list(p) for p in self.points]}}
-
-
-Motion = Static | ConstantVelocity | Orbit | Keyframes
-
-
-def _mean_velocity(motion: Motion, t: float) -> np.ndarray:
-    if isinstance(motion, ConstantVelocity):
-        return np.array(motion.velocity, dtype=float)
-    return motion.velocity(t)
-
-
-@dataclass(frozen=True)
-class WeightRamp:
-    """Weight moves linearly from the component's ``weight`` at ``t0`` to ``to`` at ``t1``."""
-
-    t0: float
-    t1: float
-    to: float
-
-    def __post_init__(self):
-        _fix(self, t0=_finite(self.t0, "weight_ramp.t0"), t1=_finite(self.t1, "weight_ramp.t1"),
-             to=_finite(self.to, "weight_ramp.to"))
-        if self.t1 <= self.t0:
-            raise ZenswarmError(f"weight_ramp.t1 must be > t0, got {self.t1} <= {self.t0}")
-        if self.to < 0:
-            raise ZenswarmError(f"weight_ramp.to must be >= 0, got {self.to}")
-
-    def to_dict(self) -> dict:
-        return {"t0": self.t0, "t1": self.t1, "to": self.to}
 
 
 # --- components and the mixture ------------------------------------------------------------------
@@ -243,7 +82,7 @@ class GaussianComponent:
         return self.motion.position(t)
 
     def mean_velocity(self, t: float) -> np.ndarray:
-        return _mean_velocity(self.motion, t)
+        return mean_velocity(self.motion, t)
 
     def weight_at(self, t: float) -> float:
         r = self.weight_ramp
@@ -345,8 +184,8 @@ class Density:
     def moved(self, name: str, target, t_now: float, over: float) -> Density:
         """Operator ``density move NAME --to X,Y --over S``: keyframes from mu(t_now) to target."""
         c = self.component(name)
-        target = _vec2(target, "target")
-        over = _finite(over, "over")
+        target = check_vec2(target, "target")
+        over = check_finite(over, "over")
         if over <= 0:
             raise ZenswarmError(f"over must be > 0, got {over}")
         start = tuple(float(v) for v in c.mean(t_now))
@@ -359,8 +198,8 @@ class Density:
 
     @staticmethod
     def from_dict(d: Mapping, where: str = "density") -> Density:
-        d = _table(d, where, ("floor", "gaussian"), ())
-        floor = _finite(d.get("floor", 0.01), f"{where}.floor")
+        d = check_table(d, where, ("floor", "gaussian"), ())
+        floor = check_finite(d.get("floor", 0.01), f"{where}.floor")
         if floor <= 0:
             raise ZenswarmError(f"{where}.floor must be > 0, got {floor}")
         items = d.get("gaussian", [])
@@ -418,20 +257,20 @@ _COMPONENT_KEYS = ("name", "weight", "mean", "sigma", "cov", "velocity", "t0", "
 
 def component_from_dict(g: Mapping, where: str, default_name: str = "g") -> GaussianComponent:
     """One ``[[density.gaussian]]`` table -> GaussianComponent; errors name ``where`` and the key."""
-    g = _table(g, where, _COMPONENT_KEYS, ())
+    g = check_table(g, where, _COMPONENT_KEYS, ())
     name = g.get("name", default_name)
     if not isinstance(name, str) or not name:
         raise ZenswarmError(f"{where}.name must be a non-empty string, got {name!r}")
-    weight = _finite(g.get("weight", 1.0), f"{where}.weight")
+    weight = check_finite(g.get("weight", 1.0), f"{where}.weight")
     if weight < 0:
         raise ZenswarmError(f"{where}.weight must be >= 0, got {weight}")
     cov = _cov(g, where)
     motion = _motion(g, where)
     ramp = None
     if g.get("weight_ramp") is not None:
-        r = _table(g["weight_ramp"], f"{where}.weight_ramp", ("t0", "t1", "to"), ("t0", "t1", "to"))
-        t0, t1 = _finite(r["t0"], f"{where}.weight_ramp.t0"), _finite(r["t1"], f"{where}.weight_ramp.t1")
-        to = _finite(r["to"], f"{where}.weight_ramp.to")
+        r = check_table(g["weight_ramp"], f"{where}.weight_ramp", ("t0", "t1", "to"), ("t0", "t1", "to"))
+        t0, t1 = check_finite(r["t0"], f"{where}.weight_ramp.t0"), check_finite(r["t1"], f"{where}.weight_ramp.t1")
+        to = check_finite(r["to"], f"{where}.weight_ramp.to")
         if t1 <= t0:
             raise ZenswarmError(f"{where}.weight_ramp.t1 must be > t0, got {t1} <= {t0}")
         if to < 0:
@@ -444,14 +283,14 @@ def _cov(g: Mapping, where: str):
     if ("sigma" in g) == ("cov" in g):
         raise ZenswarmError(f"{where}: give exactly one of sigma or cov")
     if "sigma" in g:
-        s = _finite(g["sigma"], f"{where}.sigma")
+        s = check_finite(g["sigma"], f"{where}.sigma")
         if s <= 0:
             raise ZenswarmError(f"{where}.sigma must be > 0, got {s}")
         return ((s * s, 0.0), (0.0, s * s))
     m = g["cov"]
     if isinstance(m, str) or not hasattr(m, "__len__") or len(m) != 2:
         raise ZenswarmError(f"{where}.cov must be a 2x2 matrix [[sxx, sxy], [sxy, syy]], got {m!r}")
-    (a, b), (c, d) = _vec2(m[0], f"{where}.cov[0]"), _vec2(m[1], f"{where}.cov[1]")
+    (a, b), (c, d) = check_vec2(m[0], f"{where}.cov[0]"), check_vec2(m[1], f"{where}.cov[1]")
     if abs(b - c) > 1e-12 * max(abs(a), abs(d)):
         raise ZenswarmError(f"{where}.cov must be symmetric, got {m!r}")
     if a <= 0 or a * d - b * b <= 0:
@@ -471,22 +310,22 @@ def _motion(g: Mapping, where: str) -> Motion:
     if kind in ("static", "velocity"):
         if "mean" not in g:
             raise ZenswarmError(f"{where}.mean is required")
-        mean = _vec2(g["mean"], f"{where}.mean")
+        mean = check_vec2(g["mean"], f"{where}.mean")
         if kind == "static":
             return Static(mean)
-        return ConstantVelocity(mean, _vec2(g["velocity"], f"{where}.velocity"),
-                                _finite(g.get("t0", 0.0), f"{where}.t0"))
+        return ConstantVelocity(mean, check_vec2(g["velocity"], f"{where}.velocity"),
+                                check_finite(g.get("t0", 0.0), f"{where}.t0"))
     if kind == "orbit":
-        o = _table(g["orbit"], f"{where}.orbit", ("center", "radius", "omega", "phase"),
+        o = check_table(g["orbit"], f"{where}.orbit", ("center", "radius", "omega", "phase"),
                    ("center", "radius", "omega"))
-        radius = _finite(o["radius"], f"{where}.orbit.radius")
+        radius = check_finite(o["radius"], f"{where}.orbit.radius")
         if radius < 0:
             raise ZenswarmError(f"{where}.orbit.radius must be >= 0, got {radius}")
-        return Orbit(_vec2(o["center"], f"{where}.orbit.center"), radius,
-                     _finite(o["omega"], f"{where}.orbit.omega"), _finite(o.get("phase", 0.0), f"{where}.orbit.phase"))
-    k = _table(g["keyframes"], f"{where}.keyframes", ("times", "points"), ("times", "points"))
-    times = tuple(_finite(x, f"{where}.keyframes.times[{i}]") for i, x in enumerate(k["times"]))
-    points = tuple(_vec2(p, f"{where}.keyframes.points[{i}]") for i, p in enumerate(k["points"]))
+        return Orbit(check_vec2(o["center"], f"{where}.orbit.center"), radius,
+                     check_finite(o["omega"], f"{where}.orbit.omega"), check_finite(o.get("phase", 0.0), f"{where}.orbit.phase"))
+    k = check_table(g["keyframes"], f"{where}.keyframes", ("times", "points"), ("times", "points"))
+    times = tuple(check_finite(x, f"{where}.keyframes.times[{i}]") for i, x in enumerate(k["times"]))
+    points = tuple(check_vec2(p, f"{where}.keyframes.points[{i}]") for i, p in enumerate(k["points"]))
     if not times or len(times) != len(points):
         raise ZenswarmError(f"{where}.keyframes: need as many times as points (at least one), "
                             f"got {len(times)} and {len(points)}")
