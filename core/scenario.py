@@ -32,6 +32,7 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import convex_polygon, inside_convex
 from zenswarm.hsi.settings import LeaderFollower
 from zenswarm.core.scenario_uav import EvaderSpec, PursuitSpec, UavSpec, check_uav_tables
+from zenswarm.core.scenario_runtime import LaunchSpec, NetworkSpec, SimSpec, check_runtime_tables
 
 __all__ = ["Scenario", "Domain", "Agents", "DensitySpec", "GaussianSpec", "Control", "load_scenario",
            "convert_toml_text", "LAWS"]
@@ -113,6 +114,9 @@ class Scenario(msgspec.Struct, **_STRUCT):
     uav: UavSpec = msgspec.field(default_factory=UavSpec)  # mavlink
     pursuit: PursuitSpec = msgspec.field(default_factory=PursuitSpec)  # mavlink
     evader: EvaderSpec = msgspec.field(default_factory=EvaderSpec)  # mavlink
+    sim: SimSpec = msgspec.field(default_factory=SimSpec)  # runtime: see core/scenario_runtime.py
+    network: NetworkSpec = msgspec.field(default_factory=NetworkSpec)  # runtime
+    launch: LaunchSpec = msgspec.field(default_factory=LaunchSpec)  # runtime
 
     def __post_init__(self):
         poly = convex_polygon(self.domain.polygon, "domain.polygon")
@@ -143,6 +147,7 @@ class Scenario(msgspec.Struct, **_STRUCT):
         if not 0 < c.tol < 1:
             raise ZenswarmError(f"control.tol must be in (0, 1), got {c.tol}")
         check_uav_tables(self.wind, self.uav, self.pursuit, self.evader)
+        check_runtime_tables(self.sim, self.network, self.launch)
 
     def domain_polygon(self) -> np.ndarray:
         """The domain as a counter-clockwise (m, 2) array."""

@@ -1,0 +1,47 @@
+r"""Single integrator to differential drive: the near-identity diffeomorphism.
+
+A coverage law commands a planar velocity u = (ux, uy) for a point robot. A differential-drive
+robot at (x, y, theta) cannot move sideways, but the point l ahead of its axle,
+p = (x, y) + l (cos theta, sin theta), can follow u exactly when
+
+    v     =  cos(theta) ux + sin(theta) uy
+    omega = (-sin(theta) ux + cos(theta) uy) / l
+
+(the standard map used on the Robotarium). The wheels then turn at v -/+ omega b / 2 (b the wheel
+base); when one would exceed the wheel speed limit both are scaled by the same factor, which keeps
+the direction of motion of p and slows it down. zenswarm publishes and controls the body centre,
+so the tracking error of the centre is at most l.
+
+    >>> v, w = unicycle_from_velocity(0.1, 0.0, 0.0, 0.02, 0.053, 0.4)     # straight ahead
+    >>> round(v, 12), round(w, 12)
+    (0.1, 0.0)
+    >>> v, w = unicycle_from_velocity(0.0, 0.1, 0.0, 0.02, 0.053, 10.0)    # sideways: pure turn
+    >>> round(v, 12), round(w, 12)
+    (0.0, 5.0)
+    >>> v, w = unicycle_from_velocity(0.0, 0.1, 0.0, 0.02, 0.053, 0.1)     # wheel-limited
+    >>> [round(s, 6) for s in wheel_speeds(v, w, 0.053)]
+    [-0.1, 0.1]
+"""
+
+from __future__ import annotations
+
+import math
+
+
+def unicycle_from_velocity(ux: float, uy: float, theta: float, lookahead: float, wheel_base: float,
+                           max_wheel_speed: float) -> tuple[float, float]:
+    """(v, omega) for commanded planar velocity (ux, uy) of the point ``lookahead`` ahead."""
+    c, s = math.cos(theta), math.sin(theta)
+    v = c * ux + s * uy
+    omega = (-s * ux + c * uy) / lookahead
+    left, right = wheel_speeds(v, omega, wheel_base)
+    peak = max(abs(left), abs(right))
+    if peak > max_wheel_speed:
+        k = max_wheel_speed / peak
+        v, omega = v * k, omega * k
+    return v, omega
+
+
+def wheel_speeds(v: float, omega: float, wheel_base: float) -> tuple[float, float]:
+    """(left, right) wheel rim speeds in m/s."""
+    return v - omega * wheel_base / 2, v + omega * wheel_base / 2

@@ -1,0 +1,192 @@
+"""The simworld process: pymunk robots, motion capture, the clock and the shared density.
+
+Thin shell (pattern: ``with session``, callbacks decode and hand over): the physics is
+``simworld.world``, the lockstep/watchdog logic ``simworld.lockstep``, the density state
+``simworld.density_keeper``. Per tick k it publishes ``Clock``, one ``Pose`` per robot (mocap) and
+one ``Frame``; in lockstep it then waits for every live agent's tick-k ``Command`` (or
+``sim.tick_timeout_s``), in real time it sleeps to the next period and takes the latest commands
+younger than ``sim.watchdog_s``. Then it steps the physics by dt.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from zenswarm.core import keys, wire
+from zenswarm.core.session import SessionOptions, open_session
+from zenswarm.simworld.density_keeper import DensityKeeper
+from zenswarm.simworld.lockstep import Gate, Watchdog
+from zenswarm.simworld.world import World
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    mode: str                 # lockstep | realtime
+    dt_s: float
+    duration_s: float | None  # None: until stopped
+    role: str                 # hub | client
+    wait_for_agents: bool = True
+
+
+def settings_from(scenario, mode: str | None, duration: float | None, role: str) -> SimSettings:
+    dt = scenario.sim.dt_s or scenario.control.dt
+    return SimSettings(mode or scenario.sim.mode, dt, duration, role)
+
+
+class Sim:
+    def __init__(self, scenario, opts: SessionOptions, settings: SimSettings, stop: threading.Event):
+        self.scn, self.opts, self.cfg, self.stop = scenario, opts, settings, stop
+        s = scenario.sim
+        positions = scenario.initial_positions()
+        rng = np.random.default_rng(s.seed)
+        self.rng = rng
+        headings = rng.uniform(-np.pi, np.pi, len(positions))
+        self.world = World(scenario.domain_polygon(), positions, headings, s.robot_radius_m, s.wheel_base_m,
+                           s.max_wheel_speed_m_s, s.lookahead_m, s.substeps)
+        self.n = len(positions)
+        self.gate = Gate()
+        self.watchdog = Watchdog(s.watchdog_s)
+        self.keeper = DensityKeeper(scenario.density_field(), lead_s=2 * settings.dt_s if settings.mode == "lockstep"
+                                    else max(0.2, 2 * settings.dt_s))
+        self.stats = wire.WireStats()
+        self.live: set[int] = set()
+        self.tick, self.t = 0, 0.0
+        self._lock = threading.Lock()
+
+    # callbacks: decode, validate, hand over ---------------------------------------------------------
+    def _on_cmd(self, sample) -> None:
+        msg = wire.decode(sample.payload, wire.Command, self.stats)
+        if msg is None:
+            return
+        if keys.agent_id_of(str(sample.key_expr)) != msg.id or msg.id >= self.n:
+            self.stats.drop("unknown-id", f"{sample.key_expr}: id {msg.id}")
+            return
+        if wire.age_s(msg) > self.scn.network.max_age_s:
+            self.stats.drop("stale", f"cmd from {msg.id} aged {wire.age_s(msg):.3f} s")
+            return
+        v = (msg.vx_m_s, msg.vy_m_s)
+        self.gate.command(msg.tick, msg.id, v)
+        self.watchdog.command(msg.id, v, time.monotonic())
+
+    def _on_alive(self, sample) -> None:
+        kind_name = keys.alive_of(str(sample.key_expr))
+        if kind_name is None or not kind_name[1].isdigit():
+            return
+        agent = int(kind_name[1])
+        with self._lock:
+            if sample.kind.name == "PUT":
+                self.live.add(agent)
+            else:
+                self.live.discard(agent)
+            live = set(self.live)
+        self.gate.set_live({i for i in live if i < self.n})
+
+    def _on_density_query(self, query) -> None:
+        for state in self.keeper.states:
+            query.reply(keys.density_state(self.opts.swarm), wire.encode(state))
+
+    def _on_edit(self, query) -> None:
+        payload = query.payload
+        edit = wire.decode(payload, wire.DensityEdit, self.stats) if payload is not None else None
+        if edit is None:
+            reply = wire.EditReply(ok=False, message="malformed density edit")
+        else:
+            ok, message, state = self.keeper.apply(edit, self.t)
+            reply = wire.EditReply(ok=ok, message=message, version=state.version, t_effective_s=state.t_effective_s)
+            if ok:
+                self.session.put(keys.density_state(self.opts.swarm), wire.encode(state))
+                log.info("density edit %s %s -> v%d", edit.op, edit.name, state.version)
+        query.reply(keys.density_edit(self.opts.swarm), wire.encode(wire.stamped(reply)))
+
+    # main loop -----------------------------------------------------------------------------------------
+    def run(self) -> dict:
+        import zenoh
+
+        swarm = self.opts.swarm
+        self.session = session = open_session(self.opts, role=self.cfg.role)
+        try:
+            token = session.liveliness().declare_token(keys.alive(swarm, "sim", "0"))
+            subs = [
+                session.declare_subscriber(keys.agent_cmd(swarm), self._on_cmd),
+                session.liveliness().declare_subscriber(keys.alive(swarm, "agent"), self._on_alive, history=True),
+                session.declare_queryable(keys.density_state(swarm), self._on_density_query),
+                session.declare_queryable(keys.density_edit(swarm), self._on_edit),
+            ]
+            pose_pubs = [session.declare_publisher(keys.sim_pose(swarm, i), congestion_control=zenoh.CongestionControl.DROP)
+                         for i in range(self.n)]
+            frame_pub = session.declare_publisher(keys.sim_frame(swarm))
+            clock_pub = session.declare_publisher(keys.sim_clock(swarm))
+            print(f"sim: {self.n} robots, {self.cfg.mode}, dt {self.cfg.dt_s} s, pid {os.getpid()}", flush=True)
+            self._wait_for_agents()
+            result = self._loop(pose_pubs, frame_pub, clock_pub)
+            for sub in subs:
+                sub.undeclare()
+            token.undeclare()
+            return result
+        finally:
+            session.close()
+
+    def _wait_for_agents(self) -> None:
+        if not self.cfg.wait_for_agents:
+            return
+        deadline = time.monotonic() + self.scn.sim.start_timeout_s
+        while not self.stop.is_set() and time.monotonic() < deadline:
+            with self._lock:
+                if len({i for i in self.live if i < self.n}) >= self.n:
+                    break
+            time.sleep(0.05)
+        with self._lock:
+            print(f"sim: {len(self.live)}/{self.n} agents alive, starting", flush=True)
+
+    def _publish(self, pose_pubs, frame_pub, clock_pub) -> None:
+        now = time.time()
+        poses = self.world.poses()
+        noise = self.scn.sim.mocap_noise_m
+        xy = poses[:, :2] + (self.rng.normal(0, noise, (self.n, 2)) if noise > 0 else 0.0)
+        clock_pub.put(wire.encode(wire.Clock(stamp=now, tick=self.tick, t_s=self.t, dt_s=self.cfg.dt_s, mode=self.cfg.mode)))
+        for i, pub in enumerate(pose_pubs):
+            pub.put(wire.encode(wire.Pose(stamp=now, tick=self.tick, t_s=self.t, id=i, x_m=float(xy[i, 0]),
+                                          y_m=float(xy[i, 1]), theta_rad=float(poses[i, 2]))))
+        frame_pub.put(wire.encode(wire.Frame(stamp=now, tick=self.tick, t_s=self.t, ids=list(range(self.n)),
+                                             x_m=xy[:, 0].tolist(), y_m=xy[:, 1].tolist(),
+                                             theta_rad=poses[:, 2].tolist())))
+
+    def _loop(self, pose_pubs, frame_pub, clock_pub) -> dict:
+        dt, lockstep = self.cfg.dt_s, self.cfg.mode == "lockstep"
+        timeouts, started = 0, time.monotonic()
+        next_wall = time.monotonic()
+        while not self.stop.is_set():
+            if self.cfg.duration_s is not None and self.t >= self.cfg.duration_s - 1e-9:
+                break
+            with self._lock:
+                live = {i for i in self.live if i < self.n}
+            self.gate.begin(self.tick, live)
+            self._publish(pose_pubs, frame_pub, clock_pub)
+            if lockstep:
+                if not self.gate.wait(self.scn.sim.tick_timeout_s):
+                    timeouts += 1
+                    log.warning("tick %d: no command from %s within %.2f s", self.tick, sorted(self.gate.missing()),
+                                self.scn.sim.tick_timeout_s)
+                commands = self.gate.commands()
+            else:
+                next_wall += dt
+                delay = next_wall - time.monotonic()
+                if delay > 0:
+                    self.stop.wait(delay)
+                else:
+                    next_wall = time.monotonic()  # overrun: do not try to catch up
+                commands = self.watchdog.commands(time.monotonic())
+            self.world.step(commands, dt)
+            self.tick += 1
+            self.t = self.tick * dt
+        wall = time.monotonic() - started
+        return {"ticks": self.tick, "t_s": self.t, "wall_s": wall, "tick_timeouts": timeouts,
+                "dropped": dict(self.stats.by_reason)}
