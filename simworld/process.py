@@ -77,12 +77,14 @@ class Sim:
         self.watchdog.command(msg.id, v, time.monotonic())
 
     def _on_alive(self, sample) -> None:
+        import zenoh
+
         kind_name = keys.alive_of(str(sample.key_expr))
         if kind_name is None or not kind_name[1].isdigit():
             return
         agent = int(kind_name[1])
         with self._lock:
-            if sample.kind.name == "PUT":
+            if sample.kind == zenoh.SampleKind.PUT:
                 self.live.add(agent)
             else:
                 self.live.discard(agent)

@@ -1,0 +1,294 @@
+"""The coverage agent process: a thin loop around ``zenswarm.coverage`` and ``agents.coverage_step``.
+
+Per sim tick k (driven by the robot's own mocap pose): publish the position (round 0) under the
+agent's region key; wait for the live agents expected near it (``expected_senders``) or the round
+timeout; compute the cell and local quantities from what was heard; publish z^(0) = e_i and, for
+each of the law's rounds, wait for the cell neighbours' z and take one Horner step (TVD-D1 has one
+round, k-hop k); publish the saturated command. Callbacks only decode, validate and drop into the
+``Mailbox``. Liveliness tells who is alive; a dead neighbour is simply not waited for.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from zenswarm.agents.coverage_step import (cell_radius, command, expected_senders, first_vector, listen_radius,
+                                           next_vector, percentile_ms, rounds_for)
+from zenswarm.agents.mailbox import Mailbox
+from zenswarm.agents.regions import RegionGrid
+from zenswarm.core import keys, wire
+from zenswarm.core.density import Density
+from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.geometry import project_into
+from zenswarm.core.session import SessionOptions, open_session
+from zenswarm.coverage.integrals import local_quantities
+from zenswarm.simworld.density_keeper import pick
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class AgentSettings:
+    id: int
+    law: str
+    kappa: float
+    hops: int
+    vmax: float | None
+    tol: float
+    dt_s: float
+    lockstep: bool
+    region_keys: bool
+    region_size_m: float
+    max_age_s: float
+    round_timeout_s: float
+    max_speed_m_s: float
+
+
+def settings_from(scenario, agent_id: int, law: str | None = None, region_keys: bool | None = None,
+                  lockstep: bool | None = None) -> AgentSettings:
+    c, n, s = scenario.control, scenario.network, scenario.sim
+    n_agents = len(scenario.initial_positions())
+    if not 0 <= agent_id < n_agents:
+        raise ZenswarmError(f"--id must be in 0..{n_agents - 1} for this scenario, got {agent_id}")
+    law = law or c.law
+    rounds_for(law, c.hops)
+    dt = s.dt_s or c.dt
+    return AgentSettings(agent_id, law, c.kappa, c.hops, c.vmax, max(c.tol, 1e-6), dt,
+                         (s.mode == "lockstep") if lockstep is None else lockstep,
+                         n.region_keys if region_keys is None else region_keys, n.region_size_m, n.max_age_s,
+                         n.round_timeout_s, s.max_wheel_speed_m_s)
+
+
+class Agent:
+    def __init__(self, scenario, opts: SessionOptions, cfg: AgentSettings, stop: threading.Event):
+        self.scn, self.opts, self.cfg, self.stop = scenario, opts, cfg, stop
+        self.domain = scenario.domain_polygon()
+        self.grid = RegionGrid.for_domain(self.domain, cfg.region_size_m)
+        self.rounds = rounds_for(cfg.law, cfg.hops)
+        self.box = Mailbox()
+        self.stats = wire.WireStats()
+        self.ages: deque[float] = deque(maxlen=50_000)
+        self.alive: set[int] = set()
+        self.last_position: dict[int, tuple[float, float]] = {}
+        self.radius: float | None = None
+        self.regions: set[tuple[int, int]] = set()
+        self._subs: dict[object, list] = {}
+        self._pose_cv = threading.Condition()
+        self._pose: wire.Pose | None = None
+        density = scenario.density_field()
+        self.density_states = [wire.DensityState(version=0, t_effective_s=0.0, density=density.to_dict())]
+        self.densities = {0: density}
+        self._lock = threading.Lock()
+        self.sent = 0
+        self.ticks = 0
+        self.tick_times: deque[float] = deque(maxlen=100)
+        self.centroid_error = 0.0
+        self.neighbors: tuple[int, ...] = ()
+        self.errors = 0
+
+    # callbacks ------------------------------------------------------------------------------------------
+    def _on_pose(self, sample) -> None:
+        msg = wire.decode(sample.payload, wire.Pose, self.stats)
+        if msg is None or msg.id != self.cfg.id:
+            return
+        with self._pose_cv:
+            if self._pose is None or msg.tick > self._pose.tick:
+                self._pose = msg
+                self._pose_cv.notify_all()
+
+    def _fresh(self, sample, msg) -> bool:
+        if keys.agent_id_of(str(sample.key_expr)) != msg.id:
+            self.stats.drop("key-mismatch", f"{sample.key_expr} carries id {msg.id}")
+            return False
+        age = wire.age_s(msg)
+        if age > self.cfg.max_age_s:
+            self.stats.drop("stale", f"{type(msg).__name__} from {msg.id} aged {age:.3f} s")
+            return False
+        self.ages.append(max(age, 0.0))
+        return True
+
+    def _on_state(self, sample) -> None:
+        msg = wire.decode(sample.payload, wire.AgentState, self.stats)
+        if msg is not None and msg.id != self.cfg.id and self._fresh(sample, msg):
+            self.box.put(msg.tick, 0, msg.id, (msg.x_m, msg.y_m))
+
+    def _on_law(self, sample) -> None:
+        msg = wire.decode(sample.payload, wire.LawMsg, self.stats)
+        if msg is not None and msg.id != self.cfg.id and msg.round >= 1 and self._fresh(sample, msg):
+            self.box.put(msg.tick, msg.round, msg.id, (msg.zx_m_s, msg.zy_m_s))
+
+    def _on_alive(self, sample) -> None:
+        import zenoh
+
+        kn = keys.alive_of(str(sample.key_expr))
+        if kn is None or not kn[1].isdigit():
+            return
+        with self._lock:
+            (self.alive.add if sample.kind == zenoh.SampleKind.PUT else self.alive.discard)(int(kn[1]))
+
+    def _on_density(self, sample) -> None:
+        self._take_density(sample.payload)
+
+    def _take_density(self, payload) -> None:
+        msg = wire.decode(payload, wire.DensityState, self.stats)
+        if msg is None:
+            return
+        with self._lock:
+            if msg.version in self.densities:
+                return
+        try:
+            density = Density.from_dict(msg.density)
+        except (ZenswarmError, ValueError, TypeError) as exc:
+            self.stats.drop("bad-density", str(exc))
+            return
+        with self._lock:
+            self.densities[msg.version] = density
+            self.density_states = sorted([*self.density_states, msg], key=lambda s: s.version)[-8:]
+        log.info("agent %d: density v%d from t = %.3f", self.cfg.id, msg.version, msg.t_effective_s)
+
+    def density_at(self, t: float) -> Density:
+        with self._lock:
+            return self.densities[pick(self.density_states, t).version]
+
+    # subscriptions by region ------------------------------------------------------------------------------
+    def _set_regions(self, wanted: set) -> None:
+        import zenoh
+
+        if not self.cfg.region_keys:
+            wanted = {None}
+        for r in set(self._subs) - wanted:
+            for sub in self._subs.pop(r):
+                sub.undeclare()
+        for r in wanted - set(self._subs):
+            sw = self.opts.swarm
+            self._subs[r] = [
+                self.session.declare_subscriber(keys.agent_state_sub(sw, r), self._on_state,
+                                                allowed_origin=zenoh.Locality.REMOTE),
+                self.session.declare_subscriber(keys.agent_law_sub(sw, r), self._on_law,
+                                                allowed_origin=zenoh.Locality.REMOTE),
+            ]
+        self.regions = {r for r in self._subs if r is not None} or self.grid.all()
+
+    # main loop ------------------------------------------------------------------------------------------------
+    def run(self) -> dict:
+        sw, me = self.opts.swarm, self.cfg.id
+        self.session = session = open_session(self.opts, role="client")
+        try:
+            subs = [
+                session.declare_subscriber(keys.sim_pose(sw, me), self._on_pose),
+                session.declare_subscriber(keys.density_state(sw), self._on_density),
+                session.liveliness().declare_subscriber(keys.alive(sw, "agent"), self._on_alive, history=True),
+            ]
+            self._set_regions(self.grid.all())
+            for reply in session.get(keys.density_state(sw), timeout=2.0):  # late joiners catch up
+                if reply.ok is not None:
+                    self._take_density(reply.ok.payload)
+            self.cmd_pub = session.declare_publisher(keys.agent_cmd(sw, me))
+            self.stats_pub = session.declare_publisher(keys.agent_stats(sw, me))
+            token = session.liveliness().declare_token(keys.alive(sw, "agent", me))
+            log.info("agent %d up (pid %d, law %s)", me, os.getpid(), self.cfg.law)
+            last_stats = 0.0
+            while not self.stop.is_set():
+                pose = self._next_pose(0.2)
+                if pose is not None:
+                    self._tick(pose)
+                if time.monotonic() - last_stats >= 1.0:
+                    last_stats = time.monotonic()
+                    self._publish_stats()
+            self._publish_stats()
+            token.undeclare()
+            for sub in subs:
+                sub.undeclare()
+            return self.summary()
+        finally:
+            session.close()
+
+    def _next_pose(self, timeout: float) -> wire.Pose | None:
+        with self._pose_cv:
+            last = self._last_tick if hasattr(self, "_last_tick") else -1
+            self._pose_cv.wait_for(lambda: self._pose is not None and self._pose.tick > last, timeout)
+            pose = self._pose
+        if pose is None or pose.tick <= last:
+            return None
+        self._last_tick = pose.tick
+        return pose
+
+    def _put(self, key: str, msg) -> None:
+        self.session.put(key, wire.encode(wire.stamped(msg)))
+        self.sent += 1
+
+    def _tick(self, pose: wire.Pose) -> None:
+        cfg, sw, k = self.cfg, self.opts.swarm, pose.tick
+        t0 = time.monotonic()
+        budget = cfg.round_timeout_s if cfg.lockstep else 0.6 * cfg.dt_s / (self.rounds + 1)
+        p = project_into(self.domain, np.array([pose.x_m, pose.y_m]))
+        region = self.grid.region_of(p)
+        self._put(keys.agent_state(sw, cfg.id, region),
+                  wire.AgentState(tick=k, id=cfg.id, x_m=float(p[0]), y_m=float(p[1]), cell_radius_m=self.radius or 0.0))
+        with self._lock:
+            alive = set(self.alive)
+        step = cfg.max_speed_m_s * cfg.dt_s
+        need = None if self.radius is None else listen_radius(self.radius, step)
+        heard = self.box.wait_for(k, 0, expected_senders(cfg.id, alive, self.last_position, p, need), budget)
+        neighbors = {}
+        for j, pos in heard.items():
+            if j in alive:
+                self.last_position[j] = pos
+                neighbors[j] = project_into(self.domain, np.asarray(pos))
+        for j in set(self.last_position) - alive:
+            del self.last_position[j]
+        try:
+            neighbors = {j: q for j, q in neighbors.items() if float(np.hypot(*(q - p))) > 1e-9}
+            q = local_quantities(self.domain, p, neighbors, self.density_at(pose.t_s), pose.t_s, cfg.tol)
+        except (ZenswarmError, ValueError, FloatingPointError) as exc:
+            self.errors += 1
+            log.warning("agent %d tick %d: %s; holding still", cfg.id, k, exc)
+            self._put(keys.agent_cmd(sw, cfg.id), wire.Command(tick=k, id=cfg.id, vx_m_s=0.0, vy_m_s=0.0))
+            return
+        self.radius = cell_radius(q)
+        self.centroid_error = float(np.hypot(*(q.centroid - p)))
+        self.neighbors = tuple(sorted(q.dcdp))
+        e = first_vector(cfg.law, q, p, cfg.kappa)
+        z = e
+        for rnd in range(1, self.rounds + 1):
+            self._put(keys.agent_law(sw, cfg.id, region),
+                      wire.LawMsg(tick=k, id=cfg.id, round=rnd, zx_m_s=float(z[0]), zy_m_s=float(z[1])))
+            zs = self.box.wait_for(k, rnd, set(q.dcdp) & alive, budget)
+            z = next_vector(q, e, z, zs)
+        vx, vy = command(z, cfg.vmax)
+        if not (math.isfinite(vx) and math.isfinite(vy)):
+            vx = vy = 0.0
+        self._put(keys.agent_cmd(sw, cfg.id), wire.Command(tick=k, id=cfg.id, vx_m_s=vx, vy_m_s=vy))
+        self.box.prune(k)
+        if cfg.region_keys:
+            wanted = self.grid.regions_in_disk(p, listen_radius(self.radius, step) + step)
+            if not wanted <= self.regions or len(wanted) < len(self.regions) // 2:
+                self._set_regions(wanted)
+        self.ticks += 1
+        self.tick_times.append(t0)
+
+    def summary(self) -> dict:
+        ages = list(self.ages)
+        times = list(self.tick_times)
+        rate = (len(times) - 1) / (times[-1] - times[0]) if len(times) > 1 and times[-1] > times[0] else 0.0
+        return {"id": self.cfg.id, "pid": os.getpid(), "ticks": self.ticks, "sent": self.sent,
+                "received": self.stats.received, "dropped_malformed": self.stats.malformed,
+                "dropped_stale": self.stats.stale, "age_p50_ms": percentile_ms(ages, 50),
+                "age_p99_ms": percentile_ms(ages, 99), "rate_hz": rate, "centroid_error_m": self.centroid_error,
+                "neighbors": list(self.neighbors), "regions": len(self.regions), "errors": self.errors}
+
+    def _publish_stats(self) -> None:
+        s = self.summary()
+        msg = wire.AgentStats(id=s["id"], pid=s["pid"], ticks=s["ticks"], sent=s["sent"], received=s["received"],
+                              dropped_malformed=s["dropped_malformed"], dropped_stale=s["dropped_stale"],
+                              age_p50_ms=s["age_p50_ms"], age_p99_ms=s["age_p99_ms"], rate_hz=s["rate_hz"],
+                              centroid_error_m=s["centroid_error_m"], neighbors=s["neighbors"])
+        self.stats_pub.put(wire.encode(wire.stamped(msg)))

@@ -1,0 +1,31 @@
+"""``zenswarm agent --id ID``: one robot's coverage agent (see agents/process.py)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from zenswarm.core.session import SessionOptions, session_options
+
+
+@click.command("agent")
+@click.option("--id", "agent_id", type=int, required=True, help="Robot id (0-based index in the scenario).")
+@click.option("--scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              default=Path("scenarios/coverage.toml"), show_default=True, help="Scenario file (domain, law, density).")
+@click.option("--law", type=click.Choice(["lloyd", "tvd-d1", "khop"]), default=None,
+              help="Coverage law (default: the scenario's control.law).")
+@click.option("--region-keys/--no-region-keys", default=None, help="Region-keyed subscriptions (default: scenario).")
+@click.option("--lockstep/--realtime", "lockstep", default=None, help="Round timeouts for lockstep or real time.")
+@session_options
+def agent(agent_id: int, scenario: Path, law, region_keys, lockstep, session: SessionOptions) -> None:
+    """Run one robot's agent until SIGTERM/SIGINT; prints its counters as JSON on exit."""
+    from zenswarm.agents.process import Agent, settings_from
+    from zenswarm.core.hub import wait_for_signal
+    from zenswarm.core.scenario import load_scenario
+
+    scn = load_scenario(scenario)
+    cfg = settings_from(scn, agent_id, law, region_keys, lockstep)
+    summary = Agent(scn, session, cfg, wait_for_signal()).run()
+    click.echo(json.dumps(summary))

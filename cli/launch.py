@@ -1,0 +1,68 @@
+"""``zenswarm launch SCENARIO``: the whole scenario on one machine (see core/launcher.py)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from zenswarm.core.session import SessionOptions, session_options
+
+
+def result_line(summary: dict) -> str:
+    """The short result printed at the end of a run."""
+    err, t = summary["centroid_error"], summary["t_end_s"]
+    if not err:
+        return f"result: no samples recorded (completed: {summary['completed']})"
+    fall = err[0] / err[-1] if err[-1] > 0 else float("inf")
+    ticks_hz = summary["ticks"] / summary["wall_s"] if summary["wall_s"] > 0 else 0.0
+    dropped = sum(a.get("dropped_malformed", 0) for a in summary["agents"])
+    return (f"result: {len(summary['agents'])} agents, t = {t:.2f} s in {summary['wall_s']:.1f} s wall "
+            f"({ticks_hz:.1f} ticks/s); centroid error {err[0]:.4f} -> {err[-1]:.4f} ({fall:.1f}x lower), "
+            f"cost {summary['cost'][0]:.5f} -> {summary['cost'][-1]:.5f}; message age p50 "
+            f"{summary['age_ms']['p50']:.1f} ms, p99 {summary['age_ms']['p99']:.1f} ms; {dropped} malformed dropped; "
+            f"{len(summary['events'])} process exits")
+
+
+@click.command("launch")
+@click.argument("scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--headless", is_flag=True, help="Never open a viewer window.")
+@click.option("--viewer", "viewer_flag", is_flag=True, help="Open the Rerun viewer (default only if a display exists and [launch] viewer = 'auto').")
+@click.option("--duration", type=float, default=None, help="Sim seconds to run (default: launch.duration_s or control.duration).")
+@click.option("--lockstep/--realtime", "lockstep", default=None, help="Clock mode (default: the scenario's sim.mode).")
+@click.option("--record", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Save a Rerun recording (.rrd).")
+@click.option("--summary", "summary_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the run summary JSON here.")
+@click.option("--quiet", is_flag=True, help="No progress lines.")
+@session_options
+@click.pass_context
+def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, record, summary_path, quiet,
+           session: SessionOptions) -> None:
+    """Start simworld, one agent per robot and the hub; supervise; stop everything at the end."""
+    from zenswarm.core.hub import wait_for_signal
+    from zenswarm.core.launcher import Launcher, settings_from
+    from zenswarm.core.scenario import load_scenario
+
+    scn = load_scenario(scenario)
+    src = ctx.get_parameter_source
+    # the scenario's [network] table is the default; explicit flags win
+    if src("swarm").name == "DEFAULT":
+        session = session.with_(swarm=scn.network.swarm)
+    if src("endpoint").name == "DEFAULT":
+        session = session.with_(endpoint=scn.network.endpoint)
+    verbose = (ctx.find_root().obj or {}).get("verbose", 0)
+    cfg = settings_from(scn, scenario, duration, lockstep, headless, record, summary_path, viewer_flag, verbose)
+    from dataclasses import replace
+
+    cfg = replace(cfg, progress=not quiet)
+    summary = Launcher(scn, session, cfg, wait_for_signal()).run()
+    if summary_path:
+        from zenswarm.cli.common import to_jsonable
+
+        summary_path.write_text(json.dumps(to_jsonable(summary), indent=1))
+    click.echo(result_line(summary))
+    if summary_path:
+        click.echo(f"summary: {summary_path}")
+    if not summary["completed"]:
+        raise click.exceptions.Exit(1)

@@ -1,0 +1,274 @@
+"""``zenswarm launch``: start, supervise and stop a whole scenario on one machine.
+
+Order: the embedded hub (router on the scenario's endpoint; joined instead if a router already
+listens there, so a second swarm can share it), the monitor (a client session in this process),
+simworld, one agent process per robot (or the TVD-C coordinator), the viewer if wanted. The world
+starts ticking when every agent is alive. The run ends when simworld reaches the duration, on
+Ctrl-C/SIGTERM, or if simworld dies; then agents, simworld and hub stop in that order (SIGTERM,
+then SIGKILL after a grace period). Children get PR_SET_PDEATHSIG, so even a SIGKILLed launcher
+leaves no orphans. A dead agent is reported (and restarted if ``launch.restart_agents``); a dead
+hub is restarted (clients reconnect).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from zenswarm.core.monitor import Monitor
+from zenswarm.core.session import SessionOptions, open_session, port_in_use
+
+log = logging.getLogger(__name__)
+
+GRACE_S = 5.0
+
+
+def _die_with_parent() -> None:  # runs in the child between fork and exec
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+@dataclass
+class Child:
+    name: str
+    args: list[str]
+    log_path: Path
+    proc: subprocess.Popen | None = None
+    restarts: int = 0
+    exits: list[int] = field(default_factory=list)
+    reported: bool = False
+
+    def start(self) -> None:
+        out = open(self.log_path, "a")
+        self.proc = subprocess.Popen([sys.executable, "-m", *self.args], stdout=subprocess.PIPE, stderr=out,
+                                     stdin=subprocess.DEVNULL, text=True, preexec_fn=_die_with_parent,
+                                     env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        out.close()
+        self.reported = False
+
+    @property
+    def pid(self) -> int | None:
+        return self.proc.pid if self.proc else None
+
+    def alive(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+
+@dataclass(frozen=True)
+class LaunchSettings:
+    scenario_path: Path
+    duration_s: float
+    lockstep: bool
+    viewer: bool
+    record: Path | None
+    summary: Path | None
+    law: str
+    region_keys: bool
+    restart_agents: bool
+    restart_hub: bool
+    progress: bool = True
+    verbose: int = 0
+
+
+def settings_from(scenario, path: Path, duration, lockstep, headless: bool, record, summary, viewer_flag: bool,
+                  verbose: int = 0) -> LaunchSettings:
+    ln = scenario.launch
+    mode_lockstep = (scenario.sim.mode == "lockstep") if lockstep is None else lockstep
+    has_display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    viewer = not headless and (viewer_flag or ln.viewer == "always" or (ln.viewer == "auto" and has_display))
+    return LaunchSettings(path, duration or ln.duration_s or scenario.control.duration, mode_lockstep, viewer, record,
+                          summary, scenario.control.law, scenario.network.region_keys, ln.restart_agents,
+                          ln.restart_hub, verbose=verbose)
+
+
+class Launcher:
+    def __init__(self, scenario, opts: SessionOptions, cfg: LaunchSettings, stop: threading.Event):
+        self.scn, self.opts, self.cfg, self.stop = scenario, opts, cfg, stop
+        self.logs = Path(tempfile.mkdtemp(prefix="zenswarm-launch-"))
+        self.n = len(scenario.initial_positions())
+        self.hub: Child | None = None
+        self.children: dict[str, Child] = {}
+        self.events: list[dict] = []
+
+    def _say(self, text: str) -> None:
+        if self.cfg.progress:
+            print(text, flush=True)
+
+    def _child(self, name: str, args: list[str]) -> Child:
+        c = Child(name, args, self.logs / f"{name}.log")
+        c.start()
+        return c
+
+    def _start_hub(self) -> None:
+        self.hub = self._child("hub", ["zenswarm.core.hub", *self.opts.to_args()])
+        line = self.hub.proc.stdout.readline()
+        if "hub listening" not in line:
+            raise RuntimeError(f"the Zenoh hub did not start: {(self.logs / 'hub.log').read_text()[-500:]}")
+
+    def _agent_args(self, i: int) -> list[str]:
+        v = ["-v"] * self.cfg.verbose
+        return ["zenswarm.cli.main", *v, "agent", "--id", str(i), "--scenario", str(self.cfg.scenario_path),
+                "--lockstep" if self.cfg.lockstep else "--realtime", *self.opts.to_args()]
+
+    def run(self) -> dict:
+        t_wall = time.monotonic()
+        joined = port_in_use(self.opts.endpoint) and not (self.opts.connect or self.opts.zenoh_config)
+        if joined:
+            self._say(f"launch: a router already listens on {self.opts.endpoint}; joining it as swarm '{self.opts.swarm}'")
+        elif not (self.opts.connect or self.opts.zenoh_config or self.opts.mode):
+            self._start_hub()
+        session = open_session(self.opts, role="client")
+        monitor = Monitor(session, self.opts.swarm, self.scn.domain_polygon(), self.scn.density_field(),
+                          self.scn.launch.sample_every_s)
+        monitor.start()
+        sim_ok = False
+        try:
+            mode = "--lockstep" if self.cfg.lockstep else "--realtime"
+            self.children["sim"] = self._child("sim", ["zenswarm.cli.main", "sim", str(self.cfg.scenario_path), mode,
+                                                       "--duration", str(self.cfg.duration_s), "--client",
+                                                       *self.opts.to_args()])
+            if self.cfg.law == "tvd-c":
+                self.children["coordinator"] = self._child("coordinator", [
+                    "zenswarm.agents.coordinator", "--scenario", str(self.cfg.scenario_path), *self.opts.to_args()])
+            else:
+                for i in range(self.n):
+                    self.children[f"agent-{i}"] = self._child(f"agent-{i}", self._agent_args(i))
+            if self.cfg.viewer or self.cfg.record:
+                args = ["zenswarm.cli.main", "viz", "--scenario", str(self.cfg.scenario_path), *self.opts.to_args()]
+                if self.cfg.record:
+                    args += ["--record", str(self.cfg.record)]
+                if not self.cfg.viewer:
+                    args += ["--headless"]
+                self.children["viz"] = self._child("viz", args)
+            mode_name = "lockstep" if self.cfg.lockstep else "real time"
+            self._say(f"launch: {self.n} robots, law {self.cfg.law}, {mode_name}, {self.cfg.duration_s:g} s of sim time, "
+                      f"swarm '{self.opts.swarm}' on {self.opts.endpoint} (logs in {self.logs})")
+            sim_ok = self._supervise(monitor)
+        finally:
+            agents = self._shutdown()
+            monitor.process()
+            monitor.stop()
+            session.close()
+            if self.hub is not None:
+                self._terminate([self.hub])
+        return self._summary(monitor, agents, sim_ok, time.monotonic() - t_wall)
+
+    def _supervise(self, monitor: Monitor) -> bool:
+        last_progress = 0.0
+        while not self.stop.wait(0.1):
+            monitor.process()
+            sim = self.children["sim"]
+            if not sim.alive():
+                code = sim.proc.returncode
+                if code != 0:
+                    self._event("sim", sim, code)
+                    self._say(f"launch: simworld exited with code {code}; see {sim.log_path}")
+                return code == 0
+            if self.hub is not None and not self.hub.alive():
+                self._event("hub", self.hub, self.hub.proc.returncode)
+                if self.cfg.restart_hub:
+                    self._say(f"launch: the Zenoh hub died (code {self.hub.proc.returncode}); restarting it")
+                    self.hub.restarts += 1
+                    self._start_hub()
+            for name, c in self.children.items():
+                if name.startswith(("agent-", "coordinator")) and not c.alive() and not c.reported:
+                    c.reported = True
+                    t, *_ = monitor.snapshot()
+                    self._event(name, c, c.proc.returncode, t)
+                    self._say(f"launch: {name} (pid {c.pid}) exited with code {c.proc.returncode} at t = {t:.2f} s")
+                    if self.cfg.restart_agents:
+                        c.restarts += 1
+                        c.start()
+                        self._say(f"launch: restarted {name} (pid {c.pid})")
+            if self.cfg.progress and time.monotonic() - last_progress >= 1.0:
+                last_progress = time.monotonic()
+                self._progress(monitor)
+        return False
+
+    def _event(self, name: str, c: Child, code, t: float | None = None) -> None:
+        c.exits.append(code)
+        self.events.append({"process": name, "pid": c.pid, "exit_code": code, "t_s": t})
+
+    def _progress(self, monitor: Monitor) -> None:
+        t, tick, stats, alive = monitor.snapshot()
+        s = monitor.series
+        err = f"{s['centroid_error'][-1]:.4f}" if s["centroid_error"] else "-"
+        cost = f"{s['cost'][-1]:.5f}" if s["cost"] else "-"
+        p99 = max((m.age_p99_ms for m in stats.values()), default=0.0)
+        print(f"  t = {t:6.2f} / {self.cfg.duration_s:g} s   agents alive {len(alive):3d}/{self.n}   "
+              f"centroid error {err}   cost {cost}   age p99 {p99:.1f} ms", flush=True)
+
+    def _terminate(self, children: list[Child]) -> None:
+        for c in children:
+            if c.alive():
+                c.proc.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + GRACE_S
+        for c in children:
+            if c.proc is None:
+                continue
+            try:
+                c.proc.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                c.proc.kill()
+                c.proc.wait()
+
+    def _shutdown(self) -> dict[int, dict]:
+        workers = [c for n, c in self.children.items() if n != "sim"]
+        self._terminate(workers)
+        self._terminate([self.children[n] for n in ("sim",) if n in self.children])
+        finals: dict[int, dict] = {}
+        for name, c in self.children.items():
+            out = c.proc.stdout.read() if c.proc and c.proc.stdout else ""
+            if name.startswith("agent-"):
+                for line in reversed(out.splitlines()):
+                    if line.startswith("{"):
+                        try:
+                            finals[int(name[6:])] = json.loads(line)
+                        except json.JSONDecodeError:
+                            pass
+                        break
+        return finals
+
+    def _summary(self, monitor: Monitor, finals: dict[int, dict], sim_ok: bool, wall: float) -> dict:
+        _, tick, stats, _ = monitor.snapshot()
+        agents = []
+        for i in range(self.n):
+            c = self.children.get(f"agent-{i}")
+            row = finals.get(i)
+            if row is None and i in stats:
+                m = stats[i]
+                row = {f: getattr(m, f) for f in ("id", "pid", "ticks", "sent", "received", "dropped_malformed",
+                                                  "dropped_stale", "age_p50_ms", "age_p99_ms", "rate_hz")}
+            row = dict(row or {"id": i, "pid": c.pid if c else None})
+            row["restarts"] = c.restarts if c else 0
+            row["exit_codes"] = c.exits if c else []
+            agents.append(row)
+        p50s = [a["age_p50_ms"] for a in agents if "age_p50_ms" in a]
+        p99s = [a["age_p99_ms"] for a in agents if "age_p99_ms" in a]
+        s = monitor.series
+        return {
+            "scenario": str(self.cfg.scenario_path), "swarm": self.opts.swarm, "endpoint": self.opts.endpoint,
+            "law": self.cfg.law, "mode": "lockstep" if self.cfg.lockstep else "realtime",
+            "region_keys": self.cfg.region_keys, "completed": sim_ok, "duration_s": self.cfg.duration_s,
+            "t_end_s": s["t"][-1] if s["t"] else 0.0, "ticks": tick + 1, "wall_s": wall,
+            "agents": agents,
+            "t": s["t"], "centroid_error": s["centroid_error"], "cost": s["cost"], "alive": s["alive"],
+            "age_ms": {"p50": float(np.median(p50s)) if p50s else 0.0, "p99": float(max(p99s)) if p99s else 0.0,
+                       "how": "p50: median of the agents' p50; p99: worst agent's p99"},
+            "events": self.events, "hub_restarts": self.hub.restarts if self.hub else 0,
+            "logs": str(self.logs),
+        }
