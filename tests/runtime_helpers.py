@@ -55,3 +55,57 @@ def wait_until(predicate, timeout: float, interval: float = 0.05) -> bool:
             return True
         time.sleep(interval)
     return predicate()
+
+
+STATIC_SCENARIO = """
+[domain]
+polygon = [[0, 0], [1, 0], [1, 1], [0, 1]]
+[agents]
+positions = [[0.1, 0.1], [0.2, 0.15], [0.15, 0.3], [0.35, 0.2], [0.3, 0.35], [0.12, 0.5]]
+[density]
+floor = 0.2
+[[density.gaussian]]
+name = "blob"
+weight = 1.0
+sigma = 0.2
+mean = [0.5, 0.5]
+[control]
+law = "{law}"
+kappa = 2.0
+dt = 0.05
+duration = {duration}
+[sim]
+mode = "lockstep"
+tick_timeout_s = 3.0
+[network]
+swarm = "{swarm}"
+endpoint = "{endpoint}"
+region_keys = {region_keys}
+round_timeout_s = 2.0
+max_age_s = 5.0
+[launch]
+sample_every_s = 0.1
+"""
+
+
+def scenario(tmp_path, name="run", law="tvd-d1", duration=3.0, swarm="t", endpoint=None, region_keys=True, extra=""):
+    endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
+    path = tmp_path / f"{name}.toml"
+    path.write_text(STATIC_SCENARIO.format(law=law, duration=duration, swarm=swarm, endpoint=endpoint,
+                                           region_keys=str(region_keys).lower()) + extra)
+    return path, SessionOptions(swarm=swarm, endpoint=endpoint)
+
+
+def launch(path, summary, *extra, timeout=150):
+    """Run ``zenswarm launch`` to completion; returns (CompletedProcess-like proc, out, err, summary dict)."""
+    import json
+
+    proc = zenswarm("launch", str(path), "--headless", "--summary", str(summary), *extra)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGTERM)
+        out, err = proc.communicate(timeout=20)
+        raise AssertionError(f"launch timed out\n{out}\n{err}")
+    data = json.loads(summary.read_text()) if summary.exists() else None
+    return proc, out, err, data

@@ -1,0 +1,68 @@
+"""Whole runs through ``zenswarm launch``: real processes, real Zenoh sessions on loopback."""
+
+import threading
+
+import pytest
+
+from runtime_helpers import launch, scenario, spawn, zenswarm
+from zenswarm.core.session import free_port
+
+
+@pytest.mark.processes
+def test_six_agent_lockstep_run_converges_and_summary_has_the_contract_keys(tmp_path):
+    path, _ = scenario(tmp_path, duration=3.0)
+    proc, out, err, s = launch(path, tmp_path / "run.json")
+    assert proc.returncode == 0, err[-2000:]
+    assert "result:" in out and "t = " in out
+    err_series = s["centroid_error"]
+    assert err_series[-1] < err_series[0] / 10, err_series
+    assert s["cost"][-1] < s["cost"][0]
+    assert len(s["t"]) == len(s["cost"]) == len(err_series)
+    assert {"p50", "p99"} <= set(s["age_ms"]) and s["age_ms"]["p99"] >= s["age_ms"]["p50"] >= 0
+    assert [a["id"] for a in s["agents"]] == list(range(6))
+    for a in s["agents"]:
+        assert a["pid"] > 0 and a["sent"] > 0 and a["received"] > 0 and a["dropped_malformed"] == 0
+        assert {"age_p50_ms", "age_p99_ms", "dropped_stale"} <= set(a)
+    assert s["completed"] and not s["events"]
+
+
+def test_misspelt_scenario_key_exits_nonzero_naming_it(tmp_path):
+    path, _ = scenario(tmp_path)
+    bad = tmp_path / "typo.toml"
+    bad.write_text(path.read_text().replace('mode = "lockstep"', 'mdoe = "lockstep"'))
+    out = zenswarm("launch", str(bad), "--headless")
+    stdout, stderr = out.communicate(timeout=60)
+    assert out.returncode == 2
+    assert "unknown key 'mdoe' in [sim]" in stderr and stderr.count("\n") == 1
+
+
+@pytest.mark.processes
+def test_a_second_swarm_on_the_same_endpoint_does_not_interfere(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    a, _ = scenario(tmp_path, "a", duration=2.0, swarm="alpha", endpoint=endpoint, region_keys=False)
+    text = a.read_text().replace('swarm = "alpha"', 'swarm = "beta"').replace(
+        "positions = [[0.1, 0.1], [0.2, 0.15], [0.15, 0.3], [0.35, 0.2], [0.3, 0.35], [0.12, 0.5]]",
+        "positions = [[0.9, 0.9], [0.8, 0.7], [0.6, 0.9]]")
+    b = tmp_path / "b.toml"
+    b.write_text(text)
+    results = {}
+
+    def run(name, path, delay):
+        import time
+        time.sleep(delay)
+        results[name] = launch(path, tmp_path / f"{name}.json")
+
+    threads = [threading.Thread(target=run, args=("alpha", a, 0.0)), threading.Thread(target=run, args=("beta", b, 1.5))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for name, n in (("alpha", 6), ("beta", 3)):
+        proc, out, err, s = results[name]
+        assert proc.returncode == 0, (name, err[-2000:])
+        assert len(s["agents"]) == n
+        for agent in s["agents"]:
+            # per tick: own pose, and one state + one law message from each of the n - 1 others
+            assert agent["received"] <= (agent["ticks"] + 2) * (1 + 2 * (n - 1)) + 10, (name, agent)
+            assert agent["dropped_malformed"] == 0
+    assert "joining it" in results["beta"][1]
