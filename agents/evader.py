@@ -8,9 +8,9 @@ The target is a ground vehicle unaffected by the wind (report section 3.4, eq. 1
 
 The chase starts at sim time t0 >= pursuit.start_s, once every vehicle reports ready and every
 pursuer has been heard (or ``START_WAIT_S`` after start_s at the latest): a loaded machine then
-delays the chase instead of spoiling it. The wind keeps its own clock (t - start_s), so a delay
-shifts the wind's phase relative to the chase; the summary reports it (``start_delay_s``) and the
-offline reference is computed with the same shift.
+delays the chase instead of spoiling it. t0 travels in every TargetState (``chase_start_s``) and
+in a PursuitEvent; the simulated world and the pursuers run the wind on the chase clock
+max(t - t0, 0), so the report's w(t) has its t = 0 at the chase start whatever the delay.
 - ``relay-suboptimal`` / ``spdg``: the games library's reacting strategies (need
   ``zenswarm.games.relay_evasion`` / ``zenswarm.games.spdg``; refused with a clear error otherwise).
 
@@ -198,7 +198,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
                 captured = referee.capture is not None
             pub.put(wire.encode(wire.TargetState(t_s=t, x_m=float(xy[0]), y_m=float(xy[1]), vx_m_s=float(v[0]),
                                                  vy_m_s=float(v[1]), moving=tau >= 0 and not captured,
-                                                 captured=captured, stamp=time.time())))
+                                                 captured=captured, chase_start_s=chase["t0"], stamp=time.time())))
             if linger_until is None and (captured or tau > p.max_duration_s):
                 end_reason = "capture" if captured else "timeout"
                 events.put(wire.encode(wire.PursuitEvent(

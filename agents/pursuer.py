@@ -4,7 +4,8 @@ A thin shell (style pattern 4) around two pure functions: ``games.zermelo`` (the
 and ``agents.relay.decide`` (the distributed assignment). Every round (``pursuit.round_hz``):
 
 1. time t from the own vehicle's clock (VehicleState.t_s, extrapolated since receipt); the wind's
-   clock is t_w = t - pursuit.start_s (core/scenario_uav.py), the same for the simulated world;
+   clock is tau = max(t - t0, 0) with t0 the chase start the target's state carries, the same
+   clock the simulated world uses (core/scenario_uav.py);
 2. own Zermelo time T_i to the target's current position (stationary-target law, eq. 118);
 3. relay round on the claims heard (a peer whose liveliness token goes is dropped at once, a
    silent one after claim_timeout_s); publish the own claim. A pursuer that just joined only
@@ -126,7 +127,8 @@ def main(scenario, pursuer_id: int, session_opts: SessionOptions = SessionOption
                 continue
             rounds += 1
             t = state.t_s + (time.monotonic() - at)
-            tau = t - p.start_s
+            t0 = tgt.chase_start_s if tgt is not None else None
+            tau = 0.0 if t0 is None else max(t - t0, 0.0)
             pos = np.array([state.x_m, state.y_m, state.z_m])
             active = False
             if tgt is not None and not tgt.captured:

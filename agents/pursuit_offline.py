@@ -47,34 +47,13 @@ def relay_pursuit(pursuers, target0, target_velocity, wind, airspeed: float = 1.
             "switch_times_s": switches}
 
 
-class PhaseShiftedWind:
-    """A uniform wind read ``phase_s`` later: w'(t) = w(t + phase_s) (a chase that started late)."""
-
-    is_uniform = True
-
-    def __init__(self, wind, phase_s: float):
-        self.wind, self.phase_s = wind, float(phase_s)
-        self.is_constant = wind.is_constant
-
-    def at(self, t):
-        return self.wind.at(t + self.phase_s)
-
-    def at_many(self, ts):
-        return self.wind.at_many(np.asarray(ts) + self.phase_s)
-
-    def velocity(self, x, t):
-        return self.wind.velocity(x, t + self.phase_s)
-
-
-def offline_for_scenario(scenario, single: int | None = None, wind_phase_s: float = 0.0) -> dict:
-    """The offline reference for a scenario; ``wind_phase_s``: how late the live chase started."""
+def offline_for_scenario(scenario, single: int | None = None) -> dict:
+    """The offline reference for a scenario (same positions, wind, target, capture radius)."""
     from zenswarm.core.wind import wind_from_dict
 
     p, e = scenario.pursuit, scenario.evader
     settings = RelaySettings(p.claim_timeout_s, p.abs_margin_s, p.rel_margin)
     wind = wind_from_dict(scenario.wind)
-    if wind_phase_s:
-        wind = PhaseShiftedWind(wind, wind_phase_s)
     return relay_pursuit(scenario.initial_positions(), e.start, e.velocity, wind,
                          p.airspeed_m_s, p.capture_radius_m, single=single, t_max=p.max_duration_s,
                          settings=settings)

@@ -92,15 +92,16 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     started = time.monotonic()
     load_before = os.getloadavg()
     try:
-        fleet = _start(["zenswarm.simworld.uav_fleet", "--scenario", str(scenario_path)], "fleet", procs, log_dir)
+        fleet = _start(["zenswarm.simworld.uav_fleet", "--scenario", str(scenario_path), "--endpoint", endpoint,
+                        "--swarm", swarm], "fleet", procs, log_dir)
         _wait_ready(fleet, "fleet")
         bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), "--hub", *common], "bridge", procs,
                         log_dir)
         _wait_ready(bridge, "bridge")
-        pursuers = [_start(["zenswarm.agents.uav_main", str(scenario_path), "--role", "pursuer", "--id", str(i),
-                            *common, *single], f"pursuer{i}", procs, log_dir) for i in range(n)]
-        evader = _start(["zenswarm.agents.uav_main", str(scenario_path), "--role", "evader", *common, *single],
-                        "evader", procs, log_dir)
+        agent = ["zenswarm.cli.main", "agent", "--scenario", str(scenario_path)]
+        pursuers = [_start([*agent, "--role", "pursuer", "--id", str(i), *common, *single], f"pursuer{i}", procs,
+                           log_dir) for i in range(n)]
+        evader = _start([*agent, "--role", "evader", *common, *single], "evader", procs, log_dir)
         deadline = time.monotonic() + scenario.pursuit.start_s + scenario.pursuit.max_duration_s + 60.0
         kills = dict(kill or {})
         clock = _sim_clock(endpoint, swarm) if kills else None
@@ -134,12 +135,49 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                          "link_losses": b["link_losses"], "latency": b["latency"]})
     return referee | {
         "offline": offline_for_scenario(scenario, single_pursuer if single_pursuer is not None
-                                        else scenario.pursuit.single_pursuer, referee.get("start_delay_s") or 0.0),
+                                        else scenario.pursuit.single_pursuer),
         "latency_setpoint_to_motion": bridge_summary.get("latency_setpoint_to_motion"),
         "mavlink": vehicles,
         "conditions": {"wall_s": round(time.monotonic() - started, 1), "load_before": [round(x, 2) for x in load_before],
                        "load_after": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count()},
     }
+
+
+def is_pursuit_scenario(path) -> bool:
+    """A scenario file with a [pursuit] table is launched by this module."""
+    import tomllib
+
+    try:
+        with open(path, "rb") as f:
+            return "pursuit" in tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError):
+        return False  # the regular loader reports the problem
+
+
+def result_line(s: dict) -> str:
+    lat = s.get("latency_setpoint_to_motion") or {}
+    off = s["offline"]
+    got = f"captured by {s['captured_by']} at {s['capture_time_s']:.2f} s" if s["captured"] else "not captured"
+    off_got = f"{off['capture_time_s']:.2f} s" if off["captured"] else "no capture"
+    return (f"result: {s['pursuers']} pursuers, {got} (offline {off_got}); active {s['active_sequence']} "
+            f"switching at {s['switch_times_s']} s; max overlap {s['max_overlap_s']:.2f} s; setpoint-to-motion "
+            f"p50 {lat.get('p50_ms')} ms p99 {lat.get('p99_ms')} ms; chase started {s['start_delay_s']} s late")
+
+
+def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj) -> None:
+    """``zenswarm launch`` for pursuit scenarios: run, print the result line, write the summary."""
+    from zenswarm.core.session import port_in_use
+
+    if port_in_use(session.endpoint):
+        raise ZenswarmError(f"{session.endpoint} is in use: the pursuit launcher hosts its own hub "
+                            f"(pass --endpoint tcp/127.0.0.1:PORT)")
+    port = int(session.endpoint.rpartition(":")[2])
+    summary = launch_pursuit(scenario_path, single_pursuer, port, session.swarm)
+    if summary_path:
+        Path(summary_path).write_text(json.dumps(summary, indent=1))
+    print(result_line(summary))
+    if summary_path:
+        print(f"summary: {summary_path}")
 
 
 def main(argv=None) -> int:
@@ -156,6 +194,7 @@ def main(argv=None) -> int:
     else:
         for key, value in summary.items():
             print(f"{key}: {json.dumps(value)}")
+        print(result_line(summary))
     return 0
 
 

@@ -11,7 +11,10 @@ from zenswarm.core.session import SessionOptions, session_options
 
 
 @click.command("agent")
-@click.option("--id", "agent_id", type=int, required=True, help="Robot id (0-based index in the scenario).")
+@click.option("--id", "agent_id", type=int, default=None, help="Robot id (0-based index in the scenario).")
+@click.option("--role", type=click.Choice(["coverage", "pursuer", "evader"]), default="coverage", show_default=True,
+              help="coverage robot, UAV pursuer (Zermelo law + relay, agents/pursuer.py) or the evader/referee.")
+@click.option("--single-pursuer", type=int, default=None, help="Pursuit baseline: only this pursuer chases.")
 @click.option("--scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               default=Path("scenarios/coverage.toml"), show_default=True, help="Scenario file (domain, law, density).")
 @click.option("--law", type=click.Choice(["lloyd", "tvd-d1", "khop"]), default=None,
@@ -19,8 +22,15 @@ from zenswarm.core.session import SessionOptions, session_options
 @click.option("--region-keys/--no-region-keys", default=None, help="Region-keyed subscriptions (default: scenario).")
 @click.option("--lockstep/--realtime", "lockstep", default=None, help="Round timeouts for lockstep or real time.")
 @session_options
-def agent(agent_id: int, scenario: Path, law, region_keys, lockstep, session: SessionOptions) -> None:
+def agent(agent_id, role, single_pursuer, scenario: Path, law, region_keys, lockstep, session: SessionOptions) -> None:
     """Run one robot's agent until SIGTERM/SIGINT; prints its counters as JSON on exit."""
+    if role != "coverage":
+        from zenswarm.agents.uav_main import run_role
+
+        click.echo(json.dumps(run_role(role, scenario, agent_id, session, single_pursuer)))
+        return
+    if agent_id is None:
+        raise click.UsageError("--id is required")
     from zenswarm.agents.process import Agent, settings_from
     from zenswarm.core.hub import wait_for_signal
     from zenswarm.core.scenario import load_scenario

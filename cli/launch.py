@@ -35,11 +35,20 @@ def result_line(summary: dict) -> str:
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the run summary JSON here.")
 @click.option("--quiet", is_flag=True, help="No progress lines.")
+@click.option("--single-pursuer", type=int, default=None,
+              help="Pursuit scenarios: run the one-pursuer baseline with this pursuer.")
 @session_options
 @click.pass_context
 def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, record, summary_path, quiet,
-           session: SessionOptions) -> None:
+           single_pursuer, session: SessionOptions) -> None:
     """Start simworld, one agent per robot and the hub; supervise; stop everything at the end."""
+    from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
+
+    if is_pursuit_scenario(scenario):  # UAV pursuit: vehicles, bridge, pursuers, evader (bridge/pursuit_launch.py)
+        from zenswarm.bridge.pursuit_launch import launch_and_report
+
+        launch_and_report(scenario, single_pursuer, session, summary_path, ctx.find_root().obj or {})
+        return
     from zenswarm.core.hub import wait_for_signal
     from zenswarm.core.launcher import Launcher, settings_from
     from zenswarm.core.scenario import load_scenario

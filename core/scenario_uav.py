@@ -5,9 +5,9 @@ Imported by core/scenario.py (one field per table on ``Scenario``). Pursuers are
 
 Times: ``pursuit.start_s`` is the simulation time (the simulated vehicles' boot clock) at which the
 chase begins at the earliest; the vehicles take off before it, and the referee (the evader agent)
-starts the chase once every vehicle and pursuer is up. The wind w(t) is evaluated at t - start_s
-by the simulated world and the agents alike, so the report's w(t) = [-0.2 - 0.2 cos t, 0.3] has its
-t = 0 at the nominal start (a late start shifts its phase; the run summary says by how much).
+starts the chase at t0 once every vehicle and pursuer is up, and announces t0. The wind runs on the
+chase clock, w(max(t - t0, 0)), in the simulated world and the agents alike, so the report's
+w(t) = [-0.2 - 0.2 cos t, 0.3] has its t = 0 at the chase start however late the machine makes it.
 """
 
 from __future__ import annotations

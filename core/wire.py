@@ -213,7 +213,8 @@ class PursuerClaim(Message, tag="claim"):
 
 
 class TargetState(Message, tag="target"):
-    """The target's truth at sim time ``t_s``; ``moving`` once the chase has started."""
+    """The target's truth at sim time ``t_s``; ``moving`` once the chase has started, at sim time
+    ``chase_start_s`` (None before): the origin of the chase clock, the wind's included."""
 
     t_s: float
     x_m: float
@@ -222,6 +223,7 @@ class TargetState(Message, tag="target"):
     vy_m_s: float
     moving: bool
     captured: bool = False
+    chase_start_s: float | None = None
 
 
 class PursuitEvent(Message, tag="pursuit_event"):

@@ -30,21 +30,49 @@ def build_fleet(count: int, wind, ports: Ports, flavour: str = "px4", starts=Non
 
 
 class ChaseClockWind:
-    """The scenario's wind on the chase clock: w(x, t - start_s) (see core/scenario_uav.py)."""
+    """The scenario's wind on the chase clock: w(x, max(t - t0, 0)), t0 the chase start the
+    referee announces (core/scenario_uav.py); before it, the wind stays at w(x, 0)."""
 
-    def __init__(self, wind, start_s: float):
-        self.wind, self.start_s = wind, start_s
+    def __init__(self, wind):
+        self.wind = wind
+        self.t0: float | None = None
 
     def velocity(self, x, t: float):
-        return self.wind.velocity(x, t - self.start_s)
+        return self.wind.velocity(x, 0.0 if self.t0 is None else max(t - self.t0, 0.0))
 
 
-def fleet_from_scenario(scenario, tick_hz: float = 50.0) -> Fleet:
+def follow_chase_start(wind: ChaseClockWind, endpoint: str, swarm: str) -> None:
+    """In a background thread: join the Zenoh hub and set ``wind.t0`` from the chase-start event."""
+    from zenswarm.core import keys, wire
+    from zenswarm.core.session import SessionOptions, open_session
+
+    def run():
+        session = open_session(SessionOptions(swarm, endpoint), "client", wait_s=120.0)
+
+        def on_event(sample):
+            msg = wire.decode(sample.payload, wire.PursuitEvent)
+            if msg is not None and msg.kind == "start":
+                wind.t0 = msg.t_s
+
+        def on_target(sample):
+            msg = wire.decode(sample.payload, wire.TargetState)
+            if msg is not None and msg.chase_start_s is not None and wind.t0 is None:
+                wind.t0 = msg.chase_start_s  # a late joiner learns it from the target's state
+
+        wind._subs = (session.declare_subscriber(keys.pursuit_event(swarm), on_event),
+                      session.declare_subscriber(keys.target_state(swarm), on_target), session)
+
+    threading.Thread(target=run, name="chase-start", daemon=True).start()
+
+
+def fleet_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = None, swarm: str = "default") -> Fleet:
     """All pursuers of a scenario as simulated vehicles (ids 0..n-1 at their initial positions)."""
     u = scenario.uav
     params = VehicleParams(airspeed_max_m_s=u.airspeed_max_m_s, climb_max_m_s=u.climb_max_m_s,
                            accel_max_m_s2=u.accel_max_m_s2, tau_s=u.tau_s)
-    wind = ChaseClockWind(wind_from_dict(scenario.wind), scenario.pursuit.start_s)
+    wind = ChaseClockWind(wind_from_dict(scenario.wind))
+    if endpoint is not None:
+        follow_chase_start(wind, endpoint, swarm)
     return build_fleet(len(scenario.initial_positions()), wind, ports_of(scenario), u.flavour,
                        starts=scenario.initial_positions().tolist(), params=params, tick_hz=tick_hz,
                        home_lat_deg=u.origin_lat_deg, home_lon_deg=u.origin_lon_deg, home_alt_m=u.origin_alt_m,
@@ -61,11 +89,13 @@ def main(argv=None) -> int:
     ap.add_argument("--wind", default='{"kind": "uniform", "velocity": [0, 0]}', help="wind model as JSON")
     ap.add_argument("--duration", type=float, default=None)
     ap.add_argument("--scenario", default=None, help="take count, positions, wind, ports from a scenario file")
+    ap.add_argument("--endpoint", default=None, help="Zenoh hub to hear the chase start from (wind clock)")
+    ap.add_argument("--swarm", default="default")
     args = ap.parse_args(argv)
     if args.scenario:
         from zenswarm.core.scenario import load_scenario
 
-        fleet = fleet_from_scenario(load_scenario(args.scenario))
+        fleet = fleet_from_scenario(load_scenario(args.scenario), endpoint=args.endpoint, swarm=args.swarm)
         args.count = len(fleet.links)
         ports = None
     else:

@@ -25,7 +25,12 @@ def start_fleet(count: int, offset: int, *extra: str) -> subprocess.Popen:
 
 def stop_fleet(proc: subprocess.Popen) -> dict:
     proc.terminate()
-    out, _ = proc.communicate(timeout=10)
+    try:
+        out, _ = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        raise
     return json.loads(out.strip().splitlines()[-1])
 
 

@@ -13,13 +13,16 @@ OFFSET = 2000  # vehicle 0: sends to 16540, listens on 16580
 
 
 vehicle_proc = []
+_next_offset = [OFFSET]
 
 
 @pytest.fixture
 def vehicle():
-    proc = start_fleet(1, OFFSET)
-    vehicle_proc[:] = [proc]
-    gcs = GroundStation(OFFSET)
+    offset = _next_offset[0]
+    _next_offset[0] += 10  # a fresh port per test: never wait for the previous vehicle's socket
+    proc = start_fleet(1, offset)
+    vehicle_proc[:] = [proc, offset]
+    gcs = GroundStation(offset)
     yield gcs
     gcs.close()
     if proc.poll() is None:
@@ -62,7 +65,7 @@ def test_garbage_datagrams_are_counted_not_fatal(vehicle):
     gcs.heartbeat()
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as raw:
         for _ in range(5):
-            raw.sendto(b"\xfd\x09garbage-not-mavlink" * 3, ("127.0.0.1", 14580 + OFFSET))
+            raw.sendto(b"\xfd\x09garbage-not-mavlink" * 3, ("127.0.0.1", 14580 + vehicle_proc[1]))
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED  # still alive
     gcs.close()
     stats = stop_fleet(vehicle_proc[0])["vehicles"][0]
