@@ -38,6 +38,15 @@ def _wait_ready(proc, name, timeout=30.0):
     return json.loads(line)
 
 
+def cpu_seconds(pid: int) -> float | None:
+    """User + system CPU time of a live process (Linux /proc)."""
+    try:
+        fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
 def _stop(proc, timeout=10.0) -> dict | None:
     if proc.poll() is None:
         proc.terminate()
@@ -114,6 +123,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                     kills.pop(pid)
         if clock:
             clock.close()
+        cpu = {name: cpu_seconds(proc.pid) for name, proc in procs}
+        chase_wall = time.monotonic() - started
         referee = _stop(evader, timeout=5.0)
         if referee is None:
             raise ZenswarmError("the evader/referee ended without a summary (see its log)")
@@ -132,12 +143,20 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                          "bridge_setpoints_sent": b["setpoints_sent"], "vehicle_sent": f["sent"],
                          "vehicle_received": f["received"], "vehicle_setpoints": f["setpoints"],
                          "bad_datagrams": b["bad_datagrams"] + f["bad_datagrams"], "failsafes": f["failsafes"],
-                         "link_losses": b["link_losses"], "latency": b["latency"]})
+                         "link_losses": b["link_losses"], "setpoint_rate_hz": f["setpoint_rate_hz"],
+                         "setpoint_loss": round(1 - f["setpoints"] / b["setpoints_sent"], 4) if b["setpoints_sent"] else None,
+                         "telemetry_loss": round(max(0.0, 1 - b["received"] / f["sent_to_peer"]), 4)
+                         if f["sent_to_peer"] else None,
+                         "latency": b["latency"]})
+    pursuer_cpu = [c for name, c in cpu.items() if name.startswith("pursuer") and c is not None]
     return referee | {
         "offline": offline_for_scenario(scenario, single_pursuer if single_pursuer is not None
                                         else scenario.pursuit.single_pursuer),
         "latency_setpoint_to_motion": bridge_summary.get("latency_setpoint_to_motion"),
         "mavlink": vehicles,
+        "cpu_s": {"fleet": cpu.get("fleet"), "bridge": cpu.get("bridge"), "evader": cpu.get("evader"),
+                  "pursuer_mean": round(sum(pursuer_cpu) / len(pursuer_cpu), 2) if pursuer_cpu else None,
+                  "pursuer_max": max(pursuer_cpu) if pursuer_cpu else None, "over_wall_s": round(chase_wall, 1)},
         "conditions": {"wall_s": round(time.monotonic() - started, 1), "load_before": [round(x, 2) for x in load_before],
                        "load_after": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count()},
     }

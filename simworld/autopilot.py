@@ -108,6 +108,8 @@ class Autopilot:
         self.yaw_rad = 0.0
         self.setpoint: Setpoint | None = None
         self.setpoint_times: deque[float] = deque(maxlen=64)
+        self.first_setpoint_s: float | None = None
+        self.last_setpoint_s: float | None = None
         self.failsafe_active = False
         self.landed_at: float | None = None
         self.counters = {"received": 0, "setpoints": 0, "ignored_setpoints": 0, "unexpected": 0,
@@ -333,6 +335,9 @@ class Autopilot:
             return
         yaw = msg.yaw if use_yaw and math.isfinite(msg.yaw) else None
         self.counters["setpoints"] += 1
+        if self.first_setpoint_s is None:
+            self.first_setpoint_s = now
+        self.last_setpoint_s = now
         self.setpoint = Setpoint(now, velocity, position, yaw)
         self.setpoint_times.append(now)
 

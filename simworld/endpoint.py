@@ -75,6 +75,7 @@ class _Link:
         self.parser.robust_parsing = True
         self.out = autopilot.encoder.mav
         self.sent = 0
+        self.sent_to_peer = 0  # sent since a ground station / bridge first wrote to us (loss figures)
         self.bad_datagrams = 0
         self.send_errors = 0
 
@@ -88,6 +89,8 @@ class _Link:
                 try:
                     self.sock.sendto(data, addr)
                     self.sent += 1
+                    if self.peer is not None:
+                        self.sent_to_peer += 1
                 except OSError:
                     self.send_errors += 1  # e.g. ECONNREFUSED on loopback: nobody listening yet
 
@@ -155,8 +158,15 @@ class Fleet:
                 next_tick = max(next_tick + self.tick_s, now)
 
     def stats(self) -> list[dict]:
-        return [{"system_id": l.autopilot.config.system_id, "sent": l.sent, "bad_datagrams": l.bad_datagrams,
-                 "send_errors": l.send_errors, **l.autopilot.counters} for l in self.links]
+        out = []
+        for l in self.links:
+            ap = l.autopilot
+            span = (ap.last_setpoint_s - ap.first_setpoint_s) if ap.first_setpoint_s is not None else 0.0
+            rate = (ap.counters["setpoints"] - 1) / span if span > 0 else 0.0
+            out.append({"system_id": ap.config.system_id, "sent": l.sent, "sent_to_peer": l.sent_to_peer,
+                        "bad_datagrams": l.bad_datagrams,
+                        "send_errors": l.send_errors, "setpoint_rate_hz": round(rate, 2), **ap.counters})
+        return out
 
     def close(self) -> None:
         for link in self.links:
