@@ -71,7 +71,7 @@ def run(n: int, chase_s: float, port: int) -> dict:
         "setpoint_rate_hz": {"min": min(rates), "median": float(np.median(rates)), "max": max(rates)},
         "setpoint_loss": {"mean": float(np.mean(sp_loss)), "max": max(sp_loss)},
         "telemetry_loss": {"mean": float(np.mean(tl_loss)), "max": max(tl_loss)},
-        "failsafes": sum(x["failsafes"] for x in v), "link_losses": sum(x["link_losses"] for x in v),
+        "failsafes_in_chase": s["failsafes_in_chase"], "link_losses": sum(x["link_losses"] for x in v),
         "latency_setpoint_to_motion": s["latency_setpoint_to_motion"],
         "cpu_s": s["cpu_s"], "conditions": s["conditions"],
     }

@@ -143,16 +143,22 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                          "bridge_setpoints_sent": b["setpoints_sent"], "vehicle_sent": f["sent"],
                          "vehicle_received": f["received"], "vehicle_setpoints": f["setpoints"],
                          "bad_datagrams": b["bad_datagrams"] + f["bad_datagrams"], "failsafes": f["failsafes"],
+                         "failsafe_chase_times_s": [round(t - (referee.get("chase_start_s") or 0.0), 2)
+                                                    for t in f.get("failsafe_times_s", [])],
                          "link_losses": b["link_losses"], "setpoint_rate_hz": f["setpoint_rate_hz"],
                          "setpoint_loss": round(1 - f["setpoints"] / b["setpoints_sent"], 4) if b["setpoints_sent"] else None,
                          "telemetry_loss": round(max(0.0, 1 - b["received"] / f["sent_to_peer"]), 4)
                          if f["sent_to_peer"] else None,
                          "latency": b["latency"]})
     pursuer_cpu = [c for name, c in cpu.items() if name.startswith("pursuer") and c is not None]
+    end = referee.get("capture_time_s") or scenario.pursuit.max_duration_s
+    # vehicles fail safe to Hold at teardown (agents stop first): only failsafes in the chase count
+    in_chase = sum(1 for v in vehicles for t in v["failsafe_chase_times_s"] if 0.0 <= t <= end)
     return referee | {
         "offline": offline_for_scenario(scenario, single_pursuer if single_pursuer is not None
                                         else scenario.pursuit.single_pursuer),
         "latency_setpoint_to_motion": bridge_summary.get("latency_setpoint_to_motion"),
+        "failsafes_in_chase": in_chase,
         "mavlink": vehicles,
         "cpu_s": {"fleet": cpu.get("fleet"), "bridge": cpu.get("bridge"), "evader": cpu.get("evader"),
                   "pursuer_mean": round(sum(pursuer_cpu) / len(pursuer_cpu), 2) if pursuer_cpu else None,

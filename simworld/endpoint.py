@@ -165,7 +165,9 @@ class Fleet:
             rate = (ap.counters["setpoints"] - 1) / span if span > 0 else 0.0
             out.append({"system_id": ap.config.system_id, "sent": l.sent, "sent_to_peer": l.sent_to_peer,
                         "bad_datagrams": l.bad_datagrams,
-                        "send_errors": l.send_errors, "setpoint_rate_hz": round(rate, 2), **ap.counters})
+                        "send_errors": l.send_errors, "setpoint_rate_hz": round(rate, 2),
+                        "failsafe_times_s": [round(t, 2) for t, e in ap.events if e.startswith("failsafe")],
+                        **ap.counters})
         return out
 
     def close(self) -> None:

@@ -39,6 +39,7 @@ def test_relay_captures_and_beats_the_single_pursuer(tmp_path):
     for v in relay["mavlink"]:
         assert v["bad_datagrams"] == 0 and v["vehicle_setpoints"] > 0 and v["bridge_received"] > 0
     assert relay["latency_setpoint_to_motion"]["n"] >= 1
+    assert relay["failsafes_in_chase"] == 0
 
 
 SMALL = """
