@@ -267,6 +267,7 @@ class Launcher:
             "t_end_s": s["t"][-1] if s["t"] else 0.0, "ticks": tick + 1, "wall_s": wall,
             "agents": agents,
             "t": s["t"], "centroid_error": s["centroid_error"], "cost": s["cost"], "alive": s["alive"],
+            "mean_position": [list(p) for p in zip(s["mean_x"], s["mean_y"])], "density_version": s["density_version"],
             "age_ms": {"p50": float(np.median(p50s)) if p50s else 0.0, "p99": float(max(p99s)) if p99s else 0.0,
                        "how": "p50: median of the agents' p50; p99: worst agent's p99"},
             "events": self.events, "hub_restarts": self.hub.restarts if self.hub else 0,

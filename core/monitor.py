@@ -43,7 +43,8 @@ class Monitor:
         self.densities = {0: density}
         self.t, self.tick = 0.0, -1
         self.last_frame: wire.Frame | None = None
-        self.series: dict[str, list[float]] = {"t": [], "centroid_error": [], "cost": [], "alive": []}
+        self.series: dict[str, list[float]] = {"t": [], "centroid_error": [], "cost": [], "alive": [], "mean_x": [],
+                                              "mean_y": [], "density_version": []}
         self._next_sample = 0.0
         self._frames: queue.Queue = queue.Queue()
         self._lock = threading.Lock()
@@ -117,13 +118,17 @@ class Monitor:
             ids = [i for i in f.ids if i in alive]
             pos = np.array([[f.x_m[f.ids.index(i)], f.y_m[f.ids.index(i)]] for i in ids]).reshape(-1, 2)
             with self._lock:
-                density = self.densities[pick(self.density_states, f.t_s).version]
+                state = pick(self.density_states, f.t_s)
+                density = self.densities[state.version]
             try:
                 err, cost = coverage_metrics(self.domain, pos, density, f.t_s)
             except ValueError as exc:  # coincident robots after a collision: skip this sample
                 log.info("metrics at t = %.2f skipped: %s", f.t_s, exc)
                 continue
-            for key, value in (("t", f.t_s), ("centroid_error", err), ("cost", cost), ("alive", len(ids))):
+            mean = pos.mean(axis=0) if len(pos) else (float("nan"), float("nan"))
+            for key, value in (("t", f.t_s), ("centroid_error", err), ("cost", cost), ("alive", len(ids)),
+                               ("mean_x", float(mean[0])), ("mean_y", float(mean[1])),
+                               ("density_version", state.version)):
                 self.series[key].append(value)
             done += 1
 

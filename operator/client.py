@@ -1,0 +1,108 @@
+"""The operator's Zenoh side: send density edits, read the shared density, watch status.
+
+Edits are Zenoh queries to the density holder (simworld) on ``density/edit``; it replies with an
+``EditReply`` (accepted and in force from sim time t, or refused with the reason). The current
+density is read by querying ``density/state`` (the same queryable late-joining agents use).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from zenswarm.core import keys, wire
+from zenswarm.core.density import Density
+from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.session import SessionOptions, open_session
+from zenswarm.simworld.density_keeper import pick
+
+TIMEOUT_S = 3.0
+
+
+class OperatorClient:
+    def __init__(self, opts: SessionOptions):
+        self.opts = opts
+        self._session = None
+        self.t = None
+        self._clock = threading.Event()
+
+    @property
+    def session(self):
+        if self._session is None:
+            self._session = open_session(self.opts, role="client", wait_s=5.0)
+            self._clock_sub = self._session.declare_subscriber(keys.sim_clock(self.opts.swarm), self._on_clock)
+        return self._session
+
+    def _on_clock(self, sample) -> None:
+        m = wire.decode(sample.payload, wire.Clock)
+        if m is not None:
+            self.t = m.t_s
+            self._clock.set()
+
+    def close(self) -> None:
+        if self._session is not None:
+            self._session.close()
+            self._session = None
+
+    def edit(self, edit: wire.DensityEdit) -> wire.EditReply:
+        replies = self.session.get(keys.density_edit(self.opts.swarm), payload=wire.encode(wire.stamped(edit)),
+                                   timeout=TIMEOUT_S)
+        for reply in replies:
+            if reply.ok is not None:
+                msg = wire.decode(reply.ok.payload, wire.EditReply)
+                if msg is not None:
+                    return msg
+        raise ZenswarmError(f"no density holder answered on swarm '{self.opts.swarm}' (is zenswarm sim running?)")
+
+    def density(self) -> tuple[wire.DensityState, Density, float]:
+        """(state in force now, its density, sim time) from the holder."""
+        states = []
+        for reply in self.session.get(keys.density_state(self.opts.swarm), timeout=TIMEOUT_S):
+            if reply.ok is not None:
+                m = wire.decode(reply.ok.payload, wire.DensityState)
+                if m is not None:
+                    states.append(m)
+        if not states:
+            raise ZenswarmError(f"no density holder answered on swarm '{self.opts.swarm}' (is zenswarm sim running?)")
+        t = self.sim_time(1.0) or 0.0
+        state = pick(states, t)
+        return state, Density.from_dict(state.density), t
+
+    def sim_time(self, wait_s: float = 2.0) -> float | None:
+        _ = self.session
+        self._clock.wait(wait_s)
+        return self.t
+
+    def wait_until(self, t_target: float, stalled_s: float = 5.0) -> None:
+        """Block until sim time reaches ``t_target``; ZenswarmError if the clock stops or never starts."""
+        last, since = None, time.monotonic()
+        while self.sim_time(0.5) is None or self.t < t_target:
+            if self.t != last:
+                last, since = self.t, time.monotonic()
+            elif time.monotonic() - since > (stalled_s if last is not None else 60.0):
+                where = "never heard" if last is None else f"stopped at t = {last:.2f} s"
+                raise ZenswarmError(f"sim clock {where}; cannot wait for t = {t_target} s")
+            time.sleep(0.02)
+
+    def status(self, listen_s: float = 1.5) -> dict:
+        """Live processes (liveliness) and each agent's last published counters."""
+        stats: dict[int, wire.AgentStats] = {}
+        alive: dict[str, set[str]] = {}
+
+        def on_stats(sample):
+            m = wire.decode(sample.payload, wire.AgentStats)
+            if m is not None:
+                stats[m.id] = m
+
+        sub = self.session.declare_subscriber(keys.agent_stats(self.opts.swarm), on_stats)
+        for reply in self.session.liveliness().get(keys.alive(self.opts.swarm), timeout=TIMEOUT_S):
+            if reply.ok is not None:
+                kn = keys.alive_of(str(reply.ok.key_expr))
+                if kn:
+                    alive.setdefault(kn[0], set()).add(kn[1])
+        time.sleep(listen_s)
+        sub.undeclare()
+        return {"t_s": self.t, "alive": {k: sorted(v, key=lambda s: (len(s), s)) for k, v in alive.items()},
+                "agents": {i: {"rate_hz": m.rate_hz, "age_p50_ms": m.age_p50_ms, "age_p99_ms": m.age_p99_ms,
+                               "sent": m.sent, "received": m.received, "dropped_malformed": m.dropped_malformed,
+                               "neighbors": list(m.neighbors)} for i, m in sorted(stats.items())}}

@@ -1,0 +1,141 @@
+"""Faults with real processes: a killed agent, and a flood of malformed messages on every key."""
+
+import os
+import random
+import signal
+import threading
+import time
+
+import msgspec
+import pytest
+
+from runtime_helpers import scenario, stop, wait_until, zenswarm
+from zenswarm.core import keys, wire
+from zenswarm.core.session import open_session
+
+
+def _run_launch(path, summary):
+    return zenswarm("launch", str(path), "--headless", "--summary", str(summary))
+
+
+def _watch(opts):
+    """A client session that tracks sim time and agent pids."""
+    session = open_session(opts)
+    state = {"t": 0.0, "pids": {}}
+
+    def on_frame(sample):
+        f = wire.decode(sample.payload, wire.Frame)
+        if f is not None:
+            state["t"] = f.t_s
+
+    def on_stats(sample):
+        m = wire.decode(sample.payload, wire.AgentStats)
+        if m is not None:
+            state["pids"][m.id] = m.pid
+
+    subs = [session.declare_subscriber(keys.sim_frame(opts.swarm), on_frame),
+            session.declare_subscriber(keys.agent_stats(opts.swarm), on_stats)]
+    return session, subs, state
+
+
+@pytest.mark.processes
+def test_killing_one_agent_lets_its_neighbours_retile(tmp_path):
+    path, opts = scenario(tmp_path, duration=6.0, swarm="kill")
+    proc = _run_launch(path, tmp_path / "kill.json")
+    session = None
+    try:
+        assert wait_until(lambda: proc.poll() is None and _port_open(opts.endpoint), 60)
+        session, subs, state = _watch(opts)
+        assert wait_until(lambda: state["t"] >= 2.0 and 3 in state["pids"], 90), state
+        os.kill(state["pids"][3], signal.SIGKILL)
+        out, err = proc.communicate(timeout=150)
+    finally:
+        if session is not None:
+            session.close()
+        if proc.poll() is None:
+            stop(proc)
+    import json
+
+    assert proc.returncode == 0, err[-2000:]
+    s = json.loads((tmp_path / "kill.json").read_text())
+    assert [e["process"] for e in s["events"]] == ["agent-3"] and "agent-3" in out
+    t, cost, alive = s["t"], s["cost"], s["alive"]
+    k = next(i for i, n in enumerate(alive) if n == 5)               # first sample without agent 3
+    t_kill = t[k]
+    final = cost[-1]
+    peak = max(cost[k:k + 5])
+    later = next(c for tt, c in zip(t, cost) if tt >= t_kill + 2.0)
+    assert peak > final  # the hole left by agent 3 costs something ...
+    assert later - final <= 0.1 * (peak - final), (t_kill, peak, later, final)  # ... and is re-tiled within 2 s
+    for a in s["agents"]:
+        if a["id"] != 3:
+            assert a["exit_codes"] == [] and a["ticks"] > 0
+
+
+def _port_open(endpoint):
+    from zenswarm.core.session import port_in_use
+    return port_in_use(endpoint)
+
+
+def _garbage(rng, swarm):
+    good = [wire.encode(m) for m in (
+        wire.Pose(stamp=time.time(), tick=1, t_s=0.0, id=0, x_m=0.5, y_m=0.5, theta_rad=0.0),
+        wire.Command(stamp=time.time(), tick=1, id=0, vx_m_s=9.0, vy_m_s=9.0),
+        wire.AgentState(stamp=time.time(), tick=1, id=99, x_m=0.5, y_m=0.5),
+        wire.DensityState(stamp=time.time(), version=99, t_effective_s=0.0,
+                          density={"floor": 0.1, "gaussian": [{"mean": [0.5, 0.5], "sigma": -1.0}]}),
+    )]
+    choice = rng.randrange(4)
+    if choice == 0:
+        return bytes(rng.randrange(256) for _ in range(rng.randrange(1, 64)))
+    if choice == 1:
+        return rng.choice(good)                                   # right bytes, usually the wrong type
+    if choice == 2:
+        raw = msgspec.msgpack.decode(rng.choice(good))
+        raw["v"] = 7                                              # another schema version
+        return msgspec.msgpack.encode(raw)
+    data = bytearray(rng.choice(good))
+    data[rng.randrange(len(data))] ^= 0xFF
+    return bytes(data)
+
+
+@pytest.mark.processes
+def test_flood_of_malformed_messages_on_every_key_is_counted_and_survived(tmp_path):
+    path, opts = scenario(tmp_path, duration=3.0, swarm="flood")
+    proc = _run_launch(path, tmp_path / "flood.json")
+    done = threading.Event()
+    sent = [0]
+
+    def flood():
+        rng = random.Random(1)
+        session = open_session(opts, wait_s=60)
+        sw = opts.swarm
+        targets = [keys.sim_clock(sw), keys.sim_frame(sw), keys.density_state(sw)]
+        for i in range(6):
+            targets += [keys.agent_state(sw, i, (r, c)) for r in range(4) for c in range(4)]
+            targets += [keys.agent_law(sw, i, (1, 1)), keys.agent_cmd(sw, i), keys.sim_pose(sw, i),
+                        keys.agent_stats(sw, i)]
+        while not done.is_set():
+            for key in targets:
+                session.put(key, _garbage(rng, sw))
+                sent[0] += 1
+            time.sleep(0.02)
+        session.close()
+
+    thread = threading.Thread(target=flood, daemon=True)
+    thread.start()
+    try:
+        out, err = proc.communicate(timeout=150)
+    finally:
+        done.set()
+        thread.join(10)
+        if proc.poll() is None:
+            stop(proc)
+    import json
+
+    assert proc.returncode == 0, err[-2000:]
+    s = json.loads((tmp_path / "flood.json").read_text())
+    assert sent[0] > 1000
+    assert all(a["dropped_malformed"] > 0 for a in s["agents"]), [a["dropped_malformed"] for a in s["agents"]]
+    assert not s["events"] and s["completed"]
+    assert s["centroid_error"][-1] < s["centroid_error"][0] / 5

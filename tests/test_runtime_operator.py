@@ -1,0 +1,66 @@
+"""Operator commands against a running swarm; refusals without one."""
+
+import json
+
+import pytest
+
+from runtime_helpers import scenario, stop, wait_until, zenswarm
+from zenswarm.core.session import open_session, port_in_use
+from zenswarm.core import keys, wire
+
+
+def _op(opts, *args, timeout=60):
+    p = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, *args)
+    out, err = p.communicate(timeout=timeout)
+    return p.returncode, out, err
+
+
+def test_bad_density_input_is_refused_before_sending(tmp_path):
+    _, opts = scenario(tmp_path)
+    code, out, err = _op(opts, "density", "add", "x", "--mean", "0.5", "--sigma", "0.1")
+    assert code == 2 and "--mean must be X,Y" in err
+    code, out, err = _op(opts, "density", "add", "x", "--mean", "0.5,0.5", "--sigma", "-0.1")
+    assert code == 2 and "sigma must be > 0" in err
+
+
+@pytest.mark.processes
+def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
+    path, opts = scenario(tmp_path, duration=8.0, swarm="op")
+    timeline = tmp_path / "timeline.toml"
+    timeline.write_text('[[step]]\nat = 4.5\ndo = "density add extra --mean 0.2,0.8 --sigma 0.1 --weight 0.5"\n'
+                        '[[step]]\nat = 5.0\ndo = "density list"\n')
+    launch = zenswarm("launch", str(path), "--headless", "--realtime", "--summary", str(tmp_path / "op.json"))
+    session = None
+    try:
+        assert wait_until(lambda: port_in_use(opts.endpoint), 60)
+        player = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, "play", str(timeline))
+        session = open_session(opts)
+        t = [0.0]
+        session.declare_subscriber(keys.sim_clock(opts.swarm),
+                                   lambda s: t.__setitem__(0, (wire.decode(s.payload, wire.Clock) or wire.Clock(tick=0, t_s=t[0], dt_s=0, mode="")).t_s))
+        assert wait_until(lambda: t[0] >= 1.5, 90)
+        code, out, err = _op(opts, "density", "move", "blob", "--to", "0.8,0.8", "--over", "1.0", "--json")
+        assert code == 0, err
+        reply = json.loads(out.splitlines()[0]) if out.count("\n") <= 1 else pytest.fail(out)
+        assert reply["ok"] and reply["version"] == 1 and reply["t_effective_s"] >= 1.5
+        code, out, err = _op(opts, "density", "move", "nosuch", "--to", "0.8,0.8", "--over", "1.0")
+        assert code == 2 and "no density component named 'nosuch'" in err
+        out, err = player.communicate(timeout=90)
+        assert player.returncode == 0, err
+        assert "density v2" in out and "extra: weight 0.5" in out
+        code, out, err = _op(opts, "status", "--json")
+        assert code == 0 and len(json.loads(out)["alive"]["agent"]) == 6
+        out, err = launch.communicate(timeout=120)
+    finally:
+        if session is not None:
+            session.close()
+        if launch.poll() is None:
+            stop(launch)
+    assert launch.returncode == 0, err[-2000:]
+    s = json.loads((tmp_path / "op.json").read_text())
+    t_move = reply["t_effective_s"]
+    before = next(p for tt, p in zip(s["t"], s["mean_position"]) if tt >= t_move)
+    at_4 = next(p for tt, p in zip(s["t"], s["mean_position"]) if tt >= 4.0)
+    moved = (at_4[0] - before[0]) + (at_4[1] - before[1])
+    assert moved > 0.1, (before, at_4)               # toward (0.8, 0.8)
+    assert max(s["density_version"]) == 2
