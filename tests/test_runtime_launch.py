@@ -11,8 +11,13 @@ from zenswarm.core.session import free_port
 @pytest.mark.processes
 def test_six_agent_lockstep_run_converges_and_summary_has_the_contract_keys(tmp_path):
     path, _ = scenario(tmp_path, duration=3.0)
-    proc, out, err, s = launch(path, tmp_path / "run.json")
+    proc, out, err, s = launch(path, tmp_path / "run.json", "--record", str(tmp_path / "run.rrd"))
     assert proc.returncode == 0, err[-2000:]
+    assert (tmp_path / "run.rrd").stat().st_size > 10_000           # the headless viewer recorded frames
+    rep = zenswarm("report", str(tmp_path / "run.json"), "--png", str(tmp_path / "run.png"), "--json")
+    rep_out, rep_err = rep.communicate(timeout=60)
+    assert rep.returncode == 0, rep_err
+    assert (tmp_path / "run.png").stat().st_size > 10_000 and '"agents": 6' in rep_out
     assert "result:" in out and "t = " in out
     err_series = s["centroid_error"]
     assert err_series[-1] < err_series[0] / 10, err_series
