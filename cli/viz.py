@@ -72,6 +72,7 @@ def viz(scenario: Path, record, headless, every, heat_every, session: SessionOpt
     subs = [s.declare_subscriber(keys.sim_frame(session.swarm), on_frame),
             s.declare_subscriber(keys.density_state(session.swarm), on_density),
             s.liveliness().declare_subscriber(keys.alive(session.swarm, "agent"), on_alive, history=True)]
+    token = s.liveliness().declare_token(keys.alive(session.swarm, "viz", "0"))  # the launcher waits for it
     logged, last_heat = 0, -1e9
     try:
         while not stop.is_set():
@@ -97,6 +98,7 @@ def viz(scenario: Path, record, headless, every, heat_every, session: SessionOpt
     finally:
         for sub in subs:
             sub.undeclare()
+        token.undeclare()
         s.close()
         view.close()
         time.sleep(0.2)

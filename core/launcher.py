@@ -137,6 +137,16 @@ class Launcher:
         monitor.start()
         sim_ok = False
         try:
+            if self.cfg.viewer or self.cfg.record:
+                args = ["zenswarm.cli.main", "viz", "--scenario", str(self.cfg.scenario_path), *self.opts.to_args()]
+                if self.cfg.record:
+                    args += ["--record", str(self.cfg.record)]
+                if not self.cfg.viewer:
+                    args += ["--headless"]
+                self.children["viz"] = self._child("viz", args)
+                deadline = time.monotonic() + 60
+                while not monitor.alive_kinds.get("viz") and time.monotonic() < deadline and self.children["viz"].alive():
+                    time.sleep(0.05)  # the world must not start before the recorder listens
             mode = "--lockstep" if self.cfg.lockstep else "--realtime"
             self.children["sim"] = self._child("sim", ["zenswarm.cli.main", "sim", str(self.cfg.scenario_path), mode,
                                                        "--duration", str(self.cfg.duration_s), "--client",
@@ -147,13 +157,6 @@ class Launcher:
             else:
                 for i in range(self.n):
                     self.children[f"agent-{i}"] = self._child(f"agent-{i}", self._agent_args(i))
-            if self.cfg.viewer or self.cfg.record:
-                args = ["zenswarm.cli.main", "viz", "--scenario", str(self.cfg.scenario_path), *self.opts.to_args()]
-                if self.cfg.record:
-                    args += ["--record", str(self.cfg.record)]
-                if not self.cfg.viewer:
-                    args += ["--headless"]
-                self.children["viz"] = self._child("viz", args)
             mode_name = "lockstep" if self.cfg.lockstep else "real time"
             self._say(f"launch: {self.n} robots, law {self.cfg.law}, {mode_name}, {self.cfg.duration_s:g} s of sim time, "
                       f"swarm '{self.opts.swarm}' on {self.opts.endpoint} (logs in {self.logs})")
