@@ -137,6 +137,16 @@ class Launcher:
         monitor.start()
         sim_ok = False
         try:
+            if self.cfg.viewer or self.cfg.record:
+                args = ["zenswarm.cli.main", "viz", "--scenario", str(self.cfg.scenario_path), *self.opts.to_args()]
+                if self.cfg.record:
+                    args += ["--record", str(self.cfg.record)]
+                if not self.cfg.viewer:
+                    args += ["--headless"]
+                self.children["viz"] = self._child("viz", args)
+                deadline = time.monotonic() + 60
+                while not monitor.alive_kinds.get("viz") and time.monotonic() < deadline and self.children["viz"].alive():
+                    time.sleep(0.05)  # the world must not start before the recorder listens
             mode = "--lockstep" if self.cfg.lockstep else "--realtime"
             self.children["sim"] = self._child("sim", ["zenswarm.cli.main", "sim", str(self.cfg.scenario_path), mode,
                                                        "--duration", str(self.cfg.duration_s), "--client",
@@ -147,13 +157,6 @@ class Launcher:
             else:
                 for i in range(self.n):
                     self.children[f"agent-{i}"] = self._child(f"agent-{i}", self._agent_args(i))
-            if self.cfg.viewer or self.cfg.record:
-                args = ["zenswarm.cli.main", "viz", "--scenario", str(self.cfg.scenario_path), *self.opts.to_args()]
-                if self.cfg.record:
-                    args += ["--record", str(self.cfg.record)]
-                if not self.cfg.viewer:
-                    args += ["--headless"]
-                self.children["viz"] = self._child("viz", args)
             mode_name = "lockstep" if self.cfg.lockstep else "real time"
             self._say(f"launch: {self.n} robots, law {self.cfg.law}, {mode_name}, {self.cfg.duration_s:g} s of sim time, "
                       f"swarm '{self.opts.swarm}' on {self.opts.endpoint} (logs in {self.logs})")
@@ -267,6 +270,7 @@ class Launcher:
             "t_end_s": s["t"][-1] if s["t"] else 0.0, "ticks": tick + 1, "wall_s": wall,
             "agents": agents,
             "t": s["t"], "centroid_error": s["centroid_error"], "cost": s["cost"], "alive": s["alive"],
+            "mean_position": [list(p) for p in zip(s["mean_x"], s["mean_y"])], "density_version": s["density_version"],
             "age_ms": {"p50": float(np.median(p50s)) if p50s else 0.0, "p99": float(max(p99s)) if p99s else 0.0,
                        "how": "p50: median of the agents' p50; p99: worst agent's p99"},
             "events": self.events, "hub_restarts": self.hub.restarts if self.hub else 0,
