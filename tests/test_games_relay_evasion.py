@@ -64,9 +64,12 @@ def test_suboptimal_run_respects_the_cell_and_leaves_it_at_eq84():
     S = np.array([RE.constraint(e, p, G)[0] / np.sum((e - p) ** 2) for e, p in zip(run.evader, run.pursuer)])
     on = np.nonzero(S > -1e-4)[0]
     assert len(on) > 10  # it did slide along the boundary
-    k = on[-1]  # the last instant on the boundary: v eta = u chi there (84)
+    # the first instant after the slide where the heading is the LoS again: v eta = u chi (84)
+    k = next(k for k in range(on[0], len(run.times))
+             if RE.suboptimal_heading(run.evader[k], run.pursuer[k], G, U, V, tol=1e-4) @
+             (run.evader[k] - run.pursuer[k]) / np.linalg.norm(run.evader[k] - run.pursuer[k]) > 1 - 1e-12)
     chi, eta, _ = RE.to_frame_m(run.evader[k], run.pursuer[k], G[0])
-    assert V * eta - U * chi == pytest.approx(0.0, abs=2e-3)
+    assert V * eta - U * chi == pytest.approx(0.0, abs=1e-3)
 
 
 def test_without_guards_the_line_of_sight_is_optimal_and_exact():
