@@ -125,13 +125,13 @@ def tau_max(g: SpdgParameters) -> float:
 
 
 def barrier(g: SpdgParameters, n: int = 200, both: bool = True) -> np.ndarray:
-    """Barrier points (n, 2) from the BUP to the y axis (right branch, u = -1); with ``both`` the
-    mirrored left branch is appended, giving one curve from the left BUP to the right BUP."""
+    """Barrier points (n, 2) from the BUP to the y axis (right branch, u = -1); with ``both`` one
+    curve from the left BUP over the y axis to the right BUP (2n - 1 points)."""
     right = family(bup(g), np.linspace(0.0, tau_max(g), n), g)
     if not both:
         return right
-    left = right[::-1] * np.array([-1.0, 1.0])
-    return np.vstack([left, right[1:]])
+    left = right * np.array([-1.0, 1.0])  # left BUP -> y axis
+    return np.vstack([left, right[::-1][1:]])
 
 
 def capture_region_polygon(g: SpdgParameters, n: int = 400) -> np.ndarray:
@@ -273,5 +273,5 @@ def fast_boundary(alpha: float, theta_max: float | None = None, n: int = 200) ->
         raise ZenswarmError(f"fast-boundary: theta must be > 0, got {theta_max}")
     th = np.linspace(0.0, theta_max, n)
     right = np.stack([np.cos(th) + alpha * th * np.sin(th) - 1, np.sin(th) - alpha * th * np.cos(th)], axis=1)
-    left = right[::-1] * np.array([-1.0, 1.0])
-    return np.vstack([left, right[1:]]), float(theta_max)
+    left = right * np.array([-1.0, 1.0])
+    return np.vstack([left, right[::-1][1:]]), float(theta_max)
