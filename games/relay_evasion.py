@@ -235,16 +235,28 @@ def optimal_evasion(evader, active, guards, pursuer_speed: float, evader_speed: 
     def jac(F, lo):
         return lambda z: _grouped_jacobian(F, z, lo, N)
 
-    res = minimize(lambda z: -z[0], z0, jac=lambda z: np.r_[-1.0, np.zeros(len(z) - 1)], method="SLSQP",
-                   constraints=[{"type": "eq", "fun": defects, "jac": jac(defects, lo_def)},
-                                {"type": "ineq", "fun": path, "jac": jac(path, lo_path)}],
-                   options={"maxiter": settings.maxiter, "ftol": settings.ftol})
+    with _single_blas_thread():  # a few-hundred-variable dense QP: threads only spin (8x slower under load)
+        res = minimize(lambda z: -z[0], z0, jac=lambda z: np.r_[-1.0, np.zeros(len(z) - 1)], method="SLSQP",
+                       constraints=[{"type": "eq", "fun": defects, "jac": jac(defects, lo_def)},
+                                    {"type": "ineq", "fun": path, "jac": jac(path, lo_path)}],
+                       options={"maxiter": settings.maxiter, "ftol": settings.ftol})
     log.debug("collocation: %s after %d iterations", res.message, res.nit)
     T, X, pn, pm = unpack(res.x)
     if not (np.abs(defects(res.x)).max() < 1e-6 and path(res.x).min() > -1e-6) or T < T0 - 1e-9:
         T, X, pn, pm = unpack(z0)  # the optimiser failed to improve: keep the feasible guess
     times = np.linspace(0, T, N + 1)
     return _replay(E0, P0, G, u, v, capture_radius, times, pn, pm, T, X)
+
+
+def _single_blas_thread():
+    """Limit BLAS to one thread inside the solve (restored on exit); a no-op without threadpoolctl."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ModuleNotFoundError:
+        import contextlib
+
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def _grouped_jacobian(F, z, lo, N: int, h: float = 1e-7) -> np.ndarray:

@@ -121,8 +121,11 @@ def test_shooting_in_affine_wind_matches_direct_transcription():
         return x - goal
 
     th0 = math.atan2(goal[1], goal[0])
-    res = minimize(lambda p: p[0], np.r_[4.0, np.full(N, th0)], method="SLSQP",
-                   constraints={"type": "eq", "fun": end}, options={"maxiter": 300, "ftol": 1e-12})
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        res = minimize(lambda p: p[0], np.r_[4.0, np.full(N, th0)], method="SLSQP",
+                       constraints={"type": "eq", "fun": end}, options={"maxiter": 300, "ftol": 1e-12})
     assert res.success and np.linalg.norm(end(res.x)) < 1e-7
     assert path.time == pytest.approx(res.x[0], abs=2e-3)
     assert path.time <= res.x[0] + 1e-6  # the continuous optimum is never beaten by a discretised one

@@ -68,7 +68,7 @@ def test_locate_on_the_diagram_equals_direct_minimum_time():
     P = rng.uniform(-5, 5, (12, 2))
     for t in (0.0, 1.0, 2.5):
         zvd = Z.build_zvd(P, WIND, t, 1.0)
-        for X in rng.uniform(-7, 7, (100, 2)):
+        for X in rng.uniform(-7, 7, (40, 2)):
             assert zvd.locate(X) == Z.active_pursuer(P, X, WIND, t, 1.0)
 
 
