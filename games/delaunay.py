@@ -118,7 +118,10 @@ class DelaunayTriangulation:
                 if w is None:
                     continue
                 tri = _canon(v, u, w)
-                if tri not in bad and in_circle(P[v], P[u], P[w], p) > _EPS * _scale(P[v], P[u], P[w]):
+                if tri in bad:
+                    continue
+                det = in_circle(P[v], P[u], P[w], p)
+                if det > 0 and det > _EPS * _scale(P[v], P[u], P[w]):
                     bad.add(tri)
                     stack.append(tri)
         boundary = []
@@ -185,7 +188,8 @@ class DelaunayTriangulation:
             c, d = self.opp.get((a, b)), self.opp.get((b, a))
             if c is None or d is None:
                 continue
-            if in_circle(P[a], P[b], P[c], P[d]) > _EPS * _scale(P[a], P[b], P[c]):
+            det = in_circle(P[a], P[b], P[c], P[d])
+            if det > 0 and det > _EPS * _scale(P[a], P[b], P[c]):
                 if orient(P[a], P[d], P[c]) <= 0 or orient(P[d], P[b], P[c]) <= 0:
                     continue  # not a convex quadrilateral: cannot happen in an embedded triangulation
                 self._remove(a, b, c)
@@ -197,6 +201,16 @@ class DelaunayTriangulation:
         return flips
 
     # -- queries --------------------------------------------------------------------------------
+    def star_edges(self, moved) -> list[tuple[int, int]]:
+        """Directed edges whose local Delaunay test can change when the points ``moved`` move:
+        the edges at each moved point and the edges of its link."""
+        out = []
+        for (x, a), b in self.opp.items():
+            if x in moved:
+                out.append((x, a))
+                out.append((a, b))
+        return out
+
     def neighbors(self, i: int) -> set[int]:
         """Delaunay neighbours of generator i among the generators (dummies left out)."""
         return {a for (x, a) in self.opp if x == i and a >= 0}

@@ -30,7 +30,7 @@ import numpy as np
 from zenswarm.core.errors import ZenswarmError
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
-_PANEL = 0.5  # seconds per Gauss-Legendre panel: exact to ~1e-13 for the report's winds
+_PANEL = 1.0  # seconds per Gauss-Legendre panel: exact to ~1e-13 for the report's winds
 
 
 def _vec(value, name: str) -> np.ndarray:
@@ -56,7 +56,7 @@ def displacement(wind, t0: float, T) -> np.ndarray:
     """W(t0, t0 + T) = integral of a uniform w over [t0, t0 + T], vectorised over T: shape T.shape + (2,).
 
     Constant wind is exact; w(t) uses composite 8-point Gauss-Legendre with panels of at most
-    0.5 s (the same panel count for every T of one call), fast enough for a 50 Hz law.
+    1 s (the same panel count for every T of one call), fast enough for a 50 Hz law.
     """
     T = np.asarray(T, dtype=float)
     if wind.is_constant:
@@ -185,15 +185,28 @@ def aim_point(own, target, wind, t0: float, airspeed: float, target_velocity=Non
     return T, target + vt * T - own - displacement(wind, t0, T)
 
 
-def pursuit_command(own, target, wind, t: float, airspeed: float, target_velocity=None) -> np.ndarray:
+METHODS = ("exact", "frozen")
+
+
+def pursuit_command(own, target, wind, t: float, airspeed: float, target_velocity=None,
+                    method: str = "exact") -> np.ndarray:
     """Air-velocity command (heading * airspeed), (2,), of the Zermelo law (eq. 119-120).
 
-    Uniform wind: the closed form / bracketed root (well under 1 ms). Non-uniform wind: the initial
-    heading of the time-optimal path found by ``zermelo_shoot`` (tens of ms; moving targets are
-    aimed at their predicted position by a short fixed-point iteration on the arrival time).
-    At the target the command is zero.
+    Uniform wind: the closed form / bracketed root (well under 1 ms). Non-uniform wind:
+    ``method="exact"`` takes the initial heading of the time-optimal path found by ``zermelo_shoot``
+    (seconds: offline use; moving targets are aimed at their predicted position by a short
+    fixed-point iteration on the arrival time); ``method="frozen"`` treats the wind at ``own`` and
+    time t as uniform and constant (closed form, tens of microseconds: the live approximation,
+    re-planned every tick). At the target the command is zero.
     """
+    if method not in METHODS:
+        raise ZenswarmError(f"pursuit_command: unknown method {method!r} (expected one of: {', '.join(METHODS)})")
     v = _check_airspeed(airspeed)
+    if not getattr(wind, "is_uniform", False) and method == "frozen":
+        from zenswarm.core.wind import UniformWind
+
+        w = wind.velocity(_vec(own, "own position"), t)
+        wind, t = UniformWind((float(w[0]), float(w[1]))), 0.0
     if getattr(wind, "is_uniform", False):
         _, d = aim_point(own, target, wind, t, v, target_velocity)
         n = float(np.hypot(*d))

@@ -27,7 +27,7 @@ import numpy as np
 
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.games.delaunay import DelaunayTriangulation
-from zenswarm.games.zermelo import _first_root_constant, displacement, time_to_reach
+from zenswarm.games.zermelo import _first_root_constant, _newton_in_bracket, displacement, time_to_reach
 
 
 def _positions(pursuers) -> np.ndarray:
@@ -49,16 +49,62 @@ def zermelo_times(pursuers, target, wind, t: float, airspeed: float) -> np.ndarr
     return np.array([time_to_reach(p, target, wind, t, airspeed) for p in P])
 
 
+def first_arrival(pursuers, target, wind, t: float, airspeed: float, nearest=None) -> tuple[float, int]:
+    """(T*, i): the earliest Zermelo time over all pursuers and who achieves it, by one scalar root.
+
+    F(T) = v T - dist(X - W(t, t + T), P) is increasing while |w| < v and its root is
+    T* = min_i T_i (the homeomorphism of the module docstring), so one bracketed Newton solve
+    (F' = v + e.w(t + T), e the unit vector from the nearest pursuer to X - W) replaces n of them.
+    ``nearest(Y) -> index`` may be a Delaunay walk; the default is a vectorised argmin.
+    """
+    P = _positions(pursuers)
+    X = np.asarray(target, dtype=float)
+    v = float(airspeed)
+    if nearest is None:
+        def nearest(Y):
+            return int(np.argmin(np.einsum("ij,ij->i", P - Y, P - Y)))
+    w0 = wind.at(t)
+    if float(np.hypot(*w0)) >= v:
+        raise _wind_error(float(np.hypot(*w0)), t, v)
+    if getattr(wind, "is_constant", False):
+        times = [_first_root_constant(X - p, -w0, v) for p in P]
+        i = int(np.argmin(times))
+        return float(times[i]), i
+    i0 = nearest(X)
+    if float(np.hypot(*(X - P[i0]))) == 0.0:
+        return 0.0, i0
+
+    def g(T):
+        Y = X - displacement(wind, t, T)
+        i = nearest(Y)
+        d = Y - P[i]
+        n = float(np.hypot(*d))
+        return v * T - n, v + (float(d @ wind.at(t + T)) / n if n > 0 else 0.0)
+
+    guess = min(_first_root_constant(X - p, -w0, v) for p in P)
+    lo, hi = 0.0, max(guess, 1e-9)
+    while True:
+        speeds = np.linalg.norm(wind.at_many(np.linspace(t + lo, t + hi, 17)), axis=-1)
+        if speeds.max() >= v:
+            k = int(np.argmax(speeds))
+            raise _wind_error(float(speeds[k]), t + lo + (hi - lo) * k / 16, v)
+        if g(hi)[0] >= 0:
+            break
+        lo, hi = hi, 2 * hi
+    T = _newton_in_bracket(g, lo, hi, guess)
+    return T, nearest(X - displacement(wind, t, T))
+
+
+def _wind_error(speed, t, v):
+    return ZenswarmError(f"wind speed {speed:.4g} at t={t:.4g} is not below the airspeed {v:.4g}: "
+                         "the Zermelo-Voronoi diagram needs |w(t)| < airspeed (eq. 116)")
+
+
 def active_pursuer(pursuers, target, wind, t: float, airspeed: float) -> int:
-    """Index of the pursuer whose Zermelo-Voronoi cell holds the target at time t (ties: lowest index)."""
-    return int(np.argmin(zermelo_times(pursuers, target, wind, t, airspeed)))
+    """Index of the pursuer whose Zermelo-Voronoi cell holds the target at time t.
 
-
-def to_voronoi_plane(target, pursuers, wind, t: float, airspeed: float) -> tuple[np.ndarray, int]:
-    """(Y, i): the preimage Y = Phi_t^{-1}(X) of the target and the pursuer whose cell holds it."""
-    T = zermelo_times(pursuers, target, wind, t, airspeed)
-    i = int(np.argmin(T))
-    return np.asarray(target, dtype=float) - displacement(wind, t, T[i]), i
+    One scalar root for all pursuers (``first_arrival``); ties go to the nearest after the wind shift."""
+    return first_arrival(pursuers, target, wind, t, airspeed)[1]
 
 
 @dataclass(frozen=True)
@@ -72,18 +118,15 @@ class ZermeloVoronoi:
     airspeed: float
 
     def locate(self, target, hint: int = 0) -> int:
-        """Active pursuer from the diagram: Y by the contraction Y = X - W(t, t + dist(Y)/v)
-        (factor |w|/v < 1), then the nearest generator by a walk on the Delaunay graph."""
-        X = np.asarray(target, dtype=float)
-        Y, i = X.copy(), hint
-        for _ in range(200):
-            i = self.triangulation.nearest(Y, i)
-            d = float(np.hypot(*(Y - self.positions[i])))
-            Y_new = X - displacement(self.wind, self.t, d / self.airspeed)
-            if np.hypot(*(Y_new - Y)) < 1e-12 * max(1.0, d):
-                break
-            Y = Y_new
-        return self.triangulation.nearest(Y, i)
+        """Active pursuer from the diagram: the root T* of v T = dist(X - W(t, t + T), P), with the
+        nearest generator found by a walk on the Delaunay graph (started at ``hint``)."""
+        state = {"i": hint}
+
+        def nearest(Y):
+            state["i"] = self.triangulation.nearest(Y, state["i"])
+            return state["i"]
+
+        return first_arrival(self.positions, target, self.wind, self.t, self.airspeed, nearest)[1]
 
     def voronoi_cell(self, i: int, window) -> np.ndarray:
         """Ordinary Voronoi cell of pursuer i clipped to window (xmin, xmax, ymin, ymax), CCW polygon."""
@@ -117,8 +160,7 @@ def _check_wind(wind, t, airspeed):
         raise ZenswarmError("the Zermelo-Voronoi diagram needs a spatially uniform wind w(t)")
     speed = float(np.hypot(*wind.at(t)))
     if speed >= airspeed:
-        raise ZenswarmError(f"wind speed {speed:.4g} at t={t:.4g} is not below the airspeed {airspeed:.4g}: "
-                            "the Zermelo-Voronoi diagram needs |w(t)| < airspeed (eq. 116)")
+        raise _wind_error(speed, t, airspeed)
 
 
 def update_zvd(zvd: ZermeloVoronoi, pursuers, t: float, order=None) -> tuple[ZermeloVoronoi, dict]:
@@ -137,7 +179,7 @@ def update_zvd(zvd: ZermeloVoronoi, pursuers, t: float, order=None) -> tuple[Zer
         raise ZenswarmError(f"update_zvd: expected {zvd.positions.shape[0]} pursuers, got {P.shape[0]}")
     _check_wind(zvd.wind, t, zvd.airspeed)
     old = zvd.positions
-    shift = np.median(P - old, axis=0)  # common drift (exact when the idle pursuers drift together)
+    shift = np.sort(P - old, axis=0)[len(P) // 2]  # common drift (exact when the idle pursuers drift together)
     rel = P - shift
     tol = 1e-12 * (1.0 + np.abs(old).max())
     moved = [int(i) for i in np.nonzero(np.abs(rel - old).max(axis=1) > tol)[0]]
@@ -158,8 +200,7 @@ def update_zvd(zvd: ZermeloVoronoi, pursuers, t: float, order=None) -> tuple[Zer
     for i in moved:
         if i not in removed:
             dt.pts[i] = new[i]
-    stats["flips"] = dt.legalize([e for e in list(dt.opp) if e[0] in new or e[1] in new
-                                  or dt.opp[e] in new])  # line 7
+    stats["flips"] = dt.legalize(dt.star_edges(new))  # line 7
     for i in removed:  # lines 9-11
         dt.insert(i, new[i])
     stats["removed"] = removed

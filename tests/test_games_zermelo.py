@@ -146,3 +146,13 @@ def test_zermelo_beats_pure_pursuit_in_crosswind():
     t_pure = run(lambda x: z.pure_pursuit_command(x, target, 1.0))
     assert t_zermelo == pytest.approx(z.time_to_reach([0, 0], target, wind, 0.0, 1.0), abs=0.02)
     assert t_pure > t_zermelo + 0.2
+
+
+def test_frozen_method_for_non_uniform_wind_is_the_local_closed_form():
+    wind = wind_from_dict(REPORT_VORTICES)
+    own, target = np.array([1.0, 0.5]), np.array([3.0, 1.0])
+    local = UniformWind(tuple(float(c) for c in wind.velocity(own, 0.0)))
+    np.testing.assert_allclose(z.pursuit_command(own, target, wind, 0.0, 1.0, method="frozen"),
+                               z.pursuit_command(own, target, local, 0.0, 1.0))
+    with pytest.raises(ZenswarmError, match="unknown method 'fast'"):
+        z.pursuit_command(own, target, wind, 0.0, 1.0, method="fast")

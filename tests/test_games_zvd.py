@@ -72,6 +72,20 @@ def test_locate_on_the_diagram_equals_direct_minimum_time():
             assert zvd.locate(X) == Z.active_pursuer(P, X, WIND, t, 1.0)
 
 
+def test_active_pursuer_is_the_argmin_of_individual_zermelo_times():
+    """The one-root shortcut (first_arrival) against n separate solves of eq. 118."""
+    from zenswarm.games.zermelo import time_to_reach
+
+    rng = np.random.default_rng(12)
+    for _ in range(25):
+        P = rng.uniform(-6, 6, (8, 2))
+        X, t = rng.uniform(-6, 6, 2), float(rng.uniform(0, 6))
+        times = [time_to_reach(p, X, WIND, t, 1.0) for p in P]
+        T, i = Z.first_arrival(P, X, WIND, t, 1.0)
+        assert i == int(np.argmin(times)) == Z.active_pursuer(P, X, WIND, t, 1.0)
+        assert T == pytest.approx(min(times), abs=1e-10)
+
+
 def test_mapped_voronoi_edges_are_equal_time_curves():
     """Phi_t maps each Voronoi edge onto points reached at the same time by both pursuers."""
     P = np.array([[0.0, 0.0], [3.0, 0.5], [1.0, 3.0], [-2.0, 2.0]])
