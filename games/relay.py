@@ -73,7 +73,7 @@ def simulate_relay(pursuers, target, target_velocity, wind, airspeed: float,
     removed = flips = 0
     t, capture, capturer = t0, math.inf, None
     steps = int(math.ceil(settings.t_max / dt))
-    for _ in range(steps):
+    for step in range(steps):
         if single is None:
             b = zvd.locate(X, hint=a)
             if b != a:
@@ -97,7 +97,7 @@ def simulate_relay(pursuers, target, target_velocity, wind, airspeed: float,
             P = P + W
         P[a] = P[a] + u * dt + (W if settings.idle == "hold" else 0.0)
         X = X + vt * dt
-        t = t + dt
+        t = t0 + (step + 1) * dt  # no accumulated rounding in reported times
         if single is None:
             if settings.incremental:
                 zvd, stats = update_zvd(zvd, P, t, order=[a])
