@@ -126,12 +126,12 @@ def time_to_reach(own, target, wind, t0: float, airspeed: float, target_velocity
 
     guess = _first_root_constant(d0, vt - wind.at(t0), v)  # frozen-wind estimate
     if target_velocity is None:  # f is increasing while |w| < v: bracket by doubling
-        lo, hi = 0.0, max(float(np.linalg.norm(d0)) / v, guess if math.isfinite(guess) else 0.0)
+        lo, hi = 0.0, max(float(np.linalg.norm(d0)) / v, 1.25 * guess if math.isfinite(guess) else 0.0)
         while True:
-            speeds = np.linalg.norm(wind.at_many(np.linspace(t0 + lo, t0 + hi, 33)), axis=-1)
+            speeds = np.linalg.norm(wind.at_many(np.linspace(t0 + lo, t0 + hi, 17)), axis=-1)
             if speeds.max() >= v:
                 k = int(np.argmax(speeds))
-                raise _wind_bound_error(float(speeds[k]), v, t0 + lo + (hi - lo) * k / 32)
+                raise _wind_bound_error(float(speeds[k]), v, t0 + lo + (hi - lo) * k / 16)
             if f(hi) >= 0:
                 break
             lo, hi = hi, 2 * hi
@@ -161,6 +161,8 @@ def _newton_in_bracket(g, lo: float, hi: float, guess: float, tol: float = 1e-12
         fx, slope = g(x)
         if fx == 0.0:
             return x
+        if abs(fx) < 1e-11 * max(1.0, abs(x)) and slope > 0:
+            return x - fx / slope  # quadratic convergence: this step is exact to rounding
         if fx < 0:
             lo = x
         else:
