@@ -275,3 +275,22 @@ def fast_boundary(alpha: float, theta_max: float | None = None, n: int = 200) ->
     right = np.stack([np.cos(th) + alpha * th * np.sin(th) - 1, np.sin(th) - alpha * th * np.cos(th)], axis=1)
     left = right * np.array([-1.0, 1.0])
     return np.vstack([left, right[::-1][1:]]), float(theta_max)
+
+
+# -- inertial-frame helpers for live agents ------------------------------------------------------------
+def reduced_state(evader, evader_heading: float, pursuer) -> np.ndarray:
+    """P relative to E in E's frame: y along E's velocity, x to her right (the frame of (45)-(46))."""
+    d = np.asarray(pursuer, dtype=float) - np.asarray(evader, dtype=float)
+    c, s = math.cos(evader_heading), math.sin(evader_heading)
+    return np.array([s * d[0] - c * d[1], c * d[0] + s * d[1]])
+
+
+def evader_turn_rate(evader, evader_heading: float, pursuer, g: SpdgParameters) -> float:
+    """E's optimal turn rate phi_e' = -(v_e / R) u (eq. 44) for the current inertial positions."""
+    return -g.c * evader_control(reduced_state(evader, evader_heading, pursuer), g)
+
+
+def pursuer_inertial_heading(evader, evader_heading: float, pursuer, g: SpdgParameters) -> float:
+    """P's optimal inertial heading phi_p = pi + phi_e - phi (phi = pi - phi_p + phi_e, section 3.1)."""
+    phi = pursuer_heading(reduced_state(evader, evader_heading, pursuer), g)
+    return math.atan2(math.sin(math.pi + evader_heading - phi), math.cos(math.pi + evader_heading - phi))

@@ -114,3 +114,21 @@ def test_bad_parameters_name_the_condition():
         S.SpdgParameters(1.0, 0.6, 0.7, -0.1)
     with pytest.raises(ZenswarmError, match="alpha = v_p/v_e >= 1"):
         S.fast_boundary(0.5)
+
+
+def test_inertial_helpers_reproduce_the_reduced_game():
+    """Play in the plane with the per-tick helpers; the reduced state follows (45)-(46)."""
+    E, heading, P = np.array([1.0, 2.0]), 0.4, None
+    start = np.array([0.55, 0.3])  # reduced coordinates, inside the capture zone
+    c, s = math.cos(heading), math.sin(heading)
+    P = E + start[0] * np.array([s, -c]) + start[1] * np.array([c, s])
+    np.testing.assert_allclose(S.reduced_state(E, heading, P), start, atol=1e-12)
+    dt, t = 1e-3, 0.0
+    while np.linalg.norm(P - E) > G.capture_radius and t < 5:
+        rate = S.evader_turn_rate(E, heading, P, G)
+        phi_p = S.pursuer_inertial_heading(E, heading, P, G)
+        E = E + dt * G.evader_speed * np.array([math.cos(heading), math.sin(heading)])
+        P = P + dt * G.pursuer_speed * np.array([math.cos(phi_p), math.sin(phi_p)])
+        heading += dt * rate
+        t += dt
+    assert t == pytest.approx(float(S.time_to_capture(start, G)), abs=1e-2)
