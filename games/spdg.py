@@ -222,8 +222,10 @@ def evader_control(point, g: SpdgParameters) -> float:
 
 def dash_is_safe(x: float, y: float, g: SpdgParameters) -> bool:
     ve, vp = g.evader_speed, g.pursuer_speed
-    if vp >= ve:
+    if vp > ve:
         return False
+    if vp == ve:  # the miss decreases for ever towards -y
+        return -y > g.capture_radius and math.hypot(x, y) > g.capture_radius
     z = vp * abs(x) / math.sqrt(ve * ve - vp * vp)
     t = (y + z) / ve
     miss = math.hypot(x, y) if t <= 0 else math.hypot(x, z) - vp * t
@@ -239,13 +241,16 @@ class SpdgRun:
 
 
 def simulate(point, g: SpdgParameters, dt: float = 2e-3, t_max: float = 20.0) -> SpdgRun:
-    """Closed loop of both players' strategies (RK4 on (45)-(46), controls held over a step)."""
+    """Closed loop of both players' strategies (RK4 on (45)-(46), controls held over a step).
+
+    Point capture (l = 0) is detected within two steps' worth of closing distance."""
     s = np.asarray(point, dtype=float).copy()
     states, t, dmin = [s.copy()], 0.0, float(np.hypot(*s))
+    radius = max(g.capture_radius, 2 * dt * (g.evader_speed + g.pursuer_speed))
     while t < t_max:
         r = float(np.hypot(*s))
         dmin = min(dmin, r)
-        if r <= g.capture_radius:
+        if r <= radius:
             return SpdgRun("capture", t, np.array(states), dmin)
         if s[1] < -(g.capture_radius + 1e-9) and dash_is_safe(s[0], s[1], g) and s[1] < -2 * r / 3:
             return SpdgRun("escape", math.inf, np.array(states), dmin)

@@ -132,3 +132,14 @@ def test_inertial_helpers_reproduce_the_reduced_game():
         heading += dt * rate
         t += dt
     assert t == pytest.approx(float(S.time_to_capture(start, G)), abs=1e-2)
+
+
+def test_point_capture_classification_agrees_with_simulation():
+    g = S.SpdgParameters(1.0, 1.0, 0.7, 0.0)  # Remark 1: equal speeds, point capture
+    rng = np.random.default_rng(9)
+    outcomes = []
+    for point in rng.uniform([-0.9, -0.3], [0.9, 1.8], size=(10, 2)):
+        outcome, _ = S.classify(point, g)
+        assert S.simulate(point, g, dt=2e-3).outcome == outcome
+        outcomes.append(outcome)
+    assert set(outcomes) == {"capture", "escape"}
