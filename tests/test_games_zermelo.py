@@ -9,6 +9,7 @@ from scipy.integrate import quad, solve_ivp
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.wind import REPORT_VORTICES, AffineWind, UniformWind, wind_from_dict
 from zenswarm.games import zermelo as z
+from zenswarm.games import zermelo_shoot as zs
 
 REPORT_WIND = UniformWind(("-0.2 - 0.2*cos(t)", "0.3"))
 
@@ -85,7 +86,7 @@ def test_navigation_formula_is_the_costate_heading():
         x, phi, lam = y[:2], y[2], y[3:]
         vel = np.array([math.cos(phi), math.sin(phi)]) + wind.velocity(x, t)
         J = wind.jacobian(x, t)
-        return np.concatenate([vel, [z.heading_rate(phi, J)], -J.T @ lam])
+        return np.concatenate([vel, [zs.heading_rate(phi, J)], -J.T @ lam])
 
     phi0 = 0.7
     sol = solve_ivp(rhs, (0, 6), [1.0, 0.5, phi0, -math.cos(phi0), -math.sin(phi0)], rtol=1e-11, atol=1e-12)
@@ -96,7 +97,7 @@ def test_navigation_formula_is_the_costate_heading():
 
 def test_shooting_in_uniform_wind_equals_the_closed_form():
     wind = UniformWind((0.3, -0.2))
-    path = z.zermelo_shoot([0, 0], [3, 1], wind, 0.0, 1.0)
+    path = zs.zermelo_shoot([0, 0], [3, 1], wind, 0.0, 1.0)
     assert path.time == pytest.approx(z.time_to_reach([0, 0], [3, 1], wind, 0.0, 1.0), abs=1e-8)
 
 
@@ -106,7 +107,7 @@ def test_shooting_in_affine_wind_matches_direct_transcription():
 
     wind = AffineWind([[0.0, 0.3], [-0.2, 0.0]], [0.1, 0.0])
     goal = np.array([3.0, 1.0])
-    path = z.zermelo_shoot([0, 0], goal, wind, 0.0, 1.0)
+    path = zs.zermelo_shoot([0, 0], goal, wind, 0.0, 1.0)
     np.testing.assert_allclose(path.states[-1], goal, atol=1e-7)
     N, sub = 24, 8
 
