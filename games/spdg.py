@@ -125,13 +125,13 @@ def tau_max(g: SpdgParameters) -> float:
 
 
 def barrier(g: SpdgParameters, n: int = 200, both: bool = True) -> np.ndarray:
-    """Barrier points (n, 2) from the BUP to the y axis (right branch, u = -1); with ``both`` the
-    mirrored left branch is appended, giving one curve from the left BUP to the right BUP."""
+    """Barrier points (n, 2) from the BUP to the y axis (right branch, u = -1); with ``both`` one
+    curve from the left BUP over the y axis to the right BUP (2n - 1 points)."""
     right = family(bup(g), np.linspace(0.0, tau_max(g), n), g)
     if not both:
         return right
-    left = right[::-1] * np.array([-1.0, 1.0])
-    return np.vstack([left, right[1:]])
+    left = right * np.array([-1.0, 1.0])  # left BUP -> y axis
+    return np.vstack([left, right[::-1][1:]])
 
 
 def capture_region_polygon(g: SpdgParameters, n: int = 400) -> np.ndarray:
@@ -222,8 +222,10 @@ def evader_control(point, g: SpdgParameters) -> float:
 
 def dash_is_safe(x: float, y: float, g: SpdgParameters) -> bool:
     ve, vp = g.evader_speed, g.pursuer_speed
-    if vp >= ve:
+    if vp > ve:
         return False
+    if vp == ve:  # the miss decreases for ever towards -y
+        return -y > g.capture_radius and math.hypot(x, y) > g.capture_radius
     z = vp * abs(x) / math.sqrt(ve * ve - vp * vp)
     t = (y + z) / ve
     miss = math.hypot(x, y) if t <= 0 else math.hypot(x, z) - vp * t
@@ -239,13 +241,16 @@ class SpdgRun:
 
 
 def simulate(point, g: SpdgParameters, dt: float = 2e-3, t_max: float = 20.0) -> SpdgRun:
-    """Closed loop of both players' strategies (RK4 on (45)-(46), controls held over a step)."""
+    """Closed loop of both players' strategies (RK4 on (45)-(46), controls held over a step).
+
+    Point capture (l = 0) is detected within two steps' worth of closing distance."""
     s = np.asarray(point, dtype=float).copy()
     states, t, dmin = [s.copy()], 0.0, float(np.hypot(*s))
+    radius = max(g.capture_radius, 2 * dt * (g.evader_speed + g.pursuer_speed))
     while t < t_max:
         r = float(np.hypot(*s))
         dmin = min(dmin, r)
-        if r <= g.capture_radius:
+        if r <= radius:
             return SpdgRun("capture", t, np.array(states), dmin)
         if s[1] < -(g.capture_radius + 1e-9) and dash_is_safe(s[0], s[1], g) and s[1] < -2 * r / 3:
             return SpdgRun("escape", math.inf, np.array(states), dmin)
@@ -273,5 +278,24 @@ def fast_boundary(alpha: float, theta_max: float | None = None, n: int = 200) ->
         raise ZenswarmError(f"fast-boundary: theta must be > 0, got {theta_max}")
     th = np.linspace(0.0, theta_max, n)
     right = np.stack([np.cos(th) + alpha * th * np.sin(th) - 1, np.sin(th) - alpha * th * np.cos(th)], axis=1)
-    left = right[::-1] * np.array([-1.0, 1.0])
-    return np.vstack([left, right[1:]]), float(theta_max)
+    left = right * np.array([-1.0, 1.0])
+    return np.vstack([left, right[::-1][1:]]), float(theta_max)
+
+
+# -- inertial-frame helpers for live agents ------------------------------------------------------------
+def reduced_state(evader, evader_heading: float, pursuer) -> np.ndarray:
+    """P relative to E in E's frame: y along E's velocity, x to her right (the frame of (45)-(46))."""
+    d = np.asarray(pursuer, dtype=float) - np.asarray(evader, dtype=float)
+    c, s = math.cos(evader_heading), math.sin(evader_heading)
+    return np.array([s * d[0] - c * d[1], c * d[0] + s * d[1]])
+
+
+def evader_turn_rate(evader, evader_heading: float, pursuer, g: SpdgParameters) -> float:
+    """E's optimal turn rate phi_e' = -(v_e / R) u (eq. 44) for the current inertial positions."""
+    return -g.c * evader_control(reduced_state(evader, evader_heading, pursuer), g)
+
+
+def pursuer_inertial_heading(evader, evader_heading: float, pursuer, g: SpdgParameters) -> float:
+    """P's optimal inertial heading phi_p = pi + phi_e - phi (phi = pi - phi_p + phi_e, section 3.1)."""
+    phi = pursuer_heading(reduced_state(evader, evader_heading, pursuer), g)
+    return math.atan2(math.sin(math.pi + evader_heading - phi), math.cos(math.pi + evader_heading - phi))
