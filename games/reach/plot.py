@@ -14,6 +14,8 @@ def _axes_setup(ax, grid, wind, t):
     ys = np.linspace(grid.lo[1], grid.hi[1], 21)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
     w = wind.velocity(np.stack([X, Y], -1), t)
+    if not np.any(w):
+        return
     ax.quiver(X, Y, w[..., 0], w[..., 1], color="0.75", width=0.002)
 
 
