@@ -45,13 +45,25 @@ def closed_form_path(game: FlowGame, s: float, tau_max: float, n: int = 2001) ->
     """x(tau) on [0, tau_max] by the (corrected) closed form (101)-(102); the integral by Simpson."""
     taus = np.linspace(0.0, float(tau_max), int(n))
     n0 = np.array([np.cos(s), np.sin(s)])
-    eA = expm(taus[:, None, None] * game.A)  # (m, 2, 2)
+    eA = expm_grid(game.A, taus)  # (m, 2, 2)
     nu = np.einsum("mji,j->mi", eA, n0)  # e^{A^T tau} n0 = (e^{A tau})^T n0
     kernel = np.einsum("mij,mj->mi", eA, nu) / np.linalg.norm(nu, axis=1)[:, None]
     integral = cumulative_simpson(kernel, x=taus, axis=0, initial=0.0)
     inner = game.capture_radius * n0 + (game.pursuer_speed - game.evader_speed) * integral
     emA = np.linalg.inv(eA)  # e^{-A tau}
     return taus, np.einsum("mij,mj->mi", emA, inner)
+
+
+def expm_grid(A: np.ndarray, taus: np.ndarray) -> np.ndarray:
+    """e^{A tau_k} on an evenly spaced grid tau_k = k h, as powers of e^{A h} (one expm, not m)."""
+    m = len(taus)
+    out = np.empty((m, 2, 2))
+    out[0] = np.eye(2)
+    if m > 1:
+        step = expm((taus[1] - taus[0]) * A)
+        for k in range(1, m):
+            out[k] = out[k - 1] @ step
+    return out
 
 
 def _retrograde_rhs(game: FlowGame):

@@ -74,25 +74,34 @@ def _nu(game, s, tau):
     return expm(tau * game.A).T @ np.array([np.cos(s), np.sin(s)])
 
 
-def locate_characteristic(game: FlowGame, x0, tau_max: float = 3.0, count: int = 720) -> tuple[float, float]:
+def _endpoint(game, s, tau):
+    """x(tau) of the characteristic from s by integrating (108)-(111) (delta scales out)."""
+    from zenswarm.games.flow_barrier import _retrograde_rhs
+
+    n0 = np.array([np.cos(s), np.sin(s)])
+    z0 = np.concatenate([game.capture_radius * n0, n0])
+    if tau <= 0:
+        return z0[:2]
+    sol = solve_ivp(_retrograde_rhs(game), (0.0, tau), z0, method="DOP853", rtol=1e-11, atol=1e-13)
+    return sol.y[:2, -1]
+
+
+def locate_characteristic(game: FlowGame, x0, tau_max: float = 3.0, count: int = 240) -> tuple[float, float]:
     """(s, tau) of the characteristic (114) through relative state x0 (smallest tau found)."""
     x0 = np.asarray(x0, float)
     s_all = np.linspace(0, 2 * np.pi, count, endpoint=False)
     s_all = s_all[is_usable(game, s_all)]
     best = []
     for s in s_all:
-        taus, pts = closed_form_path(game, s, tau_max, 301)
-        k = int(np.argmin(np.linalg.norm(pts - x0, axis=1)))
-        best.append((np.linalg.norm(pts[k] - x0), taus[k], s))
+        taus, pts = closed_form_path(game, s, tau_max, 241)
+        dist = np.linalg.norm(pts - x0, axis=1)
+        k = int(np.argmin(dist))
+        best.append((dist[k], taus[k], s))
     best.sort()
     candidates = []
-    for _, tau, s in best[:8]:
-        def resid(z):
-            ss, tt = z
-            if tt <= 0:
-                return (x0 - np.array([np.cos(ss), np.sin(ss)]) * game.capture_radius) * 10
-            return closed_form_path(game, ss, tt, 201)[1][-1] - x0
-        sol = least_squares(resid, [s, max(tau, 1e-3)], xtol=1e-12, ftol=1e-12)
+    for _, tau, s in best[:4]:
+        sol = least_squares(lambda z: _endpoint(game, z[0], z[1]) - x0, [s, max(tau, 1e-3)],
+                            bounds=([-np.inf, 0.0], [np.inf, np.inf]), xtol=1e-12, ftol=1e-12, gtol=1e-12)
         if np.linalg.norm(sol.fun) < 1e-7 and is_usable(game, sol.x[0]):
             candidates.append((sol.x[1], sol.x[0] % (2 * np.pi)))
     if not candidates:
