@@ -161,21 +161,28 @@ def solve_capture(game: ReachGame, settings: SolverSettings | None = None, keep_
     ts.append(t), gs.append(g - game.capture_radius), pts.append(pt)
     record(0, force=True)
     captured = gs[-1] <= 0
+    # g falls at most at about u + v + 2 max|w| (unit gradients; 2x margin): skip tests while far from 0
+    wx, wy = ws.wind_at(t)
+    rate = 2.0 * (u + v + 2.0 * float(np.max(np.hypot(wx, wy))))
+    phi = np.stack([phi_p, phi_e])
     while not captured and t < game.t_max:
-        speed_e = np.where(phi_p >= 0, v, u) if modified else v
-        dt = min(cfl_step(ws, u, t), cfl_step(ws, v if not modified else max(u, v), t), game.t_max - t)
-        phi_p, phi_e = step(ws, phi_p, t, dt, u), step(ws, phi_e, t, dt, speed_e)
+        speed_e = np.where(phi[0] >= 0, v, u) if modified else v
+        dt = min(cfl_step(ws, max(u, v), t), game.t_max - t)
+        phi = step(ws, phi, t, dt, [u, speed_e])
         t += dt
         n += 1
         if settings.reinit_every and n % settings.reinit_every == 0:
-            phi_p = _reinit(ws, phi_p, settings)
-            phi_e = _reinit(ws, phi_e, settings)
-        cp, ce = ws.crop(phi_p), ws.crop(phi_e)
+            phi = np.stack([_reinit(ws, phi[0], settings), _reinit(ws, phi[1], settings)])
+        phi_p, phi_e = phi[0], phi[1]
+        ce = ws.crop(phi_e)
         if _edge_touched(ce):
             raise ZenswarmError(
                 f"the evader's reachable set reached the edge of the domain at t={t:.3f} before capture: "
                 f"enlarge the domain")
-        g, pt = inclusion_gap(grid, cp, ce)
+        if gs[-1] - rate * (t - ts[-1]) > 0 and t < game.t_max:
+            record(n)
+            continue
+        g, pt = inclusion_gap(grid, ws.crop(phi_p), ce)
         ts.append(t), gs.append(g - game.capture_radius), pts.append(pt)
         captured = gs[-1] <= 0
         record(n, force=captured)

@@ -11,7 +11,8 @@ Narrow band (``band`` = half-width in cells, ``None`` = whole grid): the grid is
 ``tile`` x ``tile`` blocks and only blocks within ``band`` cells of the front (plus the stencil's
 3 ghost cells) are updated; phi is clipped to +-band*dx after every step, so blocks the front has
 not reached hold a flat plateau of the right sign that the upwind scheme turns into a ramp as the
-front arrives (Peng, Merriman, Osher, Zhao & Kang 1999). The zero level set -- all that the
+front arrives (Peng, Merriman, Osher, Zhao & Kang 1999). When the band covers more than half of
+the tiles (coarse grids) the step runs on the whole grid instead. The zero level set -- all that the
 capture test and the path backtracking read -- is unchanged to round-off by the band.
 
     >>> SolverSettings.preset("high").scheme
@@ -130,22 +131,22 @@ def cfl_step(ws: Workspace, speed, t: float) -> float:
 
 
 def _tiles(a: np.ndarray, b: int, halo: int) -> np.ndarray:
-    """View of a halo-padded array as (nbx, nby, b + 2 halo, b + 2 halo) overlapping blocks."""
-    nbx, nby = (a.shape[0] - 2 * halo) // b, (a.shape[1] - 2 * halo) // b
-    s0, s1 = a.strides
-    return as_strided(a, (nbx, nby, b + 2 * halo, b + 2 * halo), (b * s0, b * s1, s0, s1), writeable=False)
+    """View of halo-padded (m, X, Y) as (m, nbx, nby, b + 2 halo, b + 2 halo) overlapping blocks."""
+    m, nbx, nby = a.shape[0], (a.shape[1] - 2 * halo) // b, (a.shape[2] - 2 * halo) // b
+    s, s0, s1 = a.strides
+    return as_strided(a, (m, nbx, nby, b + 2 * halo, b + 2 * halo), (s, b * s0, b * s1, s0, s1), writeable=False)
 
 
 def _blocks(a: np.ndarray, b: int) -> np.ndarray:
-    """(nx, ny) as (nbx, b, nby, b) (a view)."""
-    return a.reshape(a.shape[0] // b, b, a.shape[1] // b, b)
+    """(..., nx, ny) as (..., nbx, b, nby, b) (a view)."""
+    return a.reshape(a.shape[:-2] + (a.shape[-2] // b, b, a.shape[-1] // b, b))
 
 
 def active_tiles(ws: Workspace, phi: np.ndarray):
-    """Indices (ti, tj) of the tiles whose values or ghost ring come within the band of the front."""
+    """Indices (front, ti, tj) of the tiles whose values or ghost ring come within the band of the front."""
     b = ws.settings.tile
     halo = _tiles(pad_linear(np.abs(phi)), b, GHOST)
-    near = halo.min(axis=(2, 3)) < ws.clip * (1.0 - 1e-9)
+    near = halo.min(axis=(3, 4)) < ws.clip * (1.0 - 1e-9)
     return np.nonzero(near)
 
 
@@ -159,48 +160,71 @@ def _hamiltonian(settings, P, dx, dy, speed, wx, wy):
     return h
 
 
-def _gather(value, ti, tj, b):
-    return value if np.ndim(value) == 0 else _blocks(value, b)[ti, :, tj, :]
+def _stack(phi, speed):
+    """phi as (m, X, Y) and speed as an (m, 1, 1) or (m, X, Y) array."""
+    single = phi.ndim == 2
+    phi = phi[None] if single else phi
+    speeds = [speed] if single else list(speed)
+    if all(np.ndim(v) == 0 for v in speeds):
+        sp = np.array(speeds, dtype=float).reshape(-1, 1, 1)
+    else:
+        sp = np.stack([np.broadcast_to(np.asarray(v, float), phi.shape[1:]) for v in speeds])
+    return single, phi, sp
 
 
-def rhs(ws: Workspace, phi: np.ndarray, t: float, speed, active=None, chunk: int = 96) -> np.ndarray:
-    """d phi / dt = -H, evaluated on the whole workspace or on the ``active`` tiles only."""
+def rhs(ws: Workspace, phi: np.ndarray, t: float, speed, active=None, chunk: int = 192) -> np.ndarray:
+    """d phi / dt = -H for phi (X, Y) or a stack of fronts (m, X, Y) sharing the wind (speed per front)."""
+    single, phi, sp = _stack(phi, speed)
+    out = _rhs(ws, phi, t, sp, active, chunk)
+    return out[0] if single else out
+
+
+def _rhs(ws, phi, t, sp, active, chunk):
     settings = ws.settings
     dx, dy = ws.grid.spacing
     wx, wy = ws.wind_at(t)
     P = pad_linear(phi)
     out = np.zeros_like(phi)
-    if settings.band is None:  # whole grid, in row chunks that stay in cache
-        rows = max(8, chunk // 2)
-        for r in range(0, phi.shape[0], rows):
-            sl = slice(r, min(r + rows, phi.shape[0]))
-            sub = P[r: sl.stop + 2 * GHOST]
-            out[sl] = -_hamiltonian(settings, sub, dx, dy, *(v if np.ndim(v) == 0 else v[sl] for v in (speed, wx, wy)))
+    if active is None:  # whole grid, in row chunks that stay in cache
+        rows = 32
+        for r in range(0, phi.shape[1], rows):
+            sl = slice(r, min(r + rows, phi.shape[1]))
+            sub = P[:, r: sl.stop + 2 * GHOST]
+            cut = lambda v: v if np.ndim(v) == 0 or v.shape[-2] == 1 else v[..., sl, :]  # noqa: E731
+            out[:, sl] = -_hamiltonian(settings, sub, dx, dy, cut(sp), cut(wx), cut(wy))
         return out
     b = settings.tile
-    ti, tj = active
+    f, ti, tj = active
     view = _tiles(P, b, GHOST)
     blocks = _blocks(out, b)
+    sp_blocks = None if sp.shape[-1] == 1 else _blocks(sp, b)
+    w_blocks = [None if np.ndim(w) == 0 else _blocks(w, b) for w in (wx, wy)]
     for k in range(0, len(ti), chunk):
-        a, c = ti[k: k + chunk], tj[k: k + chunk]
-        patch = view[a, c]
-        h = _hamiltonian(settings, patch, dx, dy, _gather(speed, a, c, b), _gather(wx, a, c, b), _gather(wy, a, c, b))
-        blocks[a, :, c, :] = -h
+        a, c, m = ti[k: k + chunk], tj[k: k + chunk], f[k: k + chunk]
+        patch = view[m, a, c]
+        speed = sp[m] if sp_blocks is None else sp_blocks[m, a, :, c, :]
+        wxs, wys = (w if wb is None else wb[a, :, c, :] for w, wb in zip((wx, wy), w_blocks))
+        blocks[m, a, :, c, :] = -_hamiltonian(settings, patch, dx, dy, speed, wxs, wys)
     return out
 
 
 def step(ws: Workspace, phi: np.ndarray, t: float, dt: float, speed) -> np.ndarray:
-    """One TVD-RK step (Shu-Osher form) of size dt; returns the new phi (clipped to the band)."""
+    """One TVD-RK step (Shu-Osher form) of size dt for phi (X, Y) or a stack (m, X, Y) of fronts
+    (``speed`` then a sequence of m speeds); returns the new phi (clipped to the band)."""
+    single, phi, sp = _stack(phi, speed)
     active = None if ws.settings.band is None else active_tiles(ws, phi)
+    if active is not None and len(active[0]) > 0.5 * phi.size / ws.settings.tile ** 2:
+        active = None  # the band covers most tiles: the whole grid is cheaper (no ghost overhead)
     order = ws.settings.time_order
-    p1 = phi + dt * rhs(ws, phi, t, speed, active)
+    L = lambda p, tt: _rhs(ws, p, tt, sp, active, 192)  # noqa: E731
+    p1 = phi + dt * L(phi, t)
     if order == 1:
         new = p1
     elif order == 2:
-        new = 0.5 * (phi + p1 + dt * rhs(ws, p1, t + dt, speed, active))
+        new = 0.5 * (phi + p1 + dt * L(p1, t + dt))
     else:
-        p2 = 0.75 * phi + 0.25 * (p1 + dt * rhs(ws, p1, t + dt, speed, active))
-        new = phi / 3.0 + (2.0 / 3.0) * (p2 + dt * rhs(ws, p2, t + 0.5 * dt, speed, active))
+        p2 = 0.75 * phi + 0.25 * (p1 + dt * L(p1, t + dt))
+        new = phi / 3.0 + (2.0 / 3.0) * (p2 + dt * L(p2, t + 0.5 * dt))
     if ws.settings.band is not None:
         np.clip(new, -ws.clip, ws.clip, out=new)
-    return new
+    return new[0] if single else new
