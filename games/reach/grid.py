@@ -2,9 +2,9 @@
 
 Nodes include both ends of each axis (n nodes, n - 1 cells), indexed ``[i, j]`` with i along x.
 
-    >>> g = Grid.box((-1.0, 1.0), (-2.0, 2.0), 5)
+    >>> g = Grid.box((-1.0, 1.0), (-2.0, 2.0), 9)
     >>> g.spacing, g.shape
-    ((0.5, 1.0), (5, 5))
+    ((0.25, 0.5), (9, 9))
     >>> float(g.interpolate(g.x[:, None] + 0 * g.y, [[0.25, 0.3]])[0])
     0.25
 """

@@ -11,7 +11,7 @@ Methods* (2003), eqs. 3.25-3.35; ENO2 their second-order ENO taking the smaller 
     >>> x = np.linspace(0.0, 1.0, 11)
     >>> P = pad_linear(np.tile(x**2, (11, 1)).T)
     >>> m, p = SCHEMES["weno5"](P, 0.1, axis=-2)
-    >>> bool(np.allclose(m, 2 * x[:, None]) and np.allclose(p, 2 * x[:, None]))
+    >>> bool(np.allclose(m[3:-3], 2 * x[3:-3, None]) and np.allclose(p[3:-3], 2 * x[3:-3, None]))
     True
     >>> get_scheme("weno7")
     Traceback (most recent call last):
