@@ -127,3 +127,15 @@ def play(game: FlowGame, pursuer0, evader0, gamma=(0.0, 0.0), n: int = 201) -> P
                     t_eval=times, rtol=1e-10, atol=1e-12)
     pursuer = sol.y.T
     return Play(s, T, times, pursuer, pursuer + rel, rel)
+
+
+def classify(vm: ValueMap, points) -> list[str]:
+    """"capture" where the map's time to capture is finite (within its t_max), else "escape"."""
+    points = np.atleast_2d(np.asarray(points, float))
+    inside = np.all(np.abs(points) <= vm.grid.hi[0], axis=1)
+    V = np.where(np.isfinite(vm.values), vm.values, np.inf)
+    # nearest node: bilinear interpolation would mix inf with finite values across the barrier
+    dx, dy = vm.grid.spacing
+    i = np.clip(np.rint((points[:, 0] - vm.grid.lo[0]) / dx).astype(int), 0, vm.grid.shape[0] - 1)
+    j = np.clip(np.rint((points[:, 1] - vm.grid.lo[1]) / dy).astype(int), 0, vm.grid.shape[1] - 1)
+    return ["capture" if ok and np.isfinite(V[a, b]) else "escape" for ok, a, b in zip(inside, i, j)]

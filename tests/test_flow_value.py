@@ -41,3 +41,12 @@ def test_play_ends_on_the_capture_circle(name, p0, e0):
     assert np.allclose(np.linalg.norm(air, axis=1), game.evader_speed, rtol=2e-3)
     s, tau = locate_characteristic(game, np.subtract(e0, p0))
     assert tau == pytest.approx(pl.tau)
+
+
+def test_classification_of_initial_conditions_saddle():
+    """Case 3: capture along the flow's stable direction (1, -1), escape along the unstable one (1, 1)."""
+    from zenswarm.games.flow_value import classify
+
+    vm = value_map(report_case("saddle"), 0.5, 41, t_max=0.6)
+    assert classify(vm, [[0.1, -0.1], [-0.1, 0.1], [0.2, 0.2], [-0.25, -0.25], [0.05, 0.0]]) == [
+        "capture", "capture", "escape", "escape", "capture"]
