@@ -25,7 +25,7 @@ def _game(wind, n=61, box=8.0, u=1.0, v=0.5, **kw):
 def test_uniform_wind_time_to_capture_is_analytic(wind):
     r = solve_capture(_game(wind))
     assert r.captured
-    assert r.time_to_capture == pytest.approx(EXACT, abs=2e-3)
+    assert r.time_to_capture == pytest.approx(EXACT, abs=6e-3)  # 61 nodes: start kink at 2.5 cells (capture.py)
     # capture point: the evader runs straight away from the pursuer, both carried by the same wind
     d = np.subtract(E0, P0) / math.dist(P0, E0)
     xf = np.array(E0) + wind.displacement(0.0, EXACT) + 0.5 * EXACT * d

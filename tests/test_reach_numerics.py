@@ -59,7 +59,7 @@ def _advance(settings, wind, T=2.0, n=61):
     grid = Grid.box((-4, 4), (-4, 4), n)
     ws = Workspace(grid, wind, settings)
     phi, t = np.hypot(ws.X - 0.3, ws.Y + 0.2) - 1.0, 0.0
-    phi = np.clip(phi, -ws.clip, ws.clip)
+    phi = ws.clip_values(phi)
     while t < T - 1e-12:
         dt = min(cfl_step(ws, 1.0, t), T - t)
         phi, t = step(ws, phi, t, dt, 1.0), t + dt

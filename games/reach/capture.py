@@ -11,13 +11,14 @@ is certain, once
 points where the evader's front crosses grid edges (phi_P interpolated along the edge) and on the
 grid nodes inside R_E; T is the root of g between the last two steps (quadratic through three).
 
-Both sets start as points; the first ``t0`` (``start_cells`` = 8 cells of travel for the slower
-player in uniform wind, 5 otherwise) is taken analytically: the set at t0 is, to second order in t0, the ellipse c(t0) + t0 s (I + J t0/2) B
+Both sets start as points; the first ``t0`` (``start_cells`` = 16 cells of travel for the slower
+player in uniform wind, 6 otherwise) is taken analytically: the set at t0 is, to second order in t0, the ellipse c(t0) + t0 s (I + J t0/2) B
 with c the drifting start point, J the wind Jacobian there and s the player's speed -- exact for
 uniform wind. A front that starts as a circle of radius r0 keeps, at distance r0 behind it, the
-edge of a flat bottom (the viscosity solution's min over the ball): a kink in phi. Starting at 8 cells
-keeps that kink (and the narrow band's clip, at ``band`` cells) out of the WENO5 stencils of the front
-nodes; at 2.5 cells the time-to-capture converges only at first order.
+edge of a flat bottom (the viscosity solution's min over the ball): a kink in phi that moves with
+the front. Its WENO5 leakage, summed over the O(1/h) steps, is an h-independent error floor: about
+1e-3 at 2.5 cells, 5e-5 at 8, 1e-6 at 16 (measured in uniform wind). The start ellipse is exact in
+uniform wind, so 16 cells there; elsewhere its O(t0^3) error limits t0 (6 cells).
 """
 
 from __future__ import annotations
@@ -95,7 +96,7 @@ def initial_front(ws: Workspace, player: Player, t0: float) -> np.ndarray:
     Mi = np.linalg.inv(M)
     dX, dY = ws.X - c[0], ws.Y - c[1]
     phi = np.hypot(Mi[0, 0] * dX + Mi[0, 1] * dY, Mi[1, 0] * dX + Mi[1, 1] * dY) - player.speed * t0
-    return np.clip(phi, -ws.clip, ws.clip) if math.isfinite(ws.clip) else phi
+    return ws.clip_values(phi)
 
 
 def inclusion_gap(grid: Grid, phi_p: np.ndarray, phi_e: np.ndarray) -> tuple[float, np.ndarray | None]:
@@ -136,8 +137,15 @@ def solve_capture(game: ReachGame, settings: SolverSettings | None = None, keep_
     ws = Workspace(grid, game.wind, settings)
     h = max(grid.spacing)
     if start_cells is None:  # exact start for uniform wind; keep the ellipse's O(t0^3) error small otherwise
-        start_cells = 8.0 if game.wind.is_uniform else 5.0
-    t = start_cells * h / min(u, v) if start_time is None else float(start_time)
+        start_cells = 16.0 if game.wind.is_uniform else 6.0
+    if start_time is None:
+        # ... but never more than half of a rough lower bound of the game's length, d / (u + v + 2 max|w|)
+        wx, wy = ws.wind_at(0.0)
+        d = max(math.dist(game.pursuer.start, game.evader.start) - game.capture_radius, 0.0)
+        bound = 0.5 * d / (u + v + 2.0 * float(np.max(np.hypot(wx, wy))))
+        t = min(start_cells * h / min(u, v), max(bound, 2.5 * h / min(u, v)))
+    else:
+        t = float(start_time)
     t0 = t
     phi_p, phi_e = initial_front(ws, game.pursuer, t), initial_front(ws, game.evader, t)
     modified = v > u  # eq. (128)-(129)
@@ -202,4 +210,4 @@ def solve_capture(game: ReachGame, settings: SolverSettings | None = None, keep_
 
 def _reinit(ws, phi, settings):
     out = reinitialize(phi, ws.grid.spacing, settings.reinit_iterations, settings.scheme)
-    return np.clip(out, -ws.clip, ws.clip) if math.isfinite(ws.clip) else out
+    return ws.clip_values(out)

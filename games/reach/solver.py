@@ -9,9 +9,12 @@ to whole tiles, and the wind sampled on it once when it does not depend on time)
 
 Narrow band (``band`` = half-width in cells, ``None`` = whole grid): the grid is cut into
 ``tile`` x ``tile`` blocks and only blocks within ``band`` cells of the front (plus the stencil's
-3 ghost cells) are updated; phi is clipped to +-band*dx after every step, so blocks the front has
-not reached hold a flat plateau of the right sign that the upwind scheme turns into a ramp as the
-front arrives (Peng, Merriman, Osher, Zhao & Kang 1999). When the band covers more than half of
+3 ghost cells) are updated; phi is clipped to [-band_inside h, band h] after every step, so blocks
+the front has not reached hold a flat plateau of the right sign that the upwind scheme turns into a ramp as the
+front arrives (Peng, Merriman, Osher, Zhao & Kang 1999). The clip is a kink in phi that travels
+with the front; on the upstream side (inside an expanding front) its WENO5 leakage accumulates
+over the O(1/h) steps into an h-independent error, about 5e-5 at 8 cells and 1e-6 at 16 -- hence
+16 cells inside and 8 ahead. When the band covers more than half of
 the tiles (coarse grids) the step runs on the whole grid instead. The zero level set -- all that the
 capture test and the path backtracking read -- is unchanged to round-off by the band.
 
@@ -42,7 +45,8 @@ class SolverSettings:
     hamiltonian: str = "godunov"
     time_order: int = 3
     cfl: float = 0.75
-    band: float | None = 10.0
+    band: float | None = 8.0
+    band_inside: float = 16.0
     tile: int = 8
     reinit_every: int = 0
     reinit_iterations: int = 4
@@ -55,8 +59,9 @@ class SolverSettings:
             raise ValueError(f"time_order must be 1, 2 or 3, got {self.time_order!r}")
         if not 0 < self.cfl <= 1:
             raise ValueError(f"cfl must be in (0, 1], got {self.cfl!r}")
-        if self.band is not None and self.band < 4:
-            raise ValueError(f"band must be at least 4 cells (the WENO5 stencil), got {self.band!r}")
+        if self.band is not None and (self.band < 4 or self.band_inside < 4):
+            raise ValueError(f"band and band_inside must be at least 4 cells (the WENO5 stencil), "
+                             f"got {self.band!r}, {self.band_inside!r}")
         if self.tile < 4:
             raise ValueError(f"tile must be at least 4 nodes, got {self.tile!r}")
 
@@ -117,8 +122,16 @@ class Workspace:
         return phi[: self.grid.shape[0], : self.grid.shape[1]]
 
     @property
-    def clip(self) -> float:
-        return math.inf if self.settings.band is None else self.settings.band * min(self.grid.spacing)
+    def clip(self) -> tuple[float, float]:
+        """(lo, hi): phi is kept in [-band_inside h, band h] (upstream side wider: see the module doc)."""
+        if self.settings.band is None:
+            return -math.inf, math.inf
+        h = min(self.grid.spacing)
+        return -self.settings.band_inside * h, self.settings.band * h
+
+    def clip_values(self, phi: np.ndarray, out=None) -> np.ndarray:
+        lo, hi = self.clip
+        return phi if math.isinf(hi) and out is None else np.clip(phi, lo, hi, out=out)
 
 
 def cfl_step(ws: Workspace, speed, t: float) -> float:
@@ -145,9 +158,10 @@ def _blocks(a: np.ndarray, b: int) -> np.ndarray:
 def active_tiles(ws: Workspace, phi: np.ndarray):
     """Indices (front, ti, tj) of the tiles whose values or ghost ring come within the band of the front."""
     b = ws.settings.tile
-    halo = _tiles(pad_linear(np.abs(phi)), b, GHOST)
-    near = halo.min(axis=(3, 4)) < ws.clip * (1.0 - 1e-9)
-    return np.nonzero(near)
+    lo, hi = ws.clip
+    P = pad_linear(phi)
+    free = np.ascontiguousarray((P > lo * (1.0 - 1e-9)) & (P < hi * (1.0 - 1e-9)))
+    return np.nonzero(_tiles(free, b, GHOST).any(axis=(3, 4)))
 
 
 def _hamiltonian(settings, P, dx, dy, speed, wx, wy):
@@ -226,5 +240,5 @@ def step(ws: Workspace, phi: np.ndarray, t: float, dt: float, speed) -> np.ndarr
         p2 = 0.75 * phi + 0.25 * (p1 + dt * L(p1, t + dt))
         new = phi / 3.0 + (2.0 / 3.0) * (p2 + dt * L(p2, t + 0.5 * dt))
     if ws.settings.band is not None:
-        np.clip(new, -ws.clip, ws.clip, out=new)
+        ws.clip_values(new, out=new)
     return new[0] if single else new
