@@ -199,8 +199,8 @@ def _rhs(ws, phi, t, sp, active, chunk):
     wx, wy = ws.wind_at(t)
     P = pad_linear(phi)
     out = np.zeros_like(phi)
-    if active is None:  # whole grid, in row chunks that stay in cache
-        rows = 32
+    if active is None:  # whole grid, in row chunks of about 48k nodes (fewer numpy calls, still cache-sized)
+        rows = max(8, 49152 // (phi.shape[0] * phi.shape[2]))
         for r in range(0, phi.shape[1], rows):
             sl = slice(r, min(r + rows, phi.shape[1]))
             sub = P[:, r: sl.stop + 2 * GHOST]
