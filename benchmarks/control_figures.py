@@ -55,9 +55,29 @@ def main(outdir: Path) -> None:
         r = report_linear(Q)
         plot_lsmc(r, outdir / f"control_fbsde_q{int(Q)}.png", lqr_coefficients(r.ts),
                   f"dx = (0.2x + u + 0.5xv)dt + 0.5dW, Q = {Q:g}, 2000 paths, dt = 0.004 (Figs. 30-31)")
-    rn = report_linear(5.0, nonlinear=True)
-    plot_value(rn, outdir / "control_fbsde_nonlinear.png", "dx = (4 cos x + u + 0.5xv)dt + 0.5dW, Q = 5 (Fig. 32)")
-    print(f"nonlinear V(0, 1) = {rn.value_at_x0:.4f}")
+    rn = report_linear(5.0, nonlinear=True, passes=3)
+    plot_value(rn, outdir / "control_fbsde_nonlinear.png",
+               "dx = (4 cos x + u + 0.5xv)dt + 0.5dW, Q = 5 (Fig. 32), 3 importance-sampled passes")
+    single = [report_linear(5.0, nonlinear=True, seed=s).value_at_x0 for s in range(6)]
+    triple = []
+    for s in range(6):
+        try:
+            triple.append(round(report_linear(5.0, nonlinear=True, seed=s, passes=3).value_at_x0, 3))
+        except Exception as exc:  # the state-dependent adversary can make a pass diverge
+            triple.append(f"seed {s}: {exc}")
+    print(f"nonlinear (state-dependent adversary, Q = 5) V(0, 1): 1 pass {np.round(single, 2).tolist()}, "
+          f"3 passes {triple}")
+    from zenswarm.games.fbsde.game import scalar_linear_game
+    from zenswarm.games.fbsde.lsmc import LSMCSettings, solve_lsmc_iterated
+    from zenswarm.games.fbsde.bases import make_basis
+    from zenswarm.games.fbsde.reference import cole_hopf_value
+
+    additive = scalar_linear_game(4.0, 1.0, 0.5, 0.5, 2.0, 5.0, 40.0, drift=lambda t, x: 4.0 * np.cos(x))
+    vals = np.array([[r.value_at_x0 for r in solve_lsmc_iterated(additive, [1.0], make_basis("poly", 1, 2),
+                                                                  LSMCSettings(seed=s), 3)] for s in range(6)])
+    pde = cole_hopf_value(lambda x: 4.0 * np.cos(x), 0.5, 0.45, lambda x: 40.0 * x**2, 1.0, 1.0)
+    print(f"nonlinear additive adversary (Q = 5): PDE (Cole-Hopf) {pde:.4f}; per pass mean "
+          f"{np.round(vals.mean(0), 3).tolist()} sd {np.round(vals.std(0, ddof=1), 3).tolist()} (6 seeds, 2000 paths, dt 0.004)")
 
     Qs = [5, 50, 500, 5000, 50_000]
     ts = np.linspace(0, 1, 251)

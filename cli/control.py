@@ -87,6 +87,9 @@ def gtddp(problem_name, mode, iterations, tolerance, derivatives, check_derivati
         "converged": result.converged, "iterations": result.iterations, "final_cost": result.costs[-1],
         "seconds": round(seconds, 4), "steps": problem.steps, "dt": problem.dt,
     }
+    if result.info.get("stalled"):
+        out["note"] = ("stalled: the saddle-point condition (Q_uu > 0, Q_vv < 0) holds only under heavy "
+                       "regularisation at this dt; try --mode continuous")
     if "derivative_check" in result.info:
         out["derivative_check"] = result.info["derivative_check"]
     if discrete_game is not None and mode == "discrete":
@@ -104,7 +107,7 @@ def gtddp(problem_name, mode, iterations, tolerance, derivatives, check_derivati
         f"{problem_name} ({mode}): cost {result.costs[0]:.6g} -> {result.costs[-1]:.6g} in {result.iterations} "
         f"iterations ({'converged' if result.converged else 'NOT converged'}; "
         f"{result.iterations_to_converge} to converge), {seconds:.2f} s\nfinal state: "
-        + " ".join(f"{v:.4g}" for v in result.xs[-1]))
+        + " ".join(f"{v:.4g}" for v in result.xs[-1]) + (f"\nnote: {out['note']}" if "note" in out else ""))
     emit(out, as_json, human)
 
 
@@ -128,6 +131,8 @@ def _fbsde_options(f):
         click.option("--degree", type=int, default=2, show_default=True, help="poly basis degree."),
         click.option("--x0-spread", type=float, default=0.0, show_default=True,
                      help="Start paths at x0 + spread N(0,1) so early coefficients are identifiable."),
+        click.option("--passes", type=click.IntRange(min=1), default=1, show_default=True,
+                     help="1 = the report's scheme; more adds importance-sampled passes along the feedback."),
         json_option, plot_option,
     ]
     for option in reversed(options):
@@ -139,13 +144,13 @@ def _fbsde_options(f):
 @click.argument("system", type=click.Choice(["linear", "nonlinear"]))
 @_fbsde_options
 def fbsde(system, a, b, c, state_dependent_adversary, sigma, R, Q, terminal_weight, horizon, x0, paths, dt,
-          seed, basis, degree, x0_spread, as_json, plot):
+          seed, basis, degree, x0_spread, passes, as_json, plot):
     """Stochastic game by FBSDE least-squares Monte Carlo: dx = (f + b u + c v) dt + sigma dW."""
     import numpy as np
 
     from zenswarm.games.fbsde.bases import make_basis
     from zenswarm.games.fbsde.game import scalar_linear_game
-    from zenswarm.games.fbsde.lsmc import LSMCSettings, solve_lsmc
+    from zenswarm.games.fbsde.lsmc import LSMCSettings, solve_lsmc_iterated
     from zenswarm.games.fbsde.riccati import scalar_riccati
 
     a = (0.2 if system == "linear" else 4.0) if a is None else a
@@ -158,9 +163,11 @@ def fbsde(system, a, b, c, state_dependent_adversary, sigma, R, Q, terminal_weig
         basis_obj = make_basis("poly", 1, degree)
     settings = LSMCSettings(horizon=horizon, dt=dt, paths=paths, seed=seed, x0_spread=x0_spread)
     started = time.perf_counter()
-    result = solve_lsmc(game, [x0], basis_obj, settings)
+    runs = solve_lsmc_iterated(game, [x0], basis_obj, settings, passes)
+    result = runs[-1]
     seconds = time.perf_counter() - started
-    out = {"system": system, "value_at_x0": result.value_at_x0, "t": result.ts,
+    out = {"system": system, "value_at_x0": result.value_at_x0, "value_per_pass": [r.value_at_x0 for r in runs],
+           "t": result.ts,
            "basis": basis_obj.labels(), "y_coefficients": result.alphas}
     if basis == "poly":  # Z = sigma V_x on [1, x, ..., x^(d-1)]
         out["z_coefficients"] = sigma * result.alphas[:, 1:] * np.arange(1, degree + 1)

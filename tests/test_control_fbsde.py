@@ -161,3 +161,31 @@ def test_bad_settings_and_escape():
         LSMCSettings(dt=float("nan"))
     with pytest.raises(ZenswarmError, match="escapes to infinity"):
         scalar_riccati(0.0, 1.0, 3.0, 0.5, 2.0, 1.0, 40.0, [0.0])
+
+
+def test_cole_hopf_reference_matches_riccati():
+    from zenswarm.games.fbsde.reference import cole_hopf_value
+
+    for g in (4.0, 40.0):
+        p, r = scalar_riccati(A, B, C, SIG, R, Q, g, [0.0])
+        k = B**2 / R - C**2 / Q
+        assert cole_hopf_value(lambda x: A * x, SIG, k, lambda x: g * x**2, 1.0, 1.0) == pytest.approx(
+            p[0] + r[0], rel=2e-5)
+
+
+def test_importance_sampled_lsmc_matches_pde_on_the_nonlinear_drift():
+    """dx = (4 cos x + u + 0.5 v) dt + 0.5 dW, Q = 5, g = 40 x^2. The plain scheme (pass 1) scatters
+    by several units across seeds here (uncontrolled paths crowd near pi/2, far from where the
+    equilibrium goes); resampling along the feedback (passes 2-3) fixes it. Tolerance: 4 sd / sqrt(K)
+    plus 2.5 % for the time step (pass 3 sits 1.5 % above the PDE at dt = 0.01, 1.2 % at 0.004)."""
+    from zenswarm.games.fbsde.lsmc import solve_lsmc_iterated
+    from zenswarm.games.fbsde.reference import cole_hopf_value
+
+    game = scalar_linear_game(4.0, B, C, SIG, R, Q, 40.0, drift=lambda t, x: 4.0 * np.cos(x))
+    runs = [solve_lsmc_iterated(game, [1.0], make_basis("poly", 1, 2), LSMCSettings(dt=0.01, paths=2000, seed=s), 3)
+            for s in range(4)]
+    values = np.array([[r.value_at_x0 for r in passes] for passes in runs])  # (K, passes)
+    exact = cole_hopf_value(lambda x: 4.0 * np.cos(x), SIG, B**2 / R - C**2 / Q, lambda x: 40.0 * x**2, 1.0, 1.0)
+    last = values[:, -1]
+    assert abs(last.mean() - exact) <= 4 * last.std(ddof=1) / 2 + 0.025 * exact, (values, exact)
+    assert last.std(ddof=1) < 0.25 * values[:, 0].std(ddof=1)

@@ -12,7 +12,7 @@ import numpy as np
 
 from zenswarm.games.fbsde.bases import make_basis
 from zenswarm.games.fbsde.game import scalar_linear_game
-from zenswarm.games.fbsde.lsmc import LSMCResult, LSMCSettings, solve_lsmc
+from zenswarm.games.fbsde.lsmc import LSMCResult, LSMCSettings, solve_lsmc, solve_lsmc_iterated
 from zenswarm.games.fbsde.riccati import scalar_riccati
 
 REPORT = {"a": 0.2, "b": 1.0, "c": 0.5, "sigma": 0.5, "R": 2.0, "terminal_weight": 40.0, "x0": 1.0,
@@ -20,13 +20,17 @@ REPORT = {"a": 0.2, "b": 1.0, "c": 0.5, "sigma": 0.5, "R": 2.0, "terminal_weight
 
 
 def report_linear(Q: float, paths: int = 2000, dt: float = 0.004, seed: int = 0, x0_spread: float = 0.0,
-                  nonlinear: bool = False) -> LSMCResult:
+                  nonlinear: bool = False, passes: int = 1) -> LSMCResult:
+    """The report's example; ``passes > 1`` adds importance-sampled passes (``solve_lsmc_iterated``),
+    which the nonlinear example needs (one pass scatters from 0.5 to 20 across seeds; see docs)."""
     r = REPORT
     drift = (lambda t, x: 4.0 * np.cos(x)) if nonlinear else None
     game = scalar_linear_game(r["a"], r["b"], r["c"], r["sigma"], r["R"], Q, r["terminal_weight"],
                               state_dependent_adversary=True, drift=drift,
                               name="nonlinear" if nonlinear else "linear")
     settings = LSMCSettings(horizon=r["horizon"], dt=dt, paths=paths, seed=seed, x0_spread=x0_spread)
+    if passes > 1:
+        return solve_lsmc_iterated(game, [r["x0"]], make_basis("poly", 1, 2), settings, passes)[-1]
     return solve_lsmc(game, [r["x0"]], make_basis("poly", 1, 2), settings)
 
 

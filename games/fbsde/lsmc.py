@@ -16,7 +16,7 @@ and the coefficients near ``t = 0`` become identifiable.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -83,8 +83,15 @@ class LSMCResult:
         return X
 
 
-def solve_lsmc(game: StochasticGame, x0, basis, settings: LSMCSettings = LSMCSettings()) -> LSMCResult:
-    """Run the scheme of eq. 191; reproducible for a given ``settings.seed``."""
+def solve_lsmc(game: StochasticGame, x0, basis, settings: LSMCSettings = LSMCSettings(),
+               shift=None) -> LSMCResult:
+    """Run the scheme of eq. 191; reproducible for a given ``settings.seed``.
+
+    ``shift(i, t, x) -> (M, p)`` optionally changes the sampling drift (importance sampling): the
+    forward paths follow ``dX = (f + Sigma K) dt + Sigma dW`` and the driver becomes
+    ``h - z'K``. Adding and subtracting ``V_x' Sigma K`` in eq. 172 shows the same ``V`` solves
+    both, so any ``K`` is valid; a ``K`` near the players' feedback sends the paths where the
+    equilibrium goes (see :func:`solve_lsmc_iterated`)."""
     rng = np.random.default_rng(settings.seed)
     x0 = np.atleast_1d(np.asarray(x0, dtype=float))
     if not np.all(np.isfinite(x0)):
@@ -95,14 +102,24 @@ def solve_lsmc(game: StochasticGame, x0, basis, settings: LSMCSettings = LSMCSet
     if settings.x0_spread > 0:
         start = start + settings.x0_spread * rng.normal(size=start.shape)
     game.check_assumption_2(ts[0], start[:1])
-    X, dW = euler_maruyama(game.f, game.Sigma, start, ts, rng)
+    drift = game.f
+    if shift is not None:
+        index = {float(t): i for i, t in enumerate(ts)}
+
+        def drift(t, x):
+            return game.f(t, x) + np.einsum("mnp,mp->mn", game.Sigma(t, x), shift(index[float(t)], t, x))
+    X, dW = euler_maruyama(drift, game.Sigma, start, ts, rng)
     if not np.all(np.isfinite(X)):
         raise ZenswarmError("the forward paths diverged (reduce dt or the horizon)")
     alphas = np.empty((N + 1, basis.size))
     Y, vx = game.g(X[N]), game.g_x(X[N])
     alphas[N] = _regress(basis.values(X[N]), Y)
     for i in range(N - 1, -1, -1):
-        target = Y + (ts[i + 1] - ts[i]) * game.driver(ts[i + 1], X[i + 1], vx)
+        h = game.driver(ts[i + 1], X[i + 1], vx)
+        if shift is not None:  # h - z'K with z = Sigma' V_x
+            z = np.einsum("mnp,mn->mp", game.Sigma(ts[i + 1], X[i + 1]), vx)
+            h = h - (z * shift(i + 1, ts[i + 1], X[i + 1])).sum(-1)
+        target = Y + (ts[i + 1] - ts[i]) * h
         Phi = basis.values(X[i])
         alphas[i] = _regress(Phi, target)
         Y = Phi @ alphas[i]
@@ -117,3 +134,27 @@ def _regress(Phi: np.ndarray, target: np.ndarray) -> np.ndarray:
     scale[scale == 0] = 1.0
     coef, *_ = np.linalg.lstsq(Phi / scale, target, rcond=None)
     return coef / scale
+
+
+def solve_lsmc_iterated(game: StochasticGame, x0, basis, settings: LSMCSettings = LSMCSettings(),
+                        iterations: int = 3) -> list[LSMCResult]:
+    """Importance-sampled LSMC: each pass samples along the previous pass's equilibrium feedback,
+    ``Sigma K = G u* + L v*`` (``K`` by least squares through ``Sigma``); pass 0 is eq. 191 as is.
+    Returns every pass; a fresh seed per pass keeps the passes independent."""
+    results = [solve_lsmc(game, x0, basis, settings)]
+    for n in range(1, iterations):
+        prev = results[-1]
+
+        def shift(i, t, x, prev=prev):
+            u, v = prev.feedback(i, x)
+            push = np.einsum("mnj,mj->mn", game.G(t, x), u) + np.einsum("mnj,mj->mn", game.L(t, x), v)
+            S = game.Sigma(t, x)
+            if S.shape[1] == S.shape[2]:
+                return np.linalg.solve(S, push[..., None])[..., 0]
+            return np.einsum("mpn,mn->mp", np.linalg.pinv(S), push)
+
+        try:
+            results.append(solve_lsmc(game, x0, basis, replace(settings, seed=settings.seed + 1000 * n), shift))
+        except ZenswarmError as exc:
+            raise ZenswarmError(f"importance-sampled pass {n + 1} of {iterations}: {exc}") from None
+    return results
