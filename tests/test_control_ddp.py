@@ -227,3 +227,22 @@ def test_rollout_is_deterministic_and_finite():
     xs1, c1 = rollout(g, us, vs)
     xs2, c2 = rollout(g, us, vs)
     assert c1 == c2 and np.isfinite(c1)
+
+
+def test_check_mode_reports_the_gap_between_derivative_methods():
+    spec = lq()
+    r = solve_discrete(lq_discrete(spec), DDPSettings(derivatives="analytic", check_derivatives=True))
+    gap = r.info["derivative_check"]
+    assert gap.pop("against") == "complex-step" and max(gap.values()) < 1e-9
+    c = solve_continuous(pendulum(steps=20), DDPSettings(max_iterations=1, check_derivatives=True))
+    gap = c.info["derivative_check"]
+    assert gap.pop("against") == "finite-difference" and 0 < max(gap.values()) < 1e-6
+
+
+def test_discrete_quadrotor_at_coarse_dt_is_reported_as_stalled():
+    """At dt = 0.02 the cheap maximiser breaks Q_vv < 0 (B_v'V_xx B_v ~ dt^2 vs L_vv ~ dt): the
+    report's caveat about discrete GT-DDP. The solver must say so, not claim convergence."""
+    r = solve_discrete(discretize(quadrotor()), DDPSettings(max_iterations=3))
+    assert not r.converged and r.info.get("stalled")
+    with pytest.raises(SaddleFailure, match="step 98"):
+        solve_discrete(discretize(quadrotor()), DDPSettings(on_saddle_failure="raise"))

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 
 def plot_ddp(results: dict, path, state_labels=None, targets=None, title=""):
     """Cost per iteration for each run in ``results`` (name -> DDPResult), then the states and
@@ -38,4 +36,4 @@ def plot_ddp(results: dict, path, state_labels=None, targets=None, title=""):
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
-    return np.asarray([len(r.costs) for r in results.values()])
+    return path
