@@ -147,6 +147,7 @@ def test_rbf_basis_also_recovers_the_value():
     ({"R": -1.0}, "R must be finite and > 0"),
     ({"Q": 0.0}, "Q must be > 0"),
     ({"a": float("nan")}, "a must be finite"),
+    ({"terminal_weight": -1.0}, "terminal-weight must be finite and >= 0"),
 ])
 def test_bad_games_are_clear_errors(kwargs, message):
     args = dict(a=A, b=B, c=C, sigma=SIG, R=R, Q=Q, terminal_weight=G) | kwargs

@@ -86,9 +86,11 @@ def scalar_linear_game(a, b, c, sigma, R, Q, terminal_weight, state_dependent_ad
                        drift: Callable | None = None, name="linear") -> StochasticGame:
     """dx = (a x + b u + c v) dt + sigma dW (``c x v`` with ``state_dependent_adversary``; ``drift``
     replaces ``a x``, e.g. ``4 cos x``), cost ``g x_T^2 + int 1/2 R u^2 - 1/2 Q v^2``."""
-    for label, value in (("sigma", sigma), ("R", R), ("terminal-weight", terminal_weight)):
-        if not (math.isfinite(value) and value > 0) and not (label == "terminal-weight" and value == 0):
+    for label, value in (("sigma", sigma), ("R", R)):
+        if not (math.isfinite(value) and value > 0):
             raise ZenswarmError(f"{label} must be finite and > 0, got {value}")
+    if not (math.isfinite(terminal_weight) and terminal_weight >= 0):
+        raise ZenswarmError(f"terminal-weight must be finite and >= 0, got {terminal_weight}")
     if not (Q > 0) or math.isnan(Q):
         raise ZenswarmError(f"Q must be > 0 (inf removes the maximiser), got {Q}")
     for label, value in (("a", a), ("b", b), ("c", c)):
