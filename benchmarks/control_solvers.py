@@ -75,6 +75,24 @@ def main(quick: bool = False) -> None:
         print(f"{paths:7d} {best:9.4f} {1e6 * best / paths / 250:13.3f} {result.value_at_x0:10.4f}")
     slope = np.polyfit(np.log(paths_list), np.log(times), 1)[0]
     print(f"log-log slope of time vs paths: {slope:.2f} (1 = linear; below 1 while per-step overhead dominates)")
+    print("\n## FBSDE LSMC, 2-D linear game, 6 basis functions, 100 steps: regression solver")
+    from zenswarm.games.fbsde.bases import make_basis
+    from zenswarm.games.fbsde.game import linear_game
+    from zenswarm.games.fbsde.lsmc import LSMCSettings, solve_lsmc
+
+    game = linear_game(np.array([[0.0, 1.0], [-0.5, -0.2]]), np.array([[0.0], [1.0]]), np.array([[0.3], [0.5]]),
+                       0.5 * np.eye(2), [[1.0]], [[5.0]], np.diag([2.0, 1.0]))
+    for solver in ("lstsq", "normal"):
+        for paths in (2000, 8000):
+            best = np.inf
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                solve_lsmc(game, [1.0, 0.5], make_basis("poly", 2, 2),
+                           LSMCSettings(dt=0.01, paths=paths, seed=0, x0_spread=0.5, solver=solver))
+                best = min(best, time.perf_counter() - t0)
+            print(f"  {solver:7s} {paths:6d} paths: {best:.4f} s")
+    print("  (OPENBLAS_NUM_THREADS =", os.environ.get("OPENBLAS_NUM_THREADS", "unset"),
+          "; on a loaded machine the multi-threaded SVD in lstsq can be several times slower)")
     print(f"\nuptime after: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
 
 

@@ -190,3 +190,38 @@ def test_importance_sampled_lsmc_matches_pde_on_the_nonlinear_drift():
     last = values[:, -1]
     assert abs(last.mean() - exact) <= 4 * last.std(ddof=1) / 2 + 0.025 * exact, (values, exact)
     assert last.std(ddof=1) < 0.25 * values[:, 0].std(ddof=1)
+
+
+def test_two_dimensional_game_matches_matrix_riccati():
+    """n = 2 with a 6-function quadratic basis against the continuous game Riccati equation shared
+    with GT-DDP (V = 1/2 x'P x + r, P(T) = 2 G, r' = -1/2 tr(Sigma Sigma' P)). Tolerance: 4 sd/sqrt(K)
+    plus 3 % for the time step (the scalar analogue's bias at dt = 0.01 is 1.5 %)."""
+    from scipy.integrate import trapezoid
+
+    from zenswarm.games.ddp.riccati import continuous_game_riccati
+    from zenswarm.games.fbsde.game import linear_game
+
+    A2, B2, C2 = np.array([[0.0, 1.0], [-0.5, -0.2]]), np.array([[0.0], [1.0]]), np.array([[0.3], [0.5]])
+    S2, R2, Q2, G2, x0 = 0.5 * np.eye(2), np.array([[1.0]]), np.array([[5.0]]), np.diag([2.0, 1.0]), np.array([1.0, 0.5])
+    ts = np.linspace(0, 1, 401)
+    P = continuous_game_riccati(A2, B2, C2, np.zeros((2, 2)), R2, Q2, 2 * G2, 1.0, ts)
+    exact = 0.5 * x0 @ P[0] @ x0 + 0.5 * trapezoid([np.trace(S2 @ S2.T @ p) for p in P], ts)
+    game = linear_game(A2, B2, C2, S2, R2, Q2, G2)
+    basis = make_basis("poly", 2, 2)
+    vals = np.array([solve_lsmc(game, x0, basis, LSMCSettings(dt=0.01, paths=4000, seed=s, x0_spread=0.5,
+                                                              solver="normal")).value_at_x0 for s in range(4)])
+    assert abs(vals.mean() - exact) <= 4 * vals.std(ddof=1) / 2 + 0.03 * exact, (vals, exact)
+    u, v = solve_lsmc(game, x0, basis, LSMCSettings(dt=0.01, paths=4000, seed=0, x0_spread=0.5,
+                                                     solver="normal")).feedback(0, x0[None])
+    np.testing.assert_allclose(u[0], -np.linalg.solve(R2, B2.T @ P[0] @ x0), rtol=0.15)  # MC + bias
+
+
+def test_normal_equation_solver_agrees_with_svd():
+    game = scalar_linear_game(A, B, C, SIG, R, Q, G)
+    for spread in (0.0, 0.5):  # spread 0: the rank-deficient t = 0 step falls back to the SVD
+        a = run(2000, 0, spread=spread, game=game)
+        b = solve_lsmc(game, [1.0], make_basis("poly", 1, 2), LSMCSettings(dt=0.01, paths=2000, seed=0,
+                                                                           x0_spread=spread, solver="normal"))
+        np.testing.assert_allclose(b.alphas, a.alphas, rtol=1e-7, atol=1e-8)
+    with pytest.raises(ZenswarmError, match="unknown regression solver 'qr'"):
+        LSMCSettings(solver="qr")

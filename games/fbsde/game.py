@@ -118,3 +118,28 @@ def risk_sensitive(base: StochasticGame, epsilon: float, n: int = 1) -> Stochast
         raise ZenswarmError(f"epsilon must be finite and > 0, got {epsilon}")
     p = base.Sigma(0.0, np.zeros((1, n))).shape[-1]
     return replace(base, L=base.Sigma, Q_inv=np.eye(p) / epsilon, name=f"{base.name} (risk-sensitive)")
+
+
+def linear_game(A, B, C, Sigma, R, Q, terminal, name="linear-nd") -> StochasticGame:
+    """n-dimensional ``dx = (A x + B u + C v) dt + Sigma dW``, cost ``x_T' terminal x_T +
+    int 1/2 u'R u - 1/2 v'Q v``; ``C`` may have zero columns. (Its value is
+    ``1/2 x'P x + r`` with ``P`` from ``ddp.riccati.continuous_game_riccati(..., Q_f = 2 terminal)``
+    and ``r' = -1/2 tr(Sigma Sigma' P)``.)"""
+    A, B, C, Sigma, R, Q, terminal = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (A, B, C, Sigma, R, Q, terminal))
+    n = A.shape[0]
+    C = C.reshape(n, -1)
+    for label, M in (("R", R), ("terminal", terminal)):
+        if not np.allclose(M, M.T):
+            raise ZenswarmError(f"{label} must be symmetric")
+    if np.linalg.eigvalsh(R).min() <= 0:
+        raise ZenswarmError("R must be positive definite")
+    Q_inv = np.linalg.inv(Q) if C.shape[1] else np.zeros((0, 0))
+
+    def rep(M):
+        return lambda t, x: np.broadcast_to(M, (x.shape[0], *M.shape))
+
+    return StochasticGame(
+        f=lambda t, x: x @ A.T, G=rep(B), L=rep(C), Sigma=rep(Sigma), q=lambda t, x: np.zeros(x.shape[0]),
+        g=lambda x: ((x @ terminal) * x).sum(-1), g_x=lambda x: 2 * x @ terminal, R_inv=np.linalg.inv(R),
+        Q_inv=Q_inv, name=name,
+    )

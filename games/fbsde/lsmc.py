@@ -7,7 +7,8 @@ Backward, from ``Y_N = g(X_N)``, ``V_x,N = g_x(X_N)`` (eq. 185), for i = N-1 .. 
     Y_i = Phi(X_i) alpha_i,   V_x,i = grad Phi(X_i) alpha_i,   Z_i = Sigma' V_x,i          (eq. 190)
 
 The normal equations of eq. 192 square the condition number of ``Phi``; here each column is scaled
-to unit norm and the problem solved by ``numpy.linalg.lstsq`` (SVD), which also returns the
+to unit norm and the problem solved by ``numpy.linalg.lstsq`` (SVD; ``solver="normal"`` uses
+eq. 192 by Cholesky when that is safe, see ``_regress``), which also returns the
 minimum-norm answer when the paths do not yet spread (all paths start at ``x0``, so at ``t = 0``
 only ``V(0, x0)`` is identified, not every coefficient). ``x0_spread > 0`` starts the paths from
 ``x0 + x0_spread N(0, 1)`` instead; the Markov property (eq. 171) makes the same ``alpha_i`` valid,
@@ -19,10 +20,14 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.linalg import cho_factor, cho_solve
 
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.games.fbsde.game import StochasticGame
 from zenswarm.games.fbsde.sde import euler_maruyama
+
+
+SOLVERS = ("lstsq", "normal")
 
 
 @dataclass(frozen=True)
@@ -32,6 +37,7 @@ class LSMCSettings:
     paths: int = 2000
     seed: int = 0
     x0_spread: float = 0.0
+    solver: str = "lstsq"  # "lstsq" (SVD, min-norm) or "normal" (eq. 192, Cholesky, lstsq fallback)
 
     def __post_init__(self):
         for name in ("horizon", "dt"):
@@ -44,6 +50,8 @@ class LSMCSettings:
             raise ZenswarmError(f"paths must be >= 2, got {self.paths}")
         if not (np.isfinite(self.x0_spread) and self.x0_spread >= 0):
             raise ZenswarmError(f"x0_spread must be >= 0, got {self.x0_spread}")
+        if self.solver not in SOLVERS:
+            raise ZenswarmError(f"unknown regression solver {self.solver!r}; choose one of {', '.join(SOLVERS)}")
 
     @property
     def steps(self) -> int:
@@ -113,7 +121,7 @@ def solve_lsmc(game: StochasticGame, x0, basis, settings: LSMCSettings = LSMCSet
         raise ZenswarmError("the forward paths diverged (reduce dt or the horizon)")
     alphas = np.empty((N + 1, basis.size))
     Y, vx = game.g(X[N]), game.g_x(X[N])
-    alphas[N] = _regress(basis.values(X[N]), Y)
+    alphas[N] = _regress(basis.values(X[N]), Y, settings.solver)
     for i in range(N - 1, -1, -1):
         h = game.driver(ts[i + 1], X[i + 1], vx)
         if shift is not None:  # h - z'K with z = Sigma' V_x
@@ -121,7 +129,7 @@ def solve_lsmc(game: StochasticGame, x0, basis, settings: LSMCSettings = LSMCSet
             h = h - (z * shift(i + 1, ts[i + 1], X[i + 1])).sum(-1)
         target = Y + (ts[i + 1] - ts[i]) * h
         Phi = basis.values(X[i])
-        alphas[i] = _regress(Phi, target)
+        alphas[i] = _regress(Phi, target, settings.solver)
         Y = Phi @ alphas[i]
         vx = np.einsum("mkn,k->mn", basis.gradients(X[i]), alphas[i])
         if not np.all(np.isfinite(Y)):
@@ -129,12 +137,20 @@ def solve_lsmc(game: StochasticGame, x0, basis, settings: LSMCSettings = LSMCSet
     return LSMCResult(ts=ts, alphas=alphas, X=X, dW=dW, basis=basis, game=game, x0=x0)
 
 
-def _regress(Phi: np.ndarray, target: np.ndarray) -> np.ndarray:
+def _regress(Phi: np.ndarray, target: np.ndarray, solver: str = "lstsq") -> np.ndarray:
+    """Least squares on unit-norm columns. ``normal`` solves eq. 192 by Cholesky (cheap: a k x k
+    system, no multi-threaded SVD) when the scaled Gram matrix is well conditioned (cond < 1e10,
+    i.e. cond(Phi) < 1e5), and falls back to the SVD otherwise (e.g. t = 0 with every path at x0)."""
     scale = np.linalg.norm(Phi, axis=0)
     scale[scale == 0] = 1.0
-    coef, *_ = np.linalg.lstsq(Phi / scale, target, rcond=None)
+    A = Phi / scale
+    if solver == "normal":
+        gram = A.T @ A
+        eig = np.linalg.eigvalsh(gram)
+        if eig[0] > 1e-10 * eig[-1]:
+            return cho_solve(cho_factor(gram), A.T @ target) / scale
+    coef, *_ = np.linalg.lstsq(A, target, rcond=None)
     return coef / scale
-
 
 def solve_lsmc_iterated(game: StochasticGame, x0, basis, settings: LSMCSettings = LSMCSettings(),
                         iterations: int = 3) -> list[LSMCResult]:
