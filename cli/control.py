@@ -184,6 +184,13 @@ def fbsde(system, a, b, c, state_dependent_adversary, sigma, R, Q, terminal_weig
         reference = np.zeros_like(result.alphas)
         reference[:, 0], reference[:, 2] = r, p
         out["lqr_y_coefficients"] = reference
+    k = b * b / R - (0.0 if math.isinf(Q) else c * c / Q)
+    if system == "nonlinear" and (not state_dependent_adversary or c == 0 or math.isinf(Q)) and k > 0:
+        from zenswarm.games.fbsde.reference import cole_hopf_value
+
+        out["pde_value_at_x0"] = cole_hopf_value(  # Cole-Hopf reference (games/fbsde/reference.py)
+            lambda x: a * np.cos(x), sigma, k, lambda x: terminal_weight * x**2, horizon, x0,
+            lo=x0 - 5.0, hi=x0 + 5.0)
     out.update({"paths": paths, "dt": settings.horizon / settings.steps, "seed": seed, "seconds": round(seconds, 4)})
     if plot:
         from zenswarm.games.fbsde.plots import plot_lsmc, plot_value
@@ -197,6 +204,7 @@ def fbsde(system, a, b, c, state_dependent_adversary, sigma, R, Q, terminal_weig
     human = None if as_json else (
         f"{system}: V(0, {x0:g}) = {result.value_at_x0:.6g}"
         + (f" (Riccati {out['riccati_value_at_x0']:.6g})" if "riccati_value_at_x0" in out else "")
+        + (f" (PDE {out['pde_value_at_x0']:.6g})" if "pde_value_at_x0" in out else "")
         + f"; {paths} paths, {settings.steps} steps, {seconds:.2f} s\n"
         + f"coefficients at t=0 on {basis_obj.labels()}: " + " ".join(f"{v:.4g}" for v in result.alphas[0]))
     emit(out, as_json, human)

@@ -96,6 +96,9 @@ def test_fbsde_report_example_and_inf_q(capsys, tmp_path):
     png = tmp_path / "nl.png"
     nl = run_json(capsys, "control", "fbsde", "nonlinear", "--paths", "500", "--dt", "0.01", "--plot", str(png))
     assert np.isfinite(nl["value_at_x0"]) and png.stat().st_size > 10_000
+    two = run_json(capsys, "control", "fbsde", "nonlinear", "--paths", "2000", "--dt", "0.01", "--passes", "3")
+    assert len(two["value_per_pass"]) == 3
+    assert two["value_at_x0"] == pytest.approx(two["pde_value_at_x0"], rel=0.05)  # see test_control_fbsde
 
 
 @pytest.mark.parametrize("flag, value, message", [
