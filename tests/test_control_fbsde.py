@@ -127,6 +127,8 @@ def test_risk_sensitive_matches_exponential_closed_form():
     closed = eps * (-0.5 * math.log(1 - 2 * theta * var) + theta * mu**2 / (1 - 2 * theta * var))
     p, r = scalar_riccati(a, 0.0, sig, sig, 1.0, eps, g, [0.0])
     assert p[0] * x0**2 + r[0] == pytest.approx(closed, rel=1e-9)
+    with pytest.raises(ZenswarmError, match="escapes to infinity"):  # the report's Q = I/eps: no finite value
+        scalar_riccati(a, 0.0, sig, sig, 1.0, 1.0 / eps, g, [0.0])
     game = risk_sensitive(scalar_linear_game(a, 0.0, 0.0, sig, 1.0, math.inf, g), eps)
     est = np.array([run(4000, s, game=game).value_at_x0 for s in range(K_REPS)])
     pl, rl = lsmc_limit(a, 0.0, sig, sig, 1.0, eps, g, 1.0, 100)
