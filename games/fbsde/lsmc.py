@@ -82,6 +82,11 @@ class LSMCResult:
         """u*(t_i, x), v*(t_i, x) from the regressed value (eqs. 166-167)."""
         return self.game.controls(self.ts[i], np.atleast_2d(x), self.value_gradient(i, x))
 
+    def uncontrolled_paths(self) -> np.ndarray:
+        """The same noise without controls (equals ``X`` unless the pass was importance-sampled)."""
+        X, _ = euler_maruyama(self.game.f, self.game.Sigma, self.X[0], self.ts, None, dW=self.dW)
+        return X
+
     def controlled_paths(self) -> np.ndarray:
         """Replay the same noise with both players' feedback laws: the controlled system."""
         def control(i, t, x):

@@ -17,10 +17,10 @@ def _plt():
 def plot_lsmc(result, path, reference=None, title="", show_paths=60):
     """(a) uncontrolled vs controlled paths, (b) value coefficients over time (+ reference)."""
     plt = _plt()
-    controlled = result.controlled_paths()
+    controlled, free = result.controlled_paths(), result.uncontrolled_paths()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
     ts = result.ts
-    ax1.plot(ts, result.X[:, :show_paths, 0], color="tab:blue", lw=0.5, alpha=0.5)
+    ax1.plot(ts, free[:, :show_paths, 0], color="tab:blue", lw=0.5, alpha=0.5)
     ax1.plot(ts, controlled[:, :show_paths, 0], color="tab:red", lw=0.5, alpha=0.6)
     ax1.set(xlabel="t", ylabel="x", title="uncontrolled (blue) vs controlled (red)")
     labels = result.basis.labels() if hasattr(result.basis, "labels") else None
@@ -40,11 +40,11 @@ def plot_lsmc(result, path, reference=None, title="", show_paths=60):
 def plot_value(result, path, title=""):
     """(a) paths, (b) V(t, x) over a grid, (c) coefficients (Fig. 32)."""
     plt = _plt()
-    controlled = result.controlled_paths()
+    controlled, free = result.controlled_paths(), result.uncontrolled_paths()
     fig = plt.figure(figsize=(13, 3.8))
     axes = [fig.add_subplot(1, 3, 1), fig.add_subplot(1, 3, 2, projection="3d"), fig.add_subplot(1, 3, 3)]
     ts = result.ts
-    axes[0].plot(ts, result.X[:, :60, 0], color="tab:blue", lw=0.5, alpha=0.5)
+    axes[0].plot(ts, free[:, :60, 0], color="tab:blue", lw=0.5, alpha=0.5)
     axes[0].plot(ts, controlled[:, :60, 0], color="tab:red", lw=0.5, alpha=0.6)
     axes[0].set(xlabel="t", ylabel="x", title="uncontrolled (blue) vs controlled (red)")
     lo, hi = np.percentile(result.X[..., 0], [1, 99])
