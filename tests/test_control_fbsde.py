@@ -127,6 +127,8 @@ def test_risk_sensitive_matches_exponential_closed_form():
     closed = eps * (-0.5 * math.log(1 - 2 * theta * var) + theta * mu**2 / (1 - 2 * theta * var))
     p, r = scalar_riccati(a, 0.0, sig, sig, 1.0, eps, g, [0.0])
     assert p[0] * x0**2 + r[0] == pytest.approx(closed, rel=1e-9)
+    with pytest.raises(ZenswarmError, match="escapes to infinity"):  # the report's Q = I/eps: no finite value
+        scalar_riccati(a, 0.0, sig, sig, 1.0, 1.0 / eps, g, [0.0])
     game = risk_sensitive(scalar_linear_game(a, 0.0, 0.0, sig, 1.0, math.inf, g), eps)
     est = np.array([run(4000, s, game=game).value_at_x0 for s in range(K_REPS)])
     pl, rl = lsmc_limit(a, 0.0, sig, sig, 1.0, eps, g, 1.0, 100)
@@ -147,6 +149,7 @@ def test_rbf_basis_also_recovers_the_value():
     ({"R": -1.0}, "R must be finite and > 0"),
     ({"Q": 0.0}, "Q must be > 0"),
     ({"a": float("nan")}, "a must be finite"),
+    ({"terminal_weight": -1.0}, "terminal-weight must be finite and >= 0"),
 ])
 def test_bad_games_are_clear_errors(kwargs, message):
     args = dict(a=A, b=B, c=C, sigma=SIG, R=R, Q=Q, terminal_weight=G) | kwargs
@@ -161,3 +164,66 @@ def test_bad_settings_and_escape():
         LSMCSettings(dt=float("nan"))
     with pytest.raises(ZenswarmError, match="escapes to infinity"):
         scalar_riccati(0.0, 1.0, 3.0, 0.5, 2.0, 1.0, 40.0, [0.0])
+
+
+def test_cole_hopf_reference_matches_riccati():
+    from zenswarm.games.fbsde.reference import cole_hopf_value
+
+    for g in (4.0, 40.0):
+        p, r = scalar_riccati(A, B, C, SIG, R, Q, g, [0.0])
+        k = B**2 / R - C**2 / Q
+        assert cole_hopf_value(lambda x: A * x, SIG, k, lambda x: g * x**2, 1.0, 1.0) == pytest.approx(
+            p[0] + r[0], rel=2e-5)
+
+
+def test_importance_sampled_lsmc_matches_pde_on_the_nonlinear_drift():
+    """dx = (4 cos x + u + 0.5 v) dt + 0.5 dW, Q = 5, g = 40 x^2. The plain scheme (pass 1) scatters
+    by several units across seeds here (uncontrolled paths crowd near pi/2, far from where the
+    equilibrium goes); resampling along the feedback (passes 2-3) fixes it. Tolerance: 4 sd / sqrt(K)
+    plus 2.5 % for the time step (pass 3 sits 1.5 % above the PDE at dt = 0.01, 1.2 % at 0.004)."""
+    from zenswarm.games.fbsde.lsmc import solve_lsmc_iterated
+    from zenswarm.games.fbsde.reference import cole_hopf_value
+
+    game = scalar_linear_game(4.0, B, C, SIG, R, Q, 40.0, drift=lambda t, x: 4.0 * np.cos(x))
+    runs = [solve_lsmc_iterated(game, [1.0], make_basis("poly", 1, 2), LSMCSettings(dt=0.01, paths=2000, seed=s), 3)
+            for s in range(4)]
+    values = np.array([[r.value_at_x0 for r in passes] for passes in runs])  # (K, passes)
+    exact = cole_hopf_value(lambda x: 4.0 * np.cos(x), SIG, B**2 / R - C**2 / Q, lambda x: 40.0 * x**2, 1.0, 1.0)
+    last = values[:, -1]
+    assert abs(last.mean() - exact) <= 4 * last.std(ddof=1) / 2 + 0.025 * exact, (values, exact)
+    assert last.std(ddof=1) < 0.25 * values[:, 0].std(ddof=1)
+
+
+def test_two_dimensional_game_matches_matrix_riccati():
+    """n = 2 with a 6-function quadratic basis against the continuous game Riccati equation shared
+    with GT-DDP (V = 1/2 x'P x + r, P(T) = 2 G, r' = -1/2 tr(Sigma Sigma' P)). Tolerance: 4 sd/sqrt(K)
+    plus 3 % for the time step (the scalar analogue's bias at dt = 0.01 is 1.5 %)."""
+    from scipy.integrate import trapezoid
+
+    from zenswarm.games.ddp.riccati import continuous_game_riccati
+    from zenswarm.games.fbsde.game import linear_game
+
+    A2, B2, C2 = np.array([[0.0, 1.0], [-0.5, -0.2]]), np.array([[0.0], [1.0]]), np.array([[0.3], [0.5]])
+    S2, R2, Q2, G2, x0 = 0.5 * np.eye(2), np.array([[1.0]]), np.array([[5.0]]), np.diag([2.0, 1.0]), np.array([1.0, 0.5])
+    ts = np.linspace(0, 1, 401)
+    P = continuous_game_riccati(A2, B2, C2, np.zeros((2, 2)), R2, Q2, 2 * G2, 1.0, ts)
+    exact = 0.5 * x0 @ P[0] @ x0 + 0.5 * trapezoid([np.trace(S2 @ S2.T @ p) for p in P], ts)
+    game = linear_game(A2, B2, C2, S2, R2, Q2, G2)
+    basis = make_basis("poly", 2, 2)
+    vals = np.array([solve_lsmc(game, x0, basis, LSMCSettings(dt=0.01, paths=4000, seed=s, x0_spread=0.5,
+                                                              solver="normal")).value_at_x0 for s in range(4)])
+    assert abs(vals.mean() - exact) <= 4 * vals.std(ddof=1) / 2 + 0.03 * exact, (vals, exact)
+    u, v = solve_lsmc(game, x0, basis, LSMCSettings(dt=0.01, paths=4000, seed=0, x0_spread=0.5,
+                                                     solver="normal")).feedback(0, x0[None])
+    np.testing.assert_allclose(u[0], -np.linalg.solve(R2, B2.T @ P[0] @ x0), rtol=0.15)  # MC + bias
+
+
+def test_normal_equation_solver_agrees_with_svd():
+    game = scalar_linear_game(A, B, C, SIG, R, Q, G)
+    for spread in (0.0, 0.5):  # spread 0: the rank-deficient t = 0 step falls back to the SVD
+        a = run(2000, 0, spread=spread, game=game)
+        b = solve_lsmc(game, [1.0], make_basis("poly", 1, 2), LSMCSettings(dt=0.01, paths=2000, seed=0,
+                                                                           x0_spread=spread, solver="normal"))
+        np.testing.assert_allclose(b.alphas, a.alphas, rtol=1e-7, atol=1e-8)
+    with pytest.raises(ZenswarmError, match="unknown regression solver 'qr'"):
+        LSMCSettings(solver="qr")
