@@ -221,3 +221,81 @@ def simulate(scenario, device, script, duration, plot_path, rrd_path, as_json):
 
         save_recording(trace, settings, rrd_path)
     emit(loop.summarise(trace, settings), as_json)
+
+
+# --- the live loop over Zenoh -----------------------------------------------------------------------
+
+def _live_settings(scenario):
+    from zenswarm.core.scenario import load_scenario
+    from zenswarm.hsi.settings import load_leader_follower
+
+    return load_scenario(scenario), load_leader_follower(scenario)
+
+
+def _session_options(command):
+    from zenswarm.core.session import session_options
+
+    return session_options(command)
+
+
+_scenario_arg = click.argument("scenario", type=click.Path(exists=True, dir_okay=False,
+                                                           path_type=__import__("pathlib").Path))
+
+
+@hsi.command("agent")
+@_scenario_arg
+@click.option("--id", "agent_id", type=int, required=True, help="This robot's id (leader or follower).")
+@_session_options
+def agent(scenario, agent_id, session):
+    """One leader or follower robot of the live loop (role from [leader_follower] leaders)."""
+    from zenswarm.agents.leader_follower import LeaderFollowerAgent
+    from zenswarm.core.hub import wait_for_signal
+
+    scn, lf = _live_settings(scenario)
+    if not 0 <= agent_id < len(lf.positions):
+        raise ZenswarmError(f"--id {agent_id} is not a robot of {scenario} (ids 0..{len(lf.positions) - 1})")
+    emit(LeaderFollowerAgent(scn, lf, agent_id, session, wait_for_signal()).run(), True)
+
+
+@hsi.command("feedback")
+@_scenario_arg
+@click.option("--rrd", type=click.Path(dir_okay=False), default=None, help="Record the live view to this .rrd.")
+@_session_options
+def feedback_cmd(scenario, rrd, session):
+    """The operator's haptic feedback: M~, force and best push from live poses, until SIGTERM."""
+    from zenswarm.core.hub import wait_for_signal
+    from zenswarm.operator.haptic import FeedbackProcess
+
+    _, lf = _live_settings(scenario)
+    emit(FeedbackProcess(lf, session, wait_for_signal(), rrd).run(), True)
+
+
+@hsi.command("device")
+@_scenario_arg
+@click.option("--script", default=None, help="Timed device path file (default: the scenario's).")
+@click.option("--duration", type=float, default=None, help="Sim seconds to drive (default: the scenario's).")
+@_session_options
+def device_cmd(scenario, script, duration, session):
+    """The scripted operator device: leader input per sim tick, force back; prints latency."""
+    from pathlib import Path
+
+    from zenswarm.core.hub import wait_for_signal
+    from zenswarm.hsi.devices import load_path
+    from zenswarm.operator.haptic import DeviceProcess
+
+    _, lf = _live_settings(scenario)
+    dev = load_path(Path(script) if script else Path(scenario).parent / lf.script)
+    emit(DeviceProcess(lf, dev, session, wait_for_signal(), duration or lf.duration_s).run(), True)
+
+
+@hsi.command("live")
+@_scenario_arg
+@click.option("--duration", type=float, default=None, help="Sim seconds (default: the scenario's).")
+@click.option("--rrd", type=click.Path(dir_okay=False), default=None, help="Record the live view to this .rrd.")
+@_session_options
+@json_option
+def live(scenario, duration, rrd, session, as_json):
+    """Run the whole loop as processes: hub, feedback, device, one agent per robot, simworld."""
+    from zenswarm.operator.hsi_live import run_live
+
+    emit(run_live(scenario, session, duration, rrd), as_json)

@@ -23,6 +23,8 @@ The examples below are the schema (they run as doctests). All keys start with
     ('zenswarm/demo/density/state', 'zenswarm/demo/density/edit')
     >>> alive("demo", "agent", 3), alive("demo", "agent"), alive("demo")
     ('zenswarm/demo/alive/agent/3', 'zenswarm/demo/alive/agent/*', 'zenswarm/demo/alive/**')
+    >>> leader_input("demo"), haptic_force("demo")
+    ('zenswarm/demo/hsi/leader_input', 'zenswarm/demo/hsi/haptic_force')
     >>> swarm_all("demo")
     'zenswarm/demo/**'
     >>> agent_id_of("zenswarm/demo/agent/12/state/0_1"), agent_id_of("zenswarm/demo/sim/pose/4")
@@ -119,6 +121,16 @@ def alive(swarm: str, kind: str | None = None, name: int | str | None = None) ->
     if kind is None:
         return f"{_base(swarm)}/alive/**"
     return f"{_base(swarm)}/alive/{kind}/{'*' if name is None else name}"
+
+
+def leader_input(swarm: str) -> str:
+    """hsi: the operator device's ``LeaderInput`` samples (one device drives the leader)."""
+    return f"{_base(swarm)}/hsi/leader_input"
+
+
+def haptic_force(swarm: str) -> str:
+    """hsi: the ``HapticForce`` the operator's feedback process sends back to the device."""
+    return f"{_base(swarm)}/hsi/haptic_force"
 
 
 def swarm_all(swarm: str) -> str:

@@ -173,8 +173,46 @@ class EditReply(Message, tag="reply"):
     t_effective_s: float = 0.0
 
 
+class LeaderInput(Message, tag="leader"):
+    """hsi: the operator device's input for the leader ``id`` at sim tick ``tick`` (time ``t_s``).
+
+    ``seq`` increases by one per sample; the leader's velocity is (vx_m_s, vy_m_s); the device's
+    deflection (dev_x_m, dev_z_m) is what the force is rendered against (eqs. 7-10).
+    """
+
+    tick: Tick
+    t_s: float
+    seq: Annotated[int, msgspec.Meta(ge=0)]
+    id: AgentId
+    vx_m_s: float
+    vy_m_s: float
+    dev_x_m: float
+    dev_z_m: float
+
+
+class HapticForce(Message, tag="haptic"):
+    """hsi: the force the device renders, computed from the input ``seq`` (sent at ``input_stamp``)
+    and the poses of tick ``tick``. ``moving`` is False when the leader input was zero (M~ undefined,
+    no force). Force components are in device deflection units (H = 1: never more than the push);
+    ``best_x``, ``best_y`` is the unit leader direction of largest M~."""
+
+    tick: Tick
+    seq: Annotated[int, msgspec.Meta(ge=0)]
+    input_stamp: float
+    moving: bool
+    m_tilde: float
+    m_max: float
+    magnitude: float
+    fx_dev: float
+    fy_dev: float
+    fz_dev: float
+    best_x: float
+    best_y: float
+
+
 MESSAGES: tuple[type[Message], ...] = (
     Pose, Frame, Clock, AgentState, LawMsg, Command, AgentStats, DensityState, DensityEdit, EditReply,
+    LeaderInput, HapticForce,
 )
 
 M = TypeVar("M", bound=Message)
