@@ -88,7 +88,7 @@ class LeaderFollowerAgent:
         kind_name = keys.alive_of(str(sample.key_expr))
         if kind_name is None:
             return
-        put = sample.kind.name == "PUT"
+        put = str(sample.kind).endswith("PUT")      # zenoh 1.x SampleKind has no .name
         with self.inbox.cond:
             kind, name = kind_name
             if kind == "agent" and name.isdigit():

@@ -245,8 +245,9 @@ _scenario_arg = click.argument("scenario", type=click.Path(exists=True, dir_okay
 @hsi.command("agent")
 @_scenario_arg
 @click.option("--id", "agent_id", type=int, required=True, help="This robot's id (leader or follower).")
+@click.option("--lockstep/--realtime", "lockstep", default=None, help="Clock mode (default: the scenario's sim.mode).")
 @_session_options
-def agent(scenario, agent_id, session):
+def agent(scenario, agent_id, lockstep, session):
     """One leader or follower robot of the live loop (role from [leader_follower] leaders)."""
     from zenswarm.agents.leader_follower import LeaderFollowerAgent
     from zenswarm.core.hub import wait_for_signal
@@ -254,7 +255,10 @@ def agent(scenario, agent_id, session):
     scn, lf = _live_settings(scenario)
     if not 0 <= agent_id < len(lf.positions):
         raise ZenswarmError(f"--id {agent_id} is not a robot of {scenario} (ids 0..{len(lf.positions) - 1})")
-    emit(LeaderFollowerAgent(scn, lf, agent_id, session, wait_for_signal()).run(), True)
+    a = LeaderFollowerAgent(scn, lf, agent_id, session, wait_for_signal())
+    if lockstep is not None:
+        a.lockstep = lockstep
+    emit(a.run(), True)
 
 
 @hsi.command("feedback")
@@ -292,10 +296,11 @@ def device_cmd(scenario, script, duration, session):
 @_scenario_arg
 @click.option("--duration", type=float, default=None, help="Sim seconds (default: the scenario's).")
 @click.option("--rrd", type=click.Path(dir_okay=False), default=None, help="Record the live view to this .rrd.")
+@click.option("--lockstep/--realtime", "lockstep", default=None, help="Clock mode (default: the scenario's sim.mode).")
 @_session_options
 @json_option
-def live(scenario, duration, rrd, session, as_json):
+def live(scenario, duration, rrd, lockstep, session, as_json):
     """Run the whole loop as processes: hub, feedback, device, one agent per robot, simworld."""
     from zenswarm.operator.hsi_live import run_live
 
-    emit(run_live(scenario, session, duration, rrd), as_json)
+    emit(run_live(scenario, session, duration, rrd, lockstep=lockstep), as_json)

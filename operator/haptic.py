@@ -63,6 +63,7 @@ class DeviceProcess:
                 self.latency_ms.append(1000.0 * (now - self.sent[msg.seq]))
             self.force = (msg.fx_dev, msg.fy_dev, msg.fz_dev)
             self.forces += 1
+            self.cond.notify_all()
             self.first_force_wall = self.first_force_wall or now
             self.last_force_wall = now
 
@@ -75,6 +76,7 @@ class DeviceProcess:
             subs = [session.declare_subscriber(keys.sim_clock(swarm), self._on_clock),
                     session.declare_subscriber(keys.haptic_force(swarm), self._on_force)]
             pub = session.declare_publisher(keys.leader_input(swarm))
+            print("hsi device: ready", flush=True)
             while not self.stop.is_set() and t_s < self.duration_s - 1e-9:
                 with self.cond:
                     self.cond.wait_for(lambda: self.clock is not None and self.clock.tick > last_tick, 0.5)
@@ -92,7 +94,8 @@ class DeviceProcess:
                                                      vx_m_s=float(v[0]), vy_m_s=float(v[1]),
                                                      dev_x_m=float(defl[0]), dev_z_m=float(defl[1]))))
                 seq += 1
-            time.sleep(0.3)                       # let the last forces arrive
+            with self.cond:                       # let the last forces arrive (at most 3 s)
+                self.cond.wait_for(lambda: self.forces >= seq, 3.0)
             for sub in subs:
                 sub.undeclare()
             token.undeclare()
@@ -114,6 +117,7 @@ class FeedbackProcess:
         self.stats = wire.WireStats()
         self.cond = threading.Condition()
         self.frame: wire.Frame | None = None
+        self.frames: dict[int, wire.Frame] = {}      # recent frames by tick, to pair input k with frame k
         self.inputs: list[wire.LeaderInput] = []
         self.trace = Trace()
         self.compute_us: list[float] = []
@@ -123,6 +127,8 @@ class FeedbackProcess:
         if msg is not None:
             with self.cond:
                 self.frame = msg
+                self.frames[msg.tick] = msg
+                self.frames.pop(msg.tick - 100, None)
 
     def _on_input(self, sample) -> None:
         msg = wire.decode(sample.payload, wire.LeaderInput, self.stats)
@@ -145,30 +151,16 @@ class FeedbackProcess:
             subs = [session.declare_subscriber(keys.sim_frame(swarm), self._on_frame),
                     session.declare_subscriber(keys.leader_input(swarm), self._on_input)]
             pub = session.declare_publisher(keys.haptic_force(swarm))
+            print("hsi feedback: ready", flush=True)
             while not self.stop.is_set():
                 with self.cond:
                     self.cond.wait_for(lambda: bool(self.inputs), 0.5)
                     batch, self.inputs = self.inputs, []
-                    frame = self.frame
+                    frame, frames = self.frame, dict(self.frames)
                 if not batch or frame is None:
                     continue
-                msg = batch[-1]                          # only the newest input matters
-                t0 = time.perf_counter()
-                poses = {i: (x, y) for i, x, y in zip(frame.ids, frame.x_m, frame.y_m)}
-                fb = operator_feedback(poses, (msg.vx_m_s, msg.vy_m_s), (msg.dev_x_m, msg.dev_z_m), self.lf)
-                if fb is None:
-                    continue
-                self.compute_us.append(1e6 * (time.perf_counter() - t0))
-                pub.put(wire.encode(wire.HapticForce(
-                    stamp=time.time(), tick=frame.tick, seq=msg.seq, input_stamp=msg.stamp, moving=fb.m is not None,
-                    m_tilde=fb.m if fb.m is not None else 0.0, m_max=fb.m_max, magnitude=fb.magnitude,
-                    fx_dev=fb.force[0], fy_dev=fb.force[1], fz_dev=fb.force[2], best_x=fb.best[0], best_y=fb.best[1])))
-                x = np.array([poses[i] for i in range(len(self.lf.positions))])
-                self._record(frame.t_s, x, fb)
-                if rec is not None:
-                    from zenswarm.hsi.view import log_tick
-
-                    log_tick(rec, frame.t_s, x, self.lf, fb)
+                for k, msg in enumerate(batch):          # one force per input: the control rate
+                    self._answer(pub, msg, frames.get(msg.tick, frame), rec if k == len(batch) - 1 else None)
             for sub in subs:
                 sub.undeclare()
             token.undeclare()
@@ -177,6 +169,25 @@ class FeedbackProcess:
             if rec is not None:
                 rec.flush()
         return self.summary()
+
+    def _answer(self, pub, msg: wire.LeaderInput, frame: wire.Frame, rec) -> None:
+        t0 = time.perf_counter()
+        poses = {i: (x, y) for i, x, y in zip(frame.ids, frame.x_m, frame.y_m)}
+        fb = operator_feedback(poses, (msg.vx_m_s, msg.vy_m_s), (msg.dev_x_m, msg.dev_z_m), self.lf)
+        if fb is None:
+            return
+        self.compute_us.append(1e6 * (time.perf_counter() - t0))
+        pub.put(wire.encode(wire.HapticForce(
+            stamp=time.time(), tick=frame.tick, seq=msg.seq, input_stamp=msg.stamp, moving=fb.m is not None,
+            m_tilde=float(fb.m or 0.0), m_max=float(fb.m_max), magnitude=float(fb.magnitude),
+            fx_dev=float(fb.force[0]), fy_dev=float(fb.force[1]), fz_dev=float(fb.force[2]),
+            best_x=float(fb.best[0]), best_y=float(fb.best[1]))))
+        x = np.array([poses[i] for i in range(len(self.lf.positions))])
+        self._record(frame.t_s, x, fb)
+        if rec is not None:
+            from zenswarm.hsi.view import log_tick
+
+            log_tick(rec, frame.t_s, x, self.lf, fb)
 
     def _record(self, t, x, fb) -> None:
         from zenswarm.hsi.followers import desired_lengths

@@ -30,7 +30,7 @@ def _json_tail(text: str) -> dict | None:
 
 
 def run_live(scenario: Path, opts: SessionOptions, duration: float | None = None, rrd=None,
-             timeout_s: float = 300.0) -> dict:
+             timeout_s: float = 300.0, lockstep: bool | None = None) -> dict:
     from zenswarm.hsi.settings import load_leader_follower
 
     lf = load_leader_follower(scenario)
@@ -38,6 +38,7 @@ def run_live(scenario: Path, opts: SessionOptions, duration: float | None = None
     if port_in_use(opts.endpoint):
         opts = opts.with_(endpoint=f"tcp/127.0.0.1:{free_port()}")
     net = opts.to_args()
+    mode = [] if lockstep is None else ["--lockstep" if lockstep else "--realtime"]
     py = [sys.executable, "-m", "zenswarm.cli.main"]
     hsi = [*py, "hsi"]
     procs: dict[str, subprocess.Popen] = {}
@@ -51,10 +52,13 @@ def run_live(scenario: Path, opts: SessionOptions, duration: float | None = None
         time.sleep(0.3)
         start("feedback", [*hsi, "feedback", str(scenario), *net, *(["--rrd", str(rrd)] if rrd else [])])
         start("device", [*hsi, "device", str(scenario), "--duration", str(duration), *net])
+        for name in ("feedback", "device"):     # their first line: session open, token declared
+            line = procs[name].stdout.readline()
+            if "ready" not in line:
+                raise ZenswarmError(f"hsi {name} did not start: {procs[name].stderr.read().strip()[-300:]}")
         for i in range(len(lf.positions)):
-            start(f"agent{i}", [*hsi, "agent", str(scenario), "--id", str(i), *net])
-        time.sleep(1.0)                         # let the device's liveliness reach the leader
-        start("sim", [*py, "sim", str(scenario), "--client", "--duration", str(duration + 1.0), *net])
+            start(f"agent{i}", [*hsi, "agent", str(scenario), "--id", str(i), *mode, *net])
+        start("sim", [*py, "sim", str(scenario), "--client", "--duration", str(duration + 1.0), *mode, *net])
         try:
             procs["device"].wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:
@@ -66,7 +70,7 @@ def run_live(scenario: Path, opts: SessionOptions, duration: float | None = None
         outputs = {}
         for name, p in procs.items():
             try:
-                out, err = p.communicate(timeout=10)
+                out, err = p.communicate(timeout=15)
             except subprocess.TimeoutExpired:
                 p.kill()
                 out, err = p.communicate()
@@ -78,7 +82,7 @@ def run_live(scenario: Path, opts: SessionOptions, duration: float | None = None
         "operator": _json_tail(outputs["feedback"][1]),
         "device": _json_tail(outputs["device"][1]),
         "agents": [_json_tail(outputs[n][1]) for n in sorted(outputs) if n.startswith("agent")],
-        "sim": outputs["sim"][1].strip().splitlines()[-1:] if "sim" in outputs else None,
+        "sim": outputs["sim"][1].strip().splitlines() if "sim" in outputs else None,
         "wall_s": wall,
     }
     if failed:
