@@ -14,8 +14,9 @@ from zenswarm.core.session import SessionOptions, session_options
 @click.option("--id", "agent_id", type=int, required=True, help="Robot id (0-based index in the scenario).")
 @click.option("--scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               default=Path("scenarios/coverage.toml"), show_default=True, help="Scenario file (domain, law, density).")
-@click.option("--law", type=click.Choice(["lloyd", "tvd-d1", "khop"]), default=None,
-              help="Coverage law (default: the scenario's control.law).")
+@click.option("--law", type=click.Choice(["lloyd", "tvd-d1", "khop", "leader-follower"]), default=None,
+              help="Coverage law (default: the scenario's control.law), or leader-follower (the default when the "
+                   "scenario has a [leader_follower] table: this robot leads or keeps distances, see hsi).")
 @click.option("--region-keys/--no-region-keys", default=None, help="Region-keyed subscriptions (default: scenario).")
 @click.option("--lockstep/--realtime", "lockstep", default=None, help="Round timeouts for lockstep or real time.")
 @session_options
@@ -26,6 +27,15 @@ def agent(agent_id: int, scenario: Path, law, region_keys, lockstep, session: Se
     from zenswarm.core.scenario import load_scenario
 
     scn = load_scenario(scenario)
+    if law == "leader-follower" or (law is None and scn.leader_follower is not None):
+        from zenswarm.agents.leader_follower import LeaderFollowerAgent
+        from zenswarm.hsi.settings import load_leader_follower
+
+        lf_agent = LeaderFollowerAgent(scn, load_leader_follower(scenario), agent_id, session, wait_for_signal())
+        if lockstep is not None:
+            lf_agent.lockstep = lockstep
+        click.echo(json.dumps(lf_agent.run()))
+        return
     cfg = settings_from(scn, agent_id, law, region_keys, lockstep)
     summary = Agent(scn, session, cfg, wait_for_signal()).run()
     click.echo(json.dumps(summary))

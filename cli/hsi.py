@@ -6,6 +6,7 @@
     zenswarm hsi achievable --structure single-leader --graph star --n 4 --leaders 0 \\
         --target '[0,1,2,3]' --json
     zenswarm hsi simulate --json          # the leader-follower loop in-process (scripted device)
+    zenswarm launch scenarios/leader_follower.toml   # the same over Zenoh: simworld, agents, feedback, device
 """
 
 from __future__ import annotations
@@ -242,25 +243,6 @@ _scenario_arg = click.argument("scenario", type=click.Path(exists=True, dir_okay
                                                            path_type=__import__("pathlib").Path))
 
 
-@hsi.command("agent")
-@_scenario_arg
-@click.option("--id", "agent_id", type=int, required=True, help="This robot's id (leader or follower).")
-@click.option("--lockstep/--realtime", "lockstep", default=None, help="Clock mode (default: the scenario's sim.mode).")
-@_session_options
-def agent(scenario, agent_id, lockstep, session):
-    """One leader or follower robot of the live loop (role from [leader_follower] leaders)."""
-    from zenswarm.agents.leader_follower import LeaderFollowerAgent
-    from zenswarm.core.hub import wait_for_signal
-
-    scn, lf = _live_settings(scenario)
-    if not 0 <= agent_id < len(lf.positions):
-        raise ZenswarmError(f"--id {agent_id} is not a robot of {scenario} (ids 0..{len(lf.positions) - 1})")
-    a = LeaderFollowerAgent(scn, lf, agent_id, session, wait_for_signal())
-    if lockstep is not None:
-        a.lockstep = lockstep
-    emit(a.run(), True)
-
-
 @hsi.command("feedback")
 @_scenario_arg
 @click.option("--rrd", type=click.Path(dir_okay=False), default=None, help="Record the live view to this .rrd.")
@@ -292,15 +274,13 @@ def device_cmd(scenario, script, duration, session):
     emit(DeviceProcess(lf, dev, session, wait_for_signal(), duration or lf.duration_s).run(), True)
 
 
-@hsi.command("live")
-@_scenario_arg
-@click.option("--duration", type=float, default=None, help="Sim seconds (default: the scenario's).")
-@click.option("--rrd", type=click.Path(dir_okay=False), default=None, help="Record the live view to this .rrd.")
-@click.option("--lockstep/--realtime", "lockstep", default=None, help="Clock mode (default: the scenario's sim.mode).")
-@_session_options
-@json_option
-def live(scenario, duration, rrd, lockstep, session, as_json):
-    """Run the whole loop as processes: hub, feedback, device, one agent per robot, simworld."""
-    from zenswarm.operator.hsi_live import run_live
-
-    emit(run_live(scenario, session, duration, rrd, lockstep=lockstep), as_json)
+def hsi_result_line(hsi_summary: dict) -> str:
+    """The leader-follower part of ``zenswarm launch``'s result."""
+    op, dev = hsi_summary.get("feedback") or {}, hsi_summary.get("device") or {}
+    marks = ", ".join("-" if t is None else f"{t:.2f} s" for t in op.get("time_to_mark", []))
+    m = f"[{op['M_min']:.3g}, {op['M_max']:.3g}]" if op.get("M_min") is not None else "-"
+    lat = (f"p50 {dev['latency_ms_p50']:.1f} ms, p99 {dev['latency_ms_p99']:.1f} ms"
+           if dev.get("latency_ms_p50") is not None else "-")
+    return (f"hsi: marks at {marks}; M~ in {m} of {op.get('followers', '?')}; mean force {op.get('mean_force', 0):.4f}; "
+            f"max edge error {op.get('max_edge_error_m', 0) * 100:.1f} cm; {dev.get('forces', 0)} forces for "
+            f"{dev.get('inputs', 0)} inputs, input -> force latency {lat}")

@@ -62,6 +62,10 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
 
         summary_path.write_text(json.dumps(to_jsonable(summary), indent=1))
     click.echo(result_line(summary))
+    if summary.get("hsi"):
+        from zenswarm.cli.hsi import hsi_result_line
+
+        click.echo(hsi_result_line(summary["hsi"]))
     if summary_path:
         click.echo(f"summary: {summary_path}")
     if not summary["completed"]:

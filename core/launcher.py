@@ -103,6 +103,7 @@ class Launcher:
         self.hub: Child | None = None
         self.children: dict[str, Child] = {}
         self.events: list[dict] = []
+        self.hsi: dict[str, dict] = {}      # leader-follower scenarios: the device's and feedback's summaries
 
     def _say(self, text: str) -> None:
         if self.cfg.progress:
@@ -137,6 +138,8 @@ class Launcher:
         monitor.start()
         sim_ok = False
         try:
+            if self.scn.leader_follower is not None:
+                self._start_hsi()
             mode = "--lockstep" if self.cfg.lockstep else "--realtime"
             self.children["sim"] = self._child("sim", ["zenswarm.cli.main", "sim", str(self.cfg.scenario_path), mode,
                                                        "--duration", str(self.cfg.duration_s), "--client",
@@ -166,6 +169,17 @@ class Launcher:
             if self.hub is not None:
                 self._terminate([self.hub])
         return self._summary(monitor, agents, sim_ok, time.monotonic() - t_wall)
+
+    def _start_hsi(self) -> None:
+        """hsi: the operator's haptic feedback and the scripted device, ready before the first tick."""
+        path, opts = str(self.cfg.scenario_path), self.opts.to_args()
+        self.children["hsi-feedback"] = self._child("hsi-feedback", ["zenswarm.cli.main", "hsi", "feedback", path, *opts])
+        self.children["hsi-device"] = self._child("hsi-device", ["zenswarm.cli.main", "hsi", "device", path, "--duration",
+                                                                 str(self.cfg.duration_s), *opts])
+        for name in ("hsi-feedback", "hsi-device"):
+            line = self.children[name].proc.stdout.readline()
+            if "ready" not in line:
+                raise RuntimeError(f"{name} did not start: {(self.logs / f'{name}.log').read_text()[-500:]}")
 
     def _supervise(self, monitor: Monitor) -> bool:
         last_progress = 0.0
@@ -233,6 +247,10 @@ class Launcher:
         finals: dict[int, dict] = {}
         for name, c in self.children.items():
             out = c.proc.stdout.read() if c.proc and c.proc.stdout else ""
+            if name.startswith("hsi-"):
+                rows = [ln for ln in out.splitlines() if ln.startswith("{")]
+                if rows:
+                    self.hsi[name[4:]] = json.loads(rows[-1])
             if name.startswith("agent-"):
                 for line in reversed(out.splitlines()):
                     if line.startswith("{"):
@@ -270,5 +288,6 @@ class Launcher:
             "age_ms": {"p50": float(np.median(p50s)) if p50s else 0.0, "p99": float(max(p99s)) if p99s else 0.0,
                        "how": "p50: median of the agents' p50; p99: worst agent's p99"},
             "events": self.events, "hub_restarts": self.hub.restarts if self.hub else 0,
+            **({"hsi": self.hsi} if self.hsi else {}),
             "logs": str(self.logs),
         }
