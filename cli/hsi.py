@@ -258,20 +258,44 @@ def feedback_cmd(scenario, rrd, session):
 
 @hsi.command("device")
 @_scenario_arg
+@click.option("--device", "kind", type=click.Choice(["scripted", "keyboard"]), default=None,
+              help="Override the scenario's device (keyboard: drive from this terminal; run the world --realtime).")
 @click.option("--script", default=None, help="Timed device path file (default: the scenario's).")
 @click.option("--duration", type=float, default=None, help="Sim seconds to drive (default: the scenario's).")
 @_session_options
-def device_cmd(scenario, script, duration, session):
-    """The scripted operator device: leader input per sim tick, force back; prints latency."""
+def device_cmd(scenario, kind, script, duration, session):
+    """The operator's device: leader input per sim tick, force back; prints latency on exit."""
+    import sys
     from pathlib import Path
 
     from zenswarm.core.hub import wait_for_signal
-    from zenswarm.hsi.devices import load_path
+    from zenswarm.hsi.devices import KeyboardDevice, load_path
     from zenswarm.operator.haptic import DeviceProcess
 
-    _, lf = _live_settings(scenario)
-    dev = load_path(Path(script) if script else Path(scenario).parent / lf.script)
-    emit(DeviceProcess(lf, dev, session, wait_for_signal(), duration or lf.duration_s).run(), True)
+    scn, lf = _live_settings(scenario)
+    duration = duration or scn.launch.duration_s or lf.duration_s
+    stop = wait_for_signal()
+    if (kind or lf.device) == "scripted":
+        dev = load_path(Path(script) if script else Path(scenario).parent / lf.script)
+        emit(DeviceProcess(lf, dev, session, stop, duration).run(), True)
+        return
+    from zenswarm.hsi.terminal import KeyReader, status_line
+
+    dev, n_f = KeyboardDevice(), len(lf.positions) - len(lf.leaders)
+
+    def show(t, deflection, force):
+        mag = math.hypot(*deflection)
+        resist = math.hypot(force.fx_dev, force.fz_dev) / mag if force is not None and mag else 0.0
+        m = force.m_tilde if force is not None and force.moving else None
+        best = (force.best_x, force.best_y) if force is not None else (1.0, 0.0)
+        sys.stderr.write("\r" + status_line(t, m, n_f, resist, best))
+        sys.stderr.flush()
+
+    sys.stderr.write("arrows/WASD push, space centres, q quits\n")
+    with KeyReader(dev, stop):
+        result = DeviceProcess(lf, dev, session, stop, duration, on_tick=show).run()
+    sys.stderr.write("\n")
+    emit(result, True)
 
 
 def hsi_result_line(hsi_summary: dict) -> str:

@@ -174,9 +174,15 @@ class Launcher:
         """hsi: the operator's haptic feedback and the scripted device, ready before the first tick."""
         path, opts = str(self.cfg.scenario_path), self.opts.to_args()
         self.children["hsi-feedback"] = self._child("hsi-feedback", ["zenswarm.cli.main", "hsi", "feedback", path, *opts])
-        self.children["hsi-device"] = self._child("hsi-device", ["zenswarm.cli.main", "hsi", "device", path, "--duration",
-                                                                 str(self.cfg.duration_s), *opts])
-        for name in ("hsi-feedback", "hsi-device"):
+        names = ["hsi-feedback"]
+        if self.scn.leader_follower.device == "scripted":
+            self.children["hsi-device"] = self._child("hsi-device", ["zenswarm.cli.main", "hsi", "device", path,
+                                                                     "--duration", str(self.cfg.duration_s), *opts])
+            names.append("hsi-device")
+        else:
+            self._say(f"launch: drive the leader from another terminal: zenswarm hsi device {path} --device keyboard "
+                      f"{' '.join(opts)}")
+        for name in names:
             line = self.children[name].proc.stdout.readline()
             if "ready" not in line:
                 raise RuntimeError(f"{name} did not start: {(self.logs / f'{name}.log').read_text()[-500:]}")

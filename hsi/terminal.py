@@ -44,6 +44,50 @@ def arrow(direction) -> str:
     return COMPASS[k] + COMPASS[k + 4]
 
 
+def status_line(t: float, m: float | None, n_f: int, resist: float, best, marks: str = "") -> str:
+    """The one-line display: M~ of N_f, the share of the push the device takes away, the best push.
+
+    >>> status_line(3.0, 2.5, 4, 0.25, (1.0, 0.0))
+    't   3.0 s  M~  2.50/4  resist  25%  best →←  '
+    """
+    shown = "  -  " if m is None else f"{m:5.2f}"
+    tail = f"marks {marks}   " if marks else ""
+    return f"t {t:5.1f} s  M~ {shown}/{n_f}  resist {resist:4.0%}  best {arrow(best)}  {tail}"
+
+
+class KeyReader:  # pragma: no cover - needs a terminal
+    """Reads keys from the terminal in a thread (cbreak mode) into a ``KeyboardDevice``; q sets ``stop``."""
+
+    def __init__(self, device: KeyboardDevice, stop):
+        self.device, self.stop = device, stop
+
+    def __enter__(self):
+        import termios
+        import threading
+        import tty
+
+        self.fd = sys.stdin.fileno()
+        self.old = termios.tcgetattr(self.fd)
+        tty.setcbreak(self.fd)
+        threading.Thread(target=self._read, daemon=True).start()
+        return self
+
+    def _read(self):
+        while not self.stop.is_set():
+            ready, _, _ = select.select([self.fd], [], [], 0.1)
+            if not ready:
+                continue
+            for key in parse_keys(os.read(self.fd, 64).decode(errors="ignore")):
+                if key == "q":
+                    self.stop.set()
+                self.device.press(key)
+
+    def __exit__(self, *exc):
+        import termios
+
+        termios.tcsetattr(self.fd, termios.TCSADRAIN, self.old)
+
+
 def drive(settings, duration: float, out=sys.stdout) -> Trace:  # pragma: no cover - needs a terminal
     import termios
     import tty
@@ -73,10 +117,8 @@ def drive(settings, duration: float, out=sys.stdout) -> Trace:  # pragma: no cov
             reached = mark_times(trace.t, track, settings.marks, settings.mark_radius_m)
             mag = math.hypot(*device.deflection)
             felt = math.hypot(fb.force[0], fb.force[2]) / mag if mag else 0.0
-            m = "  -  " if fb.m is None else f"{fb.m:5.2f}"
             marks = " ".join("X" if r is not None else "." for r in reached)
-            out.write(f"\rt {t:5.1f} s  M~ {m}/{len(team.tables)}  resist {felt:4.0%}  best {arrow(fb.best)}"
-                      f"  marks {marks}   ")
+            out.write("\r" + status_line(t, fb.m, len(team.tables), felt, fb.best, marks))
             out.flush()
             if all(r is not None for r in reached):
                 out.write("\nboth marks reached\n")

@@ -34,8 +34,11 @@ def _percentile(values, q) -> float | None:
 
 
 class DeviceProcess:
-    def __init__(self, settings, device, opts: SessionOptions, stop: threading.Event, duration_s: float):
+    def __init__(self, settings, device, opts: SessionOptions, stop: threading.Event, duration_s: float,
+                 on_tick=None):
         self.lf, self.device, self.opts, self.stop, self.duration_s = settings, device, opts, stop, duration_s
+        self.on_tick = on_tick                    # (t_s, deflection, last HapticForce or None): a status display
+        self.last_force: wire.HapticForce | None = None
         self.stats = wire.WireStats()
         self.cond = threading.Condition()
         self.clock: wire.Clock | None = None
@@ -62,6 +65,7 @@ class DeviceProcess:
             if msg.seq in self.sent:
                 self.latency_ms.append(1000.0 * (now - self.sent[msg.seq]))
             self.force = (msg.fx_dev, msg.fy_dev, msg.fz_dev)
+            self.last_force = msg
             self.forces += 1
             self.cond.notify_all()
             self.first_force_wall = self.first_force_wall or now
@@ -94,6 +98,8 @@ class DeviceProcess:
                                                      vx_m_s=float(v[0]), vy_m_s=float(v[1]),
                                                      dev_x_m=float(defl[0]), dev_z_m=float(defl[1]))))
                 seq += 1
+                if self.on_tick is not None:
+                    self.on_tick(t_s, defl, self.last_force)
             with self.cond:                       # let the last forces arrive (at most 3 s)
                 self.cond.wait_for(lambda: self.forces >= seq, 3.0)
             for sub in subs:
