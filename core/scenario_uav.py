@@ -4,9 +4,10 @@ Imported by core/scenario.py (one field per table on ``Scenario``). Pursuers are
 [agents] (their ``positions`` are the initial positions, the world frame x east, y north).
 
 Times: ``pursuit.start_s`` is the simulation time (the simulated vehicles' boot clock) at which the
-chase begins; the vehicles take off before it. Every time-dependent quantity of the chase, the
-wind w(t) included, is evaluated at t - start_s, so the report's w(t) = [-0.2 - 0.2 cos t, 0.3]
-has its t = 0 at the start of the chase, as in section 3.4.
+chase begins at the earliest; the vehicles take off before it, and the referee (the evader agent)
+starts the chase once every vehicle and pursuer is up. The wind w(t) is evaluated at t - start_s
+by the simulated world and the agents alike, so the report's w(t) = [-0.2 - 0.2 cos t, 0.3] has its
+t = 0 at the nominal start (a late start shifts its phase; the run summary says by how much).
 """
 
 from __future__ import annotations
