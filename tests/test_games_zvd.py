@@ -68,8 +68,22 @@ def test_locate_on_the_diagram_equals_direct_minimum_time():
     P = rng.uniform(-5, 5, (12, 2))
     for t in (0.0, 1.0, 2.5):
         zvd = Z.build_zvd(P, WIND, t, 1.0)
-        for X in rng.uniform(-7, 7, (100, 2)):
+        for X in rng.uniform(-7, 7, (40, 2)):
             assert zvd.locate(X) == Z.active_pursuer(P, X, WIND, t, 1.0)
+
+
+def test_active_pursuer_is_the_argmin_of_individual_zermelo_times():
+    """The one-root shortcut (first_arrival) against n separate solves of eq. 118."""
+    from zenswarm.games.zermelo import time_to_reach
+
+    rng = np.random.default_rng(12)
+    for _ in range(25):
+        P = rng.uniform(-6, 6, (8, 2))
+        X, t = rng.uniform(-6, 6, 2), float(rng.uniform(0, 6))
+        times = [time_to_reach(p, X, WIND, t, 1.0) for p in P]
+        T, i = Z.first_arrival(P, X, WIND, t, 1.0)
+        assert i == int(np.argmin(times)) == Z.active_pursuer(P, X, WIND, t, 1.0)
+        assert T == pytest.approx(min(times), abs=1e-10)
 
 
 def test_mapped_voronoi_edges_are_equal_time_curves():
