@@ -11,8 +11,10 @@ pursuer has been heard (or ``START_WAIT_S`` after start_s at the latest): a load
 delays the chase instead of spoiling it. t0 travels in every TargetState (``chase_start_s``) and
 in a PursuitEvent; the simulated world and the pursuers run the wind on the chase clock
 max(t - t0, 0), so the report's w(t) has its t = 0 at the chase start whatever the delay.
-- ``relay-suboptimal`` / ``spdg``: the games library's reacting strategies (need
-  ``zenswarm.games.relay_evasion`` / ``zenswarm.games.spdg``; refused with a clear error otherwise).
+- ``relay-suboptimal``: the report's suboptimal relay evasion (games.relay_evasion.
+  suboptimal_heading) at ``evader.speed_m_s``, against the active pursuer (from the claims) with
+  the other pursuers as guards, integrated per tick;
+- ``spdg``: refused with a clear error (the suicidal-pedestrian turn is not wired to the agent).
 
 As referee it watches every VehicleState and PursuerClaim: capture is the first moment the active
 pursuer (by its last claim) is within ``capture_radius_m`` of the target in the plane; it records the active sequence and its
@@ -44,16 +46,36 @@ def straight_line(start, velocity, tau: float) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(start, dtype=float) + v * max(tau, 0.0), (v if tau >= 0 else np.zeros(2))
 
 
+def relay_suboptimal_velocity(evader_xy, active_xy, guards_xy, pursuer_speed: float, evader_speed: float):
+    """The report's suboptimal relay evasion (section 3.2, games.relay_evasion): run along the line
+    of sight away from the active pursuer, sliding along the guards' Voronoi boundaries."""
+    from zenswarm.games.relay_evasion import suboptimal_heading
+
+    heading = suboptimal_heading(evader_xy, active_xy, guards_xy, pursuer_speed, evader_speed)
+    return evader_speed * np.asarray(heading, dtype=float)
+
+
 def strategy_function(spec):
+    """None for the closed-form straight line; else the per-tick velocity law."""
     if spec.strategy == "straight":
         return None
-    module = {"relay-suboptimal": "zenswarm.games.relay_evasion", "spdg": "zenswarm.games.spdg"}[spec.strategy]
-    try:
-        __import__(module)
-    except ModuleNotFoundError:
-        raise ZenswarmError(f"evader.strategy = {spec.strategy!r} needs {module}, which is not in this build; "
-                            f"use 'straight'") from None
-    raise ZenswarmError(f"evader.strategy = {spec.strategy!r} is not wired to the agent yet; use 'straight'")
+    if spec.strategy == "relay-suboptimal":
+        return relay_suboptimal_velocity
+    raise ZenswarmError(f"evader.strategy = {spec.strategy!r} is not wired to the agent yet "
+                        f"(use 'straight' or 'relay-suboptimal')")
+
+
+def _react(law, referee, xy, t, last_t, pursuer_speed, evader_speed):
+    """One tick of a reacting evader: velocity from the law, position integrated (Euler)."""
+    dt = 0.0 if last_t["t"] is None else max(0.0, t - last_t["t"])
+    last_t["t"] = t
+    holders = [i for i, a in referee.active.items() if a and i in referee.positions]
+    if not holders:
+        return xy, np.zeros(2)
+    active = min(holders)
+    guards = [p for i, p in referee.positions.items() if i != active]
+    v = law(xy, referee.positions[active], np.array(guards).reshape(-1, 2), pursuer_speed, evader_speed)
+    return xy + v * dt, v
 
 
 class Referee:
@@ -118,7 +140,8 @@ class Referee:
 
 def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: threading.Event | None = None) -> dict:
     e, p = scenario.evader, scenario.pursuit
-    strategy_function(e)
+    law = strategy_function(e)
+    last_t = {"t": None}
     n = len(scenario.initial_positions())
     stop = stop or threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
@@ -190,7 +213,10 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
                     ready_at_start = len(ready)
                     events.put(wire.encode(wire.PursuitEvent(kind="start", t_s=t, stamp=time.time())))
                 tau = -math.inf if chase["t0"] is None else t - chase["t0"]
-                xy, v = straight_line(e.start, e.velocity, tau)
+                if law is None or tau < 0:
+                    xy, v = straight_line(e.start, e.velocity, tau)
+                else:
+                    xy, v = _react(law, referee, target_now["xy"], t, last_t, p.airspeed_m_s, e.speed_m_s)
                 if referee.capture is not None:
                     xy = target_now["xy"]
                     v = np.zeros(2)

@@ -60,3 +60,12 @@ def test_straight_line_target_waits_for_the_start():
     xy, v = straight_line([4.0, 4.0], [-0.4, -0.5], -1.0)
     assert xy.tolist() == [4.0, 4.0] and v.tolist() == [0.0, 0.0]
     assert straight_line([4.0, 4.0], [-0.4, -0.5], 2.0)[0] == pytest.approx([3.2, 3.0])
+
+
+def test_relay_suboptimal_evader_runs_along_the_line_of_sight_when_free():
+    from zenswarm.agents.evader import relay_suboptimal_velocity, strategy_function
+
+    v = relay_suboptimal_velocity([3.0, 4.0], [0.0, 0.0], np.zeros((0, 2)), 1.0, 0.6)
+    assert v == pytest.approx([0.36, 0.48])  # 0.6 along (3, 4) / 5
+    with pytest.raises(ZenswarmError, match="spdg"):
+        strategy_function(load_scenario("scenarios/pursuit_wind.toml").evader.__class__(strategy="spdg"))
