@@ -17,14 +17,18 @@ from zenswarm.agents.relay import RelaySettings
 
 def relay_pursuit(pursuers, target0, target_velocity, wind, airspeed: float = 1.0, capture_radius: float = 0.25,
                   dt: float = 0.01, t_max: float = 30.0, single: int | None = None,
-                  settings: RelaySettings = RelaySettings()) -> dict:
+                  settings: RelaySettings = RelaySettings(), trace: bool = False) -> dict:
     from zenswarm.games.zermelo import pursuit_command, time_to_reach
 
     P = np.array(pursuers, dtype=float)
     X = np.array(target0, dtype=float)
     vt = np.asarray(target_velocity, dtype=float)
     t, active, sequence, switches = 0.0, None, [], []
+    path_p, path_x = [], []
     while t <= t_max:
+        if trace:
+            path_p.append(P.copy())
+            path_x.append(X.copy())
         if single is None:
             times = np.array([time_to_reach(p, X, wind, t, airspeed) for p in P])
             best = int(np.argmin(times))
@@ -37,8 +41,11 @@ def relay_pursuit(pursuers, target0, target_velocity, wind, airspeed: float = 1.
             active = single
             sequence.append(active)
         if float(np.hypot(*(P[active] - X))) <= capture_radius:
-            return {"captured": True, "capture_time_s": round(t, 3), "captured_by": active,
-                    "active_sequence": sequence, "switch_times_s": switches}
+            out = {"captured": True, "capture_time_s": round(t, 3), "captured_by": active,
+                   "active_sequence": sequence, "switch_times_s": switches}
+            if trace:
+                out |= {"pursuers_path": np.array(path_p), "target_path": np.array(path_x)}
+            return out
         u = pursuit_command(P[active], X, wind, t, airspeed)
         P[active] = P[active] + (u + wind.velocity(P[active], t)) * dt
         X = X + vt * dt

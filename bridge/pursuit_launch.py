@@ -87,7 +87,7 @@ class _sim_clock:
 
 
 def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port: int = 7447, swarm: str = "default",
-                   log_dir=None, kill: dict[int, float] | None = None) -> dict:
+                   log_dir=None, kill: dict[int, float] | None = None, record=None, viewer: bool = False) -> dict:
     """Run the scenario; ``kill`` = {pursuer id: chase time} SIGKILLs pursuer agents mid-chase (tests)."""
     from zenswarm.agents.pursuit_offline import offline_for_scenario
     from zenswarm.core.scenario import load_scenario
@@ -107,6 +107,11 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), "--hub", *common], "bridge", procs,
                         log_dir)
         _wait_ready(bridge, "bridge")
+        view = None
+        if record is not None or viewer:
+            view = _start(["zenswarm.bridge.pursuit_view", str(scenario_path), *common,
+                           *(["--record", str(record)] if record is not None else []),
+                           *(["--spawn"] if viewer else [])], "view", procs, log_dir)
         agent = ["zenswarm.cli.main", "agent", "--scenario", str(scenario_path)]
         pursuers = [_start([*agent, "--role", "pursuer", "--id", str(i), *common, *single], f"pursuer{i}", procs,
                            log_dir) for i in range(n)]
@@ -130,6 +135,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
             raise ZenswarmError("the evader/referee ended without a summary (see its log)")
         for p in pursuers:
             _stop(p, timeout=5.0)
+        if view is not None:
+            _stop(view)
         bridge_summary = _stop(bridge) or {}
         fleet_summary = _stop(fleet) or {}
     finally:
@@ -189,7 +196,7 @@ def result_line(s: dict) -> str:
             f"p50 {lat.get('p50_ms')} ms p99 {lat.get('p99_ms')} ms; chase started {s['start_delay_s']} s late")
 
 
-def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj) -> None:
+def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj, record=None, viewer=False) -> None:
     """``zenswarm launch`` for pursuit scenarios: run, print the result line, write the summary."""
     from zenswarm.core.session import port_in_use
 
@@ -197,7 +204,7 @@ def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj)
         raise ZenswarmError(f"{session.endpoint} is in use: the pursuit launcher hosts its own hub "
                             f"(pass --endpoint tcp/127.0.0.1:PORT)")
     port = int(session.endpoint.rpartition(":")[2])
-    summary = launch_pursuit(scenario_path, single_pursuer, port, session.swarm)
+    summary = launch_pursuit(scenario_path, single_pursuer, port, session.swarm, record=record, viewer=viewer)
     if summary_path:
         Path(summary_path).write_text(json.dumps(summary, indent=1))
     print(result_line(summary))
@@ -212,8 +219,10 @@ def main(argv=None) -> int:
     ap.add_argument("--zenoh-port", type=int, default=7447)
     ap.add_argument("--log-dir", default=None)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--record", default=None, help="save a Rerun recording of the chase (.rrd)")
     args = ap.parse_args(argv)
-    summary = launch_pursuit(args.scenario, args.single_pursuer, args.zenoh_port, log_dir=args.log_dir)
+    summary = launch_pursuit(args.scenario, args.single_pursuer, args.zenoh_port, log_dir=args.log_dir,
+                             record=args.record)
     if args.json:
         print(json.dumps(summary))
     else:

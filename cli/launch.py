@@ -47,7 +47,8 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
     if is_pursuit_scenario(scenario):  # UAV pursuit: vehicles, bridge, pursuers, evader (bridge/pursuit_launch.py)
         from zenswarm.bridge.pursuit_launch import launch_and_report
 
-        launch_and_report(scenario, single_pursuer, session, summary_path, ctx.find_root().obj or {})
+        launch_and_report(scenario, single_pursuer, session, summary_path, ctx.find_root().obj or {}, record,
+                          viewer_flag and not headless)
         return
     from zenswarm.core.hub import wait_for_signal
     from zenswarm.core.launcher import Launcher, settings_from

@@ -69,3 +69,27 @@ def test_relay_suboptimal_evader_runs_along_the_line_of_sight_when_free():
     assert v == pytest.approx([0.36, 0.48])  # 0.6 along (3, 4) / 5
     with pytest.raises(ZenswarmError, match="spdg"):
         strategy_function(load_scenario("scenarios/pursuit_wind.toml").evader.__class__(strategy="spdg"))
+
+
+def _inside(poly, point):
+    x, y = point
+    inside = False
+    for (x1, y1), (x2, y2) in zip(poly, np.roll(poly, -1, axis=0)):
+        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+            inside = not inside
+    return inside
+
+
+def test_pursuit_view_frame_puts_the_target_in_the_zvd_cell_of_the_zermelo_fastest():
+    from zenswarm.bridge.pursuit_view import pursuit_frame
+    from zenswarm.core.wind import wind_from_dict
+    from zenswarm.games.zermelo import time_to_reach
+
+    s = load_scenario("scenarios/pursuit_wind.toml")
+    wind = wind_from_dict(s.wind)
+    P = s.initial_positions()
+    f = pursuit_frame(list(range(12)), P, [11], (4.0, 4.0), wind, 0.0, 1.0, (-10, 10, -10, 10))
+    fastest = int(np.argmin([time_to_reach(p, [4.0, 4.0], wind, 0.0, 1.0) for p in P]))
+    assert fastest == 11 and _inside(f.cells[fastest], (4.0, 4.0))
+    assert sum(_inside(c, (4.0, 4.0)) for c in f.cells) == 1
+    assert f.wind_vector == pytest.approx([-0.4, 0.3])
