@@ -73,6 +73,7 @@ class Agent:
         self.domain = scenario.domain_polygon()
         self.grid = RegionGrid.for_domain(self.domain, cfg.region_size_m)
         self.rounds = rounds_for(cfg.law, cfg.hops)
+        self.n_agents = len(scenario.initial_positions())
         self.box = Mailbox()
         self.stats = wire.WireStats()
         self.ages: deque[float] = deque(maxlen=50_000)
@@ -107,6 +108,9 @@ class Agent:
     def _fresh(self, sample, msg) -> bool:
         if keys.agent_id_of(str(sample.key_expr)) != msg.id:
             self.stats.drop("key-mismatch", f"{sample.key_expr} carries id {msg.id}")
+            return False
+        if msg.id >= self.n_agents:
+            self.stats.drop("unknown-id", f"id {msg.id} is not a robot of this scenario")
             return False
         age = wire.age_s(msg)
         if age > self.cfg.max_age_s:
@@ -159,22 +163,27 @@ class Agent:
             return self.densities[pick(self.density_states, t).version]
 
     # subscriptions by region ------------------------------------------------------------------------------
+    def _on_exchange(self, sample) -> None:
+        kind = keys.exchange_kind(str(sample.key_expr))
+        if kind == "state":
+            self._on_state(sample)
+        elif kind == "law":
+            self._on_law(sample)
+        else:
+            self.stats.drop("unexpected-key", str(sample.key_expr))
+
     def _set_regions(self, wanted: set) -> None:
+        """One subscription per region (state and law together); one wildcard when all are wanted."""
         import zenoh
 
-        if not self.cfg.region_keys:
+        if not self.cfg.region_keys or wanted >= self.grid.all():
             wanted = {None}
         for r in set(self._subs) - wanted:
             for sub in self._subs.pop(r):
                 sub.undeclare()
         for r in wanted - set(self._subs):
-            sw = self.opts.swarm
-            self._subs[r] = [
-                self.session.declare_subscriber(keys.agent_state_sub(sw, r), self._on_state,
-                                                allowed_origin=zenoh.Locality.REMOTE),
-                self.session.declare_subscriber(keys.agent_law_sub(sw, r), self._on_law,
-                                                allowed_origin=zenoh.Locality.REMOTE),
-            ]
+            self._subs[r] = [self.session.declare_subscriber(keys.agent_exchange_sub(self.opts.swarm, r),
+                                                             self._on_exchange, allowed_origin=zenoh.Locality.REMOTE)]
         self.regions = {r for r in self._subs if r is not None} or self.grid.all()
 
     # main loop ------------------------------------------------------------------------------------------------
@@ -270,7 +279,7 @@ class Agent:
         self.box.prune(k)
         if cfg.region_keys:
             wanted = self.grid.regions_in_disk(p, listen_radius(self.radius, step) + step)
-            if not wanted <= self.regions or len(wanted) < len(self.regions) // 2:
+            if not wanted <= self.regions or 4 * len(wanted) <= 3 * len(self.regions):  # widen now, shrink lazily
                 self._set_regions(wanted)
         self.ticks += 1
         self.tick_times.append(t0)

@@ -64,5 +64,7 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
     click.echo(result_line(summary))
     if summary_path:
         click.echo(f"summary: {summary_path}")
+    if summary["interrupted"]:
+        raise click.exceptions.Exit(130)
     if not summary["completed"]:
         raise click.exceptions.Exit(1)

@@ -11,6 +11,10 @@ The examples below are the schema (they run as doctests). All keys start with
     'zenswarm/demo/agent/*/state/1_2'
     >>> agent_law("demo", 3, (1, 2))
     'zenswarm/demo/agent/3/law/1_2'
+    >>> agent_exchange_sub("demo", (1, 2)), agent_exchange_sub("demo")   # state and law, one subscription
+    ('zenswarm/demo/agent/*/*/1_2', 'zenswarm/demo/agent/*/*/*')
+    >>> exchange_kind("zenswarm/demo/agent/3/law/1_2")
+    'law'
     >>> agent_cmd("demo", 3), agent_cmd("demo")
     ('zenswarm/demo/agent/3/cmd', 'zenswarm/demo/agent/*/cmd')
     >>> agent_stats("demo", 3), agent_stats("demo")
@@ -82,6 +86,20 @@ def agent_law(swarm: str, agent_id: int, region: Region) -> str:
 
 def agent_law_sub(swarm: str, region: Region | None = None) -> str:
     return f"{_agent(swarm, None)}/law/{'*' if region is None else region_chunk(region)}"
+
+
+def agent_exchange_sub(swarm: str, region: Region | None = None) -> str:
+    """State and law messages of a region (or all regions): ``agent/*/*/<region>``.
+
+    Commands (``agent/<id>/cmd``) and stats have one chunk fewer, so they never match.
+    """
+    return f"{_agent(swarm, None)}/*/{'*' if region is None else region_chunk(region)}"
+
+
+def exchange_kind(key: str) -> str | None:
+    """'state' or 'law' for an exchange key, None otherwise."""
+    parts = str(key).split("/")
+    return parts[4] if len(parts) == 6 and parts[2] == "agent" and parts[4] in ("state", "law") else None
 
 
 def agent_cmd(swarm: str, agent_id: int | None = None) -> str:

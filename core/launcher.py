@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from zenswarm.core import keys
+from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.monitor import Monitor
 from zenswarm.core.session import SessionOptions, open_session, port_in_use
 
@@ -55,7 +57,7 @@ class Child:
     def start(self) -> None:
         out = open(self.log_path, "a")
         self.proc = subprocess.Popen([sys.executable, "-m", *self.args], stdout=subprocess.PIPE, stderr=out,
-                                     stdin=subprocess.DEVNULL, text=True, preexec_fn=_die_with_parent,
+                                     stdin=subprocess.DEVNULL, text=True, preexec_fn=_die_with_parent, process_group=0,
                                      env=dict(os.environ, PYTHONUNBUFFERED="1"))
         out.close()
         self.reported = False
@@ -103,6 +105,7 @@ class Launcher:
         self.hub: Child | None = None
         self.children: dict[str, Child] = {}
         self.events: list[dict] = []
+        self.interrupted = False
 
     def _say(self, text: str) -> None:
         if self.cfg.progress:
@@ -132,6 +135,10 @@ class Launcher:
         elif not (self.opts.connect or self.opts.zenoh_config or self.opts.mode):
             self._start_hub()
         session = open_session(self.opts, role="client")
+        if joined and any(r.ok is not None for r in session.liveliness().get(keys.alive(self.opts.swarm, "sim"), timeout=1.0)):
+            session.close()
+            raise ZenswarmError(f"swarm '{self.opts.swarm}' is already running on {self.opts.endpoint}; "
+                                f"pass --swarm NAME (or stop the other run)")
         monitor = Monitor(session, self.opts.swarm, self.scn.domain_polygon(), self.scn.density_field(),
                           self.scn.launch.sample_every_s)
         monitor.start()
@@ -161,6 +168,7 @@ class Launcher:
             self._say(f"launch: {self.n} robots, law {self.cfg.law}, {mode_name}, {self.cfg.duration_s:g} s of sim time, "
                       f"swarm '{self.opts.swarm}' on {self.opts.endpoint} (logs in {self.logs})")
             sim_ok = self._supervise(monitor)
+            self.interrupted = self.stop.is_set()
         finally:
             agents = self._shutdown()
             monitor.process()
@@ -265,7 +273,7 @@ class Launcher:
         s = monitor.series
         return {
             "scenario": str(self.cfg.scenario_path), "swarm": self.opts.swarm, "endpoint": self.opts.endpoint,
-            "law": self.cfg.law, "mode": "lockstep" if self.cfg.lockstep else "realtime",
+            "law": self.cfg.law, "mode": "lockstep" if self.cfg.lockstep else "realtime", "interrupted": self.interrupted,
             "region_keys": self.cfg.region_keys, "completed": sim_ok, "duration_s": self.cfg.duration_s,
             "t_end_s": s["t"][-1] if s["t"] else 0.0, "ticks": tick + 1, "wall_s": wall,
             "agents": agents,

@@ -54,7 +54,7 @@ class LaunchSpec(msgspec.Struct, **_STRUCT):
     """[launch] what the launcher starts and how it supervises."""
     duration_s: float | None = None        # sim seconds; default control.duration
     coordinator: bool = False              # run TVD-C in one coordinator process (law = "tvd-c")
-    viewer: Literal["auto", "always", "never"] = "never"
+    viewer: Literal["auto", "always", "never"] = "auto"   # auto: only if $DISPLAY/$WAYLAND_DISPLAY is set
     restart_agents: bool = False
     restart_hub: bool = True
     sample_every_s: float = 0.25           # sim-time spacing of the centroid_error / cost series
