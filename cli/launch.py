@@ -64,7 +64,8 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
     click.echo(result_line(summary))
     if summary_path:
         click.echo(f"summary: {summary_path}")
+    # SystemExit, not click's Exit: run_cli (standalone_mode=False) drops Exit's code
     if summary["interrupted"]:
-        raise click.exceptions.Exit(130)
+        raise SystemExit(130)
     if not summary["completed"]:
-        raise click.exceptions.Exit(1)
+        raise SystemExit(1)
