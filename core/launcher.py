@@ -193,8 +193,9 @@ class Launcher:
                 self._event("hub", self.hub, self.hub.proc.returncode)
                 if self.cfg.restart_hub:
                     self._say(f"launch: the Zenoh hub died (code {self.hub.proc.returncode}); restarting it")
-                    self.hub.restarts += 1
+                    restarts = self.hub.restarts + 1
                     self._start_hub()
+                    self.hub.restarts = restarts
             for name, c in self.children.items():
                 if name.startswith(("agent-", "coordinator")) and not c.alive() and not c.reported:
                     c.reported = True

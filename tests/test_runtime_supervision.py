@@ -77,3 +77,18 @@ def test_sigkilled_launcher_leaves_no_orphans(tmp_path):
     proc.kill()
     proc.communicate(timeout=30)
     assert wait_until(lambda: _gone(children), 15), [c for c in children if not _gone([c])]
+
+
+@pytest.mark.processes
+def test_a_killed_hub_is_restarted_and_the_run_goes_on(tmp_path):
+    path, opts = scenario(tmp_path, duration=6.0, swarm="hubkill")
+    proc = _running(path, opts, tmp_path / "h.json")
+    hubs = [c for c in _children(proc.pid) if "zenswarm.core.hub" in Path(f"/proc/{c}/cmdline").read_text()]
+    assert len(hubs) == 1
+    os.kill(hubs[0], signal.SIGKILL)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err[-2000:]
+    s = json.loads((tmp_path / "h.json").read_text())
+    assert s["hub_restarts"] == 1 and [e["process"] for e in s["events"]] == ["hub"]
+    assert s["completed"] and s["t"][-1] > 5.0
+    assert s["centroid_error"][-1] < s["centroid_error"][0] / 5
