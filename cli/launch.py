@@ -16,10 +16,11 @@ def result_line(summary: dict) -> str:
     if not err:
         return f"result: no samples recorded (completed: {summary['completed']})"
     fall = err[0] / err[-1] if err[-1] > 0 else float("inf")
-    ticks_hz = summary["ticks"] / summary["wall_s"] if summary["wall_s"] > 0 else 0.0
+    run = summary.get("run_wall_s", 0.0)
+    ticks_hz = (summary["ticks"] - 1) / run if run > 0 else 0.0
     dropped = sum(a.get("dropped_malformed", 0) for a in summary["agents"])
-    return (f"result: {len(summary['agents'])} agents, t = {t:.2f} s in {summary['wall_s']:.1f} s wall "
-            f"({ticks_hz:.1f} ticks/s); centroid error {err[0]:.4f} -> {err[-1]:.4f} ({fall:.1f}x lower), "
+    return (f"result: {len(summary['agents'])} agents, t = {t:.2f} s in {run:.1f} s wall after "
+            f"{summary['wall_s'] - run:.1f} s of start-up ({ticks_hz:.1f} ticks/s); centroid error {err[0]:.4f} -> {err[-1]:.4f} ({fall:.1f}x lower), "
             f"cost {summary['cost'][0]:.5f} -> {summary['cost'][-1]:.5f}; message age p50 "
             f"{summary['age_ms']['p50']:.1f} ms, p99 {summary['age_ms']['p99']:.1f} ms; {dropped} malformed dropped; "
             f"{len(summary['events'])} process exits")

@@ -226,7 +226,7 @@ class Launcher:
                         c.restarts += 1
                         c.start()
                         self._say(f"launch: restarted {name} (pid {c.pid})")
-            if self.cfg.progress and time.monotonic() - last_progress >= 1.0:
+            if self.cfg.progress and time.monotonic() - last_progress >= 2.0:
                 last_progress = time.monotonic()
                 self._progress(monitor)
         return False
@@ -237,6 +237,11 @@ class Launcher:
 
     def _progress(self, monitor: Monitor) -> None:
         t, tick, stats, alive = monitor.snapshot()
+        if tick < 0:  # still starting: one line per change of the live count
+            if len(alive) != getattr(self, "_last_alive", -1):
+                self._last_alive = len(alive)
+                print(f"  starting: {len(alive)}/{self.n} agents alive", flush=True)
+            return
         s = monitor.series
         err = f"{s['centroid_error'][-1]:.4f}" if s["centroid_error"] else "-"
         cost = f"{s['cost'][-1]:.5f}" if s["cost"] else "-"
@@ -301,6 +306,7 @@ class Launcher:
             "law": self.cfg.law, "mode": "lockstep" if self.cfg.lockstep else "realtime", "interrupted": self.interrupted,
             "region_keys": self.cfg.region_keys, "completed": sim_ok, "duration_s": self.cfg.duration_s,
             "t_end_s": s["t"][-1] if s["t"] else 0.0, "ticks": tick + 1, "wall_s": wall,
+            "run_wall_s": (monitor.last_wall - monitor.first_wall) if monitor.first_wall else 0.0,
             "agents": agents,
             "t": s["t"], "centroid_error": s["centroid_error"], "cost": s["cost"], "alive": s["alive"],
             "mean_position": [list(p) for p in zip(s["mean_x"], s["mean_y"])], "density_version": s["density_version"],

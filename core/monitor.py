@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import queue
 import threading
+import time
 
 import numpy as np
 
@@ -43,6 +44,8 @@ class Monitor:
         self.densities = {0: density}
         self.t, self.tick = 0.0, -1
         self.last_frame: wire.Frame | None = None
+        self.first_wall: float | None = None   # monotonic time of the first and last frame
+        self.last_wall: float | None = None
         self.series: dict[str, list[float]] = {"t": [], "centroid_error": [], "cost": [], "alive": [], "mean_x": [],
                                               "mean_y": [], "density_version": []}
         self._next_sample = 0.0
@@ -72,6 +75,9 @@ class Monitor:
         if f is None:
             return
         with self._lock:
+            now = time.monotonic()
+            self.first_wall = self.first_wall or now
+            self.last_wall = now
             self.last_frame, self.t, self.tick = f, f.t_s, f.tick
             if f.t_s + 1e-9 >= self._next_sample:
                 self._next_sample = f.t_s + self.sample_every_s

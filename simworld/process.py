@@ -166,12 +166,12 @@ class Sim:
         timeouts, started = 0, time.monotonic()
         next_wall = time.monotonic()
         while not self.stop.is_set():
-            if self.cfg.duration_s is not None and self.t >= self.cfg.duration_s - 1e-9:
-                break
             with self._lock:
                 live = {i for i in self.live if i < self.n}
             self.gate.begin(self.tick, live)
             self._publish(pose_pubs, frame_pub, clock_pub)
+            if self.cfg.duration_s is not None and self.t >= self.cfg.duration_s - 1e-9:
+                break  # the final pose is published, so observers see t = duration
             if lockstep:
                 if not self.gate.wait(self.scn.sim.tick_timeout_s):
                     timeouts += 1
