@@ -1,9 +1,11 @@
 """The pymunk world: round differential-drive robots inside the convex domain's walls.
 
-Each robot is a dynamic circle. Every physics substep sets its body velocity to the unicycle
-(v, omega) from ``drive.unicycle_from_velocity`` (an ideal velocity controller) and lets pymunk
-resolve contacts with other robots and the static wall segments, so robots push each other rather
-than overlap. Poses are the body centres and headings.
+Each robot is a dynamic circle dragged by a kinematic control body through a pivot joint and a
+gear joint of bounded force (pymunk's top-down "tank" pattern): every substep the control body
+moves with the unicycle (v, omega) from ``drive.unicycle_from_velocity``, and the joints make the
+robot follow unless a contact (another robot, a wall) resists, so robots push each other rather
+than overlap or pass through walls. (Setting body velocities directly overrides the contact
+solver: robots then tunnel through walls.) Poses are the body centres and headings.
 
     >>> w = World([[0, 0], [1, 0], [1, 1], [0, 1]], [[0.2, 0.5], [0.8, 0.5]])
     >>> for _ in range(20):
@@ -20,6 +22,7 @@ from collections.abc import Mapping
 import numpy as np
 import pymunk
 
+from zenswarm.core.geometry import convex_polygon, inside_convex, project_into
 from zenswarm.simworld.drive import unicycle_from_velocity
 
 
@@ -31,19 +34,38 @@ class World:
         self.radius, self.wheel_base = radius, wheel_base
         self.max_wheel_speed, self.lookahead, self.substeps = max_wheel_speed, lookahead, substeps
         poly = np.asarray(polygon, dtype=float)
+        self.polygon = convex_polygon(poly, "domain.polygon")
         for a, b in zip(poly, np.roll(poly, -1, axis=0)):
-            wall = pymunk.Segment(self.space.static_body, tuple(a), tuple(b), 0.0)
+            # walls 2 cm thick (outside the domain) so robots driven against them cannot tunnel through
+            n = np.array([b[1] - a[1], a[0] - b[0]]) / max(float(np.hypot(*(b - a))), 1e-12)
+            wall = pymunk.Segment(self.space.static_body, tuple(a + 0.02 * n * self._outward(poly)),
+                                  tuple(b + 0.02 * n * self._outward(poly)), 0.02)
             wall.friction, wall.elasticity = 0.0, 0.0
             self.space.add(wall)
+        self.space.collision_slop = 0.0005      # metres (the default 0.1 assumes pixel units)
         self.bodies: list[pymunk.Body] = []
+        self.controls: list[pymunk.Body] = []
         headings = np.zeros(len(positions)) if headings is None else headings
         for p, th in zip(np.asarray(positions, dtype=float), headings):
             body = pymunk.Body(0.08, pymunk.moment_for_circle(0.08, 0, radius))
             body.position, body.angle = (float(p[0]), float(p[1])), float(th)
             shape = pymunk.Circle(body, radius)
             shape.friction, shape.elasticity = 0.0, 0.0
-            self.space.add(body, shape)
+            control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            control.position, control.angle = body.position, body.angle
+            pivot = pymunk.PivotJoint(control, body, (0, 0), (0, 0))
+            pivot.max_bias, pivot.max_force = 0.0, 5.0           # velocity constraint, bounded force (N)
+            gear = pymunk.GearJoint(control, body, 0.0, 1.0)
+            gear.error_bias, gear.max_bias, gear.max_force = 0.0, 0.0, 0.5
+            self.space.add(body, shape, control, pivot, gear)
             self.bodies.append(body)
+            self.controls.append(control)
+
+    @staticmethod
+    def _outward(poly: np.ndarray) -> float:
+        """+1 if the edge normal (dy, -dx) points outward (counter-clockwise polygon), else -1."""
+        x, y = poly[:, 0], poly[:, 1]
+        return 1.0 if float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)) > 0 else -1.0
 
     def __len__(self) -> int:
         return len(self.bodies)
@@ -52,13 +74,17 @@ class World:
         """Advance ``dt`` seconds; robots missing from ``commands`` hold still."""
         h = dt / self.substeps
         for _ in range(self.substeps):
-            for i, body in enumerate(self.bodies):
+            for i, (body, control) in enumerate(zip(self.bodies, self.controls)):
                 ux, uy = commands.get(i, (0.0, 0.0))
                 v, omega = unicycle_from_velocity(ux, uy, body.angle, self.lookahead, self.wheel_base,
                                                   self.max_wheel_speed)
-                body.velocity = (v * math.cos(body.angle), v * math.sin(body.angle))
-                body.angular_velocity = omega
+                control.velocity = (v * math.cos(body.angle), v * math.sin(body.angle))
+                control.angular_velocity = omega
             self.space.step(h)
+        for body in self.bodies:  # last resort: a robot pushed out of the convex domain comes back in
+            p = np.array([body.position.x, body.position.y])
+            if not inside_convex(self.polygon, p[None, :])[0]:
+                body.position = tuple(project_into(self.polygon, p))
 
     def pose(self, i: int) -> tuple[float, float, float]:
         b = self.bodies[i]
