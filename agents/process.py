@@ -82,6 +82,8 @@ class Agent:
         self.radius: float | None = None
         self.regions: set[tuple[int, int]] = set()
         self._subs: dict[object, list] = {}
+        self._sub_lock = threading.Lock()
+        self._resubscribing = threading.Event()
         self._pose_cv = threading.Condition()
         self._pose: wire.Pose | None = None
         density = scenario.density_field()
@@ -171,6 +173,15 @@ class Agent:
             self._on_law(sample)
         else:
             self.stats.drop("unexpected-key", str(sample.key_expr))
+
+    def _resubscribe(self, wanted: set) -> None:
+        try:
+            with self._sub_lock:
+                self._set_regions(wanted)
+        except Exception as exc:  # noqa: BLE001 - the session may be closing under us
+            log.debug("resubscribe failed: %s", exc)
+        finally:
+            self._resubscribing.clear()
 
     def _set_regions(self, wanted: set) -> None:
         """One subscription per region (state and law together); one wildcard when all are wanted."""
@@ -278,9 +289,14 @@ class Agent:
         self._put(keys.agent_cmd(sw, cfg.id), wire.Command(tick=k, id=cfg.id, vx_m_s=vx, vy_m_s=vy))
         self.box.prune(k)
         if cfg.region_keys:
-            wanted = self.grid.regions_in_disk(p, listen_radius(self.radius, step) + step)
-            if not wanted <= self.regions or 4 * len(wanted) <= 3 * len(self.regions):  # widen now, shrink lazily
-                self._set_regions(wanted)
+            # subscription churn costs router work: widen at once to 1.5x what is needed, shrink only
+            # when what is needed has fallen to half of what is held
+            need = listen_radius(self.radius, step) + step
+            wanted = self.grid.regions_in_disk(p, need)
+            if (not wanted <= self.regions or 2 * len(wanted) <= len(self.regions)) and not self._resubscribing.is_set():
+                self._resubscribing.set()  # declaring subscribers blocks: do it off the tick's path
+                threading.Thread(target=self._resubscribe, args=(self.grid.regions_in_disk(p, 1.5 * need),),
+                                 daemon=True).start()
         self.ticks += 1
         self.tick_times.append(t0)
 

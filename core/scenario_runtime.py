@@ -44,7 +44,7 @@ class NetworkSpec(msgspec.Struct, **_STRUCT):
     """[network] swarm name, hub endpoint, region-keyed subscriptions, staleness."""
     swarm: str = "default"
     endpoint: str = "tcp/127.0.0.1:7447"
-    region_keys: bool = True
+    region_keys: bool = False              # measured: no gain at N <= 50 here (docs/runtime.md); opt in
     region_size_m: float = 0.25
     max_age_s: float = 1.0                 # messages older than this (wall) are dropped as stale
     round_timeout_s: float = 1.0           # lockstep: wait at most this per exchange round
