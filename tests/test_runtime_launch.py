@@ -71,3 +71,12 @@ def test_a_second_swarm_on_the_same_endpoint_does_not_interfere(tmp_path):
             assert agent["received"] <= (agent["ticks"] + 2) * (1 + 2 * (n - 1)) + 10, (name, agent)
             assert agent["dropped_malformed"] == 0
     assert "joining it" in results["beta"][1]
+
+
+@pytest.mark.processes
+@pytest.mark.parametrize("law", ["khop", "tvd-c"])
+def test_khop_agents_and_the_tvd_c_coordinator_converge_too(tmp_path, law):
+    path, _ = scenario(tmp_path, law=law, duration=2.0, region_keys=False)
+    proc, out, err, s = launch(path, tmp_path / "run.json", "--quiet")
+    assert proc.returncode == 0, err[-2000:]
+    assert s["law"] == law and s["centroid_error"][-1] < s["centroid_error"][0] / 5
