@@ -131,6 +131,8 @@ def _fbsde_options(f):
         click.option("--degree", type=int, default=2, show_default=True, help="poly basis degree."),
         click.option("--x0-spread", type=float, default=0.0, show_default=True,
                      help="Start paths at x0 + spread N(0,1) so early coefficients are identifiable."),
+        click.option("--solver", type=click.Choice(["lstsq", "normal"]), default="lstsq", show_default=True,
+                     help="Regression: SVD, or eq. 192's normal equations by Cholesky (SVD fallback)."),
         click.option("--passes", type=click.IntRange(min=1), default=1, show_default=True,
                      help="1 = the report's scheme; more adds importance-sampled passes along the feedback."),
         json_option, plot_option,
@@ -144,7 +146,7 @@ def _fbsde_options(f):
 @click.argument("system", type=click.Choice(["linear", "nonlinear"]))
 @_fbsde_options
 def fbsde(system, a, b, c, state_dependent_adversary, sigma, R, Q, terminal_weight, horizon, x0, paths, dt,
-          seed, basis, degree, x0_spread, passes, as_json, plot):
+          seed, basis, degree, x0_spread, solver, passes, as_json, plot):
     """Stochastic game by FBSDE least-squares Monte Carlo: dx = (f + b u + c v) dt + sigma dW."""
     import numpy as np
 
@@ -161,7 +163,7 @@ def fbsde(system, a, b, c, state_dependent_adversary, sigma, R, Q, terminal_weig
         basis_obj = make_basis("rbf", 1, centers=centers, width=1.0)
     else:
         basis_obj = make_basis("poly", 1, degree)
-    settings = LSMCSettings(horizon=horizon, dt=dt, paths=paths, seed=seed, x0_spread=x0_spread)
+    settings = LSMCSettings(horizon=horizon, dt=dt, paths=paths, seed=seed, x0_spread=x0_spread, solver=solver)
     started = time.perf_counter()
     runs = solve_lsmc_iterated(game, [x0], basis_obj, settings, passes)
     result = runs[-1]

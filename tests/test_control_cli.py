@@ -76,9 +76,10 @@ def test_fbsde_linear_json_matches_riccati_and_is_seeded(capsys):
     args = ["control", "fbsde", "linear", "--a", "0.2", "--b", "1", "--c", "0.5", "--sigma", "0.5", "--R", "2",
             "--Q", "5", "--terminal-weight", "4", "--horizon", "1", "--x0", "1", "--paths", "4000", "--dt", "0.01",
             "--seed", "3", "--x0-spread", "0.5"]
-    one, two = run_json(capsys, *args), run_json(capsys, *args)
+    one, two = run_json(capsys, *args), run_json(capsys, *args, "--solver", "normal")
     one.pop("seconds"), two.pop("seconds")
-    assert one == two
+    np.testing.assert_allclose(two["y_coefficients"], one["y_coefficients"], rtol=1e-7, atol=1e-8)
+    assert run_json(capsys, *args)["value_at_x0"] == one["value_at_x0"]  # same seed, same answer
     assert {"value_at_x0", "y_coefficients"} <= set(one)
     assert len(one["y_coefficients"]) == 101 and len(one["y_coefficients"][0]) == 3
     # 4000 paths: per-run spread ~1 % here (tests/test_control_fbsde.py); 5 % is > 4 sd + bias

@@ -139,7 +139,7 @@ def test_risk_sensitive_matches_exponential_closed_form():
 def test_rbf_basis_also_recovers_the_value():
     game = scalar_linear_game(A, B, C, SIG, R, Q, G)
     basis = make_basis("rbf", 1, centers=np.linspace(-2, 4, 7), width=1.0)  # covers the paths
-    r = solve_lsmc(game, [1.0], basis, LSMCSettings(dt=0.01, paths=4000, seed=0, x0_spread=0.5))
+    r = solve_lsmc(game, [1.0], basis, LSMCSettings(dt=0.01, paths=4000, seed=0, x0_spread=0.5, solver="normal"))
     p, rr = scalar_riccati(A, B, C, SIG, R, Q, G, [0.0])
     assert r.value_at_x0 == pytest.approx(p[0] + rr[0], rel=0.05)  # ~2 % MC + basis error
 
