@@ -44,12 +44,10 @@ def spdg_figure(g, path) -> None:
            label="usable part")
     for k in (-1, 1):
         a.plot(k * l * math.sin(s_bar), l * math.cos(s_bar), "ro")
-    tm = spdg.tau_max(g)
-    for phi_f in np.linspace(s_bar - 2.0, s_bar, 7)[:-1]:
-        member = spdg.family(phi_f, np.linspace(0, tm, 200), g)
-        member = member[member[:, 0] >= -1e-9]
+    for member in spdg.znp_family(np.linspace(s_bar - 2.0, s_bar, 7)[:-1], g, n=200):
         a.plot(member[:, 0], member[:, 1], "--", color="tab:green", lw=0.8)
     a.plot(bar[:, 0], bar[:, 1], "b", lw=2, label="barrier (51)-(52)")
+    a.plot([], [], "--", color="tab:green", label="time-optimal members (58)-(60)")
     a.set_title(f"SPDG barrier: v_e={g.evader_speed:g}, v_p={g.pursuer_speed:g}, R={g.turn_radius:g}, l={l:g}")
     a.set_aspect("equal")
     a.legend(loc="lower left", fontsize=8)

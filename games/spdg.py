@@ -124,6 +124,26 @@ def tau_max(g: SpdgParameters) -> float:
     return root
 
 
+def member_tau_max(s: float, g: SpdgParameters) -> float:
+    """Where the member with terminal parameter s (phi_f for point capture) meets the y axis:
+    the first tau > 0 of (l + v_p tau) sin(s - c tau) = R - R cos(c tau) (eq. 60; eq. 53 for s_bar);
+    nan if it never does within two turns."""
+    horizon = 4 * math.pi / g.c
+    x0 = float(family(s, 0.0, g)[0])
+    t_lo = 1e-9 * horizon if x0 == 0.0 else 0.0
+    return _first_root(lambda t: family(s, t, g)[..., 0], horizon, n=4000, t_lo=t_lo)
+
+
+def znp_family(parameters, g: SpdgParameters, n: int = 100) -> list[np.ndarray]:
+    """Time-optimal trajectories (58)-(59) (or their proximity-capture form) for each terminal
+    parameter, in retrograde time from capture to where each meets the y axis (eq. 60)."""
+    out = []
+    for s in np.atleast_1d(parameters):
+        tm = member_tau_max(float(s), g)
+        out.append(family(float(s), np.linspace(0.0, tm if math.isfinite(tm) else 2 * math.pi / g.c, n), g))
+    return out
+
+
 def barrier(g: SpdgParameters, n: int = 200, both: bool = True) -> np.ndarray:
     """Barrier points (n, 2) from the BUP to the y axis (right branch, u = -1); with ``both`` one
     curve from the left BUP over the y axis to the right BUP (2n - 1 points)."""

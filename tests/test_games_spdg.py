@@ -143,3 +143,12 @@ def test_point_capture_classification_agrees_with_simulation():
         assert S.simulate(point, g, dt=2e-3).outcome == outcome
         outcomes.append(outcome)
     assert set(outcomes) == {"capture", "escape"}
+
+
+def test_znp_members_end_on_the_y_axis_and_the_barrier_is_the_phi_f_pi_member():
+    g = S.SpdgParameters(1.0, 1.0, 0.7, 0.0)
+    members = S.znp_family([2.4, 2.8, math.pi], g)
+    for m in members:
+        assert m[0] == pytest.approx([0.0, 0.0]) and m[-1][0] == pytest.approx(0.0, abs=1e-10)
+    np.testing.assert_allclose(members[-1], S.family(math.pi, np.linspace(0, S.tau_max(g), 100), g), atol=1e-12)
+    assert S.member_tau_max(S.bup(G), G) == pytest.approx(S.tau_max(G))
