@@ -197,9 +197,5 @@ def zvd_command(scenario, rebuild, as_json, plot):
     emit(result, as_json)
 
 
-# games2 registers its flow-field commands on this group (cli/games_flow.py)
-try:
-    import zenswarm.cli.games_flow  # noqa: F401,E402
-except ModuleNotFoundError as exc:  # not merged yet
-    if exc.name != "zenswarm.cli.games_flow":
-        raise
+# the flow-field commands (flow-bup, flow-barrier) register themselves on this group
+import zenswarm.cli.games_flow  # noqa: F401,E402
