@@ -37,8 +37,8 @@ def heading_rate(phi, J) -> np.ndarray:
 @dataclass(frozen=True)
 class ShootingSettings:
     """Shooting on the initial heading: a scan of ``headings`` RK4 paths of ``steps`` steps over
-    ``horizon`` seconds (default 4 |goal - start| / airspeed + 1), then brentq on each sign change of
-    the signed miss distance and a Newton polish of (heading, T) with DOP853."""
+    ``horizon`` seconds (default 4 |goal - start| / airspeed + 1), three vectorised 17-heading passes
+    on each sign change of the signed miss distance, and a Newton polish of (heading, T) with DOP853."""
 
     headings: int = 48
     steps: int = 400
@@ -96,7 +96,7 @@ def zermelo_shoot(start, goal, wind, t0: float, airspeed: float,
                   settings: ShootingSettings = ShootingSettings()) -> ZermeloPath:
     """Time-optimal path from ``start`` to ``goal`` in a general wind w(x, t) (eq. 54-56)."""
     from scipy.integrate import solve_ivp
-    from scipy.optimize import brentq, fsolve
+    from scipy.optimize import fsolve
 
     start, goal = _vec(start, "start"), _vec(goal, "goal")
     v = _check_airspeed(airspeed)
@@ -114,16 +114,24 @@ def zermelo_shoot(start, goal, wind, t0: float, airspeed: float,
         X, _ = _rk4(rhs, t0, start[None, :], np.array([phi0]), dt, settings.steps)
         return _signed_miss(X[:, 0], goal, dt)
 
+    def refine(a, b, passes=3, k=17):
+        """Narrow a sign change of the miss by vectorised passes of k headings (no serial root finding)."""
+        for _ in range(passes):
+            ph = np.linspace(a, b, k)
+            X, _ = _rk4(rhs, t0, np.repeat(start[None, :], k, 0), ph, dt, settings.steps)
+            ms = np.array([_signed_miss(X[:, j], goal, dt)[0] for j in range(k)])
+            hit = np.nonzero(ms[:-1] * ms[1:] <= 0)[0]
+            if not len(hit):
+                return None
+            a, b = ph[hit[0]], ph[hit[0] + 1]
+        return 0.5 * (a + b)
+
     candidates = []
     for j in range(len(phis)):
         a, b = phis[j], phis[(j + 1) % len(phis)] + (2 * math.pi if j + 1 == len(phis) else 0.0)
         if misses[j] == 0.0 or misses[j] * misses[(j + 1) % len(phis)] < 0:
-            fa, fb = miss(a)[0], miss(b)[0]  # the single-path values (may differ in the last bits)
-            if fa == 0.0 or fb == 0.0:
-                phi0 = a if fa == 0.0 else b
-            elif fa * fb < 0:
-                phi0 = brentq(lambda p: miss(p)[0], a, b, xtol=1e-5)
-            else:
+            phi0 = a if misses[j] == 0.0 else refine(a, b)
+            if phi0 is None:
                 continue
             m, T = miss(phi0)
             if abs(m) < 1e-3 * max(1.0, dist0):
