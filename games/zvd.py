@@ -191,12 +191,17 @@ def update_zvd(zvd: ZermeloVoronoi, pursuers, t: float, order=None) -> tuple[Zer
     if order is not None:
         moved = [i for i in order if i in moved] + [i for i in moved if i not in order]
     new = {i: (float(rel[i, 0]), float(rel[i, 1])) for i in moved}
-    removed = []
-    for i in moved:  # lines 2-5
-        current = {k: v for k, v in new.items() if k not in removed}
-        if dt.inverted_around(i, current):
-            dt.delete(i)
-            removed.append(i)
+    removed, folded = [], True
+    while folded:  # lines 2-5: until no triangle folds over under the new coordinates
+        folded = False  # (deletions refill holes in the old, embedded coordinates)
+        for i in moved:
+            if i in removed:
+                continue
+            current = {k: v for k, v in new.items() if k not in removed}
+            if dt.inverted_around(i, current):
+                dt.delete(i)
+                removed.append(i)
+                folded = True
     for i in moved:
         if i not in removed:
             dt.pts[i] = new[i]

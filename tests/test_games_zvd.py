@@ -63,6 +63,29 @@ def test_algorithm1_equals_from_scratch_after_every_update():
     assert removed > 0 and flips > 0  # both branches of Algorithm 1 were exercised
 
 
+def test_algorithm1_with_several_generators_moving_at_once():
+    rng = np.random.default_rng(21)
+    P = rng.uniform(-5, 5, (15, 2))
+    zvd = Z.build_zvd(P, WIND, 0.0, 1.0)
+    removed = 0
+    for step in range(60):
+        movers = rng.choice(15, size=4, replace=False)
+        P = P.copy()
+        P[movers] += rng.normal(0, 1.0, (4, 2))
+        zvd, stats = Z.update_zvd(zvd, P, 0.1 * step)
+        removed += len(stats["removed"])
+        assert zvd.triangulation.edges() == Z.build_zvd(P, WIND, 0.1 * step, 1.0).triangulation.edges()
+        assert all(o > 0 for o in (_orient(zvd, tri) for tri in zvd.triangulation.triangles()))
+    assert removed > 10
+
+
+def _orient(zvd, tri):
+    from zenswarm.games.delaunay import orient
+
+    P = zvd.triangulation.pts
+    return orient(P[tri[0]], P[tri[1]], P[tri[2]])
+
+
 def test_locate_on_the_diagram_equals_direct_minimum_time():
     rng = np.random.default_rng(11)
     P = rng.uniform(-5, 5, (12, 2))
