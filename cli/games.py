@@ -172,9 +172,10 @@ def relay_evasion_command(pursuer_speed, evader_speed, scenario, as_json, plot):
 @click.option("--scenario", type=click.Path(exists=True, dir_okay=False), required=True,
               help="TOML: [wind], [target], [pursuers], [sim] (see games/data/zvd_report.toml).")
 @click.option("--rebuild", is_flag=True, help="Rebuild the diagram every step instead of Algorithm 1.")
+@click.option("--all-singles", is_flag=True, help="Also let every pursuer chase alone (one run each).")
 @json_option
 @plot_option
-def zvd_command(scenario, rebuild, as_json, plot):
+def zvd_command(scenario, rebuild, all_singles, as_json, plot):
     """Relay pursuit with Zermelo-Voronoi assignment; indices are 0-based positions in the file."""
     from zenswarm.games.problems import load_zvd_problem
     from zenswarm.games.relay import RelaySettings, simulate_relay
@@ -190,6 +191,10 @@ def zvd_command(scenario, rebuild, as_json, plot):
     result = {"active_sequence": relay.active_sequence, "switch_times": relay.switch_times,
               "capture_time": relay.capture_time, "single_pursuer_capture_time": alone.capture_time,
               "single_pursuer": first, "capturer": relay.capturer}
+    if all_singles:
+        result["single_pursuer_capture_times"] = [
+            alone.capture_time if i == first else simulate_relay(*args, single=i).capture_time
+            for i in range(len(prob.pursuers.positions))]
     if plot:
         from zenswarm.games.plots import zvd_figure
 
