@@ -114,3 +114,15 @@ def test_speed_conditions_are_enforced():
         RE.optimal_evasion([1, 0], [0, 0], [], 1.0, 1.0)
     with pytest.raises(ZenswarmError, match="capture_radius must be > 0"):
         RE.simulate_suboptimal([1, 0], [0, 0], [], 1.0, 0.7, capture_radius=0.0)
+
+
+@pytest.mark.parametrize("v, guards", [
+    (0.79, [[2.27, -0.38], [0.86, 1.86]]),  # two cases of benchmarks/games_relay_evasion.py (seed 2)
+    (0.64, [[2.16, 0.38], [0.23, -2.15]]),
+])
+def test_random_cases_optimal_is_never_worse(v, guards):
+    sub = RE.simulate_suboptimal([1.0, 0.0], [0.0, 0.0], guards, U, v)
+    opt = RE.optimal_evasion([1.0, 0.0], [0.0, 0.0], guards, U, v, guess=sub,
+                             settings=RE.CollocationSettings(nodes=16))
+    assert opt.time_to_capture >= sub.time_to_capture - 1e-9
+    assert opt.time_to_capture <= (1.0 - 0.05) / (U - v) + 1e-6  # never beyond the unconstrained LoS dash
