@@ -6,6 +6,7 @@
     zenswarm hsi achievable --structure single-leader --graph star --n 4 --leaders 0 \\
         --target '[0,1,2,3]' --json
     zenswarm hsi simulate --json          # the leader-follower loop in-process (scripted device)
+    zenswarm launch scenarios/leader_follower.toml   # the same over Zenoh: simworld, agents, feedback, device
 """
 
 from __future__ import annotations
@@ -221,3 +222,89 @@ def simulate(scenario, device, script, duration, plot_path, rrd_path, as_json):
 
         save_recording(trace, settings, rrd_path)
     emit(loop.summarise(trace, settings), as_json)
+
+
+# --- the live loop over Zenoh -----------------------------------------------------------------------
+
+def _live_settings(scenario):
+    from zenswarm.core.scenario import load_scenario
+    from zenswarm.hsi.settings import load_leader_follower
+
+    return load_scenario(scenario), load_leader_follower(scenario)
+
+
+def _session_options(command):
+    from zenswarm.core.session import session_options
+
+    return session_options(command)
+
+
+_scenario_arg = click.argument("scenario", type=click.Path(exists=True, dir_okay=False,
+                                                           path_type=__import__("pathlib").Path))
+
+
+@hsi.command("feedback")
+@_scenario_arg
+@click.option("--rrd", type=click.Path(dir_okay=False), default=None, help="Record the live view to this .rrd.")
+@_session_options
+def feedback_cmd(scenario, rrd, session):
+    """The operator's haptic feedback: M~, force and best push from live poses, until SIGTERM."""
+    from zenswarm.core.hub import wait_for_signal
+    from zenswarm.operator.haptic import FeedbackProcess
+
+    _, lf = _live_settings(scenario)
+    emit(FeedbackProcess(lf, session, wait_for_signal(), rrd).run(), True)
+
+
+@hsi.command("device")
+@_scenario_arg
+@click.option("--device", "kind", type=click.Choice(["scripted", "keyboard"]), default=None,
+              help="Override the scenario's device (keyboard: drive from this terminal; run the world --realtime).")
+@click.option("--script", default=None, help="Timed device path file (default: the scenario's).")
+@click.option("--duration", type=float, default=None, help="Sim seconds to drive (default: the scenario's).")
+@_session_options
+def device_cmd(scenario, kind, script, duration, session):
+    """The operator's device: leader input per sim tick, force back; prints latency on exit."""
+    import sys
+    from pathlib import Path
+
+    from zenswarm.core.hub import wait_for_signal
+    from zenswarm.hsi.devices import KeyboardDevice, load_path
+    from zenswarm.operator.haptic import DeviceProcess
+
+    scn, lf = _live_settings(scenario)
+    duration = duration or scn.launch.duration_s or lf.duration_s
+    stop = wait_for_signal()
+    if (kind or lf.device) == "scripted":
+        dev = load_path(Path(script) if script else Path(scenario).parent / lf.script)
+        emit(DeviceProcess(lf, dev, session, stop, duration).run(), True)
+        return
+    from zenswarm.hsi.terminal import KeyReader, status_line
+
+    dev, n_f = KeyboardDevice(), len(lf.positions) - len(lf.leaders)
+
+    def show(t, deflection, force):
+        mag = math.hypot(*deflection)
+        resist = math.hypot(force.fx_dev, force.fz_dev) / mag if force is not None and mag else 0.0
+        m = force.m_tilde if force is not None and force.moving else None
+        best = (force.best_x, force.best_y) if force is not None else (1.0, 0.0)
+        sys.stderr.write("\r" + status_line(t, m, n_f, resist, best))
+        sys.stderr.flush()
+
+    sys.stderr.write("arrows/WASD push, space centres, q quits\n")
+    with KeyReader(dev, stop):
+        result = DeviceProcess(lf, dev, session, stop, duration, on_tick=show).run()
+    sys.stderr.write("\n")
+    emit(result, True)
+
+
+def hsi_result_line(hsi_summary: dict) -> str:
+    """The leader-follower part of ``zenswarm launch``'s result."""
+    op, dev = hsi_summary.get("feedback") or {}, hsi_summary.get("device") or {}
+    marks = ", ".join("-" if t is None else f"{t:.2f} s" for t in op.get("time_to_mark", []))
+    m = f"[{op['M_min']:.3g}, {op['M_max']:.3g}]" if op.get("M_min") is not None else "-"
+    lat = (f"p50 {dev['latency_ms_p50']:.1f} ms, p99 {dev['latency_ms_p99']:.1f} ms"
+           if dev.get("latency_ms_p50") is not None else "-")
+    return (f"hsi: marks at {marks}; M~ in {m} of {op.get('followers', '?')}; mean force {op.get('mean_force', 0):.4f}; "
+            f"max edge error {op.get('max_edge_error_m', 0) * 100:.1f} cm; {dev.get('forces', 0)} forces for "
+            f"{dev.get('inputs', 0)} inputs, input -> force latency {lat}")
