@@ -36,12 +36,12 @@ def uptime() -> str:
 def ours(game, settings, repeat):
     from zenswarm.games.reach.capture import solve_capture
 
-    best, result = math.inf, None
+    best, cpu, result = math.inf, math.inf, None
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         result = solve_capture(game, settings, keep_history=False)
-        best = min(best, time.perf_counter() - t)
-    return result.time_to_capture, best, result.steps, result.t0
+        best, cpu = min(best, time.perf_counter() - t), min(cpu, time.process_time() - c)
+    return result.time_to_capture, best, result.steps, result.t0, cpu
 
 
 def _jax_wind(spec):
@@ -106,18 +106,18 @@ def hj_run(game, wind_spec, t0, T_guess, dt_out, repeat):
     t = time.perf_counter()
     vp, ve = solve()
     cold = time.perf_counter() - t
-    warm = math.inf
+    warm, cpu = math.inf, math.inf
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         vp, ve = solve()
-        warm = min(warm, time.perf_counter() - t)
+        warm, cpu = min(warm, time.perf_counter() - t), min(cpu, time.process_time() - c)
     ts, gs = [], []
     for k, tk in enumerate(np.asarray(times)):
         gap, _ = inclusion_gap(g, vp[k], ve[k])
         ts.append(float(tk)), gs.append(gap - game.capture_radius)
         if gs[-1] <= 0:
-            return _root(ts, gs), warm, cold
-    return None, warm, cold
+            return _root(ts, gs), warm, cold, cpu
+    return None, warm, cold, cpu
 
 
 def main(argv=None) -> int:
@@ -158,23 +158,27 @@ def main(argv=None) -> int:
         for n in grids:
             prob = load_problem(path, n)
             exact = prob.analytic_ttc() if reference is None else reference
-            ttc, wall, steps, t0 = ours(prob.game, prob.settings, args.repeat)
-            row = {"case": case, "n": n, "ours_ttc": ttc, "ours_err": abs(ttc - exact), "ours_s": wall, "steps": steps}
+            ttc, wall, steps, t0, cpu = ours(prob.game, prob.settings, args.repeat)
+            row = {"case": case, "n": n, "ours_ttc": ttc, "ours_err": abs(ttc - exact), "ours_s": wall, "ours_cpu": cpu,
+                   "steps": steps}
             if have_hj:
-                h_ttc, warm, cold = hj_run(prob.game, wind_spec, t0, 1.15 * exact, 0.1, args.repeat)
-                row.update(hj_ttc=h_ttc, hj_err=abs(h_ttc - exact) if h_ttc else None, hj_s=warm, hj_cold_s=cold)
+                h_ttc, warm, cold, hcpu = hj_run(prob.game, wind_spec, t0, 1.15 * exact, 0.1, args.repeat)
+                row.update(hj_ttc=h_ttc, hj_err=abs(h_ttc - exact) if h_ttc else None, hj_s=warm, hj_cold_s=cold,
+                           hj_cpu=hcpu)
             rows.append(row)
             print(row, flush=True)
     print(f"load after: {uptime()}")
     print()
-    head = "| case | grid | zenswarm TTC error | zenswarm s |" + (" hj TTC error | hj s (warm / cold) | ratio hj/ours |" if have_hj else "")
+    head = "| case | grid | zenswarm TTC error | zenswarm wall s (CPU s) |" + (
+        " hj TTC error | hj wall s warm (CPU s) / cold | wall ratio hj/ours |" if have_hj else "")
     print(head)
-    print("|" + "---|" * head.count("|")[:-1] if False else "|" + "|".join(["---"] * (head.count("|") - 1)) + "|")
+    print("|" + "|".join(["---"] * (head.count("|") - 1)) + "|")
     for r in rows:
-        line = f"| {r['case']} | {r['n']}^2 | {r['ours_err']:.2e} | {r['ours_s']:.2f} |"
+        line = f"| {r['case']} | {r['n']}^2 | {r['ours_err']:.2e} | {r['ours_s']:.2f} ({r['ours_cpu']:.2f}) |"
         if have_hj:
             err = f"{r['hj_err']:.2e}" if r["hj_err"] is not None else "no capture"
-            line += f" {err} | {r['hj_s']:.2f} / {r['hj_cold_s']:.2f} | {r['hj_s'] / r['ours_s']:.2f} |"
+            line += (f" {err} | {r['hj_s']:.2f} ({r['hj_cpu']:.2f}) / {r['hj_cold_s']:.2f} |"
+                     f" {r['hj_s'] / r['ours_s']:.2f} |")
         print(line)
     print("\nvortex errors are against zenswarm's full-grid solution on the finest grid (no closed form).")
     return 0

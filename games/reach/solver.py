@@ -42,7 +42,7 @@ from zenswarm.games.reach.upwind import GHOST, get_scheme, pad_linear
 @dataclass(frozen=True)
 class SolverSettings:
     scheme: str = "weno5"
-    hamiltonian: str = "godunov"
+    hamiltonian: str = "lax_friedrichs"
     time_order: int = 3
     cfl: float = 0.75
     band: float | None = 8.0
