@@ -3,10 +3,10 @@
     python benchmarks/reach_front.py [--grids 101,201,401] [--cases uniform,vortex] [--no-hj]
 
 For each case (scenarios/reach_uniform.toml: uniform w(t), analytic TTC; scenarios/reach_vortex.toml:
-the report's three vortices, error against zenswarm's finest full-grid run) and grid, both solvers
+the report's three vortices, error against zenswarm's finest-grid run) and grid, both solvers
 advance the same two fronts (eqs. 126-127) from the same start ellipses at t0 with WENO5 + TVD-RK3 at
 CFL 0.75; the time to capture is read from both by the same sub-cell set-inclusion test
-(games/reach/capture.py). zenswarm: Godunov Hamiltonian, narrow band of 10 cells. hj_reachability:
+(games/reach/capture.py). zenswarm: local Lax-Friedrichs, narrow band (16 cells inside, 8 ahead). hj_reachability:
 its 'very_high' preset (WENO5, TVD-RK3, global Lax-Friedrichs), outputs every 0.1 s; timed warm
 (after a first, compiling run) and cold. Timings are the minimum of ``--repeat`` runs.
 """
@@ -128,8 +128,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-hj", action="store_true")
     args = ap.parse_args(argv)
     from zenswarm.games.reach.scenario import load_problem
-    from zenswarm.games.reach.solver import SolverSettings
-
+    
     grids = [int(n) for n in args.grids.split(",")]
     have_hj = False
     if not args.no_hj:
@@ -151,22 +150,27 @@ def main(argv=None) -> int:
         import tomllib
 
         wind_spec = tomllib.loads(path.read_text())["wind"]
-        reference = None
-        if case == "vortex":  # self-convergence reference: finest grid, full grid, same scheme
-            prob = load_problem(path, max(grids))
-            reference = ours(prob.game, SolverSettings(band=None), 1)[0]
+        case_rows = []
         for n in grids:
             prob = load_problem(path, n)
-            exact = prob.analytic_ttc() if reference is None else reference
+            exact = prob.analytic_ttc() or math.nan  # vortex: filled in below from the finest grid
             ttc, wall, steps, t0, cpu = ours(prob.game, prob.settings, args.repeat)
             row = {"case": case, "n": n, "ours_ttc": ttc, "ours_err": abs(ttc - exact), "ours_s": wall, "ours_cpu": cpu,
                    "steps": steps}
             if have_hj:
-                h_ttc, warm, cold, hcpu = hj_run(prob.game, wind_spec, t0, 1.15 * exact, 0.1, args.repeat)
+                guess = exact if math.isfinite(exact) else ttc
+                h_ttc, warm, cold, hcpu = hj_run(prob.game, wind_spec, t0, 1.15 * guess, 0.1, args.repeat)
                 row.update(hj_ttc=h_ttc, hj_err=abs(h_ttc - exact) if h_ttc else None, hj_s=warm, hj_cold_s=cold,
                            hj_cpu=hcpu)
-            rows.append(row)
+            case_rows.append(row)
             print(row, flush=True)
+        if case != "uniform":  # no closed form: errors against zenswarm's own finest grid
+            ref = case_rows[-1]["ours_ttc"]
+            for row in case_rows:
+                row["ours_err"] = abs(row["ours_ttc"] - ref)
+                if have_hj and row.get("hj_ttc") is not None:
+                    row["hj_err"] = abs(row["hj_ttc"] - ref)
+        rows.extend(case_rows)
     print(f"load after: {uptime()}")
     print()
     head = "| case | grid | zenswarm TTC error | zenswarm wall s (CPU s) |" + (
@@ -180,7 +184,7 @@ def main(argv=None) -> int:
             line += (f" {err} | {r['hj_s']:.2f} ({r['hj_cpu']:.2f}) / {r['hj_cold_s']:.2f} |"
                      f" {r['hj_s'] / r['ours_s']:.2f} |")
         print(line)
-    print("\nvortex errors are against zenswarm's full-grid solution on the finest grid (no closed form).")
+    print("\nvortex errors are against zenswarm's solution on the finest grid (no closed form; 0 there by definition).")
     return 0
 
 

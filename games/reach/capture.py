@@ -96,6 +96,7 @@ def initial_front(ws: Workspace, player: Player, t0: float) -> np.ndarray:
     Mi = np.linalg.inv(M)
     dX, dY = ws.X - c[0], ws.Y - c[1]
     phi = np.hypot(Mi[0, 0] * dX + Mi[0, 1] * dY, Mi[1, 0] * dX + Mi[1, 1] * dY) - player.speed * t0
+    phi = phi.astype(ws.settings.dtype, copy=False)
     return ws.clip_values(phi)
 
 

@@ -51,6 +51,7 @@ class SolverSettings:
     reinit_every: int = 0
     reinit_iterations: int = 4
     tube: bool = False
+    dtype: str = "float64"
 
     def __post_init__(self):
         get_scheme(self.scheme)
@@ -62,6 +63,8 @@ class SolverSettings:
         if self.band is not None and (self.band < 4 or self.band_inside < 4):
             raise ValueError(f"band and band_inside must be at least 4 cells (the WENO5 stencil), "
                              f"got {self.band!r}, {self.band_inside!r}")
+        if self.dtype not in ("float64", "float32"):
+            raise ValueError(f"dtype must be 'float64' or 'float32', got {self.dtype!r}")
         if self.tile < 4:
             raise ValueError(f"tile must be at least 4 nodes, got {self.tile!r}")
 
@@ -113,7 +116,8 @@ class Workspace:
             w = self.wind.at(t)
             return float(w[0]), float(w[1])
         w = self.wind.velocity(np.stack([self.X, self.Y], axis=-1), t)
-        return np.ascontiguousarray(w[..., 0]), np.ascontiguousarray(w[..., 1])
+        dt = self.settings.dtype
+        return np.ascontiguousarray(w[..., 0], dtype=dt), np.ascontiguousarray(w[..., 1], dtype=dt)
 
     def wind_at(self, t: float):
         return self.wind_xy if self.wind_xy is not None else self._sample(t)
@@ -180,9 +184,9 @@ def _stack(phi, speed):
     phi = phi[None] if single else phi
     speeds = [speed] if single else list(speed)
     if all(np.ndim(v) == 0 for v in speeds):
-        sp = np.array(speeds, dtype=float).reshape(-1, 1, 1)
+        sp = np.array(speeds, dtype=phi.dtype).reshape(-1, 1, 1)
     else:
-        sp = np.stack([np.broadcast_to(np.asarray(v, float), phi.shape[1:]) for v in speeds])
+        sp = np.stack([np.broadcast_to(np.asarray(v, phi.dtype), phi.shape[1:]) for v in speeds])
     return single, phi, sp
 
 
