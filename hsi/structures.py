@@ -100,7 +100,11 @@ def graph_from_spec(spec: str, n: int | None) -> Graph:
 
 @dataclass(frozen=True)
 class HSIStructure:
-    """H(x, v) with its closed loop f_H (eqs. 12-14). Linear structures carry A, B (f_H = A x + B v)."""
+    """H(x, v) with its closed loop f_H (eqs. 12-14). Linear structures carry A, B (f_H = A x + B v).
+
+    For the single integrators of eq. 15, f(x, u) = u, so H and f_H are the same map (eq. 19);
+    ``f_h`` is what is stored and what the sparsity check of eq. 13 differentiates.
+    """
 
     name: str
     graph: Graph

@@ -158,11 +158,16 @@ class FeedbackProcess:
                     session.declare_subscriber(keys.leader_input(swarm), self._on_input)]
             pub = session.declare_publisher(keys.haptic_force(swarm))
             print("hsi feedback: ready", flush=True)
-            while not self.stop.is_set():
+            draining = False
+            while True:
                 with self.cond:
-                    self.cond.wait_for(lambda: bool(self.inputs), 0.5)
+                    if not draining:
+                        self.cond.wait_for(lambda: bool(self.inputs), 0.5)
                     batch, self.inputs = self.inputs, []
                     frame, frames = self.frame, dict(self.frames)
+                if draining and not batch:
+                    break
+                draining = self.stop.is_set()            # on stop: answer what is queued, then leave
                 if not batch or frame is None:
                     continue
                 for k, msg in enumerate(batch):          # one force per input: the control rate
