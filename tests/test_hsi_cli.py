@@ -109,10 +109,11 @@ def test_keyboard_device_in_a_terminal():
                                   "keyboard", "--duration", "20", "--json"])
     out = b""
 
-    def pump(seconds):
+    def pump(until, timeout_s=60.0):
+        """Read the terminal until ``until(text)`` holds (the machine may be loaded: no fixed sleeps)."""
         nonlocal out
-        end = time.time() + seconds
-        while time.time() < end:
+        end = time.time() + timeout_s
+        while time.time() < end and not until(out.decode(errors="replace")):
             ready, _, _ = select.select([fd], [], [], 0.05)
             if ready:
                 try:
@@ -120,11 +121,12 @@ def test_keyboard_device_in_a_terminal():
                 except OSError:
                     return
 
-    pump(2.0)
+    pump(lambda text: "M~" in text)                       # the loop is running
     os.write(fd, b"dd\x1b[A")
-    pump(1.0)
+    pump(lambda text: text.count("M~") > 15 and "/4" in text.rsplit("M~", 1)[-1] and "-  /4" not in
+         text.rsplit("M~", 1)[-1])                        # moving: M~ has a value again
     os.write(fd, b"q")
-    pump(2.0)
+    pump(lambda text: text.rstrip().endswith("}"))
     _, status = os.waitpid(pid, 0)
     text = out.decode(errors="replace")
     assert os.waitstatus_to_exitcode(status) == 0, text
