@@ -157,3 +157,11 @@ def test_frozen_method_for_non_uniform_wind_is_the_local_closed_form():
                                z.pursuit_command(own, target, local, 0.0, 1.0))
     with pytest.raises(ZenswarmError, match="unknown method 'fast'"):
         z.pursuit_command(own, target, wind, 0.0, 1.0, method="fast")
+
+
+def test_outrunning_target_falls_back_to_the_stroboscopic_law():
+    own, target, fast = np.array([0.0, 0.0]), np.array([2.0, 1.0]), np.array([3.0, 0.0])
+    assert z.time_to_reach(own, target, REPORT_WIND, 0.5, 1.0, fast) == math.inf
+    np.testing.assert_allclose(z.pursuit_command(own, target, REPORT_WIND, 0.5, 1.0, fast),
+                               z.pursuit_command(own, target, REPORT_WIND, 0.5, 1.0))
+    np.testing.assert_allclose(z.pursuit_command(target, target, REPORT_WIND, 0.5, 1.0), [0.0, 0.0])
