@@ -16,10 +16,11 @@ def result_line(summary: dict) -> str:
     if not err:
         return f"result: no samples recorded (completed: {summary['completed']})"
     fall = err[0] / err[-1] if err[-1] > 0 else float("inf")
-    ticks_hz = summary["ticks"] / summary["wall_s"] if summary["wall_s"] > 0 else 0.0
+    run = summary.get("run_wall_s", 0.0)
+    ticks_hz = (summary["ticks"] - 1) / run if run > 0 else 0.0
     dropped = sum(a.get("dropped_malformed", 0) for a in summary["agents"])
-    return (f"result: {len(summary['agents'])} agents, t = {t:.2f} s in {summary['wall_s']:.1f} s wall "
-            f"({ticks_hz:.1f} ticks/s); centroid error {err[0]:.4f} -> {err[-1]:.4f} ({fall:.1f}x lower), "
+    return (f"result: {len(summary['agents'])} agents, t = {t:.2f} s in {run:.1f} s wall after "
+            f"{summary['wall_s'] - run:.1f} s of start-up ({ticks_hz:.1f} ticks/s); centroid error {err[0]:.4f} -> {err[-1]:.4f} ({fall:.1f}x lower), "
             f"cost {summary['cost'][0]:.5f} -> {summary['cost'][-1]:.5f}; message age p50 "
             f"{summary['age_ms']['p50']:.1f} ms, p99 {summary['age_ms']['p99']:.1f} ms; {dropped} malformed dropped; "
             f"{len(summary['events'])} process exits")
@@ -35,11 +36,20 @@ def result_line(summary: dict) -> str:
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the run summary JSON here.")
 @click.option("--quiet", is_flag=True, help="No progress lines.")
+@click.option("--single-pursuer", type=int, default=None,
+              help="Pursuit scenarios: run the one-pursuer baseline with this pursuer.")
 @session_options
 @click.pass_context
 def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, record, summary_path, quiet,
-           session: SessionOptions) -> None:
+           single_pursuer, session: SessionOptions) -> None:
     """Start simworld, one agent per robot and the hub; supervise; stop everything at the end."""
+    from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
+
+    if is_pursuit_scenario(scenario):  # UAV pursuit: vehicles, bridge, pursuers, evader (bridge/pursuit_launch.py)
+        from zenswarm.bridge.pursuit_launch import launch_and_report
+
+        launch_and_report(scenario, single_pursuer, session, summary_path, ctx.find_root().obj or {})
+        return
     from zenswarm.core.hub import wait_for_signal
     from zenswarm.core.launcher import Launcher, settings_from
     from zenswarm.core.scenario import load_scenario
@@ -68,5 +78,8 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
         click.echo(hsi_result_line(summary["hsi"]))
     if summary_path:
         click.echo(f"summary: {summary_path}")
+    # SystemExit, not click's Exit: run_cli (standalone_mode=False) drops Exit's code
+    if summary["interrupted"]:
+        raise SystemExit(130)
     if not summary["completed"]:
-        raise click.exceptions.Exit(1)
+        raise SystemExit(1)

@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from zenswarm.core import keys
+from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.monitor import Monitor
 from zenswarm.core.session import SessionOptions, open_session, port_in_use
 
@@ -55,7 +57,7 @@ class Child:
     def start(self) -> None:
         out = open(self.log_path, "a")
         self.proc = subprocess.Popen([sys.executable, "-m", *self.args], stdout=subprocess.PIPE, stderr=out,
-                                     stdin=subprocess.DEVNULL, text=True, preexec_fn=_die_with_parent,
+                                     stdin=subprocess.DEVNULL, text=True, preexec_fn=_die_with_parent, process_group=0,
                                      env=dict(os.environ, PYTHONUNBUFFERED="1"))
         out.close()
         self.reported = False
@@ -103,6 +105,7 @@ class Launcher:
         self.hub: Child | None = None
         self.children: dict[str, Child] = {}
         self.events: list[dict] = []
+        self.interrupted = False
         self.hsi: dict[str, dict] = {}      # leader-follower scenarios: the device's and feedback's summaries
 
     def _say(self, text: str) -> None:
@@ -133,6 +136,10 @@ class Launcher:
         elif not (self.opts.connect or self.opts.zenoh_config or self.opts.mode):
             self._start_hub()
         session = open_session(self.opts, role="client")
+        if joined and any(r.ok is not None for r in session.liveliness().get(keys.alive(self.opts.swarm, "sim"), timeout=1.0)):
+            session.close()
+            raise ZenswarmError(f"swarm '{self.opts.swarm}' is already running on {self.opts.endpoint}; "
+                                f"pass --swarm NAME (or stop the other run)")
         monitor = Monitor(session, self.opts.swarm, self.scn.domain_polygon(), self.scn.density_field(),
                           self.scn.launch.sample_every_s)
         monitor.start()
@@ -164,6 +171,7 @@ class Launcher:
             self._say(f"launch: {self.n} robots, law {self.cfg.law}, {mode_name}, {self.cfg.duration_s:g} s of sim time, "
                       f"swarm '{self.opts.swarm}' on {self.opts.endpoint} (logs in {self.logs})")
             sim_ok = self._supervise(monitor)
+            self.interrupted = self.stop.is_set()
         finally:
             agents = self._shutdown()
             monitor.process()
@@ -205,8 +213,9 @@ class Launcher:
                 self._event("hub", self.hub, self.hub.proc.returncode)
                 if self.cfg.restart_hub:
                     self._say(f"launch: the Zenoh hub died (code {self.hub.proc.returncode}); restarting it")
-                    self.hub.restarts += 1
+                    restarts = self.hub.restarts + 1
                     self._start_hub()
+                    self.hub.restarts = restarts
             for name, c in self.children.items():
                 if name.startswith(("agent-", "coordinator")) and not c.alive() and not c.reported:
                     c.reported = True
@@ -217,7 +226,7 @@ class Launcher:
                         c.restarts += 1
                         c.start()
                         self._say(f"launch: restarted {name} (pid {c.pid})")
-            if self.cfg.progress and time.monotonic() - last_progress >= 1.0:
+            if self.cfg.progress and time.monotonic() - last_progress >= 2.0:
                 last_progress = time.monotonic()
                 self._progress(monitor)
         return False
@@ -228,6 +237,11 @@ class Launcher:
 
     def _progress(self, monitor: Monitor) -> None:
         t, tick, stats, alive = monitor.snapshot()
+        if tick < 0:  # still starting: one line per change of the live count
+            if len(alive) != getattr(self, "_last_alive", -1):
+                self._last_alive = len(alive)
+                print(f"  starting: {len(alive)}/{self.n} agents alive", flush=True)
+            return
         s = monitor.series
         err = f"{s['centroid_error'][-1]:.4f}" if s["centroid_error"] else "-"
         cost = f"{s['cost'][-1]:.5f}" if s["cost"] else "-"
@@ -289,9 +303,10 @@ class Launcher:
         s = monitor.series
         return {
             "scenario": str(self.cfg.scenario_path), "swarm": self.opts.swarm, "endpoint": self.opts.endpoint,
-            "law": self.cfg.law, "mode": "lockstep" if self.cfg.lockstep else "realtime",
+            "law": self.cfg.law, "mode": "lockstep" if self.cfg.lockstep else "realtime", "interrupted": self.interrupted,
             "region_keys": self.cfg.region_keys, "completed": sim_ok, "duration_s": self.cfg.duration_s,
             "t_end_s": s["t"][-1] if s["t"] else 0.0, "ticks": tick + 1, "wall_s": wall,
+            "run_wall_s": (monitor.last_wall - monitor.first_wall) if monitor.first_wall else 0.0,
             "agents": agents,
             "t": s["t"], "centroid_error": s["centroid_error"], "cost": s["cost"], "alive": s["alive"],
             "mean_position": [list(p) for p in zip(s["mean_x"], s["mean_y"])], "density_version": s["density_version"],
