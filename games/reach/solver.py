@@ -13,8 +13,9 @@ Narrow band (``band`` = half-width in cells, ``None`` = whole grid): the grid is
 the front has not reached hold a flat plateau of the right sign that the upwind scheme turns into a ramp as the
 front arrives (Peng, Merriman, Osher, Zhao & Kang 1999). The clip is a kink in phi that travels
 with the front; on the upstream side (inside an expanding front) its WENO5 leakage accumulates
-over the O(1/h) steps into an h-independent error, about 5e-5 at 8 cells and 1e-6 at 16 -- hence
-16 cells inside and 8 ahead. When the band covers more than half of
+over the O(1/h) steps into an h-independent error (uniform wind, 401^2: TTC error 1.7e-4 with 16
+cells inside / 8 ahead, 8.5e-6 with 16 / 16, 2.7e-6 with 24 / 12, 1.3e-7 on the whole grid) --
+hence 24 cells inside and 12 ahead by default. When the band covers more than half of
 the tiles (coarse grids) the step runs on the whole grid instead. The zero level set -- all that the
 capture test and the path backtracking read -- is unchanged to round-off by the band.
 
@@ -45,8 +46,8 @@ class SolverSettings:
     hamiltonian: str = "lax_friedrichs"
     time_order: int = 3
     cfl: float = 0.75
-    band: float | None = 8.0
-    band_inside: float = 16.0
+    band: float | None = 12.0
+    band_inside: float = 24.0
     tile: int = 8
     reinit_every: int = 0
     reinit_iterations: int = 4
