@@ -258,12 +258,14 @@ def feedback_cmd(scenario, rrd, session):
 
 @hsi.command("device")
 @_scenario_arg
-@click.option("--device", "kind", type=click.Choice(["scripted", "keyboard"]), default=None,
-              help="Override the scenario's device (keyboard: drive from this terminal; run the world --realtime).")
+@click.option("--device", "kind", type=click.Choice(["scripted", "keyboard", "joystick"]), default=None,
+              help="Override the scenario's device (keyboard: drive from this terminal; joystick: a game "
+                   "controller; for both run the world --realtime).")
 @click.option("--script", default=None, help="Timed device path file (default: the scenario's).")
+@click.option("--joystick", "js_path", default=None, help="Game controller device (default: the first /dev/input/js*).")
 @click.option("--duration", type=float, default=None, help="Sim seconds to drive (default: the scenario's).")
 @_session_options
-def device_cmd(scenario, kind, script, duration, session):
+def device_cmd(scenario, kind, script, js_path, duration, session):
     """The operator's device: leader input per sim tick, force back; prints latency on exit."""
     import sys
     from pathlib import Path
@@ -279,9 +281,20 @@ def device_cmd(scenario, kind, script, duration, session):
         dev = load_path(Path(script) if script else Path(scenario).parent / lf.script)
         emit(DeviceProcess(lf, dev, session, stop, duration).run(), True)
         return
+    from contextlib import nullcontext
+
+    from zenswarm.hsi.devices import JoystickDevice, find_joystick
     from zenswarm.hsi.terminal import KeyReader, status_line
 
-    dev, n_f = KeyboardDevice(), len(lf.positions) - len(lf.leaders)
+    n_f = len(lf.positions) - len(lf.leaders)
+    if (kind or lf.device) == "joystick":
+        path = js_path or find_joystick()
+        if path is None:
+            raise ZenswarmError("no game controller found (/dev/input/js*); use --device keyboard")
+        dev, reader = JoystickDevice(path), nullcontext()
+    else:
+        dev = KeyboardDevice()
+        reader = KeyReader(dev, stop)
 
     def show(t, deflection, force):
         mag = math.hypot(*deflection)
@@ -291,8 +304,9 @@ def device_cmd(scenario, kind, script, duration, session):
         sys.stderr.write("\r" + status_line(t, m, n_f, resist, best))
         sys.stderr.flush()
 
-    sys.stderr.write("arrows/WASD push, space centres, q quits\n")
-    with KeyReader(dev, stop):
+    sys.stderr.write("arrows/WASD push, space centres, q quits\n" if isinstance(dev, KeyboardDevice)
+                     else f"left stick of {dev.path} pushes; Ctrl-C quits\n")
+    with reader:
         result = DeviceProcess(lf, dev, session, stop, duration, on_tick=show).run()
     sys.stderr.write("\n")
     emit(result, True)

@@ -191,8 +191,8 @@ class Launcher:
                                                                      "--duration", str(self.cfg.duration_s), *opts])
             names.append("hsi-device")
         else:
-            self._say(f"launch: drive the leader from another terminal: zenswarm hsi device {path} --device keyboard "
-                      f"{' '.join(opts)}")
+            self._say(f"launch: drive the leader from another terminal: zenswarm hsi device {path} --device "
+                      f"{self.scn.leader_follower.device} {' '.join(opts)}")
         for name in names:
             line = self.children[name].proc.stdout.readline()
             if "ready" not in line:

@@ -8,6 +8,8 @@ and the operator's rendered force (eqs. 9-10) comes back to it.
   from its time until the next (sample and hold), so a leader that integrates the commanded
   velocity lands exactly where the script says. The scripted hand holds its deflection whatever
   force the device renders, like a user who pushes through the resistance.
+* ``JoystickDevice`` reads a game controller's stick where one is present (/dev/input/js*), and
+  like the keyboard device applies the force as resistance.
 * ``KeyboardDevice`` is a virtual device with no motor: arrow keys / WASD step the deflection,
   space centres it, and the rendered force is applied as resistance, so the commanded deflection
   is the user's deflection plus the force (``haptics.resisted``): (1 - F/H) times what was asked.
@@ -128,3 +130,75 @@ class KeyboardDevice:
         """A motorless device: the force resists the commanded deflection."""
         net = resisted(self.deflection, force_xz)
         return float(net[0]), float(net[1])
+
+
+# --- a game controller, where one is present (Linux joystick API, no extra dependency) -------------
+
+JS_EVENT = np.dtype([("time_ms", "<u4"), ("value", "<i2"), ("type", "u1"), ("number", "u1")])
+JS_BUTTON, JS_AXIS, JS_INIT = 0x01, 0x02, 0x80
+
+
+def parse_js_events(data: bytes) -> list[tuple[int, int, int]]:
+    """(type without the init flag, number, value) of each whole 8-byte ``struct js_event``.
+
+    >>> raw = np.array([(0, 16384, JS_AXIS, 0), (0, -32767, JS_AXIS | JS_INIT, 1)], dtype=JS_EVENT).tobytes()
+    >>> parse_js_events(raw)
+    [(2, 0, 16384), (2, 1, -32767)]
+    """
+    n = len(data) // JS_EVENT.itemsize
+    events = np.frombuffer(data[: n * JS_EVENT.itemsize], dtype=JS_EVENT)
+    return [(int(e["type"]) & ~JS_INIT, int(e["number"]), int(e["value"])) for e in events]
+
+
+def find_joystick() -> str | None:
+    """The first /dev/input/js* device, or None when no controller is present."""
+    found = sorted(Path("/dev/input").glob("js*")) if Path("/dev/input").is_dir() else []
+    return str(found[0]) if found else None
+
+
+@dataclass
+class JoystickDevice:
+    """A game controller's left stick as the device: full tilt = ``limit`` of deflection, a dead zone
+    around the centre; stick up is +z (the kernel reports it negative). Motorless like the keyboard
+    device: the force is applied as resistance. ``poll`` reads whatever events are waiting."""
+
+    path: str
+    limit: float = 0.03
+    dead_zone: float = 0.1
+    deflection: tuple[float, float] = field(default=(0.0, 0.0))
+    resists: bool = True
+
+    def __post_init__(self):
+        import os
+
+        try:
+            self._fd = os.open(self.path, os.O_RDONLY | os.O_NONBLOCK)
+        except OSError as exc:
+            raise ZenswarmError(f"cannot open game controller {self.path}: {exc.strerror}") from None
+        self._axes = [0.0, 0.0]
+
+    def poll(self) -> tuple[float, float]:
+        import os
+
+        try:
+            data = os.read(self._fd, 64 * JS_EVENT.itemsize)
+        except BlockingIOError:
+            data = b""
+        for kind, number, value in parse_js_events(data):
+            if kind == JS_AXIS and number in (0, 1):
+                a = value / 32767.0
+                self._axes[number] = 0.0 if abs(a) < self.dead_zone else a
+        self.deflection = (self.limit * self._axes[0] + 0.0, -self.limit * self._axes[1] + 0.0)
+        return self.deflection
+
+    def sample(self, t: float) -> tuple[float, float]:
+        return self.poll()
+
+    def command(self, t: float, force_xz) -> tuple[float, float]:
+        net = resisted(self.poll(), force_xz)
+        return float(net[0]), float(net[1])
+
+    def close(self) -> None:
+        import os
+
+        os.close(self._fd)

@@ -36,7 +36,7 @@ class LeaderFollower(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
     alpha: float = -0.5
     H: float = 1.0
     rate_hz: float = 20.0         # control rate: agents, operator and device
-    device: str = "scripted"      # scripted | keyboard
+    device: str = "scripted"      # scripted | keyboard | joystick (a game controller, /dev/input/js*)
     script: str = "leader_follower_path.toml"   # timed path, relative to the scenario file
     duration_s: float = 40.0
 
@@ -45,8 +45,8 @@ class LeaderFollower(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
             self._check_graph()
         if self.map not in MAPS:
             raise ZenswarmError(f"leader_follower.map must be one of {', '.join(MAPS)}, got {self.map!r}")
-        if self.device not in ("scripted", "keyboard"):
-            raise ZenswarmError(f"leader_follower.device must be scripted or keyboard, got {self.device!r}")
+        if self.device not in ("scripted", "keyboard", "joystick"):
+            raise ZenswarmError(f"leader_follower.device must be scripted, keyboard or joystick, got {self.device!r}")
         for name in ("gain", "vmax_m_s", "device_gain", "H", "rate_hz", "duration_s", "mark_radius_m"):
             if not getattr(self, name) > 0:
                 raise ZenswarmError(f"leader_follower.{name} must be > 0, got {getattr(self, name)}")

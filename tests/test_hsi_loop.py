@@ -86,3 +86,19 @@ def test_simulate_cli_json(tmp_path):
     data = json.loads(out.output)
     assert data["reached_all"] and set(data) >= {"time_to_mark", "mean_force", "M_min", "M_max"}
     assert png.stat().st_size > 10_000 and rrd.stat().st_size > 10_000
+
+
+def test_game_controller_events_move_the_device(tmp_path):
+    from zenswarm.hsi.devices import JS_AXIS, JS_EVENT, JS_INIT, JoystickDevice
+
+    events = np.array([(0, 0, JS_AXIS | JS_INIT, 0), (0, 0, JS_AXIS | JS_INIT, 1),      # initial state
+                       (5, 32767, JS_AXIS, 0), (6, -16384, JS_AXIS, 1),              # right, half up
+                       (7, 1, 0x01, 3)], dtype=JS_EVENT)                             # a button: ignored
+    path = tmp_path / "js0"
+    path.write_bytes(events.tobytes())
+    dev = JoystickDevice(str(path), limit=0.02, dead_zone=0.1)
+    assert dev.sample(0.0) == pytest.approx((0.02, 0.01), abs=1e-6)
+    assert dev.command(0.0, (-0.01, -0.005)) == pytest.approx((0.01, 0.005), abs=1e-6)   # resisted
+    dev.close()
+    with pytest.raises(ZenswarmError, match="cannot open game controller"):
+        JoystickDevice(str(tmp_path / "missing"))
