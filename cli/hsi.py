@@ -322,3 +322,46 @@ def hsi_result_line(hsi_summary: dict) -> str:
     return (f"hsi: marks at {marks}; M~ in {m} of {op.get('followers', '?')}; mean force {op.get('mean_force', 0):.4f}; "
             f"max edge error {op.get('max_edge_error_m', 0) * 100:.1f} cm; {dev.get('forces', 0)} forces for "
             f"{dev.get('inputs', 0)} inputs, input -> force latency {lat}")
+
+
+@click.command("haptic")
+@click.option("--listen", "listen_s", type=float, default=1.5, show_default=True, help="Seconds to listen.")
+@json_option
+@click.pass_context
+def haptic_status(ctx, listen_s, as_json):
+    """The haptic feedback as the operator feels it: M~, force, best push and their rate."""
+    import threading
+    import time
+
+    from zenswarm.core import keys, wire
+
+    client = ctx.find_root().obj["client"]
+    got: list = []
+    lock = threading.Lock()
+
+    def on_force(sample):
+        msg = wire.decode(sample.payload, wire.HapticForce)
+        if msg is not None:
+            with lock:
+                got.append((time.monotonic(), msg))
+
+    sub = client.session.declare_subscriber(keys.haptic_force(client.opts.swarm), on_force)
+    time.sleep(listen_s)
+    sub.undeclare()
+    with lock:
+        rows = list(got)
+    if not rows:
+        raise ZenswarmError(f"no haptic force heard on swarm '{client.opts.swarm}' in {listen_s:g} s "
+                            "(is a leader-follower scenario running?)")
+    last = rows[-1][1]
+    moving = [m.m_tilde for _, m in rows if m.moving]
+    span = rows[-1][0] - rows[0][0]
+    result = {"forces": len(rows), "rate_hz": (len(rows) - 1) / span if span > 0 else None, "tick": last.tick,
+              "M": last.m_tilde if last.moving else None, "M_max": last.m_max,
+              "M_range": [min(moving), max(moving)] if moving else None, "magnitude": last.magnitude,
+              "F": [last.fx_dev, last.fy_dev, last.fz_dev], "best_direction": [last.best_x, last.best_y]}
+    m = "-" if result["M"] is None else f"{result['M']:.2f}"
+    rate = "-" if result["rate_hz"] is None else f"{result['rate_hz']:.1f}"
+    emit(result, as_json, human=f"tick {last.tick}: M~ {m} (best {last.m_max:.2f} along "
+                                f"({last.best_x:+.2f}, {last.best_y:+.2f})), F(M~) {last.magnitude:.2f}, "
+                                f"force ({last.fx_dev:+.4f}, 0, {last.fz_dev:+.4f}); {len(rows)} forces, {rate} Hz")

@@ -6,6 +6,7 @@
     zenswarm operator density list
     zenswarm operator status
     zenswarm operator play TIMELINE.toml
+    zenswarm operator haptic               (leader-follower: M~, force and best push as felt)
     zenswarm operator                      (interactive console: help, history, tab completion)
 """
 
@@ -156,3 +157,8 @@ def operator(ctx: click.Context, session: SessionOptions) -> None:
 
 for _cmd in (density, status, play):
     operator.add_command(_cmd)
+
+from zenswarm.cli.hsi import haptic_status  # noqa: E402  (hsi: the haptic feedback, live)
+
+operator.add_command(haptic_status)
+repl_group.add_command(haptic_status)
