@@ -73,7 +73,7 @@ def hsi() -> None:
     """Human-swarm interaction: manipulability, haptic force, achievability."""
 
 
-@hsi.command("manipulability")
+@hsi.command("manipulability", short_help="M~ (eq 4), J and the best and worst push directions.")
 @click.option("--positions", required=True, help="JSON list of N points, 2-D or 3-D: '[[0,0],[1,0]]'.")
 @click.option("--edges", required=True, help="JSON list of [i, j] pairs (agents keeping their distance).")
 @click.option("--leaders", required=True, help="Leader ids, comma-separated (e.g. 4).")
@@ -109,7 +109,7 @@ def manipulability(positions, edges, leaders, velocity, law_gain, as_json):
     emit(result, as_json)
 
 
-@hsi.command("force")
+@hsi.command("force", short_help="F(M~) (eq 5 or 6) rendered on the device (eqs 7-10).")
 @click.option("--M", "m", type=float, required=True, help="Approximate manipulability M~ (0..N_f).")
 @click.option("--followers", type=int, required=True, help="Number of followers N_f.")
 @click.option("--map", "kind", type=click.Choice(["linear", "exp"]), required=True, help="eq. 5 or eq. 6.")
@@ -126,7 +126,7 @@ def force(m, followers, kind, alpha, h, device, as_json):
     emit({"magnitude": magnitude, "F": list(haptics.render(magnitude, x, z, h))}, as_json)
 
 
-@hsi.command("achievable")
+@hsi.command("achievable", short_help="Can a structure reach and hold a target set (eqs 11-21)?")
 @click.option("--structure", required=True, help="single-leader | multi-leader | broadcast | a TOML file.")
 @click.option("--graph", "graph_spec", required=True, help="path | star (centre 0) | cycle | JSON edge list.")
 @click.option("--n", type=int, default=None, help="Number of agents (needed for path/star/cycle).")
@@ -185,10 +185,10 @@ def _target(raw, n: int):
     return affine(point, np.stack(dirs, axis=1) if dirs else None), d
 
 
-@hsi.command("simulate")
+@hsi.command("simulate", short_help="The leader-follower loop in one process; prints the run summary.")
 @click.argument("scenario", required=False, type=click.Path(dir_okay=False, path_type=__import__("pathlib").Path))
-@click.option("--device", type=click.Choice(["scripted", "keyboard"]), default=None,
-              help="Override the scenario's device.")
+@click.option("--device", type=click.Choice(["scripted", "keyboard", "joystick"]), default=None,
+              help="Override the scenario's device (joystick: live loop only).")
 @click.option("--script", "script", default=None, help="Timed device path file (scripted device).")
 @click.option("--duration", type=float, default=None, help="Seconds to run (default: the scenario's).")
 @click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write a PNG figure.")
@@ -207,6 +207,9 @@ def simulate(scenario, device, script, duration, plot_path, rrd_path, as_json):
     kind = device or settings.device
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise ZenswarmError(f"--duration must be > 0, got {duration}")
+    if kind == "joystick":
+        raise ZenswarmError("the game controller drives the live loop: zenswarm launch SCENARIO --realtime, then "
+                            "zenswarm hsi device SCENARIO --device joystick")
     if kind == "keyboard":
         from zenswarm.hsi.terminal import drive
 
@@ -243,7 +246,7 @@ _scenario_arg = click.argument("scenario", type=click.Path(exists=True, dir_okay
                                                            path_type=__import__("pathlib").Path))
 
 
-@hsi.command("feedback")
+@hsi.command("feedback", short_help="Live haptic feedback process: M~, force, best push from poses.")
 @_scenario_arg
 @click.option("--rrd", type=click.Path(dir_okay=False), default=None, help="Record the live view to this .rrd.")
 @_session_options
@@ -256,7 +259,7 @@ def feedback_cmd(scenario, rrd, session):
     emit(FeedbackProcess(lf, session, wait_for_signal(), rrd).run(), True)
 
 
-@hsi.command("device")
+@hsi.command("device", short_help="Live operator device (scripted, keyboard, joystick).")
 @_scenario_arg
 @click.option("--device", "kind", type=click.Choice(["scripted", "keyboard", "joystick"]), default=None,
               help="Override the scenario's device (keyboard: drive from this terminal; joystick: a game "
