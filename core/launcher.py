@@ -184,7 +184,9 @@ class Launcher:
     def _start_hsi(self) -> None:
         """hsi: the operator's haptic feedback and the scripted device, ready before the first tick."""
         path, opts = str(self.cfg.scenario_path), self.opts.to_args()
-        self.children["hsi-feedback"] = self._child("hsi-feedback", ["zenswarm.cli.main", "hsi", "feedback", path, *opts])
+        rrd = ["--rrd", str(self.cfg.record.with_suffix(".hsi.rrd"))] if self.cfg.record else []
+        self.children["hsi-feedback"] = self._child("hsi-feedback", ["zenswarm.cli.main", "hsi", "feedback", path,
+                                                                     *rrd, *opts])
         names = ["hsi-feedback"]
         if self.scn.leader_follower.device == "scripted":
             self.children["hsi-device"] = self._child("hsi-device", ["zenswarm.cli.main", "hsi", "device", path,
