@@ -73,6 +73,7 @@ class Agent:
         self.domain = scenario.domain_polygon()
         self.grid = RegionGrid.for_domain(self.domain, cfg.region_size_m)
         self.rounds = rounds_for(cfg.law, cfg.hops)
+        self.n_agents = len(scenario.initial_positions())
         self.box = Mailbox()
         self.stats = wire.WireStats()
         self.ages: deque[float] = deque(maxlen=50_000)
@@ -81,6 +82,8 @@ class Agent:
         self.radius: float | None = None
         self.regions: set[tuple[int, int]] = set()
         self._subs: dict[object, list] = {}
+        self._sub_lock = threading.Lock()
+        self._resubscribing = threading.Event()
         self._pose_cv = threading.Condition()
         self._pose: wire.Pose | None = None
         density = scenario.density_field()
@@ -107,6 +110,9 @@ class Agent:
     def _fresh(self, sample, msg) -> bool:
         if keys.agent_id_of(str(sample.key_expr)) != msg.id:
             self.stats.drop("key-mismatch", f"{sample.key_expr} carries id {msg.id}")
+            return False
+        if msg.id >= self.n_agents:
+            self.stats.drop("unknown-id", f"id {msg.id} is not a robot of this scenario")
             return False
         age = wire.age_s(msg)
         if age > self.cfg.max_age_s:
@@ -159,22 +165,36 @@ class Agent:
             return self.densities[pick(self.density_states, t).version]
 
     # subscriptions by region ------------------------------------------------------------------------------
+    def _on_exchange(self, sample) -> None:
+        kind = keys.exchange_kind(str(sample.key_expr))
+        if kind == "state":
+            self._on_state(sample)
+        elif kind == "law":
+            self._on_law(sample)
+        else:
+            self.stats.drop("unexpected-key", str(sample.key_expr))
+
+    def _resubscribe(self, wanted: set) -> None:
+        try:
+            with self._sub_lock:
+                self._set_regions(wanted)
+        except Exception as exc:  # noqa: BLE001 - the session may be closing under us
+            log.debug("resubscribe failed: %s", exc)
+        finally:
+            self._resubscribing.clear()
+
     def _set_regions(self, wanted: set) -> None:
+        """One subscription per region (state and law together); one wildcard when all are wanted."""
         import zenoh
 
-        if not self.cfg.region_keys:
+        if not self.cfg.region_keys or wanted >= self.grid.all():
             wanted = {None}
         for r in set(self._subs) - wanted:
             for sub in self._subs.pop(r):
                 sub.undeclare()
         for r in wanted - set(self._subs):
-            sw = self.opts.swarm
-            self._subs[r] = [
-                self.session.declare_subscriber(keys.agent_state_sub(sw, r), self._on_state,
-                                                allowed_origin=zenoh.Locality.REMOTE),
-                self.session.declare_subscriber(keys.agent_law_sub(sw, r), self._on_law,
-                                                allowed_origin=zenoh.Locality.REMOTE),
-            ]
+            self._subs[r] = [self.session.declare_subscriber(keys.agent_exchange_sub(self.opts.swarm, r),
+                                                             self._on_exchange, allowed_origin=zenoh.Locality.REMOTE)]
         self.regions = {r for r in self._subs if r is not None} or self.grid.all()
 
     # main loop ------------------------------------------------------------------------------------------------
@@ -269,9 +289,14 @@ class Agent:
         self._put(keys.agent_cmd(sw, cfg.id), wire.Command(tick=k, id=cfg.id, vx_m_s=vx, vy_m_s=vy))
         self.box.prune(k)
         if cfg.region_keys:
-            wanted = self.grid.regions_in_disk(p, listen_radius(self.radius, step) + step)
-            if not wanted <= self.regions or len(wanted) < len(self.regions) // 2:
-                self._set_regions(wanted)
+            # subscription churn costs router work: widen at once to 1.5x what is needed, shrink only
+            # when what is needed has fallen to half of what is held
+            need = listen_radius(self.radius, step) + step
+            wanted = self.grid.regions_in_disk(p, need)
+            if (not wanted <= self.regions or 2 * len(wanted) <= len(self.regions)) and not self._resubscribing.is_set():
+                self._resubscribing.set()  # declaring subscribers blocks: do it off the tick's path
+                threading.Thread(target=self._resubscribe, args=(self.grid.regions_in_disk(p, 1.5 * need),),
+                                 daemon=True).start()
         self.ticks += 1
         self.tick_times.append(t0)
 

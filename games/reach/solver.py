@@ -13,8 +13,9 @@ Narrow band (``band`` = half-width in cells, ``None`` = whole grid): the grid is
 the front has not reached hold a flat plateau of the right sign that the upwind scheme turns into a ramp as the
 front arrives (Peng, Merriman, Osher, Zhao & Kang 1999). The clip is a kink in phi that travels
 with the front; on the upstream side (inside an expanding front) its WENO5 leakage accumulates
-over the O(1/h) steps into an h-independent error, about 5e-5 at 8 cells and 1e-6 at 16 -- hence
-16 cells inside and 8 ahead. When the band covers more than half of
+over the O(1/h) steps into an h-independent error (uniform wind, 401^2: TTC error 1.7e-4 with 16
+cells inside / 8 ahead, 8.5e-6 with 16 / 16, 2.7e-6 with 24 / 12, 1.3e-7 on the whole grid) --
+hence 24 cells inside and 12 ahead by default. When the band covers more than half of
 the tiles (coarse grids) the step runs on the whole grid instead. The zero level set -- all that the
 capture test and the path backtracking read -- is unchanged to round-off by the band.
 
@@ -42,15 +43,16 @@ from zenswarm.games.reach.upwind import GHOST, get_scheme, pad_linear
 @dataclass(frozen=True)
 class SolverSettings:
     scheme: str = "weno5"
-    hamiltonian: str = "godunov"
+    hamiltonian: str = "lax_friedrichs"
     time_order: int = 3
     cfl: float = 0.75
-    band: float | None = 8.0
-    band_inside: float = 16.0
+    band: float | None = 12.0
+    band_inside: float = 24.0
     tile: int = 8
     reinit_every: int = 0
     reinit_iterations: int = 4
     tube: bool = False
+    dtype: str = "float64"
 
     def __post_init__(self):
         get_scheme(self.scheme)
@@ -62,6 +64,8 @@ class SolverSettings:
         if self.band is not None and (self.band < 4 or self.band_inside < 4):
             raise ValueError(f"band and band_inside must be at least 4 cells (the WENO5 stencil), "
                              f"got {self.band!r}, {self.band_inside!r}")
+        if self.dtype not in ("float64", "float32"):
+            raise ValueError(f"dtype must be 'float64' or 'float32', got {self.dtype!r}")
         if self.tile < 4:
             raise ValueError(f"tile must be at least 4 nodes, got {self.tile!r}")
 
@@ -113,7 +117,8 @@ class Workspace:
             w = self.wind.at(t)
             return float(w[0]), float(w[1])
         w = self.wind.velocity(np.stack([self.X, self.Y], axis=-1), t)
-        return np.ascontiguousarray(w[..., 0]), np.ascontiguousarray(w[..., 1])
+        dt = self.settings.dtype
+        return np.ascontiguousarray(w[..., 0], dtype=dt), np.ascontiguousarray(w[..., 1], dtype=dt)
 
     def wind_at(self, t: float):
         return self.wind_xy if self.wind_xy is not None else self._sample(t)
@@ -180,9 +185,9 @@ def _stack(phi, speed):
     phi = phi[None] if single else phi
     speeds = [speed] if single else list(speed)
     if all(np.ndim(v) == 0 for v in speeds):
-        sp = np.array(speeds, dtype=float).reshape(-1, 1, 1)
+        sp = np.array(speeds, dtype=phi.dtype).reshape(-1, 1, 1)
     else:
-        sp = np.stack([np.broadcast_to(np.asarray(v, float), phi.shape[1:]) for v in speeds])
+        sp = np.stack([np.broadcast_to(np.asarray(v, phi.dtype), phi.shape[1:]) for v in speeds])
     return single, phi, sp
 
 
