@@ -66,3 +66,22 @@ def offline_for_scenario(scenario, single: int | None = None) -> dict:
                          settings=settings)
 
 
+
+
+def library_reference(scenario, single: int | None = None) -> dict:
+    """The pursuit library's own relay simulation (``games.relay.simulate_relay``, exact ZVD
+    assignment without hysteresis, idle pursuers holding their ground position)."""
+    import math
+
+    from zenswarm.core.wind import wind_from_dict
+    from zenswarm.games.relay import RelaySettings as LibrarySettings
+    from zenswarm.games.relay import simulate_relay
+
+    p, e = scenario.pursuit, scenario.evader
+    r = simulate_relay(scenario.initial_positions(), e.start, e.velocity, wind_from_dict(scenario.wind),
+                       p.airspeed_m_s, LibrarySettings(capture_radius=p.capture_radius_m, idle="hold",
+                                                       t_max=p.max_duration_s), single=single)
+    captured = math.isfinite(r.capture_time)
+    return {"captured": captured, "capture_time_s": round(r.capture_time, 3) if captured else None,
+            "captured_by": r.capturer, "active_sequence": [int(a) for a in r.active_sequence],
+            "switch_times_s": [round(float(t), 3) for t in r.switch_times]}

@@ -89,7 +89,7 @@ class _sim_clock:
 def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port: int = 7447, swarm: str = "default",
                    log_dir=None, kill: dict[int, float] | None = None, record=None, viewer: bool = False) -> dict:
     """Run the scenario; ``kill`` = {pursuer id: chase time} SIGKILLs pursuer agents mid-chase (tests)."""
-    from zenswarm.agents.pursuit_offline import offline_for_scenario
+    from zenswarm.agents.pursuit_offline import library_reference, offline_for_scenario
     from zenswarm.core.scenario import load_scenario
 
     scenario = load_scenario(scenario_path)
@@ -164,6 +164,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     return referee | {
         "offline": offline_for_scenario(scenario, single_pursuer if single_pursuer is not None
                                         else scenario.pursuit.single_pursuer),
+        "library": library_reference(scenario, single_pursuer if single_pursuer is not None
+                                     else scenario.pursuit.single_pursuer),
         "latency_setpoint_to_motion": bridge_summary.get("latency_setpoint_to_motion"),
         "failsafes_in_chase": in_chase,
         "mavlink": vehicles,
@@ -188,10 +190,12 @@ def is_pursuit_scenario(path) -> bool:
 
 def result_line(s: dict) -> str:
     lat = s.get("latency_setpoint_to_motion") or {}
-    off = s["offline"]
+    off, lib = s["offline"], s.get("library") or {"captured": False}
     got = f"captured by {s['captured_by']} at {s['capture_time_s']:.2f} s" if s["captured"] else "not captured"
     off_got = f"{off['capture_time_s']:.2f} s" if off["captured"] else "no capture"
-    return (f"result: {s['pursuers']} pursuers, {got} (offline {off_got}); active {s['active_sequence']} "
+    lib_got = f"{lib['capture_time_s']:.2f} s" if lib["captured"] else "no capture"
+    return (f"result: {s['pursuers']} pursuers, {got} (offline {off_got}, games.relay {lib_got}); "
+            f"active {s['active_sequence']} "
             f"switching at {s['switch_times_s']} s; max overlap {s['max_overlap_s']:.2f} s; setpoint-to-motion "
             f"p50 {lat.get('p50_ms')} ms p99 {lat.get('p99_ms')} ms; chase started {s['start_delay_s']} s late")
 

@@ -93,3 +93,14 @@ def test_pursuit_view_frame_puts_the_target_in_the_zvd_cell_of_the_zermelo_faste
     assert fastest == 11 and _inside(f.cells[fastest], (4.0, 4.0))
     assert sum(_inside(c, (4.0, 4.0)) for c in f.cells) == 1
     assert f.wind_vector == pytest.approx([-0.4, 0.3])
+
+
+def test_offline_reference_agrees_with_the_pursuit_library():
+    from zenswarm.agents.pursuit_offline import library_reference
+
+    s = load_scenario("scenarios/pursuit_wind.toml")
+    for single in (None, 11):
+        ours, lib = offline_for_scenario(s, single), library_reference(s, single)
+        assert ours["active_sequence"] == lib["active_sequence"] and ours["captured_by"] == lib["captured_by"]
+        # ours switches later by the hysteresis margin, so it captures a little later
+        assert lib["capture_time_s"] - 0.02 <= ours["capture_time_s"] <= lib["capture_time_s"] + 0.3  # dt = 0.01
