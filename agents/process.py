@@ -143,13 +143,20 @@ class Agent:
     def _on_density(self, sample) -> None:
         self._take_density(sample.payload)
 
-    def _take_density(self, payload) -> None:
+    def _take_density(self, payload, from_holder: bool = False) -> None:
         msg = wire.decode(payload, wire.DensityState, self.stats)
         if msg is None:
             return
         with self._lock:
             if msg.version in self.densities:
                 return
+            gap = not from_holder and msg.version > max(self.densities) + 1
+        if gap:  # versions come one at a time: a jump is an impostor or a lost update; ask the holder
+            self.stats.drop("version-gap", f"density v{msg.version} after v{max(self.densities)}")
+            if not getattr(self, "_catching_up", False):
+                self._catching_up = True
+                threading.Thread(target=self._catch_up, daemon=True).start()
+            return
         try:
             density = Density.from_dict(msg.density)
         except (ZenswarmError, ValueError, TypeError) as exc:
@@ -159,6 +166,18 @@ class Agent:
             self.densities[msg.version] = density
             self.density_states = sorted([*self.density_states, msg], key=lambda s: s.version)[-8:]
         log.info("agent %d: density v%d from t = %.3f", self.cfg.id, msg.version, msg.t_effective_s)
+
+    def _catch_up(self) -> None:
+        try:
+            replies = list(self.session.get(keys.density_state(self.opts.swarm), timeout=2.0))
+            for m in sorted((wire.decode(r.ok.payload, wire.DensityState, self.stats) for r in replies
+                             if r.ok is not None), key=lambda m: m.version if m else -1):
+                if m is not None:
+                    self._take_density(wire.encode(m), from_holder=True)
+        except Exception as exc:  # noqa: BLE001 - session closing
+            log.debug("density catch-up failed: %s", exc)
+        finally:
+            self._catching_up = False
 
     def density_at(self, t: float) -> Density:
         with self._lock:
@@ -208,9 +227,7 @@ class Agent:
                 session.liveliness().declare_subscriber(keys.alive(sw, "agent"), self._on_alive, history=True),
             ]
             self._set_regions(self.grid.all())
-            for reply in session.get(keys.density_state(sw), timeout=2.0):  # late joiners catch up
-                if reply.ok is not None:
-                    self._take_density(reply.ok.payload)
+            self._catch_up()  # late joiners get the holder's retained states, in version order
             self.cmd_pub = session.declare_publisher(keys.agent_cmd(sw, me))
             self.stats_pub = session.declare_publisher(keys.agent_stats(sw, me))
             token = session.liveliness().declare_token(keys.alive(sw, "agent", me))

@@ -93,6 +93,9 @@ class Monitor:
         m = wire.decode(sample.payload, wire.DensityState, self.stats)
         if m is None or m.version in self.densities:
             return
+        if m.version != max(self.densities) + 1:  # one version at a time, as the agents accept them
+            self.stats.drop("version-gap", f"density v{m.version}")
+            return
         try:
             d = Density.from_dict(m.density)
         except ValueError:

@@ -84,6 +84,8 @@ def _garbage(rng, swarm):
         wire.AgentState(stamp=time.time(), tick=1, id=99, x_m=0.5, y_m=0.5),
         wire.DensityState(stamp=time.time(), version=99, t_effective_s=0.0,
                           density={"floor": 0.1, "gaussian": [{"mean": [0.5, 0.5], "sigma": -1.0}]}),
+        wire.DensityState(stamp=time.time(), version=98, t_effective_s=0.0,   # valid, but not the next version
+                          density={"floor": 0.1, "gaussian": [{"mean": [0.9, 0.9], "sigma": 0.05}]}),
     )]
     choice = rng.randrange(4)
     if choice == 0:
@@ -139,3 +141,4 @@ def test_flood_of_malformed_messages_on_every_key_is_counted_and_survived(tmp_pa
     assert all(a["dropped_malformed"] > 0 for a in s["agents"]), [a["dropped_malformed"] for a in s["agents"]]
     assert not s["events"] and s["completed"]
     assert s["centroid_error"][-1] < s["centroid_error"][0] / 5
+    assert max(s["density_version"]) == 0  # an impostor density never took over
