@@ -16,8 +16,8 @@ def options(swarm: str = "test") -> SessionOptions:
     return SessionOptions(swarm=swarm, endpoint=f"tcp/127.0.0.1:{free_port()}")
 
 
-def spawn(*args: str, **kw) -> subprocess.Popen:
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+def spawn(*args: str, env: dict | None = None, **kw) -> subprocess.Popen:
+    env = dict(env or os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen([sys.executable, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=env, start_new_session=True, **kw)
 

@@ -64,3 +64,13 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
     moved = (at_4[0] - before[0]) + (at_4[1] - before[1])
     assert moved > 0.1, (before, at_4)               # toward (0.8, 0.8)
     assert max(s["density_version"]) == 2
+
+
+def test_console_reads_commands_from_stdin_and_reports_errors_inline(tmp_path):
+    _, opts = scenario(tmp_path)
+    p = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, stdin=-1,
+                 env=dict(__import__("os").environ, HOME=str(tmp_path)))
+    out, err = p.communicate("help\ndensity add x --mean 1 --sigma 0.1\nfrobnicate\nquit\n", timeout=60)
+    assert p.returncode == 0, err
+    assert "density" in out and "status" in out and "play" in out              # help lists the commands
+    assert "error: --mean must be X,Y" in out and "No such command 'frobnicate'" in out
