@@ -160,7 +160,7 @@ def _check_radius(r):
 
 @dataclass(frozen=True)
 class CollocationSettings:
-    nodes: int = 40  # Hermite-Simpson intervals
+    nodes: int = 30  # Hermite-Simpson intervals (40 moves t_c by 3e-5 on the figure-20 case, ~10x slower)
     maxiter: int = 400
     ftol: float = 1e-10
 
