@@ -73,7 +73,7 @@ def hsi() -> None:
     """Human-swarm interaction: manipulability, haptic force, achievability."""
 
 
-@hsi.command("manipulability")
+@hsi.command("manipulability", short_help="M~ (eq 4), J and the best and worst push directions.")
 @click.option("--positions", required=True, help="JSON list of N points, 2-D or 3-D: '[[0,0],[1,0]]'.")
 @click.option("--edges", required=True, help="JSON list of [i, j] pairs (agents keeping their distance).")
 @click.option("--leaders", required=True, help="Leader ids, comma-separated (e.g. 4).")
@@ -109,7 +109,7 @@ def manipulability(positions, edges, leaders, velocity, law_gain, as_json):
     emit(result, as_json)
 
 
-@hsi.command("force")
+@hsi.command("force", short_help="F(M~) (eq 5 or 6) rendered on the device (eqs 7-10).")
 @click.option("--M", "m", type=float, required=True, help="Approximate manipulability M~ (0..N_f).")
 @click.option("--followers", type=int, required=True, help="Number of followers N_f.")
 @click.option("--map", "kind", type=click.Choice(["linear", "exp"]), required=True, help="eq. 5 or eq. 6.")
@@ -126,7 +126,7 @@ def force(m, followers, kind, alpha, h, device, as_json):
     emit({"magnitude": magnitude, "F": list(haptics.render(magnitude, x, z, h))}, as_json)
 
 
-@hsi.command("achievable")
+@hsi.command("achievable", short_help="Can a structure reach and hold a target set (eqs 11-21)?")
 @click.option("--structure", required=True, help="single-leader | multi-leader | broadcast | a TOML file.")
 @click.option("--graph", "graph_spec", required=True, help="path | star (centre 0) | cycle | JSON edge list.")
 @click.option("--n", type=int, default=None, help="Number of agents (needed for path/star/cycle).")
@@ -185,10 +185,10 @@ def _target(raw, n: int):
     return affine(point, np.stack(dirs, axis=1) if dirs else None), d
 
 
-@hsi.command("simulate")
+@hsi.command("simulate", short_help="The leader-follower loop in one process; prints the run summary.")
 @click.argument("scenario", required=False, type=click.Path(dir_okay=False, path_type=__import__("pathlib").Path))
-@click.option("--device", type=click.Choice(["scripted", "keyboard"]), default=None,
-              help="Override the scenario's device.")
+@click.option("--device", type=click.Choice(["scripted", "keyboard", "joystick"]), default=None,
+              help="Override the scenario's device (joystick: live loop only).")
 @click.option("--script", "script", default=None, help="Timed device path file (scripted device).")
 @click.option("--duration", type=float, default=None, help="Seconds to run (default: the scenario's).")
 @click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write a PNG figure.")
@@ -207,6 +207,9 @@ def simulate(scenario, device, script, duration, plot_path, rrd_path, as_json):
     kind = device or settings.device
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise ZenswarmError(f"--duration must be > 0, got {duration}")
+    if kind == "joystick":
+        raise ZenswarmError("the game controller drives the live loop: zenswarm launch SCENARIO --realtime, then "
+                            "zenswarm hsi device SCENARIO --device joystick")
     if kind == "keyboard":
         from zenswarm.hsi.terminal import drive
 
@@ -243,7 +246,7 @@ _scenario_arg = click.argument("scenario", type=click.Path(exists=True, dir_okay
                                                            path_type=__import__("pathlib").Path))
 
 
-@hsi.command("feedback")
+@hsi.command("feedback", short_help="Live haptic feedback process: M~, force, best push from poses.")
 @_scenario_arg
 @click.option("--rrd", type=click.Path(dir_okay=False), default=None, help="Record the live view to this .rrd.")
 @_session_options
@@ -256,14 +259,16 @@ def feedback_cmd(scenario, rrd, session):
     emit(FeedbackProcess(lf, session, wait_for_signal(), rrd).run(), True)
 
 
-@hsi.command("device")
+@hsi.command("device", short_help="Live operator device (scripted, keyboard, joystick).")
 @_scenario_arg
-@click.option("--device", "kind", type=click.Choice(["scripted", "keyboard"]), default=None,
-              help="Override the scenario's device (keyboard: drive from this terminal; run the world --realtime).")
+@click.option("--device", "kind", type=click.Choice(["scripted", "keyboard", "joystick"]), default=None,
+              help="Override the scenario's device (keyboard: drive from this terminal; joystick: a game "
+                   "controller; for both run the world --realtime).")
 @click.option("--script", default=None, help="Timed device path file (default: the scenario's).")
+@click.option("--joystick", "js_path", default=None, help="Game controller device (default: the first /dev/input/js*).")
 @click.option("--duration", type=float, default=None, help="Sim seconds to drive (default: the scenario's).")
 @_session_options
-def device_cmd(scenario, kind, script, duration, session):
+def device_cmd(scenario, kind, script, js_path, duration, session):
     """The operator's device: leader input per sim tick, force back; prints latency on exit."""
     import sys
     from pathlib import Path
@@ -279,9 +284,20 @@ def device_cmd(scenario, kind, script, duration, session):
         dev = load_path(Path(script) if script else Path(scenario).parent / lf.script)
         emit(DeviceProcess(lf, dev, session, stop, duration).run(), True)
         return
+    from contextlib import nullcontext
+
+    from zenswarm.hsi.devices import JoystickDevice, find_joystick
     from zenswarm.hsi.terminal import KeyReader, status_line
 
-    dev, n_f = KeyboardDevice(), len(lf.positions) - len(lf.leaders)
+    n_f = len(lf.positions) - len(lf.leaders)
+    if (kind or lf.device) == "joystick":
+        path = js_path or find_joystick()
+        if path is None:
+            raise ZenswarmError("no game controller found (/dev/input/js*); use --device keyboard")
+        dev, reader = JoystickDevice(path), nullcontext()
+    else:
+        dev = KeyboardDevice()
+        reader = KeyReader(dev, stop)
 
     def show(t, deflection, force):
         mag = math.hypot(*deflection)
@@ -291,8 +307,9 @@ def device_cmd(scenario, kind, script, duration, session):
         sys.stderr.write("\r" + status_line(t, m, n_f, resist, best))
         sys.stderr.flush()
 
-    sys.stderr.write("arrows/WASD push, space centres, q quits\n")
-    with KeyReader(dev, stop):
+    sys.stderr.write("arrows/WASD push, space centres, q quits\n" if isinstance(dev, KeyboardDevice)
+                     else f"left stick of {dev.path} pushes; Ctrl-C quits\n")
+    with reader:
         result = DeviceProcess(lf, dev, session, stop, duration, on_tick=show).run()
     sys.stderr.write("\n")
     emit(result, True)
@@ -308,3 +325,46 @@ def hsi_result_line(hsi_summary: dict) -> str:
     return (f"hsi: marks at {marks}; M~ in {m} of {op.get('followers', '?')}; mean force {op.get('mean_force', 0):.4f}; "
             f"max edge error {op.get('max_edge_error_m', 0) * 100:.1f} cm; {dev.get('forces', 0)} forces for "
             f"{dev.get('inputs', 0)} inputs, input -> force latency {lat}")
+
+
+@click.command("haptic")
+@click.option("--listen", "listen_s", type=float, default=1.5, show_default=True, help="Seconds to listen.")
+@json_option
+@click.pass_context
+def haptic_status(ctx, listen_s, as_json):
+    """The haptic feedback as the operator feels it: M~, force, best push and their rate."""
+    import threading
+    import time
+
+    from zenswarm.core import keys, wire
+
+    client = ctx.find_root().obj["client"]
+    got: list = []
+    lock = threading.Lock()
+
+    def on_force(sample):
+        msg = wire.decode(sample.payload, wire.HapticForce)
+        if msg is not None:
+            with lock:
+                got.append((time.monotonic(), msg))
+
+    sub = client.session.declare_subscriber(keys.haptic_force(client.opts.swarm), on_force)
+    time.sleep(listen_s)
+    sub.undeclare()
+    with lock:
+        rows = list(got)
+    if not rows:
+        raise ZenswarmError(f"no haptic force heard on swarm '{client.opts.swarm}' in {listen_s:g} s "
+                            "(is a leader-follower scenario running?)")
+    last = rows[-1][1]
+    moving = [m.m_tilde for _, m in rows if m.moving]
+    span = rows[-1][0] - rows[0][0]
+    result = {"forces": len(rows), "rate_hz": (len(rows) - 1) / span if span > 0 else None, "tick": last.tick,
+              "M": last.m_tilde if last.moving else None, "M_max": last.m_max,
+              "M_range": [min(moving), max(moving)] if moving else None, "magnitude": last.magnitude,
+              "F": [last.fx_dev, last.fy_dev, last.fz_dev], "best_direction": [last.best_x, last.best_y]}
+    m = "-" if result["M"] is None else f"{result['M']:.2f}"
+    rate = "-" if result["rate_hz"] is None else f"{result['rate_hz']:.1f}"
+    emit(result, as_json, human=f"tick {last.tick}: M~ {m} (best {last.m_max:.2f} along "
+                                f"({last.best_x:+.2f}, {last.best_y:+.2f})), F(M~) {last.magnitude:.2f}, "
+                                f"force ({last.fx_dev:+.4f}, 0, {last.fz_dev:+.4f}); {len(rows)} forces, {rate} Hz")
