@@ -142,3 +142,30 @@ def test_flood_of_malformed_messages_on_every_key_is_counted_and_survived(tmp_pa
     assert not s["events"] and s["completed"]
     assert s["centroid_error"][-1] < s["centroid_error"][0] / 5
     assert max(s["density_version"]) == 0  # an impostor density never took over
+
+
+@pytest.mark.processes
+def test_a_crashed_agent_is_restarted_when_asked_and_rejoins(tmp_path):
+    path, opts = scenario(tmp_path, duration=8.0, swarm="restart", extra="")
+    path.write_text(path.read_text().replace("[launch]\n", "[launch]\nrestart_agents = true\n"))
+    proc = zenswarm("launch", str(path), "--headless", "--realtime", "--summary", str(tmp_path / "r.json"))
+    session = None
+    try:
+        assert wait_until(lambda: proc.poll() is None and _port_open(opts.endpoint), 60)
+        session, subs, state = _watch(opts)
+        assert wait_until(lambda: state["t"] >= 1.0 and 2 in state["pids"], 90), state
+        os.kill(state["pids"][2], signal.SIGKILL)
+        out, err = proc.communicate(timeout=150)
+    finally:
+        if session is not None:
+            session.close()
+        if proc.poll() is None:
+            stop(proc)
+    import json
+
+    assert proc.returncode == 0, err[-2000:]
+    s = json.loads((tmp_path / "r.json").read_text())
+    assert [e["process"] for e in s["events"]] == ["agent-2"] and "restarted agent-2" in out
+    agent2 = s["agents"][2]
+    assert agent2["restarts"] == 1 and agent2["exit_codes"] == [-9]
+    assert min(s["alive"]) == 5 and s["alive"][-1] == 6          # it left, and came back
