@@ -30,4 +30,5 @@ def discover():
 
 if __name__ == "__main__":  # setuptools runs this file as __main__; tests import discover()
     packages, package_dir = discover()
-    setup(packages=packages, package_dir=package_dir)
+    # data files the libraries read at run time (shipped scenarios of the games)
+    setup(packages=packages, package_dir=package_dir, package_data={"zenswarm.games": ["data/*.toml"]})
