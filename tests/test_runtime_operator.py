@@ -11,7 +11,10 @@ from zenswarm.core import keys, wire
 
 def _op(opts, *args, timeout=60):
     p = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, *args)
-    out, err = p.communicate(timeout=timeout)
+    try:
+        out, err = p.communicate(timeout=timeout)
+    finally:
+        stop(p)  # never leave an operator process behind
     return p.returncode, out, err
 
 
@@ -30,7 +33,7 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
     timeline.write_text('[[step]]\nat = 4.5\ndo = "density add extra --mean 0.2,0.8 --sigma 0.1 --weight 0.5"\n'
                         '[[step]]\nat = 5.0\ndo = "density list"\n')
     launch = zenswarm("launch", str(path), "--headless", "--realtime", "--summary", str(tmp_path / "op.json"))
-    session = None
+    session = player = None
     try:
         assert wait_until(lambda: port_in_use(opts.endpoint), 60)
         player = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, "play", str(timeline))
@@ -56,6 +59,8 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
             session.close()
         if launch.poll() is None:
             stop(launch)
+        if player is not None:
+            stop(player)
     assert launch.returncode == 0, err[-2000:]
     s = json.loads((tmp_path / "op.json").read_text())
     t_move = reply["t_effective_s"]
