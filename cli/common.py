@@ -73,7 +73,7 @@ def run_cli(group: click.Group, argv: list[str] | None) -> int:
     verbose += argv.count("--verbose")
     setup_logging(verbose)
     try:
-        group.main(args=argv, prog_name="zenswarm", standalone_mode=False)
+        result = group.main(args=argv, prog_name="zenswarm", standalone_mode=False)
     except click.exceptions.Exit as exc:
         return exc.exit_code
     except click.Abort:
@@ -93,4 +93,5 @@ def run_cli(group: click.Group, argv: list[str] | None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
-    return 0
+    # without standalone mode click returns ctx.exit(code)'s code (or the command's return value)
+    return result if isinstance(result, int) and not isinstance(result, bool) else 0
