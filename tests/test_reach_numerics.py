@@ -93,3 +93,9 @@ def test_tube_never_increases():
     phi = np.hypot(ws.X, ws.Y) - 0.2
     new = step(ws, phi, 0.0, cfl_step(ws, 0.1, 0.0), 0.1)
     assert np.all(new <= phi + 1e-15) and np.any(new < phi)
+
+
+def test_float32_option_validates():
+    assert SolverSettings(dtype="float32").dtype == "float32"
+    with pytest.raises(ValueError, match="dtype"):
+        SolverSettings(dtype="float16")
