@@ -17,14 +17,18 @@ from zenswarm.agents.relay import RelaySettings
 
 def relay_pursuit(pursuers, target0, target_velocity, wind, airspeed: float = 1.0, capture_radius: float = 0.25,
                   dt: float = 0.01, t_max: float = 30.0, single: int | None = None,
-                  settings: RelaySettings = RelaySettings()) -> dict:
+                  settings: RelaySettings = RelaySettings(), trace: bool = False) -> dict:
     from zenswarm.games.zermelo import pursuit_command, time_to_reach
 
     P = np.array(pursuers, dtype=float)
     X = np.array(target0, dtype=float)
     vt = np.asarray(target_velocity, dtype=float)
     t, active, sequence, switches = 0.0, None, [], []
+    path_p, path_x = [], []
     while t <= t_max:
+        if trace:
+            path_p.append(P.copy())
+            path_x.append(X.copy())
         if single is None:
             times = np.array([time_to_reach(p, X, wind, t, airspeed) for p in P])
             best = int(np.argmin(times))
@@ -37,8 +41,11 @@ def relay_pursuit(pursuers, target0, target_velocity, wind, airspeed: float = 1.
             active = single
             sequence.append(active)
         if float(np.hypot(*(P[active] - X))) <= capture_radius:
-            return {"captured": True, "capture_time_s": round(t, 3), "captured_by": active,
-                    "active_sequence": sequence, "switch_times_s": switches}
+            out = {"captured": True, "capture_time_s": round(t, 3), "captured_by": active,
+                   "active_sequence": sequence, "switch_times_s": switches}
+            if trace:
+                out |= {"pursuers_path": np.array(path_p), "target_path": np.array(path_x)}
+            return out
         u = pursuit_command(P[active], X, wind, t, airspeed)
         P[active] = P[active] + (u + wind.velocity(P[active], t)) * dt
         X = X + vt * dt
@@ -47,34 +54,13 @@ def relay_pursuit(pursuers, target0, target_velocity, wind, airspeed: float = 1.
             "switch_times_s": switches}
 
 
-class PhaseShiftedWind:
-    """A uniform wind read ``phase_s`` later: w'(t) = w(t + phase_s) (a chase that started late)."""
-
-    is_uniform = True
-
-    def __init__(self, wind, phase_s: float):
-        self.wind, self.phase_s = wind, float(phase_s)
-        self.is_constant = wind.is_constant
-
-    def at(self, t):
-        return self.wind.at(t + self.phase_s)
-
-    def at_many(self, ts):
-        return self.wind.at_many(np.asarray(ts) + self.phase_s)
-
-    def velocity(self, x, t):
-        return self.wind.velocity(x, t + self.phase_s)
-
-
-def offline_for_scenario(scenario, single: int | None = None, wind_phase_s: float = 0.0) -> dict:
-    """The offline reference for a scenario; ``wind_phase_s``: how late the live chase started."""
+def offline_for_scenario(scenario, single: int | None = None) -> dict:
+    """The offline reference for a scenario (same positions, wind, target, capture radius)."""
     from zenswarm.core.wind import wind_from_dict
 
     p, e = scenario.pursuit, scenario.evader
     settings = RelaySettings(p.claim_timeout_s, p.abs_margin_s, p.rel_margin)
     wind = wind_from_dict(scenario.wind)
-    if wind_phase_s:
-        wind = PhaseShiftedWind(wind, wind_phase_s)
     return relay_pursuit(scenario.initial_positions(), e.start, e.velocity, wind,
                          p.airspeed_m_s, p.capture_radius_m, single=single, t_max=p.max_duration_s,
                          settings=settings)
