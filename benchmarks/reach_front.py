@@ -6,9 +6,10 @@ For each case (scenarios/reach_uniform.toml: uniform w(t), analytic TTC; scenari
 the report's three vortices, error against zenswarm's finest-grid run) and grid, both solvers
 advance the same two fronts (eqs. 126-127) from the same start ellipses at t0 with WENO5 + TVD-RK3 at
 CFL 0.75; the time to capture is read from both by the same sub-cell set-inclusion test
-(games/reach/capture.py). zenswarm: local Lax-Friedrichs, narrow band (16 cells inside, 8 ahead). hj_reachability:
-its 'very_high' preset (WENO5, TVD-RK3, global Lax-Friedrichs), outputs every 0.1 s; timed warm
-(after a first, compiling run) and cold. Timings are the minimum of ``--repeat`` runs.
+(games/reach/capture.py). zenswarm: its default settings (local Lax-Friedrichs, narrow band 24
+cells inside, 12 ahead). hj_reachability: its 'very_high' preset (WENO5, TVD-RK3, global
+Lax-Friedrichs), outputs every 0.1 s; timed warm (after a first, compiling run) and cold. Timings
+are the minimum of ``--repeat`` runs; CPU time of the process is printed beside wall time.
 """
 
 from __future__ import annotations
