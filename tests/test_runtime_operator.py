@@ -11,7 +11,10 @@ from zenswarm.core import keys, wire
 
 def _op(opts, *args, timeout=60):
     p = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, *args)
-    out, err = p.communicate(timeout=timeout)
+    try:
+        out, err = p.communicate(timeout=timeout)
+    finally:
+        stop(p)  # never leave an operator process behind
     return p.returncode, out, err
 
 
@@ -30,7 +33,7 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
     timeline.write_text('[[step]]\nat = 4.5\ndo = "density add extra --mean 0.2,0.8 --sigma 0.1 --weight 0.5"\n'
                         '[[step]]\nat = 5.0\ndo = "density list"\n')
     launch = zenswarm("launch", str(path), "--headless", "--realtime", "--summary", str(tmp_path / "op.json"))
-    session = None
+    session = player = None
     try:
         assert wait_until(lambda: port_in_use(opts.endpoint), 60)
         player = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, "play", str(timeline))
@@ -56,6 +59,8 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
             session.close()
         if launch.poll() is None:
             stop(launch)
+        if player is not None:
+            stop(player)
     assert launch.returncode == 0, err[-2000:]
     s = json.loads((tmp_path / "op.json").read_text())
     t_move = reply["t_effective_s"]
@@ -64,3 +69,13 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
     moved = (at_4[0] - before[0]) + (at_4[1] - before[1])
     assert moved > 0.1, (before, at_4)               # toward (0.8, 0.8)
     assert max(s["density_version"]) == 2
+
+
+def test_console_reads_commands_from_stdin_and_reports_errors_inline(tmp_path):
+    _, opts = scenario(tmp_path)
+    p = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, stdin=-1,
+                 env=dict(__import__("os").environ, HOME=str(tmp_path)))
+    out, err = p.communicate("help\ndensity add x --mean 1 --sigma 0.1\nfrobnicate\nquit\n", timeout=60)
+    assert p.returncode == 0, err
+    assert "density" in out and "status" in out and "play" in out              # help lists the commands
+    assert "error: --mean must be X,Y" in out and "No such command 'frobnicate'" in out
