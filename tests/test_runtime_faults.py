@@ -38,22 +38,27 @@ def _watch(opts):
     return session, subs, state
 
 
-@pytest.mark.processes
-def test_killing_one_agent_lets_its_neighbours_retile(tmp_path):
-    path, opts = scenario(tmp_path, duration=6.0, swarm="kill")
-    proc = _run_launch(path, tmp_path / "kill.json")
+def _kill_agent_during_run(proc, opts, agent_id, after_t_s):
+    """SIGKILL agent ``agent_id`` once sim time passes ``after_t_s``; return the launcher's output."""
     session = None
     try:
         assert wait_until(lambda: proc.poll() is None and _port_open(opts.endpoint), 60)
         session, subs, state = _watch(opts)
-        assert wait_until(lambda: state["t"] >= 2.0 and 3 in state["pids"], 90), state
-        os.kill(state["pids"][3], signal.SIGKILL)
-        out, err = proc.communicate(timeout=150)
+        assert wait_until(lambda: state["t"] >= after_t_s and agent_id in state["pids"], 90), state
+        os.kill(state["pids"][agent_id], signal.SIGKILL)
+        return proc.communicate(timeout=150)
     finally:
         if session is not None:
             session.close()
         if proc.poll() is None:
             stop(proc)
+
+
+@pytest.mark.processes
+def test_killing_one_agent_lets_its_neighbours_retile(tmp_path):
+    path, opts = scenario(tmp_path, duration=6.0, swarm="kill")
+    proc = _run_launch(path, tmp_path / "kill.json")
+    out, err = _kill_agent_during_run(proc, opts, agent_id=3, after_t_s=2.0)
     import json
 
     assert proc.returncode == 0, err[-2000:]
@@ -149,18 +154,7 @@ def test_a_crashed_agent_is_restarted_when_asked_and_rejoins(tmp_path):
     path, opts = scenario(tmp_path, duration=8.0, swarm="restart", extra="")
     path.write_text(path.read_text().replace("[launch]\n", "[launch]\nrestart_agents = true\n"))
     proc = zenswarm("launch", str(path), "--headless", "--realtime", "--summary", str(tmp_path / "r.json"))
-    session = None
-    try:
-        assert wait_until(lambda: proc.poll() is None and _port_open(opts.endpoint), 60)
-        session, subs, state = _watch(opts)
-        assert wait_until(lambda: state["t"] >= 1.0 and 2 in state["pids"], 90), state
-        os.kill(state["pids"][2], signal.SIGKILL)
-        out, err = proc.communicate(timeout=150)
-    finally:
-        if session is not None:
-            session.close()
-        if proc.poll() is None:
-            stop(proc)
+    out, err = _kill_agent_during_run(proc, opts, agent_id=2, after_t_s=1.0)
     import json
 
     assert proc.returncode == 0, err[-2000:]
