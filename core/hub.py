@@ -7,6 +7,8 @@ so that a crashing simulator does not take the network down with it.
 
 from __future__ import annotations
 
+import logging
+import os
 import signal
 import threading
 
@@ -14,6 +16,10 @@ import click
 
 from zenswarm.core import keys
 from zenswarm.core.session import SessionOptions, open_session, session_options
+
+log = logging.getLogger(__name__)
+#: how long a closing router may take before the process exits anyway
+CLOSE_TIMEOUT_S = 3.0
 
 
 def wait_for_signal(stop: threading.Event | None = None) -> threading.Event:
@@ -37,7 +43,19 @@ def run_hub(opts: SessionOptions, stop: threading.Event) -> None:
             pass
         token.undeclare()
     finally:
-        session.close()
+        _close_or_exit(session)
+
+
+def _close_or_exit(session) -> None:
+    """Close the router session, but never let a hung close keep the hub alive: it holds the
+    endpoint's port, and a hub left behind (seen after a SIGKILLed launcher, when its clients die
+    at the same moment) would be joined by the next launch as if it were its own."""
+    closer = threading.Thread(target=session.close, daemon=True)
+    closer.start()
+    closer.join(CLOSE_TIMEOUT_S)
+    if closer.is_alive():
+        log.warning("hub: session close did not finish in %.0f s; exiting anyway", CLOSE_TIMEOUT_S)
+        os._exit(0)
 
 
 @click.command()
