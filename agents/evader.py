@@ -26,7 +26,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import signal
 import threading
 import time
 
@@ -35,6 +34,7 @@ import numpy as np
 from zenswarm.core import keys, wire
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, open_session
+from zenswarm.core.signals import wait_for_signal
 
 log = logging.getLogger(__name__)
 START_WAIT_S = 30.0
@@ -143,9 +143,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
     law = strategy_function(e)
     last_t = {"t": None}
     n = len(scenario.initial_positions())
-    stop = stop or threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = wait_for_signal(stop)
     swarm = session_opts.swarm
     stats = wire.WireStats()
     lock = threading.Lock()

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import logging
 import math
-import signal
 import threading
 import time
 
@@ -32,6 +31,7 @@ from zenswarm.core import keys, wire
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.core.wind import wind_from_dict
+from zenswarm.core.signals import wait_for_signal
 
 log = logging.getLogger(__name__)
 ALT_GAIN = 1.0
@@ -66,9 +66,7 @@ def main(scenario, pursuer_id: int, session_opts: SessionOptions = SessionOption
     p = scenario.pursuit
     wind = wind_from_dict(scenario.wind)
     settings = RelaySettings(p.claim_timeout_s, p.abs_margin_s, p.rel_margin)
-    stop = stop or threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = wait_for_signal(stop)
     swarm = session_opts.swarm
     stats = wire.WireStats()
     lock = threading.Lock()

@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import sys
 import threading
-import time
 from collections import deque
 from dataclasses import dataclass
 
@@ -90,20 +89,17 @@ def main(argv=None) -> int:
     ap.add_argument("--swarm", default="default")
     ap.add_argument("--every", type=float, default=0.2, help="wall seconds between frames")
     args = ap.parse_args(argv)
-    import signal
-
     from zenswarm.core import keys, wire
     from zenswarm.core.scenario import load_scenario
     from zenswarm.core.session import SessionOptions, open_session
+    from zenswarm.core.signals import wait_for_signal
     from zenswarm.core.wind import wind_from_dict
 
     scn = load_scenario(args.scenario)
     wind = wind_from_dict(scn.wind)
     poly = scn.domain_polygon()
     window = (poly[:, 0].min(), poly[:, 0].max(), poly[:, 1].min(), poly[:, 1].max())
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = wait_for_signal()
     lock = threading.Lock()
     states, active, target = {}, {}, {}
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import logging
-import signal
 import threading
 import time
 
@@ -25,6 +24,7 @@ from zenswarm.bridge.runner import BridgeRunner
 from zenswarm.core import keys, wire
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.simworld.endpoint import ports_of
+from zenswarm.core.signals import wait_for_signal
 
 log = logging.getLogger(__name__)
 
@@ -43,9 +43,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = 
     ports = ports_of(scenario)
     settings = LinkSettings(takeoff_alt_m=u.takeoff_alt_m, stream_hz=u.stream_hz, telemetry_hz=u.telemetry_hz,
                             origin_lat_deg=u.origin_lat_deg, origin_lon_deg=u.origin_lon_deg)
-    stop = stop or threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = wait_for_signal(stop)
     swarm = session_opts.swarm
     wire_stats = wire.WireStats()
     with open_session(session_opts, role) as session:

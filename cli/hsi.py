@@ -252,7 +252,7 @@ _scenario_arg = click.argument("scenario", type=click.Path(exists=True, dir_okay
 @_session_options
 def feedback_cmd(scenario, rrd, session):
     """The operator's haptic feedback: M~, force and best push from live poses, until SIGTERM."""
-    from zenswarm.core.hub import wait_for_signal
+    from zenswarm.core.signals import wait_for_signal
     from zenswarm.operator.haptic import FeedbackProcess
 
     _, lf = _live_settings(scenario)
@@ -273,7 +273,7 @@ def device_cmd(scenario, kind, script, js_path, duration, session):
     import sys
     from pathlib import Path
 
-    from zenswarm.core.hub import wait_for_signal
+    from zenswarm.core.signals import wait_for_signal
     from zenswarm.hsi.devices import KeyboardDevice, load_path
     from zenswarm.operator.haptic import DeviceProcess
 

@@ -9,29 +9,17 @@ from __future__ import annotations
 
 import logging
 import os
-import signal
 import threading
 
 import click
 
 from zenswarm.core import keys
 from zenswarm.core.session import SessionOptions, open_session, session_options
+from zenswarm.core.signals import wait_for_signal
 
 log = logging.getLogger(__name__)
 #: how long a closing router may take before the process exits anyway
 CLOSE_TIMEOUT_S = 3.0
-
-
-def wait_for_signal(stop: threading.Event | None = None) -> threading.Event:
-    """Install SIGTERM/SIGINT handlers that set (and return) an Event; call from the main thread."""
-    stop = stop or threading.Event()
-
-    def handler(signum, frame):
-        stop.set()
-
-    signal.signal(signal.SIGTERM, handler)
-    signal.signal(signal.SIGINT, handler)
-    return stop
 
 
 def run_hub(opts: SessionOptions, stop: threading.Event) -> None:

@@ -376,7 +376,6 @@ class Autopilot:
         if not self.armed:
             return None
         p = self.vehicle.position_m
-        limit = self.config.params
         if self.mode in ("OFFBOARD", "GUIDED") and self.setpoint is not None:
             sp = self.setpoint
             fresh = self.mode == "OFFBOARD" or t - sp.received_at <= GUIDED_TIMEOUT_S or sp.velocity_m_s is None

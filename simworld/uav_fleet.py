@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 import threading
 
@@ -19,6 +18,7 @@ from zenswarm.core.wind import wind_from_dict
 from zenswarm.simworld.autopilot import AutopilotConfig
 from zenswarm.simworld.endpoint import Fleet, Ports, ports_of
 from zenswarm.simworld.vehicle import VehicleParams
+from zenswarm.core.signals import wait_for_signal
 
 
 def build_fleet(count: int, wind, ports: Ports, flavour: str = "px4", starts=None, params=None,
@@ -103,9 +103,7 @@ def main(argv=None) -> int:
         if args.send_base is not None or args.listen_base is not None:
             ports = Ports(args.send_base or ports.send_base, args.listen_base or ports.listen_base)
         fleet = build_fleet(args.count, wind_from_dict(json.loads(args.wind)), ports, args.flavour)
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = wait_for_signal()
     if args.duration is not None:
         threading.Timer(args.duration, stop.set).start()
     print(json.dumps({"ready": True, "count": args.count}), flush=True)

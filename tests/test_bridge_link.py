@@ -1,10 +1,9 @@
 """The bridge's per-vehicle link driving a simulated autopilot in-process (pack, parse, no sockets)."""
 
-import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
-from zenswarm.bridge.link import LinkError, LinkSettings, VehicleLink
+from zenswarm.bridge.link import LinkError, VehicleLink
 from zenswarm.core.wind import UniformWind
 from zenswarm.simworld.autopilot import Autopilot, AutopilotConfig
 
@@ -56,7 +55,7 @@ def test_setpoints_stream_at_10_hz_and_stop_when_the_agent_goes_quiet():
     assert ap.counters["setpoints"] - before in (5, 6)  # re-sent at 10 Hz while fresh
     run(link, ap, t2, t2 + 2.0)
     assert ap.mode == "AUTO.LOITER" and ap.failsafe_active  # stream stopped on purpose -> PX4 Hold
-    t3 = run(link, ap, t2 + 2.0, t2 + 5.0, command=[0.0, 0.3])
+    run(link, ap, t2 + 2.0, t2 + 5.0, command=[0.0, 0.3])
     assert ap.mode == "OFFBOARD" and link.ready  # re-entered once the agent is back
 
 

@@ -4,7 +4,7 @@ import threading
 
 import pytest
 
-from runtime_helpers import launch, scenario, spawn, zenswarm
+from runtime_helpers import launch, scenario, zenswarm
 from zenswarm.core.session import free_port
 
 

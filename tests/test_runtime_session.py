@@ -1,10 +1,9 @@
 """Session helper: a hub process and client processes on loopback really exchange messages."""
 
-import time
 
 import pytest
 
-from runtime_helpers import hub, options, spawn, stop, wait_until
+from runtime_helpers import hub, options, spawn, wait_until
 from zenswarm.core import keys, wire
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, config_dict, open_session, zenoh_config

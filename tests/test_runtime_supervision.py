@@ -3,12 +3,11 @@
 import json
 import os
 import signal
-import time
 from pathlib import Path
 
 import pytest
 
-from runtime_helpers import scenario, stop, wait_until, zenswarm
+from runtime_helpers import scenario, wait_until, zenswarm
 from zenswarm.core import keys, wire
 from zenswarm.core.session import open_session, port_in_use
 
