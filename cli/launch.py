@@ -19,9 +19,12 @@ def result_line(summary: dict) -> str:
     run = summary.get("run_wall_s", 0.0)
     ticks_hz = (summary["ticks"] - 1) / run if run > 0 else 0.0
     dropped = sum(a.get("dropped_malformed", 0) for a in summary["agents"])
+    # coverage figures mean nothing for a leader-follower team (its own line follows: "hsi: ...")
+    coverage = "" if summary.get("hsi") else (
+        f"centroid error {err[0]:.4f} -> {err[-1]:.4f} ({fall:.1f}x lower), "
+        f"cost {summary['cost'][0]:.5f} -> {summary['cost'][-1]:.5f}; ")
     return (f"result: {len(summary['agents'])} agents, t = {t:.2f} s in {run:.1f} s wall after "
-            f"{summary['wall_s'] - run:.1f} s of start-up ({ticks_hz:.1f} ticks/s); centroid error {err[0]:.4f} -> {err[-1]:.4f} ({fall:.1f}x lower), "
-            f"cost {summary['cost'][0]:.5f} -> {summary['cost'][-1]:.5f}; message age p50 "
+            f"{summary['wall_s'] - run:.1f} s of start-up ({ticks_hz:.1f} ticks/s); {coverage}message age p50 "
             f"{summary['age_ms']['p50']:.1f} ms, p99 {summary['age_ms']['p99']:.1f} ms; {dropped} malformed dropped; "
             f"{len(summary['events'])} process exits")
 
