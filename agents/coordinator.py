@@ -95,8 +95,8 @@ def run_coordinator(scenario, opts: SessionOptions, stop) -> int:
 @session_options
 def main(scenario: Path, session: SessionOptions) -> None:
     """Drive every robot with TVD-C until SIGTERM."""
-    from zenswarm.core.signals import wait_for_signal
     from zenswarm.core.scenario import load_scenario
+    from zenswarm.core.signals import wait_for_signal
 
     ticks = run_coordinator(load_scenario(scenario), session, wait_for_signal())
     click.echo(f"coordinator: {ticks} ticks")

@@ -20,8 +20,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from zenswarm.agents.coverage_step import (cell_radius, command, expected_senders, first_vector, listen_radius,
-                                           next_vector, percentile_ms, rounds_for)
+from zenswarm.agents.coverage_step import (
+    cell_radius,
+    command,
+    expected_senders,
+    first_vector,
+    listen_radius,
+    next_vector,
+    percentile_ms,
+    rounds_for,
+)
 from zenswarm.agents.mailbox import Mailbox
 from zenswarm.agents.regions import RegionGrid
 from zenswarm.core import keys, wire

@@ -30,8 +30,8 @@ from zenswarm.agents.relay import Claim, RelaySettings, decide
 from zenswarm.core import keys, wire
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, open_session
-from zenswarm.core.wind import wind_from_dict
 from zenswarm.core.signals import wait_for_signal
+from zenswarm.core.wind import wind_from_dict
 
 log = logging.getLogger(__name__)
 ALT_GAIN = 1.0

@@ -9,7 +9,6 @@ report's exact rule). Capture: the target within ``capture_radius`` of the activ
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from zenswarm.agents.relay import RelaySettings

@@ -67,9 +67,9 @@ def main(outdir: Path) -> None:
             triple.append(f"seed {s}: {exc}")
     print(f"nonlinear (state-dependent adversary, Q = 5) V(0, 1): 1 pass {np.round(single, 2).tolist()}, "
           f"3 passes {triple}")
+    from zenswarm.games.fbsde.bases import make_basis
     from zenswarm.games.fbsde.game import scalar_linear_game
     from zenswarm.games.fbsde.lsmc import LSMCSettings, solve_lsmc_iterated
-    from zenswarm.games.fbsde.bases import make_basis
     from zenswarm.games.fbsde.reference import cole_hopf_value
 
     additive = scalar_linear_game(4.0, 1.0, 0.5, 0.5, 2.0, 5.0, 40.0, drift=lambda t, x: 4.0 * np.cos(x))

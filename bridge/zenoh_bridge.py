@@ -23,8 +23,8 @@ from zenswarm.bridge.link import LinkSettings
 from zenswarm.bridge.runner import BridgeRunner
 from zenswarm.core import keys, wire
 from zenswarm.core.session import SessionOptions, open_session
-from zenswarm.simworld.endpoint import ports_of
 from zenswarm.core.signals import wait_for_signal
+from zenswarm.simworld.endpoint import ports_of
 
 log = logging.getLogger(__name__)
 

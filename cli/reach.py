@@ -35,7 +35,10 @@ def ttc(scenario: str, grid: int | None, as_json: bool, plot) -> None:
     game = problem.game
     result = solve_capture(game, problem.settings)
     paths = optimal_paths(game, result) if result.captured else None
-    rows = (lambda p: [[float(t), float(x), float(y)] for t, (x, y) in zip(p.times, p.points)])
+
+    def rows(path):
+        return [[float(t), float(x), float(y)] for t, (x, y) in zip(path.times, path.points)]
+
     out = {
         "captured": result.captured,
         "time_to_capture": result.time_to_capture,

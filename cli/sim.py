@@ -23,8 +23,8 @@ def sim(scenario: Path, lockstep, duration, client, no_wait, session: SessionOpt
     """
     from dataclasses import replace
 
-    from zenswarm.core.signals import wait_for_signal
     from zenswarm.core.scenario import load_scenario
+    from zenswarm.core.signals import wait_for_signal
     from zenswarm.simworld.process import Sim, settings_from
 
     scn = load_scenario(scenario)

@@ -35,8 +35,18 @@ from typing import Any, Mapping
 import numpy as np
 
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.motion import (ConstantVelocity, Keyframes, Motion, Orbit, Static, WeightRamp, check_finite,
-                                  check_table, check_vec2, mean_velocity)
+from zenswarm.core.motion import (
+    ConstantVelocity,
+    Keyframes,
+    Motion,
+    Orbit,
+    Static,
+    WeightRamp,
+    check_finite,
+    check_table,
+    check_vec2,
+    mean_velocity,
+)
 
 __all__ = [
     "Static", "ConstantVelocity", "Orbit", "Keyframes", "WeightRamp", "GaussianComponent", "Density",

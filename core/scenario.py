@@ -30,9 +30,9 @@ from zenswarm.core.config import convert_toml_text, load_toml
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import convex_polygon, inside_convex
-from zenswarm.hsi.settings import LeaderFollower
-from zenswarm.core.scenario_uav import EvaderSpec, PursuitSpec, UavSpec, check_uav_tables
 from zenswarm.core.scenario_runtime import LaunchSpec, NetworkSpec, SimSpec, check_runtime_tables
+from zenswarm.core.scenario_uav import EvaderSpec, PursuitSpec, UavSpec, check_uav_tables
+from zenswarm.hsi.settings import LeaderFollower
 
 __all__ = ["Scenario", "Domain", "Agents", "DensitySpec", "GaussianSpec", "Control", "load_scenario",
            "convert_toml_text", "LAWS"]

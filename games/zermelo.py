@@ -22,6 +22,7 @@ Dynamics (eq. 54-55, 115): x' = v (cos phi, sin phi) + w(x, t).
 from __future__ import annotations
 
 import math
+
 import numpy as np
 
 from zenswarm.core.errors import ZenswarmError

@@ -14,11 +14,11 @@ import json
 import sys
 import threading
 
+from zenswarm.core.signals import wait_for_signal
 from zenswarm.core.wind import wind_from_dict
 from zenswarm.simworld.autopilot import AutopilotConfig
 from zenswarm.simworld.endpoint import Fleet, Ports, ports_of
 from zenswarm.simworld.vehicle import VehicleParams
-from zenswarm.core.signals import wait_for_signal
 
 
 def build_fleet(count: int, wind, ports: Ports, flavour: str = "px4", starts=None, params=None,

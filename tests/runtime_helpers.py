@@ -103,9 +103,9 @@ def launch(path, summary, *extra, timeout=150):
     proc = zenswarm("launch", str(path), "--headless", "--summary", str(summary), *extra)
     try:
         out, err = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
+    except subprocess.TimeoutExpired as exc:
         os.killpg(proc.pid, signal.SIGTERM)
         out, err = proc.communicate(timeout=20)
-        raise AssertionError(f"launch timed out\n{out}\n{err}")
+        raise AssertionError(f"launch timed out\n{out}\n{err}") from exc
     data = json.loads(summary.read_text()) if summary.exists() else None
     return proc, out, err, data

@@ -13,8 +13,13 @@ from zenswarm.games.ddp.discrete import rollout, solve_discrete
 from zenswarm.games.ddp.problem import discretize
 from zenswarm.games.ddp.riccati import continuous_game_riccati, discrete_game_riccati
 from zenswarm.games.ddp.settings import DDPSettings
-from zenswarm.games.ddp.systems.lq import (lq_continuous_reference, lq_discrete, lq_discrete_reference,
-                                           lq_from_toml_text, lq_problem)
+from zenswarm.games.ddp.systems.lq import (
+    lq_continuous_reference,
+    lq_discrete,
+    lq_discrete_reference,
+    lq_from_toml_text,
+    lq_problem,
+)
 from zenswarm.games.ddp.systems.pendulum import pendulum
 from zenswarm.games.ddp.systems.quadrotor import quadrotor
 

@@ -5,8 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from zenswarm.core.density import (ConstantVelocity, Density, GaussianComponent, Keyframes, Orbit, Static,
-                                   WeightRamp, density_from_dict)
+from zenswarm.core.density import (
+    ConstantVelocity,
+    Density,
+    GaussianComponent,
+    Keyframes,
+    Orbit,
+    Static,
+    WeightRamp,
+    density_from_dict,
+)
 from zenswarm.core.errors import ZenswarmError
 
 SPEC = {"floor": 0.05, "gaussian": [

@@ -8,7 +8,13 @@ from scipy import integrate
 from scipy.special import erf
 
 from zenswarm.core.density import Density, density_from_dict
-from zenswarm.coverage.integrals import centroid, delaunay_candidates, global_quantities, local_quantities, locational_cost
+from zenswarm.coverage.integrals import (
+    centroid,
+    delaunay_candidates,
+    global_quantities,
+    local_quantities,
+    locational_cost,
+)
 from zenswarm.coverage.quadrature import fan_triangles
 
 SQUARE = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])

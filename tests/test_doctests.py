@@ -5,7 +5,6 @@ import importlib
 import pkgutil
 
 import pytest
-
 from test_packages import PACKAGES
 
 MODULES = sorted(

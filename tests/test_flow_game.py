@@ -6,8 +6,14 @@ import numpy as np
 import pytest
 
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.games.flow_game import (FlowGame, REPORT_CASES, is_usable, rdot_star, report_case,
-                                      terminal_surface)
+from zenswarm.games.flow_game import (
+    REPORT_CASES,
+    FlowGame,
+    is_usable,
+    rdot_star,
+    report_case,
+    terminal_surface,
+)
 
 
 def test_report_case_1_values():

@@ -11,8 +11,8 @@ from zenswarm.core.wind import UniformWind
 from zenswarm.games import zvd as Z
 from zenswarm.games.delaunay import DelaunayTriangulation
 from zenswarm.games.problems import DATA, load_zvd_problem
-from zenswarm.games.zermelo import displacement  # noqa: F401
 from zenswarm.games.relay import RelaySettings, check_assignment, simulate_relay
+from zenswarm.games.zermelo import displacement  # noqa: F401
 
 WIND = UniformWind(("-0.2 - 0.2*cos(t)", "0.3"))
 

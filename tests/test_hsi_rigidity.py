@@ -4,8 +4,13 @@ import numpy as np
 import pytest
 
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.hsi.rigidity import (edge_lengths_squared, is_connected, is_infinitesimally_rigid,
-                                   rigidity_matrix, split)
+from zenswarm.hsi.rigidity import (
+    edge_lengths_squared,
+    is_connected,
+    is_infinitesimally_rigid,
+    rigidity_matrix,
+    split,
+)
 
 
 @pytest.mark.parametrize("d", [2, 3])

@@ -7,9 +7,19 @@ from scipy.linalg import expm
 
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.hsi import achievability as ach
-from zenswarm.hsi.structures import (Graph, HSIStructure, broadcast, cycle_graph, graph_from_spec, multi_leader,
-                                     path_graph, single_leader, sparsity_violations, star_graph,
-                                     structure_from_spec)
+from zenswarm.hsi.structures import (
+    Graph,
+    HSIStructure,
+    broadcast,
+    cycle_graph,
+    graph_from_spec,
+    multi_leader,
+    path_graph,
+    single_leader,
+    sparsity_violations,
+    star_graph,
+    structure_from_spec,
+)
 
 
 def test_shipped_structures_respect_sparsity_and_a_dense_one_does_not():

@@ -228,7 +228,7 @@ def test_position_setpoint_mask():
     ap = airborne()
     t = fly(ap, 8.0, 9.0, vn=0.0, ve=0.0)
     command(ap, mav.MAV_CMD_DO_SET_MODE, 1, modes.PX4_MAIN["OFFBOARD"], now=t)
-    for k in range(200):
+    for _ in range(200):
         t = round(t + 0.05, 6)
         ap.handle(wire(GCS.set_position_target_local_ned_encode(0, 1, 1, mav.MAV_FRAME_LOCAL_NED, 0b1101_1111_1000,
                                                                  1.0, -2.0, -3.0, 0, 0, 0, 0, 0, 0, 0, 0)), t)

@@ -5,7 +5,6 @@ and commands velocity. Skipped where mavsdk is not installed (it is not a zenswa
 import time
 
 import pytest
-
 from mavlink_helpers import start_fleet, stop_fleet
 
 mavsdk = pytest.importorskip("mavsdk")

@@ -3,9 +3,8 @@
 import socket
 
 import pytest
-from pymavlink import mavutil
-
 from mavlink_helpers import GroundStation, start_fleet, stop_fleet
+from pymavlink import mavutil
 
 M = mavutil.mavlink
 pytestmark = pytest.mark.processes

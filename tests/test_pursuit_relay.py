@@ -11,7 +11,10 @@ from zenswarm.agents.relay import Claim, RelaySettings, decide, simulate_rounds
 def zermelo_time(pursuer, target, target_velocity, wind_velocity, airspeed=1.0):
     """Brute-force oracle for constant wind: first t with |X_T + v_T t - X_P - w t| = u t, by bisection."""
     d0, r = np.asarray(target) - pursuer, np.asarray(target_velocity) - wind_velocity
-    f = lambda t: airspeed * t - np.linalg.norm(d0 + r * t)
+
+    def f(t):
+        return airspeed * t - np.linalg.norm(d0 + r * t)
+
     hi = 1.0
     while f(hi) < 0:
         hi *= 2

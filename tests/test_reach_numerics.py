@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from zenswarm.core.wind import UniformWind, wind_from_dict, REPORT_VORTICES
+from zenswarm.core.wind import REPORT_VORTICES, UniformWind, wind_from_dict
 from zenswarm.games.reach.grid import Grid
 from zenswarm.games.reach.hamiltonian import godunov, lax_friedrichs
 from zenswarm.games.reach.solver import SolverSettings, Workspace, cfl_step, step

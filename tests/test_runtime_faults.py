@@ -8,8 +8,8 @@ import time
 
 import msgspec
 import pytest
-
 from runtime_helpers import scenario, stop, wait_until, zenswarm
+
 from zenswarm.core import keys, wire
 from zenswarm.core.session import open_session
 

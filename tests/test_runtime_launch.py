@@ -3,8 +3,8 @@
 import threading
 
 import pytest
-
 from runtime_helpers import launch, scenario, zenswarm
+
 from zenswarm.core.session import free_port
 
 

@@ -3,10 +3,10 @@
 import json
 
 import pytest
-
 from runtime_helpers import scenario, stop, wait_until, zenswarm
-from zenswarm.core.session import open_session, port_in_use
+
 from zenswarm.core import keys, wire
+from zenswarm.core.session import open_session, port_in_use
 
 
 def _op(opts, *args, timeout=60):

@@ -2,8 +2,8 @@
 
 
 import pytest
-
 from runtime_helpers import hub, options, spawn, wait_until
+
 from zenswarm.core import keys, wire
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, config_dict, open_session, zenoh_config
@@ -60,7 +60,10 @@ def test_hub_relays_between_client_processes_and_bad_messages_are_counted():
         assert stats.malformed >= 390 and not heard_other
         ages = sorted(a for _, a in got)
         assert 0 <= ages[len(ages) // 2] < 1.0  # sanity, not a timing assertion: same clock
-        sub.undeclare(); other_sub.undeclare(); session.close(); other.close()
+        sub.undeclare()
+        other_sub.undeclare()
+        session.close()
+        other.close()
 
 
 @pytest.mark.processes

@@ -43,9 +43,9 @@ def test_robots_collide_instead_of_overlapping_and_walls_hold():
 
 def test_regions_within_the_listen_disk_contain_every_possible_voronoi_neighbour():
     rng = np.random.default_rng(0)
+    from zenswarm.agents.coverage_step import cell_radius
     from zenswarm.core.density import Density
     from zenswarm.coverage.integrals import global_quantities
-    from zenswarm.agents.coverage_step import cell_radius
 
     grid = RegionGrid.for_domain(SQUARE, 0.125)
     p = rng.uniform(0, 1, (30, 2))

@@ -6,8 +6,8 @@ import signal
 from pathlib import Path
 
 import pytest
-
 from runtime_helpers import scenario, wait_until, zenswarm
+
 from zenswarm.core import keys, wire
 from zenswarm.core.session import open_session, port_in_use
 

@@ -26,7 +26,6 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.games.fbsde.game import StochasticGame
 from zenswarm.games.fbsde.sde import euler_maruyama
 
-
 SOLVERS = ("lstsq", "normal")
 
 
