@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.games.integrate import rk4_step
 from zenswarm.games.spdg import SpdgParameters, _first_root, reduced_dynamics
 
 
@@ -141,12 +142,7 @@ def simulate(pursuers, g: MultiPursuerGame, dt: float = 2e-3, t_max: float = 20.
         if passed.all():
             return MultiRun("escape", math.inf, None, np.array(states))
         phis = np.array([math.atan2(p[0], p[1]) if out else _znp_heading(p, u, g) for p, out in zip(P, passed)])
-        f = lambda z: reduced_dynamics(z, phis, u, params)  # noqa: E731
-        k1 = f(P)
-        k2 = f(P + dt / 2 * k1)
-        k3 = f(P + dt / 2 * k2)
-        k4 = f(P + dt * k3)
-        P = P + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        P = rk4_step(lambda z: reduced_dynamics(z, phis, u, params), P, dt)
         t += dt
         passed |= P[:, 1] < 0
         states.append(P.copy())

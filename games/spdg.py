@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.games.integrate import rk4_step
 
 
 @dataclass(frozen=True)
@@ -275,12 +276,7 @@ def simulate(point, g: SpdgParameters, dt: float = 2e-3, t_max: float = 20.0) ->
         if s[1] < -(g.capture_radius + 1e-9) and dash_is_safe(s[0], s[1], g) and s[1] < -2 * r / 3:
             return SpdgRun("escape", math.inf, np.array(states), dmin)
         u, phi = evader_control(s, g), pursuer_heading(s, g)
-        f = lambda z: reduced_dynamics(z, phi, u, g)  # noqa: E731
-        k1 = f(s)
-        k2 = f(s + dt / 2 * k1)
-        k3 = f(s + dt / 2 * k2)
-        k4 = f(s + dt * k3)
-        s = s + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        s = rk4_step(lambda z: reduced_dynamics(z, phi, u, g), s, dt)
         t += dt
         states.append(s.copy())
     return SpdgRun("escape", math.inf, np.array(states), dmin)

@@ -6,20 +6,11 @@ import sys
 
 import numpy as np
 import pytest
+from test_control_ddp import LQ as LQ_TEMPLATE
 
 from zenswarm.cli.main import main
 
-LQ = """A = [[0.0, 1.0], [-1.0, 0.1]]
-B = [[0.0], [1.0]]
-C = [[0.3], [0.5]]
-Q_x = [[1.0, 0.0], [0.0, 1.0]]
-R_u = [[1.0]]
-R_v = [[4.0]]
-Q_f = [[10.0, 0.0], [0.0, 10.0]]
-x0 = [1.0, 0.0]
-N = 50
-dt = 0.02
-"""
+LQ = LQ_TEMPLATE.format(N=50, dt=0.02).lstrip()  # the same game as the library tests
 
 
 def run_json(capsys, *args):
