@@ -1,11 +1,15 @@
 """The coverage agent process: a thin loop around ``zenswarm.coverage`` and ``agents.coverage_step``.
 
-Per sim tick k (driven by the robot's own mocap pose): publish the position (round 0) under the
-agent's region key; wait for the live agents expected near it (``expected_senders``) or the round
-timeout; compute the cell and local quantities from what was heard; publish z^(0) = e_i and, for
-each of the law's rounds, wait for the cell neighbours' z and take one Horner step (TVD-D1 has one
-round, k-hop k); publish the saturated command. Callbacks only decode, validate and drop into the
-``Mailbox``. Liveliness tells who is alive; a dead neighbour is simply not waited for.
+Per sim tick k (driven by the robot's own mocap pose): publish the position (round 0); wait for
+the live agents expected near it or the round timeout; compute the cell and local quantities from
+what was heard; publish z^(0) = e_i and, for each of the law's rounds, wait for the cell
+neighbours' z and take one Horner step (TVD-D1 has one round, k-hop k); publish the saturated
+command. Callbacks only decode, validate and drop into the ``Mailbox``. Liveliness tells who is
+alive; a dead neighbour is simply not waited for.
+
+``network.exchange`` says who hears what: "addressed" (default) sends each message only to the
+agents that need it (``agents/addressing.py``), "regions" publishes under region keys and
+subscribes to the regions near the agent (``agents/regions.py``), "all" broadcasts everything.
 """
 
 from __future__ import annotations
@@ -20,14 +24,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from zenswarm.agents.addressing import Heard, broadcast_due, state_recipients, waiting_for
 from zenswarm.agents.coverage_step import (
+    AgeHistogram,
     cell_radius,
     command,
     expected_senders,
     first_vector,
     listen_radius,
     next_vector,
-    percentile_ms,
     rounds_for,
 )
 from zenswarm.agents.mailbox import Mailbox
@@ -35,7 +40,7 @@ from zenswarm.agents.regions import RegionGrid
 from zenswarm.core import keys, wire
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.geometry import project_into
+from zenswarm.core.geometry import project_into, project_points
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.coverage.integrals import local_quantities
 from zenswarm.simworld.density_keeper import pick
@@ -53,14 +58,15 @@ class AgentSettings:
     tol: float
     dt_s: float
     lockstep: bool
-    region_keys: bool
+    exchange: str               # "addressed", "regions" or "all" (agents/addressing.py, agents/regions.py)
+    broadcast_every: int
     region_size_m: float
     max_age_s: float
     round_timeout_s: float
     max_speed_m_s: float
 
 
-def settings_from(scenario, agent_id: int, law: str | None = None, region_keys: bool | None = None,
+def settings_from(scenario, agent_id: int, law: str | None = None, exchange: str | None = None,
                   lockstep: bool | None = None) -> AgentSettings:
     c, n, s = scenario.control, scenario.network, scenario.sim
     n_agents = len(scenario.initial_positions())
@@ -71,7 +77,7 @@ def settings_from(scenario, agent_id: int, law: str | None = None, region_keys: 
     dt = s.dt_s or c.dt
     return AgentSettings(agent_id, law, c.kappa, c.hops, c.vmax, max(c.tol, 1e-6), dt,
                          (s.mode == "lockstep") if lockstep is None else lockstep,
-                         n.region_keys if region_keys is None else region_keys, n.region_size_m, n.max_age_s,
+                         exchange or n.exchange, n.broadcast_every, n.region_size_m, n.max_age_s,
                          n.round_timeout_s, s.max_wheel_speed_m_s)
 
 
@@ -84,9 +90,12 @@ class Agent:
         self.n_agents = len(scenario.initial_positions())
         self.box = Mailbox()
         self.stats = wire.WireStats()
-        self.ages: deque[float] = deque(maxlen=50_000)
+        self.ages = AgeHistogram()
         self.alive: set[int] = set()
         self.last_position: dict[int, tuple[float, float]] = {}
+        self.heard: dict[int, Heard] = {}            # latest state from each agent (addressed exchange)
+        self._seen_alive: set[int] = set()
+        self._law_to: set[int] = set()
         self.radius: float | None = None
         self.regions: set[tuple[int, int]] = set()
         self._subs: dict[object, list] = {}
@@ -126,12 +135,15 @@ class Agent:
         if age > self.cfg.max_age_s:
             self.stats.drop("stale", f"{type(msg).__name__} from {msg.id} aged {age:.3f} s")
             return False
-        self.ages.append(max(age, 0.0))
+        self.ages.add(age)
         return True
 
     def _on_state(self, sample) -> None:
         msg = wire.decode(sample.payload, wire.AgentState, self.stats)
         if msg is not None and msg.id != self.cfg.id and self._fresh(sample, msg):
+            h = self.heard.get(msg.id)
+            if h is None or msg.tick >= h.tick:
+                self.heard[msg.id] = Heard(msg.tick, msg.x_m, msg.y_m, msg.cell_radius_m)
             self.box.put(msg.tick, 0, msg.id, (msg.x_m, msg.y_m))
 
     def _on_law(self, sample) -> None:
@@ -214,7 +226,7 @@ class Agent:
         """One subscription per region (state and law together); one wildcard when all are wanted."""
         import zenoh
 
-        if not self.cfg.region_keys or wanted >= self.grid.all():
+        if self.cfg.exchange != "regions" or wanted >= self.grid.all():
             wanted = {None}
         for r in set(self._subs) - wanted:
             for sub in self._subs.pop(r):
@@ -227,6 +239,8 @@ class Agent:
     # main loop ------------------------------------------------------------------------------------------------
     def run(self) -> dict:
         sw, me = self.opts.swarm, self.cfg.id
+        import zenoh
+
         self.session = session = open_session(self.opts, role="client")
         try:
             subs = [
@@ -234,7 +248,11 @@ class Agent:
                 session.declare_subscriber(keys.density_state(sw), self._on_density),
                 session.liveliness().declare_subscriber(keys.alive(sw, "agent"), self._on_alive, history=True),
             ]
-            self._set_regions(self.grid.all())
+            if self.cfg.exchange == "addressed":   # two subscriptions for life: broadcasts and mine
+                subs += [session.declare_subscriber(key, self._on_exchange, allowed_origin=zenoh.Locality.REMOTE)
+                         for key in (keys.agent_state_sub(sw), keys.agent_exchange_to_sub(sw, me))]
+            else:
+                self._set_regions(self.grid.all())
             self._catch_up()  # late joiners get the holder's retained states, in version order
             self.cmd_pub = session.declare_publisher(keys.agent_cmd(sw, me))
             self.stats_pub = session.declare_publisher(keys.agent_stats(sw, me))
@@ -276,22 +294,36 @@ class Agent:
         budget = cfg.round_timeout_s if cfg.lockstep else 0.6 * cfg.dt_s / (self.rounds + 1)
         p = project_into(self.domain, np.array([pose.x_m, pose.y_m]))
         region = self.grid.region_of(p)
-        self._put(keys.agent_state(sw, cfg.id, region),
-                  wire.AgentState(tick=k, id=cfg.id, x_m=float(p[0]), y_m=float(p[1]), cell_radius_m=self.radius or 0.0))
         with self._lock:
-            alive = set(self.alive)
+            alive = set(self.alive) - {cfg.id}
         step = cfg.max_speed_m_s * cfg.dt_s
         need = None if self.radius is None else listen_radius(self.radius, step)
-        heard = self.box.wait_for(k, 0, expected_senders(cfg.id, alive, self.last_position, p, need), budget)
-        neighbors = {}
-        for j, pos in heard.items():
-            if j in alive:
-                self.last_position[j] = pos
-                neighbors[j] = project_into(self.domain, np.asarray(pos))
+        state = wire.AgentState(tick=k, id=cfg.id, x_m=float(p[0]), y_m=float(p[1]), cell_radius_m=self.radius or 0.0)
+        if cfg.exchange == "addressed":
+            known = dict(self.heard)
+            joined, self._seen_alive = bool(alive - self._seen_alive), alive
+            if need is None or joined or broadcast_due(cfg.id, k, cfg.broadcast_every):
+                self._put(keys.agent_state(sw, cfg.id, region), state)
+            elif to := state_recipients(p, k, known, alive, step):
+                self._put(keys.agent_exchange_to(sw, cfg.id, "state", to), state)
+            expected = (expected_senders(cfg.id, alive, self.last_position, p, need) if need is None
+                        else waiting_for(k, known, alive, p, need, cfg.broadcast_every))
+        else:
+            self._put(keys.agent_state(sw, cfg.id, region), state)
+            expected = expected_senders(cfg.id, alive, self.last_position, p, need)
+        got = self.box.wait_for(k, 0, expected, budget)
+        ids = [j for j in got if j in alive]
+        for j in ids:
+            self.last_position[j] = got[j]
         for j in set(self.last_position) - alive:
             del self.last_position[j]
+        for j in set(self.heard) - alive:
+            self.heard.pop(j, None)
+        # senders project their own positions; this only guards against one that does not
+        pts = project_points(self.domain, [got[j] for j in ids]) if ids else np.empty((0, 2))
+        keep = np.hypot(pts[:, 0] - p[0], pts[:, 1] - p[1]) > 1e-9
+        neighbors = {j: pts[n] for n, j in enumerate(ids) if keep[n]}
         try:
-            neighbors = {j: q for j, q in neighbors.items() if float(np.hypot(*(q - p))) > 1e-9}
             q = local_quantities(self.domain, p, neighbors, self.density_at(pose.t_s), pose.t_s, cfg.tol)
         except (ZenswarmError, ValueError, FloatingPointError) as exc:
             self.errors += 1
@@ -303,9 +335,14 @@ class Agent:
         self.neighbors = tuple(sorted(q.dcdp))
         e = first_vector(cfg.law, q, p, cfg.kappa)
         z = e
+        law_to = (set(q.dcdp) | self._law_to) & alive      # this tick's face neighbours and the last's
+        self._law_to = set(q.dcdp)
         for rnd in range(1, self.rounds + 1):
-            self._put(keys.agent_law(sw, cfg.id, region),
-                      wire.LawMsg(tick=k, id=cfg.id, round=rnd, zx_m_s=float(z[0]), zy_m_s=float(z[1])))
+            msg = wire.LawMsg(tick=k, id=cfg.id, round=rnd, zx_m_s=float(z[0]), zy_m_s=float(z[1]))
+            if cfg.exchange != "addressed":
+                self._put(keys.agent_law(sw, cfg.id, region), msg)
+            elif law_to:
+                self._put(keys.agent_exchange_to(sw, cfg.id, "law", law_to), msg)
             zs = self.box.wait_for(k, rnd, set(q.dcdp) & alive, budget)
             z = next_vector(q, e, z, zs)
         vx, vy = command(z, cfg.vmax)
@@ -313,7 +350,7 @@ class Agent:
             vx = vy = 0.0
         self._put(keys.agent_cmd(sw, cfg.id), wire.Command(tick=k, id=cfg.id, vx_m_s=vx, vy_m_s=vy))
         self.box.prune(k)
-        if cfg.region_keys:
+        if cfg.exchange == "regions":
             # subscription churn costs router work: widen at once to 1.5x what is needed, shrink only
             # when what is needed has fallen to half of what is held
             need = listen_radius(self.radius, step) + step
@@ -326,13 +363,12 @@ class Agent:
         self.tick_times.append(t0)
 
     def summary(self) -> dict:
-        ages = list(self.ages)
         times = list(self.tick_times)
         rate = (len(times) - 1) / (times[-1] - times[0]) if len(times) > 1 and times[-1] > times[0] else 0.0
         return {"id": self.cfg.id, "pid": os.getpid(), "ticks": self.ticks, "sent": self.sent,
                 "received": self.stats.received, "dropped_malformed": self.stats.malformed,
-                "dropped_stale": self.stats.stale, "age_p50_ms": percentile_ms(ages, 50),
-                "age_p99_ms": percentile_ms(ages, 99), "rate_hz": rate, "centroid_error_m": self.centroid_error,
+                "dropped_stale": self.stats.stale, "age_p50_ms": self.ages.percentile_ms(50),
+                "age_p99_ms": self.ages.percentile_ms(99), "rate_hz": rate, "centroid_error_m": self.centroid_error,
                 "neighbors": list(self.neighbors), "regions": len(self.regions), "errors": self.errors}
 
     def _publish_stats(self) -> None:

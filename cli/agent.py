@@ -20,10 +20,11 @@ from zenswarm.core.session import SessionOptions, session_options
 @click.option("--law", type=click.Choice(["lloyd", "tvd-d1", "khop", "leader-follower"]), default=None,
               help="Coverage law (default: the scenario's control.law), or leader-follower (the default when the "
                    "scenario has a [leader_follower] table: this robot leads or keeps distances, see hsi).")
-@click.option("--region-keys/--no-region-keys", default=None, help="Region-keyed subscriptions (default: scenario).")
+@click.option("--exchange", type=click.Choice(["addressed", "regions", "all"]), default=None,
+              help="Who hears this agent's exchange messages (default: the scenario's network.exchange).")
 @click.option("--lockstep/--realtime", "lockstep", default=None, help="Round timeouts for lockstep or real time.")
 @session_options
-def agent(agent_id, role, single_pursuer, scenario: Path, law, region_keys, lockstep, session: SessionOptions) -> None:
+def agent(agent_id, role, single_pursuer, scenario: Path, law, exchange, lockstep, session: SessionOptions) -> None:
     """Run one robot's agent until SIGTERM/SIGINT; prints its counters as JSON on exit."""
     if role != "coverage":
         from zenswarm.agents.uav_main import run_role
@@ -46,6 +47,6 @@ def agent(agent_id, role, single_pursuer, scenario: Path, law, region_keys, lock
             lf_agent.lockstep = lockstep
         click.echo(json.dumps(lf_agent.run()))
         return
-    cfg = settings_from(scn, agent_id, law, region_keys, lockstep)
+    cfg = settings_from(scn, agent_id, law, exchange, lockstep)
     summary = Agent(scn, session, cfg, wait_for_signal()).run()
     click.echo(json.dumps(summary))

@@ -56,6 +56,14 @@ def inside_convex(poly: np.ndarray, q, tol: float = 0.0) -> np.ndarray:
     return np.all(cross >= -tol * norms, axis=-1)
 
 
+def project_points(poly: np.ndarray, points) -> np.ndarray:
+    """``project_into`` for many points (n, 2): one vectorised inside test, a loop only over the few outside."""
+    pts = np.array(points, dtype=float).reshape(-1, 2)
+    for i in np.flatnonzero(~inside_convex(poly, pts)):
+        pts[i] = project_into(poly, pts[i])
+    return pts
+
+
 def project_into(poly: np.ndarray, p) -> np.ndarray:
     """The point of the CCW convex polygon nearest to p (p itself when inside)."""
     p = np.asarray(p, dtype=float)

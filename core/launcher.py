@@ -79,7 +79,7 @@ class LaunchSettings:
     record: Path | None
     summary: Path | None
     law: str
-    region_keys: bool
+    exchange: str
     restart_agents: bool
     restart_hub: bool
     progress: bool = True
@@ -93,7 +93,7 @@ def settings_from(scenario, path: Path, duration, lockstep, headless: bool, reco
     has_display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
     viewer = not headless and (viewer_flag or ln.viewer == "always" or (ln.viewer == "auto" and has_display))
     return LaunchSettings(path, duration or ln.duration_s or scenario.control.duration, mode_lockstep, viewer, record,
-                          summary, scenario.control.law, scenario.network.region_keys, ln.restart_agents,
+                          summary, scenario.control.law, scenario.network.exchange, ln.restart_agents,
                           ln.restart_hub, verbose=verbose)
 
 
@@ -306,7 +306,7 @@ class Launcher:
         return {
             "scenario": str(self.cfg.scenario_path), "swarm": self.opts.swarm, "endpoint": self.opts.endpoint,
             "law": self.cfg.law, "mode": "lockstep" if self.cfg.lockstep else "realtime", "interrupted": self.interrupted,
-            "region_keys": self.cfg.region_keys, "completed": sim_ok, "duration_s": self.cfg.duration_s,
+            "exchange": self.cfg.exchange, "completed": sim_ok, "duration_s": self.cfg.duration_s,
             "t_end_s": s["t"][-1] if s["t"] else 0.0, "ticks": tick + 1, "wall_s": wall,
             "run_wall_s": (monitor.last_wall - monitor.first_wall) if monitor.first_wall else 0.0,
             "agents": agents,

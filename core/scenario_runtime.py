@@ -41,10 +41,13 @@ class SimSpec(msgspec.Struct, **_STRUCT):
 
 
 class NetworkSpec(msgspec.Struct, **_STRUCT):
-    """[network] swarm name, hub endpoint, region-keyed subscriptions, staleness."""
+    """[network] swarm name, hub endpoint, who hears which exchange messages, staleness."""
     swarm: str = "default"
     endpoint: str = "tcp/127.0.0.1:7447"
-    region_keys: bool = False              # measured: no gain at N <= 50 here (docs/runtime.md); opt in
+    # addressed: to the agents that need it (agents/addressing.py); regions: region-keyed
+    # subscriptions (agents/regions.py); all: everyone hears everyone. Measured in docs/runtime.md.
+    exchange: Literal["addressed", "regions", "all"] = "addressed"
+    broadcast_every: int = 5               # addressed: ticks between an agent's discovery broadcasts
     region_size_m: float = 0.25
     max_age_s: float = 1.0                 # messages older than this (wall) are dropped as stale
     round_timeout_s: float = 1.0           # lockstep: wait at most this per exchange round
@@ -73,6 +76,8 @@ def check_runtime_tables(sim: SimSpec, network: NetworkSpec, launch: LaunchSpec)
         _positive("sim.dt_s", sim.dt_s)
     if launch.duration_s is not None:
         _positive("launch.duration_s", launch.duration_s)
+    if network.broadcast_every < 1:
+        raise ZenswarmError(f"network.broadcast_every must be >= 1, got {network.broadcast_every}")
     if sim.substeps < 1:
         raise ZenswarmError(f"sim.substeps must be >= 1, got {sim.substeps}")
     if not (math.isfinite(sim.mocap_noise_m) and sim.mocap_noise_m >= 0):

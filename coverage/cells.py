@@ -81,22 +81,24 @@ def voronoi_cell(domain, p_i, neighbors: Mapping[int, object]) -> Cell:
     verts = [(float(x), float(y)) for x, y in poly]
     labels: list = [DOMAIN_EDGE] * len(verts)
     eps = 1e-14 * scale
-    for j, pj in neighbors.items():
-        try:
-            qx, qy = (float(v) for v in pj)
-        except (TypeError, ValueError):
-            raise ZenswarmError(f"neighbor {j}: position must be two finite numbers, got {pj!r}") from None
-        if not (math.isfinite(qx) and math.isfinite(qy)):
-            raise ZenswarmError(f"neighbor {j}: position must be two finite numbers, got {pj!r}")
-        nx, ny = qx - px, qy - py
-        dist = math.hypot(nx, ny)
-        if dist <= 1e-12 * scale:
-            raise ZenswarmError(f"neighbor {j} coincides with p_i = {p.tolist()}: the Voronoi bisector is undefined")
-        nx, ny = nx / dist, ny / dist
-        offset = nx * 0.5 * (px + qx) + ny * 0.5 * (py + qy)
-        verts, labels = _clip(verts, labels, (nx, ny), offset, j, eps)
+    ids = list(neighbors)
+    q = _neighbor_array(neighbors, ids)
+    d = q - p
+    dist = np.hypot(d[:, 0], d[:, 1])
+    for k in np.flatnonzero(dist <= 1e-12 * scale):
+        raise ZenswarmError(f"neighbor {ids[k]} coincides with p_i = {p.tolist()}: the Voronoi bisector is undefined")
+    # nearest first; a neighbour farther than twice the cell's radius cannot cut it (its bisector
+    # is dist/2 from p_i), and neither can any after it: clipping stops there
+    radius = max(math.hypot(x - px, y - py) for x, y in verts)
+    for k in np.argsort(dist, kind="stable").tolist():
+        if dist[k] > 2.0 * radius + eps:
+            break
+        nx, ny = float(d[k, 0] / dist[k]), float(d[k, 1] / dist[k])
+        offset = nx * (px + 0.5 * float(d[k, 0])) + ny * (py + 0.5 * float(d[k, 1]))
+        verts, labels = _clip(verts, labels, (nx, ny), offset, ids[k], eps)
         if len(verts) < 3:     # cannot happen while p_i is inside the domain; keep the guard explicit
-            raise ZenswarmError(f"the cell became empty when clipped by neighbor {j}")
+            raise ZenswarmError(f"the cell became empty when clipped by neighbor {ids[k]}")
+        radius = max(math.hypot(x - px, y - py) for x, y in verts)
     faces: dict[int, np.ndarray] = {}
     min_len = 1e-12 * scale
     m = len(verts)
@@ -107,6 +109,25 @@ def voronoi_cell(domain, p_i, neighbors: Mapping[int, object]) -> Cell:
         if math.hypot(b[0] - a[0], b[1] - a[1]) > min_len:
             faces[lab] = np.array([a, b])
     return Cell(np.array(verts), tuple(sorted(faces)), {j: faces[j] for j in sorted(faces)})
+
+
+def _neighbor_array(neighbors: Mapping[int, object], ids: list) -> np.ndarray:
+    """Neighbour positions as an (n, 2) array; a bad one is an error naming it."""
+    try:
+        q = np.array([neighbors[j] for j in ids], dtype=float)
+        if q.shape == (len(ids), 2) and np.all(np.isfinite(q)):
+            return q
+    except (TypeError, ValueError):
+        pass
+    for j in ids:
+        try:
+            v = np.asarray(neighbors[j], dtype=float)
+            ok = v.shape == (2,) and bool(np.all(np.isfinite(v)))
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ZenswarmError(f"neighbor {j}: position must be two finite numbers, got {neighbors[j]!r}")
+    return np.empty((0, 2))  # unreachable: the array failed, so some neighbour is bad
 
 
 def _clip(verts, labels, n, offset, label, eps):

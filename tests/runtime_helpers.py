@@ -80,7 +80,7 @@ tick_timeout_s = 3.0
 [network]
 swarm = "{swarm}"
 endpoint = "{endpoint}"
-region_keys = {region_keys}
+exchange = "{exchange}"
 round_timeout_s = 2.0
 max_age_s = 5.0
 [launch]
@@ -88,11 +88,11 @@ sample_every_s = 0.1
 """
 
 
-def scenario(tmp_path, name="run", law="tvd-d1", duration=3.0, swarm="t", endpoint=None, region_keys=True, extra=""):
+def scenario(tmp_path, name="run", law="tvd-d1", duration=3.0, swarm="t", endpoint=None, exchange="addressed", extra=""):
     endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
     path = tmp_path / f"{name}.toml"
     path.write_text(STATIC_SCENARIO.format(law=law, duration=duration, swarm=swarm, endpoint=endpoint,
-                                           region_keys=str(region_keys).lower()) + extra)
+                                           exchange=exchange) + extra)
     return path, SessionOptions(swarm=swarm, endpoint=endpoint)
 
 

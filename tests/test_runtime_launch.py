@@ -9,8 +9,9 @@ from zenswarm.core.session import free_port
 
 
 @pytest.mark.processes
-def test_six_agent_lockstep_run_converges_and_summary_has_the_contract_keys(tmp_path):
-    path, _ = scenario(tmp_path, duration=3.0)
+@pytest.mark.parametrize("exchange", ["addressed", "regions"])
+def test_six_agent_lockstep_run_converges_and_summary_has_the_contract_keys(tmp_path, exchange):
+    path, _ = scenario(tmp_path, duration=3.0, exchange=exchange)
     proc, out, err, s = launch(path, tmp_path / "run.json", "--record", str(tmp_path / "run.rrd"))
     assert proc.returncode == 0, err[-2000:]
     assert (tmp_path / "run.rrd").stat().st_size > 10_000           # the headless viewer recorded frames
@@ -44,7 +45,7 @@ def test_misspelt_scenario_key_exits_nonzero_naming_it(tmp_path):
 @pytest.mark.processes
 def test_a_second_swarm_on_the_same_endpoint_does_not_interfere(tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    a, _ = scenario(tmp_path, "a", duration=2.0, swarm="alpha", endpoint=endpoint, region_keys=False)
+    a, _ = scenario(tmp_path, "a", duration=2.0, swarm="alpha", endpoint=endpoint, exchange="all")
     text = a.read_text().replace('swarm = "alpha"', 'swarm = "beta"').replace(
         "positions = [[0.1, 0.1], [0.2, 0.15], [0.15, 0.3], [0.35, 0.2], [0.3, 0.35], [0.12, 0.5]]",
         "positions = [[0.9, 0.9], [0.8, 0.7], [0.6, 0.9]]")
@@ -76,7 +77,7 @@ def test_a_second_swarm_on_the_same_endpoint_does_not_interfere(tmp_path):
 @pytest.mark.processes
 @pytest.mark.parametrize("law", ["khop", "tvd-c"])
 def test_khop_agents_and_the_tvd_c_coordinator_converge_too(tmp_path, law):
-    path, _ = scenario(tmp_path, law=law, duration=2.0, region_keys=False)
+    path, _ = scenario(tmp_path, law=law, duration=2.0)
     proc, out, err, s = launch(path, tmp_path / "run.json", "--quiet")
     assert proc.returncode == 0, err[-2000:]
     assert s["law"] == law and s["centroid_error"][-1] < s["centroid_error"][0] / 5

@@ -60,3 +60,11 @@ def test_expected_senders_skip_dead_and_far_agents_but_wait_for_joiners():
     last = {1: (0.1, 0.1), 2: (0.9, 0.9), 3: (0.2, 0.1)}
     assert expected_senders(0, {0, 1, 2, 4}, last, (0.1, 0.1), 0.3) == {1, 4}
     assert expected_senders(0, {0, 1, 2}, last, (0.1, 0.1), None) == {1, 2}
+
+
+def test_project_points_equals_projecting_one_by_one():
+    from zenswarm.core.geometry import convex_polygon, project_into, project_points
+
+    poly = convex_polygon([[0, 0], [2, 0], [2.5, 1.5], [0.5, 2]])
+    pts = np.random.default_rng(1).uniform(-1, 3, (200, 2))
+    np.testing.assert_array_equal(project_points(poly, pts), np.array([project_into(poly, q) for q in pts]))

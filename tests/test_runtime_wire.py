@@ -4,6 +4,7 @@ import math
 import random
 
 import msgspec
+import numpy as np
 import pytest
 
 from zenswarm.core import keys, wire
@@ -83,3 +84,16 @@ def test_keys_reject_bad_swarm_names_and_parse_ids():
             keys.agent_cmd(bad, 1)
     assert keys.agent_id_of(keys.agent_state("s", 42, (0, 3))) == 42
     assert keys.agent_id_of(keys.sim_clock("s")) is None
+
+
+def test_age_histogram_percentiles_match_numpy_within_one_bin():
+    from zenswarm.agents.coverage_step import AgeHistogram
+
+    rng = np.random.default_rng(0)
+    ages = np.concatenate([rng.exponential(0.01, 5000), rng.uniform(0.1, 0.4, 50)])
+    h = AgeHistogram(max_s=2.0)
+    for a in ages:
+        h.add(float(a))
+    for p in (50, 90, 99, 99.9):
+        # the histogram reads the smallest age with F(age) >= p: numpy's inverted-CDF percentile
+        assert abs(h.percentile_ms(p) - np.percentile(ages * 1e3, p, method="inverted_cdf")) <= 0.1, p
