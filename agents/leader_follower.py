@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import threading
 import time
 
 from zenswarm.core import keys, wire
+from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.hsi.followers import desired_lengths, neighbour_table
 from zenswarm.hsi.roles import follower_command, leader_command
@@ -54,6 +56,7 @@ class LeaderFollowerAgent:
         self.lockstep = scenario.sim.mode == "lockstep"
         self.inbox = Inbox()
         self.stats = wire.WireStats()
+        self.ages = AgeHistogram()
         self.sent = 0
 
     # callbacks ---------------------------------------------------------------------------------------
@@ -66,6 +69,7 @@ class LeaderFollowerAgent:
         msg = wire.decode(sample.payload, wire.AgentState, self.stats)
         if msg is None or msg.id not in self.desired or keys.agent_id_of(str(sample.key_expr)) != msg.id:
             return
+        self.ages.add(wire.age_s(msg))
         with self.inbox.cond:
             old = self.inbox.states.get(msg.id)
             if old is None or msg.tick >= old.tick:
@@ -76,6 +80,7 @@ class LeaderFollowerAgent:
         msg = wire.decode(sample.payload, wire.LeaderInput, self.stats)
         if msg is None or msg.id != self.id:
             return
+        self.ages.add(wire.age_s(msg))
         with self.inbox.cond:
             self.inbox.inputs[msg.tick] = msg
             for old in [t for t in self.inbox.inputs if t < msg.tick - 50]:
@@ -158,4 +163,7 @@ class LeaderFollowerAgent:
             token.undeclare()
         finally:
             session.close()
-        return {"id": self.id, "role": self.role, "commands": self.sent, "dropped": dict(self.stats.by_reason)}
+        return {"id": self.id, "pid": os.getpid(), "role": self.role, "commands": self.sent, "sent": self.sent,
+                "received": self.stats.received, "dropped_malformed": self.stats.malformed,
+                "dropped_stale": self.stats.stale, "age_p50_ms": self.ages.percentile_ms(50),
+                "age_p99_ms": self.ages.percentile_ms(99), "dropped": dict(self.stats.by_reason)}

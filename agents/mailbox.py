@@ -22,13 +22,18 @@ class Mailbox:
     def __init__(self):
         self._cv = threading.Condition()
         self._box: dict[tuple[int, int], dict[int, tuple[float, float]]] = defaultdict(dict)
+        self._awaited: tuple[tuple[int, int], set[int]] | None = None
         self.latest_tick = -1
 
     def put(self, tick: int, rnd: int, sender: int, value: tuple[float, float]) -> None:
         with self._cv:
-            self._box[(tick, rnd)][sender] = value
+            got = self._box[(tick, rnd)]
+            got[sender] = value
             self.latest_tick = max(self.latest_tick, tick)
-            self._cv.notify_all()
+            # wake the reader only when what it waits for is complete: a wake-up per message costs
+            # a context switch and a GIL hand-over, more than the message itself
+            if self._awaited is not None and self._awaited[0] == (tick, rnd) and self._awaited[1] <= got.keys():
+                self._cv.notify_all()
 
     def get(self, tick: int, rnd: int) -> dict[int, tuple[float, float]]:
         with self._cv:
@@ -36,7 +41,11 @@ class Mailbox:
 
     def wait_for(self, tick: int, rnd: int, expected: set[int], timeout: float) -> dict[int, tuple[float, float]]:
         with self._cv:
-            self._cv.wait_for(lambda: expected <= self._box.get((tick, rnd), {}).keys(), timeout)
+            self._awaited = ((tick, rnd), set(expected))
+            try:
+                self._cv.wait_for(lambda: expected <= self._box.get((tick, rnd), {}).keys(), timeout)
+            finally:
+                self._awaited = None
             return dict(self._box.get((tick, rnd), {}))
 
     def prune(self, tick: int) -> None:

@@ -26,7 +26,6 @@ import numpy as np
 
 from zenswarm.agents.addressing import Heard, broadcast_due, state_recipients, waiting_for
 from zenswarm.agents.coverage_step import (
-    AgeHistogram,
     cell_radius,
     command,
     expected_senders,
@@ -38,6 +37,7 @@ from zenswarm.agents.coverage_step import (
 from zenswarm.agents.mailbox import Mailbox
 from zenswarm.agents.regions import RegionGrid
 from zenswarm.core import keys, wire
+from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import project_into, project_points

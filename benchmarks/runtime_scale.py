@@ -1,4 +1,4 @@
-"""N = 10, 25, 50 agent processes in real time at 20 Hz, with and without region-keyed subscriptions.
+"""N = 10, 25, 50 agent processes in real time at 20 Hz, for each exchange (addressed, regions, all).
 
 Runs the real launcher (hub, simworld, one process per robot) on loopback and reports, per case:
 achieved control rate per agent (Hz: mean and minimum over agents), message age p50 / p99 (ms:
@@ -6,9 +6,10 @@ median of the agents' p50, worst agent's p99), messages received per agent per t
 core) and RSS (MB) per agent process (Linux /proc), and the final centroid error. The domain grows
 with N (side sqrt(N / 12) m, the main scenario's robot density), so the region grid (0.25 m) has more
 cells at larger N. Target (issue 3): 50 processes hold 20 Hz with p99 age under 100 ms on 2 cores.
+The hub's and simworld's CPU are reported too (they scale with the messages routed and the robots).
 
-    python benchmarks/runtime_scale.py                 # all six cases, 10 s of sim time each
-    python benchmarks/runtime_scale.py --n 10 --duration 5
+    python benchmarks/runtime_scale.py                 # all nine cases, 10 s of sim time each
+    python benchmarks/runtime_scale.py --n 50 --exchange addressed all --duration 8
 
 The machine's load (``uptime``) is printed before and after each case: figures taken on a shared
 machine are upper bounds of what an idle one gives.
@@ -55,7 +56,7 @@ vmax = 0.3
 mode = "realtime"
 start_timeout_s = 120.0
 [network]
-region_keys = {region_keys}
+exchange = "{exchange}"
 region_size_m = 0.25
 [launch]
 sample_every_s = 0.5
@@ -89,35 +90,38 @@ class Sampler(threading.Thread):
         self.done = threading.Event()
         self.first: dict[int, tuple[float, float]] = {}
         self.last: dict[int, tuple[float, float, float]] = {}
+        self.role: dict[int, str] = {}
 
     def run(self) -> None:
         while not self.done.wait(1.0):
             now = time.monotonic()
-            for name, c in list(self.launcher.children.items()):
-                if not name.startswith("agent-") or c.proc is None:
+            hub = getattr(self.launcher, "hub", None)
+            for name, c in [*self.launcher.children.items(), *([("hub", hub)] if hub is not None else [])]:
+                if not name.startswith(("agent-", "hub", "sim")) or c.proc is None:
                     continue
                 s = proc_sample(c.proc.pid)
                 if s is None:
                     continue
+                self.role[c.proc.pid] = "agent" if name.startswith("agent-") else name.split("-")[0]
                 self.first.setdefault(c.proc.pid, (now, s[0]))
                 self.last[c.proc.pid] = (now, s[0], s[1])
 
-    def figures(self) -> tuple[float, float]:
-        """(mean CPU % of one core, mean RSS MB) over agent processes."""
+    def figures(self, role: str = "agent") -> tuple[float, float]:
+        """(mean CPU % of one core, mean RSS MB) over the processes of one role."""
         cpus, rss = [], []
         for pid, (t1, c1, r) in self.last.items():
             t0, c0 = self.first[pid]
-            if t1 > t0:
+            if t1 > t0 and self.role.get(pid) == role:
                 cpus.append(100 * (c1 - c0) / (t1 - t0))
                 rss.append(r)
         return (float(np.mean(cpus)) if cpus else math.nan, float(np.mean(rss)) if rss else math.nan)
 
 
-def run_case(n: int, region_keys: bool, duration: float, workdir: Path) -> dict:
+def run_case(n: int, exchange: str, duration: float, workdir: Path) -> dict:
     L = math.sqrt(n / 12)
-    path = workdir / f"scale_{n}_{int(region_keys)}.toml"
+    path = workdir / f"scale_{n}_{exchange}.toml"
     path.write_text(TEMPLATE.format(L=round(L, 4), n=n, sigma=round(0.15 * L, 4), c=round(L / 2, 4), r=round(L / 4, 4),
-                                    duration=duration, region_keys=str(region_keys).lower()))
+                                    duration=duration, exchange=exchange))
     scn = load_scenario(path)
     opts = SessionOptions(swarm=f"bench{n}", endpoint=f"tcp/127.0.0.1:{free_port()}")
     cfg = settings_from(scn, path, None, False, True, None, None, False)
@@ -131,10 +135,11 @@ def run_case(n: int, region_keys: bool, duration: float, workdir: Path) -> dict:
     s = launcher.run()
     sampler.done.set()
     cpu, rss = sampler.figures()
+    hub_cpu, sim_cpu = sampler.figures("hub")[0], sampler.figures("sim")[0]
     agents = s["agents"]
     rates = [a.get("rate_hz", 0.0) for a in agents]
     recv = [a.get("received", 0) / max(a.get("ticks", 1), 1) for a in agents]
-    return {"n": n, "region_keys": region_keys, "rate_hz_mean": float(np.mean(rates)), "rate_hz_min": float(np.min(rates)),
+    return {"n": n, "exchange": exchange, "hub_cpu_pct": hub_cpu, "sim_cpu_pct": sim_cpu, "rate_hz_mean": float(np.mean(rates)), "rate_hz_min": float(np.min(rates)),
             "age_p50_ms": s["age_ms"]["p50"], "age_p99_ms": s["age_ms"]["p99"],
             "received_per_tick": float(np.mean(recv)), "cpu_pct_per_agent": cpu, "rss_mb_per_agent": rss,
             "centroid_error_last": s["centroid_error"][-1] if s["centroid_error"] else math.nan,
@@ -145,6 +150,8 @@ def run_case(n: int, region_keys: bool, duration: float, workdir: Path) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, nargs="*", default=[10, 25, 50])
+    ap.add_argument("--exchange", nargs="*", default=["addressed", "regions", "all"],
+                    choices=["addressed", "regions", "all"])
     ap.add_argument("--duration", type=float, default=10.0, help="sim seconds per case (real time)")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
     args = ap.parse_args()
@@ -154,20 +161,21 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.n:
-            for region_keys in (False, True):
-                row = run_case(n, region_keys, args.duration, Path(tmp))
+            for exchange in args.exchange:
+                row = run_case(n, exchange, args.duration, Path(tmp))
                 rows.append(row)
-                print(f"N={n:3d} region_keys={str(region_keys):5s} rate {row['rate_hz_mean']:5.1f} Hz "
+                print(f"N={n:3d} {exchange:9s} rate {row['rate_hz_mean']:5.1f} Hz "
                       f"(min {row['rate_hz_min']:5.1f})  age p50 {row['age_p50_ms']:6.1f} ms  p99 {row['age_p99_ms']:7.1f} ms  "
                       f"recv/tick {row['received_per_tick']:6.1f}  CPU {row['cpu_pct_per_agent']:5.1f} %  "
-                      f"RSS {row['rss_mb_per_agent']:5.1f} MB  err {row['centroid_error_last']:.3f}  "
+                      f"RSS {row['rss_mb_per_agent']:5.1f} MB  hub {row['hub_cpu_pct']:4.1f} %  sim {row['sim_cpu_pct']:4.1f} %  err {row['centroid_error_last']:.3f}  "
                       f"[{row['load_after']}]", flush=True)
-    print("| N | region keys | rate Hz mean (min) | age p50 ms | age p99 ms | recv/tick | CPU %/agent | RSS MB/agent |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| N | exchange | rate Hz mean (min) | age p50 ms | age p99 ms | recv/tick | CPU %/agent | RSS MB/agent "
+          "| hub CPU % | sim CPU % |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['n']} | {'yes' if r['region_keys'] else 'no'} | {r['rate_hz_mean']:.1f} ({r['rate_hz_min']:.1f}) | "
+        print(f"| {r['n']} | {r['exchange']} | {r['rate_hz_mean']:.1f} ({r['rate_hz_min']:.1f}) | "
               f"{r['age_p50_ms']:.1f} | {r['age_p99_ms']:.1f} | {r['received_per_tick']:.1f} | "
-              f"{r['cpu_pct_per_agent']:.1f} | {r['rss_mb_per_agent']:.0f} |")
+              f"{r['cpu_pct_per_agent']:.1f} | {r['rss_mb_per_agent']:.0f} | {r['hub_cpu_pct']:.1f} | {r['sim_cpu_pct']:.1f} |")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
 

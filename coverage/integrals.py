@@ -34,7 +34,6 @@ from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
-from scipy.spatial import Delaunay, QhullError
 
 from zenswarm.core.density import Density
 from zenswarm.coverage.cells import Cell, as_domain, voronoi_cell
@@ -120,6 +119,8 @@ def delaunay_candidates(positions: np.ndarray) -> list[list[int]]:
 
     Falls back to "everyone" when Qhull cannot triangulate (fewer than 3 agents, all collinear).
     """
+    from scipy.spatial import Delaunay, QhullError  # here, not at import: an agent never needs it (0.2 s)
+
     n = len(positions)
     try:
         if n < 4:

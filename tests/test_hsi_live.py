@@ -35,3 +35,6 @@ def test_live_loop_reaches_both_marks_and_feels_the_force(tmp_path):
     assert dev["inputs"] >= 499 and dev["forces"] >= 0.98 * dev["inputs"]
     assert dev["latency_ms_p50"] is not None and dev["latency_ms_p50"] > 0
     assert all(a.get("commands", 0) >= 499 for a in summary["agents"]), summary["agents"]
+    # every robot hears its neighbours (or the device) and reports the ages of what it heard
+    assert all(a["received"] > 0 and a["age_p99_ms"] >= a["age_p50_ms"] > 0 for a in summary["agents"]), summary["agents"]
+    assert summary["age_ms"]["p50"] > 0

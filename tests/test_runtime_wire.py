@@ -87,7 +87,7 @@ def test_keys_reject_bad_swarm_names_and_parse_ids():
 
 
 def test_age_histogram_percentiles_match_numpy_within_one_bin():
-    from zenswarm.agents.coverage_step import AgeHistogram
+    from zenswarm.core.ages import AgeHistogram
 
     rng = np.random.default_rng(0)
     ages = np.concatenate([rng.exponential(0.01, 5000), rng.uniform(0.1, 0.4, 50)])
