@@ -23,8 +23,12 @@ from zenswarm.simworld.density_keeper import pick
 log = logging.getLogger(__name__)
 
 
-def coverage_metrics(domain, positions: np.ndarray, density: Density, t: float, tol: float = 1e-8) -> tuple[float, float]:
-    """(centroid_error, cost) of the configuration at time t, as ``coverage.simulate`` records them."""
+def coverage_metrics(domain, positions: np.ndarray, density: Density, t: float, tol: float = 1e-6) -> tuple[float, float]:
+    """(centroid_error, cost) of the configuration at time t, as ``coverage.simulate`` records them.
+
+    To the agents' own tolerance (1e-6 relative): at 1e-8 one sample of 50 robots cost 79 ms of
+    the launcher's CPU (23 ms at 1e-6), taken from the agents it is measuring.
+    """
     if len(positions) == 0:
         return float("nan"), float("nan")
     qs = global_quantities(domain, positions, density, t, tol)
