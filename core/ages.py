@@ -9,7 +9,8 @@ class AgeHistogram:
     """Message ages in 0.1 ms bins up to ``max_s`` (older ones in the last bin): O(1) per message.
 
     Percentiles of every age since start, to within one bin, at a cost that does not grow with
-    the run (a sorted window of 50,000 ages cost an agent more CPU per second than its law did).
+    the run (a sorted window of 50,000 ages cost an agent more CPU per second than its law did;
+    so did converting a 20,000-bin Python list for ``cumsum``, hence the numpy counts).
 
         >>> h = AgeHistogram(max_s=1.0)
         >>> for a in (0.00125, 0.00315, 0.00525, 0.20005, 5.0):
@@ -23,12 +24,13 @@ class AgeHistogram:
     BIN_S = 1e-4
 
     def __init__(self, max_s: float = 2.0):
-        self.counts = [0] * (int(round(max_s / self.BIN_S)) + 1)
+        self.counts = np.zeros(int(round(max_s / self.BIN_S)) + 1, dtype=np.int64)
         self.count = 0
+        self.last = len(self.counts) - 1
 
     def add(self, age_s: float) -> None:
         i = int(age_s / self.BIN_S) if age_s > 0.0 else 0
-        self.counts[min(i, len(self.counts) - 1)] += 1
+        self.counts[min(i, self.last)] += 1
         self.count += 1
 
     def percentile_ms(self, p: float) -> float:
@@ -37,6 +39,6 @@ class AgeHistogram:
             return 0.0
         cum = np.cumsum(self.counts)
         i = int(np.searchsorted(cum, max(1.0, p / 100 * self.count) - 1e-9))
-        if i == len(self.counts) - 1:
+        if i == self.last:
             return i * self.BIN_S * 1e3
         return (i + 0.5) * self.BIN_S * 1e3
