@@ -17,14 +17,14 @@ machine receiving costs ~15 us of CPU a message in zenoh-python whatever the cal
   period) that were within its own listen radius; one that has just started addressing it is then
   at least the motion margin beyond 2 R, so it cannot yet cut the cell.
 
-    >>> heard = {1: Heard(tick=9, x=0.25, y=0.0, radius=0.1), 2: Heard(tick=9, x=2.0, y=0.0, radius=0.1),
-    ...          3: Heard(tick=9, x=0.9, y=0.0, radius=0.0)}
+    >>> heard = {1: Heard(tick=9, x=0.25, y=0.0, radius=0.1, heard_at=9),
+    ...          2: Heard(tick=9, x=2.0, y=0.0, radius=0.1, heard_at=9), 3: Heard(tick=9, x=0.9, y=0.0, radius=0.0)}
     >>> sorted(state_recipients((0.0, 0.0), 10, heard, alive={1, 2, 3}, step=0.01))  # 3: radius unknown
     [1, 3]
     >>> broadcast_due(4, 10, every=5), broadcast_due(4, 11, every=5)
     (False, True)
-    >>> sorted(waiting_for(10, heard, alive={1, 2, 3}, p=(0.0, 0.0), radius=1.0, recent=5))
-    [1, 3]
+    >>> sorted(waiting_for(10, heard, alive={1, 2, 3}, p=(0.0, 0.0), radius=1.0, recent=5))   # 3: long ago
+    [1]
 """
 
 from __future__ import annotations
@@ -38,12 +38,14 @@ from zenswarm.agents.coverage_step import listen_radius
 
 @dataclass(frozen=True)
 class Heard:
-    """The latest state an agent heard from another: its tick, position and cell radius (0: unknown)."""
+    """The latest state an agent heard from another: its sim tick, position and cell radius (0:
+    unknown), and ``heard_at``, the receiver's own tick count when it arrived."""
 
     tick: int
     x: float
     y: float
     radius: float
+    heard_at: int = 0
 
 
 def state_recipients(p, tick: int, heard: Mapping[int, Heard], alive, step: float) -> set[int]:
@@ -66,11 +68,12 @@ def broadcast_due(agent_id: int, tick: int, every: int) -> bool:
     return (tick + agent_id) % max(int(every), 1) == 0
 
 
-def waiting_for(tick: int, heard: Mapping[int, Heard], alive, p, radius: float, recent: int) -> set[int]:
-    """Round 0: the live agents heard within the last ``recent`` ticks that lie within ``radius`` of p.
+def waiting_for(own_ticks: int, heard: Mapping[int, Heard], alive, p, radius: float, recent: int) -> set[int]:
+    """Round 0: the live agents heard in the receiver's last ``recent`` ticks within ``radius`` of p.
 
-    ``recent`` (the broadcast period) rather than one tick, so that a lagging neighbour on a loaded
-    machine is still waited for; a far broadcaster is outside ``radius`` and is not.
+    Counted in the receiver's own ticks, not sim ticks: on a loaded machine an agent may run at a
+    quarter of the sim rate, and a neighbour heard four sim ticks ago is still a neighbour. A far
+    broadcaster is outside ``radius`` and is not waited for.
     """
     return {j for j, h in heard.items()
-            if j in alive and h.tick >= tick - recent and math.hypot(p[0] - h.x, p[1] - h.y) <= radius}
+            if j in alive and h.heard_at >= own_ticks - recent and math.hypot(p[0] - h.x, p[1] - h.y) <= radius}

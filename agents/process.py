@@ -143,7 +143,7 @@ class Agent:
         if msg is not None and msg.id != self.cfg.id and self._fresh(sample, msg):
             h = self.heard.get(msg.id)
             if h is None or msg.tick >= h.tick:
-                self.heard[msg.id] = Heard(msg.tick, msg.x_m, msg.y_m, msg.cell_radius_m)
+                self.heard[msg.id] = Heard(msg.tick, msg.x_m, msg.y_m, msg.cell_radius_m, self.ticks)
             self.box.put(msg.tick, 0, msg.id, (msg.x_m, msg.y_m))
 
     def _on_law(self, sample) -> None:
@@ -307,7 +307,7 @@ class Agent:
             elif to := state_recipients(p, k, known, alive, step):
                 self._put(keys.agent_exchange_to(sw, cfg.id, "state", to), state)
             expected = (expected_senders(cfg.id, alive, self.last_position, p, need) if need is None
-                        else waiting_for(k, known, alive, p, need, cfg.broadcast_every))
+                        else waiting_for(self.ticks, known, alive, p, need, cfg.broadcast_every))
         else:
             self._put(keys.agent_state(sw, cfg.id, region), state)
             expected = expected_senders(cfg.id, alive, self.last_position, p, need)

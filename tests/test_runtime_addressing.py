@@ -57,8 +57,10 @@ def test_the_rules_can_fail_a_stale_radius_misses_a_neighbour():
 
 
 def test_waiting_skips_far_broadcasters_the_dead_and_the_long_silent():
-    heard = {1: Heard(10, 0.1, 0.0, 0.2), 2: Heard(10, 1.5, 0.0, 0.2), 3: Heard(10, 0.0, 0.1, 0.2),
-             4: Heard(2, 0.0, 0.2, 0.2), 5: Heard(7, 0.2, 0.2, 0.2)}
+    # heard_at counts the receiver's own ticks: 5 was heard 4 of them ago (its sim tick is older:
+    # it lags), 4 ten ago
+    heard = {1: Heard(10, 0.1, 0.0, 0.2, 10), 2: Heard(10, 1.5, 0.0, 0.2, 10), 3: Heard(10, 0.0, 0.1, 0.2, 10),
+             4: Heard(2, 0.0, 0.2, 0.2, 1), 5: Heard(3, 0.2, 0.2, 0.2, 7)}
     assert waiting_for(11, heard, alive={1, 2, 4, 5}, p=(0.0, 0.0), radius=0.5, recent=5) == {1, 5}
 
 
