@@ -5,16 +5,18 @@ The target is a ground vehicle unaffected by the wind (report section 3.4, eq. 1
 
 - ``straight``: X_T(tau) = start + v_T tau from the chase start, the report's case
   (v_T = [-0.4, -0.5]);
+- ``relay-suboptimal``: the report's suboptimal relay evasion (games.relay_evasion.
+  suboptimal_heading) at ``evader.speed_m_s``, against the active pursuer (from the claims) with
+  the other pursuers as guards, integrated per tick;
+- ``spdg``: the suicidal pedestrian's optimal turn (games.spdg, eq. 44) against the active
+  pursuer (the nearest while nobody holds the role), turning radius ``evader.turn_radius_m``.
+The laws are in agents/evader_laws.py.
 
 The chase starts at sim time t0 >= pursuit.start_s, once every vehicle reports ready and every
 pursuer has been heard (or ``START_WAIT_S`` after start_s at the latest): a loaded machine then
 delays the chase instead of spoiling it. t0 travels in every TargetState (``chase_start_s``) and
 in a PursuitEvent; the simulated world and the pursuers run the wind on the chase clock
 max(t - t0, 0), so the report's w(t) has its t = 0 at the chase start whatever the delay.
-- ``relay-suboptimal``: the report's suboptimal relay evasion (games.relay_evasion.
-  suboptimal_heading) at ``evader.speed_m_s``, against the active pursuer (from the claims) with
-  the other pursuers as guards, integrated per tick;
-- ``spdg``: refused with a clear error (the suicidal-pedestrian turn is not wired to the agent).
 
 As referee it watches every VehicleState and PursuerClaim: capture is the first moment the active
 pursuer (by its last claim) is within ``capture_radius_m`` of the target in the plane; it records the active sequence and its
@@ -31,8 +33,8 @@ import time
 
 import numpy as np
 
+from zenswarm.agents.evader_laws import opponent, straight_line, strategy_function
 from zenswarm.core import keys, wire
-from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.core.signals import wait_for_signal
 
@@ -40,41 +42,16 @@ log = logging.getLogger(__name__)
 START_WAIT_S = 30.0
 
 
-def straight_line(start, velocity, tau: float) -> tuple[np.ndarray, np.ndarray]:
-    """Target position and velocity at chase time tau (held at ``start`` before tau = 0)."""
-    v = np.asarray(velocity, dtype=float)
-    return np.asarray(start, dtype=float) + v * max(tau, 0.0), (v if tau >= 0 else np.zeros(2))
-
-
-def relay_suboptimal_velocity(evader_xy, active_xy, guards_xy, pursuer_speed: float, evader_speed: float):
-    """The report's suboptimal relay evasion (section 3.2, games.relay_evasion): run along the line
-    of sight away from the active pursuer, sliding along the guards' Voronoi boundaries."""
-    from zenswarm.games.relay_evasion import suboptimal_heading
-
-    heading = suboptimal_heading(evader_xy, active_xy, guards_xy, pursuer_speed, evader_speed)
-    return evader_speed * np.asarray(heading, dtype=float)
-
-
-def strategy_function(spec):
-    """None for the closed-form straight line; else the per-tick velocity law."""
-    if spec.strategy == "straight":
-        return None
-    if spec.strategy == "relay-suboptimal":
-        return relay_suboptimal_velocity
-    raise ZenswarmError(f"evader.strategy = {spec.strategy!r} is not wired to the agent yet "
-                        f"(use 'straight' or 'relay-suboptimal')")
-
-
-def _react(law, referee, xy, t, last_t, pursuer_speed, evader_speed):
-    """One tick of a reacting evader: velocity from the law, position integrated (Euler)."""
+def _react(law, referee, xy, t, last_t):
+    """One tick of a reacting evader: velocity from the law against its opponent (the active
+    pursuer, else the nearest), position integrated (Euler)."""
     dt = 0.0 if last_t["t"] is None else max(0.0, t - last_t["t"])
     last_t["t"] = t
-    holders = [i for i, a in referee.active.items() if a and i in referee.positions]
-    if not holders:
+    against = opponent(referee.active, referee.positions, xy)
+    if against is None:
         return xy, np.zeros(2)
-    active = min(holders)
-    guards = [p for i, p in referee.positions.items() if i != active]
-    v = law(xy, referee.positions[active], np.array(guards).reshape(-1, 2), pursuer_speed, evader_speed)
+    guards = [p for i, p in referee.positions.items() if i != against]
+    v = law(xy, referee.positions[against], np.array(guards).reshape(-1, 2), dt)
     return xy + v * dt, v
 
 
@@ -140,7 +117,7 @@ class Referee:
 
 def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: threading.Event | None = None) -> dict:
     e, p = scenario.evader, scenario.pursuit
-    law = strategy_function(e)
+    law = strategy_function(e, p)
     last_t = {"t": None}
     n = len(scenario.initial_positions())
     stop = wait_for_signal(stop)
@@ -214,7 +191,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
                 if law is None or tau < 0:
                     xy, v = straight_line(e.start, e.velocity, tau)
                 else:
-                    xy, v = _react(law, referee, target_now["xy"], t, last_t, p.airspeed_m_s, e.speed_m_s)
+                    xy, v = _react(law, referee, target_now["xy"], t, last_t)
                 if referee.capture is not None:
                     xy = target_now["xy"]
                     v = np.zeros(2)

@@ -12,6 +12,7 @@ w(t) = [-0.2 - 0.2 cos t, 0.3] has its t = 0 at the chase start however late the
 
 from __future__ import annotations
 
+import math
 from typing import Any, Literal
 
 import msgspec
@@ -55,10 +56,11 @@ class PursuitSpec(msgspec.Struct, **_STRUCT):
 
 class EvaderSpec(msgspec.Struct, **_STRUCT):
     """[evader] the target."""
-    strategy: Literal["straight", "relay-suboptimal", "spdg"] = "straight"  # spdg: not wired yet
+    strategy: Literal["straight", "relay-suboptimal", "spdg"] = "straight"  # agents/evader_laws.py
     start: list[float] = msgspec.field(default_factory=lambda: [4.0, 4.0])
     velocity: list[float] = msgspec.field(default_factory=lambda: [-0.4, -0.5])  # straight line
     speed_m_s: float = 0.64  # reacting strategies (|[-0.4, -0.5]|)
+    turn_radius_m: float = 0.7  # spdg: the target's minimum turning radius R (report figure 10)
     rate_hz: float = 20.0
 
 
@@ -83,3 +85,7 @@ def check_uav_tables(wind: dict[str, Any], uav: UavSpec, pursuit: PursuitSpec, e
                             f"{uav.airspeed_max_m_s}")
     if len(evader.start) != 2 or len(evader.velocity) != 2:
         raise ZenswarmError("evader.start and evader.velocity must be [x, y]")
+    for name in ("speed_m_s", "turn_radius_m", "rate_hz"):
+        value = getattr(evader, name)
+        if not (math.isfinite(value) and value > 0):
+            raise ZenswarmError(f"evader.{name} must be > 0, got {value}")

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from zenswarm.agents.evader import Referee, straight_line
+from zenswarm.agents.evader import Referee
+from zenswarm.agents.evader_laws import straight_line
 from zenswarm.agents.pursuit_offline import offline_for_scenario, relay_pursuit
 from zenswarm.core.config import convert_toml_text
 from zenswarm.core.errors import ZenswarmError
@@ -63,12 +64,10 @@ def test_straight_line_target_waits_for_the_start():
 
 
 def test_relay_suboptimal_evader_runs_along_the_line_of_sight_when_free():
-    from zenswarm.agents.evader import relay_suboptimal_velocity, strategy_function
+    from zenswarm.agents.evader_laws import relay_suboptimal_velocity
 
     v = relay_suboptimal_velocity([3.0, 4.0], [0.0, 0.0], np.zeros((0, 2)), 1.0, 0.6)
     assert v == pytest.approx([0.36, 0.48])  # 0.6 along (3, 4) / 5
-    with pytest.raises(ZenswarmError, match="spdg"):
-        strategy_function(load_scenario("scenarios/pursuit_wind.toml").evader.__class__(strategy="spdg"))
 
 
 def _inside(poly, point):
