@@ -1,9 +1,11 @@
 """The evader agent (``zenswarm agent --role evader``): the target, and the referee of the chase.
 
-The target is a ground vehicle unaffected by the wind (report section 3.4, eq. 117), published as
-``TargetState`` at ``evader.rate_hz`` like a motion-capture fix. Strategies:
+The target is a ground vehicle unaffected by the wind (report section 3.4, eq. 117) whose truth the
+simulated world owns (simworld/target.py, in the UAV fleet process): this agent *commands* its
+ground velocity (``TargetCommand`` at ``evader.rate_hz``) and sees it, as the pursuers do, through
+the world's ``TargetState`` (a motion-capture-like fix, ``evader.sensor_noise_m``). Strategies:
 
-- ``straight``: X_T(tau) = start + v_T tau from the chase start, the report's case
+- ``straight``: v_T from the chase start (X_T(tau) = start + v_T tau), the report's case
   (v_T = [-0.4, -0.5]);
 - ``relay-suboptimal``: the report's suboptimal relay evasion (games.relay_evasion.
   suboptimal_heading) at ``evader.speed_m_s``, against the active pursuer (from the claims) with
@@ -33,7 +35,7 @@ import time
 
 import numpy as np
 
-from zenswarm.agents.evader_laws import opponent, straight_line, strategy_function
+from zenswarm.agents.evader_laws import opponent, strategy_function
 from zenswarm.core import keys, wire
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.core.signals import wait_for_signal
@@ -42,17 +44,16 @@ log = logging.getLogger(__name__)
 START_WAIT_S = 30.0
 
 
-def _react(law, referee, xy, t, last_t):
-    """One tick of a reacting evader: velocity from the law against its opponent (the active
-    pursuer, else the nearest), position integrated (Euler)."""
+def _react(law, referee, xy, t, last_t) -> np.ndarray:
+    """One tick of a reacting evader: the velocity command from the law against its opponent (the
+    active pursuer, else the nearest); the simulated world integrates it."""
     dt = 0.0 if last_t["t"] is None else max(0.0, t - last_t["t"])
     last_t["t"] = t
     against = opponent(referee.active, referee.positions, xy)
     if against is None:
-        return xy, np.zeros(2)
+        return np.zeros(2)
     guards = [p for i, p in referee.positions.items() if i != against]
-    v = law(xy, referee.positions[against], np.array(guards).reshape(-1, 2), dt)
-    return xy + v * dt, v
+    return law(xy, referee.positions[against], np.array(guards).reshape(-1, 2), dt)
 
 
 class Referee:
@@ -146,6 +147,12 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
             if chase["t0"] is not None:
                 referee.on_position(msg.id, (msg.x_m, msg.y_m), target_now["xy"], sim_time() - chase["t0"])
 
+    def on_target(sample):
+        msg = wire.decode(sample.payload, wire.TargetState, stats)
+        if msg is not None:
+            with lock:
+                target_now["xy"] = np.array([msg.x_m, msg.y_m])
+
     def on_claim(sample):
         msg = wire.decode(sample.payload, wire.PursuerClaim, stats)
         if msg is not None:
@@ -167,8 +174,9 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
     with open_session(session_opts, "client") as session:
         subs = [session.declare_subscriber(keys.uav_state(swarm), on_state),
                 session.declare_subscriber(keys.pursuit_claim(swarm), on_claim),
+                session.declare_subscriber(keys.target_state(swarm), on_target),
                 session.liveliness().declare_subscriber(keys.alive(swarm, "pursuer"), on_alive)]
-        pub = session.declare_publisher(keys.target_state(swarm))
+        pub = session.declare_publisher(keys.target_command(swarm))
         events = session.declare_publisher(keys.pursuit_event(swarm))
         ready_at_start = None
         end_reason = "stopped"
@@ -188,18 +196,16 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
                     ready_at_start = len(ready)
                     events.put(wire.encode(wire.PursuitEvent(kind="start", t_s=t, stamp=time.time())))
                 tau = -math.inf if chase["t0"] is None else t - chase["t0"]
-                if law is None or tau < 0:
-                    xy, v = straight_line(e.start, e.velocity, tau)
-                else:
-                    xy, v = _react(law, referee, target_now["xy"], t, last_t)
-                if referee.capture is not None:
-                    xy = target_now["xy"]
-                    v = np.zeros(2)
-                target_now["xy"] = xy
                 captured = referee.capture is not None
-            pub.put(wire.encode(wire.TargetState(t_s=t, x_m=float(xy[0]), y_m=float(xy[1]), vx_m_s=float(v[0]),
-                                                 vy_m_s=float(v[1]), moving=tau >= 0 and not captured,
-                                                 captured=captured, chase_start_s=chase["t0"], stamp=time.time())))
+                if tau < 0 or captured:
+                    v = np.zeros(2)
+                elif law is None:
+                    v = np.asarray(e.velocity, dtype=float)
+                else:
+                    v = _react(law, referee, target_now["xy"], t, last_t)
+            pub.put(wire.encode(wire.TargetCommand(vx_m_s=float(v[0]), vy_m_s=float(v[1]),
+                                                   moving=tau >= 0 and not captured, captured=captured,
+                                                   chase_start_s=chase["t0"], stamp=time.time())))
             if linger_until is None and (captured or tau > p.max_duration_s):
                 end_reason = "capture" if captured else "timeout"
                 events.put(wire.encode(wire.PursuitEvent(

@@ -168,6 +168,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                                      else scenario.pursuit.single_pursuer),
         "latency_setpoint_to_motion": bridge_summary.get("latency_setpoint_to_motion"),
         "failsafes_in_chase": in_chase,
+        "target_world": fleet_summary.get("target"),  # the target as simworld integrated it
         "mavlink": vehicles,
         "cpu_s": {"fleet": cpu.get("fleet"), "bridge": cpu.get("bridge"), "evader": cpu.get("evader"),
                   "pursuer_mean": round(sum(pursuer_cpu) / len(pursuer_cpu), 2) if pursuer_cpu else None,

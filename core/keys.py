@@ -33,6 +33,8 @@ The examples below are the schema (they run as doctests). All keys start with
     ('zenswarm/demo/uav/3/state', 'zenswarm/demo/uav/*/state', 'zenswarm/demo/uav/3/setpoint')
     >>> pursuit_claim("demo", 3), target_state("demo"), pursuit_event("demo")
     ('zenswarm/demo/pursuit/claim/3', 'zenswarm/demo/pursuit/target', 'zenswarm/demo/pursuit/event')
+    >>> target_command("demo")
+    'zenswarm/demo/pursuit/target_cmd'
     >>> alive("demo", "uav", 3), alive("demo", "pursuer")
     ('zenswarm/demo/alive/uav/3', 'zenswarm/demo/alive/pursuer/*')
     >>> swarm_all("demo")
@@ -173,8 +175,13 @@ def pursuit_claim(swarm: str, pursuer_id: int | None = None) -> str:
 
 
 def target_state(swarm: str) -> str:
-    """The pursued target's truth, published like a motion-capture fix."""
+    """The pursued target as simworld senses it (truth + optional noise), published like a motion-capture fix."""
     return f"{_base(swarm)}/pursuit/target"
+
+
+def target_command(swarm: str) -> str:
+    """The evader agent's velocity command for the target the simulated world moves."""
+    return f"{_base(swarm)}/pursuit/target_cmd"
 
 
 def pursuit_event(swarm: str) -> str:

@@ -61,7 +61,9 @@ class EvaderSpec(msgspec.Struct, **_STRUCT):
     velocity: list[float] = msgspec.field(default_factory=lambda: [-0.4, -0.5])  # straight line
     speed_m_s: float = 0.64  # reacting strategies (|[-0.4, -0.5]|)
     turn_radius_m: float = 0.7  # spdg: the target's minimum turning radius R (report figure 10)
-    rate_hz: float = 20.0
+    rate_hz: float = 20.0  # command rate, and the rate simworld publishes the target's state
+    sensor_noise_m: float = 0.0  # std dev of the simulated target sensor's position noise (per axis)
+    sensor_seed: int = 0
 
 
 def check_uav_tables(wind: dict[str, Any], uav: UavSpec, pursuit: PursuitSpec, evader: EvaderSpec) -> None:
@@ -85,6 +87,8 @@ def check_uav_tables(wind: dict[str, Any], uav: UavSpec, pursuit: PursuitSpec, e
                             f"{uav.airspeed_max_m_s}")
     if len(evader.start) != 2 or len(evader.velocity) != 2:
         raise ZenswarmError("evader.start and evader.velocity must be [x, y]")
+    if not (math.isfinite(evader.sensor_noise_m) and evader.sensor_noise_m >= 0):
+        raise ZenswarmError(f"evader.sensor_noise_m must be >= 0, got {evader.sensor_noise_m}")
     for name in ("speed_m_s", "turn_radius_m", "rate_hz"):
         value = getattr(evader, name)
         if not (math.isfinite(value) and value > 0):

@@ -247,15 +247,29 @@ class PursuerClaim(Message, tag="claim"):
     t_s: float
     time_to_target_s: float | None
     active: bool
+    valid_s: float | None = None  # how long the claim stands (a slow claimant's period; None: the timeout)
 
 
 class TargetState(Message, tag="target"):
-    """The target's truth at sim time ``t_s``; ``moving`` once the chase has started, at sim time
-    ``chase_start_s`` (None before): the origin of the chase clock, the wind's included."""
+    """The target as the simulated world's sensor sees it at sim time ``t_s`` (truth plus optional
+    noise, like a motion-capture fix); ``moving`` once the chase has started, at sim time
+    ``chase_start_s`` (None before): the origin of the chase clock, the wind's included. The flags
+    are the referee's, passed on from its last TargetCommand."""
 
     t_s: float
     x_m: float
     y_m: float
+    vx_m_s: float
+    vy_m_s: float
+    moving: bool
+    captured: bool = False
+    chase_start_s: float | None = None
+
+
+class TargetCommand(Message, tag="target_cmd"):
+    """The evader agent's ground-velocity command for the target, which the simulated world
+    integrates (the world owns the target's truth), and the referee's chase flags."""
+
     vx_m_s: float
     vy_m_s: float
     moving: bool
@@ -274,7 +288,7 @@ class PursuitEvent(Message, tag="pursuit_event"):
 MESSAGES: tuple[type[Message], ...] = (
     Pose, Frame, Clock, AgentState, LawMsg, Command, AgentStats, DensityState, DensityEdit, EditReply,
     LeaderInput, HapticForce,
-    VehicleState, VehicleSetpoint, PursuerClaim, TargetState, PursuitEvent,
+    VehicleState, VehicleSetpoint, PursuerClaim, TargetState, TargetCommand, PursuitEvent,
 )
 
 M = TypeVar("M", bound=Message)

@@ -2,8 +2,9 @@
 
     python -m zenswarm.simworld.uav_fleet --count 3 --port-offset 1000 --wind '{"velocity": [0.1, 0]}'
 
-On SIGTERM / SIGINT (or after ``--duration``) it prints one JSON line of per-vehicle counters on
-stdout. simworld's own process (``zenswarm sim``) embeds the same ``Fleet`` when a scenario has
+With ``--scenario`` and ``--endpoint`` it also owns the chase's target (simworld/target.py): the
+evader agent commands it, this process integrates it and publishes its sensed state. On SIGTERM /
+SIGINT (or after ``--duration``) it prints one JSON line of per-vehicle counters on stdout. simworld's own process (``zenswarm sim``) embeds the same ``Fleet`` when a scenario has
 UAVs; this entry point is for tests, benchmarks and connecting a ground station by hand.
 """
 
@@ -13,11 +14,13 @@ import argparse
 import json
 import sys
 import threading
+import time
 
 from zenswarm.core.signals import wait_for_signal
 from zenswarm.core.wind import wind_from_dict
 from zenswarm.simworld.autopilot import AutopilotConfig
 from zenswarm.simworld.endpoint import Fleet, Ports, ports_of
+from zenswarm.simworld.target import GroundTarget
 from zenswarm.simworld.vehicle import VehicleParams
 
 
@@ -41,42 +44,86 @@ class ChaseClockWind:
         return self.wind.velocity(x, 0.0 if self.t0 is None else max(t - self.t0, 0.0))
 
 
-def follow_chase_start(wind: ChaseClockWind, endpoint: str, swarm: str) -> None:
-    """In a background thread: join the Zenoh hub and set ``wind.t0`` from the chase-start event."""
-    from zenswarm.core import keys, wire
-    from zenswarm.core.session import SessionOptions, open_session
+class ChaseLink:
+    """The fleet's Zenoh side of a chase: the wind's chase clock from the referee's start, and the
+    target's truth (simworld/target.py) commanded by the evader agent (wire.TargetCommand) and
+    published as what the world's sensor sees (wire.TargetState at ``rate_hz``, like mocap).
 
-    def run():
-        session = open_session(SessionOptions(swarm, endpoint), "client", wait_s=120.0)
+    ``join`` opens the session in a background thread (the hub may come up later); ``on_tick``
+    runs in the fleet's loop after every physics tick."""
 
-        def on_event(sample):
-            msg = wire.decode(sample.payload, wire.PursuitEvent)
-            if msg is not None and msg.kind == "start":
-                wind.t0 = msg.t_s
+    def __init__(self, wind: ChaseClockWind, target: GroundTarget | None, rate_hz: float, clock):
+        self.wind, self.target, self.clock = wind, target, clock
+        self.period = 1.0 / rate_hz
+        self.next_pub = 0.0
+        self.pub = None
+        self.published = 0
+        self._keep = ()
 
-        def on_target(sample):
-            msg = wire.decode(sample.payload, wire.TargetState)
-            if msg is not None and msg.chase_start_s is not None and wind.t0 is None:
-                wind.t0 = msg.chase_start_s  # a late joiner learns it from the target's state
+    def on_command(self, msg) -> None:
+        if msg.chase_start_s is not None and self.wind.t0 is None:
+            self.wind.t0 = msg.chase_start_s
+        if self.target is not None:
+            self.target.command(msg.vx_m_s, msg.vy_m_s, self.clock(), msg.moving, msg.captured, msg.chase_start_s)
 
-        wind._subs = (session.declare_subscriber(keys.pursuit_event(swarm), on_event),
-                      session.declare_subscriber(keys.target_state(swarm), on_target), session)
+    def on_tick(self, now: float, fleet=None) -> None:
+        if self.target is None:
+            return
+        self.target.step(now)
+        if self.pub is None or now < self.next_pub:
+            return
+        self.next_pub = max(self.next_pub + self.period, now)
+        from zenswarm.core import wire
 
-    threading.Thread(target=run, name="chase-start", daemon=True).start()
+        xy, v, flags = self.target.sensed()
+        self.pub.put(wire.encode(wire.TargetState(t_s=now, x_m=float(xy[0]), y_m=float(xy[1]), vx_m_s=float(v[0]),
+                                                  vy_m_s=float(v[1]), stamp=time.time(), **flags)))
+        self.published += 1
+
+    def join(self, endpoint: str, swarm: str) -> None:
+        from zenswarm.core import keys, wire
+        from zenswarm.core.session import SessionOptions, open_session
+
+        def run():
+            session = open_session(SessionOptions(swarm, endpoint), "client", wait_s=120.0)
+
+            def on_event(sample):
+                msg = wire.decode(sample.payload, wire.PursuitEvent)
+                if msg is not None and msg.kind == "start":
+                    self.wind.t0 = msg.t_s
+
+            def on_command(sample):
+                msg = wire.decode(sample.payload, wire.TargetCommand)
+                if msg is not None:
+                    self.on_command(msg)
+
+            self._keep = (session.declare_subscriber(keys.pursuit_event(swarm), on_event),
+                          session.declare_subscriber(keys.target_command(swarm), on_command), session)
+            self.pub = session.declare_publisher(keys.target_state(swarm))
+
+        threading.Thread(target=run, name="chase-link", daemon=True).start()
 
 
-def fleet_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = None, swarm: str = "default") -> Fleet:
-    """All pursuers of a scenario as simulated vehicles (ids 0..n-1 at their initial positions)."""
-    u = scenario.uav
+def world_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = None,
+                        swarm: str = "default") -> tuple[Fleet, ChaseLink]:
+    """All pursuers of a scenario as simulated vehicles (ids 0..n-1 at their initial positions),
+    and the chase link owning the target at ``evader.start`` (joined to the hub if ``endpoint``)."""
+    u, e = scenario.uav, scenario.evader
     params = VehicleParams(airspeed_max_m_s=u.airspeed_max_m_s, climb_max_m_s=u.climb_max_m_s,
                            accel_max_m_s2=u.accel_max_m_s2, tau_s=u.tau_s)
     wind = ChaseClockWind(wind_from_dict(scenario.wind))
+    fleet = build_fleet(len(scenario.initial_positions()), wind, ports_of(scenario), u.flavour,
+                        starts=scenario.initial_positions().tolist(), params=params, tick_hz=tick_hz,
+                        home_lat_deg=u.origin_lat_deg, home_lon_deg=u.origin_lon_deg, home_alt_m=u.origin_alt_m,
+                        takeoff_alt_m=u.takeoff_alt_m, failsafe=u.failsafe)
+    link = ChaseLink(wind, GroundTarget(e.start, noise_m=e.sensor_noise_m, seed=e.sensor_seed), e.rate_hz, fleet.now)
     if endpoint is not None:
-        follow_chase_start(wind, endpoint, swarm)
-    return build_fleet(len(scenario.initial_positions()), wind, ports_of(scenario), u.flavour,
-                       starts=scenario.initial_positions().tolist(), params=params, tick_hz=tick_hz,
-                       home_lat_deg=u.origin_lat_deg, home_lon_deg=u.origin_lon_deg, home_alt_m=u.origin_alt_m,
-                       takeoff_alt_m=u.takeoff_alt_m, failsafe=u.failsafe)
+        link.join(endpoint, swarm)
+    return fleet, link
+
+
+def fleet_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = None, swarm: str = "default") -> Fleet:
+    return world_from_scenario(scenario, tick_hz, endpoint, swarm)[0]
 
 
 def main(argv=None) -> int:
@@ -95,27 +142,31 @@ def main(argv=None) -> int:
     if args.scenario:
         from zenswarm.core.scenario import load_scenario
 
-        fleet = fleet_from_scenario(load_scenario(args.scenario), endpoint=args.endpoint, swarm=args.swarm)
+        fleet, link = world_from_scenario(load_scenario(args.scenario), endpoint=args.endpoint, swarm=args.swarm)
         args.count = len(fleet.links)
-        ports = None
+        on_tick = link.on_tick
     else:
         ports = Ports.with_offset(args.port_offset)
         if args.send_base is not None or args.listen_base is not None:
             ports = Ports(args.send_base or ports.send_base, args.listen_base or ports.listen_base)
         fleet = build_fleet(args.count, wind_from_dict(json.loads(args.wind)), ports, args.flavour)
+        on_tick = link = None
     stop = wait_for_signal()
     if args.duration is not None:
         threading.Timer(args.duration, stop.set).start()
     print(json.dumps({"ready": True, "count": args.count}), flush=True)
     try:
-        fleet.run(stop)
+        fleet.run(stop, on_tick=on_tick)
     finally:
         stats = fleet.stats()
         for s, a in zip(stats, fleet.autopilots):
             s["position_m"] = [round(float(x), 3) for x in a.vehicle.position_m]
             s["mode"], s["armed"] = a.mode, a.armed
         fleet.close()
-        print(json.dumps({"vehicles": stats}), flush=True)
+        target = None if link is None or link.target is None else {
+            "position_m": [round(float(x), 3) for x in link.target.position], "commands": link.target.commands,
+            "published": link.published}
+        print(json.dumps({"vehicles": stats, "target": target}), flush=True)
     return 0
 
 

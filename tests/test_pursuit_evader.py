@@ -96,3 +96,47 @@ def test_opponent_is_the_active_pursuer_else_the_nearest():
     assert opponent({0: True, 1: False}, positions, [0.0, 0.0]) == 0
     assert opponent({0: False}, positions, [0.0, 0.0]) == 1
     assert opponent({}, {}, [0.0, 0.0]) is None
+
+
+class _Pub:
+    def __init__(self):
+        self.sent = []
+
+    def put(self, payload):
+        self.sent.append(payload)
+
+
+def test_world_integrates_the_commanded_target_and_publishes_it_like_mocap():
+    """The fleet's chase link: commands in, the target integrated on the world's clock, its sensed
+    state out at the evader's rate with the referee's flags; a silent evader stops the target."""
+    from zenswarm.core import wire
+    from zenswarm.core.wind import UniformWind
+    from zenswarm.simworld.target import GroundTarget
+    from zenswarm.simworld.uav_fleet import ChaseClockWind, ChaseLink
+
+    now = {"t": 0.0}
+    wind = ChaseClockWind(UniformWind((0.1, 0.0)))
+    link = ChaseLink(wind, GroundTarget([4.0, 4.0]), rate_hz=10.0, clock=lambda: now["t"])
+    link.pub = _Pub()
+    for k in range(101):  # 2 s of 50 Hz world ticks; the evader commands at 20 Hz for the first 1 s
+        now["t"] = 0.02 * k
+        if k % 2 == 0 and now["t"] <= 1.0:
+            link.on_command(wire.TargetCommand(vx_m_s=-0.4, vy_m_s=-0.5, moving=True, chase_start_s=0.0))
+        link.on_tick(now["t"])
+    states = [wire.decode(p, wire.TargetState) for p in link.pub.sent]
+    assert 20 <= len(states) <= 21 and all(s is not None and s.moving and s.chase_start_s == 0.0 for s in states)
+    assert wind.t0 == 0.0
+    at_1s = next(s for s in states if abs(s.t_s - 1.0) < 1e-9)
+    assert (at_1s.x_m, at_1s.y_m) == pytest.approx((3.6, 3.5))
+    # last command at t = 1.0, held 0.5 s, then stopped
+    assert (states[-1].x_m, states[-1].y_m) == pytest.approx((3.4, 3.25)) and states[-1].vx_m_s == 0.0
+
+
+def test_target_sensor_noise_has_the_configured_spread():
+    from zenswarm.simworld.target import GroundTarget
+
+    tgt = GroundTarget([1.0, 2.0], noise_m=0.05, seed=3)
+    xy = np.array([tgt.sensed()[0] for _ in range(4000)])
+    assert xy.mean(axis=0) == pytest.approx([1.0, 2.0], abs=0.005)
+    assert xy.std(axis=0) == pytest.approx([0.05, 0.05], rel=0.05)
+    assert GroundTarget([1.0, 2.0]).sensed()[0].tolist() == [1.0, 2.0]
