@@ -8,7 +8,8 @@ and ``agents.relay.decide`` (the distributed assignment). Every round (``pursuit
    clock the simulated world uses (core/scenario_uav.py);
 2. own Zermelo time T_i to the target's current position (stationary-target law, eq. 118);
 3. relay round on the claims heard (a peer whose liveliness token goes is dropped at once, a
-   silent one after claim_timeout_s); publish the own claim. A pursuer that just joined only
+   silent one when its claim's validity ends); publish the own claim (every round when holding
+   or near the best time, else at ``slow_claim_hz``: agents/relay.py rule 6). A pursuer that just joined only
    listens (claims inactive) for one claim timeout first, so a start does not begin with every
    pursuer claiming the role;
 4. setpoint: active and the target moving (the referee started the chase): ground velocity =
@@ -26,7 +27,7 @@ import time
 
 import numpy as np
 
-from zenswarm.agents.relay import Claim, RelaySettings, decide
+from zenswarm.agents.relay import Claim, ClaimRate, RelaySettings, claim_validity, decide
 from zenswarm.core import keys, wire
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, open_session
@@ -66,6 +67,7 @@ def main(scenario, pursuer_id: int, session_opts: SessionOptions = SessionOption
     p = scenario.pursuit
     wind = wind_from_dict(scenario.wind)
     settings = RelaySettings(p.claim_timeout_s, p.abs_margin_s, p.rel_margin)
+    rate = ClaimRate(p.slow_claim_hz, p.contend_abs_s, p.contend_rel)
     stop = wait_for_signal(stop)
     swarm = session_opts.swarm
     stats = wire.WireStats()
@@ -91,7 +93,7 @@ def main(scenario, pursuer_id: int, session_opts: SessionOptions = SessionOption
         if msg is not None and msg.id != pursuer_id:
             t = math.inf if msg.time_to_target_s is None else msg.time_to_target_s
             with lock:
-                claims[msg.id] = Claim(msg.id, t, msg.active, msg.t_s)
+                claims[msg.id] = Claim(msg.id, t, msg.active, msg.t_s, msg.valid_s)
 
     def on_alive(sample):
         import zenoh
@@ -139,11 +141,13 @@ def main(scenario, pursuer_id: int, session_opts: SessionOptions = SessionOption
                     active = pursuer_id == p.single_pursuer
                 elif t >= listen_until:
                     active = decide(pursuer_id, T, own_claim, heard, t, settings).active
-                own_claim = Claim(pursuer_id, T, active, t)
-                claim_pub.put(wire.encode(wire.PursuerClaim(
-                    id=pursuer_id, t_s=t, time_to_target_s=T if math.isfinite(T) else None,
-                    active=active, stamp=time.time())))
-                claims_sent += 1
+                valid = claim_validity(active, T, own_claim, heard, t, settings, rate, period)
+                if valid is not None:  # rule 6: far from contention, claims go out at slow_claim_hz
+                    own_claim = Claim(pursuer_id, T, active, t, valid)
+                    claim_pub.put(wire.encode(wire.PursuerClaim(
+                        id=pursuer_id, t_s=t, time_to_target_s=T if math.isfinite(T) else None,
+                        active=active, valid_s=valid, stamp=time.time())))
+                    claims_sent += 1
                 v = pursuit_setpoint(pos, xt, wind, tau, p.airspeed_m_s, scenario.uav.takeoff_alt_m,
                                      active and state.ready and tgt.moving)
             else:

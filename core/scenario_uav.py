@@ -50,6 +50,9 @@ class PursuitSpec(msgspec.Struct, **_STRUCT):
     claim_timeout_s: float = 0.5
     abs_margin_s: float = 0.05
     rel_margin: float = 0.02
+    slow_claim_hz: float = 1.0  # claim rate far from contention (agents/relay.py rule 6; 0 = every round)
+    contend_abs_s: float = 1.0  # contention band: within max(abs, rel * T_best) of the best published time
+    contend_rel: float = 0.25
     single_pursuer: int | None = None  # baseline: only this pursuer chases
     inactive: Literal["hold"] = "hold"
 
@@ -82,6 +85,12 @@ def check_uav_tables(wind: dict[str, Any], uav: UavSpec, pursuit: PursuitSpec, e
     for name in ("airspeed_m_s", "capture_radius_m", "max_duration_s", "round_hz", "claim_timeout_s"):
         if not getattr(pursuit, name) > 0:
             raise ZenswarmError(f"pursuit.{name} must be > 0, got {getattr(pursuit, name)}")
+    for name in ("slow_claim_hz", "contend_abs_s", "contend_rel"):
+        if not (math.isfinite(getattr(pursuit, name)) and getattr(pursuit, name) >= 0):
+            raise ZenswarmError(f"pursuit.{name} must be >= 0, got {getattr(pursuit, name)}")
+    if 0 < pursuit.slow_claim_hz and pursuit.slow_claim_hz > pursuit.round_hz:
+        raise ZenswarmError(f"pursuit.slow_claim_hz = {pursuit.slow_claim_hz} exceeds pursuit.round_hz = "
+                            f"{pursuit.round_hz}")
     if pursuit.airspeed_m_s > uav.airspeed_max_m_s:
         raise ZenswarmError(f"pursuit.airspeed_m_s = {pursuit.airspeed_m_s} exceeds uav.airspeed_max_m_s = "
                             f"{uav.airspeed_max_m_s}")

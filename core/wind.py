@@ -27,7 +27,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.integrate import quad
 
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.expr import compile_expression
@@ -102,6 +101,8 @@ class UniformWind:
 
     def displacement(self, t0: float, t1: float) -> np.ndarray:
         """Integral of w over [t0, t1] (exact for constant wind, adaptive quadrature otherwise)."""
+        from scipy.integrate import quad  # lazily: agents that never integrate the wind skip scipy (~0.3 s)
+
         if self.is_constant:
             return self.at(t0) * (t1 - t0)
         return np.array([quad(lambda s, f=f: float(f(s)), t0, t1, epsabs=1e-12, epsrel=1e-12)[0]

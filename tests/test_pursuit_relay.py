@@ -123,3 +123,69 @@ def test_two_claimants_settle_on_the_better_key():
     a = decide(1, 1.85, Claim(1, 2.0, True, 0.0), {2: Claim(2, 1.9, True, 0.0)}, now=0.05)
     b = decide(2, 1.95, Claim(2, 1.9, True, 0.0), {1: Claim(1, 2.0, True, 0.0)}, now=0.05)
     assert (a.active, b.active) == (False, True)
+
+
+# ---- rule 6: slow claims far from contention ---------------------------------------------------
+from zenswarm.agents.relay import ClaimRate, claim_validity  # noqa: E402
+
+NARROW = ClaimRate(slow_hz=1.0, contend_abs_s=0.2, contend_rel=0.0)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_slow_claims_keep_the_invariants_on_random_walks(seed):
+    rng = np.random.default_rng(seed)
+    n, k = 6, 400
+    walk = np.abs(3.0 + np.cumsum(rng.normal(0, 0.05, size=(k, n)), axis=0)).tolist()
+    counts = []
+    rounds = simulate_rounds(walk, rate=NARROW, published=counts)
+    assert max_run(rounds[1:], lambda r: len(r) > 1) <= 1
+    assert max_run(rounds[1:], lambda r: len(r) == 0) <= 1
+    assert switches(rounds) == switches(simulate_rounds(walk))  # the same handovers as every-round claims
+    assert np.mean(counts[10:]) < 0.8 * n  # and fewer messages
+
+
+def test_slow_claims_cut_the_load_and_keep_the_handovers_in_the_report_geometry():
+    rng = np.random.default_rng(7)
+    pursuers = rng.uniform(-6, 6, size=(12, 2))
+    wind, vt = np.array([-0.4, 0.3]), np.array([-0.4, -0.5])
+    times = [[zermelo_time(p, np.array([3.0, 4.0]) + vt * 0.1 * k, vt, wind) for p in pursuers] for k in range(80)]
+    counts = []
+    slow = simulate_rounds(times, rate=ClaimRate(), published=counts)
+    assert slow[2:] == simulate_rounds(times)[2:]
+    assert switches(slow) >= 1  # the geometry does hand over
+    assert np.mean(counts[10:]) < 0.5 * 12
+
+
+def test_a_slow_claimant_is_not_timed_out_between_its_claims():
+    """Pursuer 2 publishes once a second; its claim carries 1.5 s of validity, so the others keep
+    counting it (with validity = the 0.5 s timeout it would drop out and back every second)."""
+    def holder(now):
+        return Claim(0, 1.0, True, now - 0.05)
+
+    slow = claim_validity(False, 9.0, Claim(2, 9.0, False, 0.0, 0.5), {0: holder(0.1)}, now=0.1)
+    assert slow == pytest.approx(1.5)  # going slow: first a claim that announces the longer validity
+    claim = Claim(2, 9.0, False, 0.1, slow)
+    assert claim_validity(False, 9.0, claim, {0: holder(0.6)}, now=0.6) is None
+    assert claim_validity(False, 9.0, claim, {0: holder(1.1)}, now=1.1) == pytest.approx(1.5)
+    assert 2 in decide(0, 1.0, holder(1.05), {2: claim}, now=1.05).live
+    assert 2 not in decide(0, 1.0, holder(1.05), {2: Claim(2, 9.0, False, 0.1)}, now=1.05).live
+
+
+def test_slow_claimant_entering_the_band_publishes_at_once_and_can_take_over():
+    s = RelaySettings(abs_margin_s=0.05, rel_margin=0.0)
+    times = [[2.0 + 0.01 * k, 4.0 - 0.03 * k] for k in range(100)]  # 1 enters the 1 s band at k = 25
+    counts = []
+    rounds = simulate_rounds(times, s, rate=ClaimRate(contend_rel=0.0), published=counts)
+    assert rounds == simulate_rounds(times, s)
+    assert counts[5:20].count(1) >= 12  # 1 is slow while far ...
+    assert counts[26:75] == [2] * 49  # ... and publishes every round once it contends, then holds
+    assert switches(rounds) == 1 and counts[80:].count(1) >= 15  # after the handover 0 falls behind: slow
+
+
+def test_holders_and_role_changes_always_publish():
+    last = Claim(3, 2.0, True, 0.0)
+    assert claim_validity(False, 9.0, last, {}, now=0.1) == 0.5  # yielding: heard at once
+    assert claim_validity(True, 9.0, Claim(3, 9.0, False, 0.0, 1.5), {0: Claim(0, 1.0, True, 0.0)}, 0.1) == 0.5
+    assert claim_validity(False, 9.0, None, {}, now=0.0) == 0.5
+    assert claim_validity(False, 9.0, Claim(3, 9.0, False, 0.0), {0: Claim(0, 1.0, True, 0.0)}, now=0.1,
+                          rate=ClaimRate(slow_hz=0.0)) == 0.5  # the rule off
