@@ -142,7 +142,7 @@ class ClaimRate:
 
     slow_hz: float = 1.0
     contend_abs_s: float = 1.0
-    contend_rel: float = 0.25
+    contend_rel: float = 0.1
 
     def __post_init__(self):
         if not (self.slow_hz >= 0 and self.contend_abs_s >= 0 and self.contend_rel >= 0):

@@ -133,8 +133,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         referee = _stop(evader, timeout=5.0)
         if referee is None:
             raise ZenswarmError("the evader/referee ended without a summary (see its log)")
-        for p in pursuers:
-            _stop(p, timeout=5.0)
+        pursuer_summaries = [_stop(p, timeout=5.0) or {} for p in pursuers]
         if view is not None:
             _stop(view)
         bridge_summary = _stop(bridge) or {}
@@ -158,6 +157,9 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                          if f["sent_to_peer"] else None,
                          "latency": b["latency"]})
     pursuer_cpu = [c for name, c in cpu.items() if name.startswith("pursuer") and c is not None]
+    sent = [q.get("claims_sent", 0) for q in pursuer_summaries]
+    rounds = max([q.get("rounds", 0) for q in pursuer_summaries] + [1])
+    claim_rate = sum(sent) / rounds * scenario.pursuit.round_hz  # claims/s of the whole swarm
     end = referee.get("capture_time_s") or scenario.pursuit.max_duration_s
     # vehicles fail safe to Hold at teardown (agents stop first): only failsafes in the chase count
     in_chase = sum(1 for v in vehicles for t in v["failsafe_chase_times_s"] if 0.0 <= t <= end)
@@ -169,6 +171,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         "latency_setpoint_to_motion": bridge_summary.get("latency_setpoint_to_motion"),
         "failsafes_in_chase": in_chase,
         "target_world": fleet_summary.get("target"),  # the target as simworld integrated it
+        "claims": {"sent": sum(sent), "per_s": round(claim_rate, 1), "every_round_per_s": n * scenario.pursuit.round_hz,
+                   "deliveries_per_s": round(claim_rate * (n - 1), 0)},  # each claim reaches the other pursuers
         "mavlink": vehicles,
         "cpu_s": {"fleet": cpu.get("fleet"), "bridge": cpu.get("bridge"), "evader": cpu.get("evader"),
                   "pursuer_mean": round(sum(pursuer_cpu) / len(pursuer_cpu), 2) if pursuer_cpu else None,

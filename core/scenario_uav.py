@@ -52,7 +52,7 @@ class PursuitSpec(msgspec.Struct, **_STRUCT):
     rel_margin: float = 0.02
     slow_claim_hz: float = 1.0  # claim rate far from contention (agents/relay.py rule 6; 0 = every round)
     contend_abs_s: float = 1.0  # contention band: within max(abs, rel * T_best) of the best published time
-    contend_rel: float = 0.25
+    contend_rel: float = 0.1
     single_pursuer: int | None = None  # baseline: only this pursuer chases
     inactive: Literal["hold"] = "hold"
 
