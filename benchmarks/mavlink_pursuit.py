@@ -74,6 +74,7 @@ def run(n: int, chase_s: float, port: int, slow_claim_hz: float = 1.0) -> dict:
         "setpoint_loss": {"mean": float(np.mean(sp_loss)), "max": max(sp_loss)},
         "telemetry_loss": {"mean": float(np.mean(tl_loss)), "max": max(tl_loss)},
         "failsafes_in_chase": s["failsafes_in_chase"], "link_losses": sum(x["link_losses"] for x in v),
+        "link_losses_in_chase": sum(1 for x in v for t in x["link_loss_chase_times_s"] if 0.0 <= t <= chase_s),
         "latency_setpoint_to_motion": s["latency_setpoint_to_motion"],
         "cpu_s": s["cpu_s"], "conditions": s["conditions"],
     }

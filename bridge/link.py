@@ -106,6 +106,7 @@ class VehicleLink:
         self.setpoint_stamp = -math.inf
         self.counters = {"received": 0, "setpoints_sent": 0, "heartbeats": 0, "acks": 0, "unexpected": 0,
                          "link_losses": 0, "retries": 0}
+        self.loss_vehicle_times_s: list[float] = []
 
     # ------------------------------------------------------------------ input from the agent
     def set_velocity(self, velocity_world_m_s, now: float) -> None:
@@ -267,6 +268,7 @@ class VehicleLink:
         if self.alive and now - self.last_heartbeat > self.settings.link_timeout_s:
             self.alive = False
             self.counters["link_losses"] += 1
+            self.loss_vehicle_times_s.append(round(self.telemetry.vehicle_time_s, 2))  # when, on the vehicle's clock
             self._pending = None
         if not self.alive or self.step == "failed":
             return out

@@ -151,7 +151,10 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                          "bad_datagrams": b["bad_datagrams"] + f["bad_datagrams"], "failsafes": f["failsafes"],
                          "failsafe_chase_times_s": [round(t - (referee.get("chase_start_s") or 0.0), 2)
                                                     for t in f.get("failsafe_times_s", [])],
-                         "link_losses": b["link_losses"], "setpoint_rate_hz": f["setpoint_rate_hz"],
+                         "link_losses": b["link_losses"],
+                         "link_loss_chase_times_s": [round(t - (referee.get("chase_start_s") or 0.0), 2)
+                                                     for t in b.get("loss_vehicle_times_s", [])],
+                         "setpoint_rate_hz": f["setpoint_rate_hz"],
                          "setpoint_loss": round(1 - f["setpoints"] / b["setpoints_sent"], 4) if b["setpoints_sent"] else None,
                          "telemetry_loss": round(max(0.0, 1 - b["received"] / f["sent_to_peer"]), 4)
                          if f["sent_to_peer"] else None,
@@ -164,6 +167,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     # vehicles fail safe to Hold at teardown (agents stop first): only failsafes in the chase count
     in_chase = sum(1 for v in vehicles for t in v["failsafe_chase_times_s"] if 0.0 <= t <= end)
     return referee | {
+        "evader_strategy": scenario.evader.strategy,
         "offline": offline_for_scenario(scenario, single_pursuer if single_pursuer is not None
                                         else scenario.pursuit.single_pursuer),
         "library": library_reference(scenario, single_pursuer if single_pursuer is not None
@@ -199,6 +203,8 @@ def result_line(s: dict) -> str:
     got = f"captured by {s['captured_by']} at {s['capture_time_s']:.2f} s" if s["captured"] else "not captured"
     off_got = f"{off['capture_time_s']:.2f} s" if off["captured"] else "no capture"
     lib_got = f"{lib['capture_time_s']:.2f} s" if lib["captured"] else "no capture"
+    if s.get("evader_strategy", "straight") != "straight":
+        lib_got += ", both for a straight target"
     return (f"result: {s['pursuers']} pursuers, {got} (offline {off_got}, games.relay {lib_got}); "
             f"active {s['active_sequence']} "
             f"switching at {s['switch_times_s']} s; max overlap {s['max_overlap_s']:.2f} s; setpoint-to-motion "

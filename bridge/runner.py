@@ -160,7 +160,8 @@ class BridgeRunner:
         with self.lock:
             return [{"system_id": link.system_id, "step": link.step, "alive": link.alive,
                      "bad_datagrams": self.bad_datagrams[i], "send_errors": self.send_errors[i],
-                     "error": str(link.error) if link.error else None, **link.counters}
+                     "error": str(link.error) if link.error else None,
+                     "loss_vehicle_times_s": list(link.loss_vehicle_times_s), **link.counters}
                     for i, link in enumerate(self.links)]
 
     def close(self) -> None:

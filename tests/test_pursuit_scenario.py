@@ -5,6 +5,7 @@ single-pursuer baseline; killing the active pursuer's process hands the role to 
 with two active for longer than about one round.
 """
 
+import math
 import re
 
 import pytest
@@ -40,6 +41,12 @@ def test_relay_captures_and_beats_the_single_pursuer(tmp_path):
         assert v["bad_datagrams"] == 0 and v["vehicle_setpoints"] > 0 and v["bridge_received"] > 0
     assert relay["latency_setpoint_to_motion"]["n"] >= 1
     assert relay["failsafes_in_chase"] == 0
+    # the target's truth is simworld's: integrated there from the evader's commands (v_T from t0)
+    world = relay["target_world"]
+    assert world["commands"] > 0 and world["published"] > 0
+    expected = [4.0 - 0.4 * relay["capture_time_s"], 4.0 - 0.5 * relay["capture_time_s"]]
+    assert world["position_m"] == pytest.approx(expected, abs=0.1)
+    assert relay["target_final_m"] == pytest.approx(world["position_m"], abs=0.05)
 
 
 SMALL = """
@@ -59,3 +66,19 @@ def test_killed_active_pursuer_is_replaced(tmp_path):
     assert seq[0] == 3 and len(seq) >= 2 and 3 not in seq[1:]
     assert result["captured"] and result["captured_by"] != 3
     assert result["max_overlap_s"] <= 2 * ROUND_S
+
+
+def test_spdg_evader_turns_away_and_is_still_captured(tmp_path):
+    """The suicidal-pedestrian target (evader.strategy = "spdg") end to end with 4 pursuers: the
+    world integrates its turning path (far from the straight line), the relay still captures."""
+    path = copy_scenario(tmp_path, 3100, start_s="10.0", strategy='"spdg"')
+    text = re.sub(r"(?ms)^positions = \[.*?^\]\n", "positions = [[-0.8, -0.1], [1.8, 0.9], [2.6, 7.3], [6.5, 4.9]]\n",
+                  path.read_text())
+    path.write_text(text)
+    result = launch_pursuit(path, zenoh_port=17523)
+    assert result["captured"] and result["evader_strategy"] == "spdg"
+    assert result["failsafes_in_chase"] == 0 and result["max_overlap_s"] <= 2 * ROUND_S
+    t, world = result["capture_time_s"], result["target_world"]
+    straight = [4.0 - 0.4 * t, 4.0 - 0.5 * t]
+    assert world["commands"] > 0 and math.dist(world["position_m"], straight) > 0.5
+    assert math.dist(world["position_m"], [4.0, 4.0]) <= 0.64 * t + 0.1  # never faster than v_e
