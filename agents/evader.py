@@ -225,6 +225,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
             "single_pursuer": p.single_pursuer,
             "target_final_m": [round(float(x), 3) for x in target_now["xy"]],
             "dropped_messages": dict(stats.by_reason),
+            "cpu_s": round(time.process_time(), 2),  # own CPU (the launcher cannot read it after exit)
         }
     print(json.dumps(summary), flush=True)
     return summary

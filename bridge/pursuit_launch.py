@@ -178,7 +178,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         "claims": {"sent": sum(sent), "per_s": round(claim_rate, 1), "every_round_per_s": n * scenario.pursuit.round_hz,
                    "deliveries_per_s": round(claim_rate * (n - 1), 0)},  # each claim reaches the other pursuers
         "mavlink": vehicles,
-        "cpu_s": {"fleet": cpu.get("fleet"), "bridge": cpu.get("bridge"), "evader": cpu.get("evader"),
+        "cpu_s": {"fleet": cpu.get("fleet"), "bridge": cpu.get("bridge"),
+                  "evader": cpu.get("evader") if cpu.get("evader") is not None else referee.get("cpu_s"),
                   "pursuer_mean": round(sum(pursuer_cpu) / len(pursuer_cpu), 2) if pursuer_cpu else None,
                   "pursuer_max": max(pursuer_cpu) if pursuer_cpu else None, "over_wall_s": round(chase_wall, 1)},
         "conditions": {"wall_s": round(time.monotonic() - started, 1), "load_before": [round(x, 2) for x in load_before],

@@ -1,11 +1,13 @@
-"""Run N simulated autopilots on loopback UDP as a process (no Zenoh needed).
+"""Run N simulated autopilots on loopback UDP as a process (Zenoh only for a chase).
 
     python -m zenswarm.simworld.uav_fleet --count 3 --port-offset 1000 --wind '{"velocity": [0.1, 0]}'
 
 With ``--scenario`` and ``--endpoint`` it also owns the chase's target (simworld/target.py): the
 evader agent commands it, this process integrates it and publishes its sensed state. On SIGTERM /
-SIGINT (or after ``--duration``) it prints one JSON line of per-vehicle counters on stdout. simworld's own process (``zenswarm sim``) embeds the same ``Fleet`` when a scenario has
-UAVs; this entry point is for tests, benchmarks and connecting a ground station by hand.
+SIGINT (or after ``--duration``) it prints one JSON line of per-vehicle (and target) counters on
+stdout. This is the UAV part of the simulated world, started by the pursuit launcher
+(bridge/pursuit_launch.py); ``zenswarm sim`` runs the ground robots' world and does not embed it.
+By hand it serves tests, benchmarks and a ground station (``--count 1``).
 """
 
 from __future__ import annotations
