@@ -112,6 +112,7 @@ class Referee:
             "active_sequence": [h for _, h in [(0, holders[0][1])] + switches] if holders else [],
             "switch_times_s": [round(t, 3) for t, _ in switches],
             "max_overlap_s": round(max(durations), 3) if durations else 0.0,
+            "overlaps": [[t, list(ids), round(d, 3)] for t, ids, d in spans if len(ids) > 1 and d > 0.1][:20],
             "transient_holders": transient,
         }
 
