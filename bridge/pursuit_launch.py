@@ -24,9 +24,10 @@ from zenswarm.core.errors import ZenswarmError
 PY = [sys.executable, "-m"]
 
 
-def _start(args, name, procs, log_dir):
+def _start(args, name, procs, log_dir, nice: int = 0):
     err = open(Path(log_dir) / f"{name}.log", "w") if log_dir else subprocess.DEVNULL
-    proc = subprocess.Popen(PY + args, stdout=subprocess.PIPE, stderr=err, text=True)
+    proc = subprocess.Popen(PY + args, stdout=subprocess.PIPE, stderr=err, text=True,
+                            preexec_fn=(lambda: os.nice(nice)) if nice else None)
     procs.append((name, proc))
     return proc
 
@@ -87,8 +88,11 @@ class _sim_clock:
 
 
 def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port: int = 7447, swarm: str = "default",
-                   log_dir=None, kill: dict[int, float] | None = None, record=None, viewer: bool = False) -> dict:
-    """Run the scenario; ``kill`` = {pursuer id: chase time} SIGKILLs pursuer agents mid-chase (tests)."""
+                   log_dir=None, kill: dict[int, float] | None = None, record=None, viewer: bool = False,
+                   agent_nice: int = 0) -> dict:
+    """Run the scenario; ``kill`` = {pursuer id: chase time} SIGKILLs pursuer agents mid-chase (tests);
+    ``agent_nice`` > 0 runs the agents at a lower CPU priority than the simulated world and the
+    bridge (benchmarks: on real hardware the autopilots do not share the agents' processors)."""
     from zenswarm.agents.pursuit_offline import library_reference, offline_for_scenario
     from zenswarm.core.scenario import load_scenario
 
@@ -114,8 +118,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                            *(["--spawn"] if viewer else [])], "view", procs, log_dir)
         agent = ["zenswarm.cli.main", "agent", "--scenario", str(scenario_path)]
         pursuers = [_start([*agent, "--role", "pursuer", "--id", str(i), *common, *single], f"pursuer{i}", procs,
-                           log_dir) for i in range(n)]
-        evader = _start([*agent, "--role", "evader", *common, *single], "evader", procs, log_dir)
+                           log_dir, agent_nice) for i in range(n)]
+        evader = _start([*agent, "--role", "evader", *common, *single], "evader", procs, log_dir, agent_nice)
         deadline = time.monotonic() + scenario.pursuit.start_s + scenario.pursuit.max_duration_s + 60.0
         kills = dict(kill or {})
         clock = _sim_clock(endpoint, swarm) if kills else None
@@ -182,7 +186,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                   "evader": cpu.get("evader") if cpu.get("evader") is not None else referee.get("cpu_s"),
                   "pursuer_mean": round(sum(pursuer_cpu) / len(pursuer_cpu), 2) if pursuer_cpu else None,
                   "pursuer_max": max(pursuer_cpu) if pursuer_cpu else None, "over_wall_s": round(chase_wall, 1)},
-        "conditions": {"wall_s": round(time.monotonic() - started, 1), "load_before": [round(x, 2) for x in load_before],
+        "conditions": {"wall_s": round(time.monotonic() - started, 1), "agent_nice": agent_nice, "load_before": [round(x, 2) for x in load_before],
                        "load_after": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count()},
     }
 
