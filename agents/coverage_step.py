@@ -84,10 +84,3 @@ def next_vector(q: LocalQuantities, e, z_self, z_neighbors: Mapping[int, tuple[f
 def command(v, vmax: float | None) -> tuple[float, float]:
     s = saturate(v, vmax)
     return float(s[0]), float(s[1])
-
-
-def percentile_ms(ages_s, p: float) -> float:
-    """Percentile of message ages in milliseconds (0 when there are none)."""
-    if len(ages_s) == 0:
-        return 0.0
-    return float(np.percentile(np.asarray(ages_s, dtype=float) * 1e3, p))
