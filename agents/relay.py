@@ -133,10 +133,12 @@ class ClaimRate:
     receivers do not time it out between publications). ``slow_hz = 0`` turns the rule off (every
     round, the timeout as validity).
 
-    Why the guarantees hold: whether others hear a *non-holder's* time matters only in rule 5 (no
-    incumbent), where stale but identical claims give every receiver the same answer; holders,
-    challengers (a fresh time beating the incumbent by the margin is within the band) and yielders
-    publish every round, so rules 3-4 see exactly what they saw before. A silently dead slow
+    Why the guarantees hold: holders, challengers (a fresh time beating the incumbent by the margin
+    is within the band) and yielders publish every round, so rule 3 sees fresh holder keys as
+    before. A non-holder's stale time matters in rule 4 (a challenger must beat every heard time),
+    where a slow claim, at least the band worse than the best when published, can only delay a
+    handover, and in rule 5 (no incumbent), where stale but identical claims give every receiver
+    the same answer. A silently dead slow
     claimant drops out after its claim's validity (liveliness drops it at once).
     """
 
