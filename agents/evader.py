@@ -1,20 +1,24 @@
 """The evader agent (``zenswarm agent --role evader``): the target, and the referee of the chase.
 
-The target is a ground vehicle unaffected by the wind (report section 3.4, eq. 117), published as
-``TargetState`` at ``evader.rate_hz`` like a motion-capture fix. Strategies:
+The target is a ground vehicle unaffected by the wind (report section 3.4, eq. 117) whose truth the
+simulated world owns (simworld/target.py, in the UAV fleet process): this agent *commands* its
+ground velocity (``TargetCommand`` at ``evader.rate_hz``) and sees it, as the pursuers do, through
+the world's ``TargetState`` (a motion-capture-like fix, ``evader.sensor_noise_m``). Strategies:
 
-- ``straight``: X_T(tau) = start + v_T tau from the chase start, the report's case
+- ``straight``: v_T from the chase start (X_T(tau) = start + v_T tau), the report's case
   (v_T = [-0.4, -0.5]);
+- ``relay-suboptimal``: the report's suboptimal relay evasion (games.relay_evasion.
+  suboptimal_heading) at ``evader.speed_m_s``, against the active pursuer (from the claims) with
+  the other pursuers as guards, integrated per tick;
+- ``spdg``: the suicidal pedestrian's optimal turn (games.spdg, eq. 44) against the active
+  pursuer (the nearest while nobody holds the role), turning radius ``evader.turn_radius_m``.
+The laws are in agents/evader_laws.py.
 
 The chase starts at sim time t0 >= pursuit.start_s, once every vehicle reports ready and every
 pursuer has been heard (or ``START_WAIT_S`` after start_s at the latest): a loaded machine then
 delays the chase instead of spoiling it. t0 travels in every TargetState (``chase_start_s``) and
 in a PursuitEvent; the simulated world and the pursuers run the wind on the chase clock
 max(t - t0, 0), so the report's w(t) has its t = 0 at the chase start whatever the delay.
-- ``relay-suboptimal``: the report's suboptimal relay evasion (games.relay_evasion.
-  suboptimal_heading) at ``evader.speed_m_s``, against the active pursuer (from the claims) with
-  the other pursuers as guards, integrated per tick;
-- ``spdg``: refused with a clear error (the suicidal-pedestrian turn is not wired to the agent).
 
 As referee it watches every VehicleState and PursuerClaim: capture is the first moment the active
 pursuer (by its last claim) is within ``capture_radius_m`` of the target in the plane; it records the active sequence and its
@@ -31,8 +35,8 @@ import time
 
 import numpy as np
 
+from zenswarm.agents.evader_laws import opponent, strategy_function
 from zenswarm.core import keys, wire
-from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.core.signals import wait_for_signal
 
@@ -40,42 +44,16 @@ log = logging.getLogger(__name__)
 START_WAIT_S = 30.0
 
 
-def straight_line(start, velocity, tau: float) -> tuple[np.ndarray, np.ndarray]:
-    """Target position and velocity at chase time tau (held at ``start`` before tau = 0)."""
-    v = np.asarray(velocity, dtype=float)
-    return np.asarray(start, dtype=float) + v * max(tau, 0.0), (v if tau >= 0 else np.zeros(2))
-
-
-def relay_suboptimal_velocity(evader_xy, active_xy, guards_xy, pursuer_speed: float, evader_speed: float):
-    """The report's suboptimal relay evasion (section 3.2, games.relay_evasion): run along the line
-    of sight away from the active pursuer, sliding along the guards' Voronoi boundaries."""
-    from zenswarm.games.relay_evasion import suboptimal_heading
-
-    heading = suboptimal_heading(evader_xy, active_xy, guards_xy, pursuer_speed, evader_speed)
-    return evader_speed * np.asarray(heading, dtype=float)
-
-
-def strategy_function(spec):
-    """None for the closed-form straight line; else the per-tick velocity law."""
-    if spec.strategy == "straight":
-        return None
-    if spec.strategy == "relay-suboptimal":
-        return relay_suboptimal_velocity
-    raise ZenswarmError(f"evader.strategy = {spec.strategy!r} is not wired to the agent yet "
-                        f"(use 'straight' or 'relay-suboptimal')")
-
-
-def _react(law, referee, xy, t, last_t, pursuer_speed, evader_speed):
-    """One tick of a reacting evader: velocity from the law, position integrated (Euler)."""
+def _react(law, referee, xy, t, last_t) -> np.ndarray:
+    """One tick of a reacting evader: the velocity command from the law against its opponent (the
+    active pursuer, else the nearest); the simulated world integrates it."""
     dt = 0.0 if last_t["t"] is None else max(0.0, t - last_t["t"])
     last_t["t"] = t
-    holders = [i for i, a in referee.active.items() if a and i in referee.positions]
-    if not holders:
-        return xy, np.zeros(2)
-    active = min(holders)
-    guards = [p for i, p in referee.positions.items() if i != active]
-    v = law(xy, referee.positions[active], np.array(guards).reshape(-1, 2), pursuer_speed, evader_speed)
-    return xy + v * dt, v
+    against = opponent(referee.active, referee.positions, xy)
+    if against is None:
+        return np.zeros(2)
+    guards = [p for i, p in referee.positions.items() if i != against]
+    return law(xy, referee.positions[against], np.array(guards).reshape(-1, 2), dt)
 
 
 class Referee:
@@ -134,13 +112,14 @@ class Referee:
             "active_sequence": [h for _, h in [(0, holders[0][1])] + switches] if holders else [],
             "switch_times_s": [round(t, 3) for t, _ in switches],
             "max_overlap_s": round(max(durations), 3) if durations else 0.0,
+            "overlaps": [[t, list(ids), round(d, 3)] for t, ids, d in spans if len(ids) > 1 and d > 0.1][:20],
             "transient_holders": transient,
         }
 
 
 def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: threading.Event | None = None) -> dict:
     e, p = scenario.evader, scenario.pursuit
-    law = strategy_function(e)
+    law = strategy_function(e, p)
     last_t = {"t": None}
     n = len(scenario.initial_positions())
     stop = wait_for_signal(stop)
@@ -169,6 +148,12 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
             if chase["t0"] is not None:
                 referee.on_position(msg.id, (msg.x_m, msg.y_m), target_now["xy"], sim_time() - chase["t0"])
 
+    def on_target(sample):
+        msg = wire.decode(sample.payload, wire.TargetState, stats)
+        if msg is not None:
+            with lock:
+                target_now["xy"] = np.array([msg.x_m, msg.y_m])
+
     def on_claim(sample):
         msg = wire.decode(sample.payload, wire.PursuerClaim, stats)
         if msg is not None:
@@ -190,8 +175,9 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
     with open_session(session_opts, "client") as session:
         subs = [session.declare_subscriber(keys.uav_state(swarm), on_state),
                 session.declare_subscriber(keys.pursuit_claim(swarm), on_claim),
+                session.declare_subscriber(keys.target_state(swarm), on_target),
                 session.liveliness().declare_subscriber(keys.alive(swarm, "pursuer"), on_alive)]
-        pub = session.declare_publisher(keys.target_state(swarm))
+        pub = session.declare_publisher(keys.target_command(swarm))
         events = session.declare_publisher(keys.pursuit_event(swarm))
         ready_at_start = None
         end_reason = "stopped"
@@ -211,18 +197,16 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
                     ready_at_start = len(ready)
                     events.put(wire.encode(wire.PursuitEvent(kind="start", t_s=t, stamp=time.time())))
                 tau = -math.inf if chase["t0"] is None else t - chase["t0"]
-                if law is None or tau < 0:
-                    xy, v = straight_line(e.start, e.velocity, tau)
-                else:
-                    xy, v = _react(law, referee, target_now["xy"], t, last_t, p.airspeed_m_s, e.speed_m_s)
-                if referee.capture is not None:
-                    xy = target_now["xy"]
-                    v = np.zeros(2)
-                target_now["xy"] = xy
                 captured = referee.capture is not None
-            pub.put(wire.encode(wire.TargetState(t_s=t, x_m=float(xy[0]), y_m=float(xy[1]), vx_m_s=float(v[0]),
-                                                 vy_m_s=float(v[1]), moving=tau >= 0 and not captured,
-                                                 captured=captured, chase_start_s=chase["t0"], stamp=time.time())))
+                if tau < 0 or captured:
+                    v = np.zeros(2)
+                elif law is None:
+                    v = np.asarray(e.velocity, dtype=float)
+                else:
+                    v = _react(law, referee, target_now["xy"], t, last_t)
+            pub.put(wire.encode(wire.TargetCommand(vx_m_s=float(v[0]), vy_m_s=float(v[1]),
+                                                   moving=tau >= 0 and not captured, captured=captured,
+                                                   chase_start_s=chase["t0"], stamp=time.time())))
             if linger_until is None and (captured or tau > p.max_duration_s):
                 end_reason = "capture" if captured else "timeout"
                 events.put(wire.encode(wire.PursuitEvent(
@@ -242,6 +226,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
             "single_pursuer": p.single_pursuer,
             "target_final_m": [round(float(x), 3) for x in target_now["xy"]],
             "dropped_messages": dict(stats.by_reason),
+            "cpu_s": round(time.process_time(), 2),  # own CPU (the launcher cannot read it after exit)
         }
     print(json.dumps(summary), flush=True)
     return summary

@@ -24,9 +24,10 @@ from zenswarm.core.errors import ZenswarmError
 PY = [sys.executable, "-m"]
 
 
-def _start(args, name, procs, log_dir):
+def _start(args, name, procs, log_dir, nice: int = 0):
     err = open(Path(log_dir) / f"{name}.log", "w") if log_dir else subprocess.DEVNULL
-    proc = subprocess.Popen(PY + args, stdout=subprocess.PIPE, stderr=err, text=True)
+    proc = subprocess.Popen(PY + args, stdout=subprocess.PIPE, stderr=err, text=True,
+                            preexec_fn=(lambda: os.nice(nice)) if nice else None)
     procs.append((name, proc))
     return proc
 
@@ -87,8 +88,11 @@ class _sim_clock:
 
 
 def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port: int = 7447, swarm: str = "default",
-                   log_dir=None, kill: dict[int, float] | None = None, record=None, viewer: bool = False) -> dict:
-    """Run the scenario; ``kill`` = {pursuer id: chase time} SIGKILLs pursuer agents mid-chase (tests)."""
+                   log_dir=None, kill: dict[int, float] | None = None, record=None, viewer: bool = False,
+                   agent_nice: int = 0) -> dict:
+    """Run the scenario; ``kill`` = {pursuer id: chase time} SIGKILLs pursuer agents mid-chase (tests);
+    ``agent_nice`` > 0 runs the agents at a lower CPU priority than the simulated world and the
+    bridge (benchmarks: on real hardware the autopilots do not share the agents' processors)."""
     from zenswarm.agents.pursuit_offline import library_reference, offline_for_scenario
     from zenswarm.core.scenario import load_scenario
 
@@ -114,8 +118,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                            *(["--spawn"] if viewer else [])], "view", procs, log_dir)
         agent = ["zenswarm.cli.main", "agent", "--scenario", str(scenario_path)]
         pursuers = [_start([*agent, "--role", "pursuer", "--id", str(i), *common, *single], f"pursuer{i}", procs,
-                           log_dir) for i in range(n)]
-        evader = _start([*agent, "--role", "evader", *common, *single], "evader", procs, log_dir)
+                           log_dir, agent_nice) for i in range(n)]
+        evader = _start([*agent, "--role", "evader", *common, *single], "evader", procs, log_dir, agent_nice)
         deadline = time.monotonic() + scenario.pursuit.start_s + scenario.pursuit.max_duration_s + 60.0
         kills = dict(kill or {})
         clock = _sim_clock(endpoint, swarm) if kills else None
@@ -133,8 +137,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         referee = _stop(evader, timeout=5.0)
         if referee is None:
             raise ZenswarmError("the evader/referee ended without a summary (see its log)")
-        for p in pursuers:
-            _stop(p, timeout=5.0)
+        pursuer_summaries = [_stop(p, timeout=5.0) or {} for p in pursuers]
         if view is not None:
             _stop(view)
         bridge_summary = _stop(bridge) or {}
@@ -152,27 +155,38 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                          "bad_datagrams": b["bad_datagrams"] + f["bad_datagrams"], "failsafes": f["failsafes"],
                          "failsafe_chase_times_s": [round(t - (referee.get("chase_start_s") or 0.0), 2)
                                                     for t in f.get("failsafe_times_s", [])],
-                         "link_losses": b["link_losses"], "setpoint_rate_hz": f["setpoint_rate_hz"],
+                         "link_losses": b["link_losses"],
+                         "link_loss_chase_times_s": [round(t - (referee.get("chase_start_s") or 0.0), 2)
+                                                     for t in b.get("loss_vehicle_times_s", [])],
+                         "setpoint_rate_hz": f["setpoint_rate_hz"],
                          "setpoint_loss": round(1 - f["setpoints"] / b["setpoints_sent"], 4) if b["setpoints_sent"] else None,
                          "telemetry_loss": round(max(0.0, 1 - b["received"] / f["sent_to_peer"]), 4)
                          if f["sent_to_peer"] else None,
                          "latency": b["latency"]})
     pursuer_cpu = [c for name, c in cpu.items() if name.startswith("pursuer") and c is not None]
+    sent = [q.get("claims_sent", 0) for q in pursuer_summaries]
+    rounds = max([q.get("rounds", 0) for q in pursuer_summaries] + [1])
+    claim_rate = sum(sent) / rounds * scenario.pursuit.round_hz  # claims/s of the whole swarm
     end = referee.get("capture_time_s") or scenario.pursuit.max_duration_s
     # vehicles fail safe to Hold at teardown (agents stop first): only failsafes in the chase count
     in_chase = sum(1 for v in vehicles for t in v["failsafe_chase_times_s"] if 0.0 <= t <= end)
     return referee | {
+        "evader_strategy": scenario.evader.strategy,
         "offline": offline_for_scenario(scenario, single_pursuer if single_pursuer is not None
                                         else scenario.pursuit.single_pursuer),
         "library": library_reference(scenario, single_pursuer if single_pursuer is not None
                                      else scenario.pursuit.single_pursuer),
         "latency_setpoint_to_motion": bridge_summary.get("latency_setpoint_to_motion"),
         "failsafes_in_chase": in_chase,
+        "target_world": fleet_summary.get("target"),  # the target as simworld integrated it
+        "claims": {"sent": sum(sent), "per_s": round(claim_rate, 1), "every_round_per_s": n * scenario.pursuit.round_hz,
+                   "deliveries_per_s": round(claim_rate * (n - 1), 0)},  # each claim reaches the other pursuers
         "mavlink": vehicles,
-        "cpu_s": {"fleet": cpu.get("fleet"), "bridge": cpu.get("bridge"), "evader": cpu.get("evader"),
+        "cpu_s": {"fleet": cpu.get("fleet"), "bridge": cpu.get("bridge"),
+                  "evader": cpu.get("evader") if cpu.get("evader") is not None else referee.get("cpu_s"),
                   "pursuer_mean": round(sum(pursuer_cpu) / len(pursuer_cpu), 2) if pursuer_cpu else None,
                   "pursuer_max": max(pursuer_cpu) if pursuer_cpu else None, "over_wall_s": round(chase_wall, 1)},
-        "conditions": {"wall_s": round(time.monotonic() - started, 1), "load_before": [round(x, 2) for x in load_before],
+        "conditions": {"wall_s": round(time.monotonic() - started, 1), "agent_nice": agent_nice, "load_before": [round(x, 2) for x in load_before],
                        "load_after": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count()},
     }
 
@@ -194,6 +208,8 @@ def result_line(s: dict) -> str:
     got = f"captured by {s['captured_by']} at {s['capture_time_s']:.2f} s" if s["captured"] else "not captured"
     off_got = f"{off['capture_time_s']:.2f} s" if off["captured"] else "no capture"
     lib_got = f"{lib['capture_time_s']:.2f} s" if lib["captured"] else "no capture"
+    if s.get("evader_strategy", "straight") != "straight":
+        lib_got += ", both for a straight target"
     return (f"result: {s['pursuers']} pursuers, {got} (offline {off_got}, games.relay {lib_got}); "
             f"active {s['active_sequence']} "
             f"switching at {s['switch_times_s']} s; max overlap {s['max_overlap_s']:.2f} s; setpoint-to-motion "

@@ -12,6 +12,7 @@ w(t) = [-0.2 - 0.2 cos t, 0.3] has its t = 0 at the chase start however late the
 
 from __future__ import annotations
 
+import math
 from typing import Any, Literal
 
 import msgspec
@@ -49,17 +50,23 @@ class PursuitSpec(msgspec.Struct, **_STRUCT):
     claim_timeout_s: float = 0.5
     abs_margin_s: float = 0.05
     rel_margin: float = 0.02
+    slow_claim_hz: float = 1.0  # claim rate far from contention (agents/relay.py rule 6; 0 = every round)
+    contend_abs_s: float = 1.0  # contention band: within max(abs, rel * T_best) of the best published time
+    contend_rel: float = 0.1
     single_pursuer: int | None = None  # baseline: only this pursuer chases
     inactive: Literal["hold"] = "hold"
 
 
 class EvaderSpec(msgspec.Struct, **_STRUCT):
     """[evader] the target."""
-    strategy: Literal["straight", "relay-suboptimal", "spdg"] = "straight"  # spdg: not wired yet
+    strategy: Literal["straight", "relay-suboptimal", "spdg"] = "straight"  # agents/evader_laws.py
     start: list[float] = msgspec.field(default_factory=lambda: [4.0, 4.0])
     velocity: list[float] = msgspec.field(default_factory=lambda: [-0.4, -0.5])  # straight line
     speed_m_s: float = 0.64  # reacting strategies (|[-0.4, -0.5]|)
-    rate_hz: float = 20.0
+    turn_radius_m: float = 0.7  # spdg: the target's minimum turning radius R (report figure 10)
+    rate_hz: float = 20.0  # command rate, and the rate simworld publishes the target's state
+    sensor_noise_m: float = 0.0  # std dev of the simulated target sensor's position noise (per axis)
+    sensor_seed: int = 0
 
 
 def check_uav_tables(wind: dict[str, Any], uav: UavSpec, pursuit: PursuitSpec, evader: EvaderSpec) -> None:
@@ -78,8 +85,20 @@ def check_uav_tables(wind: dict[str, Any], uav: UavSpec, pursuit: PursuitSpec, e
     for name in ("airspeed_m_s", "capture_radius_m", "max_duration_s", "round_hz", "claim_timeout_s"):
         if not getattr(pursuit, name) > 0:
             raise ZenswarmError(f"pursuit.{name} must be > 0, got {getattr(pursuit, name)}")
+    for name in ("slow_claim_hz", "contend_abs_s", "contend_rel"):
+        if not (math.isfinite(getattr(pursuit, name)) and getattr(pursuit, name) >= 0):
+            raise ZenswarmError(f"pursuit.{name} must be >= 0, got {getattr(pursuit, name)}")
+    if 0 < pursuit.slow_claim_hz and pursuit.slow_claim_hz > pursuit.round_hz:
+        raise ZenswarmError(f"pursuit.slow_claim_hz = {pursuit.slow_claim_hz} exceeds pursuit.round_hz = "
+                            f"{pursuit.round_hz}")
     if pursuit.airspeed_m_s > uav.airspeed_max_m_s:
         raise ZenswarmError(f"pursuit.airspeed_m_s = {pursuit.airspeed_m_s} exceeds uav.airspeed_max_m_s = "
                             f"{uav.airspeed_max_m_s}")
     if len(evader.start) != 2 or len(evader.velocity) != 2:
         raise ZenswarmError("evader.start and evader.velocity must be [x, y]")
+    if not (math.isfinite(evader.sensor_noise_m) and evader.sensor_noise_m >= 0):
+        raise ZenswarmError(f"evader.sensor_noise_m must be >= 0, got {evader.sensor_noise_m}")
+    for name in ("speed_m_s", "turn_radius_m", "rate_hz"):
+        value = getattr(evader, name)
+        if not (math.isfinite(value) and value > 0):
+            raise ZenswarmError(f"evader.{name} must be > 0, got {value}")
