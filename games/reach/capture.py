@@ -100,6 +100,22 @@ def initial_front(ws: Workspace, player: Player, t0: float) -> np.ndarray:
     return ws.clip_values(phi)
 
 
+def flat_bottom(ws: Workspace, speeds, t0: float):
+    """Per-front lower clip for the narrow band: half a cell above the start set's depth -s t0.
+
+    A front that starts as a set of radius r0 = s t0 keeps phi >= -r0 for ever (the viscosity
+    solution's min over the ball), so behind the front phi ramps down to a flat bottom at about
+    -r0 that never reaches the band's -band_inside h when r0 is shorter; numerically that bottom
+    is not exactly flat (the scheme lifts it by about 0.08 h, with 1e-5-level ripples), so without
+    this clip every tile inside the front stays active. Clipping 0.1 h above -r0 makes the bottom
+    an exact plateau whose tiles are skipped; the bottom's kink moves by 0.1 h (0.5 h moved the
+    time to capture by 1e-4 on the uniform 101^2 case, 0.1 h by 1e-5). None on the whole grid."""
+    if ws.settings.band is None:
+        return None
+    h = min(ws.grid.spacing)
+    return [-(s * t0) + 0.1 * h for s in speeds]
+
+
 def inclusion_gap(grid: Grid, phi_p: np.ndarray, phi_e: np.ndarray) -> tuple[float, np.ndarray | None]:
     """g = max of phi_P over the evader's set (sub-cell on its front, nodes inside) and where."""
     best, point = max_on_front(grid, phi_e, phi_p)
@@ -149,6 +165,7 @@ def solve_capture(game: ReachGame, settings: SolverSettings | None = None, keep_
         t = float(start_time)
     t0 = t
     phi_p, phi_e = initial_front(ws, game.pursuer, t), initial_front(ws, game.evader, t)
+    floor = flat_bottom(ws, (u, v), t0)
     modified = v > u  # eq. (128)-(129)
     times, snaps_p, snaps_e, stride = [], [], [], 1
 
@@ -174,10 +191,12 @@ def solve_capture(game: ReachGame, settings: SolverSettings | None = None, keep_
     wx, wy = ws.wind_at(t)
     rate = 2.0 * (u + v + 2.0 * float(np.max(np.hypot(wx, wy))))
     phi = np.stack([phi_p, phi_e])
+    if floor is not None:
+        np.maximum(phi, np.reshape(floor, (2, 1, 1)).astype(phi.dtype), out=phi)
     while not captured and t < game.t_max:
         speed_e = np.where(phi[0] >= 0, v, u) if modified else v
         dt = min(cfl_step(ws, max(u, v), t), game.t_max - t)
-        phi = step(ws, phi, t, dt, [u, speed_e])
+        phi = step(ws, phi, t, dt, [u, speed_e], floor)
         t += dt
         n += 1
         if settings.reinit_every and n % settings.reinit_every == 0:

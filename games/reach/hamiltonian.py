@@ -47,7 +47,12 @@ def lax_friedrichs(pxm, pxp, pym, pyp, speed, wx, wy):
     """Local Lax-Friedrichs H with alpha_i = c + |w_i|."""
     px = 0.5 * (pxm + pxp)
     py = 0.5 * (pym + pyp)
-    h = speed * np.hypot(px, py) + wx * px + wy * py
+    h = px * px
+    h += py * py
+    np.sqrt(h, out=h)  # not np.hypot: it guards against overflow at 10-40x the cost of sqrt
+    h *= speed
+    h += wx * px
+    h += wy * py
     h -= 0.5 * (speed + np.abs(wx)) * (pxp - pxm)
     h -= 0.5 * (speed + np.abs(wy)) * (pyp - pym)
     return h

@@ -160,10 +160,19 @@ def _blocks(a: np.ndarray, b: int) -> np.ndarray:
     return a.reshape(a.shape[:-2] + (a.shape[-2] // b, b, a.shape[-1] // b, b))
 
 
-def active_tiles(ws: Workspace, phi: np.ndarray):
+def _floors(ws: Workspace, phi: np.ndarray, floor):
+    """Lower clip per front as an (m, 1, 1) array: max(-band_inside h, floor_k)."""
+    lo, _ = ws.clip
+    if floor is None:
+        return np.full((phi.shape[0], 1, 1), lo, dtype=phi.dtype)
+    return np.maximum(lo, np.asarray(floor, dtype=phi.dtype).reshape(-1, 1, 1))
+
+
+def active_tiles(ws: Workspace, phi: np.ndarray, floor=None):
     """Indices (front, ti, tj) of the tiles whose values or ghost ring come within the band of the front."""
     b = ws.settings.tile
-    lo, hi = ws.clip
+    _, hi = ws.clip
+    lo = _floors(ws, phi, floor)
     P = pad_linear(phi)
     free = np.ascontiguousarray((P > lo * (1.0 - 1e-9)) & (P < hi * (1.0 - 1e-9)))
     return np.nonzero(_tiles(free, b, GHOST).any(axis=(3, 4)))
@@ -227,11 +236,16 @@ def _rhs(ws, phi, t, sp, active, chunk):
     return out
 
 
-def step(ws: Workspace, phi: np.ndarray, t: float, dt: float, speed) -> np.ndarray:
+def step(ws: Workspace, phi: np.ndarray, t: float, dt: float, speed, floor=None) -> np.ndarray:
     """One TVD-RK step (Shu-Osher form) of size dt for phi (X, Y) or a stack (m, X, Y) of fronts
-    (``speed`` then a sequence of m speeds); returns the new phi (clipped to the band)."""
+    (``speed`` then a sequence of m speeds); returns the new phi (clipped to the band).
+
+    ``floor`` (one value per front, narrow band only) raises the band's lower clip to the front's
+    flat bottom (see ``flat_bottom``), so that the interior it covers is a plateau the band skips."""
     single, phi, sp = _stack(phi, speed)
-    active = None if ws.settings.band is None else active_tiles(ws, phi)
+    if single and floor is not None:
+        floor = [floor]
+    active = None if ws.settings.band is None else active_tiles(ws, phi, floor)
     if active is not None and len(active[0]) > 0.5 * phi.size / ws.settings.tile ** 2:
         active = None  # the band covers most tiles: the whole grid is cheaper (no ghost overhead)
     order = ws.settings.time_order
@@ -245,5 +259,5 @@ def step(ws: Workspace, phi: np.ndarray, t: float, dt: float, speed) -> np.ndarr
         p2 = 0.75 * phi + 0.25 * (p1 + dt * L(p1, t + dt))
         new = phi / 3.0 + (2.0 / 3.0) * (p2 + dt * L(p2, t + 0.5 * dt))
     if ws.settings.band is not None:
-        ws.clip_values(new, out=new)
+        np.clip(new, _floors(ws, new, floor), ws.clip[1], out=new)
     return new[0] if single else new
