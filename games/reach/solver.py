@@ -139,13 +139,17 @@ class Workspace:
         return phi if math.isinf(hi) and out is None else np.clip(phi, lo, hi, out=out)
 
 
+#: nodes per whole-grid chunk (about cache-sized)
+CHUNK_NODES = 49152
+
+
 def cfl_step(ws: Workspace, speed, t: float) -> float:
     """Largest stable time step at time t (speed: scalar or array on the workspace)."""
     dx, dy = ws.grid.spacing
     wx, wy = ws.wind_at(t)
     c = np.max(speed)
     rate = (c + np.max(np.abs(wx))) / dx + (c + np.max(np.abs(wy))) / dy
-    return ws.settings.cfl / rate
+    return float(ws.settings.cfl / rate)  # a Python float: a numpy float64 would promote float32 fronts
 
 
 def _tiles(a: np.ndarray, b: int, halo: int) -> np.ndarray:
@@ -214,7 +218,7 @@ def _rhs(ws, phi, t, sp, active, chunk):
     P = pad_linear(phi)
     out = np.zeros_like(phi)
     if active is None:  # whole grid, in row chunks of about 48k nodes (fewer numpy calls, still cache-sized)
-        rows = max(8, 49152 // (phi.shape[0] * phi.shape[2]))
+        rows = max(8, CHUNK_NODES // (phi.shape[0] * phi.shape[2]))
         for r in range(0, phi.shape[1], rows):
             sl = slice(r, min(r + rows, phi.shape[1]))
             sub = P[:, r: sl.stop + 2 * GHOST]
@@ -243,6 +247,7 @@ def step(ws: Workspace, phi: np.ndarray, t: float, dt: float, speed, floor=None)
     ``floor`` (one value per front, narrow band only) raises the band's lower clip to the front's
     flat bottom (see ``flat_bottom``), so that the interior it covers is a plateau the band skips."""
     single, phi, sp = _stack(phi, speed)
+    dt = float(dt)  # keep float32 fronts float32 (NEP 50: a numpy float64 scalar promotes them)
     if single and floor is not None:
         floor = [floor]
     active = None if ws.settings.band is None else active_tiles(ws, phi, floor)

@@ -31,7 +31,8 @@ def pad_linear(phi: np.ndarray, k: int = GHOST) -> np.ndarray:
     out = phi
     for axis in (-2, -1):
         a = np.moveaxis(out, axis, 0)
-        steps = np.arange(k, 0, -1).reshape((k,) + (1,) * (a.ndim - 1))
+        steps = np.arange(k, 0, -1, dtype=phi.dtype if phi.dtype.kind == "f" else float)  # keeps float32 float32
+        steps = steps.reshape((k,) + (1,) * (a.ndim - 1))
         lo = a[0] + steps * (a[0] - a[1])
         hi = a[-1] + steps[::-1] * (a[-1] - a[-2])
         out = np.moveaxis(np.concatenate([lo, a, hi], axis=0), 0, axis)
