@@ -94,3 +94,14 @@ def test_backtracked_paths_meet_at_capture_and_obey_speed_limits(vortex):
         air = np.diff(path.points, axis=0) / np.diff(path.times)[:, None] - game.wind.velocity(mid, 0.0)
         assert np.linalg.norm(air[1:], axis=1).max() <= player.speed * (1 + 1e-3)
         assert np.allclose(np.linalg.norm(path.controls[1:], axis=1), player.speed)  # eq. (132)
+
+
+def test_band_and_separate_front_steps_match_the_whole_grid_in_lockstep():
+    """The narrow band (clipped at each front's flat bottom) and the fronts' own CFL steps between
+    syncs move the time to capture by a tenth of its error (2e-4 here; a 12 / 8 cell band moves it
+    by 7e-5)."""
+    game = _game(UniformWind((0.2, "-0.1*cos(t)")), n=101)
+    ref = solve_capture(game, SolverSettings(band=None, own_steps=False), keep_history=False, start_time=2.0)
+    fast = solve_capture(game, keep_history=False, start_time=2.0)
+    assert abs(ref.time_to_capture - EXACT) < 3e-4
+    assert abs(fast.time_to_capture - ref.time_to_capture) < 3e-5

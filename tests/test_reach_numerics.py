@@ -99,3 +99,40 @@ def test_float32_option_validates():
     assert SolverSettings(dtype="float32").dtype == "float32"
     with pytest.raises(ValueError, match="dtype"):
         SolverSettings(dtype="float16")
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_fused_weno5_lax_friedrichs_equals_the_two_step_form(dtype):
+    from zenswarm.games.reach.hamiltonian import lax_friedrichs_mean_jump
+    from zenswarm.games.reach.upwind import weno5_mean_jump
+
+    rng = np.random.default_rng(5)
+    x = np.linspace(-1, 1, 30)
+    smooth = np.sin(2 * x)[:, None] * np.cos(x[:-2])[None]
+    kink = np.abs(x)[:, None] + np.zeros(28)  # a front-like kink: the weights move off their linear values
+    tol = 1e-12 if dtype == np.float64 else 3e-5
+    for P in (rng.random((2, 30, 28)), np.stack([smooth, kink])):
+        P = P.astype(dtype)
+        for axis in (-2, -1):
+            m, p = weno5(P, 0.1, axis)
+            mean, jump = weno5_mean_jump(P, 0.1, axis)
+            assert mean.dtype == dtype
+            scale = np.abs(m).max() + 1.0
+            assert np.abs(mean - 0.5 * (m + p)).max() < tol * scale
+            assert np.abs(jump - 0.5 * (p - m)).max() < tol * scale
+        shape = (2, 24, 22)
+        for speed in (np.array([1.0, 0.5], dtype).reshape(2, 1, 1), rng.random(shape).astype(dtype)):
+            for wx, wy in ((0.3, -0.2), (rng.normal(size=shape[1:]).astype(dtype), rng.normal(size=shape[1:]).astype(dtype))):
+                ref = lax_friedrichs(*weno5(P, 0.1, -2), *weno5(P, 0.1, -1), speed, wx, wy)
+                fused = lax_friedrichs_mean_jump(*weno5_mean_jump(P, 0.1, -2), *weno5_mean_jump(P, 0.1, -1),
+                                                 speed, wx, wy)
+                assert np.abs(fused - ref).max() < tol * (np.abs(ref).max() + 1.0)
+
+
+def test_float32_fronts_stay_float32():
+    wind = wind_from_dict(REPORT_VORTICES)
+    ws = Workspace(Grid.box((-4, 4), (-4, 4), 41), wind, SolverSettings(dtype="float32", band=None))
+    phi = (np.hypot(ws.X, ws.Y) - 1.0).astype(np.float32)
+    dt = np.float64(cfl_step(ws, 1.0, 0.0))  # even a numpy float64 step must not promote the front
+    assert pad_linear(phi).dtype == np.float32
+    assert step(ws, phi, 0.0, dt, 1.0).dtype == np.float32

@@ -11,6 +11,13 @@ is certain, once
 points where the evader's front crosses grid edges (phi_P interpolated along the edge) and on the
 grid nodes inside R_E; T is the root of g between the last two steps (quadratic through three).
 
+Between two evaluations of g the fronts need not share a time grid: g falls at most at a known
+rate, so until it could reach 0 (and for at most ``MACRO_STEPS`` pursuer steps) the pursuer takes
+exactly the steps of lockstep and the slower evader its own CFL steps to the same end time, as two
+separate solves would (``SolverSettings.own_steps``; off: one lockstep CFL step for both). In
+uniform wind at 201^2 this is 23% less work for the same time to capture (1.15e-5 vs 1.19e-5 s
+error); at 101^2 the evader's longer steps add 4e-5 s (6.1e-4 vs 5.7e-4).
+
 Both sets start as points; the first ``t0`` (``start_cells`` = 16 cells of travel for the slower
 player in uniform wind, 6 otherwise) is taken analytically: the set at t0 is, to second order in t0, the ellipse c(t0) + t0 s (I + J t0/2) B
 with c the drifting start point, J the wind Jacobian there and s the player's speed -- exact for
@@ -193,13 +200,31 @@ def solve_capture(game: ReachGame, settings: SolverSettings | None = None, keep_
     phi = np.stack([phi_p, phi_e])
     if floor is not None:
         np.maximum(phi, np.reshape(floor, (2, 1, 1)).astype(phi.dtype), out=phi)
+    k = 0  # loop iterations (history slots)
     while not captured and t < game.t_max:
-        speed_e = np.where(phi[0] >= 0, v, u) if modified else v
         dt = min(cfl_step(ws, max(u, v), t), game.t_max - t)
-        phi = step(ws, phi, t, dt, [u, speed_e], floor)
-        t += dt
-        n += 1
-        if settings.reinit_every and n % settings.reinit_every == 0:
+        # no capture before `horizon` (g falls at most at `rate`): far from it, each front takes its
+        # own CFL steps there (the slower evader's are up to (u + |w|)/(v + |w|) longer)
+        horizon = min(ts[-1] + gs[-1] / rate, t + MACRO_STEPS * dt, game.t_max)
+        if modified or not settings.own_steps or horizon - t < 2.0 * dt:  # lockstep (the modified evader's speed reads phi_P)
+            speed_e = np.where(phi[0] >= 0, v, u) if modified else v
+            phi = step(ws, phi, t, dt, [u, speed_e], floor)
+            t, n = t + dt, n + 1
+            steps = 1
+        else:  # the pursuer's steps are those of lockstep; the evader catches up in its own
+            fp, fe = (None, None) if floor is None else floor
+            t_p, steps, p = t, 0, phi[0]
+            while steps < 2 or t_p + dt <= horizon:
+                p = step(ws, p, t_p, dt, u, fp)
+                t_p, steps = t_p + dt, steps + 1
+                dt = min(cfl_step(ws, u, t_p), game.t_max - t_p)
+                if dt <= 0:
+                    break
+            phi[0] = p
+            phi[1], _ = _advance(ws, phi[1], t, t_p, v, fe)
+            t, n = t_p, n + steps
+        k += 1
+        if settings.reinit_every and n // settings.reinit_every > (n - steps) // settings.reinit_every:
             phi = np.stack([_reinit(ws, phi[0], settings), _reinit(ws, phi[1], settings)])
         phi_p, phi_e = phi[0], phi[1]
         ce = ws.crop(phi_e)
@@ -207,13 +232,13 @@ def solve_capture(game: ReachGame, settings: SolverSettings | None = None, keep_
             raise ZenswarmError(
                 f"the evader's reachable set reached the edge of the domain at t={t:.3f} before capture: "
                 f"enlarge the domain")
-        if gs[-1] - rate * (t - ts[-1]) > 0 and t < game.t_max:
-            record(n)
+        if gs[-1] - rate * (t - ts[-1]) > 1e-12 * rate and t < game.t_max:
+            record(k)
             continue
         g, pt = inclusion_gap(grid, ws.crop(phi_p), ce)
         ts.append(t), gs.append(g - game.capture_radius), pts.append(pt)
         captured = gs[-1] <= 0
-        record(n, force=captured)
+        record(k, force=captured)
     wall = _time.perf_counter() - start
     history = History(np.array(times), np.array(snaps_p), np.array(snaps_e)) if keep_history else None
     if not captured:
@@ -226,6 +251,23 @@ def solve_capture(game: ReachGame, settings: SolverSettings | None = None, keep_
         point = pts[-1]
     log.info("capture at T=%.4f after %d steps (%.2f s)", T, n, wall)
     return CaptureResult(True, float(T), point, t0, n, wall, history)
+
+
+#: longest stretch, in the pursuer's CFL steps, that the fronts advance apart between two syncs
+MACRO_STEPS = 8
+
+
+def _advance(ws, phi, t, t_end, speed, floor):
+    """One front from t to exactly t_end in its own CFL steps (the last two split evenly)."""
+    steps = 0
+    while t < t_end:
+        dt = cfl_step(ws, speed, t)
+        left = t_end - t
+        dt = left if left <= dt * (1.0 + 1e-9) else (0.5 * left if left < 2.0 * dt else dt)
+        phi = step(ws, phi, t, dt, speed, floor)
+        t = t_end if dt == left else t + dt
+        steps += 1
+    return phi, steps
 
 
 def _reinit(ws, phi, settings):

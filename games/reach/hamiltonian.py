@@ -58,6 +58,28 @@ def lax_friedrichs(pxm, pxp, pym, pyp, speed, wx, wy):
     return h
 
 
+def lax_friedrichs_mean_jump(px, jx, py, jy, speed, wx, wy):
+    """``lax_friedrichs`` from the means p = (p- + p+)/2 and half jumps j = (p+ - p-)/2 per axis
+    (what ``upwind.weno5_mean_jump`` returns): c|p| + w.p - (c + |w_x|) j_x - (c + |w_y|) j_y.
+    Overwrites its array arguments."""
+    h = px * px
+    h += py * py
+    np.sqrt(h, out=h)
+    h *= speed
+    for p, j, w in ((px, jx, wx), (py, jy, wy)):
+        if np.ndim(w) == 0:
+            h += w * p
+            j *= speed + abs(w)
+        else:
+            p *= w
+            h += p
+            np.abs(w, out=p)  # p has the full shape (fronts, x, y); w broadcasts into it
+            p += speed
+            j *= p
+        h -= j
+    return h
+
+
 HAMILTONIANS = {"godunov": godunov, "lax_friedrichs": lax_friedrichs}
 
 

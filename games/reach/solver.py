@@ -7,17 +7,22 @@ to whole tiles, and the wind sampled on it once when it does not depend on time)
 - ``step``: one TVD Runge-Kutta step (orders 1-3; Shu & Osher 1988) of size ``dt``;
 - ``cfl_step``: the largest stable dt = CFL / max_x sum_i (c + |w_i|)/dx_i.
 
-Narrow band (``band`` = half-width in cells, ``None`` = whole grid): the grid is cut into
-``tile`` x ``tile`` blocks and only blocks within ``band`` cells of the front (plus the stencil's
-3 ghost cells) are updated; phi is clipped to [-band_inside h, band h] after every step, so blocks
-the front has not reached hold a flat plateau of the right sign that the upwind scheme turns into a ramp as the
-front arrives (Peng, Merriman, Osher, Zhao & Kang 1999). The clip is a kink in phi that travels
-with the front; on the upstream side (inside an expanding front) its WENO5 leakage accumulates
-over the O(1/h) steps into an h-independent error (uniform wind, 401^2: TTC error 1.7e-4 with 16
-cells inside / 8 ahead, 8.5e-6 with 16 / 16, 2.7e-6 with 24 / 12, 1.3e-7 on the whole grid) --
-hence 24 cells inside and 12 ahead by default. When the band covers more than half of
-the tiles (coarse grids) the step runs on the whole grid instead. The zero level set -- all that the
-capture test and the path backtracking read -- is unchanged to round-off by the band.
+Narrow band (``band`` = half-width ahead of the front in cells, ``None`` = whole grid): the grid is
+cut into ``tile`` x ``tile`` blocks and only blocks within the band (plus the stencil's 3 ghost
+cells) are updated; phi is clipped to [-band_inside h, band h] after every step -- and, in the
+capture solve, each front to just above its flat bottom (capture.flat_bottom) -- so blocks the front
+has not reached, and blocks it has left behind, hold flat plateaus that the upwind scheme turns into
+a ramp as the front arrives (Peng, Merriman, Osher, Zhao & Kang 1999). The clips are kinks in phi
+that travel with the front; their WENO5 leakage accumulates over the O(1/h) steps (uniform wind,
+401^2, float32: TTC error 2.7e-6 with 24 cells inside / 12 ahead, 2.0e-7 with 24 / 24; 201^2:
+2.8e-5 at 12 ahead, 1.2e-5 at 24, the same as the whole grid) -- hence 24 / 24 by default. When the
+band covers more than ``WHOLE_GRID_ABOVE`` of the tiles (coarse grids, late in the game) the step
+runs on the whole grid instead. The zero level set -- all that the capture test and the path
+backtracking read -- moves by far less than the scheme's error.
+
+Fronts are float32 by default: the kernel's numpy passes are about 2x faster than in float64, and
+the time to capture moves by under 1e-7 s (uniform 401^2: 1.8e-7 vs 1.3e-7 error; 201^2 the same
+to 1e-8).
 
     >>> SolverSettings.preset("high").scheme
     'weno5'
@@ -36,8 +41,8 @@ import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
 from zenswarm.games.reach.grid import Grid
-from zenswarm.games.reach.hamiltonian import get_hamiltonian
-from zenswarm.games.reach.upwind import GHOST, get_scheme, pad_linear
+from zenswarm.games.reach.hamiltonian import get_hamiltonian, lax_friedrichs_mean_jump
+from zenswarm.games.reach.upwind import GHOST, get_scheme, pad_linear, weno5_mean_jump
 
 
 @dataclass(frozen=True)
@@ -46,13 +51,14 @@ class SolverSettings:
     hamiltonian: str = "lax_friedrichs"
     time_order: int = 3
     cfl: float = 0.75
-    band: float | None = 12.0
+    band: float | None = 24.0
     band_inside: float = 24.0
     tile: int = 8
     reinit_every: int = 0
     reinit_iterations: int = 4
     tube: bool = False
-    dtype: str = "float64"
+    dtype: str = "float32"
+    own_steps: bool = True  # capture.py: between syncs each front takes its own CFL steps
 
     def __post_init__(self):
         get_scheme(self.scheme)
@@ -139,8 +145,13 @@ class Workspace:
         return phi if math.isinf(hi) and out is None else np.clip(phi, lo, hi, out=out)
 
 
-#: nodes per whole-grid chunk (about cache-sized)
-CHUNK_NODES = 49152
+#: bytes of one front array per chunk of work (whole-grid rows or a batch of tiles): about 128 kB,
+#: so that the kernel's ~20 live temporaries stay in a 2 MB L2 cache (measured on 101^2-401^2:
+#: 20-30% faster than 384 kB chunks, and fewer numpy calls than smaller ones)
+CHUNK_BYTES = 131072
+#: the band is dropped for the whole grid above this fraction of active tiles (a tile costs about
+#: 1.3x per node: its ghost ring and the gather/scatter)
+WHOLE_GRID_ABOVE = 0.75
 
 
 def cfl_step(ws: Workspace, speed, t: float) -> float:
@@ -182,11 +193,19 @@ def active_tiles(ws: Workspace, phi: np.ndarray, floor=None):
     return np.nonzero(_tiles(free, b, GHOST).any(axis=(3, 4)))
 
 
+FUSED = True
+
+
 def _hamiltonian(settings, P, dx, dy, speed, wx, wy):
-    scheme, ham = get_scheme(settings.scheme), get_hamiltonian(settings.hamiltonian)
-    pxm, pxp = scheme(P, dx, -2)
-    pym, pyp = scheme(P, dy, -1)
-    h = ham(pxm, pxp, pym, pyp, speed, wx, wy)
+    if FUSED and settings.scheme == "weno5" and settings.hamiltonian == "lax_friedrichs":  # fused: fewer array passes
+        px, jx = weno5_mean_jump(P, dx, -2)
+        py, jy = weno5_mean_jump(P, dy, -1)
+        h = lax_friedrichs_mean_jump(px, jx, py, jy, speed, wx, wy)
+    else:
+        scheme, ham = get_scheme(settings.scheme), get_hamiltonian(settings.hamiltonian)
+        pxm, pxp = scheme(P, dx, -2)
+        pym, pyp = scheme(P, dy, -1)
+        h = ham(pxm, pxp, pym, pyp, speed, wx, wy)
     if settings.tube:
         np.maximum(h, 0.0, out=h)
     return h
@@ -204,21 +223,22 @@ def _stack(phi, speed):
     return single, phi, sp
 
 
-def rhs(ws: Workspace, phi: np.ndarray, t: float, speed, active=None, chunk: int = 192) -> np.ndarray:
+def rhs(ws: Workspace, phi: np.ndarray, t: float, speed, active=None) -> np.ndarray:
     """d phi / dt = -H for phi (X, Y) or a stack of fronts (m, X, Y) sharing the wind (speed per front)."""
     single, phi, sp = _stack(phi, speed)
-    out = _rhs(ws, phi, t, sp, active, chunk)
+    out = _rhs(ws, phi, t, sp, active)
     return out[0] if single else out
 
 
-def _rhs(ws, phi, t, sp, active, chunk):
+def _rhs(ws, phi, t, sp, active):
     settings = ws.settings
     dx, dy = ws.grid.spacing
     wx, wy = ws.wind_at(t)
     P = pad_linear(phi)
     out = np.zeros_like(phi)
-    if active is None:  # whole grid, in row chunks of about 48k nodes (fewer numpy calls, still cache-sized)
-        rows = max(8, CHUNK_NODES // (phi.shape[0] * phi.shape[2]))
+    nodes = CHUNK_BYTES // phi.itemsize
+    if active is None:  # whole grid, in chunks of rows
+        rows = max(8, nodes // (phi.shape[0] * phi.shape[2]))
         for r in range(0, phi.shape[1], rows):
             sl = slice(r, min(r + rows, phi.shape[1]))
             sub = P[:, r: sl.stop + 2 * GHOST]
@@ -231,6 +251,7 @@ def _rhs(ws, phi, t, sp, active, chunk):
     blocks = _blocks(out, b)
     sp_blocks = None if sp.shape[-1] == 1 else _blocks(sp, b)
     w_blocks = [None if np.ndim(w) == 0 else _blocks(w, b) for w in (wx, wy)]
+    chunk = max(16, nodes // b ** 2)
     for k in range(0, len(ti), chunk):
         a, c, m = ti[k: k + chunk], tj[k: k + chunk], f[k: k + chunk]
         patch = view[m, a, c]
@@ -251,10 +272,10 @@ def step(ws: Workspace, phi: np.ndarray, t: float, dt: float, speed, floor=None)
     if single and floor is not None:
         floor = [floor]
     active = None if ws.settings.band is None else active_tiles(ws, phi, floor)
-    if active is not None and len(active[0]) > 0.5 * phi.size / ws.settings.tile ** 2:
+    if active is not None and len(active[0]) > WHOLE_GRID_ABOVE * phi.size / ws.settings.tile ** 2:
         active = None  # the band covers most tiles: the whole grid is cheaper (no ghost overhead)
     order = ws.settings.time_order
-    L = lambda p, tt: _rhs(ws, p, tt, sp, active, 192)  # noqa: E731
+    L = lambda p, tt: _rhs(ws, p, tt, sp, active)  # noqa: E731
     p1 = phi + dt * L(phi, t)
     if order == 1:
         new = p1
