@@ -28,14 +28,20 @@ GHOST = 3
 
 def pad_linear(phi: np.ndarray, k: int = GHOST) -> np.ndarray:
     """``phi`` (..., nx, ny) with k ghost nodes on each side of both last axes, linearly extrapolated."""
-    out = phi
-    for axis in (-2, -1):
-        a = np.moveaxis(out, axis, 0)
-        steps = np.arange(k, 0, -1, dtype=phi.dtype if phi.dtype.kind == "f" else float)  # keeps float32 float32
-        steps = steps.reshape((k,) + (1,) * (a.ndim - 1))
-        lo = a[0] + steps * (a[0] - a[1])
-        hi = a[-1] + steps[::-1] * (a[-1] - a[-2])
-        out = np.moveaxis(np.concatenate([lo, a, hi], axis=0), 0, axis)
+    dtype = phi.dtype if phi.dtype.kind == "f" else np.dtype(float)  # float32 stays float32
+    nx, ny = phi.shape[-2:]
+    out = np.empty(phi.shape[:-2] + (nx + 2 * k, ny + 2 * k), dtype=dtype)
+    out[..., k:-k, k:-k] = phi
+    up = np.arange(k, 0, -1, dtype=dtype)  # k, ..., 1: distance of each ghost from the edge
+    inner = out[..., :, k:-k]
+    for ghost, edge, nxt, dist in ((slice(0, k), k, k + 1, up), (slice(nx + k, None), nx + k - 1, nx + k - 2, up[::-1])):
+        e = inner[..., edge: edge + 1, :]
+        np.multiply(dist[:, None], e - inner[..., nxt: nxt + 1, :], out=inner[..., ghost, :])
+        inner[..., ghost, :] += e
+    for ghost, edge, nxt, dist in ((slice(0, k), k, k + 1, up), (slice(ny + k, None), ny + k - 1, ny + k - 2, up[::-1])):
+        e = out[..., edge: edge + 1]
+        np.multiply(dist, e - out[..., nxt: nxt + 1], out=out[..., ghost])
+        out[..., ghost] += e
     return out
 
 
@@ -52,7 +58,7 @@ def _diffs(P, dx, axis):
     """D_m = (P_{m+1} - P_m)/dx along axis (interior of the other axis); node i <-> m = i + GHOST."""
     n = P.shape[axis] - 2 * GHOST
     a = _slab(P, axis, 0, n + 2 * GHOST)
-    d = np.diff(a, axis=axis)
+    d = _take(a, axis, 1, n + 2 * GHOST - 1) - _take(a, axis, 0, n + 2 * GHOST - 1)
     d *= 1.0 / dx
     return d, n
 
@@ -188,8 +194,9 @@ def weno5_mean_jump(P: np.ndarray, dx: float, axis: int) -> tuple[np.ndarray, np
     """
     dt = P.dtype.type
     n = P.shape[axis] - 2 * GHOST
-    d = np.diff(_slab(P, axis, 0, n + 2 * GHOST), axis=axis)  # d_m * dx, m = 0..n+4
-    e = np.diff(d, axis=axis)  # e_m = d_{m+1} - d_m, m = 0..n+3
+    a = _slab(P, axis, 0, n + 2 * GHOST)
+    d = _take(a, axis, 1, n + 5) - _take(a, axis, 0, n + 5)  # d_m * dx, m = 0..n+4
+    e = _take(d, axis, 1, n + 4) - _take(d, axis, 0, n + 4)  # e_m = d_{m+1} - d_m, m = 0..n+3
     e0, e1 = _take(e, axis, 0, n + 3), _take(e, axis, 1, n + 3)
     t = e0 - e1
     t *= t
