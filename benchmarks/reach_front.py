@@ -6,10 +6,12 @@ For each case (scenarios/reach_uniform.toml: uniform w(t), analytic TTC; scenari
 the report's three vortices, error against zenswarm's finest-grid run) and grid, both solvers
 advance the same two fronts (eqs. 126-127) from the same start ellipses at t0 with WENO5 + TVD-RK3 at
 CFL 0.75; the time to capture is read from both by the same sub-cell set-inclusion test
-(games/reach/capture.py). zenswarm: its default settings (local Lax-Friedrichs, narrow band 24
-cells inside, 12 ahead). hj_reachability: its 'very_high' preset (WENO5, TVD-RK3, global
-Lax-Friedrichs), outputs every 0.1 s; timed warm (after a first, compiling run) and cold. Timings
-are the minimum of ``--repeat`` runs; CPU time of the process is printed beside wall time.
+(games/reach/capture.py). zenswarm: its default settings (fused WENO5 + local Lax-Friedrichs,
+float32, narrow band 24 cells inside and 24 ahead with each front clipped at its flat bottom, each
+front its own CFL steps between inclusion tests). hj_reachability: its 'very_high' preset (WENO5,
+TVD-RK3, global Lax-Friedrichs; JAX's default float32), one solve per front, outputs every 0.1 s;
+timed warm (after a first, compiling run) and cold. Timings are the minimum of ``--repeat`` runs;
+CPU time of the process is printed beside wall time.
 """
 
 from __future__ import annotations
