@@ -47,9 +47,36 @@ def lax_friedrichs(pxm, pxp, pym, pyp, speed, wx, wy):
     """Local Lax-Friedrichs H with alpha_i = c + |w_i|."""
     px = 0.5 * (pxm + pxp)
     py = 0.5 * (pym + pyp)
-    h = speed * np.hypot(px, py) + wx * px + wy * py
+    h = px * px
+    h += py * py
+    np.sqrt(h, out=h)  # not np.hypot: it guards against overflow at 10-40x the cost of sqrt
+    h *= speed
+    h += wx * px
+    h += wy * py
     h -= 0.5 * (speed + np.abs(wx)) * (pxp - pxm)
     h -= 0.5 * (speed + np.abs(wy)) * (pyp - pym)
+    return h
+
+
+def lax_friedrichs_mean_jump(px, jx, py, jy, speed, wx, wy):
+    """``lax_friedrichs`` from the means p = (p- + p+)/2 and half jumps j = (p+ - p-)/2 per axis
+    (what ``upwind.weno5_mean_jump`` returns): c|p| + w.p - (c + |w_x|) j_x - (c + |w_y|) j_y.
+    Overwrites its array arguments."""
+    h = px * px
+    h += py * py
+    np.sqrt(h, out=h)
+    h *= speed
+    for p, j, w in ((px, jx, wx), (py, jy, wy)):
+        if np.ndim(w) == 0:
+            h += w * p
+            j *= speed + abs(w)
+        else:
+            p *= w
+            h += p
+            np.abs(w, out=p)  # p has the full shape (fronts, x, y); w broadcasts into it
+            p += speed
+            j *= p
+        h -= j
     return h
 
 
