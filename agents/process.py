@@ -96,6 +96,7 @@ class Agent:
         self.heard: dict[int, Heard] = {}            # latest state from each agent (addressed exchange)
         self._seen_alive: set[int] = set()
         self._law_to: set[int] = set()
+        self._pubs: dict[tuple[str, int], object] = {}
         self.radius: float | None = None
         self.regions: set[tuple[int, int]] = set()
         self._subs: dict[object, list] = {}
@@ -288,6 +289,17 @@ class Agent:
         self.session.put(key, wire.encode(wire.stamped(msg)))
         self.sent += 1
 
+    def _send_to(self, kind: str, recipients, msg) -> None:
+        """One message per recipient through a declared publisher each (cached routes, no wildcards)."""
+        payload = wire.encode(wire.stamped(msg))
+        for j in recipients:
+            pub = self._pubs.get((kind, j))
+            if pub is None:
+                pub = self._pubs[(kind, j)] = self.session.declare_publisher(
+                    keys.agent_exchange_to(self.opts.swarm, self.cfg.id, kind, j))
+            pub.put(payload)
+        self.sent += len(recipients)
+
     def _tick(self, pose: wire.Pose) -> None:
         cfg, sw, k = self.cfg, self.opts.swarm, pose.tick
         t0 = time.monotonic()
@@ -305,7 +317,7 @@ class Agent:
             if need is None or joined or broadcast_due(cfg.id, k, cfg.broadcast_every):
                 self._put(keys.agent_state(sw, cfg.id, region), state)
             elif to := state_recipients(p, k, known, alive, step):
-                self._put(keys.agent_exchange_to(sw, cfg.id, "state", to), state)
+                self._send_to("state", to, state)
             expected = (expected_senders(cfg.id, alive, self.last_position, p, need) if need is None
                         else waiting_for(self.ticks, known, alive, p, need, cfg.broadcast_every))
         else:
@@ -342,7 +354,7 @@ class Agent:
             if cfg.exchange != "addressed":
                 self._put(keys.agent_law(sw, cfg.id, region), msg)
             elif law_to:
-                self._put(keys.agent_exchange_to(sw, cfg.id, "law", law_to), msg)
+                self._send_to("law", law_to, msg)
             zs = self.box.wait_for(k, rnd, set(q.dcdp) & alive, budget)
             z = next_vector(q, e, z, zs)
         vx, vy = command(z, cfg.vmax)

@@ -15,10 +15,10 @@ The examples below are the schema (they run as doctests). All keys start with
     ('zenswarm/demo/agent/*/*/1_2', 'zenswarm/demo/agent/*/*/*')
     >>> exchange_kind("zenswarm/demo/agent/3/law/1_2")
     'law'
-    >>> agent_exchange_to("demo", 3, "law", {12, 4})              # addressed to agents 4 and 12
-    'zenswarm/demo/agent/3/law/to/4/12'
-    >>> agent_exchange_to_sub("demo", 12), exchange_kind("zenswarm/demo/agent/3/law/to/4/12")
-    ('zenswarm/demo/agent/*/*/to/**/12/**', 'law')
+    >>> agent_exchange_to("demo", 3, "law", 12)                   # from agent 3, addressed to 12
+    'zenswarm/demo/agent/3/law/to/12'
+    >>> agent_exchange_to_sub("demo", 12), exchange_kind("zenswarm/demo/agent/3/law/to/12")
+    ('zenswarm/demo/agent/*/*/to/12', 'law')
     >>> agent_cmd("demo", 3), agent_cmd("demo")
     ('zenswarm/demo/agent/3/cmd', 'zenswarm/demo/agent/*/cmd')
     >>> agent_stats("demo", 3), agent_stats("demo")
@@ -52,8 +52,8 @@ The examples below are the schema (they run as doctests). All keys start with
 
 Region keys (the last chunk ``<ix>_<iy>`` of state and law keys) let an agent subscribe only to the
 grid regions near it, so the router drops far agents' traffic before it reaches the agent.
-Addressed keys (``.../to/<id>/<id>...``, the recipients' ids) let a sender reach exactly the agents
-that need its message; each agent holds one subscription, ``.../to/**/<own id>/**``, for life.
+Addressed keys (``.../to/<recipient>``) let a sender reach exactly the agents that need its
+message; each agent holds one subscription, ``agent/*/*/to/<own id>``, for life.
 """
 
 from __future__ import annotations
@@ -112,16 +112,21 @@ def agent_exchange_sub(swarm: str, region: Region | None = None) -> str:
     return f"{_agent(swarm, None)}/*/{'*' if region is None else region_chunk(region)}"
 
 
-def agent_exchange_to(swarm: str, agent_id: int, kind: str, recipients) -> str:
-    """A state or law message addressed to ``recipients`` (ids, sorted on the key)."""
-    if kind not in ("state", "law") or not recipients:
-        raise ZenswarmError(f"an addressed {kind!r} message needs recipients")
-    return f"{_agent(swarm, agent_id)}/{kind}/to/" + "/".join(str(int(j)) for j in sorted(recipients))
+def agent_exchange_to(swarm: str, agent_id: int, kind: str, recipient: int) -> str:
+    """A state or law message from ``agent_id`` addressed to ``recipient``.
+
+    One key per recipient rather than one listing them all: a wildcard in mid-key
+    (``to/**/<id>/**``) made every put cost a pattern match in the client and the hub (measured:
+    twice the hub's CPU at N = 50), while a fixed key gets a declared publisher and a cached route.
+    """
+    if kind not in ("state", "law"):
+        raise ZenswarmError(f"an exchange message is 'state' or 'law', got {kind!r}")
+    return f"{_agent(swarm, agent_id)}/{kind}/to/{int(recipient)}"
 
 
 def agent_exchange_to_sub(swarm: str, agent_id: int) -> str:
-    """Every state or law message addressed to ``agent_id``."""
-    return f"{_agent(swarm, None)}/*/to/**/{int(agent_id)}/**"
+    """Every state or law message addressed to ``agent_id`` alone."""
+    return f"{_agent(swarm, None)}/*/to/{int(agent_id)}"
 
 
 def exchange_kind(key: str) -> str | None:

@@ -86,9 +86,10 @@ def test_addressed_keys_reach_only_their_recipients():
     import zenoh
 
     sub = zenoh.KeyExpr(agent_exchange_to_sub("t", 7))
-    assert sub.intersects(zenoh.KeyExpr(agent_exchange_to("t", 3, "law", {12, 7, 1})))
-    assert sub.intersects(zenoh.KeyExpr(agent_exchange_to("t", 3, "state", {7})))
-    assert not sub.intersects(zenoh.KeyExpr(agent_exchange_to("t", 3, "state", {17, 27, 70})))
-    assert exchange_kind(agent_exchange_to("t", 3, "state", {4})) == "state"
-    with pytest.raises(ValueError, match="needs recipients"):
-        agent_exchange_to("t", 3, "law", set())
+    assert sub.intersects(zenoh.KeyExpr(agent_exchange_to("t", 3, "law", 7)))
+    assert sub.intersects(zenoh.KeyExpr(agent_exchange_to("t", 3, "state", 7)))
+    for other in (17, 70, 1):
+        assert not sub.intersects(zenoh.KeyExpr(agent_exchange_to("t", 3, "state", other)))
+    assert exchange_kind(agent_exchange_to("t", 3, "state", 4)) == "state"
+    with pytest.raises(ValueError, match="'state' or 'law'"):
+        agent_exchange_to("t", 3, "cmd", 4)

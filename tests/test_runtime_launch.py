@@ -56,7 +56,10 @@ def test_a_second_swarm_on_the_same_endpoint_does_not_interfere(tmp_path):
     def run(name, path, delay):
         import time
         time.sleep(delay)
-        results[name] = launch(path, tmp_path / f"{name}.json")
+        # alpha owns the hub and runs 8 s of real time, so that beta (lockstep, 2 s of sim time,
+        # well under a second of wall) starts and ends inside it however fast start-up is
+        extra = ("--realtime", "--duration", "8") if name == "alpha" else ()
+        results[name] = launch(path, tmp_path / f"{name}.json", *extra)
 
     threads = [threading.Thread(target=run, args=("alpha", a, 0.0)), threading.Thread(target=run, args=("beta", b, 1.5))]
     for t in threads:
