@@ -70,7 +70,7 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
     from dataclasses import replace
 
     cfg = replace(cfg, progress=not quiet)
-    summary = Launcher(scn, session, cfg, wait_for_signal()).run()
+    summary = Launcher(scn, session, cfg, wait_for_signal(exit_within_s=None)).run()
     if summary_path:
         from zenswarm.cli.common import to_jsonable
 
