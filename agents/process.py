@@ -7,9 +7,9 @@ neighbours' z and take one Horner step (TVD-D1 has one round, k-hop k); publish 
 command. Callbacks only decode, validate and drop into the ``Mailbox``. Liveliness tells who is
 alive; a dead neighbour is simply not waited for.
 
-``network.exchange`` says who hears what: "addressed" (default) sends each message only to the
-agents that need it (``agents/addressing.py``), "regions" publishes under region keys and
-subscribes to the regions near the agent (``agents/regions.py``), "all" broadcasts everything.
+``network.exchange`` says who hears what: "all" (default) broadcasts everything, "addressed" sends
+each message only to the agents that need it (``agents/addressing.py``), "regions" publishes under
+region keys and subscribes to the regions near the agent (``agents/regions.py``).
 """
 
 from __future__ import annotations

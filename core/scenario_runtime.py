@@ -44,9 +44,10 @@ class NetworkSpec(msgspec.Struct, **_STRUCT):
     """[network] swarm name, hub endpoint, who hears which exchange messages, staleness."""
     swarm: str = "default"
     endpoint: str = "tcp/127.0.0.1:7447"
-    # addressed: to the agents that need it (agents/addressing.py); regions: region-keyed
-    # subscriptions (agents/regions.py); all: everyone hears everyone. Measured in docs/runtime.md.
-    exchange: Literal["addressed", "regions", "all"] = "addressed"
+    # all: everyone hears everyone; addressed: each message only to the agents that need it
+    # (agents/addressing.py); regions: region-keyed subscriptions (agents/regions.py). At N <= 50
+    # on 2 cores "all" measured fastest (docs/runtime.md): per-tick work, not messages, dominates.
+    exchange: Literal["all", "addressed", "regions"] = "all"
     broadcast_every: int = 5               # addressed: ticks between an agent's discovery broadcasts
     region_size_m: float = 0.25
     max_age_s: float = 1.0                 # messages older than this (wall) are dropped as stale
