@@ -58,7 +58,7 @@ class AgentSettings:
     tol: float
     dt_s: float
     lockstep: bool
-    exchange: str               # "addressed", "regions" or "all" (agents/addressing.py, agents/regions.py)
+    exchange: str               # "all", "addressed" (agents/addressing.py) or "regions" (agents/regions.py)
     broadcast_every: int
     region_size_m: float
     max_age_s: float
