@@ -20,7 +20,7 @@ from zenswarm.core.session import SessionOptions, session_options
 @click.option("--law", type=click.Choice(["lloyd", "tvd-d1", "khop", "leader-follower"]), default=None,
               help="Coverage law (default: the scenario's control.law), or leader-follower (the default when the "
                    "scenario has a [leader_follower] table: this robot leads or keeps distances, see hsi).")
-@click.option("--exchange", type=click.Choice(["addressed", "regions", "all"]), default=None,
+@click.option("--exchange", type=click.Choice(["all", "addressed", "regions"]), default=None,
               help="Who hears this agent's exchange messages (default: the scenario's network.exchange).")
 @click.option("--lockstep/--realtime", "lockstep", default=None, help="Round timeouts for lockstep or real time.")
 @session_options

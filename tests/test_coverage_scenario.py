@@ -48,6 +48,8 @@ law = "lloyd"
     ("", ("count = 4", "positions = [[0.5, 0.5], [1.5, 0.5]]"), r"agents.positions\[1\] = \[1.5, 0.5\] is outside"),
     ("[domain]\npolygon = [[0, 0], [1, 0], [0.5, 0.2], [1, 1], [0, 1]]", None, r"domain.polygon must be strictly convex"),
     ("velocity = [1, 0]\norbit = {center = [0, 0], radius = 1, omega = 1}", None, "at most one motion"),
+    ("[network]\nexchange = \"adressed\"", None, r"network.exchange: Invalid enum value 'adressed'"),
+    ("[network]\nbroadcast_every = 0", None, r"network.broadcast_every must be >= 1, got 0"),
 ])
 def test_bad_files_name_the_key(extra, replace, message):
     text = BASE.format(extra=extra)
