@@ -33,11 +33,16 @@ def wait_for_signal(stop: threading.Event | None = None, exit_within_s: float | 
     stop = stop or threading.Event()
 
     def handler(signum, frame):
-        if exit_within_s is not None and not stop.is_set():
+        # Python runs handlers in the main thread between bytecodes, so a second signal can land
+        # inside the first handler's Event.set, which holds the Event's (non-reentrant) lock:
+        # setting it here deadlocked a hub forever. Set it from a thread, which just waits its turn.
+        if stop.is_set():
+            return
+        if exit_within_s is not None:
             timer = threading.Timer(exit_within_s, _force_exit, args=(exit_within_s,))
             timer.daemon = True
             timer.start()
-        stop.set()
+        threading.Thread(target=stop.set, name="stop-signal", daemon=True).start()
 
     signal.signal(signal.SIGTERM, handler)
     signal.signal(signal.SIGINT, handler)
