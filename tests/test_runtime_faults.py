@@ -56,7 +56,9 @@ def _kill_agent_during_run(proc, opts, agent_id, after_t_s):
 
 @pytest.mark.processes
 def test_killing_one_agent_lets_its_neighbours_retile(tmp_path):
-    path, opts = scenario(tmp_path, duration=6.0, swarm="kill")
+    # 10 s of sim time: lockstep runs at ~70 ticks/s, so under load the watcher may only kill
+    # agent 3 at t = 4-5 s; the 2 s of re-tiling must still fit in the run
+    path, opts = scenario(tmp_path, duration=10.0, swarm="kill")
     proc = _run_launch(path, tmp_path / "kill.json")
     out, err = _kill_agent_during_run(proc, opts, agent_id=3, after_t_s=2.0)
     import json

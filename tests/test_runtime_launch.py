@@ -71,8 +71,9 @@ def test_a_second_swarm_on_the_same_endpoint_does_not_interfere(tmp_path):
         assert proc.returncode == 0, (name, err[-2000:])
         assert len(s["agents"]) == n
         for agent in s["agents"]:
-            # per tick: own pose, and one state + one law message from each of the n - 1 others
-            assert agent["received"] <= (agent["ticks"] + 2) * (1 + 2 * (n - 1)) + 10, (name, agent)
+            # per sim tick: own pose, and one state + one law message from each of the n - 1 others
+            # (sim ticks: in real time an agent also hears the ticks it skipped itself)
+            assert agent["received"] <= (s["ticks"] + 2) * (1 + 2 * (n - 1)) + 10, (name, agent, s["ticks"])
             assert agent["dropped_malformed"] == 0
     assert "joining it" in results["beta"][1]
 
