@@ -143,7 +143,7 @@ class Agent:
         msg = wire.decode(sample.payload, wire.AgentState, self.stats)
         if msg is not None and msg.id != self.cfg.id and self._fresh(sample, msg):
             h = self.heard.get(msg.id)
-            if h is None or msg.tick >= h.tick:
+            if self.cfg.exchange == "addressed" and (h is None or msg.tick >= h.tick):
                 self.heard[msg.id] = Heard(msg.tick, msg.x_m, msg.y_m, msg.cell_radius_m, self.ticks)
             self.box.put(msg.tick, 0, msg.id, (msg.x_m, msg.y_m))
 

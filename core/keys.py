@@ -75,6 +75,16 @@ def check_swarm(swarm: str) -> str:
     return swarm
 
 
+def _id(agent_id: int | None) -> str:
+    """One id chunk, or ``*`` for every id."""
+    return "*" if agent_id is None else str(int(agent_id))
+
+
+def _region(region: Region | None) -> str:
+    """One region chunk, or ``*`` for every region."""
+    return "*" if region is None else region_chunk(region)
+
+
 def _base(swarm: str) -> str:
     return f"{ROOT}/{check_swarm(swarm)}"
 
@@ -85,7 +95,7 @@ def region_chunk(region: Region) -> str:
 
 
 def _agent(swarm: str, agent_id: int | None) -> str:
-    return f"{_base(swarm)}/agent/{'*' if agent_id is None else int(agent_id)}"
+    return f"{_base(swarm)}/agent/{_id(agent_id)}"
 
 
 def agent_state(swarm: str, agent_id: int, region: Region) -> str:
@@ -93,7 +103,7 @@ def agent_state(swarm: str, agent_id: int, region: Region) -> str:
 
 
 def agent_state_sub(swarm: str, region: Region | None = None) -> str:
-    return f"{_agent(swarm, None)}/state/{'*' if region is None else region_chunk(region)}"
+    return f"{_agent(swarm, None)}/state/{_region(region)}"
 
 
 def agent_law(swarm: str, agent_id: int, region: Region) -> str:
@@ -101,7 +111,7 @@ def agent_law(swarm: str, agent_id: int, region: Region) -> str:
 
 
 def agent_law_sub(swarm: str, region: Region | None = None) -> str:
-    return f"{_agent(swarm, None)}/law/{'*' if region is None else region_chunk(region)}"
+    return f"{_agent(swarm, None)}/law/{_region(region)}"
 
 
 def agent_exchange_sub(swarm: str, region: Region | None = None) -> str:
@@ -109,7 +119,7 @@ def agent_exchange_sub(swarm: str, region: Region | None = None) -> str:
 
     Commands (``agent/<id>/cmd``) and stats have one chunk fewer, so they never match.
     """
-    return f"{_agent(swarm, None)}/*/{'*' if region is None else region_chunk(region)}"
+    return f"{_agent(swarm, None)}/*/{_region(region)}"
 
 
 def agent_exchange_to(swarm: str, agent_id: int, kind: str, recipient: int) -> str:
@@ -146,7 +156,7 @@ def agent_stats(swarm: str, agent_id: int | None = None) -> str:
 
 
 def sim_pose(swarm: str, agent_id: int | None = None) -> str:
-    return f"{_base(swarm)}/sim/pose/{'*' if agent_id is None else int(agent_id)}"
+    return f"{_base(swarm)}/sim/pose/{_id(agent_id)}"
 
 
 def sim_clock(swarm: str) -> str:
@@ -186,17 +196,17 @@ def haptic_force(swarm: str) -> str:
 
 def uav_state(swarm: str, uav_id: int | None = None) -> str:
     """Telemetry of one UAV as the bridge publishes it (mavlink area)."""
-    return f"{_base(swarm)}/uav/{'*' if uav_id is None else int(uav_id)}/state"
+    return f"{_base(swarm)}/uav/{_id(uav_id)}/state"
 
 
 def uav_setpoint(swarm: str, uav_id: int | None = None) -> str:
     """Velocity setpoint of one UAV from its agent to the bridge."""
-    return f"{_base(swarm)}/uav/{'*' if uav_id is None else int(uav_id)}/setpoint"
+    return f"{_base(swarm)}/uav/{_id(uav_id)}/setpoint"
 
 
 def pursuit_claim(swarm: str, pursuer_id: int | None = None) -> str:
     """One pursuer's relay-assignment claim (agents/relay.py)."""
-    return f"{_base(swarm)}/pursuit/claim/{'*' if pursuer_id is None else int(pursuer_id)}"
+    return f"{_base(swarm)}/pursuit/claim/{_id(pursuer_id)}"
 
 
 def target_state(swarm: str) -> str:
