@@ -35,7 +35,7 @@ import logging
 import math
 import time
 from collections import Counter
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any, TypeVar, get_args, get_origin
 
 import msgspec
 
@@ -340,6 +340,31 @@ def _finite(value: Any) -> bool:
     return True
 
 
+_float_fields: dict[type, tuple[tuple[str, ...], tuple[str, ...]]] = {}
+
+
+def _floatless(t: Any) -> bool:
+    """An int, str or bool field (constrained or not): it cannot hold a NaN."""
+    if get_origin(t) is Annotated:
+        t = get_args(t)[0]
+    return t in (int, str, bool)
+
+
+def _all_finite(msg: Message) -> bool:
+    """Every float in ``msg`` finite: plain float fields checked directly (the hot messages have
+    only those), anything that can hold floats (lists, dicts, nested structs) recursively."""
+    fields = _float_fields.get(type(msg))
+    if fields is None:
+        hints = msgspec.structs.fields(type(msg))
+        fields = _float_fields[type(msg)] = (tuple(f.name for f in hints if f.type is float),
+                                             tuple(f.name for f in hints if f.type is not float and not _floatless(f.type)))
+    isfinite = math.isfinite
+    for name in fields[0]:
+        if not isfinite(getattr(msg, name)):
+            return False
+    return all(_finite(getattr(msg, name)) for name in fields[1])
+
+
 def decode(payload: Any, kind: type[M], stats: WireStats | None = None) -> M | None:
     """Decode ``payload`` (bytes, ZBytes) as ``kind``; on any problem count, log and return None."""
     stats = stats if stats is not None else WireStats()
@@ -366,7 +391,7 @@ def decode(payload: Any, kind: type[M], stats: WireStats | None = None) -> M | N
     if msg.v != WIRE_VERSION:
         stats.drop("version", f"{kind.__name__} v{msg.v}, expected v{WIRE_VERSION}")
         return None
-    if not all(_finite(getattr(msg, f)) for f in msg.__struct_fields__):
+    if not _all_finite(msg):
         stats.drop("non-finite", f"{kind.__name__}: {msg!r}")
         return None
     stats.received += 1
