@@ -4,8 +4,9 @@ Per sim tick k (driven by the robot's own mocap pose): publish the position (rou
 the live agents expected near it or the round timeout; compute the cell and local quantities from
 what was heard; publish z^(0) = e_i and, for each of the law's rounds, wait for the cell
 neighbours' z and take one Horner step (TVD-D1 has one round, k-hop k); publish the saturated
-command. Callbacks only decode, validate and drop into the ``Mailbox``. Liveliness tells who is
-alive; a dead neighbour is simply not waited for.
+command. Exchange messages wait in Zenoh ring buffers and are decoded and validated on the
+agent's own thread while it waits for a round (``Mailbox``); the pose, liveliness and density
+arrive by callbacks. Liveliness tells who is alive; a dead neighbour is simply not waited for.
 
 ``network.exchange`` says who hears what: "all" (default) broadcasts everything, "addressed" sends
 each message only to the agents that need it (``agents/addressing.py``), "regions" publishes under
@@ -46,6 +47,9 @@ from zenswarm.coverage.integrals import local_quantities
 from zenswarm.simworld.density_keeper import pick
 
 log = logging.getLogger(__name__)
+
+#: exchange samples held per subscription between drains (a tick brings at most ~2 per agent)
+RING_CAPACITY = 4096
 
 
 @dataclass(frozen=True)
@@ -88,7 +92,9 @@ class Agent:
         self.grid = RegionGrid.for_domain(self.domain, cfg.region_size_m)
         self.rounds = rounds_for(cfg.law, cfg.hops)
         self.n_agents = len(scenario.initial_positions())
-        self.box = Mailbox()
+        self.box = Mailbox(self._pump)
+        self._rings: list = []                        # exchange subscribers, drained by _pump
+        self._routes: dict[str, tuple[str | None, int | None]] = {}   # key -> (kind, sender id)
         self.stats = wire.WireStats()
         self.ages = AgeHistogram()
         self.alive: set[int] = set()
@@ -125,9 +131,9 @@ class Agent:
                 self._pose = msg
                 self._pose_cv.notify_all()
 
-    def _fresh(self, sample, msg) -> bool:
-        if keys.agent_id_of(str(sample.key_expr)) != msg.id:
-            self.stats.drop("key-mismatch", f"{sample.key_expr} carries id {msg.id}")
+    def _fresh(self, sender: int | None, msg) -> bool:
+        if sender != msg.id:
+            self.stats.drop("key-mismatch", f"agent/{sender}/... carries id {msg.id}")
             return False
         if msg.id >= self.n_agents:
             self.stats.drop("unknown-id", f"id {msg.id} is not a robot of this scenario")
@@ -139,17 +145,17 @@ class Agent:
         self.ages.add(age)
         return True
 
-    def _on_state(self, sample) -> None:
-        msg = wire.decode(sample.payload, wire.AgentState, self.stats)
-        if msg is not None and msg.id != self.cfg.id and self._fresh(sample, msg):
+    def _on_state(self, payload, sender: int | None) -> None:
+        msg = wire.decode(payload, wire.AgentState, self.stats)
+        if msg is not None and msg.id != self.cfg.id and self._fresh(sender, msg):
             h = self.heard.get(msg.id)
             if self.cfg.exchange == "addressed" and (h is None or msg.tick >= h.tick):
                 self.heard[msg.id] = Heard(msg.tick, msg.x_m, msg.y_m, msg.cell_radius_m, self.ticks)
             self.box.put(msg.tick, 0, msg.id, (msg.x_m, msg.y_m))
 
-    def _on_law(self, sample) -> None:
-        msg = wire.decode(sample.payload, wire.LawMsg, self.stats)
-        if msg is not None and msg.id != self.cfg.id and msg.round >= 1 and self._fresh(sample, msg):
+    def _on_law(self, payload, sender: int | None) -> None:
+        msg = wire.decode(payload, wire.LawMsg, self.stats)
+        if msg is not None and msg.id != self.cfg.id and msg.round >= 1 and self._fresh(sender, msg):
             self.box.put(msg.tick, msg.round, msg.id, (msg.zx_m_s, msg.zy_m_s))
 
     def _on_alive(self, sample) -> None:
@@ -204,15 +210,37 @@ class Agent:
         with self._lock:
             return self.densities[pick(self.density_states, t).version]
 
-    # subscriptions by region ------------------------------------------------------------------------------
+    # exchange subscriptions ------------------------------------------------------------------------------
+    def _pump(self) -> None:
+        """Handle every exchange sample waiting in the ring buffers, on the agent's own thread."""
+        for sub in self._rings:
+            try:
+                while (sample := sub.try_recv()) is not None:
+                    self._on_exchange(sample)
+            except Exception as exc:  # noqa: BLE001 - a region subscription undeclared under us
+                log.debug("exchange drain: %s", exc)
+
+    def _exchange_subscriber(self, key: str):
+        """A subscriber whose samples wait in a Zenoh ring buffer (oldest dropped past RING_CAPACITY)."""
+        import zenoh
+
+        return self.session.declare_subscriber(key, zenoh.handlers.RingChannel(RING_CAPACITY),
+                                               allowed_origin=zenoh.Locality.REMOTE)
+
     def _on_exchange(self, sample) -> None:
-        kind = keys.exchange_kind(str(sample.key_expr))
+        key = str(sample.key_expr)
+        route = self._routes.get(key)
+        if route is None:      # a key seen for the first time: parse it once (an agent hears ~100 keys)
+            route = (keys.exchange_kind(key), keys.agent_id_of(key))
+            if len(self._routes) < 4096:
+                self._routes[key] = route
+        kind, sender = route
         if kind == "state":
-            self._on_state(sample)
+            self._on_state(sample.payload, sender)
         elif kind == "law":
-            self._on_law(sample)
+            self._on_law(sample.payload, sender)
         else:
-            self.stats.drop("unexpected-key", str(sample.key_expr))
+            self.stats.drop("unexpected-key", key)
 
     def _resubscribe(self, wanted: set) -> None:
         try:
@@ -225,23 +253,19 @@ class Agent:
 
     def _set_regions(self, wanted: set) -> None:
         """One subscription per region (state and law together); one wildcard when all are wanted."""
-        import zenoh
-
         if self.cfg.exchange != "regions" or wanted >= self.grid.all():
             wanted = {None}
         for r in set(self._subs) - wanted:
             for sub in self._subs.pop(r):
                 sub.undeclare()
         for r in wanted - set(self._subs):
-            self._subs[r] = [self.session.declare_subscriber(keys.agent_exchange_sub(self.opts.swarm, r),
-                                                             self._on_exchange, allowed_origin=zenoh.Locality.REMOTE)]
+            self._subs[r] = [self._exchange_subscriber(keys.agent_exchange_sub(self.opts.swarm, r))]
+        self._rings = [sub for subs in self._subs.values() for sub in subs]   # one assignment: the pump sees old or new
         self.regions = {r for r in self._subs if r is not None} or self.grid.all()
 
     # main loop ------------------------------------------------------------------------------------------------
     def run(self) -> dict:
         sw, me = self.opts.swarm, self.cfg.id
-        import zenoh
-
         self.session = session = open_session(self.opts, role="client")
         try:
             subs = [
@@ -250,8 +274,9 @@ class Agent:
                 session.liveliness().declare_subscriber(keys.alive(sw, "agent"), self._on_alive, history=True),
             ]
             if self.cfg.exchange == "addressed":   # two subscriptions for life: broadcasts and mine
-                subs += [session.declare_subscriber(key, self._on_exchange, allowed_origin=zenoh.Locality.REMOTE)
-                         for key in (keys.agent_state_sub(sw), keys.agent_exchange_to_sub(sw, me))]
+                self._rings = [self._exchange_subscriber(key)
+                               for key in (keys.agent_state_sub(sw), keys.agent_exchange_to_sub(sw, me))]
+                subs += self._rings
             else:
                 self._set_regions(self.grid.all())
             self._catch_up()  # late joiners get the holder's retained states, in version order
@@ -304,6 +329,7 @@ class Agent:
         cfg, sw, k = self.cfg, self.opts.swarm, pose.tick
         t0 = time.monotonic()
         budget = cfg.round_timeout_s if cfg.lockstep else 0.6 * cfg.dt_s / (self.rounds + 1)
+        self._pump()   # what arrived since the last tick: states heard, joins
         p = project_into(self.domain, np.array([pose.x_m, pose.y_m]))
         region = self.grid.region_of(p)
         with self._lock:
