@@ -82,6 +82,9 @@ def config_dict(opts: SessionOptions, role: str) -> dict:
         raise ZenswarmError(f"--mode must be one of {', '.join(MODES)}, got {opts.mode!r}")
     out: dict = {"scouting/multicast/enabled": False}
     if opts.zenoh_config is None:  # embedded default, unless a file says otherwise
+        # no shared-memory transport: messages are ~100 bytes over loopback TCP, and its timer thread
+        # and per-message checks cost each of 50 processes ~0.1 % of a core (docs/runtime.md)
+        out["transport/shared_memory/enabled"] = False
         if role == "hub":
             out["mode"] = "router"
             out["listen/endpoints"] = [opts.endpoint]
