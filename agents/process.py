@@ -115,6 +115,8 @@ class Agent:
         self.densities = {0: density}
         self._lock = threading.Lock()
         self.sent = 0
+        self.late = 0                                 # exchange messages read after their tick
+        self._tick_now = -1                           # the tick in progress, or the last one
         self.ticks = 0
         self.tick_times: deque[float] = deque(maxlen=100)
         self.centroid_error = 0.0
@@ -142,20 +144,30 @@ class Agent:
         if age > self.cfg.max_age_s:
             self.stats.drop("stale", f"{type(msg).__name__} from {msg.id} aged {age:.3f} s")
             return False
-        self.ages.add(age)
+        return True
+
+    def _usable(self, msg) -> bool:
+        """A message for a tick already over (a non-neighbour's law vector, a straggler) is counted
+        as late, not aged: it waited in the ring for this agent's next tick, not on the network."""
+        if msg.tick < self._tick_now:
+            self.late += 1
+            return False
+        self.ages.add(wire.age_s(msg))
         return True
 
     def _on_state(self, payload, sender: int | None) -> None:
         msg = wire.decode(payload, wire.AgentState, self.stats)
-        if msg is not None and msg.id != self.cfg.id and self._fresh(sender, msg):
-            h = self.heard.get(msg.id)
-            if self.cfg.exchange == "addressed" and (h is None or msg.tick >= h.tick):
-                self.heard[msg.id] = Heard(msg.tick, msg.x_m, msg.y_m, msg.cell_radius_m, self.ticks)
+        if msg is None or msg.id == self.cfg.id or not self._fresh(sender, msg):
+            return
+        h = self.heard.get(msg.id)
+        if self.cfg.exchange == "addressed" and (h is None or msg.tick >= h.tick):
+            self.heard[msg.id] = Heard(msg.tick, msg.x_m, msg.y_m, msg.cell_radius_m, self.ticks)
+        if self._usable(msg):
             self.box.put(msg.tick, 0, msg.id, (msg.x_m, msg.y_m))
 
     def _on_law(self, payload, sender: int | None) -> None:
         msg = wire.decode(payload, wire.LawMsg, self.stats)
-        if msg is not None and msg.id != self.cfg.id and msg.round >= 1 and self._fresh(sender, msg):
+        if msg is not None and msg.id != self.cfg.id and msg.round >= 1 and self._fresh(sender, msg) and self._usable(msg):
             self.box.put(msg.tick, msg.round, msg.id, (msg.zx_m_s, msg.zy_m_s))
 
     def _on_alive(self, sample) -> None:
@@ -327,6 +339,7 @@ class Agent:
 
     def _tick(self, pose: wire.Pose) -> None:
         cfg, sw, k = self.cfg, self.opts.swarm, pose.tick
+        self._tick_now = k
         t0 = time.monotonic()
         budget = cfg.round_timeout_s if cfg.lockstep else 0.6 * cfg.dt_s / (self.rounds + 1)
         self._pump()   # what arrived since the last tick: states heard, joins
@@ -405,7 +418,7 @@ class Agent:
         rate = (len(times) - 1) / (times[-1] - times[0]) if len(times) > 1 and times[-1] > times[0] else 0.0
         return {"id": self.cfg.id, "pid": os.getpid(), "ticks": self.ticks, "sent": self.sent,
                 "received": self.stats.received, "dropped_malformed": self.stats.malformed,
-                "dropped_stale": self.stats.stale, "age_p50_ms": self.ages.percentile_ms(50),
+                "dropped_stale": self.stats.stale, "late": self.late, "age_p50_ms": self.ages.percentile_ms(50),
                 "age_p99_ms": self.ages.percentile_ms(99), "rate_hz": rate, "centroid_error_m": self.centroid_error,
                 "neighbors": list(self.neighbors), "regions": len(self.regions), "errors": self.errors}
 
