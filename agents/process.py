@@ -133,41 +133,44 @@ class Agent:
                 self._pose = msg
                 self._pose_cv.notify_all()
 
-    def _fresh(self, sender: int | None, msg) -> bool:
+    def _fresh(self, sender: int | None, msg) -> float | None:
+        """The message's age if it is from the agent its key names, a robot of this scenario, and
+        not stale; None (counted) otherwise."""
         if sender != msg.id:
             self.stats.drop("key-mismatch", f"agent/{sender}/... carries id {msg.id}")
-            return False
+            return None
         if msg.id >= self.n_agents:
             self.stats.drop("unknown-id", f"id {msg.id} is not a robot of this scenario")
-            return False
+            return None
         age = wire.age_s(msg)
         if age > self.cfg.max_age_s:
             self.stats.drop("stale", f"{type(msg).__name__} from {msg.id} aged {age:.3f} s")
-            return False
-        return True
+            return None
+        return age
 
-    def _usable(self, msg) -> bool:
+    def _usable(self, msg, age: float) -> bool:
         """A message for a tick already over (a non-neighbour's law vector, a straggler) is counted
         as late, not aged: it waited in the ring for this agent's next tick, not on the network."""
         if msg.tick < self._tick_now:
             self.late += 1
             return False
-        self.ages.add(wire.age_s(msg))
+        self.ages.add(age)
         return True
 
     def _on_state(self, payload, sender: int | None) -> None:
         msg = wire.decode(payload, wire.AgentState, self.stats)
-        if msg is None or msg.id == self.cfg.id or not self._fresh(sender, msg):
+        if msg is None or msg.id == self.cfg.id or (age := self._fresh(sender, msg)) is None:
             return
         h = self.heard.get(msg.id)
         if self.cfg.exchange == "addressed" and (h is None or msg.tick >= h.tick):
             self.heard[msg.id] = Heard(msg.tick, msg.x_m, msg.y_m, msg.cell_radius_m, self.ticks)
-        if self._usable(msg):
+        if self._usable(msg, age):
             self.box.put(msg.tick, 0, msg.id, (msg.x_m, msg.y_m))
 
     def _on_law(self, payload, sender: int | None) -> None:
         msg = wire.decode(payload, wire.LawMsg, self.stats)
-        if msg is not None and msg.id != self.cfg.id and msg.round >= 1 and self._fresh(sender, msg) and self._usable(msg):
+        if (msg is not None and msg.id != self.cfg.id and msg.round >= 1
+                and (age := self._fresh(sender, msg)) is not None and self._usable(msg, age)):
             self.box.put(msg.tick, msg.round, msg.id, (msg.zx_m_s, msg.zy_m_s))
 
     def _on_alive(self, sample) -> None:

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import logging
 import math
+import operator
 import time
 from collections import Counter
 from typing import Annotated, Any, TypeVar, get_args, get_origin
@@ -340,7 +341,7 @@ def _finite(value: Any) -> bool:
     return True
 
 
-_float_fields: dict[type, tuple[tuple[str, ...], tuple[str, ...]]] = {}
+_float_fields: dict[type, tuple[Any, tuple[str, ...]]] = {}
 
 
 def _floatless(t: Any) -> bool:
@@ -351,18 +352,18 @@ def _floatless(t: Any) -> bool:
 
 
 def _all_finite(msg: Message) -> bool:
-    """Every float in ``msg`` finite: plain float fields checked directly (the hot messages have
-    only those), anything that can hold floats (lists, dicts, nested structs) recursively."""
+    """Every float in ``msg`` finite. The plain float fields (all the hot messages have) are summed:
+    NaN and inf propagate through a sum, and a sum of finite floats overflows only past 1e307,
+    which no field of ours can mean. Fields that can hold floats (lists, dicts, optionals) are
+    checked one by one."""
     fields = _float_fields.get(type(msg))
     if fields is None:
         hints = msgspec.structs.fields(type(msg))
-        fields = _float_fields[type(msg)] = (tuple(f.name for f in hints if f.type is float),
-                                             tuple(f.name for f in hints if f.type is not float and not _floatless(f.type)))
-    isfinite = math.isfinite
-    for name in fields[0]:
-        if not isfinite(getattr(msg, name)):
-            return False
-    return all(_finite(getattr(msg, name)) for name in fields[1])
+        flat = [f.name for f in hints if f.type is float]
+        get = operator.attrgetter(*flat) if len(flat) > 1 else (lambda m, n=flat[0]: (getattr(m, n),)) if flat else (lambda m: ())
+        fields = _float_fields[type(msg)] = (get, tuple(f.name for f in hints if f.type is not float and not _floatless(f.type)))
+    get, nested = fields
+    return math.isfinite(sum(get(msg))) and all(_finite(getattr(msg, name)) for name in nested)
 
 
 def decode(payload: Any, kind: type[M], stats: WireStats | None = None) -> M | None:

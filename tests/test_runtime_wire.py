@@ -97,3 +97,28 @@ def test_age_histogram_percentiles_match_numpy_within_one_bin():
     for p in (50, 90, 99, 99.9):
         # the histogram reads the smallest age with F(age) >= p: numpy's inverted-CDF percentile
         assert abs(h.percentile_ms(p) - np.percentile(ages * 1e3, p, method="inverted_cdf")) <= 0.1, p
+
+
+def _float_slots(raw: dict):
+    """(field, setter) for every float a message carries: plain fields and list elements."""
+    for name, value in raw.items():
+        if isinstance(value, float):
+            yield name, lambda r, x, n=name: r.__setitem__(n, x)
+        elif isinstance(value, list) and value and isinstance(value[0], float):
+            yield f"{name}[0]", lambda r, x, n=name: r[n].__setitem__(0, x)
+
+
+@pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).__name__)
+def test_every_float_of_every_message_refuses_nan_and_inf_but_keeps_large_finite_values(msg):
+    raw = msgspec.to_builtins(msg)
+    slots = list(_float_slots(raw))
+    for name, put in slots:
+        for bad in (math.nan, math.inf, -math.inf):
+            r = msgspec.to_builtins(msg)
+            put(r, bad)
+            stats = wire.WireStats()
+            assert wire.decode(msgspec.msgpack.encode(r), type(msg), stats) is None, (name, bad)
+            assert stats.by_reason["non-finite"] == 1, (name, bad)
+        r = msgspec.to_builtins(msg)
+        put(r, 1e300)
+        assert wire.decode(msgspec.msgpack.encode(r), type(msg)) is not None, name
