@@ -1,8 +1,8 @@
 """Addressed exchange: who an agent sends its position and law vector to, and whom it waits for.
 
 Broadcasting every message makes each agent receive 2 (N - 1) messages a tick, and on this
-machine receiving costs ~15 us of CPU a message in zenoh-python whatever the callback does
-(docs/runtime.md), so at N = 50 the exchange, not the law, fills the cores. Instead:
+machine a delivered message costs a Zenoh client ~30 us of CPU at 50 clients whatever is done with
+it (thread wake-ups; benchmarks/zenoh_receive.py, docs/runtime.md). Instead:
 
 - **position (round 0)**: sent to the agents whose listen disk may hold it. Agent j listens to
   ``listen_radius(R_j, step)`` around p_j (2 R_j: any agent farther cannot cut j's cell; plus

@@ -46,7 +46,7 @@ class NetworkSpec(msgspec.Struct, **_STRUCT):
     endpoint: str = "tcp/127.0.0.1:7447"
     # all: everyone hears everyone; addressed: each message only to the agents that need it
     # (agents/addressing.py); regions: region-keyed subscriptions (agents/regions.py). At N <= 50
-    # on 2 cores "all" measured fastest (docs/runtime.md): per-tick work, not messages, dominates.
+    # on 2 cores "all" measured fastest or level with "addressed" (docs/runtime.md).
     exchange: Literal["all", "addressed", "regions"] = "all"
     broadcast_every: int = 5               # addressed: ticks between an agent's discovery broadcasts
     region_size_m: float = 0.25
