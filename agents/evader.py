@@ -41,7 +41,9 @@ from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.core.signals import wait_for_signal
 
 log = logging.getLogger(__name__)
-START_WAIT_S = 30.0
+#: longest wait past start_s for every vehicle and pursuer (a dead one must not hold the chase
+#: forever); bring-up of 12 vehicles, the bridge and 12 agents took over 30 s at load ~54
+START_WAIT_S = 60.0
 
 
 def _react(law, referee, xy, t, last_t) -> np.ndarray:
