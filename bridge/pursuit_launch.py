@@ -19,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+from zenswarm.agents.evader import START_WAIT_S
 from zenswarm.core.errors import ZenswarmError
 
 PY = [sys.executable, "-m"]
@@ -120,7 +121,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         pursuers = [_start([*agent, "--role", "pursuer", "--id", str(i), *common, *single], f"pursuer{i}", procs,
                            log_dir, agent_nice) for i in range(n)]
         evader = _start([*agent, "--role", "evader", *common, *single], "evader", procs, log_dir, agent_nice)
-        deadline = time.monotonic() + scenario.pursuit.start_s + scenario.pursuit.max_duration_s + 60.0
+        # the referee may hold the chase up to START_WAIT_S for late vehicles, then it runs its course
+        deadline = time.monotonic() + scenario.pursuit.start_s + START_WAIT_S + scenario.pursuit.max_duration_s + 30.0
         kills = dict(kill or {})
         clock = _sim_clock(endpoint, swarm) if kills else None
         while evader.poll() is None and time.monotonic() < deadline:
