@@ -34,12 +34,9 @@ class Mailbox:
     def __init__(self, pump: Callable[[], object] = lambda: None, poll_s: float = POLL_S):
         self.pump, self.poll_s = pump, poll_s
         self._box: dict[tuple[int, int], dict[int, tuple[float, float]]] = defaultdict(dict)
-        self.latest_tick = -1
 
     def put(self, tick: int, rnd: int, sender: int, value: tuple[float, float]) -> None:
         self._box[(tick, rnd)][sender] = value
-        if tick > self.latest_tick:
-            self.latest_tick = tick
 
     def get(self, tick: int, rnd: int) -> dict[int, tuple[float, float]]:
         return dict(self._box.get((tick, rnd), {}))
