@@ -59,6 +59,11 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
     from zenswarm.core.signals import wait_for_signal
 
     scn = load_scenario(scenario)
+    hsi_device = None
+    if scn.leader_follower is not None:   # hsi's table: refuse a bad one before anything starts
+        from zenswarm.hsi.settings import load_leader_follower
+
+        hsi_device = load_leader_follower(scenario).device
     src = ctx.get_parameter_source
     # the scenario's [network] table is the default; explicit flags win
     if src("swarm").name == "DEFAULT":
@@ -69,7 +74,7 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
     cfg = settings_from(scn, scenario, duration, lockstep, headless, record, summary_path, viewer_flag, verbose)
     from dataclasses import replace
 
-    cfg = replace(cfg, progress=not quiet)
+    cfg = replace(cfg, progress=not quiet, hsi_device=hsi_device)
     summary = Launcher(scn, session, cfg, wait_for_signal(exit_within_s=None)).run()
     if summary_path:
         from zenswarm.cli.common import to_jsonable

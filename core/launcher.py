@@ -84,6 +84,7 @@ class LaunchSettings:
     restart_hub: bool
     progress: bool = True
     verbose: int = 0
+    hsi_device: str | None = None   # the validated [leader_follower] device (cli/launch.py reads the table)
 
 
 def settings_from(scenario, path: Path, duration, lockstep, headless: bool, record, summary, viewer_flag: bool,
@@ -99,6 +100,9 @@ def settings_from(scenario, path: Path, duration, lockstep, headless: bool, reco
 
 class Launcher:
     def __init__(self, scenario, opts: SessionOptions, cfg: LaunchSettings, stop: threading.Event):
+        if scenario.leader_follower is not None and cfg.hsi_device is None:
+            raise ZenswarmError("a [leader_follower] scenario needs LaunchSettings.hsi_device "
+                                "(the table's device, from zenswarm.hsi.settings.load_leader_follower)")
         self.scn, self.opts, self.cfg, self.stop = scenario, opts, cfg, stop
         self.logs = Path(tempfile.mkdtemp(prefix="zenswarm-launch-"))
         self.n = len(scenario.initial_positions())
@@ -188,13 +192,13 @@ class Launcher:
         self.children["hsi-feedback"] = self._child("hsi-feedback", ["zenswarm.cli.main", "hsi", "feedback", path,
                                                                      *rrd, *opts])
         names = ["hsi-feedback"]
-        if self.scn.leader_follower.device == "scripted":
+        if self.cfg.hsi_device == "scripted":
             self.children["hsi-device"] = self._child("hsi-device", ["zenswarm.cli.main", "hsi", "device", path,
                                                                      "--duration", str(self.cfg.duration_s), *opts])
             names.append("hsi-device")
         else:
             self._say(f"launch: drive the leader from another terminal: zenswarm hsi device {path} --device "
-                      f"{self.scn.leader_follower.device} {' '.join(opts)}")
+                      f"{self.cfg.hsi_device} {' '.join(opts)}")
         for name in names:
             line = self.children[name].proc.stdout.readline()
             if "ready" not in line:

@@ -8,7 +8,8 @@ tables by adding one Struct and one field of ``Scenario`` (additive edits only):
     [domain] [agents] [[density.gaussian]] [control]      coverage (this file's first tables)
     [sim] [network] [launch]                              runtime
     [wind] [uav] [pursuit] [evader]                       mavlink
-    [leader_follower]                                     hsi
+    [leader_follower]                                     hsi (kept raw here: hsi/settings.py
+                                                          validates it, so core imports no area)
 
 Value checks that go beyond types (sigma > 0, convex domain, agents inside it) run in
 ``Scenario.__post_init__`` and come out as one-line ``ScenarioError``\ s naming the field.
@@ -32,7 +33,6 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import convex_polygon, inside_convex
 from zenswarm.core.scenario_runtime import LaunchSpec, NetworkSpec, SimSpec, check_runtime_tables
 from zenswarm.core.scenario_uav import EvaderSpec, PursuitSpec, UavSpec, check_uav_tables
-from zenswarm.hsi.settings import LeaderFollower
 
 __all__ = ["Scenario", "Domain", "Agents", "DensitySpec", "GaussianSpec", "Control", "load_scenario",
            "convert_toml_text", "LAWS"]
@@ -109,7 +109,7 @@ class Scenario(msgspec.Struct, **_STRUCT):
     agents: Agents = msgspec.field(default_factory=Agents)
     density: DensitySpec = msgspec.field(default_factory=DensitySpec)
     control: Control = msgspec.field(default_factory=Control)
-    leader_follower: LeaderFollower | None = None      # hsi: see hsi/settings.py
+    leader_follower: dict | None = None                # hsi: validated by hsi.settings.load_leader_follower
     wind: dict = msgspec.field(default_factory=lambda: {"kind": "uniform", "velocity": [0.0, 0.0]})  # mavlink
     uav: UavSpec = msgspec.field(default_factory=UavSpec)  # mavlink
     pursuit: PursuitSpec = msgspec.field(default_factory=PursuitSpec)  # mavlink

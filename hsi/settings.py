@@ -70,13 +70,20 @@ class LeaderFollower(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
         return out
 
 
+class _Table(msgspec.Struct):
+    leader_follower: LeaderFollower | None = None
+
+
 def load_leader_follower(path: str | Path) -> LeaderFollower:
-    """The scenario's [leader_follower] table (validated with the whole file by ``load_scenario``),
-    with the team's positions taken from [agents] unless the table gives its own."""
+    """The scenario's [leader_follower] table, validated here (the core schema keeps it raw), with
+    the team's positions taken from [agents] unless the table gives its own. Errors name the key
+    and its line, as ``load_scenario``'s do."""
+    from zenswarm.core.config import convert_dict
     from zenswarm.core.scenario import load_scenario
 
     scenario = load_scenario(path)
-    settings = scenario.leader_follower or LeaderFollower()
+    table = convert_dict({"leader_follower": scenario.leader_follower}, _Table, str(path), Path(path).read_text())
+    settings = table.leader_follower or LeaderFollower()
     try:
         return settings.resolved(scenario.initial_positions() if settings.positions is None else None)
     except ZenswarmError as exc:

@@ -1,6 +1,8 @@
 """The leader-follower loop in one process: marks reached, distances kept, force resists."""
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import msgspec
@@ -102,3 +104,13 @@ def test_game_controller_events_move_the_device(tmp_path):
     dev.close()
     with pytest.raises(ZenswarmError, match="cannot open game controller"):
         JoystickDevice(str(tmp_path / "missing"))
+
+
+def test_launch_refuses_a_bad_leader_follower_table_before_starting_anything(tmp_path):
+    bad = tmp_path / "lf.toml"
+    bad.write_text("[agents]\npositions = [[0.1, 0.1], [0.2, 0.1], [0.3, 0.1], [0.4, 0.1], [0.5, 0.1]]\n"
+                   "[leader_follower]\nleaderz = [4]\n")
+    out = subprocess.run([sys.executable, "-m", "zenswarm.cli.main", "launch", str(bad), "--headless"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2
+    assert "lf.toml:4: unknown key 'leaderz' in [leader_follower]" in out.stderr and out.stderr.count("\n") == 1

@@ -30,3 +30,11 @@ def test_operator_folder_does_not_shadow_stdlib():
     out = subprocess.run([sys.executable, "-c", "import operator, numpy; print(operator.__file__)"],
                          cwd=ROOT, capture_output=True, text=True, check=True).stdout
     assert "site-packages" not in out and out.strip().endswith("operator.py") and str(ROOT) not in out
+
+
+def test_the_scenario_schema_imports_no_area_package():
+    """Every process reads the scenario; its schema (core/) must not pull an area package in."""
+    code = ("import sys, zenswarm.core.scenario; "
+            "print(sorted({m.split('.')[1] for m in sys.modules if m.startswith('zenswarm.')}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert eval(out) == ["core"], out
