@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from zenswarm.core.launcher import Launcher, settings_from
+from zenswarm.runtime.launcher import Launcher, settings_from
 from zenswarm.core.scenario import load_scenario
 from zenswarm.core.session import SessionOptions, free_port
 

@@ -34,7 +34,7 @@ def agent(agent_id, role, single_pursuer, scenario: Path, law, exchange, lockste
     if agent_id is None:
         raise click.UsageError("--id is required")
     from zenswarm.agents.process import Agent, settings_from
-    from zenswarm.core.hub import wait_for_signal
+    from zenswarm.core.signals import wait_for_signal
     from zenswarm.core.scenario import load_scenario
 
     scn = load_scenario(scenario)

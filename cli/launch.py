@@ -1,4 +1,4 @@
-"""``zenswarm launch SCENARIO``: the whole scenario on one machine (see core/launcher.py)."""
+"""``zenswarm launch SCENARIO``: the whole scenario on one machine (see runtime/launcher.py)."""
 
 from __future__ import annotations
 
@@ -54,7 +54,7 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
         launch_and_report(scenario, single_pursuer, session, summary_path, ctx.find_root().obj or {}, record,
                           viewer_flag and not headless)
         return
-    from zenswarm.core.launcher import Launcher, settings_from
+    from zenswarm.runtime.launcher import Launcher, settings_from
     from zenswarm.core.scenario import load_scenario
     from zenswarm.core.signals import wait_for_signal
 

@@ -39,7 +39,7 @@ def stop(proc: subprocess.Popen, timeout: float = 10.0) -> tuple[str, str]:
 
 @contextmanager
 def hub(opts: SessionOptions):
-    proc = spawn("-m", "zenswarm.core.hub", *opts.to_args())
+    proc = spawn("-m", "zenswarm.runtime.hub", *opts.to_args())
     try:
         line = proc.stdout.readline()
         assert "hub listening" in line, (line, proc.stderr.read() if proc.poll() is not None else "")

@@ -38,3 +38,13 @@ def test_the_scenario_schema_imports_no_area_package():
             "print(sorted({m.split('.')[1] for m in sys.modules if m.startswith('zenswarm.')}))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert eval(out) == ["core"], out
+
+
+def test_core_imports_nothing_above_it():
+    """core/ is the bottom layer (wire, session, fields, schema): orchestration lives in runtime/."""
+    above = sorted(set(FOLDERS) - {"core"})
+    offenders = [f"{path.relative_to(ROOT)}: {line.strip()}"
+                 for path in sorted((ROOT / "core").rglob("*.py"))
+                 for line in path.read_text().splitlines()
+                 if any(f"zenswarm.{name}" in line for name in above)]
+    assert offenders == [], offenders

@@ -82,7 +82,7 @@ def test_sigkilled_launcher_leaves_no_orphans(tmp_path):
 def test_a_killed_hub_is_restarted_and_the_run_goes_on(tmp_path):
     path, opts = scenario(tmp_path, duration=6.0, swarm="hubkill")
     proc = _running(path, opts, tmp_path / "h.json")
-    hubs = [c for c in _children(proc.pid) if "zenswarm.core.hub" in Path(f"/proc/{c}/cmdline").read_text()]
+    hubs = [c for c in _children(proc.pid) if "zenswarm.runtime.hub" in Path(f"/proc/{c}/cmdline").read_text()]
     assert len(hubs) == 1
     os.kill(hubs[0], signal.SIGKILL)
     out, err = proc.communicate(timeout=120)

@@ -29,7 +29,7 @@ import numpy as np
 
 from zenswarm.core import keys
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.monitor import Monitor
+from zenswarm.runtime.monitor import Monitor
 from zenswarm.core.session import SessionOptions, open_session, port_in_use
 
 log = logging.getLogger(__name__)
@@ -122,7 +122,7 @@ class Launcher:
         return c
 
     def _start_hub(self) -> None:
-        self.hub = self._child("hub", ["zenswarm.core.hub", *self.opts.to_args()])
+        self.hub = self._child("hub", ["zenswarm.runtime.hub", *self.opts.to_args()])
         line = self.hub.proc.stdout.readline()
         if "hub listening" not in line:
             raise RuntimeError(f"the Zenoh hub did not start: {(self.logs / 'hub.log').read_text()[-500:]}")

@@ -1,6 +1,6 @@
 """The embedded Zenoh hub: a router-mode session on loopback and nothing else.
 
-The launcher runs it as a child (``python -m zenswarm.core.hub --endpoint tcp/127.0.0.1:7447``)
+The launcher runs it as a child (``python -m zenswarm.runtime.hub --endpoint tcp/127.0.0.1:7447``)
 so that it can watch it and restart it: clients reconnect by themselves. Kept apart from simworld
 so that a crashing simulator does not take the network down with it.
 """
