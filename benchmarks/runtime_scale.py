@@ -30,9 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from zenswarm.runtime.launcher import Launcher, settings_from
 from zenswarm.core.scenario import load_scenario
 from zenswarm.core.session import SessionOptions, free_port
+from zenswarm.runtime.launcher import Launcher, settings_from
 
 TEMPLATE = """
 [domain]

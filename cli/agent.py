@@ -34,8 +34,8 @@ def agent(agent_id, role, single_pursuer, scenario: Path, law, exchange, lockste
     if agent_id is None:
         raise click.UsageError("--id is required")
     from zenswarm.agents.process import Agent, settings_from
-    from zenswarm.core.signals import wait_for_signal
     from zenswarm.core.scenario import load_scenario
+    from zenswarm.core.signals import wait_for_signal
 
     scn = load_scenario(scenario)
     if law == "leader-follower" or (law is None and scn.leader_follower is not None):

@@ -54,9 +54,9 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
         launch_and_report(scenario, single_pursuer, session, summary_path, ctx.find_root().obj or {}, record,
                           viewer_flag and not headless)
         return
-    from zenswarm.runtime.launcher import Launcher, settings_from
     from zenswarm.core.scenario import load_scenario
     from zenswarm.core.signals import wait_for_signal
+    from zenswarm.runtime.launcher import Launcher, settings_from
 
     scn = load_scenario(scenario)
     hsi_device = None

@@ -24,9 +24,9 @@ def viz(scenario: Path, record, headless, every, heat_every, session: SessionOpt
     from zenswarm.core import keys, wire
     from zenswarm.core.density import Density
     from zenswarm.core.errors import ZenswarmError
-    from zenswarm.core.signals import wait_for_signal
     from zenswarm.core.scenario import load_scenario
     from zenswarm.core.session import open_session
+    from zenswarm.core.signals import wait_for_signal
     from zenswarm.operator.rerun_view import RerunView
     from zenswarm.operator.view_model import PixelFrame, contours, frame_model, heat_map
     from zenswarm.simworld.density_keeper import pick

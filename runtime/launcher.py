@@ -29,8 +29,8 @@ import numpy as np
 
 from zenswarm.core import keys
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.runtime.monitor import Monitor
 from zenswarm.core.session import SessionOptions, open_session, port_in_use
+from zenswarm.runtime.monitor import Monitor
 
 log = logging.getLogger(__name__)
 
