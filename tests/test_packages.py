@@ -48,3 +48,10 @@ def test_core_imports_nothing_above_it():
                  for line in path.read_text().splitlines()
                  if any(f"zenswarm.{name}" in line for name in above)]
     assert offenders == [], offenders
+
+
+def test_numba_imports_from_the_repository_root():
+    """numba imports `coverage`; from the root that name must still be coverage.py, not our folder."""
+    out = subprocess.run([sys.executable, "-c", "import numba, coverage; print(coverage.__file__)"],
+                         cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0 and "site-packages" in out.stdout, out.stderr[-500:]
