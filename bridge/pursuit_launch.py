@@ -2,7 +2,7 @@
 
     python -m zenswarm.bridge.pursuit_launch scenarios/pursuit_wind.toml [--single-pursuer 11] [--json]
 
-Processes (all on loopback): the simulated vehicles (simworld/uav_fleet.py), the bridge (router
+Processes (all on loopback): the simulated vehicles (``zenswarm sim``, simworld/uav_fleet.py), the bridge (router
 of the Zenoh session, listening on ``tcp/127.0.0.1:<zenoh-port>``), one pursuer agent per UAV and
 the evader (also the referee), all clients. The run ends when the evader reports capture or
 timeout; the others are then stopped with SIGTERM and their summaries merged. ``zenswarm launch``
@@ -106,8 +106,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     started = time.monotonic()
     load_before = os.getloadavg()
     try:
-        fleet = _start(["zenswarm.simworld.uav_fleet", "--scenario", str(scenario_path), "--endpoint", endpoint,
-                        "--swarm", swarm], "fleet", procs, log_dir)
+        fleet = _start(["zenswarm.cli.main", "sim", str(scenario_path), *common], "fleet", procs, log_dir)
         _wait_ready(fleet, "fleet")
         bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), "--hub", *common], "bridge", procs,
                         log_dir)

@@ -17,20 +17,40 @@ from zenswarm.core.session import SessionOptions, session_options
 @click.option("--no-wait", is_flag=True, help="Start ticking without waiting for the agents.")
 @session_options
 def sim(scenario: Path, lockstep, duration, client, no_wait, session: SessionOptions) -> None:
-    """Run the pymunk world, motion capture, clock and density holder.
+    """Run the simulated world of SCENARIO.
 
-    Alone it hosts the Zenoh hub (router on --endpoint); agents connect to it.
+    Ground robots: the pymunk world, motion capture, clock and density holder; alone it hosts the
+    Zenoh hub (router on --endpoint) and agents connect to it.
+
+    A scenario with a [uav] table: the simulated PX4/ArduPilot-like vehicles on MAVLink/UDP (vehicle
+    i listens on 14580 + uav.port_offset + i), every one also streaming to the ground-station port
+    uav.gcs_port (14550) so one ground station sees the whole fleet, and the chase's target; it joins
+    the hub on --endpoint as a client when one comes up (the bridge hosts it under `zenswarm launch`).
+    Prints one JSON line when the vehicles are up and one with their counters when it stops.
     """
     from dataclasses import replace
 
-    from zenswarm.core.scenario import load_scenario
+    from zenswarm.core.scenario import load_scenario, tables_of
     from zenswarm.core.signals import wait_for_signal
     from zenswarm.simworld.process import Sim, settings_from
 
     scn = load_scenario(scenario)
+    if "uav" in tables_of(scenario):
+        return _uav_world(scn, duration, session, wait_for_signal())
     explicit = client or session.connect or session.mode == "client"
     mode = None if lockstep is None else ("lockstep" if lockstep else "realtime")
     cfg = replace(settings_from(scn, mode, duration, "client" if explicit else "hub"), wait_for_agents=not no_wait)
     result = Sim(scn, session, cfg, wait_for_signal()).run()
     click.echo(f"sim: stopped at t = {result['t_s']:.2f} s after {result['ticks']} ticks "
                f"({result['wall_s']:.1f} s wall, {result['tick_timeouts']} tick timeouts)")
+
+
+def _uav_world(scn, duration, session: SessionOptions, stop) -> None:
+    import json
+
+    from zenswarm.simworld.uav_fleet import describe, serve, world_from_scenario
+
+    fleet, link = world_from_scenario(scn, endpoint=session.endpoint, swarm=session.swarm)
+    click.echo(f"sim: {describe(fleet)}", err=True)
+    click.echo(json.dumps({"ready": True, "count": len(fleet.links)}))
+    click.echo(json.dumps(serve(fleet, link, stop, duration)))

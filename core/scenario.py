@@ -171,6 +171,14 @@ class Scenario(msgspec.Struct, **_STRUCT):
         return out[: self.agents.count]
 
 
+def tables_of(path: str | Path) -> set[str]:
+    """The top-level tables a scenario file names (what it is about: [uav], [pursuit], ...)."""
+    import tomllib
+
+    with open(path, "rb") as f:
+        return set(tomllib.load(f))
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario TOML file; any problem is a ``ScenarioError`` naming file and key."""
     return load_toml(path, Scenario)

@@ -31,7 +31,10 @@ class UavSpec(msgspec.Struct, **_STRUCT):
     climb_max_m_s: float = 1.0
     takeoff_alt_m: float = 2.5
     failsafe: Literal["hold", "land"] = "hold"
-    port_offset: int = 0  # vehicle i: sends to 14540 + offset + i, listens on 14580 + offset + i
+    # vehicle i: sends to 14540 + offset + i, listens on 14580 + offset + i; its ground-station link
+    # binds 18570 + offset + i and sends to gcs_port (PX4 SITL's layout)
+    port_offset: int = 0
+    gcs_port: int = 14550  # every vehicle also sends to this ground-station port (PX4 SITL), 0 = no ground-station link
     listen_base: int | None = None  # override (needed beyond 40 vehicles)
     origin_lat_deg: float = 47.397742
     origin_lon_deg: float = 8.545594
@@ -80,6 +83,8 @@ def check_uav_tables(wind: dict[str, Any], uav: UavSpec, pursuit: PursuitSpec, e
                  "telemetry_hz"):
         if not getattr(uav, name) > 0:
             raise ZenswarmError(f"uav.{name} must be > 0, got {getattr(uav, name)}")
+    if not 0 <= uav.gcs_port <= 65535:
+        raise ZenswarmError(f"uav.gcs_port must be a UDP port (0 = no ground-station link), got {uav.gcs_port}")
     if uav.stream_hz < 10:
         raise ZenswarmError(f"uav.stream_hz must be >= 10 (offboard needs > 2 Hz with margin), got {uav.stream_hz}")
     for name in ("airspeed_m_s", "capture_radius_m", "max_duration_s", "round_hz", "claim_timeout_s"):

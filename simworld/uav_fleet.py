@@ -5,9 +5,11 @@
 With ``--scenario`` and ``--endpoint`` it also owns the chase's target (simworld/target.py): the
 evader agent commands it, this process integrates it and publishes its sensed state. On SIGTERM /
 SIGINT (or after ``--duration``) it prints one JSON line of per-vehicle (and target) counters on
-stdout. This is the UAV part of the simulated world, started by the pursuit launcher
-(bridge/pursuit_launch.py); ``zenswarm sim`` runs the ground robots' world and does not embed it.
-By hand it serves tests, benchmarks and a ground station (``--count 1``).
+stdout. This is the UAV part of the simulated world: ``zenswarm sim SCENARIO`` runs it for a scenario
+with a [uav] table (alone, or under ``zenswarm launch`` through the pursuit launcher,
+bridge/pursuit_launch.py). Every vehicle also streams to the ground-station port (``uav.gcs_port``,
+14550) and answers commands from there, so one ground station sees the whole fleet. By hand this
+module serves tests, benchmarks and a ground station (``--count 1``).
 """
 
 from __future__ import annotations
@@ -17,11 +19,13 @@ import json
 import sys
 import threading
 import time
+from dataclasses import replace
 
+from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.signals import wait_for_signal
 from zenswarm.core.wind import wind_from_dict
 from zenswarm.simworld.autopilot import AutopilotConfig
-from zenswarm.simworld.endpoint import Fleet, Ports, ports_of
+from zenswarm.simworld.endpoint import DEFAULT_GCS_PORT, Fleet, Ports, ports_of
 from zenswarm.simworld.target import GroundTarget
 from zenswarm.simworld.vehicle import VehicleParams
 
@@ -87,7 +91,12 @@ class ChaseLink:
         from zenswarm.core.session import SessionOptions, open_session
 
         def run():
-            session = open_session(SessionOptions(swarm, endpoint), "client", wait_s=120.0)
+            while True:  # the hub may come up much later (or never, for a fleet run alone)
+                try:
+                    session = open_session(SessionOptions(swarm, endpoint), "client", wait_s=60.0)
+                    break
+                except ZenswarmError:
+                    continue
 
             def on_event(sample):
                 msg = wire.decode(sample.payload, wire.PursuitEvent)
@@ -128,12 +137,41 @@ def fleet_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = 
     return world_from_scenario(scenario, tick_hz, endpoint, swarm)[0]
 
 
+def describe(fleet: Fleet) -> str:
+    """One line naming the fleet's ports, for people starting it by hand."""
+    n, first = len(fleet.links), fleet.links[0]
+    onboard = (f"onboard udp {first.onboard.sock.getsockname()[1]}+i -> {first.onboard.remote[1]}+i")
+    gcs = first.gcs
+    ground = (f"; ground station -> udp {gcs.remote[1]} (from {gcs.sock.getsockname()[1]}+i)" if gcs
+              else "; no ground-station link")
+    return f"{n} simulated {fleet.autopilots[0].flavour} vehicles (system ids 1..{n}): {onboard}{ground}"
+
+
+def serve(fleet: Fleet, link: ChaseLink | None, stop: threading.Event, duration: float | None = None) -> dict:
+    """Run the fleet until ``stop`` (or ``duration`` s); return its counters (and the target's)."""
+    if duration is not None:
+        threading.Timer(duration, stop.set).start()
+    try:
+        fleet.run(stop, on_tick=link.on_tick if link is not None else None)
+    finally:
+        stats = fleet.stats()
+        for s, a in zip(stats, fleet.autopilots):
+            s["position_m"] = [round(float(x), 3) for x in a.vehicle.position_m]
+            s["mode"], s["armed"] = a.mode, a.armed
+        fleet.close()
+    target = None if link is None or link.target is None else {
+        "position_m": [round(float(x), 3) for x in link.target.position], "commands": link.target.commands,
+        "published": link.published}
+    return {"vehicles": stats, "target": target}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m zenswarm.simworld.uav_fleet")
     ap.add_argument("--count", type=int, default=1)
     ap.add_argument("--port-offset", type=int, default=0, help="added to both 14540 and 14580")
     ap.add_argument("--send-base", type=int, default=None)
     ap.add_argument("--listen-base", type=int, default=None)
+    ap.add_argument("--gcs-port", type=int, default=DEFAULT_GCS_PORT, help="ground-station port (0: none)")
     ap.add_argument("--flavour", choices=["px4", "ardupilot"], default="px4")
     ap.add_argument("--wind", default='{"kind": "uniform", "velocity": [0, 0]}', help="wind model as JSON")
     ap.add_argument("--duration", type=float, default=None)
@@ -145,30 +183,16 @@ def main(argv=None) -> int:
         from zenswarm.core.scenario import load_scenario
 
         fleet, link = world_from_scenario(load_scenario(args.scenario), endpoint=args.endpoint, swarm=args.swarm)
-        args.count = len(fleet.links)
-        on_tick = link.on_tick
     else:
-        ports = Ports.with_offset(args.port_offset)
+        ports = Ports.with_offset(args.port_offset, args.gcs_port)
         if args.send_base is not None or args.listen_base is not None:
-            ports = Ports(args.send_base or ports.send_base, args.listen_base or ports.listen_base)
+            ports = replace(ports, send_base=args.send_base or ports.send_base,
+                            listen_base=args.listen_base or ports.listen_base)
         fleet = build_fleet(args.count, wind_from_dict(json.loads(args.wind)), ports, args.flavour)
-        on_tick = link = None
+        link = None
     stop = wait_for_signal()
-    if args.duration is not None:
-        threading.Timer(args.duration, stop.set).start()
-    print(json.dumps({"ready": True, "count": args.count}), flush=True)
-    try:
-        fleet.run(stop, on_tick=on_tick)
-    finally:
-        stats = fleet.stats()
-        for s, a in zip(stats, fleet.autopilots):
-            s["position_m"] = [round(float(x), 3) for x in a.vehicle.position_m]
-            s["mode"], s["armed"] = a.mode, a.armed
-        fleet.close()
-        target = None if link is None or link.target is None else {
-            "position_m": [round(float(x), 3) for x in link.target.position], "commands": link.target.commands,
-            "published": link.published}
-        print(json.dumps({"vehicles": stats, "target": target}), flush=True)
+    print(json.dumps({"ready": True, "count": len(fleet.links)}), flush=True)
+    print(json.dumps(serve(fleet, link, stop, args.duration)), flush=True)
     return 0
 
 
