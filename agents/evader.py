@@ -61,12 +61,16 @@ def _react(law, referee, xy, t, last_t) -> np.ndarray:
 class Referee:
     """Pure bookkeeping of the chase: active sequence, overlaps, capture."""
 
-    def __init__(self, capture_radius: float):
+    def __init__(self, capture_radius: float, n_pursuers: int = 0, path_every_s: float = 0.2):
         self.radius = capture_radius
         self.active: dict[int, bool] = {}
         self.sequence: list[tuple[float, tuple[int, ...]]] = []  # (tau, active set) whenever it changes
         self.capture: tuple[float, int] | None = None
+        self.capture_point: np.ndarray | None = None
         self.positions: dict[int, np.ndarray] = {}
+        # the chase's paths, sampled every path_every_s of chase time (for the report's map)
+        self.n, self.path_every_s = n_pursuers, path_every_s
+        self.paths: dict = {"t": [], "target": [], "pursuers": [[] for _ in range(n_pursuers)]}
 
     def on_claim(self, pursuer: int, active: bool, tau: float) -> None:
         self.active[pursuer] = active
@@ -90,8 +94,21 @@ class Referee:
             return False
         if self.capture is None and tau >= 0 and float(np.hypot(*(np.asarray(xy) - target_xy))) <= self.radius:
             self.capture = (tau, pursuer)
+            self.capture_point = np.asarray(target_xy, dtype=float).copy()
             return True
         return False
+
+    def sample_paths(self, tau: float, target_xy) -> None:
+        """Record where the target and every pursuer are (None where not heard yet), once per
+        ``path_every_s`` of chase time; the last sample before capture is always kept."""
+        t = self.paths["t"]
+        if tau < 0 or (t and tau < t[-1] + self.path_every_s and self.capture is None):
+            return
+        t.append(round(tau, 3))
+        self.paths["target"].append([round(float(v), 3) for v in target_xy])
+        for i, track in enumerate(self.paths["pursuers"]):
+            xy = self.positions.get(i)
+            track.append(None if xy is None else [round(float(v), 3) for v in xy])
 
     def summary(self, end_tau: float | None = None, min_hold_s: float = 0.15) -> dict:
         """Active sequence: holders that kept the role alone for at least ``min_hold_s`` (a
@@ -116,6 +133,8 @@ class Referee:
             "max_overlap_s": round(max(durations), 3) if durations else 0.0,
             "overlaps": [[t, list(ids), round(d, 3)] for t, ids, d in spans if len(ids) > 1 and d > 0.1][:20],
             "transient_holders": transient,
+            "capture_point_m": None if self.capture_point is None else [round(float(v), 3) for v in self.capture_point],
+            "paths": self.paths,
         }
 
 
@@ -129,7 +148,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
     stats = wire.WireStats()
     lock = threading.Lock()
     clock = {"t": None, "at": None}
-    referee = Referee(p.capture_radius_m)
+    referee = Referee(p.capture_radius_m, n)
     ready: set[int] = set()
     claimed: set[int] = set()
     target_now = {"xy": np.asarray(e.start, dtype=float)}
@@ -200,6 +219,8 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
                     events.put(wire.encode(wire.PursuitEvent(kind="start", t_s=t, stamp=time.time())))
                 tau = -math.inf if chase["t0"] is None else t - chase["t0"]
                 captured = referee.capture is not None
+                if linger_until is None:
+                    referee.sample_paths(tau, target_now["xy"])
                 if tau < 0 or captured:
                     v = np.zeros(2)
                 elif law is None:

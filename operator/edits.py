@@ -77,3 +77,36 @@ def describe(density: Density, t: float) -> list[str]:
         lines.append(f"{c.name}: weight {c.weight_at(t):.3g}, mean ({m[0]:.3f}, {m[1]:.3f}), "
                      f"motion {type(c.motion).__name__}")
     return lines
+
+
+def edit_marks(states, t_end: float | None = None) -> list[dict]:
+    """Where and when each density edit took effect, from the holder's successive versions.
+
+    ``states`` are ``{"version", "t_effective_s", "density"}`` dicts (a launch summary's
+    ``density_states``); each change between consecutive versions gives one mark: the component's
+    name, ``op`` ("add", "remove" or "change": moved or re-weighted), its mean at the time the
+    edit takes effect (a removed one: where it was; a changed one: where it is at ``t_end`` if
+    given, the end of a move), and the version and time.
+
+    >>> s0 = {"version": 0, "t_effective_s": 0.0, "density": {"gaussian": [{"name": "a", "mean": [0, 0], "sigma": 1}]}}
+    >>> s1 = {"version": 1, "t_effective_s": 2.0, "density": {"gaussian": [
+    ...     {"name": "a", "mean": [0, 0], "sigma": 1}, {"name": "b", "mean": [1, 2], "sigma": 1}]}}
+    >>> s2 = {"version": 2, "t_effective_s": 3.0, "density": {"gaussian": [{"name": "b", "mean": [1, 2], "sigma": 1}]}}
+    >>> [(m["op"], m["name"], m["xy"], m["t"]) for m in edit_marks([s0, s1, s2])]
+    [('add', 'b', [1.0, 2.0], 2.0), ('remove', 'a', [0.0, 0.0], 3.0)]
+    """
+    marks = []
+    for before, after in zip(states, states[1:]):
+        old = {c.name: c for c in Density.from_dict(before["density"]).components}
+        new = {c.name: c for c in Density.from_dict(after["density"]).components}
+        t = float(after["t_effective_s"])
+        for name in sorted(old.keys() | new.keys()):
+            a, b = old.get(name), new.get(name)
+            if a is not None and b is not None and a.to_dict() == b.to_dict():
+                continue
+            op = "add" if a is None else "remove" if b is None else "change"
+            at = t_end if op == "change" and t_end is not None else t
+            xy = (b if b is not None else a).mean(max(at, t))
+            marks.append({"op": op, "name": name, "xy": [float(xy[0]), float(xy[1])], "t": t,
+                          "version": int(after["version"])})
+    return marks

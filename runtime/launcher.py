@@ -318,6 +318,10 @@ class Launcher:
             "mean_position": [list(p) for p in zip(s["mean_x"], s["mean_y"])], "density_version": s["density_version"],
             "age_ms": {"p50": float(np.median(p50s)) if p50s else 0.0, "p99": float(max(p99s)) if p99s else 0.0,
                        "how": "p50: median of the agents' p50; p99: worst agent's p99"},
+            "domain": monitor.domain.tolist(),
+            "tracks": monitor.tracks,
+            "density_states": [{"version": d.version, "t_effective_s": d.t_effective_s, "density": d.density}
+                               for d in monitor.density_states],
             "events": self.events, "hub_restarts": self.hub.restarts if self.hub else 0,
             **({"hsi": self.hsi} if self.hsi else {}),
             "logs": str(self.logs),

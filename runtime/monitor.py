@@ -52,6 +52,8 @@ class Monitor:
         self.last_wall: float | None = None
         self.series: dict[str, list[float]] = {"t": [], "centroid_error": [], "cost": [], "alive": [], "mean_x": [],
                                               "mean_y": [], "density_version": []}
+        # every robot's position at each sample, by id (None where a robot is missing): the report's map
+        self.tracks: dict[str, list] = {"t": [], "xy": []}
         self._next_sample = 0.0
         self._frames: queue.Queue = queue.Queue()
         self._lock = threading.Lock()
@@ -128,8 +130,12 @@ class Monitor:
                 f, alive = self._frames.get_nowait()
             except queue.Empty:
                 return done
+            index = {i: k for k, i in enumerate(f.ids)}
             ids = [i for i in f.ids if i in alive]
-            pos = np.array([[f.x_m[f.ids.index(i)], f.y_m[f.ids.index(i)]] for i in ids]).reshape(-1, 2)
+            pos = np.array([[f.x_m[index[i]], f.y_m[index[i]]] for i in ids]).reshape(-1, 2)
+            self.tracks["t"].append(f.t_s)
+            self.tracks["xy"].append([[round(f.x_m[index[i]], 4), round(f.y_m[index[i]], 4)] if i in index else None
+                                      for i in range(max(f.ids) + 1 if f.ids else 0)])
             with self._lock:
                 state = pick(self.density_states, f.t_s)
                 density = self.densities[state.version]

@@ -5,12 +5,16 @@ single-pursuer baseline; killing the active pursuer's process hands the role to 
 with two active for longer than about one round.
 """
 
+import json
 import math
 import re
+import subprocess
+import sys
 
 import pytest
 
 from zenswarm.bridge.pursuit_launch import launch_pursuit
+from zenswarm.cli.report import active_segments
 
 pytestmark = pytest.mark.processes
 ROUND_S = 0.1
@@ -66,6 +70,21 @@ def test_killed_active_pursuer_is_replaced(tmp_path):
     assert seq[0] == 3 and len(seq) >= 2 and 3 not in seq[1:]
     assert result["captured"] and result["captured_by"] != 3
     assert result["max_overlap_s"] <= 2 * ROUND_S
+    # the referee's paths and capture point, as the report's map draws them
+    paths, catcher = result["paths"], result["captured_by"]
+    assert len(paths["pursuers"]) == 4 and len(paths["t"]) == len(paths["target"]) > 10
+    assert paths["t"][-1] == pytest.approx(result["capture_time_s"], abs=0.2)
+    last = paths["pursuers"][catcher][-1]
+    assert math.dist(last, result["capture_point_m"]) <= 0.5 + 0.2  # capture radius + one sample of motion
+    assert math.dist(paths["target"][-1], result["capture_point_m"]) <= 0.2
+    segments = active_segments(result)
+    assert [p for p, _, _ in segments] == seq and segments[0][1] == 0.0
+    assert segments[-1][2] == result["capture_time_s"]
+    (tmp_path / "run.json").write_text(json.dumps(result))
+    rep = subprocess.run([sys.executable, "-m", "zenswarm.cli.main", "report", str(tmp_path / "run.json"),
+                          "--png", str(tmp_path / "run.png"), "--json"], capture_output=True, text=True, timeout=60)
+    assert rep.returncode == 0 and json.loads(rep.stdout)["kind"] == "pursuit", rep.stderr
+    assert (tmp_path / "run.png").stat().st_size > 20_000
 
 
 def test_spdg_evader_turns_away_and_is_still_captured(tmp_path):

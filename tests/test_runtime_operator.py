@@ -2,11 +2,13 @@
 
 import json
 
+import numpy as np
 import pytest
 from runtime_helpers import scenario, stop, wait_until, zenswarm
 
 from zenswarm.core import keys, wire
 from zenswarm.core.session import open_session, port_in_use
+from zenswarm.operator.edits import edit_marks
 
 
 def _op(opts, *args, timeout=60):
@@ -65,10 +67,25 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
     s = json.loads((tmp_path / "op.json").read_text())
     t_move = reply["t_effective_s"]
     before = next(p for tt, p in zip(s["t"], s["mean_position"]) if tt >= t_move)
-    at_4 = next(p for tt, p in zip(s["t"], s["mean_position"]) if tt >= 4.0)
-    moved = (at_4[0] - before[0]) + (at_4[1] - before[1])
-    assert moved > 0.1, (before, at_4)               # toward (0.8, 0.8)
+    # 2 s after the move took effect (under load the operator's command may land well after t = 1.5)
+    assert t_move + 2.0 <= s["t"][-1], (t_move, s["t"][-1])
+    after = next(p for tt, p in zip(s["t"], s["mean_position"]) if tt >= t_move + 2.0)
+    moved = (after[0] - before[0]) + (after[1] - before[1])
+    assert moved > 0.1, (before, after)               # toward (0.8, 0.8)
     assert max(s["density_version"]) == 2
+    # the summary keeps what the report's map draws: every robot's track, the domain, each version
+    rows = s["tracks"]["xy"]
+    assert len(rows) >= len(s["t"]) and all(len(r) == 6 and None not in r for r in rows)
+    k = s["tracks"]["t"].index(s["t"][-1])
+    assert np.allclose(np.mean(rows[k], axis=0), s["mean_position"][-1], atol=1e-3)
+    marks = edit_marks(s["density_states"], s["tracks"]["t"][-1])
+    assert [(m["op"], m["name"], m["version"]) for m in marks] == [("change", "blob", 1), ("add", "extra", 2)]
+    assert np.allclose(marks[0]["xy"], [0.8, 0.8], atol=1e-6) and np.allclose(marks[1]["xy"], [0.2, 0.8])
+    assert marks[0]["t"] == pytest.approx(t_move)
+    rep = zenswarm("report", str(tmp_path / "op.json"), "--png", str(tmp_path / "op.png"), "--json")
+    out, err = rep.communicate(timeout=60)
+    assert rep.returncode == 0 and json.loads(out)["kind"] == "coverage", err
+    assert (tmp_path / "op.png").stat().st_size > 20_000
 
 
 def test_console_reads_commands_from_stdin_and_reports_errors_inline(tmp_path):
