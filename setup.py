@@ -12,7 +12,7 @@ from pathlib import Path
 from setuptools import setup
 
 ROOT = Path(__file__).parent
-FOLDERS = ["core", "cli", "coverage", "agents", "games", "hsi", "operator", "bridge", "simworld", "runtime"]
+FOLDERS = ["core", "cli", "coverage", "agents", "games", "hsi", "operator", "bridge", "simworld", "runtime", "reach", "control"]
 
 
 def discover():

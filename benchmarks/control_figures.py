@@ -19,15 +19,15 @@ def main(outdir: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from zenswarm.games.ddp.continuous import solve_continuous
-    from zenswarm.games.ddp.discrete import solve_discrete
-    from zenswarm.games.ddp.plots import plot_ddp
-    from zenswarm.games.ddp.problem import discretize
-    from zenswarm.games.ddp.settings import DDPSettings, iterations_to_converge
-    from zenswarm.games.ddp.systems.pendulum import pendulum
-    from zenswarm.games.ddp.systems.quadrotor import quadrotor
-    from zenswarm.games.fbsde.examples import lqr_coefficients, report_linear
-    from zenswarm.games.fbsde.plots import plot_lsmc, plot_value
+    from zenswarm.control.ddp.continuous import solve_continuous
+    from zenswarm.control.ddp.discrete import solve_discrete
+    from zenswarm.control.ddp.plots import plot_ddp
+    from zenswarm.control.ddp.problem import discretize
+    from zenswarm.control.ddp.settings import DDPSettings, iterations_to_converge
+    from zenswarm.control.ddp.systems.pendulum import pendulum
+    from zenswarm.control.ddp.systems.quadrotor import quadrotor
+    from zenswarm.control.fbsde.examples import lqr_coefficients, report_linear
+    from zenswarm.control.fbsde.plots import plot_lsmc, plot_value
 
     outdir.mkdir(parents=True, exist_ok=True)
     p = pendulum()
@@ -67,10 +67,10 @@ def main(outdir: Path) -> None:
             triple.append(f"seed {s}: {exc}")
     print(f"nonlinear (state-dependent adversary, Q = 5) V(0, 1): 1 pass {np.round(single, 2).tolist()}, "
           f"3 passes {triple}")
-    from zenswarm.games.fbsde.bases import make_basis
-    from zenswarm.games.fbsde.game import scalar_linear_game
-    from zenswarm.games.fbsde.lsmc import LSMCSettings, solve_lsmc_iterated
-    from zenswarm.games.fbsde.reference import cole_hopf_value
+    from zenswarm.control.fbsde.bases import make_basis
+    from zenswarm.control.fbsde.game import scalar_linear_game
+    from zenswarm.control.fbsde.lsmc import LSMCSettings, solve_lsmc_iterated
+    from zenswarm.control.fbsde.reference import cole_hopf_value
 
     additive = scalar_linear_game(4.0, 1.0, 0.5, 0.5, 2.0, 5.0, 40.0, drift=lambda t, x: 4.0 * np.cos(x))
     vals = np.array([[r.value_at_x0 for r in solve_lsmc_iterated(additive, [1.0], make_basis("poly", 1, 2),

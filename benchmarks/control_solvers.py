@@ -37,13 +37,13 @@ def per_iteration(solve, problem, settings, repeats):
 
 
 def main(quick: bool = False) -> None:
-    from zenswarm.games.ddp.continuous import solve_continuous
-    from zenswarm.games.ddp.discrete import solve_discrete
-    from zenswarm.games.ddp.problem import discretize
-    from zenswarm.games.ddp.settings import DDPSettings
-    from zenswarm.games.ddp.systems.pendulum import pendulum
-    from zenswarm.games.ddp.systems.quadrotor import quadrotor
-    from zenswarm.games.fbsde.examples import report_linear
+    from zenswarm.control.ddp.continuous import solve_continuous
+    from zenswarm.control.ddp.discrete import solve_discrete
+    from zenswarm.control.ddp.problem import discretize
+    from zenswarm.control.ddp.settings import DDPSettings
+    from zenswarm.control.ddp.systems.pendulum import pendulum
+    from zenswarm.control.ddp.systems.quadrotor import quadrotor
+    from zenswarm.control.fbsde.examples import report_linear
 
     print("# control solvers benchmark")
     print(conditions())
@@ -76,9 +76,9 @@ def main(quick: bool = False) -> None:
     slope = np.polyfit(np.log(paths_list), np.log(times), 1)[0]
     print(f"log-log slope of time vs paths: {slope:.2f} (1 = linear; below 1 while per-step overhead dominates)")
     print("\n## FBSDE LSMC, 2-D linear game, 6 basis functions, 100 steps: regression solver")
-    from zenswarm.games.fbsde.bases import make_basis
-    from zenswarm.games.fbsde.game import linear_game
-    from zenswarm.games.fbsde.lsmc import LSMCSettings, solve_lsmc
+    from zenswarm.control.fbsde.bases import make_basis
+    from zenswarm.control.fbsde.game import linear_game
+    from zenswarm.control.fbsde.lsmc import LSMCSettings, solve_lsmc
 
     game = linear_game(np.array([[0.0, 1.0], [-0.5, -0.2]]), np.array([[0.0], [1.0]]), np.array([[0.3], [0.5]]),
                        0.5 * np.eye(2), [[1.0]], [[5.0]], np.diag([2.0, 1.0]))

@@ -6,7 +6,7 @@ For each case (scenarios/reach_uniform.toml: uniform w(t), analytic TTC; scenari
 the report's three vortices, error against zenswarm's finest-grid run) and grid, both solvers
 advance the same two fronts (eqs. 126-127) from the same start ellipses at t0 with WENO5 + TVD-RK3 at
 CFL 0.75; the time to capture is read from both by the same sub-cell set-inclusion test
-(games/reach/capture.py). zenswarm: its default settings (fused WENO5 + local Lax-Friedrichs,
+(reach/capture.py). zenswarm: its default settings (fused WENO5 + local Lax-Friedrichs,
 float32, narrow band 24 cells inside and 24 ahead with each front clipped at its flat bottom, each
 front its own CFL steps between inclusion tests). hj_reachability: its 'very_high' preset (WENO5,
 TVD-RK3, global Lax-Friedrichs; JAX's default float32), one solve per front, outputs every 0.1 s;
@@ -37,7 +37,7 @@ def uptime() -> str:
 
 
 def ours(game, settings, repeat):
-    from zenswarm.games.reach.capture import solve_capture
+    from zenswarm.reach.capture import solve_capture
 
     best, cpu, result = math.inf, math.inf, None
     for _ in range(repeat):
@@ -73,8 +73,8 @@ def hj_run(game, wind_spec, t0, T_guess, dt_out, repeat):
     import hj_reachability as hj
     import jax.numpy as jnp
 
-    from zenswarm.games.reach.capture import _root, inclusion_gap, initial_front
-    from zenswarm.games.reach.solver import SolverSettings, Workspace
+    from zenswarm.reach.capture import _root, inclusion_gap, initial_front
+    from zenswarm.reach.solver import SolverSettings, Workspace
 
     wind = _jax_wind(wind_spec)
 
@@ -130,7 +130,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--no-hj", action="store_true")
     args = ap.parse_args(argv)
-    from zenswarm.games.reach.scenario import load_problem
+    from zenswarm.reach.scenario import load_problem
     
     grids = [int(n) for n in args.grids.split(",")]
     have_hj = False

@@ -32,11 +32,11 @@ def control():
 
 def _load_problem(name: str):
     if name == "pendulum":
-        from zenswarm.games.ddp.systems.pendulum import pendulum
+        from zenswarm.control.ddp.systems.pendulum import pendulum
 
         return pendulum(), ["theta", "theta_dot"], None, None
     if name == "quadrotor":
-        from zenswarm.games.ddp.systems.quadrotor import quadrotor
+        from zenswarm.control.ddp.systems.quadrotor import quadrotor
 
         q = quadrotor()
         labels = ["x", "y", "z", "phi", "theta", "psi"] + [f"s{j}" for j in range(6, 16)]
@@ -44,7 +44,7 @@ def _load_problem(name: str):
     path = Path(name)
     if path.suffix != ".toml":
         raise ZenswarmError(f"unknown problem {name!r}; choose pendulum, quadrotor or a FILE.toml")
-    from zenswarm.games.ddp.systems.lq import load_lq, lq_discrete, lq_problem
+    from zenswarm.control.ddp.systems.lq import load_lq, lq_discrete, lq_problem
 
     spec = load_lq(path)
     return lq_problem(spec, name=path.stem), None, None, lq_discrete(spec)
@@ -64,10 +64,10 @@ def _load_problem(name: str):
 @plot_option
 def gtddp(problem_name, mode, iterations, tolerance, derivatives, check_derivatives, as_json, plot):
     """Min-max differential dynamic programming on a named or TOML problem."""
-    from zenswarm.games.ddp.continuous import solve_continuous
-    from zenswarm.games.ddp.discrete import solve_discrete
-    from zenswarm.games.ddp.problem import discretize
-    from zenswarm.games.ddp.settings import DDPSettings
+    from zenswarm.control.ddp.continuous import solve_continuous
+    from zenswarm.control.ddp.discrete import solve_discrete
+    from zenswarm.control.ddp.problem import discretize
+    from zenswarm.control.ddp.settings import DDPSettings
 
     problem, labels, targets, discrete_game = _load_problem(problem_name)
     default_iterations = {"pendulum": 30, "quadrotor": 50}.get(problem_name, 20)
@@ -93,13 +93,13 @@ def gtddp(problem_name, mode, iterations, tolerance, derivatives, check_derivati
     if "derivative_check" in result.info:
         out["derivative_check"] = result.info["derivative_check"]
     if discrete_game is not None and mode == "discrete":
-        from zenswarm.games.ddp.systems.lq import load_lq, lq_discrete_reference
+        from zenswarm.control.ddp.systems.lq import load_lq, lq_discrete_reference
 
         P = lq_discrete_reference(load_lq(problem_name))[0][0]
         x0 = problem.x0
         out["riccati_value"] = float(0.5 * x0 @ P @ x0)
     if plot:
-        from zenswarm.games.ddp.plots import plot_ddp
+        from zenswarm.control.ddp.plots import plot_ddp
 
         plot_ddp({mode: result}, plot, labels, targets, f"GT-DDP {mode}: {problem_name}")
         out["plot"] = str(plot)
@@ -150,10 +150,10 @@ def fbsde(system, a, b, c, state_dependent_adversary, sigma, R, Q, terminal_weig
     """Stochastic game by FBSDE least-squares Monte Carlo: dx = (f + b u + c v) dt + sigma dW."""
     import numpy as np
 
-    from zenswarm.games.fbsde.bases import make_basis
-    from zenswarm.games.fbsde.game import scalar_linear_game
-    from zenswarm.games.fbsde.lsmc import LSMCSettings, solve_lsmc_iterated
-    from zenswarm.games.fbsde.riccati import scalar_riccati
+    from zenswarm.control.fbsde.bases import make_basis
+    from zenswarm.control.fbsde.game import scalar_linear_game
+    from zenswarm.control.fbsde.lsmc import LSMCSettings, solve_lsmc_iterated
+    from zenswarm.control.fbsde.riccati import scalar_riccati
 
     a = (0.2 if system == "linear" else 4.0) if a is None else a
     drift = None if system == "linear" else (lambda t, x: a * np.cos(x))
@@ -188,14 +188,14 @@ def fbsde(system, a, b, c, state_dependent_adversary, sigma, R, Q, terminal_weig
         out["lqr_y_coefficients"] = reference
     k = b * b / R - (0.0 if math.isinf(Q) else c * c / Q)
     if system == "nonlinear" and (not state_dependent_adversary or c == 0 or math.isinf(Q)) and k > 0:
-        from zenswarm.games.fbsde.reference import cole_hopf_value
+        from zenswarm.control.fbsde.reference import cole_hopf_value
 
-        out["pde_value_at_x0"] = cole_hopf_value(  # Cole-Hopf reference (games/fbsde/reference.py)
+        out["pde_value_at_x0"] = cole_hopf_value(  # Cole-Hopf reference (control/fbsde/reference.py)
             lambda x: a * np.cos(x), sigma, k, lambda x: terminal_weight * x**2, horizon, x0,
             lo=x0 - 5.0, hi=x0 + 5.0)
     out.update({"paths": paths, "dt": settings.horizon / settings.steps, "seed": seed, "seconds": round(seconds, 4)})
     if plot:
-        from zenswarm.games.fbsde.plots import plot_lsmc, plot_value
+        from zenswarm.control.fbsde.plots import plot_lsmc, plot_value
 
         title = f"FBSDE {system}: Q = {Q:g}, {paths} paths, dt = {dt:g}"
         if system == "nonlinear":

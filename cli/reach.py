@@ -27,9 +27,9 @@ def reach() -> None:
 @plot_option
 def ttc(scenario: str, grid: int | None, as_json: bool, plot) -> None:
     """Time to capture by set inclusion, the capture point and both optimal paths."""
-    from zenswarm.games.reach.capture import solve_capture
-    from zenswarm.games.reach.paths import optimal_paths
-    from zenswarm.games.reach.scenario import load_problem
+    from zenswarm.reach.capture import solve_capture
+    from zenswarm.reach.paths import optimal_paths
+    from zenswarm.reach.scenario import load_problem
 
     problem = load_problem(scenario, grid)
     game = problem.game
@@ -55,7 +55,7 @@ def ttc(scenario: str, grid: int | None, as_json: bool, plot) -> None:
                    "band": problem.settings.band},
     }
     if plot is not None:
-        from zenswarm.games.reach.plot import plot_game
+        from zenswarm.reach.plot import plot_game
 
         plot_game(game, result, paths, plot, problem.title)
     if as_json:

@@ -6,7 +6,7 @@ Value map. The capture set K(t) = {x : V(x) <= t} grows from the ball B with nor
     phi_t + (v_P - v_E) |grad phi| + (-A x) . grad phi = 0  (clipped at phi_t <= 0),  phi(x, 0) = |x| - l,
 
 is the reachability-front equation (126) with wind -A x and speed v_P - v_E, solved by the same
-``games.reach`` solver in tube mode; V(x) is the time phi(x, .) first reaches 0 (interpolated
+``zenswarm.reach`` solver in tube mode; V(x) is the time phi(x, .) first reaches 0 (interpolated
 within the step). Points never reached by ``t_max`` are the escape zone (V = inf) -- the barriers
 of ``flow_barrier`` bound it. The characteristics (114) give V = tau exactly along each of them;
 tests compare the two.
@@ -28,8 +28,8 @@ from scipy.optimize import least_squares
 from zenswarm.core.wind import AffineWind
 from zenswarm.games.flow_barrier import closed_form_path
 from zenswarm.games.flow_game import FlowGame, is_usable
-from zenswarm.games.reach.grid import Grid
-from zenswarm.games.reach.solver import SolverSettings, Workspace, cfl_step, step
+from zenswarm.reach.grid import Grid
+from zenswarm.reach.solver import SolverSettings, Workspace, cfl_step, step
 
 
 @dataclass(frozen=True, eq=False)

@@ -5,23 +5,23 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
 
-from zenswarm.core.errors import ScenarioError, ZenswarmError
-from zenswarm.games.ddp.backward import SaddleFailure, backward_pass, report_gains
-from zenswarm.games.ddp.continuous import solve_continuous
-from zenswarm.games.ddp.derivatives import Expansion, compare, expand
-from zenswarm.games.ddp.discrete import rollout, solve_discrete
-from zenswarm.games.ddp.problem import discretize
-from zenswarm.games.ddp.riccati import continuous_game_riccati, discrete_game_riccati
-from zenswarm.games.ddp.settings import DDPSettings
-from zenswarm.games.ddp.systems.lq import (
+from zenswarm.control.ddp.backward import SaddleFailure, backward_pass, report_gains
+from zenswarm.control.ddp.continuous import solve_continuous
+from zenswarm.control.ddp.derivatives import Expansion, compare, expand
+from zenswarm.control.ddp.discrete import rollout, solve_discrete
+from zenswarm.control.ddp.problem import discretize
+from zenswarm.control.ddp.riccati import continuous_game_riccati, discrete_game_riccati
+from zenswarm.control.ddp.settings import DDPSettings
+from zenswarm.control.ddp.systems.lq import (
     lq_continuous_reference,
     lq_discrete,
     lq_discrete_reference,
     lq_from_toml_text,
     lq_problem,
 )
-from zenswarm.games.ddp.systems.pendulum import pendulum
-from zenswarm.games.ddp.systems.quadrotor import quadrotor
+from zenswarm.control.ddp.systems.pendulum import pendulum
+from zenswarm.control.ddp.systems.quadrotor import quadrotor
+from zenswarm.core.errors import ScenarioError, ZenswarmError
 
 LQ = """
 A = [[0.0, 1.0], [-1.0, 0.1]]

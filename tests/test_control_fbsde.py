@@ -16,12 +16,12 @@ import math
 import numpy as np
 import pytest
 
+from zenswarm.control.fbsde.bases import make_basis
+from zenswarm.control.fbsde.examples import lqr_coefficients, report_linear
+from zenswarm.control.fbsde.game import risk_sensitive, scalar_linear_game
+from zenswarm.control.fbsde.lsmc import LSMCSettings, solve_lsmc
+from zenswarm.control.fbsde.riccati import lsmc_limit, scalar_riccati
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.games.fbsde.bases import make_basis
-from zenswarm.games.fbsde.examples import lqr_coefficients, report_linear
-from zenswarm.games.fbsde.game import risk_sensitive, scalar_linear_game
-from zenswarm.games.fbsde.lsmc import LSMCSettings, solve_lsmc
-from zenswarm.games.fbsde.riccati import lsmc_limit, scalar_riccati
 
 # additive adversary, mild terminal weight (the scheme's bias is small and smooth)
 A, B, C, SIG, R, Q, G = 0.2, 1.0, 0.5, 0.5, 2.0, 5.0, 4.0
@@ -167,7 +167,7 @@ def test_bad_settings_and_escape():
 
 
 def test_cole_hopf_reference_matches_riccati():
-    from zenswarm.games.fbsde.reference import cole_hopf_value
+    from zenswarm.control.fbsde.reference import cole_hopf_value
 
     for g in (4.0, 40.0):
         p, r = scalar_riccati(A, B, C, SIG, R, Q, g, [0.0])
@@ -181,8 +181,8 @@ def test_importance_sampled_lsmc_matches_pde_on_the_nonlinear_drift():
     by several units across seeds here (uncontrolled paths crowd near pi/2, far from where the
     equilibrium goes); resampling along the feedback (passes 2-3) fixes it. Tolerance: 4 sd / sqrt(K)
     plus 2.5 % for the time step (pass 3 sits 1.5 % above the PDE at dt = 0.01, 1.2 % at 0.004)."""
-    from zenswarm.games.fbsde.lsmc import solve_lsmc_iterated
-    from zenswarm.games.fbsde.reference import cole_hopf_value
+    from zenswarm.control.fbsde.lsmc import solve_lsmc_iterated
+    from zenswarm.control.fbsde.reference import cole_hopf_value
 
     game = scalar_linear_game(4.0, B, C, SIG, R, Q, 40.0, drift=lambda t, x: 4.0 * np.cos(x))
     runs = [solve_lsmc_iterated(game, [1.0], make_basis("poly", 1, 2), LSMCSettings(dt=0.01, paths=2000, seed=s), 3)
@@ -200,8 +200,8 @@ def test_two_dimensional_game_matches_matrix_riccati():
     plus 3 % for the time step (the scalar analogue's bias at dt = 0.01 is 1.5 %)."""
     from scipy.integrate import trapezoid
 
-    from zenswarm.games.ddp.riccati import continuous_game_riccati
-    from zenswarm.games.fbsde.game import linear_game
+    from zenswarm.control.ddp.riccati import continuous_game_riccati
+    from zenswarm.control.fbsde.game import linear_game
 
     A2, B2, C2 = np.array([[0.0, 1.0], [-0.5, -0.2]]), np.array([[0.0], [1.0]]), np.array([[0.3], [0.5]])
     S2, R2, Q2, G2, x0 = 0.5 * np.eye(2), np.array([[1.0]]), np.array([[5.0]]), np.diag([2.0, 1.0]), np.array([1.0, 0.5])

@@ -7,10 +7,10 @@ import pytest
 
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.wind import REPORT_VORTICES, UniformWind, wind_from_dict
-from zenswarm.games.reach.capture import Player, ReachGame, _drift, solve_capture
-from zenswarm.games.reach.grid import Grid
-from zenswarm.games.reach.paths import optimal_paths
-from zenswarm.games.reach.solver import SolverSettings
+from zenswarm.reach.capture import Player, ReachGame, _drift, solve_capture
+from zenswarm.reach.grid import Grid
+from zenswarm.reach.paths import optimal_paths
+from zenswarm.reach.solver import SolverSettings
 
 P0, E0 = (-2.0, -1.0), (1.0, 1.0)
 EXACT = math.dist(P0, E0) / 0.5  # |X_E0 - X_P0| / (u - v), whatever the uniform wind

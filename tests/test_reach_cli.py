@@ -68,7 +68,7 @@ def test_bad_problems_are_one_line_errors(capsys, tmp_path, edit, message):
 
 
 def test_shipped_scenarios_validate():
-    from zenswarm.games.reach.scenario import load_problem
+    from zenswarm.reach.scenario import load_problem
 
     vortex = load_problem(ROOT / "scenarios" / "reach_vortex.toml")
     assert vortex.game.wind.to_dict()["vortices"][1]["center"] == [-3.0, 4.0]

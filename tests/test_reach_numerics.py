@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from zenswarm.core.wind import REPORT_VORTICES, UniformWind, wind_from_dict
-from zenswarm.games.reach.grid import Grid
-from zenswarm.games.reach.hamiltonian import godunov, lax_friedrichs
-from zenswarm.games.reach.solver import SolverSettings, Workspace, cfl_step, step
-from zenswarm.games.reach.upwind import ORDER, SCHEMES, pad_linear, weno5, weno5_reference
+from zenswarm.reach.grid import Grid
+from zenswarm.reach.hamiltonian import godunov, lax_friedrichs
+from zenswarm.reach.solver import SolverSettings, Workspace, cfl_step, step
+from zenswarm.reach.upwind import ORDER, SCHEMES, pad_linear, weno5, weno5_reference
 
 
 def _errors(scheme, ns=(21, 41, 81)):
@@ -103,8 +103,8 @@ def test_float32_option_validates():
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_fused_weno5_lax_friedrichs_equals_the_two_step_form(dtype):
-    from zenswarm.games.reach.hamiltonian import lax_friedrichs_mean_jump
-    from zenswarm.games.reach.upwind import weno5_mean_jump
+    from zenswarm.reach.hamiltonian import lax_friedrichs_mean_jump
+    from zenswarm.reach.upwind import weno5_mean_jump
 
     rng = np.random.default_rng(5)
     x = np.linspace(-1, 1, 30)

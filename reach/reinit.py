@@ -6,7 +6,7 @@ subcell fix instead -- they relax to D = phi0 / |grad phi0|, the distance to the
 interface -- so the front itself does not drift as it does with the plain scheme.
 
     >>> import numpy as np
-    >>> from zenswarm.games.reach.grid import Grid
+    >>> from zenswarm.reach.grid import Grid
     >>> g = Grid.box((-2, 2), (-2, 2), 81)
     >>> r = np.linalg.norm(g.states, axis=-1)
     >>> phi = reinitialize((r - 1.0) * (1.0 + r**2), g.spacing, iterations=60)   # same zero set, not a distance
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from zenswarm.games.reach.upwind import get_scheme, pad_linear
+from zenswarm.reach.upwind import get_scheme, pad_linear
 
 
 def _interface_distance(phi0, dx, dy):

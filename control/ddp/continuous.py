@@ -29,11 +29,11 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from zenswarm.control.ddp.backward import saddle_eigs
+from zenswarm.control.ddp.derivatives import compare, expand
+from zenswarm.control.ddp.problem import GameProblem
+from zenswarm.control.ddp.settings import DDPResult, DDPSettings, iterations_to_converge
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.games.ddp.backward import saddle_eigs
-from zenswarm.games.ddp.derivatives import compare, expand
-from zenswarm.games.ddp.problem import GameProblem
-from zenswarm.games.ddp.settings import DDPResult, DDPSettings, iterations_to_converge
 
 log = logging.getLogger(__name__)
 

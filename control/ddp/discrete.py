@@ -19,11 +19,11 @@ import time
 
 import numpy as np
 
+from zenswarm.control.ddp.backward import Gains, SaddleFailure, backward_pass
+from zenswarm.control.ddp.derivatives import compare, expand
+from zenswarm.control.ddp.problem import DiscreteGame
+from zenswarm.control.ddp.settings import DDPResult, DDPSettings, iterations_to_converge
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.games.ddp.backward import Gains, SaddleFailure, backward_pass
-from zenswarm.games.ddp.derivatives import compare, expand
-from zenswarm.games.ddp.problem import DiscreteGame
-from zenswarm.games.ddp.settings import DDPResult, DDPSettings, iterations_to_converge
 
 log = logging.getLogger(__name__)
 

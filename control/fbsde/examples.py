@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from zenswarm.games.fbsde.bases import make_basis
-from zenswarm.games.fbsde.game import scalar_linear_game
-from zenswarm.games.fbsde.lsmc import LSMCResult, LSMCSettings, solve_lsmc, solve_lsmc_iterated
-from zenswarm.games.fbsde.riccati import scalar_riccati
+from zenswarm.control.fbsde.bases import make_basis
+from zenswarm.control.fbsde.game import scalar_linear_game
+from zenswarm.control.fbsde.lsmc import LSMCResult, LSMCSettings, solve_lsmc, solve_lsmc_iterated
+from zenswarm.control.fbsde.riccati import scalar_riccati
 
 REPORT = {"a": 0.2, "b": 1.0, "c": 0.5, "sigma": 0.5, "R": 2.0, "terminal_weight": 40.0, "x0": 1.0,
           "horizon": 1.0, "paths": 2000, "dt": 0.004}

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from zenswarm.games.ddp.problem import GameProblem
+from zenswarm.control.ddp.problem import GameProblem
 
 RPM = 2 * np.pi / 60  # rad/s per rpm
 MASS, ARM, GRAVITY = 0.5, 0.175, 9.81

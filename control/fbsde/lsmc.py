@@ -22,9 +22,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
+from zenswarm.control.fbsde.game import StochasticGame
+from zenswarm.control.fbsde.sde import euler_maruyama
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.games.fbsde.game import StochasticGame
-from zenswarm.games.fbsde.sde import euler_maruyama
 
 SOLVERS = ("lstsq", "normal")
 

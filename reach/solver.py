@@ -40,9 +40,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
-from zenswarm.games.reach.grid import Grid
-from zenswarm.games.reach.hamiltonian import get_hamiltonian, lax_friedrichs_mean_jump
-from zenswarm.games.reach.upwind import GHOST, get_scheme, pad_linear, weno5_mean_jump
+from zenswarm.reach.grid import Grid
+from zenswarm.reach.hamiltonian import get_hamiltonian, lax_friedrichs_mean_jump
+from zenswarm.reach.upwind import GHOST, get_scheme, pad_linear, weno5_mean_jump
 
 
 @dataclass(frozen=True)

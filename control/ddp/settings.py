@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from zenswarm.control.ddp.derivatives import check_method
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.games.ddp.derivatives import check_method
 
 SADDLE_POLICIES = ("regularize", "raise")
 

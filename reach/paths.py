@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from zenswarm.games.reach.grid import Grid
+from zenswarm.reach.grid import Grid
 
 
 @dataclass(frozen=True, eq=False)

@@ -30,11 +30,11 @@ from pathlib import Path
 import msgspec
 import numpy as np
 
+from zenswarm.control.ddp.derivatives import Expansion
+from zenswarm.control.ddp.problem import DiscreteGame, GameProblem, discretize
+from zenswarm.control.ddp.riccati import continuous_game_riccati, discrete_game_riccati
 from zenswarm.core.config import convert_toml_text, locate
 from zenswarm.core.errors import ScenarioError
-from zenswarm.games.ddp.derivatives import Expansion
-from zenswarm.games.ddp.problem import DiscreteGame, GameProblem, discretize
-from zenswarm.games.ddp.riccati import continuous_game_riccati, discrete_game_riccati
 
 Matrix = list[list[float]]
 

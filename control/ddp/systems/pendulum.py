@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from zenswarm.games.ddp.problem import GameProblem
+from zenswarm.control.ddp.problem import GameProblem
 
 
 def pendulum(m=1.0, length=0.5, b=0.1, g=9.81, q=(1.0, 0.1), r_u=0.01, r_v=1.0, horizon=1.0,

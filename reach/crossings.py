@@ -8,7 +8,7 @@ a least-squares parabola along the front's tangent through the points within 1.7
 sampling of the curve (points about a cell apart) does not bias the maximum by O(h^2).
 
     >>> import numpy as np
-    >>> from zenswarm.games.reach.grid import Grid
+    >>> from zenswarm.reach.grid import Grid
     >>> g = Grid.box((-2, 2), (-2, 2), 41)
     >>> X, Y = g.states[..., 0], g.states[..., 1]
     >>> value, point = max_on_front(g, np.hypot(X, Y) - 1.0, X)   # max of x on the unit circle
@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from zenswarm.games.reach.grid import Grid
+from zenswarm.reach.grid import Grid
 
 
 def _weights(s):

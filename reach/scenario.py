@@ -42,9 +42,9 @@ import numpy as np
 from zenswarm.core.config import convert_toml_text, load_toml, locate
 from zenswarm.core.errors import ScenarioError, ZenswarmError
 from zenswarm.core.wind import wind_from_dict
-from zenswarm.games.reach.capture import Player, ReachGame
-from zenswarm.games.reach.grid import Grid
-from zenswarm.games.reach.solver import SolverSettings
+from zenswarm.reach.capture import Player, ReachGame
+from zenswarm.reach.grid import Grid
+from zenswarm.reach.solver import SolverSettings
 
 _STRUCT = dict(forbid_unknown_fields=True, frozen=True)
 

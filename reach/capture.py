@@ -38,10 +38,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.games.reach.crossings import max_on_front
-from zenswarm.games.reach.grid import Grid
-from zenswarm.games.reach.reinit import reinitialize
-from zenswarm.games.reach.solver import SolverSettings, Workspace, cfl_step, step
+from zenswarm.reach.crossings import max_on_front
+from zenswarm.reach.grid import Grid
+from zenswarm.reach.reinit import reinitialize
+from zenswarm.reach.solver import SolverSettings, Workspace, cfl_step, step
 
 log = logging.getLogger(__name__)
 

@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from zenswarm.control.ddp.derivatives import Expansion
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.games.ddp.derivatives import Expansion
 
 
 class SaddleFailure(ZenswarmError):
