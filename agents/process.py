@@ -11,6 +11,10 @@ arrive by callbacks. Liveliness tells who is alive; a dead neighbour is simply n
 ``network.exchange`` says who hears what: "all" (default) broadcasts everything, "addressed" sends
 each message only to the agents that need it (``agents/addressing.py``), "regions" publishes under
 region keys and subscribes to the regions near the agent (``agents/regions.py``).
+
+A user-written law (``control.law = "package.module:function"``, ``agents/user_law.py``) takes the
+positions heard in round 0 and returns the command: no cell, no further rounds (``_user_command``).
+Until it has a cell radius the agent waits for, and so hears, every live agent.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ from zenswarm.agents.coverage_step import (
 )
 from zenswarm.agents.mailbox import Mailbox
 from zenswarm.agents.regions import RegionGrid
+from zenswarm.agents.user_law import LawInput, call_law, is_user_law, load_law
 from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.density import Density
@@ -68,21 +73,24 @@ class AgentSettings:
     max_age_s: float
     round_timeout_s: float
     max_speed_m_s: float
+    law_folder: str | None = None   # where a user law's module is looked for (the scenario's folder)
 
 
 def settings_from(scenario, agent_id: int, law: str | None = None, exchange: str | None = None,
-                  lockstep: bool | None = None) -> AgentSettings:
+                  lockstep: bool | None = None, scenario_path=None) -> AgentSettings:
     c, n, s = scenario.control, scenario.network, scenario.sim
     n_agents = len(scenario.initial_positions())
     if not 0 <= agent_id < n_agents:
         raise ZenswarmError(f"--id must be in 0..{n_agents - 1} for this scenario, got {agent_id}")
     law = law or c.law
-    rounds_for(law, c.hops)
+    if not is_user_law(law):
+        rounds_for(law, c.hops)
     dt = s.dt_s or c.dt
     return AgentSettings(agent_id, law, c.kappa, c.hops, c.vmax, max(c.tol, 1e-6), dt,
                          (s.mode == "lockstep") if lockstep is None else lockstep,
                          exchange or n.exchange, n.broadcast_every, n.region_size_m, n.max_age_s,
-                         n.round_timeout_s, s.max_wheel_speed_m_s)
+                         n.round_timeout_s, s.max_wheel_speed_m_s,
+                         None if scenario_path is None else str(os.path.dirname(os.path.abspath(scenario_path))))
 
 
 class Agent:
@@ -90,7 +98,9 @@ class Agent:
         self.scn, self.opts, self.cfg, self.stop = scenario, opts, cfg, stop
         self.domain = scenario.domain_polygon()
         self.grid = RegionGrid.for_domain(self.domain, cfg.region_size_m)
-        self.rounds = rounds_for(cfg.law, cfg.hops)
+        # a user law is imported here, before any session opens: a missing one is a one-line error
+        self.user_law = load_law(cfg.law, cfg.law_folder) if is_user_law(cfg.law) else None
+        self.rounds = 0 if self.user_law is not None else rounds_for(cfg.law, cfg.hops)
         self.n_agents = len(scenario.initial_positions())
         self.box = Mailbox(self._pump)
         self._rings: list = []                        # exchange subscribers, drained by _pump
@@ -377,6 +387,13 @@ class Agent:
         pts = project_points(self.domain, [got[j] for j in ids]) if ids else np.empty((0, 2))
         keep = np.hypot(pts[:, 0] - p[0], pts[:, 1] - p[1]) > 1e-9
         neighbors = {j: pts[n] for n, j in enumerate(ids) if keep[n]}
+        if self.user_law is not None:
+            vx, vy = self._user_command(pose, p, neighbors)
+            self._put(keys.agent_cmd(sw, cfg.id), wire.Command(tick=k, id=cfg.id, vx_m_s=vx, vy_m_s=vy))
+            self.box.prune(k)
+            self.ticks += 1
+            self.tick_times.append(t0)
+            return
         try:
             q = local_quantities(self.domain, p, neighbors, self.density_at(pose.t_s), pose.t_s, cfg.tol)
         except (ZenswarmError, ValueError, FloatingPointError) as exc:
@@ -415,6 +432,20 @@ class Agent:
                                  daemon=True).start()
         self.ticks += 1
         self.tick_times.append(t0)
+
+    def _user_command(self, pose: wire.Pose, p: np.ndarray, neighbors: dict) -> tuple[float, float]:
+        """The user law's saturated velocity for this tick. Whatever goes wrong in it (an exception, a
+        bad return value) is contained: logged with its traceback (the first few times), counted in
+        ``errors``, and the robot holds still this tick; the agent keeps running."""
+        inp = LawInput.of(self.cfg.id, pose.t_s, self.cfg.dt_s, p, neighbors, self.density_at(pose.t_s), self.domain)
+        try:
+            return command(call_law(self.cfg.law, self.user_law, inp), self.cfg.vmax)
+        except Exception:  # noqa: BLE001 - the user's code may raise anything
+            self.errors += 1
+            if self.errors <= 3:
+                log.exception("agent %d tick %d: law %s failed; holding still%s", self.cfg.id, pose.tick,
+                              self.cfg.law, " (further failures are only counted)" if self.errors == 3 else "")
+            return 0.0, 0.0
 
     def summary(self) -> dict:
         times = list(self.tick_times)

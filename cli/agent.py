@@ -47,6 +47,6 @@ def agent(agent_id, role, single_pursuer, scenario: Path, law, exchange, lockste
             lf_agent.lockstep = lockstep
         click.echo(json.dumps(lf_agent.run()))
         return
-    cfg = settings_from(scn, agent_id, law, exchange, lockstep)
+    cfg = settings_from(scn, agent_id, law, exchange, lockstep, scenario_path=scenario)
     summary = Agent(scn, session, cfg, wait_for_signal()).run()
     click.echo(json.dumps(summary))

@@ -56,11 +56,15 @@ def cells(scenario: Path, t: float, as_json: bool) -> None:
 def run(scenario: Path, law: str | None, hops: int | None, duration: float | None, dt: float | None,
         as_json: bool, plot: Path | None) -> None:
     """Simulate a law on the scenario; report centroid error ||p - c|| and cost H over time."""
+    from zenswarm.agents.user_law import check_scenario_law, is_user_law, offline_velocities
     from zenswarm.core.scenario import load_scenario
     from zenswarm.coverage.simulate import simulate_scenario
 
     s = load_scenario(scenario)
-    r = simulate_scenario(s, law=law, hops=hops, duration=duration, dt=dt)
+    user = None
+    if law is None and is_user_law(s.control.law):   # a law you wrote (agents/user_law.py), called as agents do
+        user = offline_velocities(s.control.law, check_scenario_law(s, scenario), s, dt or s.control.dt)
+    r = simulate_scenario(s, law=law, hops=hops, duration=duration, dt=dt, user_velocities=user)
     result = {"law": r.law, "hops": (hops or s.control.hops) if r.law == "khop" else None, "t": r.t,
               "centroid_error": r.centroid_error, "cost": r.cost, "final_positions": r.positions[-1],
               "projections": r.projections}

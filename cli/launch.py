@@ -54,11 +54,14 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
         launch_and_report(scenario, single_pursuer, session, summary_path, ctx.find_root().obj or {}, record,
                           viewer_flag and not headless)
         return
+    from zenswarm.agents.user_law import check_scenario_law, is_user_law
     from zenswarm.core.scenario import load_scenario
     from zenswarm.core.signals import wait_for_signal
     from zenswarm.runtime.launcher import Launcher, settings_from
 
     scn = load_scenario(scenario)
+    if is_user_law(scn.control.law):   # import it and call it once as robot 0: a bad law fails here, in one line
+        check_scenario_law(scn, scenario)
     hsi_device = None
     if scn.leader_follower is not None:   # hsi's table: refuse a bad one before anything starts
         from zenswarm.hsi.settings import load_leader_follower

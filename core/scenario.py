@@ -21,6 +21,7 @@ Value checks that go beyond types (sigma > 0, convex domain, agents inside it) r
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Literal
 
@@ -35,9 +36,27 @@ from zenswarm.core.scenario_runtime import LaunchSpec, NetworkSpec, SimSpec, che
 from zenswarm.core.scenario_uav import EvaderSpec, PursuitSpec, UavSpec, check_uav_tables
 
 __all__ = ["Scenario", "Domain", "Agents", "DensitySpec", "GaussianSpec", "Control", "load_scenario",
-           "convert_toml_text", "LAWS"]
+           "convert_toml_text", "LAWS", "user_law_parts"]
 
 LAWS = ("lloyd", "tvd-c", "tvd-d1", "khop")
+
+#: a user-written law (``agents/user_law.py``): "package.module:function", dotted Python names
+_USER_LAW = re.compile(r"([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*):([A-Za-z_]\w*)")
+
+
+def user_law_parts(law: str) -> tuple[str, str] | None:
+    """("package.module", "function") for a user law, None for a built-in one; a value with ':'
+    that is not of that form is a ``ZenswarmError``.
+
+    >>> user_law_parts("spread_law:spread"), user_law_parts("tvd-d1")
+    (('spread_law', 'spread'), None)
+    """
+    if ":" not in law:
+        return None
+    m = _USER_LAW.fullmatch(law)
+    if m is None:
+        raise ZenswarmError(f"control.law {law!r}: a user law is 'package.module:function' (dotted Python names)")
+    return m.group(1), m.group(2)
 
 _STRUCT = dict(forbid_unknown_fields=True, frozen=True)
 
@@ -94,7 +113,7 @@ class DensitySpec(msgspec.Struct, **_STRUCT):
 
 class Control(msgspec.Struct, **_STRUCT):
     """[control] the coverage law and its integration."""
-    law: Literal["lloyd", "tvd-c", "tvd-d1", "khop"] = "tvd-d1"
+    law: str = "tvd-d1"                # one of LAWS, or "package.module:function" (agents/user_law.py)
     kappa: float = 1.0
     hops: int = 2                      # k of the k-hop law (eq. 39)
     dt: float = 0.01
@@ -136,6 +155,9 @@ class Scenario(msgspec.Struct, **_STRUCT):
         elif a.count < 1:
             raise ZenswarmError(f"agents.count must be >= 1, got {a.count}")
         c = self.control
+        if c.law not in LAWS and user_law_parts(c.law) is None:
+            raise ZenswarmError(f"control.law must be one of {', '.join(LAWS)} or 'package.module:function' "
+                                f"(a law you write), got {c.law!r}")
         for name in ("kappa", "dt", "duration"):
             value = getattr(c, name)
             if not (np.isfinite(value) and value > 0):

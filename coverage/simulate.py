@@ -16,6 +16,7 @@ locational cost H (eq. 22).
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +26,7 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import inside_convex, project_into
 from zenswarm.coverage.cells import as_domain
 from zenswarm.coverage.integrals import global_quantities
-from zenswarm.coverage.laws import velocities
+from zenswarm.coverage.laws import saturate, velocities
 
 log = logging.getLogger(__name__)
 
@@ -47,8 +48,12 @@ class Run:
 
 def simulate(domain, positions, density: Density, law: str = "tvd-d1", kappa: float = 1.0, dt: float = 0.01,
              duration: float = 10.0, hops: int = 2, integrator: str = "rk4", vmax: float | None = None,
-             tol: float = 1e-10, t0: float = 0.0) -> Run:
-    """Integrate ``law`` from ``positions`` (n, 2) at ``t0`` for ``duration`` seconds in steps of ``dt``."""
+             tol: float = 1e-10, t0: float = 0.0, user_velocities: Callable | None = None) -> Run:
+    """Integrate ``law`` from ``positions`` (n, 2) at ``t0`` for ``duration`` seconds in steps of ``dt``.
+
+    ``user_velocities(positions, t) -> (n, 2)`` replaces the named law (then only ``law`` names it
+    in the result): a user-written law, wrapped by ``agents/user_law.py``; saturated to ``vmax`` too.
+    """
     if integrator not in INTEGRATORS:
         raise ZenswarmError(f"unknown integrator {integrator!r} (expected rk4 or euler)")
     if not (dt > 0 and duration > 0):
@@ -73,6 +78,9 @@ def simulate(domain, positions, density: Density, law: str = "tvd-d1", kappa: fl
         return x
 
     def rhs(x, t, quantities=None):
+        if user_velocities is not None:
+            v = np.asarray(user_velocities(x, t), dtype=float)
+            return v if vmax is None else np.stack([saturate(u, vmax) for u in v])
         qs = quantities if quantities is not None else global_quantities(dom, x, density, t, tol)
         return velocities(law, qs, x, kappa, hops, vmax)
 
@@ -102,9 +110,10 @@ def simulate(domain, positions, density: Density, law: str = "tvd-d1", kappa: fl
 
 
 def simulate_scenario(scenario, law: str | None = None, hops: int | None = None, duration: float | None = None,
-                      dt: float | None = None) -> Run:
+                      dt: float | None = None, user_velocities: Callable | None = None) -> Run:
     """Run a ``core.scenario.Scenario`` with its [control] settings, optionally overridden."""
     c = scenario.control
     return simulate(scenario.domain_polygon(), scenario.initial_positions(), scenario.density_field(),
                     law=law or c.law, kappa=c.kappa, dt=dt or c.dt, duration=duration or c.duration,
-                    hops=hops or c.hops, integrator=c.integrator, vmax=c.vmax, tol=c.tol)
+                    hops=hops or c.hops, integrator=c.integrator, vmax=c.vmax, tol=c.tol,
+                    user_velocities=user_velocities)

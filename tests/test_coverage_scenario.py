@@ -41,7 +41,10 @@ law = "lloyd"
 
 @pytest.mark.parametrize("extra, replace, message", [
     ("sigmaa = 2", None, r"^f.toml:6: unknown key 'sigmaa' in \[density.gaussian\]$"),
-    ("", ('law = "lloyd"', 'law = "tvd"'), r"^f.toml:8: control.law: Invalid enum value 'tvd'$"),
+    ("", ('law = "lloyd"', 'law = "tvd"'), r"^f.toml: control.law must be one of lloyd, tvd-c, tvd-d1, khop or "
+                                            r"'package.module:function' \(a law you write\), got 'tvd'$"),
+    ("", ('law = "lloyd"', 'law = "my laws:go"'), r"^f.toml: control.law 'my laws:go': a user law is "
+                                                  r"'package.module:function'"),
     ("", ('law = "lloyd"', 'kapa = 1'), r"^f.toml:8: unknown key 'kapa' in \[control\]$"),
     ("", ("sigma = 0.1", "sigma = -0.1"), r"density.gaussian\[0\].sigma must be > 0, got -0.1"),
     ("", ("count = 4", "count = 4\npositions = [[0.5, 0.5]]"), r"agents.count = 4 but 1 positions"),
