@@ -1,4 +1,4 @@
-"""What every subcommand shares: JSON output, one-line errors, logging setup.
+"""What every subcommand shares: JSON output, one-line errors, logging setup, terminal progress.
 
 Usage errors and ``ZenswarmError`` print as ``error: <message>`` on stderr and exit 2; any other
 exception is a bug and exits 1 with its traceback. ``-v`` adds the traceback to the first kind too.
@@ -10,6 +10,7 @@ import json
 import logging
 import math
 import sys
+import time
 import traceback
 from pathlib import Path
 from typing import Any
@@ -60,6 +61,49 @@ def emit(result: dict, as_json: bool, human: str | None = None) -> None:
             lines.append(f"{key}: {text if len(text) < 100 else text[:97] + '...'}")
         human = "\n".join(lines)
     click.echo(human)
+
+
+class Progress:
+    """Progress of a long computation, for a person at a terminal.
+
+    The solver calls the instance as its ``progress`` callback, ``progress(done)`` with ``done``
+    between 0 and ``total`` (sim seconds, iterations, ...). It draws one line on stderr, redrawn at
+    most every ``interval_s`` and erased when the ``with`` block ends, and writes nothing at all
+    when stderr is not a terminal: piped output, logs and ``--json`` stdout stay clean.
+    """
+
+    WIDTH = 24
+
+    def __init__(self, label: str, total: float, unit: str = "", stream=None, interval_s: float = 0.1):
+        self.label, self.total, self.unit, self.interval_s = label, float(total), unit, interval_s
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled = bool(getattr(self.stream, "isatty", lambda: False)()) and self.total > 0
+        self._last = -math.inf
+        self._drawn = 0
+
+    def __call__(self, done: float) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if now - self._last < self.interval_s and done < self.total:
+            return
+        self._last = now
+        frac = min(max(done / self.total, 0.0), 1.0)
+        filled = int(round(frac * self.WIDTH))
+        line = (f"{self.label} [{'#' * filled}{'.' * (self.WIDTH - filled)}] {frac:4.0%}  "
+                f"{done:.4g} / {self.total:.4g}{self.unit}")
+        self.stream.write("\r" + line.ljust(self._drawn))
+        self.stream.flush()
+        self._drawn = len(line)
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._drawn:
+            self.stream.write("\r" + " " * self._drawn + "\r")
+            self.stream.flush()
+            self._drawn = 0
 
 
 def setup_logging(verbose: int) -> None:

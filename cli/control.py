@@ -19,7 +19,7 @@ from pathlib import Path
 
 import click
 
-from zenswarm.cli.common import emit, json_option, plot_option
+from zenswarm.cli.common import Progress, emit, json_option, plot_option
 from zenswarm.core.errors import ZenswarmError
 
 PROBLEMS = ("pendulum", "quadrotor")
@@ -76,10 +76,11 @@ def gtddp(problem_name, mode, iterations, tolerance, derivatives, check_derivati
     if derivatives == "analytic" and (mode == "continuous" or discrete_game is None):
         raise ZenswarmError("--derivatives analytic is available for TOML problems in discrete mode only")
     started = time.perf_counter()
-    if mode == "discrete":
-        result = solve_discrete(discrete_game or discretize(problem), settings)
-    else:
-        result = solve_continuous(problem, settings)
+    with Progress(f"control gtddp ({mode})", settings.max_iterations, " iterations") as progress:
+        if mode == "discrete":
+            result = solve_discrete(discrete_game or discretize(problem), settings, progress=progress)
+        else:
+            result = solve_continuous(problem, settings, progress=progress)
     seconds = time.perf_counter() - started
     out = {
         "problem": problem_name, "mode": mode, "cost": result.costs,

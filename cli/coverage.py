@@ -13,7 +13,7 @@ from pathlib import Path
 
 import click
 
-from zenswarm.cli.common import emit, json_option, plot_option
+from zenswarm.cli.common import Progress, emit, json_option, plot_option
 
 scenario_argument = click.argument("scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 
@@ -64,7 +64,8 @@ def run(scenario: Path, law: str | None, hops: int | None, duration: float | Non
     user = None
     if law is None and is_user_law(s.control.law):   # a law you wrote (agents/user_law.py), called as agents do
         user = offline_velocities(s.control.law, check_scenario_law(s, scenario), s, dt or s.control.dt)
-    r = simulate_scenario(s, law=law, hops=hops, duration=duration, dt=dt, user_velocities=user)
+    with Progress("coverage run", duration or s.control.duration, " s") as progress:
+        r = simulate_scenario(s, law=law, hops=hops, duration=duration, dt=dt, user_velocities=user, progress=progress)
     result = {"law": r.law, "hops": (hops or s.control.hops) if r.law == "khop" else None, "t": r.t,
               "centroid_error": r.centroid_error, "cost": r.cost, "final_positions": r.positions[-1],
               "projections": r.projections}

@@ -10,7 +10,7 @@ import math
 
 import click
 
-from zenswarm.cli.common import emit, json_option, plot_option
+from zenswarm.cli.common import Progress, emit, json_option, plot_option
 from zenswarm.core.errors import ZenswarmError
 
 
@@ -156,8 +156,10 @@ def relay_evasion_command(pursuer_speed, evader_speed, scenario, as_json, plot):
         raise ZenswarmError(f"{scenario}: needs at least the active pursuer")
     P, G, E = prob.pursuers[0], prob.pursuers[1:], prob.evader.position
     sub = re_.simulate_suboptimal(E, P, G, pursuer_speed, evader_speed, prob.capture_radius)
-    opt = re_.optimal_evasion(E, P, G, pursuer_speed, evader_speed, prob.capture_radius,
-                              re_.CollocationSettings(nodes=prob.nodes), guess=sub)
+    settings = re_.CollocationSettings(nodes=prob.nodes)
+    with Progress("games relay-evasion (SLSQP)", settings.maxiter, " iterations") as progress:
+        opt = re_.optimal_evasion(E, P, G, pursuer_speed, evader_speed, prob.capture_radius, settings, guess=sub,
+                                  progress=progress)
     result = {"time_to_capture_optimal": opt.time_to_capture, "time_to_capture_suboptimal": sub.time_to_capture,
               "relative_difference": (opt.time_to_capture - sub.time_to_capture) / opt.time_to_capture,
               "max_constraint_violation_optimal": opt.max_violation}

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import click
 
-from zenswarm.cli.common import emit, json_option, plot_option
+from zenswarm.cli.common import Progress, emit, json_option, plot_option
 
 
 @click.group("reach", help="Level-set reachability pursuit in dynamic flows (report section 3.5).")
@@ -33,7 +33,8 @@ def ttc(scenario: str, grid: int | None, as_json: bool, plot) -> None:
 
     problem = load_problem(scenario, grid)
     game = problem.game
-    result = solve_capture(game, problem.settings)
+    with Progress("reach ttc", game.t_max, " s") as progress:
+        result = solve_capture(game, problem.settings, progress=progress)
     paths = optimal_paths(game, result) if result.captured else None
 
     def rows(path):

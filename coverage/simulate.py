@@ -48,11 +48,13 @@ class Run:
 
 def simulate(domain, positions, density: Density, law: str = "tvd-d1", kappa: float = 1.0, dt: float = 0.01,
              duration: float = 10.0, hops: int = 2, integrator: str = "rk4", vmax: float | None = None,
-             tol: float = 1e-10, t0: float = 0.0, user_velocities: Callable | None = None) -> Run:
+             tol: float = 1e-10, t0: float = 0.0, user_velocities: Callable | None = None,
+             progress: Callable[[float], None] | None = None) -> Run:
     """Integrate ``law`` from ``positions`` (n, 2) at ``t0`` for ``duration`` seconds in steps of ``dt``.
 
     ``user_velocities(positions, t) -> (n, 2)`` replaces the named law (then only ``law`` names it
     in the result): a user-written law, wrapped by ``agents/user_law.py``; saturated to ``vmax`` too.
+    ``progress(seconds simulated)`` is called after every step (``cli.common.Progress``).
     """
     if integrator not in INTEGRATORS:
         raise ZenswarmError(f"unknown integrator {integrator!r} (expected rk4 or euler)")
@@ -94,6 +96,8 @@ def simulate(domain, positions, density: Density, law: str = "tvd-d1", kappa: fl
         cs.append(c)
         errs.append(float(np.sqrt(np.sum((p - c) ** 2))))
         costs.append(float(sum(q.cost for q in qs)))
+        if progress is not None:
+            progress(k * dt)
         if k == steps:
             break
         k1 = rhs(p, t, qs)
@@ -110,10 +114,11 @@ def simulate(domain, positions, density: Density, law: str = "tvd-d1", kappa: fl
 
 
 def simulate_scenario(scenario, law: str | None = None, hops: int | None = None, duration: float | None = None,
-                      dt: float | None = None, user_velocities: Callable | None = None) -> Run:
+                      dt: float | None = None, user_velocities: Callable | None = None,
+                      progress: Callable[[float], None] | None = None) -> Run:
     """Run a ``core.scenario.Scenario`` with its [control] settings, optionally overridden."""
     c = scenario.control
     return simulate(scenario.domain_polygon(), scenario.initial_positions(), scenario.density_field(),
                     law=law or c.law, kappa=c.kappa, dt=dt or c.dt, duration=duration or c.duration,
                     hops=hops or c.hops, integrator=c.integrator, vmax=c.vmax, tol=c.tol,
-                    user_velocities=user_velocities)
+                    user_velocities=user_velocities, progress=progress)

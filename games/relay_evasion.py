@@ -167,13 +167,14 @@ class CollocationSettings:
 
 def optimal_evasion(evader, active, guards, pursuer_speed: float, evader_speed: float,
                     capture_radius: float = 0.05, settings: CollocationSettings = CollocationSettings(),
-                    guess: EvasionRun | None = None) -> EvasionRun:
+                    guess: EvasionRun | None = None, progress=None) -> EvasionRun:
     """Maximise the time to capture by direct collocation (Hermite-Simpson, SLSQP).
 
     Variables: t_f, states (E, P) at N + 1 nodes, evader headings at nodes and midpoints.
     The initial guess is the suboptimal run, so the optimiser starts feasible and (being a local
     method) returns a strategy at least as good; the result is re-integrated with the
-    interpolated heading to report a time that does not rely on the discretisation."""
+    interpolated heading to report a time that does not rely on the discretisation.
+    ``progress(SLSQP iterations done)`` is called after each iteration, if given."""
     from scipy.optimize import minimize
 
     check_speeds(pursuer_speed, evader_speed)
@@ -235,11 +236,19 @@ def optimal_evasion(evader, active, guards, pursuer_speed: float, evader_speed: 
     def jac(F, lo):
         return lambda z: _grouped_jacobian(F, z, lo, N)
 
+    iterations = 0
+
+    def step_done(_z):
+        nonlocal iterations
+        iterations += 1
+        progress(iterations)
+
     with _single_blas_thread():  # a few-hundred-variable dense QP: threads only spin (8x slower under load)
         res = minimize(lambda z: -z[0], z0, jac=lambda z: np.r_[-1.0, np.zeros(len(z) - 1)], method="SLSQP",
                        constraints=[{"type": "eq", "fun": defects, "jac": jac(defects, lo_def)},
                                     {"type": "ineq", "fun": path, "jac": jac(path, lo_path)}],
-                       options={"maxiter": settings.maxiter, "ftol": settings.ftol})
+                       options={"maxiter": settings.maxiter, "ftol": settings.ftol},
+                       callback=step_done if progress is not None else None)
     log.debug("collocation: %s after %d iterations", res.message, res.nit)
     T, X, pn, pm = unpack(res.x)
     if not (np.abs(defects(res.x)).max() < 1e-6 and path(res.x).min() > -1e-6) or T < T0 - 1e-9:

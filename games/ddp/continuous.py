@@ -140,8 +140,9 @@ def backward(problem: GameProblem, ts, exp, settings: DDPSettings):
     return l, K, Y[0, :n], Y[0, n:n + n * n].reshape(n, n), (float(Y[0, -2]), float(Y[0, -1]))
 
 
-def solve_continuous(problem: GameProblem, settings: DDPSettings = DDPSettings()) -> DDPResult:
-    """Continuous GT-DDP with a fixed multiplier ``gamma`` (halved if a rollout blows up)."""
+def solve_continuous(problem: GameProblem, settings: DDPSettings = DDPSettings(), progress=None) -> DDPResult:
+    """Continuous GT-DDP with a fixed multiplier ``gamma`` (halved if a rollout blows up);
+    ``progress(iterations done)`` if given."""
     gamma = settings.gamma if settings.gamma is not None else problem.gamma
     ts = np.arange(problem.steps + 1) * problem.dt
     us, vs = problem.initial_controls()
@@ -151,7 +152,9 @@ def solve_continuous(problem: GameProblem, settings: DDPSettings = DDPSettings()
     xs, us, vs, cost = first
     costs, converged, info = [cost], False, {"gamma": [], "seconds": []}
     l = K = Vx0 = Vxx0 = None
-    for _ in range(settings.max_iterations):
+    for done in range(settings.max_iterations):
+        if progress is not None:
+            progress(done)
         started = time.perf_counter()
         points = (problem.f, problem.running_cost, problem.terminal_cost, np.concatenate([xs, xs[-1:]]), us, vs)
         if settings.derivatives == "analytic":

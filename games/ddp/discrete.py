@@ -74,8 +74,8 @@ def expansion_of(game: DiscreteGame, xs, us, vs, settings: DDPSettings, info: di
     return exp
 
 
-def solve_discrete(game: DiscreteGame, settings: DDPSettings = DDPSettings()) -> DDPResult:
-    """Run discrete GT-DDP from the game's initial controls."""
+def solve_discrete(game: DiscreteGame, settings: DDPSettings = DDPSettings(), progress=None) -> DDPResult:
+    """Run discrete GT-DDP from the game's initial controls; ``progress(iterations done)`` if given."""
     us, vs = game.initial_controls()
     xs, cost = rollout(game, us, vs)
     if not np.isfinite(cost):
@@ -83,7 +83,9 @@ def solve_discrete(game: DiscreteGame, settings: DDPSettings = DDPSettings()) ->
     costs, mu, converged = [cost], settings.mu_init, False
     gains = good = None
     info = {"mu": [], "alpha": [], "seconds": []}
-    for _ in range(settings.max_iterations):
+    for done in range(settings.max_iterations):
+        if progress is not None:
+            progress(done)
         started = time.perf_counter()
         exp = expansion_of(game, xs, us, vs, settings, info)
         gains, mu = _backward_with_regularisation(exp, mu, settings)

@@ -153,8 +153,9 @@ def _edge_touched(phi_e: np.ndarray) -> bool:
 
 def solve_capture(game: ReachGame, settings: SolverSettings | None = None, keep_history: bool = True,
                   max_snapshots: int = 96, start_cells: float | None = None,
-                  start_time: float | None = None) -> CaptureResult:
-    """Advance both fronts until the evader's safe set is empty or ``t_max``; see the module doc."""
+                  start_time: float | None = None, progress=None) -> CaptureResult:
+    """Advance both fronts until the evader's safe set is empty or ``t_max``; see the module doc.
+    ``progress(t)``, if given, is called with the fronts' time after every step (``cli.common.Progress``)."""
     settings = settings or SolverSettings()
     start = _time.perf_counter()
     grid, u, v = game.grid, game.pursuer.speed, game.evader.speed
@@ -224,6 +225,8 @@ def solve_capture(game: ReachGame, settings: SolverSettings | None = None, keep_
             phi[1], _ = _advance(ws, phi[1], t, t_p, v, fe)
             t, n = t_p, n + steps
         k += 1
+        if progress is not None:
+            progress(t)
         if settings.reinit_every and n // settings.reinit_every > (n - steps) // settings.reinit_every:
             phi = np.stack([_reinit(ws, phi[0], settings), _reinit(ws, phi[1], settings)])
         phi_p, phi_e = phi[0], phi[1]
