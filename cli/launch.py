@@ -20,7 +20,7 @@ def result_line(summary: dict) -> str:
     ticks_hz = (summary["ticks"] - 1) / run if run > 0 else 0.0
     dropped = sum(a.get("dropped_malformed", 0) for a in summary["agents"])
     # coverage figures mean nothing for a leader-follower team (its own line follows: "hsi: ...")
-    coverage = "" if summary.get("hsi") else (
+    coverage = "" if summary.get("hsi") or summary.get("law") == "leader-follower" else (
         f"centroid error {err[0]:.4f} -> {err[-1]:.4f} ({fall:.1f}x lower), "
         f"cost {summary['cost'][0]:.5f} -> {summary['cost'][-1]:.5f}; ")
     return (f"result: {len(summary['agents'])} agents, t = {t:.2f} s in {run:.1f} s wall after "

@@ -3,6 +3,10 @@
 Edits are Zenoh queries to the density holder (simworld) on ``density/edit``; it replies with an
 ``EditReply`` (accepted and in force from sim time t, or refused with the reason). The current
 density is read by querying ``density/state`` (the same queryable late-joining agents use).
+
+``require_swarm`` is the one test of "is a swarm running?" that every operator tool (these
+commands, the web console) makes before and after opening its session, so that the answer is the
+same everywhere: where to start one, not a raw Zenoh error.
 """
 
 from __future__ import annotations
@@ -13,10 +17,37 @@ import time
 from zenswarm.core import keys, wire
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.session import SessionOptions, open_session
+from zenswarm.core.session import SessionOptions, open_session, port_in_use
 from zenswarm.simworld.density_keeper import pick
 
 TIMEOUT_S = 3.0
+START_HINT = "start one with 'zenswarm launch scenarios/coverage.toml'"
+
+
+def require_swarm(opts: SessionOptions, session=None) -> None:
+    """A ``ZenswarmError`` saying that no swarm ``opts.swarm`` is running and how to start one, if
+    nothing listens at the endpoints a client would connect to (a TCP probe, at once: no Zenoh
+    retries), or, given an open ``session``, if a router answers but no process of the swarm holds
+    a liveliness token. Endpoints it cannot probe (udp, a ``--zenoh-config`` file without
+    ``--connect``) are given the benefit of the doubt.
+    """
+    targets = list(opts.connect) or ([] if opts.zenoh_config else [opts.endpoint])
+    where = ", ".join(targets) or "the configured endpoints"
+    addresses = [_probe_address(e) for e in targets]
+    if targets and None not in addresses and not any(port_in_use(a) for a in addresses):
+        raise ZenswarmError(f"no swarm '{opts.swarm}' is running at {where}: {START_HINT}")
+    if session is not None and not any(r.ok is not None for r in
+                                       session.liveliness().get(keys.alive(opts.swarm), timeout=TIMEOUT_S)):
+        raise ZenswarmError(f"no swarm '{opts.swarm}' is running at {where} (a Zenoh router answers there, but no "
+                            f"process of swarm '{opts.swarm}' is alive: another --swarm name?): {START_HINT}")
+
+
+def _probe_address(endpoint: str) -> str | None:
+    """``tcp/HOST:PORT`` to probe for a tcp, tls or ws IPv4/name endpoint (? and # metadata dropped), else None."""
+    proto, sep, rest = endpoint.partition("/")
+    if not sep or proto not in ("tcp", "tls", "ws") or rest.startswith("["):   # IPv6: not probed
+        return None
+    return "tcp/" + rest.split("?")[0].split("#")[0]
 
 
 class OperatorClient:
@@ -29,7 +60,14 @@ class OperatorClient:
     @property
     def session(self):
         if self._session is None:
-            self._session = open_session(self.opts, role="client", wait_s=5.0)
+            require_swarm(self.opts)
+            session = open_session(self.opts, role="client", wait_s=5.0)
+            try:
+                require_swarm(self.opts, session)
+            except ZenswarmError:
+                session.close()
+                raise
+            self._session = session
             self._clock_sub = self._session.declare_subscriber(keys.sim_clock(self.opts.swarm), self._on_clock)
         return self._session
 

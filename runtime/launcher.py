@@ -35,6 +35,7 @@ from zenswarm.runtime.monitor import Monitor
 log = logging.getLogger(__name__)
 
 GRACE_S = 5.0
+LEADER_FOLLOWER = "leader-follower"   # the law named in a [leader_follower] run's lines and summary
 
 
 def _die_with_parent() -> None:  # runs in the child between fork and exec
@@ -93,8 +94,10 @@ def settings_from(scenario, path: Path, duration, lockstep, headless: bool, reco
     mode_lockstep = (scenario.sim.mode == "lockstep") if lockstep is None else lockstep
     has_display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
     viewer = not headless and (viewer_flag or ln.viewer == "always" or (ln.viewer == "auto" and has_display))
+    # a [leader_follower] team runs its own law: control.law (a coverage law) means nothing there
+    law = LEADER_FOLLOWER if scenario.leader_follower is not None else scenario.control.law
     return LaunchSettings(path, duration or ln.duration_s or scenario.control.duration, mode_lockstep, viewer, record,
-                          summary, scenario.control.law, scenario.network.exchange, ln.restart_agents,
+                          summary, law, scenario.network.exchange, ln.restart_agents,
                           ln.restart_hub, verbose=verbose)
 
 
@@ -251,9 +254,10 @@ class Launcher:
         s = monitor.series
         err = f"{s['centroid_error'][-1]:.4f}" if s["centroid_error"] else "-"
         cost = f"{s['cost'][-1]:.5f}" if s["cost"] else "-"
+        coverage = "" if self.cfg.law == LEADER_FOLLOWER else f"centroid error {err}   cost {cost}   "
         p99 = max((m.age_p99_ms for m in stats.values()), default=0.0)
         print(f"  t = {t:6.2f} / {self.cfg.duration_s:g} s   agents alive {len(alive):3d}/{self.n}   "
-              f"centroid error {err}   cost {cost}   age p99 {p99:.1f} ms", flush=True)
+              f"{coverage}age p99 {p99:.1f} ms", flush=True)
 
     def _terminate(self, children: list[Child]) -> None:
         for c in children:
