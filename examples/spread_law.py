@@ -13,7 +13,7 @@ examples/spread.toml``. It needs only numpy; the argument ``inp`` is described i
 import numpy as np
 
 GAIN = 1.0        # 1/s: the velocity is GAIN times the distance to the sampled centroid
-SAMPLES = 60      # grid points per side of the domain's bounding box
+SAMPLES = 40      # grid points per side of the domain's bounding box
 
 
 def sample_points(domain: np.ndarray, n: int = SAMPLES) -> np.ndarray:
@@ -31,10 +31,11 @@ def sample_points(domain: np.ndarray, n: int = SAMPLES) -> np.ndarray:
 def sampled_centroid(position, neighbours, density, t, domain) -> np.ndarray:
     """The phi-weighted mean of the sample points nearest to ``position``."""
     q = sample_points(domain)
-    mine = np.ones(len(q), dtype=bool)
     d_me = ((q - position) ** 2).sum(axis=1)
-    for other in neighbours.values():
-        mine &= d_me <= ((q - other) ** 2).sum(axis=1)
+    mine = np.ones(len(q), dtype=bool)
+    if neighbours:
+        others = np.array(list(neighbours.values()))                    # (m, 2)
+        mine = d_me <= ((q[:, None, :] - others[None]) ** 2).sum(axis=2).min(axis=1)
     if not mine.any():            # a cell thinner than the grid: stay put
         return np.array(position, dtype=float)
     w = density.phi(q[mine], t)
