@@ -146,7 +146,8 @@ def test_offline_run_of_a_constant_velocity_law_matches_the_analytic_motion(laws
 def test_cli_refuses_a_missing_law_before_starting_anything(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text(_scenario_text("ul_not_there:go", f'[network]\nendpoint = "tcp/127.0.0.1:{free_port()}"\n'))
-    for args in (["launch", str(path), "--headless"], ["coverage", "run", str(path)]):
+    for args in (["launch", str(path), "--headless"], ["coverage", "run", str(path)],
+                 ["agent", "--id", "0", "--scenario", str(path)]):        # an agent started by hand, too
         proc = zenswarm(*args)
         out, err = proc.communicate(timeout=60)
         assert proc.returncode == 2, err
