@@ -14,7 +14,7 @@ region keys and subscribes to the regions near the agent (``agents/regions.py``)
 
 A user-written law (``control.law = "package.module:function"``, ``agents/user_law.py``) takes the
 positions heard in round 0 and returns the command: no cell, no further rounds (``_user_command``).
-Until it has a cell radius the agent waits for, and so hears, every live agent.
+Having no cell radius to listen within, such an agent waits for, and so hears, every live agent.
 """
 
 from __future__ import annotations
