@@ -20,7 +20,7 @@ def result_line(summary: dict) -> str:
     ticks_hz = (summary["ticks"] - 1) / run if run > 0 else 0.0
     dropped = sum(a.get("dropped_malformed", 0) for a in summary["agents"])
     # coverage figures mean nothing for a leader-follower team (its own line follows: "hsi: ...")
-    coverage = "" if summary.get("hsi") else (
+    coverage = "" if summary.get("hsi") or summary.get("law") == "leader-follower" else (
         f"centroid error {err[0]:.4f} -> {err[-1]:.4f} ({fall:.1f}x lower), "
         f"cost {summary['cost'][0]:.5f} -> {summary['cost'][-1]:.5f}; ")
     return (f"result: {len(summary['agents'])} agents, t = {t:.2f} s in {run:.1f} s wall after "
@@ -54,11 +54,14 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
         launch_and_report(scenario, single_pursuer, session, summary_path, ctx.find_root().obj or {}, record,
                           viewer_flag and not headless)
         return
+    from zenswarm.agents.user_law import check_scenario_law, is_user_law
     from zenswarm.core.scenario import load_scenario
     from zenswarm.core.signals import wait_for_signal
     from zenswarm.runtime.launcher import Launcher, settings_from
 
     scn = load_scenario(scenario)
+    if is_user_law(scn.control.law):   # import it and call it once as robot 0: a bad law fails here, in one line
+        check_scenario_law(scn, scenario)
     hsi_device = None
     if scn.leader_follower is not None:   # hsi's table: refuse a bad one before anything starts
         from zenswarm.hsi.settings import load_leader_follower
