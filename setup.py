@@ -30,5 +30,6 @@ def discover():
 
 if __name__ == "__main__":  # setuptools runs this file as __main__; tests import discover()
     packages, package_dir = discover()
-    # data files the libraries read at run time (shipped scenarios of the games)
-    setup(packages=packages, package_dir=package_dir, package_data={"zenswarm.games": ["data/*.toml"]})
+    # data files the libraries read at run time (shipped scenarios of the games, the web console's page)
+    setup(packages=packages, package_dir=package_dir,
+          package_data={"zenswarm.games": ["data/*.toml"], "zenswarm.operator.web": ["static/*"]})

@@ -27,6 +27,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "agent": ("zenswarm.cli.agent", "agent", "Run one robot or UAV agent process."),
     "bridge": ("zenswarm.cli.bridge", "bridge", "MAVLink <-> Zenoh bridge, one link per UAV."),
     "operator": ("zenswarm.cli.operator", "operator", "Operator console and one-shot commands."),
+    "console": ("zenswarm.cli.console", "console", "Web console: live map, density edits, leader stick."),
     "viz": ("zenswarm.cli.viz", "viz", "Live Rerun view of a running swarm."),
     "report": ("zenswarm.cli.report", "report", "Static figure from a run summary."),
 }

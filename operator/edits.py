@@ -19,6 +19,13 @@ density holder (simworld) checks again against the current density when it appli
     Traceback (most recent call last):
     ...
     zenswarm.core.errors.ZenswarmError: --over must be > 0 seconds, got 0.0
+    >>> d = {"floor": 0.1, "gaussian": [{"name": "b", "weight": 1.0, "mean": [0.5, 0.5], "sigma": 0.1}]}
+    >>> reweight_edit(d, "b", 4.0).density["gaussian"][0]["weight"]
+    4.0
+    >>> reweight_edit(d, "c", 4.0)
+    Traceback (most recent call last):
+    ...
+    zenswarm.core.errors.ZenswarmError: no density component named 'c'
 """
 
 from __future__ import annotations
@@ -67,6 +74,23 @@ def move_edit(name: str, to, over_s: float) -> DensityEdit:
 
 def remove_edit(name: str) -> DensityEdit:
     return DensityEdit(op="remove", name=_check_name(name))
+
+
+def reweight_edit(density: dict, name: str, weight: float) -> DensityEdit:
+    """Give component ``name`` of ``density`` (a ``Density.to_dict()``, the newest version) a new
+    constant weight, as a whole-density ``set``: the holder has no re-weight op, and a ``set`` keeps
+    the component's motion. An edit accepted in between is overwritten; the console sends this
+    from the newest version it heard."""
+    _check_name(name)
+    items = list(density.get("gaussian", []))
+    at = [i for i, g in enumerate(items) if g.get("name") == name]
+    if not at:
+        raise ZenswarmError(f"no density component named {name!r}")
+    g = {k: v for k, v in items[at[0]].items() if k != "weight_ramp"}
+    items[at[0]] = {**g, "weight": float(weight)}
+    new = {**density, "gaussian": items}
+    Density.from_dict(new)  # raises naming the bad field
+    return DensityEdit(op="set", density=new)
 
 
 def describe(density: Density, t: float) -> list[str]:

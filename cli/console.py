@@ -1,0 +1,57 @@
+"""``zenswarm console``: the operator's web console for a running swarm.
+
+    zenswarm console [--port 8765] [--host 127.0.0.1] [--scenario FILE] [--rate 5] [session options]
+
+Serves the page on loopback by default and prints its URL with this run's token (every API call
+needs it). The scenario file gives the domain and what kind of run it is (coverage,
+leader-follower, pursuit); the swarm itself is joined as an operator client.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from zenswarm.core.session import SessionOptions, session_options
+
+
+@click.command("console")
+@click.option("--port", type=click.IntRange(0, 65535), default=8765, show_default=True,
+              help="HTTP port (0: any free port).")
+@click.option("--host", default="127.0.0.1", show_default=True,
+              help="Address to serve on (loopback by default; the token is required anyway).")
+@click.option("--scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              default=Path("scenarios/coverage.toml"), show_default=True,
+              help="The running scenario (domain, initial density, leader-follower or pursuit tables).")
+@click.option("--rate", "rate_hz", type=click.FloatRange(0.5, 30), default=5.0, show_default=True,
+              help="Scene updates per second (cells, heat map) sent to the page.")
+@session_options
+def console(port, host, scenario, rate_hz, session: SessionOptions) -> None:
+    """Web console: live map, click to add a density, drag to move it, drive a leader, watch a chase."""
+    import threading
+
+    from zenswarm.core.errors import ZenswarmError
+    from zenswarm.core.signals import wait_for_signal
+    from zenswarm.operator.client import OperatorClient
+    from zenswarm.operator.web.live import Live, World
+    from zenswarm.operator.web.server import ConsoleServer, new_token
+
+    world = World.from_scenario(scenario)
+    stop = wait_for_signal()
+    client = OperatorClient(session)
+    live = Live(client, world, rate_hz=rate_hz)
+    try:
+        server = ConsoleServer((host, port), live, new_token())
+    except OSError as exc:
+        raise ZenswarmError(f"console: cannot serve on {host}:{port}: {exc.strerror}") from None
+    try:
+        live.start()
+        threading.Thread(target=server.serve_forever, name="console-http", daemon=True).start()
+        click.echo(f"console: {world.kind} view of swarm '{session.swarm}' at {server.url()}", err=False)
+        stop.wait()
+    finally:
+        server.shutdown()
+        server.server_close()
+        live.close()
+        client.close()

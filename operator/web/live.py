@@ -1,0 +1,362 @@
+"""The console's view of a running swarm: subscriptions in, one JSON scene out a few times a second.
+
+``World`` is what the scenario file says (domain, kind, leader-follower settings, wind); ``Live``
+holds what the swarm publishes (mocap frames, clock, density versions, liveliness, haptic forces,
+UAV telemetry, relay claims, target, pursuit events) and, on its own thread at ``rate_hz``, turns
+it into the scene the page paints (``scene.py``: cells, heat map, contours, ZVD cells). Density
+edits go through ``OperatorClient.edit``, the CLI's own path. In a leader-follower scenario the
+page's stick drives the leader through ``hsi``'s ``DeviceProcess`` with a ``BrowserDevice``, unless
+another device (a scripted one, a terminal) already holds the leader.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from zenswarm.core import keys, wire
+from zenswarm.core.density import Density
+from zenswarm.core.errors import ZenswarmError
+from zenswarm.hsi.haptics import resisted
+from zenswarm.operator.client import OperatorClient
+from zenswarm.operator.web import scene
+from zenswarm.simworld.density_keeper import pick
+
+log = logging.getLogger(__name__)
+
+TRAIL_EVERY_S = 0.1     # sim seconds between trail points
+HISTORY = 600           # centroid-error samples kept (a minute at 10 Hz)
+
+
+@dataclass(frozen=True)
+class World:
+    kind: str                      # coverage | leader_follower | pursuit
+    domain: np.ndarray
+    density: Density               # the scenario's initial density (version 0)
+    leader_follower: object = None  # hsi.settings.LeaderFollower
+    wind: object = None            # core.wind model (pursuit)
+    airspeed_m_s: float = 1.0
+    duration_s: float = 0.0
+
+    @staticmethod
+    def from_scenario(path: str | Path) -> World:
+        from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
+        from zenswarm.core.scenario import load_scenario
+
+        scn = load_scenario(path)
+        duration = scn.launch.duration_s or scn.control.duration
+        if is_pursuit_scenario(path):
+            from zenswarm.core.wind import wind_from_dict
+
+            return World("pursuit", scn.domain_polygon(), scn.density_field(), wind=wind_from_dict(scn.wind),
+                         airspeed_m_s=scn.pursuit.airspeed_m_s, duration_s=duration)
+        if scn.leader_follower is not None:
+            from zenswarm.hsi.settings import load_leader_follower
+
+            lf = load_leader_follower(path)
+            return World("leader_follower", scn.domain_polygon(), scn.density_field(), leader_follower=lf,
+                         duration_s=scn.launch.duration_s or lf.duration_s)
+        return World("coverage", scn.domain_polygon(), scn.density_field(), duration_s=duration)
+
+
+@dataclass
+class BrowserDevice:
+    """The page's stick, keyboard or gamepad as an ``hsi`` device: the page posts a stick position
+    in [-1, 1]^2, full tilt is ``limit`` metres of deflection. Motorless like the keyboard device
+    (the force is applied as resistance), and a page that stops posting for ``hold_s`` wall seconds
+    lets go: a closed tab stops the leader.
+
+        >>> d = BrowserDevice(limit=0.02)
+        >>> d.set(0.5, -1.0, now=10.0); d.sample(0.0, now=10.1)
+        (0.01, -0.02)
+        >>> d.sample(0.0, now=11.0)
+        (0.0, 0.0)
+    """
+
+    limit: float = 0.03
+    hold_s: float = 0.5
+    stick: tuple[float, float] = (0.0, 0.0)
+    at: float = field(default=-1e9)
+    resists: bool = True
+
+    def set(self, x: float, z: float, now: float | None = None) -> None:
+        self.stick = (float(np.clip(x, -1, 1)), float(np.clip(z, -1, 1)))
+        self.at = time.monotonic() if now is None else now
+
+    def sample(self, t: float, now: float | None = None) -> tuple[float, float]:
+        now = time.monotonic() if now is None else now
+        if now - self.at > self.hold_s:
+            return (0.0, 0.0)
+        return (self.limit * self.stick[0], self.limit * self.stick[1])
+
+    def command(self, t: float, force_xz) -> tuple[float, float]:
+        net = resisted(self.sample(t), force_xz)
+        return float(net[0]), float(net[1])
+
+
+class Live:
+    def __init__(self, client: OperatorClient, world: World, rate_hz: float = 5.0, trail: int = 150):
+        self.client, self.world, self.rate_hz = client, world, rate_hz
+        self.swarm = client.opts.swarm
+        self.lock = threading.Lock()
+        self.changed = threading.Condition(self.lock)
+        self.stop = threading.Event()
+        self.trail_len = trail
+        self.frame: wire.Frame | None = None
+        self.trails: dict[int, deque] = {}
+        self.trail_t: dict[int, float] = {}
+        self.states = [wire.DensityState(version=0, t_effective_s=0.0, density=world.density.to_dict())]
+        self.densities: dict[int, Density] = {0: world.density}
+        self.alive: dict[str, set[str]] = {}
+        self.history: deque = deque(maxlen=HISTORY)
+        self.haptic: wire.HapticForce | None = None
+        self.uavs: dict[int, wire.VehicleState] = {}
+        self.claims: dict[int, wire.PursuerClaim] = {}
+        self.target: wire.TargetState | None = None
+        self.target_trail: deque = deque(maxlen=400)
+        self.events: list[dict] = []
+        self.scene_bytes = b"{}"
+        self.scene_seq = 0
+        self.compute_ms: deque = deque(maxlen=100)
+        self.device: BrowserDevice | None = None
+        self._threads: list[threading.Thread] = []
+        self._subs: list = []
+
+    # ---- subscriptions ---------------------------------------------------------------------------
+    def start(self) -> None:
+        s, sw = self.client.session, self.swarm
+        self._subs = [s.declare_subscriber(keys.sim_frame(sw), self._on_frame),
+                      s.declare_subscriber(keys.density_state(sw), self._on_density),
+                      s.liveliness().declare_subscriber(keys.alive(sw), self._on_alive, history=True),
+                      s.declare_subscriber(keys.haptic_force(sw), self._on_haptic),
+                      s.declare_subscriber(keys.uav_state(sw), self._on_uav),
+                      s.declare_subscriber(keys.pursuit_claim(sw), self._on_claim),
+                      s.declare_subscriber(keys.target_state(sw), self._on_target),
+                      s.declare_subscriber(keys.pursuit_event(sw), self._on_event)]
+        self._token = s.liveliness().declare_token(keys.alive(sw, "operator", "console"))
+        for reply in s.get(keys.density_state(sw), timeout=2.0):     # the versions already in force
+            if reply.ok is not None:
+                self._on_density(reply.ok)
+        t = threading.Thread(target=self._compute_loop, name="console-scene", daemon=True)
+        t.start()
+        self._threads.append(t)
+
+    def close(self) -> None:
+        self.stop.set()
+        for t in self._threads:
+            t.join(timeout=5.0)
+        for sub in self._subs:
+            sub.undeclare()
+        self._token.undeclare()
+
+    def _on_frame(self, sample) -> None:
+        f = wire.decode(sample.payload, wire.Frame)
+        if f is None:
+            return
+        with self.lock:
+            self.frame = f
+            for i, x, y in zip(f.ids, f.x_m, f.y_m):
+                if f.t_s - self.trail_t.get(i, -1e9) >= TRAIL_EVERY_S or f.t_s < self.trail_t[i]:
+                    self.trail_t[i] = f.t_s
+                    self.trails.setdefault(i, deque(maxlen=self.trail_len)).append((round(x, 4), round(y, 4)))
+
+    def _on_density(self, sample) -> None:
+        m = wire.decode(sample.payload, wire.DensityState)
+        if m is None:
+            return
+        try:
+            d = Density.from_dict(m.density)
+        except (ZenswarmError, ValueError):
+            return
+        with self.lock:
+            if all(s.version != m.version for s in self.states):
+                self.states = sorted([*self.states, m], key=lambda s: s.version)[-8:]
+                self.densities = {s.version: self.densities.get(s.version, d) for s in self.states}
+
+    def _on_alive(self, sample) -> None:
+        import zenoh
+
+        kn = keys.alive_of(str(sample.key_expr))
+        if kn:
+            with self.lock:
+                group = self.alive.setdefault(kn[0], set())
+                (group.add if sample.kind == zenoh.SampleKind.PUT else group.discard)(kn[1])
+
+    def _on_haptic(self, sample) -> None:
+        m = wire.decode(sample.payload, wire.HapticForce)
+        if m is not None:
+            with self.lock:
+                self.haptic = m
+
+    def _on_uav(self, sample) -> None:
+        m = wire.decode(sample.payload, wire.VehicleState)
+        if m is not None:
+            with self.lock:
+                self.uavs[m.id] = m
+                if m.t_s - self.trail_t.get(m.id, -1e9) >= TRAIL_EVERY_S or m.t_s < self.trail_t[m.id]:
+                    self.trail_t[m.id] = m.t_s
+                    self.trails.setdefault(m.id, deque(maxlen=self.trail_len)).append((round(m.x_m, 3), round(m.y_m, 3)))
+
+    def _on_claim(self, sample) -> None:
+        m = wire.decode(sample.payload, wire.PursuerClaim)
+        if m is not None:
+            with self.lock:
+                self.claims[m.id] = m
+
+    def _on_target(self, sample) -> None:
+        m = wire.decode(sample.payload, wire.TargetState)
+        if m is not None:
+            with self.lock:
+                if self.target is None or m.t_s - self.target.t_s >= TRAIL_EVERY_S:
+                    self.target_trail.append((round(m.x_m, 3), round(m.y_m, 3)))
+                self.target = m
+
+    def _on_event(self, sample) -> None:
+        m = wire.decode(sample.payload, wire.PursuitEvent)
+        if m is not None:
+            with self.lock:
+                self.events.append({"kind": m.kind, "t": m.t_s, "pursuer": m.pursuer})
+
+    # ---- what the API returns --------------------------------------------------------------------
+    def sim_time(self) -> float | None:
+        t = self.client.t
+        if t is None and self.target is not None:
+            t = self.target.t_s
+        return t
+
+    def _robots(self) -> list[dict]:
+        if self.world.kind == "pursuit":
+            return [{"id": i, "x": round(u.x_m, 4), "y": round(u.y_m, 4), "z": round(u.z_m, 3), "ready": u.ready}
+                    for i, u in sorted(self.uavs.items())]
+        f = self.frame
+        if f is None:
+            return []
+        return [{"id": i, "x": round(x, 4), "y": round(y, 4), "theta": round(th, 4)}
+                for i, x, y, th in zip(f.ids, f.x_m, f.y_m, f.theta_rad)]
+
+    def _density_now(self, t: float) -> tuple[wire.DensityState, Density]:
+        state = pick(self.states, t)
+        return state, self.densities[state.version]
+
+    def state(self) -> dict:
+        """``GET /api/state``: sim time, robots, the density in force (components) and its version."""
+        with self.lock:
+            t = self.sim_time()
+            state, density = self._density_now(t or 0.0)
+            latest = self.states[-1]
+            return {"t": t, "kind": self.world.kind, "robots": self._robots(),
+                    "density": scene.components(density, t or 0.0), "density_floor": density.floor,
+                    "density_version": state.version, "density_latest_version": latest.version,
+                    "density_latest_from_t": latest.t_effective_s,
+                    "alive": {k: len(v) for k, v in sorted(self.alive.items())}}
+
+    def latest_density(self) -> dict:
+        with self.lock:
+            return self.states[-1].density
+
+    # ---- the scene, a few times a second ---------------------------------------------------------
+    def _compute_loop(self) -> None:
+        period = 1.0 / self.rate_hz
+        last_t = None
+        while not self.stop.wait(period):
+            t0 = time.perf_counter()
+            try:
+                body = self._scene(last_t)
+            except Exception:  # noqa: BLE001 - one bad frame must not end the live view
+                log.exception("console scene failed")
+                continue
+            last_t = body["state"]["t"]
+            data = json.dumps(body, separators=(",", ":"), allow_nan=False).encode()
+            self.compute_ms.append(1000 * (time.perf_counter() - t0))
+            with self.changed:
+                self.scene_bytes, self.scene_seq = data, self.scene_seq + 1
+                self.changed.notify_all()
+
+    def _scene(self, last_t) -> dict:
+        st = self.state()
+        t = st["t"] or 0.0
+        with self.lock:
+            _, density = self._density_now(t)
+            trails = {str(i): list(tr) for i, tr in self.trails.items()}
+            haptic, target, events = self.haptic, self.target, list(self.events)
+            claims = dict(self.claims)
+            target_trail = list(self.target_trail)
+            devices = sorted(self.alive.get("device", set()))
+        out = {"state": st, "trails": trails, "world": self.world_info()}
+        ids = [r["id"] for r in st["robots"]]
+        pos = [(r["x"], r["y"]) for r in st["robots"]]
+        if self.world.kind == "pursuit":
+            active = [i for i, c in claims.items() if c.active]
+            tau = 0.0
+            if target is not None and target.chase_start_s is not None:
+                tau = max(target.t_s - target.chase_start_s, 0.0)
+            out["pursuit"] = {
+                **scene.pursuit_scene(self.world.domain, ids, pos, active, (target.x_m, target.y_m) if target else (0, 0),
+                                      self.world.wind, tau, self.world.airspeed_m_s),
+                "active": active, "chase_time": tau if target is not None and target.chase_start_s is not None else None,
+                "target": None if target is None else {"x": target.x_m, "y": target.y_m, "vx": target.vx_m_s,
+                                                       "vy": target.vy_m_s, "captured": target.captured},
+                "target_trail": target_trail, "events": events,
+                "capture": next(({"pursuer": e["pursuer"], "t": e["t"],
+                                  "after_s": e["t"] - (target.chase_start_s or 0.0) if target else None}
+                                 for e in events if e["kind"] == "capture"), None)}
+            return out
+        cov = scene.coverage_scene(self.world.domain, ids, pos, density, t)
+        if cov["centroid_error"] is not None and t != last_t:
+            with self.lock:
+                self.history.append((round(t, 3), round(cov["centroid_error"], 5)))
+        with self.lock:
+            cov["history"] = list(self.history)
+        out["coverage"] = cov
+        if self.world.kind == "leader_follower":
+            lf = self.world.leader_follower
+            out["haptic"] = None if haptic is None else {
+                "moving": haptic.moving, "m_tilde": haptic.m_tilde, "m_max": haptic.m_max,
+                "magnitude": haptic.magnitude, "force": [haptic.fx_dev, haptic.fz_dev],
+                "best": [haptic.best_x, haptic.best_y], "tick": haptic.tick}
+            out["leader"] = {"ids": list(lf.leaders), "edges": [list(e) for e in lf.edges],
+                             "marks": [list(m) for m in lf.marks], "followers": len(lf.positions) - len(lf.leaders),
+                             "limit_m": BrowserDevice.limit, "devices": devices,
+                             "driven_here": self.device is not None,
+                             "stick": list(self.device.stick) if self.device is not None else [0.0, 0.0]}
+        return out
+
+    def world_info(self) -> dict:
+        xmin, xmax, ymin, ymax = scene.window(self.world.domain)
+        return {"kind": self.world.kind, "domain": np.round(self.world.domain, 4).tolist(),
+                "window": [xmin, xmax, ymin, ymax], "swarm": self.swarm}
+
+    # ---- the leader, from the page ---------------------------------------------------------------
+    def drive(self, x: float, z: float) -> dict:
+        """``POST /api/leader``: the stick position; the first call starts the browser device,
+        unless another device holds the leader."""
+        if self.world.kind != "leader_follower":
+            raise ZenswarmError("this swarm runs no leader-follower scenario (start the console with its --scenario)")
+        with self.lock:
+            others = sorted(self.alive.get("device", set()))
+            if self.device is None and others:
+                raise ZenswarmError("the leader is already driven by another device (the scenario's scripted "
+                                    "path or a terminal); set device = \"keyboard\" in [leader_follower] to drive here")
+            if self.device is None:
+                self.device = BrowserDevice()
+                t = threading.Thread(target=self._run_device, name="console-device", daemon=True)
+                t.start()
+                self._threads.append(t)
+            self.device.set(x, z)
+            return {"stick": list(self.device.stick), "deflection_m": list(self.device.sample(0.0))}
+
+    def _run_device(self) -> None:
+        from zenswarm.operator.haptic import DeviceProcess
+
+        lf = self.world.leader_follower
+        try:
+            DeviceProcess(lf, self.device, self.client.opts, self.stop, self.world.duration_s or 1e9).run()
+        except ZenswarmError as exc:
+            log.warning("console device stopped: %s", exc)

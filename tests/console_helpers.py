@@ -1,0 +1,77 @@
+"""A real run for the web console's tests: the launcher in real-time mode with the coverage
+scenario (N robots), and ``zenswarm console`` joined to it on a free port."""
+
+from __future__ import annotations
+
+import json
+import re
+import urllib.error
+import urllib.request
+from contextlib import contextmanager
+from pathlib import Path
+
+from runtime_helpers import stop, wait_until, zenswarm
+
+from zenswarm.core.session import SessionOptions, free_port, port_in_use
+
+ROOT = Path(__file__).resolve().parents[1]
+URL = re.compile(r"at (http://127\.0\.0\.1:\d+/\?token=(\S+))")
+
+
+def coverage_scenario(tmp_path: Path, count: int, duration: float, swarm: str) -> tuple[Path, SessionOptions]:
+    """scenarios/coverage.toml with ``count`` robots, in real time, on a free hub port."""
+    opts = SessionOptions(swarm=swarm, endpoint=f"tcp/127.0.0.1:{free_port()}")
+    text = (ROOT / "scenarios" / "coverage.toml").read_text()
+    text = text.replace("count = 12", f"count = {count}").replace("duration = 10.0", f"duration = {duration}")
+    text += (f'\n[sim]\nmode = "realtime"\n[network]\nswarm = "{opts.swarm}"\nendpoint = "{opts.endpoint}"\n'
+             "[launch]\nsample_every_s = 0.1\n")
+    path = tmp_path / "coverage_rt.toml"
+    path.write_text(text)
+    return path, opts
+
+
+class Console:
+    def __init__(self, url: str, token: str):
+        self.url, self.token = url, token
+        self.base = url.split("/?")[0]
+
+    def call(self, method: str, path: str, body: bytes | None = None, token: bool = True) -> tuple[int, dict]:
+        req = urllib.request.Request(self.base + path, data=body, method=method,
+                                     headers={"X-Zenswarm-Token": self.token} if token else {})
+        try:
+            with urllib.request.urlopen(req, timeout=20) as r:
+                return r.status, json.loads(r.read())
+        except urllib.error.HTTPError as exc:
+            return exc.code, json.loads(exc.read())
+
+    def state(self) -> dict:
+        code, data = self.call("GET", "/api/state")
+        assert code == 200, data
+        return data
+
+    def density(self, **body) -> tuple[int, dict]:
+        return self.call("POST", "/api/density", json.dumps(body).encode())
+
+
+@contextmanager
+def running_console(tmp_path: Path, count: int = 6, duration: float = 60.0, swarm: str = "web"):
+    """Yields (Console, summary path); stops the console and the launch on the way out."""
+    path, opts = coverage_scenario(tmp_path, count, duration, swarm)
+    summary = tmp_path / "run.json"
+    launch = zenswarm("launch", str(path), "--headless", "--summary", str(summary))
+    console = None
+    try:
+        assert wait_until(lambda: port_in_use(opts.endpoint), 60), "the launcher's hub never listened"
+        console = zenswarm("console", "--port", "0", "--scenario", str(path), "--swarm", opts.swarm,
+                           "--endpoint", opts.endpoint)
+        line = console.stdout.readline()
+        m = URL.search(line)
+        assert m, (line, console.stderr.read() if console.poll() is not None else "")
+        c = Console(m.group(1), m.group(2))
+        assert wait_until(lambda: (lambda s: s["t"] is not None and len(s["robots"]) == count)(c.state()), 90), \
+            "the console never saw the robots"
+        yield c, summary
+    finally:
+        if console is not None:
+            stop(console)
+        stop(launch, timeout=30)

@@ -1,0 +1,91 @@
+"""The web console in a real browser: headless Chromium clicks on the map of a real run, and the
+robots receive the new density version and move toward the click.
+
+Needs Debian's ``chromium`` and ``chromium-driver`` and the ``selenium`` package (the test extra;
+``.ci/run`` installs the browser); skipped, saying which is missing, where they are not.
+Set ``ZENSWARM_CONSOLE_SCREENSHOT=docs/img/console.png`` to refresh the README's screenshot.
+"""
+
+import math
+import os
+import shutil
+import tempfile
+import time
+
+import pytest
+from console_helpers import running_console
+from runtime_helpers import wait_until
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+DRIVER = shutil.which("chromedriver")
+# Chromium as root, with the network closed: no sandbox, no GPU, nothing that calls home
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--disable-dev-shm-usage", "--window-size=1400,860"]
+TARGET = (0.85, 0.15)
+
+
+def _browser():
+    try:
+        from selenium import webdriver
+        from selenium.webdriver.chrome.service import Service
+    except ImportError:
+        pytest.skip("selenium is not installed (pip install -e '.[test]')")
+    if CHROMIUM is None or DRIVER is None:
+        pytest.skip("Chromium or chromedriver not found (Debian: apt-get install chromium chromium-driver)")
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in [*FLAGS, f"--user-data-dir={tempfile.mkdtemp(prefix='zenswarm-chromium-')}"]:
+        options.add_argument(flag)
+    return webdriver.Chrome(options=options, service=Service(DRIVER))
+
+
+def _gap(state) -> float:
+    """Distance from the robots' mean position to the click target."""
+    n = len(state["robots"])
+    return math.dist((sum(r["x"] for r in state["robots"]) / n, sum(r["y"] for r in state["robots"]) / n), TARGET)
+
+
+@pytest.mark.processes
+def test_a_click_on_the_map_moves_the_swarm(tmp_path):
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    browser = _browser()
+    try:
+        with running_console(tmp_path, count=6, duration=60.0, swarm="browser") as (c, summary):
+            browser.get(c.url)
+            assert wait_until(lambda: browser.execute_script("return window.zenswarmConsole.ready()"), 30), \
+                browser.get_log("browser")
+            canvas = browser.find_element(By.ID, "map")
+            browser.execute_script("document.getElementById('weight').value = '20';"
+                                   "document.getElementById('sigma').value = '0.1';")
+            assert wait_until(lambda: c.state()["t"] > 3.0, 30)  # past the first transient
+            before = c.state()
+            # where the page draws TARGET, as an offset from the canvas centre (Selenium 4's origin)
+            x, y = browser.execute_script("return window.zenswarmConsole.pagePoint(arguments[0], arguments[1])", *TARGET)
+            rect = canvas.rect
+            ActionChains(browser).move_to_element_with_offset(
+                canvas, int(x - rect["x"] - rect["width"] / 2), int(y - rect["y"] - rect["height"] / 2)).click().perform()
+
+            # the page shows the holder's acceptance, with the sim time it is in force from
+            assert wait_until(lambda: "accepted: v1, in force from t =" in browser.find_element(By.ID, "edits").text, 20), \
+                browser.find_element(By.ID, "edits").text
+            assert wait_until(lambda: c.state()["density_version"] == 1, 20)
+            added = next(g for g in c.state()["density"] if g["name"] == "op1")
+            assert math.dist(added["mean_now"], TARGET) < 0.02 and added["weight_now"] == 20.0
+            t_edit = c.state()["t"]
+            assert wait_until(lambda: c.state()["t"] > t_edit + 6.0, 60)
+            after = c.state()
+            print(f"gap to the click: {_gap(before):.3f} m at t = {before['t']:.1f} s, "
+                  f"{_gap(after):.3f} m at t = {after['t']:.1f} s")
+            assert _gap(after) < _gap(before) - 0.1, (before["robots"], after["robots"])
+            time.sleep(1.0)  # one more scene, for the picture
+            shot = os.environ.get("ZENSWARM_CONSOLE_SCREENSHOT") or str(tmp_path / "console.png")
+            assert browser.save_screenshot(shot)
+    finally:
+        browser.quit()
+    import json
+
+    s = json.loads(summary.read_text())
+    assert max(s["density_version"]) == 1          # the run itself switched to the new version
