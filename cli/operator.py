@@ -2,6 +2,7 @@
 
     zenswarm operator density add NAME --mean X,Y --sigma S --weight W [--velocity VX,VY]
     zenswarm operator density move NAME --to X,Y --over SECONDS
+    zenswarm operator density weight NAME --weight W
     zenswarm operator density remove NAME
     zenswarm operator density list
     zenswarm operator status
@@ -67,6 +68,18 @@ def density_move(ctx, name, to, over, as_json) -> None:
     from zenswarm.operator.edits import move_edit, parse_point
 
     _send(ctx, move_edit(name, parse_point(to, "--to"), over), as_json)
+
+
+@density.command("weight")
+@click.argument("name")
+@click.option("--weight", type=float, required=True, help="The new constant weight, >= 0 (motion kept).")
+@json_option
+@click.pass_context
+def density_weight(ctx, name, weight, as_json) -> None:
+    """Give a component a new weight."""
+    from zenswarm.operator.edits import weight_edit
+
+    _send(ctx, weight_edit(name, weight), as_json)
 
 
 @density.command("remove")

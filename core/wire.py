@@ -154,7 +154,7 @@ class DensityState(Message, tag="density"):
 
 
 class DensityEdit(Message, tag="edit"):
-    """An operator's request: op is add | move | remove | set; fields used by the op only."""
+    """An operator's request: op is add | move | remove | weight | set; fields used by the op only."""
 
     op: str
     name: str = ""

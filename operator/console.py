@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 HISTORY = Path.home() / ".zenswarm_history"
-WORDS = {"density": ["add", "move", "remove", "list"], "status": [], "play": []}
+WORDS = {"density": ["add", "move", "weight", "remove", "list"], "status": [], "play": []}
 
 
 class Console(cmd.Cmd):
@@ -45,7 +45,7 @@ class Console(cmd.Cmd):
 
     def do_density(self, arg: str) -> None:
         """density add NAME --mean X,Y --sigma S [--weight W] [--velocity VX,VY] | move NAME --to X,Y --over S
-        | remove NAME | list"""
+        | weight NAME --weight W | remove NAME | list"""
         self.run_line("density " + arg)
 
     def do_status(self, arg: str) -> None:
@@ -66,7 +66,7 @@ class Console(cmd.Cmd):
         words = line.split()
         if len(words) <= 2 and not (len(words) == 2 and line.endswith(" ")):
             return [w for w in WORDS["density"] if w.startswith(text)]
-        if len(words) in (2, 3) and words[1] in ("move", "remove"):
+        if len(words) in (2, 3) and words[1] in ("move", "weight", "remove"):
             try:
                 _, d, _ = self.obj["client"].density()
                 return [c.name for c in d.components if c.name.startswith(text)]

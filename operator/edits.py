@@ -19,13 +19,12 @@ density holder (simworld) checks again against the current density when it appli
     Traceback (most recent call last):
     ...
     zenswarm.core.errors.ZenswarmError: --over must be > 0 seconds, got 0.0
-    >>> d = {"floor": 0.1, "gaussian": [{"name": "b", "weight": 1.0, "mean": [0.5, 0.5], "sigma": 0.1}]}
-    >>> reweight_edit(d, "b", 4.0).density["gaussian"][0]["weight"]
-    4.0
-    >>> reweight_edit(d, "c", 4.0)
+    >>> weight_edit("b", 4.0).op, weight_edit("b", 4.0).weight
+    ('weight', 4.0)
+    >>> weight_edit("b", -1.0)
     Traceback (most recent call last):
     ...
-    zenswarm.core.errors.ZenswarmError: no density component named 'c'
+    zenswarm.core.errors.ZenswarmError: --weight must be finite and >= 0, got -1.0
 """
 
 from __future__ import annotations
@@ -76,21 +75,12 @@ def remove_edit(name: str) -> DensityEdit:
     return DensityEdit(op="remove", name=_check_name(name))
 
 
-def reweight_edit(density: dict, name: str, weight: float) -> DensityEdit:
-    """Give component ``name`` of ``density`` (a ``Density.to_dict()``, the newest version) a new
-    constant weight, as a whole-density ``set``: the holder has no re-weight op, and a ``set`` keeps
-    the component's motion. An edit accepted in between is overwritten; the console sends this
-    from the newest version it heard."""
+def weight_edit(name: str, weight: float) -> DensityEdit:
+    """A new constant weight for a component (its motion kept; a weight ramp ends)."""
     _check_name(name)
-    items = list(density.get("gaussian", []))
-    at = [i for i, g in enumerate(items) if g.get("name") == name]
-    if not at:
-        raise ZenswarmError(f"no density component named {name!r}")
-    g = {k: v for k, v in items[at[0]].items() if k != "weight_ramp"}
-    items[at[0]] = {**g, "weight": float(weight)}
-    new = {**density, "gaussian": items}
-    Density.from_dict(new)  # raises naming the bad field
-    return DensityEdit(op="set", density=new)
+    if not (math.isfinite(weight) and weight >= 0):
+        raise ZenswarmError(f"--weight must be finite and >= 0, got {weight}")
+    return DensityEdit(op="weight", name=name, weight=float(weight))
 
 
 def describe(density: Density, t: float) -> list[str]:

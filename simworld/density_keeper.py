@@ -21,12 +21,16 @@ changes nothing.
     (False, "no density component named 'zz'")
     >>> pick(k.states, 2.05).version, pick(k.states, 2.15).version, pick(k.states, 9.0).version
     (0, 1, 2)
+    >>> ok, msg, state = k.apply(DensityEdit(op="weight", name="a", weight=4.0), t_now=6.0)
+    >>> k.density_at(6.1).component("a").weight, k.apply(DensityEdit(op="weight", name="a", weight=-1.0), 6.0)[1]
+    (4.0, "gaussian 'a': weight must be finite and >= 0, got -1.0")
 """
 
 from __future__ import annotations
 
 import threading
 from collections.abc import Sequence
+from dataclasses import replace
 
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
@@ -59,9 +63,12 @@ def edited(density: Density, edit: DensityEdit, t_now: float) -> Density:
     if edit.op == "remove":
         _known(density, edit.name)
         return density.without(edit.name)
+    if edit.op == "weight":  # a new constant weight, motion kept (one edit: no read-modify-write race)
+        _known(density, edit.name)
+        return density.with_component(replace(density.component(edit.name), weight=edit.weight, weight_ramp=None))
     if edit.op == "set":
         return Density.from_dict(edit.density)
-    raise ZenswarmError(f"unknown density edit {edit.op!r} (expected add, move, remove or set)")
+    raise ZenswarmError(f"unknown density edit {edit.op!r} (expected add, move, remove, weight or set)")
 
 
 def _known(density: Density, name: str) -> None:

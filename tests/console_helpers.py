@@ -31,8 +31,9 @@ def coverage_scenario(tmp_path: Path, count: int, duration: float, swarm: str) -
 
 
 class Console:
-    def __init__(self, url: str, token: str):
+    def __init__(self, url: str, token: str, opts: SessionOptions):
         self.url, self.token = url, token
+        self.swarm, self.endpoint = opts.swarm, opts.endpoint
         self.base = url.split("/?")[0]
 
     def call(self, method: str, path: str, body: bytes | None = None, token: bool = True) -> tuple[int, dict]:
@@ -67,7 +68,7 @@ def running_console(tmp_path: Path, count: int = 6, duration: float = 60.0, swar
         line = console.stdout.readline()
         m = URL.search(line)
         assert m, (line, console.stderr.read() if console.poll() is not None else "")
-        c = Console(m.group(1), m.group(2))
+        c = Console(m.group(1), m.group(2), opts)
         assert wait_until(lambda: (lambda s: s["t"] is not None and len(s["robots"]) == count)(c.state()), 90), \
             "the console never saw the robots"
         yield c, summary

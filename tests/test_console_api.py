@@ -1,9 +1,11 @@
 """The web console's HTTP API against a real run: the token, GET /api/state, and POST /api/density
 answering with the density holder's own acceptance (in force from sim time t) or refusal."""
 
+import json
+
 import pytest
 from console_helpers import running_console
-from runtime_helpers import wait_until
+from runtime_helpers import wait_until, zenswarm
 
 
 @pytest.mark.processes
@@ -45,8 +47,15 @@ def test_state_and_density_edits_through_the_http_api(tmp_path):
         assert wait_until(lambda: c.state()["density_version"] == 3 and c.state()["t"] > moved["t"] + 0.5, 20)
         hot = next(g for g in c.state()["density"] if g["name"] == "hot")
         assert hot["weight_now"] == 0.5 and hot["mean_now"] == [0.3, 0.3]  # re-weighting kept the move
+        code, r = c.density(op="weight", name="hot", weight=-1)
+        assert not r["accepted"] and r["reason"] == "--weight must be finite and >= 0, got -1.0"
+        # the CLI sends the same edit to the same holder
+        cli = zenswarm("operator", "--swarm", c.swarm, "--endpoint", c.endpoint, "density", "weight", "hot",
+                       "--weight", "2", "--json")
+        out, err = cli.communicate(timeout=60)
+        assert cli.returncode == 0 and json.loads(out)["version"] == 4, err
         code, r = c.density(op="remove", name="hot")
-        assert r["accepted"] and r["version"] == 4
+        assert r["accepted"] and r["version"] == 5
 
         # not what the API takes: 400 with one line
         for body in (b"{", b"[1, 2]", b'{"op": "spin", "name": "x"}', b'{"op": "add", "name": "x", "mean": [1]}',

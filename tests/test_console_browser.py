@@ -21,7 +21,7 @@ DRIVER = shutil.which("chromedriver")
 # Chromium as root, with the network closed: no sandbox, no GPU, nothing that calls home
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--disable-dev-shm-usage", "--window-size=1400,860"]
+         "--disable-dev-shm-usage", "--window-size=1440,960"]
 TARGET = (0.85, 0.15)
 
 

@@ -2,7 +2,7 @@
 
 ``POST /api/density`` takes ``{"op": "add"|"move"|"remove"|"weight", "name", "mean": [x, y],
 "sigma", "weight"}`` (``move`` also takes ``over_s``, default 1 s: the glide of ``density move
---over``; ``weight`` re-weights a component). A body that is not such an object is a
+--over``; ``weight`` gives a component a new weight, ``density weight``). A body that is not such an object is a
 ``BadRequest`` (HTTP 400, one line); values are checked by ``operator.edits``, exactly as the CLI
 checks them, and refused with its message.
 
@@ -30,7 +30,7 @@ import json
 import math
 
 from zenswarm.core.wire import DensityEdit, EditReply
-from zenswarm.operator.edits import add_edit, move_edit, remove_edit, reweight_edit
+from zenswarm.operator.edits import add_edit, move_edit, remove_edit, weight_edit
 
 OPS = ("add", "move", "remove", "weight")
 MOVE_OVER_S = 1.0
@@ -65,9 +65,8 @@ def point(data: dict, key: str) -> tuple[float, float]:
     return float(value[0]), float(value[1])
 
 
-def density_edit(body: bytes, latest_density: dict | None = None) -> DensityEdit:
-    """The edit a request asks for; ``latest_density`` (the newest ``DensityState.density``) is
-    what a re-weight starts from."""
+def density_edit(body: bytes) -> DensityEdit:
+    """The edit a request asks for, checked as the CLI checks it."""
     data = parse_json(body)
     op, name = data.get("op"), data.get("name")
     if op not in OPS:
@@ -80,7 +79,7 @@ def density_edit(body: bytes, latest_density: dict | None = None) -> DensityEdit
         return move_edit(name, point(data, "mean"), number(data, "over_s", MOVE_OVER_S))
     if op == "remove":
         return remove_edit(name)
-    return reweight_edit(latest_density or {}, name, number(data, "weight"))
+    return weight_edit(name, number(data, "weight"))
 
 
 def edit_reply(reply: EditReply, t_now: float | None) -> dict:

@@ -32,7 +32,7 @@ from zenswarm.simworld.density_keeper import pick
 log = logging.getLogger(__name__)
 
 TRAIL_EVERY_S = 0.1     # sim seconds between trail points
-HISTORY = 600           # centroid-error samples kept (a minute at 10 Hz)
+HISTORY = 600           # centroid-error (coverage) or M~ (leader-follower) samples kept
 
 
 @dataclass(frozen=True)
@@ -255,11 +255,7 @@ class Live:
                     "density": scene.components(density, t or 0.0), "density_floor": density.floor,
                     "density_version": state.version, "density_latest_version": latest.version,
                     "density_latest_from_t": latest.t_effective_s,
-                    "alive": {k: len(v) for k, v in sorted(self.alive.items())}}
-
-    def latest_density(self) -> dict:
-        with self.lock:
-            return self.states[-1].density
+                    "alive": {k: len(v) for k, v in sorted(self.alive.items()) if v}}
 
     # ---- the scene, a few times a second ---------------------------------------------------------
     def _compute_loop(self) -> None:
@@ -293,10 +289,13 @@ class Live:
         ids = [r["id"] for r in st["robots"]]
         pos = [(r["x"], r["y"]) for r in st["robots"]]
         if self.world.kind == "pursuit":
-            active = [i for i, c in claims.items() if c.active]
+            newest = max((c.t_s for c in claims.values()), default=0.0)
+            active = sorted(i for i, c in claims.items() if c.active and c.t_s >= newest - (c.valid_s or 0.5))
+            capture = next((e for e in events if e["kind"] == "capture"), None)
             tau = 0.0
             if target is not None and target.chase_start_s is not None:
-                tau = max(target.t_s - target.chase_start_s, 0.0)
+                end = capture["t"] if capture is not None else target.t_s     # the chase clock stops at capture
+                tau = max(end - target.chase_start_s, 0.0)
             out["pursuit"] = {
                 **scene.pursuit_scene(self.world.domain, ids, pos, active, (target.x_m, target.y_m) if target else (0, 0),
                                       self.world.wind, tau, self.world.airspeed_m_s),
@@ -304,29 +303,39 @@ class Live:
                 "target": None if target is None else {"x": target.x_m, "y": target.y_m, "vx": target.vx_m_s,
                                                        "vy": target.vy_m_s, "captured": target.captured},
                 "target_trail": target_trail, "events": events,
-                "capture": next(({"pursuer": e["pursuer"], "t": e["t"],
-                                  "after_s": e["t"] - (target.chase_start_s or 0.0) if target else None}
-                                 for e in events if e["kind"] == "capture"), None)}
+                "capture": None if capture is None else {
+                    "pursuer": capture["pursuer"], "t": capture["t"],
+                    "after_s": tau if target is not None and target.chase_start_s is not None else None}}
+            return out
+        if self.world.kind == "leader_follower":
+            out["leader"] = self._leader_view(haptic, devices)
             return out
         cov = scene.coverage_scene(self.world.domain, ids, pos, density, t)
-        if cov["centroid_error"] is not None and t != last_t:
-            with self.lock:
-                self.history.append((round(t, 3), round(cov["centroid_error"], 5)))
         with self.lock:
+            if cov["centroid_error"] is not None and t != last_t:
+                self.history.append((round(t, 3), round(cov["centroid_error"], 5)))
             cov["history"] = list(self.history)
         out["coverage"] = cov
-        if self.world.kind == "leader_follower":
-            lf = self.world.leader_follower
-            out["haptic"] = None if haptic is None else {
-                "moving": haptic.moving, "m_tilde": haptic.m_tilde, "m_max": haptic.m_max,
-                "magnitude": haptic.magnitude, "force": [haptic.fx_dev, haptic.fz_dev],
-                "best": [haptic.best_x, haptic.best_y], "tick": haptic.tick}
-            out["leader"] = {"ids": list(lf.leaders), "edges": [list(e) for e in lf.edges],
-                             "marks": [list(m) for m in lf.marks], "followers": len(lf.positions) - len(lf.leaders),
-                             "limit_m": BrowserDevice.limit, "devices": devices,
-                             "driven_here": self.device is not None,
-                             "stick": list(self.device.stick) if self.device is not None else [0.0, 0.0]}
         return out
+
+    def _leader_view(self, haptic: wire.HapticForce | None, devices: list[str]) -> dict:
+        """The leader, its graph and marks, the last haptic force and M~ over time."""
+        lf, device = self.world.leader_follower, self.device
+        limit = device.limit if device is not None else BrowserDevice.limit
+        with self.lock:
+            if haptic is not None and (not self.history or self.history[-1][0] != haptic.tick):
+                force = float(np.hypot(haptic.fx_dev, haptic.fz_dev)) / limit
+                self.history.append((haptic.tick, round(self.sim_time() or 0.0, 3),
+                                     round(haptic.m_tilde, 4) if haptic.moving else None, round(force, 4)))
+            history = [h[1:] for h in self.history]
+        return {"ids": list(lf.leaders), "edges": [list(e) for e in lf.edges], "marks": [list(m) for m in lf.marks],
+                "followers": len(lf.positions) - len(lf.leaders), "limit_m": limit, "devices": devices,
+                "driven_here": device is not None, "stick": list(device.stick) if device is not None else [0.0, 0.0],
+                "history": history,
+                "haptic": None if haptic is None else {
+                    "moving": haptic.moving, "m_tilde": haptic.m_tilde, "m_max": haptic.m_max,
+                    "magnitude": haptic.magnitude, "force": [haptic.fx_dev, haptic.fz_dev],
+                    "best": [haptic.best_x, haptic.best_y], "tick": haptic.tick}}
 
     def world_info(self) -> dict:
         xmin, xmax, ymin, ymax = scene.window(self.world.domain)

@@ -143,7 +143,7 @@ class Handler(BaseHTTPRequestHandler):
     def _density(self, body: bytes) -> None:
         live = self.server.live
         try:
-            edit = api.density_edit(body, live.latest_density())
+            edit = api.density_edit(body)
         except api.BadRequest as exc:
             return self._error(HTTPStatus.BAD_REQUEST, str(exc))
         except ZenswarmError as exc:               # refused before sending, as the CLI does

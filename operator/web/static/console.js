@@ -44,9 +44,9 @@ function fit(world) {
   if (map.width !== Math.round(w * dpr) || map.height !== Math.round(h * dpr)) {
     map.width = Math.round(w * dpr); map.height = Math.round(h * dpr);
   }
-  const [x0, x1, y0, y1] = world.window, m = 24;
-  const s = Math.min((w - 2 * m) / (x1 - x0), (h - 2 * m) / (y1 - y0));
-  const ox = (w - s * (x1 - x0)) / 2, oy = (h - s * (y1 - y0)) / 2;
+  const [x0, x1, y0, y1] = world.window, m = 24, hint = 30;      // room for the hint line below
+  const s = Math.min((w - 2 * m) / (x1 - x0), (h - 2 * m - hint) / (y1 - y0));
+  const ox = (w - s * (x1 - x0)) / 2, oy = (h - hint - s * (y1 - y0)) / 2;
   return {dpr, s, x0, y1, ox, oy, w, h,
           px: (x, y) => [ox + (x - x0) * s, oy + (y1 - y) * s],
           world: (u, v) => [x0 + (u - ox) / s, y1 - (v - oy) / s]};
@@ -175,7 +175,7 @@ function paintLeader(sc) {
     ctx.strokeStyle = "#ffb547"; ctx.lineWidth = 2; ctx.beginPath(); ctx.arc(u, v, 12, 0, 2 * Math.PI); ctx.stroke();
     ctx.fillStyle = "#ffb547"; ctx.font = "bold 12px system-ui"; ctx.fillText(String.fromCharCode(65 + k), u + 14, v - 10);
   });
-  const lead = byId[L.ids[0]], h = sc.haptic;
+  const lead = byId[L.ids[0]], h = L.haptic;
   if (lead && h) {
     const span = (sc.world.window[1] - sc.world.window[0]) * 0.25;
     arrow(lead.x, lead.y, h.force[0] / L.limit_m * span, h.force[1] / L.limit_m * span, "#ff6b6b", 3);
@@ -187,11 +187,13 @@ function paintPursuit(p, robots, trails) {
   const [x0, x1, y0, y1] = scene.world.window;
   ctx.fillStyle = "#121a22"; const [u0, v0] = view.px(x0, y1), [u1, v1] = view.px(x1, y0);
   ctx.fillRect(u0, v0, u1 - u0, v1 - v0);
+  ctx.save(); ctx.beginPath(); ctx.rect(u0, v0, u1 - u0, v1 - v0); ctx.clip();   // cells reach past the window
   const span = (x1 - x0) * 0.06;
   p.wind.forEach(([x, y, wx, wy]) => arrow(x, y, wx * span * 2, wy * span * 2, "rgba(160,180,200,0.5)", 1.5));
   ctx.strokeStyle = "rgba(76,195,255,0.85)"; ctx.lineWidth = 1.4;
   p.zvd.forEach((c) => { line(c, true); ctx.stroke(); });
   paintTrails(trails);
+  ctx.restore();
   if (p.target_trail.length > 1) { ctx.strokeStyle = "#5fd38d"; ctx.lineWidth = 2; line(p.target_trail); ctx.stroke(); }
   if (p.target) {
     const [u, v] = view.px(p.target.x, p.target.y);
@@ -211,10 +213,12 @@ function paint() {
   if (scene.coverage) {
     paintCoverage(scene.coverage);
     paintTrails(scene.trails);
-    if (scene.leader) paintLeader(scene);
-    const lead = scene.leader ? Object.fromEntries(scene.leader.ids.map((i) => [i, "#ffffff"])) : {};
-    paintRobots(scene.state.robots, lead);
+    paintRobots(scene.state.robots);
     paintComponents(scene.state.density);
+  } else if (scene.leader) {
+    paintTrails(scene.trails);
+    paintLeader(scene);
+    paintRobots(scene.state.robots, Object.fromEntries(scene.leader.ids.map((i) => [i, "#ffffff"])));
   } else if (scene.pursuit) {
     paintPursuit(scene.pursuit, scene.state.robots, scene.trails);
   }
@@ -222,35 +226,45 @@ function paint() {
   line(scene.world.domain, true); ctx.stroke();
 }
 
-function paintChart(history) {
+function paintChart(history, colour = "#4cc3ff", second = null) {
   const dpr = window.devicePixelRatio || 1, w = chart.clientWidth, h = 120;
   chart.width = w * dpr; chart.height = h * dpr; cctx.setTransform(dpr, 0, 0, dpr, 0, 0);
   cctx.clearRect(0, 0, w, h);
   if (!history || history.length < 2) return;
   const t0 = history[0][0], t1 = history[history.length - 1][0];
-  const emax = Math.max(...history.map((p) => p[1])) * 1.1 || 1;
+  const emax = Math.max(...history.flatMap((p) => [p[1] || 0, second ? p[2] || 0 : 0])) * 1.1 || 1;
   cctx.strokeStyle = "#263040"; cctx.lineWidth = 1; cctx.fillStyle = "#8896a8"; cctx.font = "10px system-ui";
   for (let k = 0; k <= 2; k++) {
     const y = 8 + (h - 24) * k / 2; cctx.beginPath(); cctx.moveTo(34, y); cctx.lineTo(w, y); cctx.stroke();
     cctx.fillText((emax * (1 - k / 2)).toFixed(2), 2, y + 3);
   }
   cctx.fillText(`t ${t0.toFixed(0)}–${t1.toFixed(0)} s`, w - 70, h - 3);
-  cctx.strokeStyle = "#4cc3ff"; cctx.lineWidth = 1.8; cctx.beginPath();
-  history.forEach(([t, e], k) => {
-    const x = 34 + (w - 36) * (t - t0) / Math.max(t1 - t0, 1e-9), y = 8 + (h - 24) * (1 - e / emax);
-    k ? cctx.lineTo(x, y) : cctx.moveTo(x, y);
-  });
-  cctx.stroke();
+  const series = (col, c) => {
+    cctx.strokeStyle = c; cctx.lineWidth = 1.8; cctx.beginPath();
+    let pen = false;
+    history.forEach((p) => {
+      if (p[col] === null) { pen = false; return; }
+      const x = 34 + (w - 36) * (p[0] - t0) / Math.max(t1 - t0, 1e-9), y = 8 + (h - 24) * (1 - p[col] / emax);
+      pen ? cctx.lineTo(x, y) : cctx.moveTo(x, y); pen = true;
+    });
+    cctx.stroke();
+  };
+  series(1, colour);
+  if (second) series(2, second);
 }
 
+const LEGENDS = {
+  coverage: [["conic-gradient(#f66, #fd4, #6f6, #4cf, #a6f, #f66)", "robots (id), trails"],
+             ["line:rgba(76,195,255,0.9)", "Voronoi cells"], ["#5fd38d", "centroids"],
+             ["line:#ffffff", "density components (ring: σ)"], ["linear-gradient(90deg, #3b0f70, #de4968, #fcfdbf)", "log density"]],
+  leader_follower: [["#ffffff", "leader"], ["conic-gradient(#f66, #fd4, #6f6, #4cf, #a6f, #f66)", "followers, trails"],
+                    ["line:#ff6b6b", "force (opposes the push)"], ["line:#5fd38d", "best push direction"], ["#ffb547", "marks"]],
+  pursuit: [["#ff4d4d", "active pursuer"], ["conic-gradient(#f66, #fd4, #6f6, #4cf, #a6f, #f66)", "pursuers, trails"],
+            ["#5fd38d", "target"], ["line:rgba(76,195,255,0.9)", "ZVD cells"], ["line:rgba(160,180,200,0.8)", "wind"]],
+};
+
 function legend(kind) {
-  const items = kind === "pursuit"
-    ? [["#ff4d4d", "active pursuer"], ["conic-gradient(#f66, #fd4, #6f6, #4cf, #a6f, #f66)", "pursuers"], ["#5fd38d", "target"],
-       ["line:rgba(76,195,255,0.9)", "ZVD cells"], ["line:rgba(160,180,200,0.8)", "wind"]]
-    : [["conic-gradient(#f66, #fd4, #6f6, #4cf, #a6f, #f66)", "robots (id), trails"], ["line:rgba(76,195,255,0.9)", "Voronoi cells"], ["#5fd38d", "centroids"],
-       ["line:#ffffff", "density components (σ)"], ...(kind === "leader_follower"
-         ? [["#ffffff", "leader"], ["line:#ff6b6b", "force"], ["line:#5fd38d", "best push"], ["#ffb547", "marks"]] : [])];
-  $("legend").innerHTML = items.map(([c, t]) => c.startsWith("line:")
+  $("legend").innerHTML = (LEGENDS[kind] || []).map(([c, t]) => c.startsWith("line:")
     ? `<span><i class="line" style="background:${c.slice(5)}"></i>${t}</span>`
     : `<span><i style="background:${c}"></i>${t}</span>`).join("");
 }
@@ -266,8 +280,9 @@ function update(sc) {
     $("leader-card").classList.toggle("hidden", st.kind !== "leader_follower");
     $("pursuit-card").classList.toggle("hidden", st.kind !== "pursuit");
     $("error-card").classList.toggle("hidden", st.kind === "pursuit");
-    $("density-card").classList.toggle("hidden", st.kind === "pursuit");
-    $("hint").classList.toggle("hidden", st.kind === "pursuit");
+    $("density-card").classList.toggle("hidden", st.kind !== "coverage");
+    $("hint").classList.toggle("hidden", st.kind !== "coverage");
+    $("charttitle").textContent = st.kind === "leader_follower" ? "Team response" : "Centroid error";
   }
   $("swarm").textContent = sc.world.swarm;
   $("simt").textContent = st.t === null ? "-" : `${st.t.toFixed(2)} s`;
@@ -275,7 +290,6 @@ function update(sc) {
   $("dver").textContent = `v${st.density_version}` + (st.density_latest_version > st.density_version
     ? ` (v${st.density_latest_version} from ${st.density_latest_from_t.toFixed(2)} s)` : "");
   const sel = st.density.find((c) => c.name === selected);
-  if (selected && !sel && !drag) selected = null;
   $("selected").classList.toggle("none", !sel);
   $("selname").textContent = sel ? sel.name : "no component selected";
   $("selinfo").textContent = sel ? `weight ${(+sel.weight_now).toPrecision(3)}, σ ${sel.sigma_now.toFixed(3)} m` : "";
@@ -284,12 +298,18 @@ function update(sc) {
     $("errnow").textContent = e === null ? "" : `${e.toFixed(4)} m`;
     paintChart(sc.coverage.history);
   }
-  if (sc.leader) updateLeader(sc);
+  if (sc.leader) {
+    updateLeader(sc);
+    $("errnow").textContent = "M\u0303 / N_f green, force red";
+    const nf = sc.leader.followers;
+    paintChart(sc.leader.history.map(([t, m, f]) => [t, m === null ? null : m / nf, f]), "#5fd38d", "#ff6b6b");
+  }
   if (sc.pursuit) {
     const p = sc.pursuit;
     $("chase").textContent = p.chase_time === null ? "not started" : `${p.chase_time.toFixed(2)} s`;
     $("active").textContent = p.active.length ? p.active.join(", ") : "none";
-    $("capture").textContent = p.capture ? `by ${p.capture.pursuer} after ${p.capture.after_s.toFixed(2)} s` : "-";
+    $("capture").textContent = !p.capture ? "-" : p.capture.after_s === null ? `by ${p.capture.pursuer}`
+      : `by ${p.capture.pursuer} after ${p.capture.after_s.toFixed(2)} s`;
     const w = p.wind[Math.floor(p.wind.length / 2)];
     $("windnow").textContent = w ? `(${w[2].toFixed(2)}, ${w[3].toFixed(2)}) m/s` : "-";
   }
@@ -297,7 +317,7 @@ function update(sc) {
 }
 
 function updateLeader(sc) {
-  const h = sc.haptic, L = sc.leader;
+  const L = sc.leader, h = L.haptic;
   const m = h && h.moving ? h.m_tilde : null;
   $("mbar").style.width = m === null ? "0" : `${100 * Math.min(1, m / L.followers)}%`;
   $("mval").textContent = m === null ? "-" : `${m.toFixed(2)}/${L.followers}`;
@@ -328,7 +348,7 @@ function freshName() {
 const round3 = (v) => Math.round(v * 1000) / 1000;
 
 map.addEventListener("pointerdown", (ev) => {
-  if (!view || !scene || scene.pursuit) return;
+  if (!view || !scene || !scene.coverage) return;
   map.setPointerCapture(ev.pointerId);
   const r = map.getBoundingClientRect(), c = hit(ev.clientX - r.left, ev.clientY - r.top);
   const [x, y] = eventWorld(ev);
@@ -360,10 +380,13 @@ map.addEventListener("pointerup", (ev) => {
 $("reweight").addEventListener("click", () => {
   if (selected) densityEdit({op: "weight", name: selected, weight: +$("selweight").value});
 });
-$("delete").addEventListener("click", () => { if (selected) densityEdit({op: "remove", name: selected}); });
-map.addEventListener("keydown", (ev) => {
-  if ((ev.key === "Delete" || ev.key === "Backspace") && selected) densityEdit({op: "remove", name: selected});
-});
+function removeSelected() {
+  if (!selected) return;
+  const name = selected;
+  densityEdit({op: "remove", name}).then((r) => { if (r.accepted && selected === name) selected = null; });
+}
+$("delete").addEventListener("click", removeSelected);
+map.addEventListener("keydown", (ev) => { if (ev.key === "Delete" || ev.key === "Backspace") removeSelected(); });
 window.addEventListener("resize", paint);
 
 // ---- the leader: on-screen stick, keyboard, gamepad ----------------------------------------------
@@ -427,12 +450,19 @@ function paintStick(v) {
   sctx.strokeStyle = "#263040"; sctx.beginPath(); sctx.arc(w / 2, w / 2, R, 0, 2 * Math.PI); sctx.stroke();
   sctx.beginPath(); sctx.moveTo(w / 2 - R, w / 2); sctx.lineTo(w / 2 + R, w / 2);
   sctx.moveTo(w / 2, w / 2 - R); sctx.lineTo(w / 2, w / 2 + R); sctx.stroke();
-  const h = scene && scene.haptic;
+  const h = scene && scene.leader && scene.leader.haptic;
   if (h) {   // the best push direction on the stick
     sctx.strokeStyle = "#5fd38d"; sctx.setLineDash([4, 3]); sctx.beginPath(); sctx.moveTo(w / 2, w / 2);
     sctx.lineTo(w / 2 + R * h.best[0], w / 2 - R * h.best[1]); sctx.stroke(); sctx.setLineDash([]);
   }
   sctx.fillStyle = "#4cc3ff"; sctx.beginPath(); sctx.arc(w / 2 + R * v[0], w / 2 - R * v[1], 12, 0, 2 * Math.PI); sctx.fill();
+}
+
+function paintStickDot(v) {
+  if (!v[0] && !v[1]) return;
+  const w = stick.width, R = w / 2 - 14;
+  sctx.strokeStyle = "#4cc3ff"; sctx.lineWidth = 2;
+  sctx.beginPath(); sctx.arc(w / 2 + R * v[0], w / 2 - R * v[1], 10, 0, 2 * Math.PI); sctx.stroke();
 }
 
 let sentZero = true, leaderError = null;
@@ -441,6 +471,7 @@ setInterval(async () => {
   gamepad();
   const v = currentStick();
   paintStick(v);
+  if (!v[0] && !v[1] && scene.leader.driven_here) paintStickDot(scene.leader.stick);  // another tab or script
   const zero = !v[0] && !v[1];
   if (zero && sentZero) return;
   sentZero = zero;
