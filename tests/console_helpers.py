@@ -30,6 +30,19 @@ def coverage_scenario(tmp_path: Path, count: int, duration: float, swarm: str) -
     return path, opts
 
 
+def leader_follower_scenario(tmp_path: Path, swarm: str) -> tuple[Path, SessionOptions]:
+    """scenarios/leader_follower.toml in real time with no device of its own: the console drives."""
+    opts = SessionOptions(swarm=swarm, endpoint=f"tcp/127.0.0.1:{free_port()}")
+    text = (ROOT / "scenarios" / "leader_follower.toml").read_text()
+    text = text.replace('device = "scripted"', 'device = "keyboard"').replace("duration_s = 25.0", "duration_s = 60.0")
+    text = text.replace('script = "leader_follower_path.toml"', f'script = "{ROOT / "scenarios" / "leader_follower_path.toml"}"')
+    text = text.replace("[sim]\n", '[sim]\nmode = "realtime"\n')
+    text += f'\n[network]\nswarm = "{opts.swarm}"\nendpoint = "{opts.endpoint}"\n'
+    path = tmp_path / "leader_follower_rt.toml"
+    path.write_text(text)
+    return path, opts
+
+
 class Console:
     def __init__(self, url: str, token: str, opts: SessionOptions):
         self.url, self.token = url, token
@@ -50,14 +63,26 @@ class Console:
         assert code == 200, data
         return data
 
+    def scene(self) -> dict:
+        """The next scene of the live stream (the first server-sent event)."""
+        req = urllib.request.Request(self.base + "/api/events", headers={"X-Zenswarm-Token": self.token})
+        with urllib.request.urlopen(req, timeout=20) as r:
+            for line in r:
+                if line.startswith(b"data: "):
+                    return json.loads(line[6:])
+        raise AssertionError("the event stream ended without a scene")
+
     def density(self, **body) -> tuple[int, dict]:
         return self.call("POST", "/api/density", json.dumps(body).encode())
 
 
 @contextmanager
-def running_console(tmp_path: Path, count: int = 6, duration: float = 60.0, swarm: str = "web"):
+def running_console(tmp_path: Path, count: int = 6, duration: float = 60.0, swarm: str = "web", kind: str = "coverage"):
     """Yields (Console, summary path); stops the console and the launch on the way out."""
-    path, opts = coverage_scenario(tmp_path, count, duration, swarm)
+    if kind == "coverage":
+        path, opts = coverage_scenario(tmp_path, count, duration, swarm)
+    else:
+        path, opts = leader_follower_scenario(tmp_path, swarm)
     summary = tmp_path / "run.json"
     launch = zenswarm("launch", str(path), "--headless", "--summary", str(summary))
     console = None

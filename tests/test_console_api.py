@@ -2,6 +2,7 @@
 answering with the density holder's own acceptance (in force from sim time t) or refusal."""
 
 import json
+import time
 
 import pytest
 from console_helpers import running_console
@@ -66,3 +67,32 @@ def test_state_and_density_edits_through_the_http_api(tmp_path):
         assert code == 409 and "leader-follower" in r["error"]
         code, r = c.call("GET", "/api/nosuch")
         assert code == 404
+
+
+@pytest.mark.processes
+def test_the_page_stick_drives_the_leader_and_hears_the_haptic_force(tmp_path):
+    with running_console(tmp_path, count=5, swarm="lead", kind="leader_follower") as (c, _):
+        code, r = c.density(op="add", name="x", mean=[0.5, 0.5], sigma=0.1)
+        assert code == 200          # the density holder is there, even if nobody covers it
+        leader = lambda: next(r for r in c.state()["robots"] if r["id"] == 4)  # noqa: E731
+        start, t0 = leader(), c.state()["t"]
+        # hold the stick right (+x, along the chain: the team follows, little force) for 2 s of wall
+        # time, posting every 50 ms as the page does
+        for _ in range(40):
+            code, r = c.call("POST", "/api/leader", b'{"x": 1, "y": 0}')
+            assert code == 200 and r["deflection_m"] == [0.03, 0.0], r
+            time.sleep(0.05)
+        scene = c.scene()["leader"]
+        end = leader()
+        h = scene["haptic"]
+        assert scene["driven_here"] and h["moving"] and 0 <= h["m_tilde"] <= scene["followers"] + 1e-9
+        assert h["force"][0] <= 0 <= h["magnitude"] <= 1           # the force opposes the push
+        assert end["x"] - start["x"] > 0.15 and abs(end["y"] - start["y"]) < 0.5 * (end["x"] - start["x"]), (start, end)
+        assert c.state()["alive"].get("device") == 1          # the console is the one device
+        time.sleep(1.5)                                          # the page went quiet: the leader stops
+        held = leader()
+        time.sleep(1.0)
+        assert abs(leader()["x"] - held["x"]) < 0.01
+        code, r = c.call("POST", "/api/leader", b'{"x": "left"}')
+        assert code == 400 and "x must be a number" in r["error"]
+        assert c.state()["t"] > t0
