@@ -43,7 +43,7 @@ class World:
     leader_follower: object = None  # hsi.settings.LeaderFollower
     wind: object = None            # core.wind model (pursuit)
     airspeed_m_s: float = 1.0
-    duration_s: float = 0.0
+    duration_s: float = 0.0        # leader-follower: how long the device drives (sim s)
 
     @staticmethod
     def from_scenario(path: str | Path) -> World:
@@ -51,19 +51,18 @@ class World:
         from zenswarm.core.scenario import load_scenario
 
         scn = load_scenario(path)
-        duration = scn.launch.duration_s or scn.control.duration
         if is_pursuit_scenario(path):
             from zenswarm.core.wind import wind_from_dict
 
             return World("pursuit", scn.domain_polygon(), scn.density_field(), wind=wind_from_dict(scn.wind),
-                         airspeed_m_s=scn.pursuit.airspeed_m_s, duration_s=duration)
+                         airspeed_m_s=scn.pursuit.airspeed_m_s)
         if scn.leader_follower is not None:
             from zenswarm.hsi.settings import load_leader_follower
 
             lf = load_leader_follower(path)
             return World("leader_follower", scn.domain_polygon(), scn.density_field(), leader_follower=lf,
                          duration_s=scn.launch.duration_s or lf.duration_s)
-        return World("coverage", scn.domain_polygon(), scn.density_field(), duration_s=duration)
+        return World("coverage", scn.domain_polygon(), scn.density_field())
 
 
 @dataclass
@@ -124,7 +123,6 @@ class Live:
         self.events: list[dict] = []
         self.scene_bytes = b"{}"
         self.scene_seq = 0
-        self.compute_ms: deque = deque(maxlen=100)
         self.device: BrowserDevice | None = None
         self._threads: list[threading.Thread] = []
         self._subs: list = []
@@ -262,15 +260,13 @@ class Live:
         period = 1.0 / self.rate_hz
         last_t = None
         while not self.stop.wait(period):
-            t0 = time.perf_counter()
             try:
                 body = self._scene(last_t)
+                data = json.dumps(body, separators=(",", ":"), allow_nan=False).encode()
             except Exception:  # noqa: BLE001 - one bad frame must not end the live view
                 log.exception("console scene failed")
                 continue
             last_t = body["state"]["t"]
-            data = json.dumps(body, separators=(",", ":"), allow_nan=False).encode()
-            self.compute_ms.append(1000 * (time.perf_counter() - t0))
             with self.changed:
                 self.scene_bytes, self.scene_seq = data, self.scene_seq + 1
                 self.changed.notify_all()

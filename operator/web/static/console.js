@@ -300,7 +300,7 @@ function update(sc) {
   }
   if (sc.leader) {
     updateLeader(sc);
-    $("errnow").textContent = "M\u0303 / N_f green, force red";
+    $("errnow").innerHTML = '<span style="color:#5fd38d">M\u0303/N<sub>f</sub></span> <span style="color:#ff6b6b">force</span>';
     const nf = sc.leader.followers;
     paintChart(sc.leader.history.map(([t, m, f]) => [t, m === null ? null : m / nf, f]), "#5fd38d", "#ff6b6b");
   }
