@@ -47,6 +47,11 @@ def test_coverage_scene_cells_tile_the_domain_and_centroids_lie_inside_them():
              (np.array(c).T for c in s["cells"])]
     assert abs(sum(areas) - 2.0) < 1e-3                            # the cells tile the 2 m^2 domain
     c = np.array(s["centroids"])
+    for cell, point in zip(s["cells"], c):                         # convex cells: one side of every edge
+        poly = np.array(cell)
+        edges, rel = np.roll(poly, -1, axis=0) - poly, point - poly
+        cross = edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0]
+        assert np.all(cross >= -1e-9) or np.all(cross <= 1e-9)
     err = float(np.sqrt(((pos - c) ** 2).sum()))
     assert abs(s["centroid_error"] - err) < 1e-3 and s["ids"] == list(range(7))
     assert scene.coverage_scene(SQUARE, [0, 1], [[0.5, 0.5], [0.5, 0.5]], _density(), 0.0)["cells"] == []
