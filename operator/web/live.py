@@ -173,10 +173,9 @@ class Live:
             d = Density.from_dict(m.density)
         except (ZenswarmError, ValueError):
             return
-        with self.lock:
-            if all(s.version != m.version for s in self.states):
-                self.states = sorted([*self.states, m], key=lambda s: s.version)[-8:]
-                self.densities = {s.version: self.densities.get(s.version, d) for s in self.states}
+        with self.lock:  # the holder's word replaces the scenario file's version 0 (or a repeat)
+            self.states = sorted([*(s for s in self.states if s.version != m.version), m], key=lambda s: s.version)[-8:]
+            self.densities = {s.version: d if s.version == m.version else self.densities[s.version] for s in self.states}
 
     def _on_alive(self, sample) -> None:
         import zenoh
