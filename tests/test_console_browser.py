@@ -1,5 +1,6 @@
 """The web console in a real browser: headless Chromium clicks on the map of a real run, and the
-robots receive the new density version and move toward the click.
+robots receive the new density version and move toward the click; the keyboard and a (stand-in)
+gamepad drive a leader-follower run's leader, and the pad rumbles with the force.
 
 Needs Debian's ``chromium`` and ``chromium-driver`` and the ``selenium`` package (the test extra;
 ``.ci/run`` installs the browser); skipped, saying which is missing, where they are not.
@@ -83,9 +84,57 @@ def test_a_click_on_the_map_moves_the_swarm(tmp_path):
             time.sleep(1.0)  # one more scene, for the picture
             shot = os.environ.get("ZENSWARM_CONSOLE_SCREENSHOT") or str(tmp_path / "console.png")
             assert browser.save_screenshot(shot)
+            assert not [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
     finally:
         browser.quit()
     import json
 
     s = json.loads(summary.read_text())
     assert max(s["density_version"]) == 1          # the run itself switched to the new version
+
+
+# A stand-in for a game controller (none is attached here): what navigator.getGamepads() returns
+# for a pad whose left stick is held at AXES, with a vibration actuator that records each effect.
+FAKE_PAD = """
+window.rumbles = [];
+const pad = {id: "test pad", axes: arguments[0], buttons: [],
+             vibrationActuator: {playEffect: (type, p) => { window.rumbles.push([type, p.strongMagnitude]);
+                                                            return Promise.resolve("complete"); }}};
+navigator.getGamepads = () => [pad];
+"""
+
+
+@pytest.mark.processes
+def test_the_keyboard_and_a_gamepad_drive_the_leader_and_the_pad_rumbles_with_the_force(tmp_path):
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+
+    browser = _browser()
+    try:
+        with running_console(tmp_path, count=5, swarm="pad", kind="leader_follower") as (c, _):
+            leader = lambda: next(r for r in c.state()["robots"] if r["id"] == 4)  # noqa: E731
+            browser.get(c.url)
+            assert wait_until(lambda: browser.execute_script("return window.zenswarmConsole.ready()"), 30)
+            start = leader()
+            ActionChains(browser).key_down(Keys.ARROW_RIGHT).perform()   # along the chain: the team follows
+            time.sleep(2.5)
+            ActionChains(browser).key_up(Keys.ARROW_RIGHT).perform()
+            moved = leader()
+            assert moved["x"] - start["x"] > 0.1, (start, moved)
+            assert wait_until(lambda: "driven here" in browser.find_element(By.ID, "devstate").text, 10)
+
+            browser.execute_script(FAKE_PAD, [0.0, -1.0])                 # stick up: across the chain
+            time.sleep(2.5)
+            rumbles = browser.execute_script("return window.rumbles")
+            browser.execute_script(FAKE_PAD, [0.0, 0.0])
+            pushed = leader()
+            # sideways to the chain M~ is near 0: the force takes back nearly all of the push (the
+            # keyboard's push along the chain moved the leader 0.1 m and more in the same time)
+            assert abs(pushed["y"] - moved["y"]) < 0.05, (moved, pushed)
+            assert rumbles and {kind for kind, _ in rumbles} == {"dual-rumble"}
+            assert max(m for _, m in rumbles) > 0.5 and all(0 <= m <= 1 for _, m in rumbles), rumbles
+            assert "gamepad: test pad (rumble)" in browser.find_element(By.ID, "padstate").text
+            assert not [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+    finally:
+        browser.quit()
