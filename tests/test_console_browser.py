@@ -85,6 +85,8 @@ def test_a_click_on_the_map_moves_the_swarm(tmp_path):
             shot = os.environ.get("ZENSWARM_CONSOLE_SCREENSHOT") or str(tmp_path / "console.png")
             assert browser.save_screenshot(shot)
             assert not [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+            browser.get(c.base + "/")                                # without the token: told so
+            assert wait_until(lambda: "token" in browser.find_element(By.ID, "link").text, 10)
     finally:
         browser.quit()
     import json

@@ -484,7 +484,12 @@ setInterval(async () => {
 }, 50);
 
 // ---- the live stream ----------------------------------------------------------------------------
-function connect() {
+async function connect() {
+  const probe = await fetch("/api/state", {headers: {"X-Zenswarm-Token": token}}).catch(() => null);
+  if (probe && probe.status === 401) {     // an EventSource cannot tell a refusal from a lost link
+    $("link").textContent = "wrong or missing token: open the URL the console printed";
+    return;
+  }
   const es = new EventSource(`/api/events?token=${encodeURIComponent(token)}`);
   es.onopen = () => { $("link").textContent = "live"; $("link").className = "link on"; };
   es.onmessage = (ev) => update(JSON.parse(ev.data));
