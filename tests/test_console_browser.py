@@ -84,6 +84,26 @@ def test_a_click_on_the_map_moves_the_swarm(tmp_path):
             time.sleep(1.0)  # one more scene, for the picture
             shot = os.environ.get("ZENSWARM_CONSOLE_SCREENSHOT") or str(tmp_path / "console.png")
             assert browser.save_screenshot(shot)
+            # drag the ring to (0.6, 0.3): a move; then re-weight and delete the selected one
+            edits = lambda: browser.find_element(By.ID, "edits").text  # noqa: E731
+            mean = next(g for g in c.state()["density"] if g["name"] == "op1")["mean_now"]
+            x0, y0 = browser.execute_script("return window.zenswarmConsole.pagePoint(arguments[0], arguments[1])", *mean)
+            x1, y1 = browser.execute_script("return window.zenswarmConsole.pagePoint(0.6, 0.3)")
+            ActionChains(browser).move_to_element_with_offset(
+                canvas, int(x0 - rect["x"] - rect["width"] / 2), int(y0 - rect["y"] - rect["height"] / 2)) \
+                .click_and_hold().move_by_offset(int(x1 - x0), int(y1 - y0)).release().perform()
+            assert wait_until(lambda: "move op1" in edits() and "accepted: v2" in edits(), 20), edits()
+            browser.find_element(By.ID, "selweight").clear()
+            browser.find_element(By.ID, "selweight").send_keys("2.5")
+            browser.find_element(By.ID, "reweight").click()
+            assert wait_until(lambda: "weight op1 → 2.5" in edits() and "accepted: v3" in edits(), 20), edits()
+            browser.find_element(By.ID, "delete").click()
+            assert wait_until(lambda: "remove op1" in edits() and "accepted: v4" in edits(), 20), edits()
+            assert wait_until(lambda: c.state()["density_version"] == 4, 20)
+            assert "op1" not in [g["name"] for g in c.state()["density"]]
+            assert wait_until(lambda: "none" in browser.find_element(By.ID, "selected").get_attribute("class"), 10)
+            assert browser.find_element(By.ID, "selname").text == "no component selected"
+            assert "refused" not in edits()
             assert not [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
             browser.get(c.base + "/")                                # without the token: told so
             assert wait_until(lambda: "token" in browser.find_element(By.ID, "link").text, 10)
@@ -92,7 +112,7 @@ def test_a_click_on_the_map_moves_the_swarm(tmp_path):
     import json
 
     s = json.loads(summary.read_text())
-    assert max(s["density_version"]) == 1          # the run itself switched to the new version
+    assert 1 in s["density_version"] and max(s["density_version"]) == 4   # the run itself switched versions
 
 
 # A stand-in for a game controller (none is attached here): what navigator.getGamepads() returns
