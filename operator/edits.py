@@ -19,6 +19,12 @@ density holder (simworld) checks again against the current density when it appli
     Traceback (most recent call last):
     ...
     zenswarm.core.errors.ZenswarmError: --over must be > 0 seconds, got 0.0
+    >>> weight_edit("b", 4.0).op, weight_edit("b", 4.0).weight
+    ('weight', 4.0)
+    >>> weight_edit("b", -1.0)
+    Traceback (most recent call last):
+    ...
+    zenswarm.core.errors.ZenswarmError: --weight must be finite and >= 0, got -1.0
 """
 
 from __future__ import annotations
@@ -67,6 +73,14 @@ def move_edit(name: str, to, over_s: float) -> DensityEdit:
 
 def remove_edit(name: str) -> DensityEdit:
     return DensityEdit(op="remove", name=_check_name(name))
+
+
+def weight_edit(name: str, weight: float) -> DensityEdit:
+    """A new constant weight for a component (its motion kept; a weight ramp ends)."""
+    _check_name(name)
+    if not (math.isfinite(weight) and weight >= 0):
+        raise ZenswarmError(f"--weight must be finite and >= 0, got {weight}")
+    return DensityEdit(op="weight", name=name, weight=float(weight))
 
 
 def describe(density: Density, t: float) -> list[str]:
