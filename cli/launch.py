@@ -29,6 +29,14 @@ def result_line(summary: dict) -> str:
             f"{len(summary['events'])} process exits")
 
 
+def write_summary(path: Path, summary: dict) -> None:
+    """The summary JSON, replaced atomically: a crash leaves the previous checkpoint, never half a file."""
+    from zenswarm.cli.common import to_jsonable
+    from zenswarm.core.durable import write_atomic
+
+    write_atomic(path, json.dumps(to_jsonable(summary), indent=1))
+
+
 @click.command("launch")
 @click.argument("scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--headless", is_flag=True, help="Never open a viewer window.")
@@ -75,11 +83,10 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
     from dataclasses import replace
 
     cfg = replace(cfg, progress=not quiet, hsi_device=hsi_device)
-    summary = Launcher(scn, session, cfg, wait_for_signal(exit_within_s=None)).run()
+    write = (lambda s: write_summary(summary_path, s)) if summary_path else None   # checkpoints, then the final
+    summary = Launcher(scn, session, cfg, wait_for_signal(exit_within_s=None), checkpoint=write).run()
     if summary_path:
-        from zenswarm.cli.common import to_jsonable
-
-        summary_path.write_text(json.dumps(to_jsonable(summary), indent=1))
+        write_summary(summary_path, summary)
     click.echo(result_line(summary))
     if summary.get("hsi"):
         from zenswarm.cli.hsi import hsi_result_line

@@ -15,8 +15,10 @@ from zenswarm.core.session import SessionOptions, session_options
 @click.option("--duration", type=float, default=None, help="Stop after this many sim seconds (default: run until stopped).")
 @click.option("--client", is_flag=True, help="Connect to an existing hub instead of hosting one (the launcher sets it).")
 @click.option("--no-wait", is_flag=True, help="Start ticking without waiting for the agents.")
+@click.option("--density-log", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Keep the density edit log here; a restart on the same log restores the latest version.")
 @session_options
-def sim(scenario: Path, lockstep, duration, client, no_wait, session: SessionOptions) -> None:
+def sim(scenario: Path, lockstep, duration, client, no_wait, density_log, session: SessionOptions) -> None:
     """Run the pymunk world, motion capture, clock and density holder.
 
     Alone it hosts the Zenoh hub (router on --endpoint); agents connect to it.
@@ -30,7 +32,8 @@ def sim(scenario: Path, lockstep, duration, client, no_wait, session: SessionOpt
     scn = load_scenario(scenario)
     explicit = client or session.connect or session.mode == "client"
     mode = None if lockstep is None else ("lockstep" if lockstep else "realtime")
-    cfg = replace(settings_from(scn, mode, duration, "client" if explicit else "hub"), wait_for_agents=not no_wait)
+    cfg = replace(settings_from(scn, mode, duration, "client" if explicit else "hub"), wait_for_agents=not no_wait,
+                  density_log=density_log)
     result = Sim(scn, session, cfg, wait_for_signal()).run()
     click.echo(f"sim: stopped at t = {result['t_s']:.2f} s after {result['ticks']} ticks "
                f"({result['wall_s']:.1f} s wall, {result['tick_timeouts']} tick timeouts)")

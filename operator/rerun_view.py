@@ -54,5 +54,11 @@ class RerunView:
         rr.log("metrics/centroid_error", rr.Scalars([m.centroid_error]))
         rr.log("metrics/cost", rr.Scalars([m.cost]))
 
-    def close(self) -> None:
-        self.rr.disconnect()
+    def close(self, timeout_s: float = 5.0) -> None:
+        """Flush what is still batched into the sink (the .rrd file), then close it. (While running,
+        Rerun's batcher writes to the file by itself: a SIGKILLed viewer leaves a readable recording,
+        tests/test_runtime_records.py.)"""
+        try:
+            self.rr.get_global_data_recording().flush(timeout_sec=timeout_s)
+        finally:
+            self.rr.disconnect()

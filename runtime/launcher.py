@@ -7,7 +7,9 @@ starts ticking when every agent is alive. The run ends when simworld reaches the
 Ctrl-C/SIGTERM, or if simworld dies; then agents, simworld and hub stop in that order (SIGTERM,
 then SIGKILL after a grace period). Children get PR_SET_PDEATHSIG, so even a SIGKILLed launcher
 leaves no orphans. A dead agent is reported (and restarted if ``launch.restart_agents``); a dead
-hub is restarted (clients reconnect).
+hub is restarted (clients reconnect). While the run goes, the summary so far is handed to
+``checkpoint`` every ``LaunchSettings.checkpoint_every_s`` (the CLI writes it atomically to
+``--summary``), so even a SIGKILLed launcher leaves a summary up to its last checkpoint.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -85,6 +88,7 @@ class LaunchSettings:
     progress: bool = True
     verbose: int = 0
     hsi_device: str | None = None   # the validated [leader_follower] device (cli/launch.py reads the table)
+    checkpoint_every_s: float = 2.0  # how often the summary so far goes to Launcher's ``checkpoint``
 
 
 def settings_from(scenario, path: Path, duration, lockstep, headless: bool, record, summary, viewer_flag: bool,
@@ -99,7 +103,8 @@ def settings_from(scenario, path: Path, duration, lockstep, headless: bool, reco
 
 
 class Launcher:
-    def __init__(self, scenario, opts: SessionOptions, cfg: LaunchSettings, stop: threading.Event):
+    def __init__(self, scenario, opts: SessionOptions, cfg: LaunchSettings, stop: threading.Event,
+                 checkpoint: Callable[[dict], None] | None = None):
         if scenario.leader_follower is not None and cfg.hsi_device is None:
             raise ZenswarmError("a [leader_follower] scenario needs LaunchSettings.hsi_device "
                                 "(the table's device, from zenswarm.hsi.settings.load_leader_follower)")
@@ -111,6 +116,8 @@ class Launcher:
         self.events: list[dict] = []
         self.interrupted = False
         self.hsi: dict[str, dict] = {}      # leader-follower scenarios: the device's and feedback's summaries
+        self.checkpoint = checkpoint
+        self.t_wall = time.monotonic()
 
     def _say(self, text: str) -> None:
         if self.cfg.progress:
@@ -133,7 +140,7 @@ class Launcher:
                 "--lockstep" if self.cfg.lockstep else "--realtime", *self.opts.to_args()]
 
     def run(self) -> dict:
-        t_wall = time.monotonic()
+        self.t_wall = t_wall = time.monotonic()
         joined = port_in_use(self.opts.endpoint) and not (self.opts.connect or self.opts.zenoh_config)
         if joined:
             self._say(f"launch: a router already listens on {self.opts.endpoint}; joining it as swarm '{self.opts.swarm}'")
@@ -164,6 +171,7 @@ class Launcher:
             mode = "--lockstep" if self.cfg.lockstep else "--realtime"
             self.children["sim"] = self._child("sim", ["zenswarm.cli.main", "sim", str(self.cfg.scenario_path), mode,
                                                        "--duration", str(self.cfg.duration_s), "--client",
+                                                       "--density-log", str(self.logs / "density-log.jsonl"),
                                                        *self.opts.to_args()])
             if self.cfg.law == "tvd-c":
                 self.children["coordinator"] = self._child("coordinator", [
@@ -206,8 +214,12 @@ class Launcher:
 
     def _supervise(self, monitor: Monitor) -> bool:
         last_progress = 0.0
+        next_checkpoint = time.monotonic() + self.cfg.checkpoint_every_s
         while not self.stop.wait(0.1):
             monitor.process()
+            if self.checkpoint is not None and time.monotonic() >= next_checkpoint:
+                next_checkpoint = time.monotonic() + self.cfg.checkpoint_every_s
+                self.checkpoint(self._summary(monitor, {}, False, time.monotonic() - self.t_wall, final=False))
             sim = self.children["sim"]
             if not sim.alive():
                 code = sim.proc.returncode
@@ -290,7 +302,8 @@ class Launcher:
                         break
         return finals
 
-    def _summary(self, monitor: Monitor, finals: dict[int, dict], sim_ok: bool, wall: float) -> dict:
+    def _summary(self, monitor: Monitor, finals: dict[int, dict], sim_ok: bool, wall: float,
+                 final: bool = True) -> dict:
         _, tick, stats, _ = monitor.snapshot()
         agents = []
         for i in range(self.n):
@@ -310,6 +323,7 @@ class Launcher:
         return {
             "scenario": str(self.cfg.scenario_path), "swarm": self.opts.swarm, "endpoint": self.opts.endpoint,
             "law": self.cfg.law, "mode": "lockstep" if self.cfg.lockstep else "realtime", "interrupted": self.interrupted,
+            "final": final,   # False: a checkpoint written while the run went on
             "exchange": self.cfg.exchange, "completed": sim_ok, "duration_s": self.cfg.duration_s,
             "t_end_s": s["t"][-1] if s["t"] else 0.0, "ticks": tick + 1, "wall_s": wall,
             "run_wall_s": (monitor.last_wall - monitor.first_wall) if monitor.first_wall else 0.0,

@@ -21,14 +21,32 @@ changes nothing.
     (False, "no density component named 'zz'")
     >>> pick(k.states, 2.05).version, pick(k.states, 2.15).version, pick(k.states, 9.0).version
     (0, 1, 2)
+
+With an edit log, every accepted edit is on disk (one fsynced JSON line: version, edit, resulting
+density) before the holder answers, and a holder started on the same log carries on from its last
+version, in force at once (a restarted world starts its clock again at 0):
+
+    >>> import pathlib, tempfile
+    >>> log = pathlib.Path(tempfile.mkdtemp()) / "density-log.jsonl"
+    >>> k = DensityKeeper(Density(0.1), lead_s=0.1, log=log)
+    >>> k.apply(DensityEdit(op="add", name="a", mean=[0.5, 0.5], sigma=0.1, weight=1.0), t_now=4.0)[0]
+    True
+    >>> again = DensityKeeper(Density(0.1), lead_s=0.1, log=log)
+    >>> again.current.version, again.current.t_effective_s, [c.name for c in again.density_at(0.0).components]
+    (1, 0.0, ['a'])
 """
 
 from __future__ import annotations
 
+import json
 import threading
 from collections.abc import Sequence
+from pathlib import Path
+
+import msgspec
 
 from zenswarm.core.density import Density
+from zenswarm.core.durable import append_line, read_lines
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.wire import DensityEdit, DensityState, stamped
 
@@ -70,11 +88,27 @@ def _known(density: Density, name: str) -> None:
 
 
 class DensityKeeper:
-    def __init__(self, density: Density, lead_s: float):
+    def __init__(self, density: Density, lead_s: float, log: Path | None = None):
         self.lead_s = lead_s
+        self.log = log
         self._lock = threading.Lock()
         self.states: list[DensityState] = [DensityState(version=0, t_effective_s=0.0, density=density.to_dict())]
         self._densities = {0: density}
+        if log is not None:
+            self._restore(read_lines(log))
+
+    def _restore(self, entries: list) -> None:
+        """Carry on from a log's edits, each in force from sim time 0; an unreadable entry is skipped."""
+        for e in entries:
+            try:
+                version, density = int(e["version"]), Density.from_dict(e["density"])
+            except (KeyError, TypeError, ValueError, ZenswarmError):
+                continue
+            if version > self.states[-1].version:
+                self.states = [*self.states, DensityState(version=version, t_effective_s=0.0,
+                                                          density=density.to_dict())][-KEEP:]
+                self._densities[version] = density
+        self._densities = {s.version: self._densities[s.version] for s in self.states}
 
     @property
     def current(self) -> DensityState:
@@ -94,6 +128,9 @@ class DensityKeeper:
                 return False, str(exc), self.states[-1]
             state = stamped(DensityState(version=self.states[-1].version + 1, t_effective_s=t_eff,
                                          density=new.to_dict()))
+            if self.log is not None:   # on disk before anyone is told: an acknowledged edit is never lost
+                append_line(self.log, json.dumps({"version": state.version, "t_effective_s": t_eff,
+                                                  "edit": msgspec.to_builtins(edit), "density": state.density}))
             self.states = [*self.states, state][-KEEP:]
             self._densities = {s.version: self._densities.get(s.version, new) for s in self.states}
             return True, f"density v{state.version} in force from t = {t_eff:.3f} s", state

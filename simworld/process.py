@@ -15,6 +15,7 @@ import os
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -34,6 +35,7 @@ class SimSettings:
     duration_s: float | None  # None: until stopped
     role: str                 # hub | client
     wait_for_agents: bool = True
+    density_log: Path | None = None  # the density edit log (restored at start, appended per accepted edit)
 
 
 def settings_from(scenario, mode: str | None, duration: float | None, role: str) -> SimSettings:
@@ -55,7 +57,7 @@ class Sim:
         self.gate = Gate()
         self.watchdog = Watchdog(s.watchdog_s)
         self.keeper = DensityKeeper(scenario.density_field(), lead_s=2 * settings.dt_s if settings.mode == "lockstep"
-                                    else max(0.2, 2 * settings.dt_s))
+                                    else max(0.2, 2 * settings.dt_s), log=settings.density_log)
         self.stats = wire.WireStats()
         self.live: set[int] = set()
         self.tick, self.t = 0, 0.0
@@ -127,6 +129,9 @@ class Sim:
             frame_pub = session.declare_publisher(keys.sim_frame(swarm))
             clock_pub = session.declare_publisher(keys.sim_clock(swarm))
             print(f"sim: {self.n} robots, {self.cfg.mode}, dt {self.cfg.dt_s} s, pid {os.getpid()}", flush=True)
+            if self.keeper.current.version > 0:
+                session.put(keys.density_state(swarm), wire.encode(self.keeper.current))
+                print(f"sim: density v{self.keeper.current.version} restored from {self.cfg.density_log}", flush=True)
             self._wait_for_agents()
             result = self._loop(pose_pubs, frame_pub, clock_pub)
             for sub in subs:
