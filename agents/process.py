@@ -50,6 +50,10 @@ log = logging.getLogger(__name__)
 
 #: exchange samples held per subscription between drains (a tick brings at most ~2 per agent)
 RING_CAPACITY = 4096
+#: a live neighbour whose position missed this tick's round stands in with the one it sent up to
+#: this many ticks ago (it moved at most that many steps since) rather than vanish from the cell:
+#: on a lossy link between hosts a resent TCP segment misses the round (docs/reliability.md)
+STAND_IN_TICKS = 3
 
 
 @dataclass(frozen=True)
@@ -99,6 +103,7 @@ class Agent:
         self.ages = AgeHistogram()
         self.alive: set[int] = set()
         self.last_position: dict[int, tuple[float, float]] = {}
+        self.heard_at: dict[int, int] = {}     # the tick of each last_position
         self.heard: dict[int, Heard] = {}            # latest state from each agent (addressed exchange)
         self._seen_alive: set[int] = set()
         self._law_to: set[int] = set()
@@ -113,6 +118,7 @@ class Agent:
         density = scenario.density_field()
         self.density_states = [wire.DensityState(version=0, t_effective_s=0.0, density=density.to_dict())]
         self.densities = {0: density}
+        self.density_updates = 0
         self._lock = threading.Lock()
         self.sent = 0
         self.late = 0                                 # exchange messages read after their tick
@@ -207,6 +213,7 @@ class Agent:
         with self._lock:
             self.densities[msg.version] = density
             self.density_states = sorted([*self.density_states, msg], key=lambda s: s.version)[-8:]
+            self.density_updates += 1
         log.info("agent %d: density v%d from t = %.3f", self.cfg.id, msg.version, msg.t_effective_s)
 
     def _catch_up(self) -> None:
@@ -369,8 +376,12 @@ class Agent:
         ids = [j for j in got if j in alive]
         for j in ids:
             self.last_position[j] = got[j]
+            self.heard_at[j] = k
         for j in set(self.last_position) - alive:
             del self.last_position[j]
+        stand_ins = [j for j in self.last_position if j not in got and k - self.heard_at[j] <= STAND_IN_TICKS]
+        got = {**got, **{j: self.last_position[j] for j in stand_ins}}
+        ids += stand_ins
         for j in set(self.heard) - alive:
             self.heard.pop(j, None)
         # senders project their own positions; this only guards against one that does not
@@ -423,12 +434,14 @@ class Agent:
                 "received": self.stats.received, "dropped_malformed": self.stats.malformed,
                 "dropped_stale": self.stats.stale, "late": self.late, "age_p50_ms": self.ages.percentile_ms(50),
                 "age_p99_ms": self.ages.percentile_ms(99), "rate_hz": rate, "centroid_error_m": self.centroid_error,
-                "neighbors": list(self.neighbors), "regions": len(self.regions), "errors": self.errors}
+                "neighbors": list(self.neighbors), "regions": len(self.regions), "errors": self.errors,
+                "density_version": max(self.densities), "density_updates": self.density_updates}
 
     def _publish_stats(self) -> None:
         s = self.summary()
         msg = wire.AgentStats(id=s["id"], pid=s["pid"], ticks=s["ticks"], sent=s["sent"], received=s["received"],
                               dropped_malformed=s["dropped_malformed"], dropped_stale=s["dropped_stale"],
                               age_p50_ms=s["age_p50_ms"], age_p99_ms=s["age_p99_ms"], rate_hz=s["rate_hz"],
-                              centroid_error_m=s["centroid_error_m"], neighbors=s["neighbors"])
+                              centroid_error_m=s["centroid_error_m"], neighbors=s["neighbors"],
+                              density_version=s["density_version"], density_updates=s["density_updates"])
         self.stats_pub.put(wire.encode(wire.stamped(msg)))

@@ -139,6 +139,8 @@ class AgentStats(Message, tag="stats"):
     rate_hz: float
     centroid_error_m: float = 0.0
     neighbors: Ids = []
+    density_version: Annotated[int, msgspec.Meta(ge=0)] = 0   # the newest density version it holds
+    density_updates: Annotated[int, msgspec.Meta(ge=0)] = 0   # versions it took since it started (each once)
 
 
 class DensityState(Message, tag="density"):

@@ -86,12 +86,17 @@ class Sim:
             return
         agent = int(kind_name[1])
         with self._lock:
+            joined = sample.kind == zenoh.SampleKind.PUT and agent not in self.live
             if sample.kind == zenoh.SampleKind.PUT:
                 self.live.add(agent)
             else:
                 self.live.discard(agent)
             live = set(self.live)
         self.gate.set_live({i for i in live if i < self.n})
+        if joined and self.keeper.current.version > 0:
+            # an agent back from a partition (or a restart) missed the edits published meanwhile:
+            # repeat the current state; agents take each version once, so the others ignore it
+            self.session.put(keys.density_state(self.opts.swarm), wire.encode(self.keeper.current))
 
     def _on_density_query(self, query) -> None:
         for state in self.keeper.states:
