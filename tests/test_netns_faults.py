@@ -7,6 +7,7 @@ is printed (``pytest -s``); docs/reliability.md has the table. Timings are asser
 (against a hang, not against a figure): a loaded machine stretches them.
 """
 
+import json
 import os
 import statistics
 import time
@@ -26,7 +27,10 @@ LEASE_MS = 2000                          # router-to-router lease: a silent link
 
 @pytest.fixture(scope="module")
 def hosts():
-    h = Hosts()
+    try:
+        h = Hosts()
+    except RuntimeError as exc:         # root, but no right to make namespaces (a container, say)
+        pytest.skip(f"cannot create network namespaces here: {exc}")
     try:
         yield h
     finally:
@@ -106,7 +110,8 @@ class Swarm:
         return self.observer.where("sample", since)
 
     def alive(self, since=0.0):
-        return self.observer.where("alive", since)
+        """(wall, "kind/name", True when the token came / False when it went) for each change."""
+        return [(r["w"], (r["alive"], r["put"])) for r in list(self.observer.rows) if "alive" in r and r["w"] >= since]
 
     def exits(self):
         procs = {"sim": self.sim, **{f"agent-{i}": p for i, p in self.agents.items()},
@@ -182,8 +187,8 @@ def test_a_partition_splits_the_swarm_and_an_edit_made_meanwhile_reaches_everyon
                                if r["density_version"] == 1} == set(ON_HOST), 30)
     exits = swarm.exits()
     alive = swarm.alive(t_cut)
-    gone = [_first(alive, lambda a: a == f"agent/{i}", t_cut) for i in FAR]
-    back = [_first(alive, lambda a: a == f"agent/{i}", t_heal) for i in FAR]
+    gone = [_first(alive, lambda a, i=i: a == (f"agent/{i}", False), t_cut) for i in FAR]
+    back = [_first(alive, lambda a, i=i: a == (f"agent/{i}", True), t_heal) for i in FAR]
     rows = swarm.samples()
     during = [s for w, s in rows if t_cut + 3.0 <= w <= t_heal]
     t_back = _reconverged(rows, t_heal, level)
@@ -196,3 +201,71 @@ def test_a_partition_splits_the_swarm_and_an_edit_made_meanwhile_reaches_everyon
     assert exits == {}, exits                                      # both sides kept running
     assert during and all(s["alive"] == 3 for s in during)          # the near side ran on its own
     assert updates == {i: 1 for i in ON_HOST}, updates               # one version, taken once
+
+
+def test_a_restarted_router_gets_its_clients_back(clean, tmp_path):
+    swarm = Swarm(clean, _scenario(tmp_path, "router"), "router")
+    assert wait_until(lambda: swarm.samples()[-1][1]["t"] >= 2.0, 60)
+    t_kill = time.time()
+    clean.stop(swarm.routers[1], sig=9)
+    t_restart = time.time()
+    swarm.routers[1] = swarm._router(1, connect_to=0)   # returns once it says it listens
+    t_up = time.time()
+    assert wait_until(lambda: {r["id"] for _, r in swarm.observer.where("stats", t_up)} >= FAR, 60)
+    stats = swarm.observer.where("stats", t_restart)
+    alive = swarm.alive(t_kill)
+    gone = [_first(alive, lambda a, i=i: a == (f"agent/{i}", False), t_kill) for i in FAR]
+    back = [_first(alive, lambda a, i=i: a == (f"agent/{i}", True), t_restart) for i in FAR]
+    first_stats = [_first(stats, lambda r, i=i: r["id"] == i, t_restart) for i in FAR]
+    assert None not in gone and None not in back, alive
+    print(f"\nrouter of host 1 SIGKILLed and restarted (its process up and listening {t_up - t_restart:.2f} s after "
+          f"the restart): its agents alive again at host 0 {max(back) - t_restart:.2f} s and their stats flowing "
+          f"{max(first_stats) - t_restart:.2f} s after the restart; {_load()}")
+    assert swarm.exits() == {}, swarm.exits()                        # the clients waited, none gave up
+
+
+UAV_SCENARIO = """
+[domain]
+polygon = [[-20.0, -20.0], [20.0, -20.0], [20.0, 20.0], [-20.0, 20.0]]
+[agents]
+positions = [[0.0, 0.0]]
+[network]
+swarm = "uav"
+"""
+
+
+def test_a_cut_mavlink_link_fails_the_vehicle_safe_and_the_bridge_recovers(clean, tmp_path):
+    path = tmp_path / "uav.toml"
+    path.write_text(UAV_SCENARIO)
+    fleet = clean.start(0, "-m", "zenswarm.simworld.uav_fleet", "--scenario", str(path))
+    assert fleet.stdout.readline().startswith("{")
+    bridge = clean.zenswarm(0, "bridge", str(path), "--hub", "--swarm", "uav", "--endpoint", ENDPOINT)
+    assert bridge.stdout.readline().startswith("{"), bridge.stderr.read() if bridge.poll() is not None else ""
+    watch = Lines(clean.start(0, OBSERVER, "--endpoint", ENDPOINT, "--swarm", "uav", "--setpoint", "0,0.5,0"))
+
+    def moving(since):
+        return [(w, u) for w, u in watch.where("uav", since) if u["ready"] and u["vx_m_s"] > 0.4]
+
+    assert wait_until(lambda: moving(0.0), 90), watch.rows[-5:]
+    t_cut = time.time()
+    clean.cut_udp(0)                       # MAVLink is UDP on host 0's loopback; Zenoh (TCP) is untouched
+    time.sleep(3.0)
+    t_heal = time.time()
+    clean.heal_udp(0)
+    assert wait_until(lambda: moving(t_heal), 30), watch.rows[-5:]
+    clean.stop(fleet)
+    clean.stop(bridge)
+    vehicles = json.loads(fleet.stdout.read().strip().splitlines()[-1])["vehicles"]
+    links = json.loads(bridge.stdout.read().strip().splitlines()[-1])["vehicles"]
+    before = [u for w, u in watch.where("uav") if w < t_cut][-1]
+    after = next(u for w, u in watch.where("uav", t_heal))
+    alive = [(r["w"], r["put"]) for r in watch.rows if r.get("alive") == "uav/0"]
+    lost = _first(alive, lambda put: not put, t_cut)
+    back = _first(alive, lambda put: put, t_heal)
+    resumed = moving(t_heal)[0][0]
+    print(f"\nMAVLink cut 3 s: the vehicle drifted {after['x_m'] - before['x_m']:.2f} m at 0.5 m/s (failsafe hold "
+          f"after 1 s without setpoints); the bridge reported the loss {lost - t_cut:.2f} s after the cut, the link "
+          f"{back - t_heal:.2f} s and flight at the setpoint {resumed - t_heal:.2f} s after it healed; {_load()}")
+    assert vehicles[0]["failsafes"] == 1 and links[0]["link_losses"] == 1
+    assert lost is not None and back is not None
+    assert after["x_m"] - before["x_m"] < 1.0          # it held, rather than flying its last setpoint 3 s on
