@@ -182,7 +182,6 @@ def test_a_partition_splits_the_swarm_and_an_edit_made_meanwhile_reaches_everyon
     clean.heal()
     level = 2 * before
     assert wait_until(lambda: _reconverged(swarm.samples(), t_heal, level) is not None, 60), swarm.samples()[-20:]
-    stats = swarm.observer.where("stats", t_heal)
     assert wait_until(lambda: {r["id"] for _, r in swarm.observer.where("stats", t_heal)
                                if r["density_version"] == 1} == set(ON_HOST), 30)
     exits = swarm.exits()
@@ -195,11 +194,14 @@ def test_a_partition_splits_the_swarm_and_an_edit_made_meanwhile_reaches_everyon
     stats = swarm.observer.where("stats", t_heal)
     far_v1 = [_first(stats, lambda r, i=i: r["id"] == i and r["density_version"] == 1, t_heal) for i in FAR]
     updates = {r["id"]: r["density_updates"] for _, r in stats}
+    near_v1 = {r["id"] for w, r in swarm.observer.where("stats", t_cut) if w < t_heal and r["density_version"] == 1}
+    assert None not in gone and None not in back, alive
     print(f"\npartition 5 s: far agents gone after {max(gone) - t_cut:.2f} s, back {max(back) - t_heal:.2f} s "
           f"after healing; swarm within 2x of its pre-partition error ({before:.4f}) {t_back - t_heal:.2f} s "
           f"after healing; edit v1 at the far agents {max(far_v1) - t_heal:.2f} s after healing; {_load()}")
     assert exits == {}, exits                                      # both sides kept running
     assert during and all(s["alive"] == 3 for s in during)          # the near side ran on its own
+    assert near_v1 == set(ON_HOST) - FAR, near_v1                    # the edit was live on the near side at once
     assert updates == {i: 1 for i in ON_HOST}, updates               # one version, taken once
 
 
