@@ -50,8 +50,8 @@ log = logging.getLogger(__name__)
 
 #: exchange samples held per subscription between drains (a tick brings at most ~2 per agent)
 RING_CAPACITY = 4096
-#: a live neighbour whose position missed this tick's round stands in with the one it sent up to
-#: this many ticks ago (it moved at most that many steps since) rather than vanish from the cell:
+#: an expected neighbour whose position missed this tick's round stands in with the one it sent up
+#: to this many ticks ago (it moved at most that many steps since) rather than vanish from the cell:
 #: on a lossy link between hosts a resent TCP segment misses the round (docs/reliability.md)
 STAND_IN_TICKS = 3
 
@@ -379,7 +379,8 @@ class Agent:
             self.heard_at[j] = k
         for j in set(self.last_position) - alive:
             del self.last_position[j]
-        stand_ins = [j for j in self.last_position if j not in got and k - self.heard_at[j] <= STAND_IN_TICKS]
+        stand_ins = [j for j in set(expected) - set(got)
+                     if j in self.last_position and k - self.heard_at[j] <= STAND_IN_TICKS]
         got = {**got, **{j: self.last_position[j] for j in stand_ins}}
         ids += stand_ins
         for j in set(self.heard) - alive:
