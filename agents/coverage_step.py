@@ -13,6 +13,9 @@ Nothing here touches Zenoh; ``agents/process.py`` calls these between its sends 
     [1, 3]
     >>> rounds_for("tvd-d1", 3), rounds_for("khop", 3), rounds_for("lloyd", 3)
     (1, 3, 0)
+    >>> last, at = {1: (0.3, 0.5), 2: (0.9, 0.9), 3: (0.1, 0.1)}, {1: 9, 2: 6, 3: 9}
+    >>> with_stand_ins({4: (0.5, 0.5)}, expected={1, 2, 4}, last_position=last, heard_at=at, tick=10)
+    {4: (0.5, 0.5), 1: (0.3, 0.5)}
 """
 
 from __future__ import annotations
@@ -27,6 +30,10 @@ from zenswarm.coverage.integrals import LocalQuantities
 from zenswarm.coverage.laws import khop_round, lloyd, saturate, tvd_d1_error
 
 AGENT_LAWS = ("lloyd", "tvd-d1", "khop")
+#: an awaited neighbour whose position missed this tick's round stands in with the one it sent up
+#: to this many ticks ago (it moved at most that many steps since) rather than vanish from the cell:
+#: on a lossy link between hosts a resent TCP segment misses the round (docs/reliability.md)
+STAND_IN_TICKS = 3
 
 
 def rounds_for(law: str, hops: int) -> int:
@@ -51,6 +58,17 @@ def cell_radius(q: LocalQuantities) -> float:
 def listen_radius(r_cell: float, step: float) -> float:
     """Subscribe to regions within 2 R plus what two ticks of motion can add."""
     return 2.0 * r_cell + 4.0 * step
+
+
+def with_stand_ins(got: Mapping[int, tuple[float, float]], expected, last_position: Mapping,
+                   heard_at: Mapping[int, int], tick: int, max_age: int = STAND_IN_TICKS) -> dict:
+    """The positions heard this tick, plus the last position of each awaited neighbour that did not
+    come, if heard at most ``max_age`` ticks ago (in the example, 2 is 4 ticks old; 3 was not awaited)."""
+    out = dict(got)
+    for j in sorted(set(expected) - set(got)):
+        if j in last_position and tick - heard_at[j] <= max_age:
+            out[j] = last_position[j]
+    return out
 
 
 def expected_senders(self_id: int, alive: set[int], last_position: Mapping[int, tuple[float, float]],

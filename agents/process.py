@@ -34,6 +34,7 @@ from zenswarm.agents.coverage_step import (
     listen_radius,
     next_vector,
     rounds_for,
+    with_stand_ins,
 )
 from zenswarm.agents.mailbox import Mailbox
 from zenswarm.agents.regions import RegionGrid
@@ -50,10 +51,6 @@ log = logging.getLogger(__name__)
 
 #: exchange samples held per subscription between drains (a tick brings at most ~2 per agent)
 RING_CAPACITY = 4096
-#: an expected neighbour whose position missed this tick's round stands in with the one it sent up
-#: to this many ticks ago (it moved at most that many steps since) rather than vanish from the cell:
-#: on a lossy link between hosts a resent TCP segment misses the round (docs/reliability.md)
-STAND_IN_TICKS = 3
 
 
 @dataclass(frozen=True)
@@ -379,10 +376,8 @@ class Agent:
             self.heard_at[j] = k
         for j in set(self.last_position) - alive:
             del self.last_position[j]
-        stand_ins = [j for j in set(expected) - set(got)
-                     if j in self.last_position and k - self.heard_at[j] <= STAND_IN_TICKS]
-        got = {**got, **{j: self.last_position[j] for j in stand_ins}}
-        ids += stand_ins
+        got = with_stand_ins(got, expected, self.last_position, self.heard_at, k)
+        ids = [j for j in got if j in alive]
         for j in set(self.heard) - alive:
             self.heard.pop(j, None)
         # senders project their own positions; this only guards against one that does not

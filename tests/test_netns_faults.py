@@ -135,7 +135,7 @@ def _load():
 
 
 def test_twenty_percent_loss_on_the_link_keeps_the_swarm_converging(clean, tmp_path):
-    finals = {}
+    finals, tails = {}, {}
     for loss in (0, 20):
         clean.loss(loss)
         swarm = Swarm(clean, _scenario(tmp_path, f"loss{loss}"), f"loss{loss}", duration=10.0)
@@ -143,12 +143,13 @@ def test_twenty_percent_loss_on_the_link_keeps_the_swarm_converging(clean, tmp_p
         exits = swarm.exits()
         rows = [s for _, s in swarm.samples()]
         finals[loss] = statistics.median(s["err"] for s in rows if s["t"] >= rows[-1]["t"] - 3.0)
+        tails[loss] = [(round(s["t"], 1), round(s["err"], 3), s["alive"]) for s in rows if s["t"] >= rows[-1]["t"] - 3.0]
         print(f"\nloss {loss} %: centroid error {rows[0]['err']:.4f} -> {finals[loss]:.4f} "
               f"(median of the last 3 s of 10 s, 6 robots on 2 hosts); {_load()}")
         assert exits == {"sim": 0}, exits                        # simworld finished; nothing else exited
         assert min(s["alive"] for s in rows[len(rows) // 4:]) == 6   # no one dropped out under loss
         clean.stop_all()
-    assert finals[20] <= 2 * finals[0], finals
+    assert finals[20] <= 2 * finals[0], (finals, tails)
 
 
 def _first(rows, predicate, since):
