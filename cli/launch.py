@@ -83,8 +83,15 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
     from dataclasses import replace
 
     cfg = replace(cfg, progress=not quiet, hsi_device=hsi_device)
-    write = (lambda s: write_summary(summary_path, s)) if summary_path else None   # checkpoints, then the final
-    summary = Launcher(scn, session, cfg, wait_for_signal(exit_within_s=None), checkpoint=write).run()
+
+    def checkpoint(summary: dict) -> None:   # a failed checkpoint must not end the run: the next may work
+        try:
+            write_summary(summary_path, summary)
+        except OSError as exc:
+            click.echo(f"launch: could not checkpoint the summary to {summary_path}: {exc}", err=True)
+
+    summary = Launcher(scn, session, cfg, wait_for_signal(exit_within_s=None),
+                       checkpoint=checkpoint if summary_path else None).run()
     if summary_path:
         write_summary(summary_path, summary)
     click.echo(result_line(summary))
