@@ -42,6 +42,8 @@ def test_sigkilled_launcher_leaves_its_last_checkpoint_and_the_viewer_its_record
                     "--record", str(rrd))
     try:
         assert wait_until(lambda: _summary_t(summary) >= 1.0, 120), proc.poll()
+        code, out, err = _op(opts, "density", "add", "extra", "--mean", "0.2,0.8", "--sigma", "0.1")
+        assert code == 0 and "density v1" in out, err
         first = _summary_t(summary)
         assert wait_until(lambda: _summary_t(summary) >= first + 2.0, 60)   # checkpoints keep coming
         viz = _child_pid(proc.pid, "viz")
@@ -61,6 +63,8 @@ def test_sigkilled_launcher_leaves_its_last_checkpoint_and_the_viewer_its_record
     assert len(s["t"]) == len(s["centroid_error"]) == len(s["alive"]) > 5
     assert [a["id"] for a in s["agents"]] == list(range(6)) and all(a.get("ticks", 0) > 0 for a in s["agents"])
     assert s["centroid_error"][-1] < s["centroid_error"][0]
+    edits = [json.loads(line) for line in (Path(s["logs"]) / "density-log.jsonl").read_text().splitlines()]
+    assert [(e["version"], e["edit"]["name"]) for e in edits] == [(1, "extra")]   # the run folder keeps the edit
     rerun = Path(sys.executable).with_name("rerun")
     shown = subprocess.run([str(rerun), "rrd", "print", str(rrd)], capture_output=True, text=True, timeout=120)
     assert shown.returncode == 0, shown.stderr[-2000:]
