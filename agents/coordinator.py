@@ -98,7 +98,7 @@ def main(scenario: Path, session: SessionOptions) -> None:
     from zenswarm.core.scenario import load_scenario
     from zenswarm.core.signals import wait_for_signal
 
-    ticks = run_coordinator(load_scenario(scenario), session, wait_for_signal())
+    ticks = run_coordinator(load_scenario(scenario), session.as_identity("coordinator"), wait_for_signal())
     click.echo(f"coordinator: {ticks} ticks")
 
 

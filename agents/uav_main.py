@@ -12,7 +12,7 @@ import logging
 import sys
 
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.session import DEFAULT_ENDPOINT, SessionOptions
+from zenswarm.core.session import INSECURE_ENDPOINT, SessionOptions
 
 ROLES = ("pursuer", "evader")
 
@@ -46,12 +46,12 @@ def main(argv=None) -> int:
     ap.add_argument("--role", required=True, choices=ROLES)
     ap.add_argument("--id", type=int, default=None)
     ap.add_argument("--swarm", default="default")
-    ap.add_argument("--endpoint", default=DEFAULT_ENDPOINT, help="the hub's endpoint")
+    ap.add_argument("--endpoint", default=INSECURE_ENDPOINT, help="the hub's endpoint (plain tcp: pursuit has no identities yet)")
     ap.add_argument("--single-pursuer", type=int, default=None)
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s: %(message)s")
     try:
-        summary = run_role(args.role, args.scenario, args.id, SessionOptions(args.swarm, args.endpoint),
+        summary = run_role(args.role, args.scenario, args.id, SessionOptions(args.swarm, args.endpoint, insecure=True),
                            args.single_pursuer)
         if args.role == "pursuer":
             print(json.dumps(summary), flush=True)

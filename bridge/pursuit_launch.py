@@ -69,7 +69,7 @@ class _sim_clock:
         from zenswarm.core.session import SessionOptions, open_session
 
         self.t = self.t0 = None
-        self.session = open_session(SessionOptions(swarm, endpoint), "client")
+        self.session = open_session(SessionOptions(swarm, endpoint, insecure=True), "client")
 
         def on_target(sample):
             msg = wire.decode(sample.payload, wire.TargetState)
@@ -100,7 +100,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     scenario = load_scenario(scenario_path)
     n = len(scenario.initial_positions())
     endpoint = f"tcp/127.0.0.1:{zenoh_port}"
-    common = ["--swarm", swarm, "--endpoint", endpoint]
+    # pursuit runs on plain tcp: its processes have no identities or access-control rows yet (docs/runtime.md)
+    common = ["--swarm", swarm, "--endpoint", endpoint, "--insecure"]
     single = ["--single-pursuer", str(single_pursuer)] if single_pursuer is not None else []
     procs: list = []
     started = time.monotonic()
@@ -226,6 +227,8 @@ def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj,
         raise ZenswarmError(f"{session.endpoint} is in use: the pursuit launcher hosts its own hub "
                             f"(pass --endpoint tcp/127.0.0.1:PORT)")
     port = int(session.endpoint.rpartition(":")[2])
+    if not session.insecure:
+        print("launch: pursuit scenarios run on plain tcp for now (no TLS or access control for UAV pursuit yet)")
     summary = launch_pursuit(scenario_path, single_pursuer, port, session.swarm, record=record, viewer=viewer)
     if summary_path:
         Path(summary_path).write_text(json.dumps(summary, indent=1))

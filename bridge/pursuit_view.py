@@ -123,7 +123,7 @@ def main(argv=None) -> int:
 
     view = RerunPursuitView(args.record, args.spawn)
     print('{"ready": true}', flush=True)
-    with open_session(SessionOptions(args.swarm, args.endpoint), "client") as session:
+    with open_session(SessionOptions(args.swarm, args.endpoint, insecure=True), "client") as session:
         subs = [session.declare_subscriber(keys.uav_state(args.swarm), on_state),
                 session.declare_subscriber(keys.pursuit_claim(args.swarm), on_claim),
                 session.declare_subscriber(keys.target_state(args.swarm), on_target)]

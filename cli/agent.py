@@ -38,6 +38,7 @@ def agent(agent_id, role, single_pursuer, scenario: Path, law, exchange, lockste
     from zenswarm.core.signals import wait_for_signal
 
     scn = load_scenario(scenario)
+    session = session.as_identity(f"agent-{agent_id}")
     if law == "leader-follower" or (law is None and scn.leader_follower is not None):
         from zenswarm.agents.leader_follower import LeaderFollowerAgent
         from zenswarm.hsi.settings import load_leader_follower

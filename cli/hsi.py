@@ -256,7 +256,7 @@ def feedback_cmd(scenario, rrd, session):
     from zenswarm.operator.haptic import FeedbackProcess
 
     _, lf = _live_settings(scenario)
-    emit(FeedbackProcess(lf, session, wait_for_signal(), rrd).run(), True)
+    emit(FeedbackProcess(lf, session.as_identity("operator"), wait_for_signal(), rrd).run(), True)
 
 
 @hsi.command("device", short_help="Live operator device (scripted, keyboard, joystick).")
@@ -278,6 +278,7 @@ def device_cmd(scenario, kind, script, js_path, duration, session):
     from zenswarm.operator.haptic import DeviceProcess
 
     scn, lf = _live_settings(scenario)
+    session = session.as_identity("operator")
     duration = duration or scn.launch.duration_s or lf.duration_s
     stop = wait_for_signal()
     if (kind or lf.device) == "scripted":

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from zenswarm.core.session import SessionOptions, session_options
+from zenswarm.core.session import SessionOptions, plain, session_options
 
 
 def result_line(summary: dict) -> str:
@@ -69,7 +69,7 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
     if src("swarm").name == "DEFAULT":
         session = session.with_(swarm=scn.network.swarm)
     if src("endpoint").name == "DEFAULT":
-        session = session.with_(endpoint=scn.network.endpoint)
+        session = session.with_(endpoint=plain(scn.network.endpoint) if session.insecure else scn.network.endpoint)
     verbose = (ctx.find_root().obj or {}).get("verbose", 0)
     cfg = settings_from(scn, scenario, duration, lockstep, headless, record, summary_path, viewer_flag, verbose)
     from dataclasses import replace

@@ -146,7 +146,7 @@ def operator(ctx: click.Context, session: SessionOptions) -> None:
 
     root = ctx.find_root()
     root.ensure_object(dict)
-    client = OperatorClient(session)
+    client = OperatorClient(session.as_identity("operator"))
     root.obj["client"] = client
     ctx.call_on_close(client.close)
     if ctx.invoked_subcommand is None:

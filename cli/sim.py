@@ -31,6 +31,13 @@ def sim(scenario: Path, lockstep, duration, client, no_wait, session: SessionOpt
     explicit = client or session.connect or session.mode == "client"
     mode = None if lockstep is None else ("lockstep" if lockstep else "realtime")
     cfg = replace(settings_from(scn, mode, duration, "client" if explicit else "hub"), wait_for_agents=not no_wait)
+    if cfg.role == "hub" and not session.insecure and session.credentials is None:
+        from zenswarm.runtime.credentials import ensure_swarm_credentials
+
+        folder, _ = ensure_swarm_credentials(session.swarm, [[i] for i in range(len(scn.initial_positions()))])
+        click.echo(f"sim: credentials in {folder}")
+        session = session.with_(credentials=folder / "hub")
+    session = session.as_identity("hub" if cfg.role == "hub" else "sim")
     result = Sim(scn, session, cfg, wait_for_signal()).run()
     click.echo(f"sim: stopped at t = {result['t_s']:.2f} s after {result['ticks']} ticks "
                f"({result['wall_s']:.1f} s wall, {result['tick_timeouts']} tick timeouts)")

@@ -68,7 +68,7 @@ def viz(scenario: Path, record, headless, every, heat_every, session: SessionOpt
             (alive.add if sample.kind == zenoh.SampleKind.PUT else alive.discard)(int(kn[1]))
 
     view = RerunView(PixelFrame.for_domain(domain), record=record, spawn=not headless)
-    s = open_session(session, role="client")
+    s = open_session(session.as_identity("viewer"), role="client")
     subs = [s.declare_subscriber(keys.sim_frame(session.swarm), on_frame),
             s.declare_subscriber(keys.density_state(session.swarm), on_density),
             s.liveliness().declare_subscriber(keys.alive(session.swarm, "agent"), on_alive, history=True)]

@@ -23,6 +23,8 @@ The examples below are the schema (they run as doctests). All keys start with
     ('zenswarm/demo/agent/3/cmd', 'zenswarm/demo/agent/*/cmd')
     >>> agent_stats("demo", 3), agent_stats("demo")
     ('zenswarm/demo/agent/3/stats', 'zenswarm/demo/agent/*/stats')
+    >>> agent_all("demo", 3)                     # every key robot 3's agent writes (access control)
+    'zenswarm/demo/agent/3/**'
     >>> sim_pose("demo", 3), sim_pose("demo")
     ('zenswarm/demo/sim/pose/3', 'zenswarm/demo/sim/pose/*')
     >>> sim_clock("demo"), sim_frame("demo")
@@ -153,6 +155,11 @@ def agent_cmd(swarm: str, agent_id: int | None = None) -> str:
 
 def agent_stats(swarm: str, agent_id: int | None = None) -> str:
     return f"{_agent(swarm, agent_id)}/stats"
+
+
+def agent_all(swarm: str, agent_id: int) -> str:
+    """Every key under one robot's agent: what the access control lets that robot's identity publish."""
+    return f"{_agent(swarm, agent_id)}/**"
 
 
 def sim_pose(swarm: str, agent_id: int | None = None) -> str:

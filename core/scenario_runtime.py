@@ -43,7 +43,7 @@ class SimSpec(msgspec.Struct, **_STRUCT):
 class NetworkSpec(msgspec.Struct, **_STRUCT):
     """[network] swarm name, hub endpoint, who hears which exchange messages, staleness."""
     swarm: str = "default"
-    endpoint: str = "tcp/127.0.0.1:7447"
+    endpoint: str = "tls/127.0.0.1:7447"     # tls (mutual TLS + access control); tcp needs --insecure
     # all: everyone hears everyone; addressed: each message only to the agents that need it
     # (agents/addressing.py); regions: region-keyed subscriptions (agents/regions.py). At N <= 50
     # on 2 cores "all" measured fastest or level with "addressed" (docs/runtime.md).
@@ -84,8 +84,8 @@ def check_runtime_tables(sim: SimSpec, network: NetworkSpec, launch: LaunchSpec)
     if not (math.isfinite(sim.mocap_noise_m) and sim.mocap_noise_m >= 0):
         raise ZenswarmError(f"sim.mocap_noise_m must be >= 0, got {sim.mocap_noise_m}")
     check_swarm(network.swarm)
-    if not network.endpoint.startswith(("tcp/", "udp/", "unixsock-stream/")):
-        raise ZenswarmError(f"network.endpoint must look like tcp/HOST:PORT, got {network.endpoint!r}")
+    if not network.endpoint.startswith(("tls/", "tcp/", "udp/", "unixsock-stream/")):
+        raise ZenswarmError(f"network.endpoint must look like tls/HOST:PORT, got {network.endpoint!r}")
 
 
 def _positive(name: str, value: float) -> None:

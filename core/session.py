@@ -2,24 +2,38 @@
 
 Default (one machine, nothing to install): one process, the *hub* (the launcher's hub child, or
 ``zenswarm sim`` run alone), opens a Zenoh session in router mode listening on
-``tcp/127.0.0.1:7447``; every other process is a client connecting to it. Multicast scouting is off
+``tls/127.0.0.1:7447``; every other process is a client connecting to it. Multicast scouting is off
 (nothing leaves loopback unless you ask). Measured with zenoh 1.10 on 2 cores: 60 processes at
 20 Hz through such a hub, p50 7.9 ms / p99 42 ms message age; a gossip peer mesh saturates from
 about 30 processes.
 
+Secure by default: every session uses mutual TLS with one identity (``--credentials DIR/<name>``,
+``core/identity.py``), TLS is the only transport (a second, plain listener would bypass it), and
+the hub enforces a default-deny access control generated from the identities beside its own
+(``core/acl.py``). ``--insecure`` gives plain tcp without access control; without it, every
+endpoint must be ``tls/``.
+
 Multi-host deployments use ordinary Zenoh configuration: ``--zenoh-config FILE`` is read first,
 then ``--mode``, ``--connect``, ``--listen`` and ``--zenoh-cfg KEY:JSON5`` override it.
 
-    >>> conf = config_dict(SessionOptions(), role="hub")
+    >>> me = SessionOptions(credentials=Path("/c/operator"))
+    >>> conf = config_dict(me.with_(credentials=Path("/c/hub")), role="hub")
     >>> conf["mode"], conf["listen/endpoints"], conf["scouting/multicast/enabled"]
-    ('router', ['tcp/127.0.0.1:7447'], False)
-    >>> config_dict(SessionOptions(), role="client")["connect/endpoints"]
-    ['tcp/127.0.0.1:7447']
-    >>> opts = SessionOptions(connect=("tcp/10.0.0.2:7447",), mode="peer")
-    >>> d = config_dict(opts, role="client"); d["mode"], d["connect/endpoints"]
-    ('peer', ['tcp/10.0.0.2:7447'])
-    >>> config_dict(SessionOptions(endpoint="tcp/127.0.0.1:7500"), role="hub")["listen/endpoints"]
+    ('router', ['tls/127.0.0.1:7447'], False)
+    >>> conf["transport/link/protocols"], conf["transport/link/tls/listen_certificate"]
+    (['tls'], '/c/hub/cert.pem')
+    >>> config_dict(me, role="client")["connect/endpoints"]
+    ['tls/127.0.0.1:7447']
+    >>> opts = SessionOptions(connect=("tcp/10.0.0.2:7447",), mode="peer", insecure=True)
+    >>> d = config_dict(opts, role="client"); d["mode"], d["connect/endpoints"], "transport/link/protocols" in d
+    ('peer', ['tcp/10.0.0.2:7447'], False)
+    >>> insecure = SessionOptions(endpoint=INSECURE_ENDPOINT, insecure=True)
+    >>> config_dict(insecure.with_(endpoint="tcp/127.0.0.1:7500"), role="hub")["listen/endpoints"]
     ['tcp/127.0.0.1:7500']
+    >>> config_dict(me.with_(listen=("tcp/0.0.0.0:7447",)), role="hub")
+    Traceback (most recent call last):
+    ...
+    zenswarm.core.errors.ZenswarmError: tcp/0.0.0.0:7447 is plain tcp, with no authentication or access control: use tls/HOST:PORT, or pass --insecure
 """
 
 from __future__ import annotations
@@ -34,18 +48,30 @@ from pathlib import Path
 import click
 
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.identity import default_credentials_dir, parse_identity
 from zenswarm.core.keys import check_swarm
 
 log = logging.getLogger(__name__)
 
-DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+DEFAULT_ENDPOINT = "tls/127.0.0.1:7447"
+INSECURE_ENDPOINT = "tcp/127.0.0.1:7447"
 DEFAULT_SWARM = "default"
 MODES = ("router", "peer", "client")
+IDENTITY_FILES = ("ca.pem", "cert.pem", "key.pem")
+
+
+def plain(endpoint: str) -> str:
+    """The plain-tcp twin of a ``tls/`` endpoint (what ``--insecure`` makes of a default endpoint)."""
+    return "tcp/" + endpoint.removeprefix("tls/") if endpoint.startswith("tls/") else endpoint
 
 
 @dataclass(frozen=True)
 class SessionOptions:
-    """How to reach the Zenoh network; ``endpoint`` is the embedded hub's address."""
+    """How to reach the Zenoh network; ``endpoint`` is the embedded hub's address.
+
+    ``credentials`` is one identity's folder (``DIR/<name>``); ``zenswarm launch`` alone reads it
+    as the folder holding every identity.
+    """
 
     swarm: str = DEFAULT_SWARM
     endpoint: str = DEFAULT_ENDPOINT
@@ -54,6 +80,8 @@ class SessionOptions:
     listen: tuple[str, ...] = ()
     zenoh_config: Path | None = None
     zenoh_cfg: tuple[str, ...] = ()
+    credentials: Path | None = None
+    insecure: bool = False
 
     def to_args(self) -> list[str]:
         """The command-line flags that reproduce these options (for the launcher's children)."""
@@ -68,14 +96,47 @@ class SessionOptions:
             args += ["--zenoh-config", str(self.zenoh_config)]
         for c in self.zenoh_cfg:
             args += ["--zenoh-cfg", c]
+        if self.insecure:
+            args += ["--insecure"]
+        elif self.credentials:
+            args += ["--credentials", str(self.credentials)]
         return args
 
     def with_(self, **changes) -> SessionOptions:
         return replace(self, **changes)
 
+    def as_identity(self, name: str) -> SessionOptions:
+        """These options with identity ``name`` from the swarm's default folder, unless one is given."""
+        if self.insecure or self.credentials is not None:
+            return self
+        return replace(self, credentials=default_credentials_dir(self.swarm) / name)
 
-def config_dict(opts: SessionOptions, role: str) -> dict:
-    """The configuration overrides (key path -> value) for ``role`` 'hub' or 'client'."""
+
+def _refuse_plain(endpoints) -> None:
+    for e in endpoints:
+        if not str(e).startswith("tls/"):
+            proto = str(e).partition("/")[0] or "an endpoint"
+            raise ZenswarmError(f"{e} is plain {proto}, with no authentication or access control: "
+                                f"use tls/HOST:PORT, or pass --insecure")
+
+
+def _tls(identity: Path) -> dict:
+    """Mutual TLS with one identity, as listener and as connector (peers and routers are both)."""
+    files = {name: str(identity / name) for name in IDENTITY_FILES}
+    return {"transport/link/protocols": ["tls"],   # a second, plain listener would bypass TLS entirely
+            "transport/link/tls/root_ca_certificate": files["ca.pem"],
+            "transport/link/tls/enable_mtls": True,
+            "transport/link/tls/listen_certificate": files["cert.pem"],
+            "transport/link/tls/listen_private_key": files["key.pem"],
+            "transport/link/tls/connect_certificate": files["cert.pem"],
+            "transport/link/tls/connect_private_key": files["key.pem"]}
+
+
+def config_dict(opts: SessionOptions, role: str, acl: dict | None = None) -> dict:
+    """The configuration overrides (key path -> value) for ``role`` 'hub' or 'client'.
+
+    ``acl`` is the hub's ``access_control`` section (``core/acl.py``), given in secure mode.
+    """
     if role not in ("hub", "client"):
         raise ZenswarmError(f"session role must be 'hub' or 'client', got {role!r}")
     if opts.mode is not None and opts.mode not in MODES:
@@ -98,15 +159,54 @@ def config_dict(opts: SessionOptions, role: str) -> dict:
     if opts.listen:
         out["listen/endpoints"] = list(opts.listen)
     if out.get("mode") in ("peer", "router") and "listen/endpoints" not in out and opts.zenoh_config is None:
-        out["listen/endpoints"] = ["tcp/127.0.0.1:0"]  # peers listen on all interfaces otherwise
+        # peers listen on all interfaces otherwise
+        out["listen/endpoints"] = ["tcp/127.0.0.1:0" if opts.insecure else "tls/127.0.0.1:0"]
+    if not opts.insecure:
+        _refuse_plain([*out.get("listen/endpoints", ()), *out.get("connect/endpoints", ())])
+        if opts.credentials is None:
+            raise ZenswarmError("a secure session needs an identity: pass --credentials DIR/<identity> "
+                                "(zenswarm launch creates them), or --insecure")
+        out.update(_tls(Path(opts.credentials)))
+        if acl is not None:
+            out["access_control"] = acl
     return out
+
+
+def _endpoints(conf, key: str) -> list[str]:
+    """The endpoints a finished configuration will use in its own mode."""
+    value = json.loads(conf.get_json(key))
+    if isinstance(value, dict):  # per-mode form {router: [...], peer: [...], client: [...]}
+        value = value.get(json.loads(conf.get_json("mode")), [])
+    return list(value or [])
+
+
+def hub_acl(opts: SessionOptions) -> dict:
+    """The hub's access control for the identities in the folder beside its own (``DIR/*``)."""
+    from zenswarm.core.acl import acl_config
+
+    folder = Path(opts.credentials).parent
+    names = sorted(p.name for p in folder.iterdir() if p.is_dir() and not p.name.startswith("."))
+    return acl_config(opts.swarm, [parse_identity(n) for n in names])
+
+
+def check_identity(opts: SessionOptions) -> None:
+    """A clear error if the identity folder is missing or incomplete (before Zenoh says less)."""
+    if opts.insecure or opts.credentials is None:
+        return
+    where = Path(opts.credentials)
+    missing = [f for f in IDENTITY_FILES if not (where / f).is_file()]
+    if missing:
+        raise ZenswarmError(f"no identity {where.name!r} in {where.parent} (missing {', '.join(missing)}): "
+                            f"zenswarm launch creates it there, or pass --credentials DIR/<identity>, or --insecure")
 
 
 def zenoh_config(opts: SessionOptions, role: str):
     import zenoh
 
+    check_identity(opts)
+    acl = hub_acl(opts) if role == "hub" and not opts.insecure else None
     conf = zenoh.Config.from_file(str(opts.zenoh_config)) if opts.zenoh_config else zenoh.Config()
-    for key, value in config_dict(opts, role).items():
+    for key, value in config_dict(opts, role, acl).items():
         conf.insert_json5(key, json.dumps(value))
     for item in opts.zenoh_cfg:
         key, sep, value = item.partition(":")
@@ -116,46 +216,82 @@ def zenoh_config(opts: SessionOptions, role: str):
             conf.insert_json5(key, value)
         except Exception as exc:  # noqa: BLE001 - zenoh.ZError
             raise ZenswarmError(f"--zenoh-cfg {item!r}: {exc}") from None
+    if not opts.insecure:  # a file or an override must not reopen a plain door
+        _refuse_plain(_endpoints(conf, "listen/endpoints") + _endpoints(conf, "connect/endpoints"))
+        if json.loads(conf.get_json("transport/link/protocols")) != ["tls"]:
+            raise ZenswarmError("transport/link/protocols must stay [\"tls\"] in a secure session (or pass --insecure)")
     return conf
+
+
+#: a client that reaches the hub's port but is refused this many times in a row gives up at once
+REFUSED_TRIES = 4
+
+
+def _refused_message(opts: SessionOptions, where: str) -> str:
+    if opts.insecure:
+        return (f"cannot open Zenoh session (client) on {where}: something listens there but refused a plain "
+                f"connection; if it is a secure hub, drop --insecure and use tls/")
+    ident = Path(opts.credentials)
+    return (f"cannot open Zenoh session (client) on {where} as identity {ident.name!r} ({ident}): the hub refused "
+            f"the TLS handshake. Check that it is this swarm's secure hub (tls/, not --insecure) and that the "
+            f"identity comes from the same credentials folder as the hub's (one CA per folder); zenoh's reason "
+            f"is in its log (RUST_LOG=zenoh=warn)")
 
 
 def open_session(opts: SessionOptions, role: str = "client", wait_s: float = 30.0):
     """Open a Zenoh session; a client retries until the hub answers or ``wait_s`` passes.
 
-    Clients reconnect by themselves if the hub restarts (measured: about 1 s gap).
+    Clients reconnect by themselves if the hub restarts (measured: about 1 s gap). A client whose
+    hub port accepts connections but whose session is refused (TLS, wrong CA, plain vs tls) stops
+    after a few tries with a message saying what to check: zenoh itself only says "Unable to connect".
     """
     import zenoh
 
     zenoh.init_log_from_env_or("error")
+    conf = zenoh_config(opts, role)
     deadline = time.monotonic() + wait_s
-    delay = 0.05
+    delay, refused = 0.05, 0
+    where = opts.endpoint if role == "hub" else ", ".join(opts.connect or (opts.endpoint,))
     while True:
         try:
-            return zenoh.open(zenoh_config(opts, role))
+            return zenoh.open(conf)
         except zenoh.ZError as exc:
             if role == "hub" or time.monotonic() > deadline:
-                where = opts.endpoint if role == "hub" else ", ".join(opts.connect or (opts.endpoint,))
                 raise ZenswarmError(f"cannot open Zenoh session ({role}) on {where}: {exc}".split(" at /")[0]) from None
+            refused = refused + 1 if not opts.connect and port_in_use(opts.endpoint) else 0
+            if refused >= REFUSED_TRIES:
+                raise ZenswarmError(_refused_message(opts, where)) from None
             time.sleep(delay)
             delay = min(delay * 2, 0.5)
+            conf = zenoh_config(opts, role)  # zenoh.open consumes its configuration
 
 
 def session_options(command):
     """Click decorator adding the shared options; the command receives ``session: SessionOptions``."""
 
     @click.option("--swarm", default=DEFAULT_SWARM, show_default=True, help="Swarm name (key prefix).")
-    @click.option("--endpoint", default=DEFAULT_ENDPOINT, show_default=True,
-                  help="The embedded hub's endpoint (hub listens, clients connect).")
+    @click.option("--endpoint", default=None,
+                  help=f"The embedded hub's endpoint (hub listens, clients connect) [default: {DEFAULT_ENDPOINT}, "
+                       f"or {INSECURE_ENDPOINT} with --insecure].")
     @click.option("--mode", type=click.Choice(MODES), default=None, help="Zenoh session mode override.")
     @click.option("--connect", multiple=True, metavar="ENDPOINT", help="Endpoint to connect to (repeatable).")
     @click.option("--listen", multiple=True, metavar="ENDPOINT", help="Endpoint to listen on (repeatable).")
     @click.option("--zenoh-config", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
                   help="A Zenoh JSON5 configuration file, read first.")
     @click.option("--zenoh-cfg", multiple=True, metavar="KEY:JSON5", help="One Zenoh config override.")
+    @click.option("--credentials", type=click.Path(file_okay=False, path_type=Path), default=None,
+                  help="This process's identity folder DIR/<identity> (ca.pem, cert.pem, key.pem) [default: the "
+                       "swarm's folder in $XDG_STATE_HOME/zenswarm/<swarm>/credentials]; for launch: DIR itself.")
+    @click.option("--insecure", is_flag=True, help="Plain tcp, no TLS and no access control (anyone who can reach "
+                                                   "the hub may publish anything).")
     @functools.wraps(command)
-    def wrapper(*args, swarm, endpoint, mode, connect, listen, zenoh_config, zenoh_cfg, **kwargs):
+    def wrapper(*args, swarm, endpoint, mode, connect, listen, zenoh_config, zenoh_cfg, credentials, insecure,
+                **kwargs):
+        if insecure and credentials is not None:
+            raise ZenswarmError("--insecure and --credentials contradict each other: pick one")
+        endpoint = endpoint or (INSECURE_ENDPOINT if insecure else DEFAULT_ENDPOINT)
         opts = SessionOptions(check_swarm(swarm), endpoint, mode, tuple(connect), tuple(listen),
-                              zenoh_config, tuple(zenoh_cfg))
+                              zenoh_config, tuple(zenoh_cfg), credentials, insecure)
         return command(*args, session=opts, **kwargs)
 
     return wrapper
@@ -171,10 +307,10 @@ def free_port() -> int:
 
 
 def port_in_use(endpoint: str) -> bool:
-    """True if something already listens on a ``tcp/HOST:PORT`` endpoint."""
+    """True if something already listens on a ``tcp/HOST:PORT`` or ``tls/HOST:PORT`` endpoint."""
     import socket
 
-    host, _, port = endpoint.removeprefix("tcp/").rpartition(":")
+    host, _, port = endpoint.partition("/")[2].rpartition(":")
     try:
         with socket.create_connection((host, int(port)), timeout=0.3):
             return True

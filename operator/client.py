@@ -52,7 +52,20 @@ class OperatorClient:
                 msg = wire.decode(reply.ok.payload, wire.EditReply)
                 if msg is not None:
                     return msg
-        raise ZenswarmError(f"no density holder answered on swarm '{self.opts.swarm}' (is zenswarm sim running?)")
+        raise ZenswarmError(self._unanswered("edit the density"))
+
+    def _unanswered(self, what: str) -> str:
+        """Why a query got no reply. The hub's access control drops a refused query without a word
+        (zero replies at once), so a live density holder that stays silent means: not authorised."""
+        sw = self.opts.swarm
+        holder = any(r.ok is not None for r in self.session.liveliness().get(keys.alive(sw, "sim"), timeout=1.0))
+        if holder and not self.opts.insecure:
+            who = self.opts.credentials.name if self.opts.credentials else "?"
+            return (f"not authorised: identity '{who}' may not {what} of swarm '{sw}' (the hub's access control "
+                    f"dropped the request; only the operator identity may)")
+        if holder:
+            return f"the density holder of swarm '{sw}' did not answer"
+        return f"no density holder answered on swarm '{sw}' (is zenswarm sim running?)"
 
     def density(self) -> tuple[wire.DensityState, Density, float]:
         """(state in force now, its density, sim time) from the holder."""
@@ -63,7 +76,7 @@ class OperatorClient:
                 if m is not None:
                     states.append(m)
         if not states:
-            raise ZenswarmError(f"no density holder answered on swarm '{self.opts.swarm}' (is zenswarm sim running?)")
+            raise ZenswarmError(self._unanswered("read the density"))
         t = self.sim_time(1.0) or 0.0
         state = pick(states, t)
         return state, Density.from_dict(state.density), t

@@ -26,7 +26,8 @@ def run_hub(opts: SessionOptions, stop: threading.Event) -> None:
     session = open_session(opts, role="hub")
     try:
         token = session.liveliness().declare_token(keys.alive(opts.swarm, "hub", "0"))
-        print(f"hub listening on {', '.join(opts.listen or (opts.endpoint,))}", flush=True)
+        how = "plain tcp, no access control" if opts.insecure else "mutual TLS, default-deny access control"
+        print(f"hub listening on {', '.join(opts.listen or (opts.endpoint,))} ({how})", flush=True)
         while not stop.wait(0.5):
             pass
         token.undeclare()
@@ -50,7 +51,7 @@ def _close_or_exit(session) -> None:
 @session_options
 def main(session: SessionOptions) -> None:
     """Host a router-mode Zenoh session until SIGTERM/SIGINT."""
-    run_hub(session, wait_for_signal())
+    run_hub(session.as_identity("hub"), wait_for_signal())
 
 
 if __name__ == "__main__":

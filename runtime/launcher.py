@@ -30,6 +30,7 @@ import numpy as np
 from zenswarm.core import keys
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, open_session, port_in_use
+from zenswarm.runtime.credentials import ensure_swarm_credentials
 from zenswarm.runtime.monitor import Monitor
 
 log = logging.getLogger(__name__)
@@ -111,6 +112,30 @@ class Launcher:
         self.events: list[dict] = []
         self.interrupted = False
         self.hsi: dict[str, dict] = {}      # leader-follower scenarios: the device's and feedback's summaries
+        self.credentials: Path | None = None  # the folder of identities (secure runs)
+
+    @property
+    def groups(self) -> list[list[int]]:
+        """The robot ids of each agent process (one robot per process)."""
+        return [[i] for i in range(self.n)]
+
+    def _ensure_credentials(self) -> None:
+        """Secure runs: the CA and every identity, created once per folder (``opts.credentials``, else the
+        swarm's default folder); every child then gets its own identity."""
+        if self.opts.insecure:
+            return
+        self.credentials, issued = ensure_swarm_credentials(self.opts.swarm, self.groups, self.opts.credentials)
+        new = f" ({len(issued)} identities issued)" if issued else ""
+        print(f"launch: credentials in {self.credentials}{new}", flush=True)
+
+    def _opts(self, identity: str) -> SessionOptions:
+        """The session options of a child (or this process) running as ``identity``."""
+        if self.opts.insecure:
+            return self.opts
+        return self.opts.with_(credentials=self.credentials / identity)
+
+    def _args(self, identity: str) -> list[str]:
+        return self._opts(identity).to_args()
 
     def _say(self, text: str) -> None:
         if self.cfg.progress:
@@ -122,7 +147,7 @@ class Launcher:
         return c
 
     def _start_hub(self) -> None:
-        self.hub = self._child("hub", ["zenswarm.runtime.hub", *self.opts.to_args()])
+        self.hub = self._child("hub", ["zenswarm.runtime.hub", *self._args("hub")])
         line = self.hub.proc.stdout.readline()
         if "hub listening" not in line:
             raise RuntimeError(f"the Zenoh hub did not start: {(self.logs / 'hub.log').read_text()[-500:]}")
@@ -130,16 +155,17 @@ class Launcher:
     def _agent_args(self, i: int) -> list[str]:
         v = ["-v"] * self.cfg.verbose
         return ["zenswarm.cli.main", *v, "agent", "--id", str(i), "--scenario", str(self.cfg.scenario_path),
-                "--lockstep" if self.cfg.lockstep else "--realtime", *self.opts.to_args()]
+                "--lockstep" if self.cfg.lockstep else "--realtime", *self._args(f"agent-{i}")]
 
     def run(self) -> dict:
         t_wall = time.monotonic()
+        self._ensure_credentials()
         joined = port_in_use(self.opts.endpoint) and not (self.opts.connect or self.opts.zenoh_config)
         if joined:
             self._say(f"launch: a router already listens on {self.opts.endpoint}; joining it as swarm '{self.opts.swarm}'")
         elif not (self.opts.connect or self.opts.zenoh_config or self.opts.mode):
             self._start_hub()
-        session = open_session(self.opts, role="client")
+        session = open_session(self._opts("viewer"), role="client")
         if joined and any(r.ok is not None for r in session.liveliness().get(keys.alive(self.opts.swarm, "sim"), timeout=1.0)):
             session.close()
             raise ZenswarmError(f"swarm '{self.opts.swarm}' is already running on {self.opts.endpoint}; "
@@ -150,7 +176,7 @@ class Launcher:
         sim_ok = False
         try:
             if self.cfg.viewer or self.cfg.record:
-                args = ["zenswarm.cli.main", "viz", "--scenario", str(self.cfg.scenario_path), *self.opts.to_args()]
+                args = ["zenswarm.cli.main", "viz", "--scenario", str(self.cfg.scenario_path), *self._args("viewer")]
                 if self.cfg.record:
                     args += ["--record", str(self.cfg.record)]
                 if not self.cfg.viewer:
@@ -164,10 +190,11 @@ class Launcher:
             mode = "--lockstep" if self.cfg.lockstep else "--realtime"
             self.children["sim"] = self._child("sim", ["zenswarm.cli.main", "sim", str(self.cfg.scenario_path), mode,
                                                        "--duration", str(self.cfg.duration_s), "--client",
-                                                       *self.opts.to_args()])
+                                                       *self._args("sim")])
             if self.cfg.law == "tvd-c":
                 self.children["coordinator"] = self._child("coordinator", [
-                    "zenswarm.agents.coordinator", "--scenario", str(self.cfg.scenario_path), *self.opts.to_args()])
+                    "zenswarm.agents.coordinator", "--scenario", str(self.cfg.scenario_path),
+                    *self._args("coordinator")])
             else:
                 for i in range(self.n):
                     self.children[f"agent-{i}"] = self._child(f"agent-{i}", self._agent_args(i))
@@ -187,7 +214,7 @@ class Launcher:
 
     def _start_hsi(self) -> None:
         """hsi: the operator's haptic feedback and the scripted device, ready before the first tick."""
-        path, opts = str(self.cfg.scenario_path), self.opts.to_args()
+        path, opts = str(self.cfg.scenario_path), self._args("operator")
         rrd = ["--rrd", str(self.cfg.record.with_suffix(".hsi.rrd"))] if self.cfg.record else []
         self.children["hsi-feedback"] = self._child("hsi-feedback", ["zenswarm.cli.main", "hsi", "feedback", path,
                                                                      *rrd, *opts])

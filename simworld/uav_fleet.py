@@ -87,7 +87,7 @@ class ChaseLink:
         from zenswarm.core.session import SessionOptions, open_session
 
         def run():
-            session = open_session(SessionOptions(swarm, endpoint), "client", wait_s=120.0)
+            session = open_session(SessionOptions(swarm, endpoint, insecure=True), "client", wait_s=120.0)
 
             def on_event(sample):
                 msg = wire.decode(sample.payload, wire.PursuitEvent)

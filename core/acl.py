@@ -1,0 +1,165 @@
+"""The hub's access control: a default-deny allow-list generated from the swarm's identities.
+
+Why an allow-list: under Zenoh's ``default_permission: "allow"`` a deny rule is bypassed by a
+wildcard key (a put on ``zenswarm/<swarm>/**`` reached a subscriber of the denied key, measured with
+zenoh 1.10.2), so everything not listed here is refused. Subjects are certificate common names
+(``core/identity.py``); ``zids`` are chosen by the client and authenticate nobody.
+
+Each role has a table of (capability, keys) rows; a capability is the set of Zenoh messages and
+directions that one kind of use needs under default deny (measured):
+
+- ``publish``: the client's ``put`` in (the router's subscriber declarations go out to every
+  identity: a publisher that hears of no subscriber drops its puts locally);
+- ``subscribe``: its ``declare_subscriber`` in, matching ``put`` out;
+- ``query``: its ``query`` in, the ``reply`` out;
+- ``serve`` (a queryable): its ``declare_queryable`` and ``reply`` in, ``query`` out;
+- ``token`` (liveliness): its ``liveliness_token`` in. Every identity may watch liveliness.
+
+No identity may ``delete``. Key builders come from ``core/keys.py``; a row's keys are a function of
+the swarm and the identity, so rows can be per robot id (``each_id``) or per identity (a host's
+``who.chunk`` is its ``lo-hi`` range). Adding a key family is one row.
+
+    >>> from zenswarm.core.identity import parse_identity
+    >>> acl = acl_config("demo", [parse_identity("agent-3"), parse_identity("operator")])
+    >>> acl["default_permission"], [s["cert_common_names"] for s in acl["subjects"]]
+    ('deny', [['agent-3'], ['operator']])
+    >>> sorted(allowed(acl, "agent-3", "ingress", "put"))
+    ['zenswarm/demo/agent/3/**']
+    >>> "zenswarm/demo/density/edit" in allowed(acl, "operator", "ingress", "query")
+    True
+    >>> allowed(acl, "agent-3", "ingress", "query")
+    ['zenswarm/demo/density/state']
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+
+from zenswarm.core import keys
+from zenswarm.core.identity import Identity
+
+#: capability -> ((flow, messages), ...)
+CAPABILITIES: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
+    "publish": (("ingress", ("put",)),),
+    "subscribe": (("ingress", ("declare_subscriber",)), ("egress", ("put",))),
+    "query": (("ingress", ("query",)), ("egress", ("reply",))),
+    "serve": (("ingress", ("declare_queryable", "reply")), ("egress", ("query",))),
+    "token": (("ingress", ("liveliness_token",)),),
+}
+
+Keys = Callable[[str, Identity], list[str]]
+
+
+def each_id(build: Callable[[str, int], str]) -> Keys:
+    """One key per robot the identity speaks for."""
+    return lambda swarm, who: [build(swarm, i) for i in who.ids]
+
+
+def one(build: Callable[[str], str]) -> Keys:
+    """One key for the whole swarm."""
+    return lambda swarm, who: [build(swarm)]
+
+
+#: role -> rows (capability, keys). The hub is the router itself: the rules filter the others.
+TABLE: dict[str, list[tuple[str, Keys]]] = {
+    "agent": [
+        ("publish", each_id(keys.agent_all)),                     # state, law, cmd, stats, addressed
+        ("token", each_id(lambda s, i: keys.alive(s, "agent", i))),
+        ("subscribe", each_id(keys.sim_pose)),                    # its own robot's mocap pose
+        ("subscribe", one(keys.agent_exchange_sub)),              # neighbours' state and law, any region
+        ("subscribe", each_id(keys.agent_exchange_to_sub)),       # exchange messages addressed to it
+        ("subscribe", one(keys.density_state)),
+        ("query", one(keys.density_state)),                       # late joiners
+        ("subscribe", one(keys.leader_input)),                    # hsi: the leader follows the operator
+    ],
+    "sim": [
+        ("publish", one(keys.sim_pose)),
+        ("publish", one(keys.sim_clock)),
+        ("publish", one(keys.sim_frame)),
+        ("publish", one(keys.density_state)),
+        ("serve", one(keys.density_state)),
+        ("serve", one(keys.density_edit)),
+        ("subscribe", one(keys.agent_cmd)),
+        ("token", one(lambda s: keys.alive(s, "sim"))),
+    ],
+    "operator": [
+        ("query", one(keys.density_edit)),
+        ("query", one(keys.density_state)),
+        ("publish", one(keys.leader_input)),                      # hsi device
+        ("publish", one(keys.haptic_force)),                      # hsi feedback (the operator's side)
+        ("subscribe", one(keys.leader_input)),
+        ("subscribe", one(keys.haptic_force)),
+        ("subscribe", one(keys.sim_clock)),
+        ("subscribe", one(keys.sim_frame)),
+        ("subscribe", one(keys.agent_stats)),
+        ("token", one(lambda s: keys.alive(s, "operator"))),
+        ("token", one(lambda s: keys.alive(s, "device"))),
+    ],
+    "viewer": [
+        ("subscribe", one(keys.swarm_all)),
+        ("query", one(keys.density_state)),
+        ("token", one(lambda s: keys.alive(s, "viz"))),
+    ],
+    "coordinator": [                                              # TVD-C: the centralised baseline
+        ("publish", one(keys.agent_cmd)),
+        ("token", one(lambda s: keys.alive(s, "agent"))),         # it answers for every robot
+        ("token", one(lambda s: keys.alive(s, "coordinator"))),
+        ("subscribe", one(keys.sim_frame)),
+        ("subscribe", one(keys.density_state)),
+    ],
+    "bridge": [
+        ("publish", one(keys.uav_state)),
+        ("subscribe", one(keys.uav_setpoint)),
+        ("token", one(lambda s: keys.alive(s, "bridge"))),
+    ],
+    "hub": [],
+}
+
+#: granted to every identity: declarations flowing out to it (they carry no data) and watching liveliness
+COMMON = [
+    ("egress", ("declare_subscriber", "declare_queryable"), keys.swarm_all),
+    ("ingress", ("declare_liveliness_subscriber", "liveliness_query"), keys.alive),
+    ("egress", ("liveliness_token", "reply"), keys.alive),
+]
+
+
+def acl_config(swarm: str, identities: Iterable[Identity]) -> dict:
+    """The ``access_control`` section of the hub's configuration (pure: same input, same output)."""
+    identities = list(identities)
+    rules, subjects, policies = [], [], []
+    for who in identities:
+        merged: dict[tuple[str, tuple[str, ...]], list[str]] = {}
+        for capability, build in TABLE[who.role]:
+            for flow, messages in CAPABILITIES[capability]:
+                bucket = merged.setdefault((flow, messages), [])
+                bucket += [k for k in build(swarm, who) if k not in bucket]
+        ids = []
+        for n, ((flow, messages), key_exprs) in enumerate(merged.items()):
+            ids.append(f"{who.name}/{n}")
+            rules.append({"id": ids[-1], "permission": "allow", "flows": [flow], "messages": list(messages),
+                          "key_exprs": key_exprs})
+        subjects.append({"id": who.name, "cert_common_names": [who.name]})
+        if ids:
+            policies.append({"id": who.name, "rules": ids, "subjects": [who.name]})
+    common = []
+    for n, (flow, messages, build) in enumerate(COMMON):
+        common.append(f"common/{n}")
+        rules.append({"id": common[-1], "permission": "allow", "flows": [flow], "messages": list(messages),
+                      "key_exprs": [build(swarm)]})
+    if identities:
+        policies.append({"id": "common", "rules": common, "subjects": [w.name for w in identities]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
+            "policies": policies}
+
+
+def allowed(acl: dict, name: str, flow: str, message: str) -> list[str]:
+    """The key expressions ``acl`` allows identity ``name`` for one message and direction (docs, tests)."""
+    rules = {r["id"]: r for r in acl["rules"]}
+    out: list[str] = []
+    for p in acl["policies"]:
+        if name in p["subjects"]:
+            for rid in p["rules"]:
+                r = rules[rid]
+                if flow in r["flows"] and message in r["messages"]:
+                    out += [k for k in r["key_exprs"] if k not in out]
+    return out
