@@ -28,7 +28,7 @@ def run(mode: str) -> dict:
         summary = Path(tmp) / "summary.json"
         subprocess.run([sys.executable, "-m", "zenswarm.cli.main", "launch", str(ROOT / "scenarios" / "leader_follower.toml"),
                         f"--{mode}", "--headless", "--quiet", "--summary", str(summary),
-                        "--endpoint", f"tcp/127.0.0.1:{free_port()}"], check=True, capture_output=True, text=True)
+                        "--endpoint", f"tls/127.0.0.1:{free_port()}"], check=True, capture_output=True, text=True)
         return json.loads(summary.read_text())
 
 

@@ -123,7 +123,8 @@ def run_case(n: int, exchange: str, duration: float, workdir: Path) -> dict:
     path.write_text(TEMPLATE.format(L=round(L, 4), n=n, sigma=round(0.15 * L, 4), c=round(L / 2, 4), r=round(L / 4, 4),
                                     duration=duration, exchange=exchange))
     scn = load_scenario(path)
-    opts = SessionOptions(swarm=f"bench{n}", endpoint=f"tcp/127.0.0.1:{free_port()}")
+    # plain tcp, as in the figures of docs/runtime.md (the cost of TLS + access control: benchmarks/security_cost.py)
+    opts = SessionOptions(swarm=f"bench{n}", endpoint=f"tcp/127.0.0.1:{free_port()}", insecure=True)
     cfg = settings_from(scn, path, None, False, True, None, None, False)
     from dataclasses import replace
 

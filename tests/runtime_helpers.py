@@ -13,7 +13,13 @@ from zenswarm.core.session import SessionOptions, free_port
 
 
 def options(swarm: str = "test") -> SessionOptions:
-    return SessionOptions(swarm=swarm, endpoint=f"tcp/127.0.0.1:{free_port()}")
+    """Plain tcp, no access control: for tests of the session and the wire, not of security."""
+    return SessionOptions(swarm=swarm, endpoint=f"tcp/127.0.0.1:{free_port()}", insecure=True)
+
+
+def cli_session(opts: SessionOptions) -> list[str]:
+    """The flags a hand-typed command would give for ``opts`` (no --credentials: it finds its own)."""
+    return ["--swarm", opts.swarm, "--endpoint", opts.endpoint, *(["--insecure"] if opts.insecure else [])]
 
 
 def spawn(*args: str, env: dict | None = None, **kw) -> subprocess.Popen:
@@ -88,12 +94,18 @@ sample_every_s = 0.1
 """
 
 
-def scenario(tmp_path, name="run", law="tvd-d1", duration=3.0, swarm="t", endpoint=None, exchange="addressed", extra=""):
-    endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
+def scenario(tmp_path, name="run", law="tvd-d1", duration=3.0, swarm="t", endpoint=None, exchange="addressed", extra="",
+             insecure=False):
+    """A 6-robot scenario file and the session options of an observer of its run.
+
+    Secure by default (tls endpoint; the observer is the swarm's viewer identity, from the default
+    folder that tests/conftest.py points at a temporary state directory); ``insecure`` for plain tcp.
+    """
+    endpoint = endpoint or f"{'tcp' if insecure else 'tls'}/127.0.0.1:{free_port()}"
     path = tmp_path / f"{name}.toml"
     path.write_text(STATIC_SCENARIO.format(law=law, duration=duration, swarm=swarm, endpoint=endpoint,
                                            exchange=exchange) + extra)
-    return path, SessionOptions(swarm=swarm, endpoint=endpoint)
+    return path, SessionOptions(swarm=swarm, endpoint=endpoint, insecure=insecure).as_identity("viewer")
 
 
 def launch(path, summary, *extra, timeout=150):

@@ -47,13 +47,13 @@ def test_bridge_with_three_vehicles(tmp_path):
     path.write_text(SCENARIO)
     vehicles = fleet(path)
     bridge = subprocess.Popen([sys.executable, "-m", "zenswarm.cli.main", "bridge", str(path), "--hub",
-                               "--endpoint", f"tcp/127.0.0.1:{ZPORT}"], stdout=subprocess.PIPE,
+                               "--endpoint", f"tcp/127.0.0.1:{ZPORT}", "--insecure"], stdout=subprocess.PIPE,
                               stderr=subprocess.DEVNULL, text=True)
     lock = threading.Lock()
     states, alive = {}, {}
     try:
         assert bridge.stdout.readline().startswith("{")
-        session = open_session(SessionOptions(endpoint=f"tcp/127.0.0.1:{ZPORT}"), "client")
+        session = open_session(SessionOptions(endpoint=f"tcp/127.0.0.1:{ZPORT}", insecure=True), "client")
 
         def on_state(sample):
             msg = wire.decode(sample.payload, wire.VehicleState)

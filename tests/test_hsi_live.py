@@ -19,7 +19,7 @@ def test_live_loop_reaches_both_marks_and_feels_the_force(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "zenswarm.cli.main", "launch", str(ROOT / "scenarios" / "leader_follower.toml"),
          "--headless", "--quiet", "--summary", str(summary_path), "--swarm", "hsitest",
-         "--endpoint", f"tcp/127.0.0.1:{free_port()}"],
+         "--endpoint", f"tls/127.0.0.1:{free_port()}"],
         capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "hsi: marks at" in proc.stdout

@@ -14,8 +14,8 @@ from zenswarm.core import keys, wire
 from zenswarm.core.session import open_session
 
 
-def _run_launch(path, summary):
-    return zenswarm("launch", str(path), "--headless", "--summary", str(summary))
+def _run_launch(path, summary, *extra):
+    return zenswarm("launch", str(path), "--headless", "--summary", str(summary), *extra)
 
 
 def _watch(opts):
@@ -110,8 +110,9 @@ def _garbage(rng, swarm):
 
 @pytest.mark.processes
 def test_flood_of_malformed_messages_on_every_key_is_counted_and_survived(tmp_path):
-    path, opts = scenario(tmp_path, duration=3.0, swarm="flood")
-    proc = _run_launch(path, tmp_path / "flood.json")
+    # plain tcp: this tests decoding; with access control the hub would drop the flood (tests/test_security.py)
+    path, opts = scenario(tmp_path, duration=3.0, swarm="flood", insecure=True)
+    proc = _run_launch(path, tmp_path / "flood.json", "--insecure")
     done = threading.Event()
     sent = [0]
 

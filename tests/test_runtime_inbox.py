@@ -17,7 +17,7 @@ PUBLISHER = """
 import sys, time
 from zenswarm.core import keys, wire
 from zenswarm.core.session import SessionOptions, open_session
-opts = SessionOptions(swarm=sys.argv[1], endpoint=sys.argv[2])
+opts = SessionOptions(swarm=sys.argv[1], endpoint=sys.argv[2], insecure=True)
 s = open_session(opts)
 time.sleep(1.0)   # the test's subscribers are declared before this process starts; let routes settle
 send = lambda key, msg: s.put(key, wire.encode(wire.stamped(msg)))
@@ -37,7 +37,7 @@ s.close()
 @pytest.mark.processes
 def test_the_mailbox_drains_the_ring_buffers_and_counts_late_and_bad_messages(tmp_path):
     opts = options("inbox")
-    path, _ = scenario(tmp_path, swarm="inbox", endpoint=opts.endpoint, exchange="all")
+    path, _ = scenario(tmp_path, swarm="inbox", endpoint=opts.endpoint, exchange="all", insecure=True)
     scn = load_scenario(path)
     agent = Agent(scn, opts, settings_from(scn, 0), threading.Event())
     with hub(opts):

@@ -44,8 +44,9 @@ def test_misspelt_scenario_key_exits_nonzero_naming_it(tmp_path):
 
 @pytest.mark.processes
 def test_a_second_swarm_on_the_same_endpoint_does_not_interfere(tmp_path):
+    # plain tcp: a secure hub serves one swarm (its CA and access control); swarms share only a plain one
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    a, _ = scenario(tmp_path, "a", duration=2.0, swarm="alpha", endpoint=endpoint, exchange="all")
+    a, _ = scenario(tmp_path, "a", duration=2.0, swarm="alpha", endpoint=endpoint, exchange="all", insecure=True)
     text = a.read_text().replace('swarm = "alpha"', 'swarm = "beta"').replace(
         "positions = [[0.1, 0.1], [0.2, 0.15], [0.15, 0.3], [0.35, 0.2], [0.3, 0.35], [0.12, 0.5]]",
         "positions = [[0.9, 0.9], [0.8, 0.7], [0.6, 0.9]]")
@@ -59,7 +60,7 @@ def test_a_second_swarm_on_the_same_endpoint_does_not_interfere(tmp_path):
         # alpha owns the hub and runs 8 s of real time, so that beta (lockstep, 2 s of sim time,
         # well under a second of wall) starts and ends inside it however fast start-up is
         extra = ("--realtime", "--duration", "8") if name == "alpha" else ()
-        results[name] = launch(path, tmp_path / f"{name}.json", *extra)
+        results[name] = launch(path, tmp_path / f"{name}.json", "--insecure", *extra)
 
     threads = [threading.Thread(target=run, args=("alpha", a, 0.0)), threading.Thread(target=run, args=("beta", b, 1.5))]
     for t in threads:

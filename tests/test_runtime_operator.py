@@ -3,14 +3,14 @@
 import json
 
 import pytest
-from runtime_helpers import scenario, stop, wait_until, zenswarm
+from runtime_helpers import cli_session, scenario, stop, wait_until, zenswarm
 
 from zenswarm.core import keys, wire
 from zenswarm.core.session import open_session, port_in_use
 
 
 def _op(opts, *args, timeout=60):
-    p = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, *args)
+    p = zenswarm("operator", *cli_session(opts), *args)
     try:
         out, err = p.communicate(timeout=timeout)
     finally:
@@ -36,7 +36,7 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
     session = player = None
     try:
         assert wait_until(lambda: port_in_use(opts.endpoint), 60)
-        player = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, "play", str(timeline))
+        player = zenswarm("operator", *cli_session(opts), "play", str(timeline))
         session = open_session(opts)
         t = [0.0]
         session.declare_subscriber(keys.sim_clock(opts.swarm),
@@ -73,7 +73,7 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
 
 def test_console_reads_commands_from_stdin_and_reports_errors_inline(tmp_path):
     _, opts = scenario(tmp_path)
-    p = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, stdin=-1,
+    p = zenswarm("operator", *cli_session(opts), stdin=-1,
                  env=dict(__import__("os").environ, HOME=str(tmp_path)))
     out, err = p.communicate("help\ndensity add x --mean 1 --sigma 0.1\nfrobnicate\nquit\n", timeout=60)
     assert p.returncode == 0, err

@@ -12,7 +12,7 @@ PUBLISHER = """
 import sys, time
 from zenswarm.core import keys, wire
 from zenswarm.core.session import SessionOptions, open_session
-opts = SessionOptions(swarm=sys.argv[1], endpoint=sys.argv[2])
+opts = SessionOptions(swarm=sys.argv[1], endpoint=sys.argv[2], insecure=True)
 s = open_session(opts)
 for i in range(400):
     s.put(keys.agent_cmd(opts.swarm, 5), wire.encode(wire.stamped(wire.Command(tick=i, id=5, vx_m_s=0.0, vy_m_s=0.1))))
@@ -23,11 +23,11 @@ s.close()
 
 
 def test_overrides_and_bad_values():
-    opts = SessionOptions(listen=("tcp/127.0.0.1:0",), zenoh_cfg=("transport/unicast/max_links:2",))
+    opts = SessionOptions(listen=("tcp/127.0.0.1:0",), zenoh_cfg=("transport/unicast/max_links:2",), insecure=True)
     assert config_dict(opts, "hub")["listen/endpoints"] == ["tcp/127.0.0.1:0"]
     assert '"max_links":2' in zenoh_config(opts, "hub").get_json("transport/unicast").replace(" ", "")
     with pytest.raises(ZenswarmError, match="KEY:JSON5"):
-        zenoh_config(SessionOptions(zenoh_cfg=("nocolon",)), "client")
+        zenoh_config(SessionOptions(zenoh_cfg=("nocolon",), insecure=True), "client")
     with pytest.raises(ZenswarmError, match="role"):
         config_dict(SessionOptions(), "boss")
 
