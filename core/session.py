@@ -132,11 +132,8 @@ def _tls(identity: Path) -> dict:
             "transport/link/tls/connect_private_key": files["key.pem"]}
 
 
-def config_dict(opts: SessionOptions, role: str, acl: dict | None = None) -> dict:
-    """The configuration overrides (key path -> value) for ``role`` 'hub' or 'client'.
-
-    ``acl`` is the hub's ``access_control`` section (``core/acl.py``), given in secure mode.
-    """
+def config_dict(opts: SessionOptions, role: str) -> dict:
+    """The configuration overrides (key path -> value) for ``role`` 'hub' or 'client'."""
     if role not in ("hub", "client"):
         raise ZenswarmError(f"session role must be 'hub' or 'client', got {role!r}")
     if opts.mode is not None and opts.mode not in MODES:
@@ -167,8 +164,6 @@ def config_dict(opts: SessionOptions, role: str, acl: dict | None = None) -> dic
             raise ZenswarmError("a secure session needs an identity: pass --credentials DIR/<identity> "
                                 "(zenswarm launch creates them), or --insecure")
         out.update(_tls(Path(opts.credentials)))
-        if acl is not None:
-            out["access_control"] = acl
     return out
 
 
@@ -203,10 +198,12 @@ def check_identity(opts: SessionOptions) -> None:
 def zenoh_config(opts: SessionOptions, role: str):
     import zenoh
 
+    overrides = config_dict(opts, role)  # refuses plain endpoints before asking for an identity
     check_identity(opts)
-    acl = hub_acl(opts) if role == "hub" and not opts.insecure else None
+    if role == "hub" and not opts.insecure:
+        overrides["access_control"] = hub_acl(opts)
     conf = zenoh.Config.from_file(str(opts.zenoh_config)) if opts.zenoh_config else zenoh.Config()
-    for key, value in config_dict(opts, role, acl).items():
+    for key, value in overrides.items():
         conf.insert_json5(key, json.dumps(value))
     for item in opts.zenoh_cfg:
         key, sep, value = item.partition(":")

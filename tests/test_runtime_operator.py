@@ -28,7 +28,7 @@ def test_bad_density_input_is_refused_before_sending(tmp_path):
 
 @pytest.mark.processes
 def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
-    path, opts = scenario(tmp_path, duration=8.0, swarm="op")
+    path, opts = scenario(tmp_path, duration=10.0, swarm="op")
     timeline = tmp_path / "timeline.toml"
     timeline.write_text('[[step]]\nat = 4.5\ndo = "density add extra --mean 0.2,0.8 --sigma 0.1 --weight 0.5"\n'
                         '[[step]]\nat = 5.0\ndo = "density list"\n')
@@ -48,6 +48,10 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
         assert reply["ok"] and reply["version"] == 1 and reply["t_effective_s"] >= 1.5
         code, out, err = _op(opts, "density", "move", "nosuch", "--to", "0.8,0.8", "--over", "1.0")
         assert code == 2 and "no density component named 'nosuch'" in err
+        # the same command as robot 2's agent: the hub drops the query, and the operator says so
+        agent = ["--credentials", str(opts.credentials.parent / "agent-2")]
+        code, out, err = _op(opts, *agent, "density", "add", "rogue", "--mean", "0.5,0.5", "--sigma", "0.1")
+        assert code == 2 and "error: not authorised: identity 'agent-2'" in err, err
         out, err = player.communicate(timeout=90)
         assert player.returncode == 0, err
         assert "density v2" in out and "extra: weight 0.5" in out
@@ -68,7 +72,7 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
     at_4 = next(p for tt, p in zip(s["t"], s["mean_position"]) if tt >= 4.0)
     moved = (at_4[0] - before[0]) + (at_4[1] - before[1])
     assert moved > 0.1, (before, at_4)               # toward (0.8, 0.8)
-    assert max(s["density_version"]) == 2
+    assert max(s["density_version"]) == 2            # the move and the timeline's add; nothing from agent 2
 
 
 def test_console_reads_commands_from_stdin_and_reports_errors_inline(tmp_path):
