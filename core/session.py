@@ -180,8 +180,14 @@ def hub_acl(opts: SessionOptions) -> dict:
     from zenswarm.core.acl import acl_config
 
     folder = Path(opts.credentials).parent
-    names = sorted(p.name for p in folder.iterdir() if p.is_dir() and not p.name.startswith("."))
-    return acl_config(opts.swarm, [parse_identity(n) for n in names])
+    identities = []
+    for p in sorted(folder.iterdir()):
+        if p.is_dir() and not p.name.startswith("."):
+            try:
+                identities.append(parse_identity(p.name))
+            except ZenswarmError:  # a stray folder gets no rights, and must not take the hub down
+                log.warning("hub: %s is not an identity folder; ignored", p)
+    return acl_config(opts.swarm, identities)
 
 
 def check_identity(opts: SessionOptions) -> None:
