@@ -346,6 +346,7 @@ class Launcher:
             "age_ms": {"p50": float(np.median(p50s)) if p50s else 0.0, "p99": float(max(p99s)) if p99s else 0.0,
                        "how": "p50: median of the agents' p50; p99: worst agent's p99"},
             "events": self.events, "hub_restarts": self.hub.restarts if self.hub else 0,
+            "secure": not self.opts.insecure, "credentials": str(self.credentials) if self.credentials else None,
             **({"hsi": self.hsi} if self.hsi else {}),
             "logs": str(self.logs),
         }

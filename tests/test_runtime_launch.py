@@ -83,6 +83,9 @@ def test_a_second_swarm_on_the_same_endpoint_does_not_interfere(tmp_path):
 @pytest.mark.parametrize("law", ["khop", "tvd-c"])
 def test_khop_agents_and_the_tvd_c_coordinator_converge_too(tmp_path, law):
     path, _ = scenario(tmp_path, law=law, duration=2.0)
-    proc, out, err, s = launch(path, tmp_path / "run.json", "--quiet")
+    creds = tmp_path / "creds"   # an explicit folder of identities: each child gets its own from it
+    proc, out, err, s = launch(path, tmp_path / "run.json", "--quiet", "--credentials", str(creds))
     assert proc.returncode == 0, err[-2000:]
     assert s["law"] == law and s["centroid_error"][-1] < s["centroid_error"][0] / 5
+    assert s["secure"] and s["credentials"] == str(creds) and f"launch: credentials in {creds}" in out
+    assert {"hub", "sim", "viewer", "coordinator", "agent-5"} <= {p.name for p in creds.iterdir()}
