@@ -277,9 +277,13 @@ def _run(tmp_path, name, insecure=False, attack=False):
 
 @pytest.mark.processes
 def test_agent_twos_identity_cannot_move_robot_three_and_the_swarm_is_unaffected(tmp_path):
-    base, p_base = _run(tmp_path, "base")
-    held, p_held = _run(tmp_path, "held", attack=True)
-    _, p_open = _run(tmp_path, "open", insecure=True, attack=True)
+    from concurrent.futures import ThreadPoolExecutor
+
+    # three swarms at once, each on its own hub (lockstep: their results do not depend on the load)
+    with ThreadPoolExecutor(3) as pool:
+        runs = [pool.submit(_run, tmp_path, "base"), pool.submit(_run, tmp_path, "held", attack=True),
+                pool.submit(_run, tmp_path, "open", insecure=True, attack=True)]
+        (base, p_base), (held, p_held), (_, p_open) = [r.result() for r in runs]
     dist = math.dist
     # without access control the same attack drags robot 3 away: the test can fail
     assert dist(p_open, p_base) > 0.1, (p_open, p_base)
