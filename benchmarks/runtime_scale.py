@@ -117,14 +117,17 @@ class Sampler(threading.Thread):
         return (float(np.mean(cpus)) if cpus else math.nan, float(np.mean(rss)) if rss else math.nan)
 
 
-def run_case(n: int, exchange: str, duration: float, workdir: Path) -> dict:
+def run_case(n: int, exchange: str, duration: float, workdir: Path, secure: bool = False) -> dict:
     L = math.sqrt(n / 12)
     path = workdir / f"scale_{n}_{exchange}.toml"
     path.write_text(TEMPLATE.format(L=round(L, 4), n=n, sigma=round(0.15 * L, 4), c=round(L / 2, 4), r=round(L / 4, 4),
                                     duration=duration, exchange=exchange))
     scn = load_scenario(path)
-    # plain tcp, as in the figures of docs/runtime.md (the cost of TLS + access control: benchmarks/security_cost.py)
-    opts = SessionOptions(swarm=f"bench{n}", endpoint=f"tcp/127.0.0.1:{free_port()}", insecure=True)
+    # plain tcp by default, as in the figures of docs/runtime.md; --security secure: mutual TLS + access control
+    if secure:
+        opts = SessionOptions(swarm=f"bench{n}", endpoint=f"tls/127.0.0.1:{free_port()}", credentials=workdir / "creds")
+    else:
+        opts = SessionOptions(swarm=f"bench{n}", endpoint=f"tcp/127.0.0.1:{free_port()}", insecure=True)
     cfg = settings_from(scn, path, None, False, True, None, None, False)
     from dataclasses import replace
 
@@ -140,7 +143,7 @@ def run_case(n: int, exchange: str, duration: float, workdir: Path) -> dict:
     agents = s["agents"]
     rates = [a.get("rate_hz", 0.0) for a in agents]
     recv = [a.get("received", 0) / max(a.get("ticks", 1), 1) for a in agents]
-    return {"n": n, "exchange": exchange, "hub_cpu_pct": hub_cpu, "sim_cpu_pct": sim_cpu, "rate_hz_mean": float(np.mean(rates)), "rate_hz_min": float(np.min(rates)),
+    return {"n": n, "exchange": exchange, "secure": secure, "hub_cpu_pct": hub_cpu, "sim_cpu_pct": sim_cpu, "rate_hz_mean": float(np.mean(rates)), "rate_hz_min": float(np.min(rates)),
             "age_p50_ms": s["age_ms"]["p50"], "age_p99_ms": s["age_ms"]["p99"],
             "received_per_tick": float(np.mean(recv)), "cpu_pct_per_agent": cpu, "rss_mb_per_agent": rss,
             "centroid_error_last": s["centroid_error"][-1] if s["centroid_error"] else math.nan,
@@ -155,26 +158,29 @@ def main() -> None:
                     choices=["addressed", "regions", "all"])
     ap.add_argument("--duration", type=float, default=10.0, help="sim seconds per case (real time)")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
+    ap.add_argument("--security", nargs="*", default=["insecure"], choices=["insecure", "secure"],
+                    help="plain tcp, and/or mutual TLS + access control (each case runs once per entry)")
+    ap.add_argument("--repeat", type=int, default=1, help="run the whole list this many times (interleaved)")
     args = ap.parse_args()
     print(f"zenswarm runtime_scale: python {sys.version.split()[0]}, numpy {np.__version__}, "
           f"{os.cpu_count()} cores, 20 Hz real time, {args.duration:g} s per case")
     print(f"load at start: {uptime()}")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for n in args.n:
-            for exchange in args.exchange:
-                row = run_case(n, exchange, args.duration, Path(tmp))
-                rows.append(row)
-                print(f"N={n:3d} {exchange:9s} rate {row['rate_hz_mean']:5.1f} Hz "
-                      f"(min {row['rate_hz_min']:5.1f})  age p50 {row['age_p50_ms']:6.1f} ms  p99 {row['age_p99_ms']:7.1f} ms  "
-                      f"recv/tick {row['received_per_tick']:6.1f}  CPU {row['cpu_pct_per_agent']:5.1f} %  "
-                      f"RSS {row['rss_mb_per_agent']:5.1f} MB  hub {row['hub_cpu_pct']:4.1f} %  sim {row['sim_cpu_pct']:4.1f} %  err {row['centroid_error_last']:.3f}  "
-                      f"[{row['load_after']}]", flush=True)
-    print("| N | exchange | rate Hz mean (min) | age p50 ms | age p99 ms | recv/tick | CPU %/agent | RSS MB/agent "
+        for n, exchange, security in ((n, e, s) for _ in range(args.repeat) for n in args.n
+                                      for e in args.exchange for s in args.security):
+            row = run_case(n, exchange, args.duration, Path(tmp), security == "secure")
+            rows.append(row)
+            print(f"N={n:3d} {exchange:9s} {security:8s} rate {row['rate_hz_mean']:5.1f} Hz "
+                  f"(min {row['rate_hz_min']:5.1f})  age p50 {row['age_p50_ms']:6.1f} ms  p99 {row['age_p99_ms']:7.1f} ms  "
+                  f"recv/tick {row['received_per_tick']:6.1f}  CPU {row['cpu_pct_per_agent']:5.1f} %  "
+                  f"RSS {row['rss_mb_per_agent']:5.1f} MB  hub {row['hub_cpu_pct']:4.1f} %  sim {row['sim_cpu_pct']:4.1f} %  err {row['centroid_error_last']:.3f}  "
+                  f"[{row['load_after']}]", flush=True)
+    print("| N | exchange | security | rate Hz mean (min) | age p50 ms | age p99 ms | recv/tick | CPU %/agent | RSS MB/agent "
           "| hub CPU % | sim CPU % |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['n']} | {r['exchange']} | {r['rate_hz_mean']:.1f} ({r['rate_hz_min']:.1f}) | "
+        print(f"| {r['n']} | {r['exchange']} | {'secure' if r['secure'] else 'insecure'} | {r['rate_hz_mean']:.1f} ({r['rate_hz_min']:.1f}) | "
               f"{r['age_p50_ms']:.1f} | {r['age_p99_ms']:.1f} | {r['received_per_tick']:.1f} | "
               f"{r['cpu_pct_per_agent']:.1f} | {r['rss_mb_per_agent']:.0f} | {r['hub_cpu_pct']:.1f} | {r['sim_cpu_pct']:.1f} |")
     if args.json:

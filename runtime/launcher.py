@@ -1,7 +1,9 @@
 """``zenswarm launch``: start, supervise and stop a whole scenario on one machine.
 
-Order: the embedded hub (router on the scenario's endpoint; joined instead if a router already
-listens there, so a second swarm can share it), the monitor (a client session in this process),
+Order: the swarm's identities (secure runs: a local CA and one certificate per process, created
+once per credentials folder; each child gets its own), the embedded hub (router on the scenario's
+endpoint; joined instead if a router already listens there, so a second swarm can share it when
+insecure), the monitor (a client session in this process),
 simworld, one agent process per robot (or the TVD-C coordinator), the viewer if wanted. The world
 starts ticking when every agent is alive. The run ends when simworld reaches the duration, on
 Ctrl-C/SIGTERM, or if simworld dies; then agents, simworld and hub stop in that order (SIGTERM,
@@ -29,6 +31,7 @@ import numpy as np
 
 from zenswarm.core import keys
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.identity import agent_identity
 from zenswarm.core.session import SessionOptions, open_session, port_in_use
 from zenswarm.runtime.credentials import ensure_swarm_credentials
 from zenswarm.runtime.monitor import Monitor
@@ -155,7 +158,7 @@ class Launcher:
     def _agent_args(self, i: int) -> list[str]:
         v = ["-v"] * self.cfg.verbose
         return ["zenswarm.cli.main", *v, "agent", "--id", str(i), "--scenario", str(self.cfg.scenario_path),
-                "--lockstep" if self.cfg.lockstep else "--realtime", *self._args(f"agent-{i}")]
+                "--lockstep" if self.cfg.lockstep else "--realtime", *self._args(agent_identity([i]).name)]
 
     def run(self) -> dict:
         t_wall = time.monotonic()
