@@ -15,7 +15,7 @@ import time
 
 import pytest
 import zenoh
-from runtime_helpers import hub, scenario, spawn, stop, wait_until, zenswarm
+from runtime_helpers import cli_session, hub, scenario, spawn, stop, wait_until, zenswarm
 
 from zenswarm.core import keys, wire
 from zenswarm.core.acl import acl_config, allowed
@@ -118,6 +118,22 @@ def test_plain_tcp_without_insecure_is_refused_in_one_line():
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2 and err.count("\n") == 1, err
     assert "plain tcp" in err and "--insecure" in err
+    p = zenswarm("operator", "--insecure", "--credentials", "/nowhere/operator", "status")
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and "contradict" in err, err
+
+
+@pytest.mark.processes
+def test_sim_alone_hosts_a_secure_hub_and_the_operator_finds_its_identity(tmp_path):
+    path, opts = scenario(tmp_path, swarm="alone")
+    sim = zenswarm("sim", str(path), "--realtime", "--no-wait", "--duration", "60", *cli_session(opts))
+    try:
+        assert sim.stdout.readline().startswith("sim: credentials in "), stop(sim)
+        op = zenswarm("operator", *cli_session(opts), "density", "list", "--json")  # no --credentials
+        out, err = op.communicate(timeout=60)
+        assert op.returncode == 0 and json.loads(out)["version"] == 0, err
+    finally:
+        stop(sim)
 
 
 NO_CERT = """
