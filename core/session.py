@@ -227,7 +227,7 @@ def zenoh_config(opts: SessionOptions, role: str):
 
 
 #: a client that reaches the hub's port but is refused this many times in a row gives up at once
-REFUSED_TRIES = 4
+REFUSED_TRIES = 6
 
 
 def _refused_message(opts: SessionOptions, where: str) -> str:
