@@ -129,6 +129,7 @@ def test_sim_alone_hosts_a_secure_hub_and_the_operator_finds_its_identity(tmp_pa
     sim = zenswarm("sim", str(path), "--realtime", "--no-wait", "--duration", "60", *cli_session(opts))
     try:
         assert sim.stdout.readline().startswith("sim: credentials in "), stop(sim)
+        assert " robots, " in sim.stdout.readline(), stop(sim)   # its density holder is declared
         op = zenswarm("operator", *cli_session(opts), "density", "list", "--json")  # no --credentials
         out, err = op.communicate(timeout=60)
         assert op.returncode == 0 and json.loads(out)["version"] == 0, err
