@@ -137,6 +137,28 @@ def test_sim_alone_hosts_a_secure_hub_and_the_operator_finds_its_identity(tmp_pa
         stop(sim)
 
 
+def test_no_override_reopens_a_plain_door(tmp_path):
+    from zenswarm.core.errors import ZenswarmError
+    from zenswarm.core.session import zenoh_config
+
+    folder = tmp_path / "creds"
+    ensure_credentials(folder, swarm_identities([[0]]))
+    hub_opts = SessionOptions(swarm=SW, credentials=folder / "hub")
+    conf = zenoh_config(hub_opts, "hub")                                   # the secure hub as it runs
+    assert json.loads(conf.get_json("access_control/default_permission")) == "deny"
+    assert json.loads(conf.get_json("transport/link/protocols")) == ["tls"]
+    for override in ('listen/endpoints:["tls/127.0.0.1:7447","tcp/127.0.0.1:7448"]',   # a second, plain listener
+                     'transport/link/protocols:["tls","tcp"]'):
+        with pytest.raises(ZenswarmError, match="plain tcp|protocols"):
+            zenoh_config(hub_opts.with_(zenoh_cfg=(override,)), "hub")
+    file = tmp_path / "z.json5"
+    file.write_text('{mode: "router", listen: {endpoints: ["tcp/0.0.0.0:7447"]}}')
+    with pytest.raises(ZenswarmError, match="tcp/0.0.0.0:7447 is plain tcp"):
+        zenoh_config(hub_opts.with_(zenoh_config=file), "hub")
+    assert json.loads(zenoh_config(hub_opts.with_(zenoh_config=file, credentials=None, insecure=True),
+                                   "hub").get_json("listen/endpoints")) == ["tcp/0.0.0.0:7447"]
+
+
 NO_CERT = """
 import json, sys, zenoh
 conf = zenoh.Config()
