@@ -43,6 +43,13 @@ def sim(scenario: Path, lockstep, duration, client, no_wait, density_log, sessio
     mode = None if lockstep is None else ("lockstep" if lockstep else "realtime")
     cfg = replace(settings_from(scn, mode, duration, "client" if explicit else "hub"), wait_for_agents=not no_wait,
                   density_log=density_log)
+    if cfg.role == "hub" and not session.insecure and session.credentials is None:
+        from zenswarm.runtime.credentials import ensure_swarm_credentials
+
+        folder, _ = ensure_swarm_credentials(session.swarm, [[i] for i in range(len(scn.initial_positions()))])
+        click.echo(f"sim: credentials in {folder}")
+        session = session.with_(credentials=folder / "hub")
+    session = session.as_identity("hub" if cfg.role == "hub" else "sim")
     result = Sim(scn, session, cfg, wait_for_signal()).run()
     click.echo(f"sim: stopped at t = {result['t_s']:.2f} s after {result['ticks']} ticks "
                f"({result['wall_s']:.1f} s wall, {result['tick_timeouts']} tick timeouts)")
@@ -53,7 +60,9 @@ def _uav_world(scn, duration, session: SessionOptions, stop) -> None:
 
     from zenswarm.simworld.uav_fleet import describe, serve, world_from_scenario
 
-    fleet, link = world_from_scenario(scn, endpoint=session.endpoint, swarm=session.swarm)
+    # the pursuit runtime has no identities yet (docs/uav.md): its hub is plain tcp on loopback
+    endpoint = session.endpoint.replace("tls/", "tcp/", 1)
+    fleet, link = world_from_scenario(scn, endpoint=endpoint, swarm=session.swarm)
     click.echo(f"sim: {describe(fleet)}", err=True)
     click.echo(json.dumps({"ready": True, "count": len(fleet.links)}))
     click.echo(json.dumps(serve(fleet, link, stop, duration)))

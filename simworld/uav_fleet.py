@@ -93,7 +93,7 @@ class ChaseLink:
         def run():
             while True:  # the hub may come up much later (or never, for a fleet run alone)
                 try:
-                    session = open_session(SessionOptions(swarm, endpoint), "client", wait_s=60.0)
+                    session = open_session(SessionOptions(swarm, endpoint, insecure=True), "client", wait_s=60.0)
                     break
                 except ZenswarmError:
                     continue

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from runtime_helpers import scenario, stop, wait_until, zenswarm
+from runtime_helpers import cli_session, scenario, stop, wait_until, zenswarm
 
 from zenswarm.core import keys, wire
 from zenswarm.core.session import open_session, port_in_use
@@ -12,7 +12,7 @@ from zenswarm.operator.edits import edit_marks
 
 
 def _op(opts, *args, timeout=60):
-    p = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, *args)
+    p = zenswarm("operator", *cli_session(opts), *args)
     try:
         out, err = p.communicate(timeout=timeout)
     finally:
@@ -30,7 +30,7 @@ def test_bad_density_input_is_refused_before_sending(tmp_path):
 
 @pytest.mark.processes
 def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
-    path, opts = scenario(tmp_path, duration=8.0, swarm="op")
+    path, opts = scenario(tmp_path, duration=10.0, swarm="op")
     timeline = tmp_path / "timeline.toml"
     timeline.write_text('[[step]]\nat = 4.5\ndo = "density add extra --mean 0.2,0.8 --sigma 0.1 --weight 0.5"\n'
                         '[[step]]\nat = 5.0\ndo = "density list"\n')
@@ -38,7 +38,7 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
     session = player = None
     try:
         assert wait_until(lambda: port_in_use(opts.endpoint), 60)
-        player = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, "play", str(timeline))
+        player = zenswarm("operator", *cli_session(opts), "play", str(timeline))
         session = open_session(opts)
         t = [0.0]
         session.declare_subscriber(keys.sim_clock(opts.swarm),
@@ -50,6 +50,10 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
         assert reply["ok"] and reply["version"] == 1 and reply["t_effective_s"] >= 1.5
         code, out, err = _op(opts, "density", "move", "nosuch", "--to", "0.8,0.8", "--over", "1.0")
         assert code == 2 and "no density component named 'nosuch'" in err
+        # the same command as robot 2's agent: the hub drops the query, and the operator says so
+        agent = ["--credentials", str(opts.credentials.parent / "agent-2")]
+        code, out, err = _op(opts, *agent, "density", "add", "rogue", "--mean", "0.5,0.5", "--sigma", "0.1")
+        assert code == 2 and "error: not authorised: identity 'agent-2'" in err, err
         out, err = player.communicate(timeout=90)
         assert player.returncode == 0, err
         assert "density v2" in out and "extra: weight 0.5" in out
@@ -72,7 +76,7 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
     after = next(p for tt, p in zip(s["t"], s["mean_position"]) if tt >= t_move + 2.0)
     moved = (after[0] - before[0]) + (after[1] - before[1])
     assert moved > 0.1, (before, after)               # toward (0.8, 0.8)
-    assert max(s["density_version"]) == 2
+    assert max(s["density_version"]) == 2            # the move and the timeline's add; nothing from agent 2
     # the summary keeps what the report's map draws: every robot's track, the domain, each version
     rows = s["tracks"]["xy"]
     assert len(rows) >= len(s["t"]) and all(len(r) == 6 and None not in r for r in rows)
@@ -90,7 +94,7 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
 
 def test_console_reads_commands_from_stdin_and_reports_errors_inline(tmp_path):
     _, opts = scenario(tmp_path)
-    p = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, stdin=-1,
+    p = zenswarm("operator", *cli_session(opts), stdin=-1,
                  env=dict(__import__("os").environ, HOME=str(tmp_path)))
     out, err = p.communicate("help\ndensity add x --mean 1 --sigma 0.1\nfrobnicate\nquit\n", timeout=60)
     assert p.returncode == 0, err
