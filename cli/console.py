@@ -39,7 +39,7 @@ def console(port, host, scenario, rate_hz, session: SessionOptions) -> None:
 
     world = World.from_scenario(scenario)
     stop = wait_for_signal()
-    client = OperatorClient(session)
+    client = OperatorClient(session.as_identity("operator"))
     live = Live(client, world, rate_hz=rate_hz)
     try:
         server = ConsoleServer((host, port), live, new_token())

@@ -92,6 +92,7 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("subscribe", one(keys.sim_clock)),
         ("subscribe", one(keys.sim_frame)),
         ("subscribe", one(keys.agent_stats)),
+        ("subscribe", one(keys.density_state)),                   # the web console's live density
         ("token", one(lambda s: keys.alive(s, "operator"))),
         ("token", one(lambda s: keys.alive(s, "device"))),
     ],

@@ -20,7 +20,7 @@ URL = re.compile(r"at (http://127\.0\.0\.1:\d+/\?token=(\S+))")
 
 def coverage_scenario(tmp_path: Path, count: int, duration: float, swarm: str) -> tuple[Path, SessionOptions]:
     """scenarios/coverage.toml with ``count`` robots, in real time, on a free hub port."""
-    opts = SessionOptions(swarm=swarm, endpoint=f"tcp/127.0.0.1:{free_port()}")
+    opts = SessionOptions(swarm=swarm, endpoint=f"tls/127.0.0.1:{free_port()}")  # secure, as by default
     text = (ROOT / "scenarios" / "coverage.toml").read_text()
     text = text.replace("count = 12", f"count = {count}").replace("duration = 10.0", f"duration = {duration}")
     text += (f'\n[sim]\nmode = "realtime"\n[network]\nswarm = "{opts.swarm}"\nendpoint = "{opts.endpoint}"\n'
@@ -32,7 +32,7 @@ def coverage_scenario(tmp_path: Path, count: int, duration: float, swarm: str) -
 
 def leader_follower_scenario(tmp_path: Path, swarm: str) -> tuple[Path, SessionOptions]:
     """scenarios/leader_follower.toml in real time with no device of its own: the console drives."""
-    opts = SessionOptions(swarm=swarm, endpoint=f"tcp/127.0.0.1:{free_port()}")
+    opts = SessionOptions(swarm=swarm, endpoint=f"tls/127.0.0.1:{free_port()}")  # secure, as by default
     text = (ROOT / "scenarios" / "leader_follower.toml").read_text()
     text = text.replace('device = "scripted"', 'device = "keyboard"').replace("duration_s = 25.0", "duration_s = 60.0")
     text = text.replace('script = "leader_follower_path.toml"', f'script = "{ROOT / "scenarios" / "leader_follower_path.toml"}"')

@@ -49,10 +49,9 @@ def _gap(state) -> float:
 
 @pytest.mark.processes
 def test_a_click_on_the_map_moves_the_swarm(tmp_path):
+    browser = _browser()
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
-
-    browser = _browser()
     try:
         with running_console(tmp_path, count=6, duration=60.0, swarm="browser") as (c, summary):
             browser.get(c.url)
@@ -128,11 +127,10 @@ navigator.getGamepads = () => [pad];
 
 @pytest.mark.processes
 def test_the_keyboard_and_a_gamepad_drive_the_leader_and_the_pad_rumbles_with_the_force(tmp_path):
+    browser = _browser()
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
     from selenium.webdriver.common.keys import Keys
-
-    browser = _browser()
     try:
         with running_console(tmp_path, count=5, swarm="pad", kind="leader_follower") as (c, _):
             leader = lambda: next(r for r in c.state()["robots"] if r["id"] == 4)  # noqa: E731
