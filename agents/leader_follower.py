@@ -48,8 +48,9 @@ class Inbox:
 
 
 class LeaderFollowerAgent:
-    def __init__(self, scenario, settings, agent_id: int, opts: SessionOptions, stop: threading.Event):
+    def __init__(self, scenario, settings, agent_id: int, opts: SessionOptions, stop: threading.Event, session=None):
         self.scn, self.lf, self.id, self.opts, self.stop = scenario, settings, agent_id, opts, stop
+        self.session = session          # a host's shared session (agents/thread_host.py), else its own
         self.role = "leader" if agent_id in settings.leaders else "follower"
         edges = [tuple(e) for e in settings.edges]
         self.desired = neighbour_table(edges, desired_lengths(settings.positions, edges), agent_id)
@@ -132,11 +133,13 @@ class LeaderFollowerAgent:
 
     def run(self) -> dict:
         swarm = self.opts.swarm
-        session = open_session(self.opts, role="client")
+        own = self.session is None
+        session = open_session(self.opts, role="client") if own else self.session
+        token, subs = None, []
         try:
             token = session.liveliness().declare_token(keys.alive(swarm, "agent", self.id))
-            subs = [session.declare_subscriber(keys.sim_pose(swarm, self.id), self._on_pose),
-                    session.liveliness().declare_subscriber(keys.alive(swarm), self._on_alive, history=True)]
+            subs += [session.declare_subscriber(keys.sim_pose(swarm, self.id), self._on_pose),
+                     session.liveliness().declare_subscriber(keys.alive(swarm), self._on_alive, history=True)]
             if self.role == "follower":
                 subs.append(session.declare_subscriber(keys.agent_state_sub(swarm), self._on_state))
             else:
@@ -158,11 +161,13 @@ class LeaderFollowerAgent:
                 cmd_pub.put(wire.encode(wire.Command(stamp=time.time(), tick=pose.tick, id=self.id,
                                                      vx_m_s=float(v[0]), vy_m_s=float(v[1]))))
                 self.sent += 1
+        finally:
             for sub in subs:
                 sub.undeclare()
-            token.undeclare()
-        finally:
-            session.close()
+            if token is not None:
+                token.undeclare()
+            if own:
+                session.close()
         return {"id": self.id, "pid": os.getpid(), "role": self.role, "commands": self.sent, "sent": self.sent,
                 "received": self.stats.received, "dropped_malformed": self.stats.malformed,
                 "dropped_stale": self.stats.stale, "age_p50_ms": self.ages.percentile_ms(50),

@@ -35,6 +35,7 @@ from zenswarm.agents.coverage_step import (
     next_vector,
     rounds_for,
 )
+from zenswarm.agents.densities import DensityFollower
 from zenswarm.agents.mailbox import Mailbox
 from zenswarm.agents.regions import RegionGrid
 from zenswarm.core import keys, wire
@@ -44,7 +45,6 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import project_into, project_points
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.coverage.integrals import local_quantities
-from zenswarm.simworld.density_keeper import pick
 
 log = logging.getLogger(__name__)
 
@@ -110,9 +110,7 @@ class Agent:
         self._resubscribing = threading.Event()
         self._pose_cv = threading.Condition()
         self._pose: wire.Pose | None = None
-        density = scenario.density_field()
-        self.density_states = [wire.DensityState(version=0, t_effective_s=0.0, density=density.to_dict())]
-        self.densities = {0: density}
+        self.density = DensityFollower(scenario.density_field(), self.stats, f"agent {cfg.id}")
         self._lock = threading.Lock()
         self.sent = 0
         self.late = 0                                 # exchange messages read after their tick
@@ -182,48 +180,8 @@ class Agent:
         with self._lock:
             (self.alive.add if sample.kind == zenoh.SampleKind.PUT else self.alive.discard)(int(kn[1]))
 
-    def _on_density(self, sample) -> None:
-        self._take_density(sample.payload)
-
-    def _take_density(self, payload, from_holder: bool = False) -> None:
-        msg = wire.decode(payload, wire.DensityState, self.stats)
-        if msg is None:
-            return
-        with self._lock:
-            if msg.version in self.densities:
-                return
-            gap = not from_holder and msg.version > max(self.densities) + 1
-        if gap:  # versions come one at a time: a jump is an impostor or a lost update; ask the holder
-            self.stats.drop("version-gap", f"density v{msg.version} after v{max(self.densities)}")
-            if not getattr(self, "_catching_up", False):
-                self._catching_up = True
-                threading.Thread(target=self._catch_up, daemon=True).start()
-            return
-        try:
-            density = Density.from_dict(msg.density)
-        except (ZenswarmError, ValueError, TypeError) as exc:
-            self.stats.drop("bad-density", str(exc))
-            return
-        with self._lock:
-            self.densities[msg.version] = density
-            self.density_states = sorted([*self.density_states, msg], key=lambda s: s.version)[-8:]
-        log.info("agent %d: density v%d from t = %.3f", self.cfg.id, msg.version, msg.t_effective_s)
-
-    def _catch_up(self) -> None:
-        try:
-            replies = list(self.session.get(keys.density_state(self.opts.swarm), timeout=2.0))
-            for m in sorted((wire.decode(r.ok.payload, wire.DensityState, self.stats) for r in replies
-                             if r.ok is not None), key=lambda m: m.version if m else -1):
-                if m is not None:
-                    self._take_density(wire.encode(m), from_holder=True)
-        except Exception as exc:  # noqa: BLE001 - session closing
-            log.debug("density catch-up failed: %s", exc)
-        finally:
-            self._catching_up = False
-
     def density_at(self, t: float) -> Density:
-        with self._lock:
-            return self.densities[pick(self.density_states, t).version]
+        return self.density.at(t)
 
     # exchange subscriptions ------------------------------------------------------------------------------
     def _pump(self) -> None:
@@ -285,7 +243,6 @@ class Agent:
         try:
             subs = [
                 session.declare_subscriber(keys.sim_pose(sw, me), self._on_pose),
-                session.declare_subscriber(keys.density_state(sw), self._on_density),
                 session.liveliness().declare_subscriber(keys.alive(sw, "agent"), self._on_alive, history=True),
             ]
             if self.cfg.exchange == "addressed":   # two subscriptions for life: broadcasts and mine
@@ -294,7 +251,7 @@ class Agent:
                 subs += self._rings
             else:
                 self._set_regions(self.grid.all())
-            self._catch_up()  # late joiners get the holder's retained states, in version order
+            subs.append(self.density.follow(session, sw))  # late joiners get the holder's retained states
             self.cmd_pub = session.declare_publisher(keys.agent_cmd(sw, me))
             self.stats_pub = session.declare_publisher(keys.agent_stats(sw, me))
             token = session.liveliness().declare_token(keys.alive(sw, "agent", me))

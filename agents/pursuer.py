@@ -60,7 +60,8 @@ def zermelo_time(own_xy, target_xy, wind, tau: float, airspeed: float) -> float:
 
 
 def main(scenario, pursuer_id: int, session_opts: SessionOptions = SessionOptions(),
-         stop: threading.Event | None = None) -> dict:
+         stop: threading.Event | None = None, session=None) -> dict:
+    """Run one pursuer until ``stop``; over ``session`` when a host shares its own (agents/thread_host.py)."""
     n = len(scenario.initial_positions())
     if not 0 <= pursuer_id < n:
         raise ZenswarmError(f"--id {pursuer_id}: the scenario has pursuers 0..{n - 1}")
@@ -68,7 +69,7 @@ def main(scenario, pursuer_id: int, session_opts: SessionOptions = SessionOption
     wind = wind_from_dict(scenario.wind)
     settings = RelaySettings(p.claim_timeout_s, p.abs_margin_s, p.rel_margin)
     rate = ClaimRate(p.slow_claim_hz, p.contend_abs_s, p.contend_rel)
-    stop = wait_for_signal(stop)
+    stop = stop if session is not None else wait_for_signal(stop)
     swarm = session_opts.swarm
     stats = wire.WireStats()
     lock = threading.Lock()
@@ -104,9 +105,12 @@ def main(scenario, pursuer_id: int, session_opts: SessionOptions = SessionOption
                 claims.pop(int(who[1]), None)
 
     rounds = claims_sent = 0
-    with open_session(session_opts, "client") as session:
+    own_session = session is None
+    session = open_session(session_opts, "client") if own_session else session
+    token, subs = None, []
+    try:
         token = session.liveliness().declare_token(keys.alive(swarm, "pursuer", pursuer_id))
-        subs = [session.declare_subscriber(keys.uav_state(swarm, pursuer_id), on_state),
+        subs += [session.declare_subscriber(keys.uav_state(swarm, pursuer_id), on_state),
                 session.declare_subscriber(keys.target_state(swarm), on_target),
                 session.declare_subscriber(keys.pursuit_claim(swarm), on_claim),
                 session.liveliness().declare_subscriber(keys.alive(swarm, "pursuer"), on_alive)]
@@ -155,7 +159,11 @@ def main(scenario, pursuer_id: int, session_opts: SessionOptions = SessionOption
             if state.armed:  # also while the bridge re-enters offboard after a failsafe
                 setpoint_pub.put(wire.encode(wire.VehicleSetpoint(
                     id=pursuer_id, vx_m_s=float(v[0]), vy_m_s=float(v[1]), vz_m_s=float(v[2]), stamp=time.time())))
+    finally:
         for sub in subs:
             sub.undeclare()
-        token.undeclare()
+        if token is not None:
+            token.undeclare()
+        if own_session:
+            session.close()
     return {"id": pursuer_id, "rounds": rounds, "claims_sent": claims_sent, "dropped": dict(stats.by_reason)}

@@ -56,13 +56,15 @@ velocity = [0.3, 0.3]
 """
 
 
-def run(n: int, chase_s: float, port: int, slow_claim_hz: float = 1.0, agent_nice: int = 0) -> dict:
+def run(n: int, chase_s: float, port: int, slow_claim_hz: float = 1.0, agent_nice: int = 0,
+        agents_per_process=None) -> dict:
     from zenswarm.bridge.pursuit_launch import launch_pursuit
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"bench_{n}.toml"
         path.write_text(scenario_text(n, chase_s, slow_claim_hz=slow_claim_hz))
-        s = launch_pursuit(path, zenoh_port=port, log_dir=tmp, agent_nice=agent_nice)
+        s = launch_pursuit(path, zenoh_port=port, log_dir=tmp, agent_nice=agent_nice,
+                           agents_per_process=agents_per_process)
     v = s["mavlink"]
     rates = [x["setpoint_rate_hz"] for x in v]
     sp_loss = [x["setpoint_loss"] for x in v if x["setpoint_loss"] is not None]
@@ -87,11 +89,14 @@ def main() -> int:
     ap.add_argument("--port", type=int, default=17600)
     ap.add_argument("--agent-nice", type=int, default=0, help="run the agents at this nice level (world and bridge at 0)")
     ap.add_argument("--slow-claim-hz", type=float, default=1.0, help="relay rule 6 (0: every pursuer claims every round)")
+    ap.add_argument("--agents-per-process", default=None, metavar="K|auto",
+                    help="pursuers per process (default: one process per pursuer)")
     args = ap.parse_args()
     uptime = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     print(f"# python {platform.python_version()}, numpy {np.__version__}, {os.cpu_count()} CPUs; uptime: {uptime}")
     for n in args.n or [12, 50]:
-        result = run(n, args.chase, args.port, args.slow_claim_hz, args.agent_nice)
+        result = run(n, args.chase, args.port, args.slow_claim_hz, args.agent_nice, args.agents_per_process)
+        result["agents_per_process"] = args.agents_per_process or 1
         print(json.dumps(result))
         sys.stdout.flush()
     print(f"# after: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")

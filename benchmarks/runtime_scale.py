@@ -1,18 +1,24 @@
-"""N = 10, 25, 50 agent processes in real time at 20 Hz, for each exchange (addressed, regions, all).
+"""N = 50 ... 1000 robots in real time: one process per robot against hosts of K agents.
 
-Runs the real launcher (hub, simworld, one process per robot) on loopback and reports, per case:
-achieved control rate per agent (Hz: mean and minimum over agents), message age p50 / p99 (ms:
-median of the agents' p50, worst agent's p99), messages received per agent per tick, CPU (% of one
-core) and RSS (MB) per agent process (Linux /proc), and the final centroid error. The domain grows
-with N (side sqrt(N / 12) m, the main scenario's robot density), so the region grid (0.25 m) has more
-cells at larger N. Target (issue 3): 50 processes hold 20 Hz with p99 age under 100 ms on 2 cores.
-The hub's and simworld's CPU are reported too (they scale with the messages routed and the robots).
+Runs the real launcher (hub, simworld, agent processes or hosts) on loopback and reports, per
+case: achieved control rate (Hz: mean and minimum over agents), message age p50 / p99 (ms: median
+of the agents' p50, worst agent's p99), CPU per agent-tick (us: all agent-carrying processes' CPU
+over the run divided by the agent-ticks they made), RSS per robot (MB: their RSS summed over N),
+start-up time (s: launch to the first tick), messages received per agent-tick, and the final
+centroid error beside the offline ``coverage run`` (``coverage.simulate``, Euler at the same dt) of
+the same scenario and seed. The domain grows with N at the main scenario's robot density (side
+sqrt(N / 12) m); robots are numbered along a Hilbert curve so that a host's contiguous ids are
+neighbours in space (the batch keys' regions then localise).
 
-    python benchmarks/runtime_scale.py                 # all nine cases, 10 s of sim time each
-    python benchmarks/runtime_scale.py --n 50 --exchange addressed all --duration 8
+Modes: ``process`` (one process per robot, ``zenswarm agent``, all-to-all exchange), ``auto``
+(``agents_per_process = "auto"``: one host per core) and ``K`` (an integer: hosts of K agents).
 
-The machine's load (``uptime``) is printed before and after each case: figures taken on a shared
-machine are upper bounds of what an idle one gives.
+    python benchmarks/runtime_scale.py --n 50 200 --modes process auto 25
+    python benchmarks/runtime_scale.py --n 1000 --modes auto --rate 5 --duration 10
+    python benchmarks/runtime_scale.py --n 200 --modes 50 --region-size 1e9   # batching without localisation
+
+The machine's load average is printed with every row: figures taken on a shared machine are upper
+bounds of what an idle one gives.
 """
 
 from __future__ import annotations
@@ -21,11 +27,11 @@ import argparse
 import json
 import math
 import os
-import subprocess
 import sys
 import tempfile
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -38,8 +44,7 @@ TEMPLATE = """
 [domain]
 polygon = [[0, 0], [{L}, 0], [{L}, {L}], [0, {L}]]
 [agents]
-count = {n}
-seed = 1
+positions = {positions}
 [density]
 floor = 0.05
 [[density.gaussian]]
@@ -49,24 +54,51 @@ orbit = {{ center = [{c}, {c}], radius = {r}, omega = 0.3 }}
 [control]
 law = "tvd-d1"
 kappa = 1.0
-dt = 0.05
+dt = {dt}
 duration = {duration}
 vmax = 0.3
+integrator = "euler"
 [sim]
 mode = "realtime"
-start_timeout_s = 120.0
+start_timeout_s = 300.0
+watchdog_s = {watchdog}
 [network]
-exchange = "{exchange}"
+exchange = "all"
 region_size_m = 0.25
+max_age_s = 2.0
+[runtime]
+agents_per_process = {k}
+batch_region_m = {region}
 [launch]
-sample_every_s = 0.5
+sample_every_s = {sample}
 """
 
 TICKS = os.sysconf("SC_CLK_TCK")
 
 
-def uptime() -> str:
-    return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+def load() -> str:
+    return "load %.1f %.1f %.1f" % os.getloadavg()
+
+
+def hilbert_index(order: int, x: int, y: int) -> int:
+    """Position of cell (x, y) along the Hilbert curve over a 2^order square (the classic xy2d)."""
+    d, s = 0, 1 << (order - 1)
+    while s > 0:
+        rx, ry = int(x & s > 0), int(y & s > 0)
+        d += s * s * ((3 * rx) ^ ry)
+        if ry == 0:
+            if rx == 1:
+                x, y = s - 1 - x, s - 1 - y
+            x, y = y, x
+        s >>= 1
+    return d
+
+
+def positions(n: int, side: float, seed: int = 1) -> np.ndarray:
+    """n uniform positions in the square, numbered along a Hilbert curve."""
+    p = np.random.default_rng(seed).uniform(0.02 * side, 0.98 * side, (n, 2))
+    cells = np.minimum((p / side * 64).astype(int), 63)
+    return p[np.argsort([hilbert_index(6, int(x), int(y)) for x, y in cells], kind="stable")]
 
 
 def proc_sample(pid: int) -> tuple[float, float] | None:
@@ -82,100 +114,132 @@ def proc_sample(pid: int) -> tuple[float, float] | None:
 
 
 class Sampler(threading.Thread):
-    """Samples CPU and RSS of the launcher's agent children once a second while the world runs."""
+    """CPU seconds and RSS of the launcher's children, once a second, from the first tick on."""
 
     def __init__(self, launcher: Launcher):
         super().__init__(daemon=True)
         self.launcher = launcher
         self.done = threading.Event()
-        self.first: dict[int, tuple[float, float]] = {}
-        self.last: dict[int, tuple[float, float, float]] = {}
+        self.first: dict[int, float] = {}
+        self.last: dict[int, tuple[float, float]] = {}
         self.role: dict[int, str] = {}
 
     def run(self) -> None:
         while not self.done.wait(1.0):
-            now = time.monotonic()
+            mon = getattr(self.launcher, "monitor", None)
+            if mon is None or mon.tick < 0:
+                continue
             hub = getattr(self.launcher, "hub", None)
-            for name, c in [*self.launcher.children.items(), *([("hub", hub)] if hub is not None else [])]:
-                if not name.startswith(("agent-", "hub", "sim")) or c.proc is None:
+            for name, c in [*list(self.launcher.children.items()), *([("hub", hub)] if hub is not None else [])]:
+                if c.proc is None or (s := proc_sample(c.proc.pid)) is None:
                     continue
-                s = proc_sample(c.proc.pid)
-                if s is None:
-                    continue
-                self.role[c.proc.pid] = "agent" if name.startswith("agent-") else name.split("-")[0]
-                self.first.setdefault(c.proc.pid, (now, s[0]))
-                self.last[c.proc.pid] = (now, s[0], s[1])
+                self.role[c.proc.pid] = "agents" if name.startswith(("agent-", "host-")) else name
+                self.first.setdefault(c.proc.pid, s[0])
+                self.last[c.proc.pid] = s
 
-    def figures(self, role: str = "agent") -> tuple[float, float]:
-        """(mean CPU % of one core, mean RSS MB) over the processes of one role."""
-        cpus, rss = [], []
-        for pid, (t1, c1, r) in self.last.items():
-            t0, c0 = self.first[pid]
-            if t1 > t0 and self.role.get(pid) == role:
-                cpus.append(100 * (c1 - c0) / (t1 - t0))
-                rss.append(r)
-        return (float(np.mean(cpus)) if cpus else math.nan, float(np.mean(rss)) if rss else math.nan)
+    def cpu_s(self, role: str) -> float:
+        return sum(self.last[p][0] - self.first[p] for p in self.last if self.role.get(p) == role)
+
+    def rss_mb(self, role: str) -> float:
+        return sum(self.last[p][1] for p in self.last if self.role.get(p) == role)
 
 
-def run_case(n: int, exchange: str, duration: float, workdir: Path) -> dict:
-    L = math.sqrt(n / 12)
-    path = workdir / f"scale_{n}_{exchange}.toml"
-    path.write_text(TEMPLATE.format(L=round(L, 4), n=n, sigma=round(0.15 * L, 4), c=round(L / 2, 4), r=round(L / 4, 4),
-                                    duration=duration, exchange=exchange))
+class MonitoredLauncher(Launcher):
+    """The launcher, with its monitor reachable by the sampler (to start sampling at the first tick)."""
+
+    def _supervise(self, monitor):
+        self.monitor = monitor
+        return super()._supervise(monitor)
+
+
+def offline_error(path: Path) -> float:
+    from zenswarm.coverage.simulate import simulate_scenario
+
+    r = simulate_scenario(load_scenario(path))
+    return float(r.centroid_error[-1])
+
+
+def run_case(n: int, mode: str, rate: float, duration: float, region: float, workdir: Path,
+             offline: dict) -> dict:
+    side = math.sqrt(n / 12)
+    dt = 1.0 / rate
+    k = 1 if mode == "process" else mode
+    path = workdir / f"scale_{n}_{mode}.toml"
+    path.write_text(TEMPLATE.format(
+        L=round(side, 4), positions=json.dumps(np.round(positions(n, side), 5).tolist()), sigma=round(0.15 * side, 4),
+        c=round(side / 2, 4), r=round(side / 4, 4), dt=dt, duration=duration, watchdog=max(0.5, 3 * dt),
+        k=f'"{k}"' if k == "auto" else k, region=region, sample=max(0.5, duration / 10)))
     scn = load_scenario(path)
     opts = SessionOptions(swarm=f"bench{n}", endpoint=f"tcp/127.0.0.1:{free_port()}")
-    cfg = settings_from(scn, path, None, False, True, None, None, False)
-    from dataclasses import replace
-
-    cfg = replace(cfg, progress=False)
-    launcher = Launcher(scn, opts, cfg, threading.Event())
+    cfg = replace(settings_from(scn, path, None, False, True, None, None, False), progress=False)
+    launcher = MonitoredLauncher(scn, opts, cfg, threading.Event())
     sampler = Sampler(launcher)
     sampler.start()
-    load_before = uptime()
+    load_before = load()
+    t0 = time.monotonic()
     s = launcher.run()
     sampler.done.set()
-    cpu, rss = sampler.figures()
-    hub_cpu, sim_cpu = sampler.figures("hub")[0], sampler.figures("sim")[0]
     agents = s["agents"]
+    ticks = sum(a.get("ticks", 0) for a in agents)
     rates = [a.get("rate_hz", 0.0) for a in agents]
-    recv = [a.get("received", 0) / max(a.get("ticks", 1), 1) for a in agents]
-    return {"n": n, "exchange": exchange, "hub_cpu_pct": hub_cpu, "sim_cpu_pct": sim_cpu, "rate_hz_mean": float(np.mean(rates)), "rate_hz_min": float(np.min(rates)),
+    if k == 1:
+        received = sum(a.get("received", 0) for a in agents)
+    else:   # a host's batches reach all its agents at once: per agent-tick, batches / agents of the host
+        received = sum(p.get("received", 0) for p in s["processes"])
+    if n not in offline:
+        offline[n] = offline_error(path) if n <= offline.get("max_n", 200) else math.nan
+    run_s = s["run_wall_s"]
+    return {"n": n, "mode": str(mode), "k": cfg.agents_per_process, "rate": rate, "hosts": len(s["processes"]),
+            "rate_hz_mean": float(np.mean(rates)), "rate_hz_min": float(np.min(rates)),
             "age_p50_ms": s["age_ms"]["p50"], "age_p99_ms": s["age_ms"]["p99"],
-            "received_per_tick": float(np.mean(recv)), "cpu_pct_per_agent": cpu, "rss_mb_per_agent": rss,
+            "cpu_us_per_agent_tick": 1e6 * sampler.cpu_s("agents") / max(ticks, 1),
+            "rss_mb_per_robot": sampler.rss_mb("agents") / n,
+            "hub_cpu_pct": 100 * sampler.cpu_s("hub") / max(run_s, 1e-9),
+            "sim_cpu_pct": 100 * sampler.cpu_s("sim") / max(run_s, 1e-9),
+            "startup_s": s["wall_s"] - run_s, "messages_per_agent_tick": received / max(ticks, 1),
+            "centroid_error_first": s["centroid_error"][0] if s["centroid_error"] else math.nan,
             "centroid_error_last": s["centroid_error"][-1] if s["centroid_error"] else math.nan,
-            "completed": s["completed"], "exits": len(s["events"]), "wall_s": s["wall_s"],
-            "load_before": load_before, "load_after": uptime()}
+            "offline_error_last": offline[n], "completed": s["completed"], "exits": len(s["events"]),
+            "wall_s": time.monotonic() - t0, "load_before": load_before, "load_after": load()}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, nargs="*", default=[10, 25, 50])
-    ap.add_argument("--exchange", nargs="*", default=["addressed", "regions", "all"],
-                    choices=["addressed", "regions", "all"])
+    ap.add_argument("--n", type=int, nargs="*", default=[50, 100, 200, 500, 1000])
+    ap.add_argument("--modes", nargs="*", default=["process", "auto", "25", "100"],
+                    help="process (one per robot, N <= 50), auto, or an integer K")
+    ap.add_argument("--rate", type=float, default=20.0, help="control rate (Hz): the sim's dt is 1 / rate")
     ap.add_argument("--duration", type=float, default=10.0, help="sim seconds per case (real time)")
+    ap.add_argument("--region-size", type=float, default=1.0, help="side of the batch keys' regions (m)")
+    ap.add_argument("--offline-max-n", type=int, default=200, help="offline reference only up to this N (slow)")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
     args = ap.parse_args()
     print(f"zenswarm runtime_scale: python {sys.version.split()[0]}, numpy {np.__version__}, "
-          f"{os.cpu_count()} cores, 20 Hz real time, {args.duration:g} s per case")
-    print(f"load at start: {uptime()}")
-    rows = []
+          f"{os.cpu_count()} cores, {args.rate:g} Hz real time, {args.duration:g} s per case; {load()}")
+    rows, offline = [], {"max_n": args.offline_max_n}
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.n:
-            for exchange in args.exchange:
-                row = run_case(n, exchange, args.duration, Path(tmp))
+            for mode in args.modes:
+                if mode == "process" and n > 50:
+                    continue
+                m = mode if mode in ("process", "auto") else int(mode)
+                row = run_case(n, m, args.rate, args.duration, args.region_size, Path(tmp), offline)
                 rows.append(row)
-                print(f"N={n:3d} {exchange:9s} rate {row['rate_hz_mean']:5.1f} Hz "
-                      f"(min {row['rate_hz_min']:5.1f})  age p50 {row['age_p50_ms']:6.1f} ms  p99 {row['age_p99_ms']:7.1f} ms  "
-                      f"recv/tick {row['received_per_tick']:6.1f}  CPU {row['cpu_pct_per_agent']:5.1f} %  "
-                      f"RSS {row['rss_mb_per_agent']:5.1f} MB  hub {row['hub_cpu_pct']:4.1f} %  sim {row['sim_cpu_pct']:4.1f} %  err {row['centroid_error_last']:.3f}  "
-                      f"[{row['load_after']}]", flush=True)
-    print("| N | exchange | rate Hz mean (min) | age p50 ms | age p99 ms | recv/tick | CPU %/agent | RSS MB/agent "
-          "| hub CPU % | sim CPU % |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+                print(f"N={n:4d} {str(mode):7s} K={row['k']:4d} hosts={row['hosts']:4d} rate {row['rate_hz_mean']:5.1f} "
+                      f"(min {row['rate_hz_min']:5.1f}) Hz  age p50 {row['age_p50_ms']:6.1f} p99 {row['age_p99_ms']:7.1f} ms  "
+                      f"CPU {row['cpu_us_per_agent_tick']:6.0f} us/agent-tick  RSS {row['rss_mb_per_robot']:5.1f} MB/robot  "
+                      f"start {row['startup_s']:5.1f} s  msgs {row['messages_per_agent_tick']:6.2f}/agent-tick  "
+                      f"err {row['centroid_error_first']:.3f} -> {row['centroid_error_last']:.3f} "
+                      f"(offline {row['offline_error_last']:.3f})  hub {row['hub_cpu_pct']:4.1f} % sim "
+                      f"{row['sim_cpu_pct']:4.1f} %  [{row['load_before']} -> {row['load_after']}]", flush=True)
+    print("| N | mode | K | rate Hz mean (min) | age p50 ms | age p99 ms | CPU us / agent-tick | RSS MB / robot "
+          "| start-up s | msgs / agent-tick | centroid error (offline) | load |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['n']} | {r['exchange']} | {r['rate_hz_mean']:.1f} ({r['rate_hz_min']:.1f}) | "
-              f"{r['age_p50_ms']:.1f} | {r['age_p99_ms']:.1f} | {r['received_per_tick']:.1f} | "
-              f"{r['cpu_pct_per_agent']:.1f} | {r['rss_mb_per_agent']:.0f} | {r['hub_cpu_pct']:.1f} | {r['sim_cpu_pct']:.1f} |")
+        print(f"| {r['n']} | {r['mode']} | {r['k']} | {r['rate_hz_mean']:.1f} ({r['rate_hz_min']:.1f}) | "
+              f"{r['age_p50_ms']:.1f} | {r['age_p99_ms']:.1f} | {r['cpu_us_per_agent_tick']:.0f} | "
+              f"{r['rss_mb_per_robot']:.1f} | {r['startup_s']:.1f} | {r['messages_per_agent_tick']:.2f} | "
+              f"{r['centroid_error_last']:.3f} ({r['offline_error_last']:.3f}) | {r['load_after']} |")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
 

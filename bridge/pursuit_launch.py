@@ -90,8 +90,10 @@ class _sim_clock:
 
 def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port: int = 7447, swarm: str = "default",
                    log_dir=None, kill: dict[int, float] | None = None, record=None, viewer: bool = False,
-                   agent_nice: int = 0) -> dict:
+                   agent_nice: int = 0, agents_per_process=None) -> dict:
     """Run the scenario; ``kill`` = {pursuer id: chase time} SIGKILLs pursuer agents mid-chase (tests);
+    ``agents_per_process`` (K or "auto"; default the scenario's ``runtime.agents_per_process``) > 1
+    runs the pursuers in hosts of K over one Zenoh session each (``zenswarm host --role pursuer``);
     ``agent_nice`` > 0 runs the agents at a lower CPU priority than the simulated world and the
     bridge (benchmarks: on real hardware the autopilots do not share the agents' processors)."""
     from zenswarm.agents.pursuit_offline import library_reference, offline_for_scenario
@@ -117,9 +119,19 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
             view = _start(["zenswarm.bridge.pursuit_view", str(scenario_path), *common,
                            *(["--record", str(record)] if record is not None else []),
                            *(["--spawn"] if viewer else [])], "view", procs, log_dir)
+        from zenswarm.runtime.launcher import host_chunks, resolve_agents_per_process
+
         agent = ["zenswarm.cli.main", "agent", "--scenario", str(scenario_path)]
-        pursuers = [_start([*agent, "--role", "pursuer", "--id", str(i), *common, *single], f"pursuer{i}", procs,
-                           log_dir, agent_nice) for i in range(n)]
+        k = resolve_agents_per_process(agents_per_process or scenario.runtime.agents_per_process, n)
+        if k > 1:
+            if kill:
+                raise ZenswarmError("killing single pursuers needs one process per pursuer (agents_per_process = 1)")
+            host = ["zenswarm.cli.main", "host", "--role", "pursuer", "--scenario", str(scenario_path)]
+            pursuers = [_start([*host, "--ids", f"{lo}-{hi}", *common, *single], f"pursuers{lo}-{hi}", procs,
+                               log_dir, agent_nice) for lo, hi in host_chunks(n, k)]
+        else:
+            pursuers = [_start([*agent, "--role", "pursuer", "--id", str(i), *common, *single], f"pursuer{i}",
+                               procs, log_dir, agent_nice) for i in range(n)]
         evader = _start([*agent, "--role", "evader", *common, *single], "evader", procs, log_dir, agent_nice)
         # the referee may hold the chase up to START_WAIT_S for late vehicles, then it runs its course
         deadline = time.monotonic() + scenario.pursuit.start_s + START_WAIT_S + scenario.pursuit.max_duration_s + 30.0
@@ -139,7 +151,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         referee = _stop(evader, timeout=5.0)
         if referee is None:
             raise ZenswarmError("the evader/referee ended without a summary (see its log)")
-        pursuer_summaries = [_stop(p, timeout=5.0) or {} for p in pursuers]
+        pursuer_summaries = [row for p in pursuers for row in (lambda s: s.get("agents", [s]))(_stop(p, timeout=5.0) or {})]
         if view is not None:
             _stop(view)
         bridge_summary = _stop(bridge) or {}
@@ -218,7 +230,8 @@ def result_line(s: dict) -> str:
             f"p50 {lat.get('p50_ms')} ms p99 {lat.get('p99_ms')} ms; chase started {s['start_delay_s']} s late")
 
 
-def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj, record=None, viewer=False) -> None:
+def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj, record=None, viewer=False,
+                      agents_per_process=None) -> None:
     """``zenswarm launch`` for pursuit scenarios: run, print the result line, write the summary."""
     from zenswarm.core.session import port_in_use
 
@@ -226,7 +239,8 @@ def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj,
         raise ZenswarmError(f"{session.endpoint} is in use: the pursuit launcher hosts its own hub "
                             f"(pass --endpoint tcp/127.0.0.1:PORT)")
     port = int(session.endpoint.rpartition(":")[2])
-    summary = launch_pursuit(scenario_path, single_pursuer, port, session.swarm, record=record, viewer=viewer)
+    summary = launch_pursuit(scenario_path, single_pursuer, port, session.swarm, record=record, viewer=viewer,
+                             agents_per_process=agents_per_process)
     if summary_path:
         Path(summary_path).write_text(json.dumps(summary, indent=1))
     print(result_line(summary))

@@ -41,10 +41,13 @@ def result_line(summary: dict) -> str:
 @click.option("--quiet", is_flag=True, help="No progress lines.")
 @click.option("--single-pursuer", type=int, default=None,
               help="Pursuit scenarios: run the one-pursuer baseline with this pursuer.")
+@click.option("--agents-per-process", "agents_per_process", metavar="K|auto", default=None,
+              help="Agents per process: 1 (one process per robot), K (hosts of K agents, one Zenoh session "
+                   "each), or auto (one host per core). Default: the scenario's runtime.agents_per_process.")
 @session_options
 @click.pass_context
 def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, record, summary_path, quiet,
-           single_pursuer, session: SessionOptions) -> None:
+           single_pursuer, agents_per_process, session: SessionOptions) -> None:
     """Start simworld, one agent per robot and the hub; supervise; stop everything at the end."""
     from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
 
@@ -52,7 +55,7 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
         from zenswarm.bridge.pursuit_launch import launch_and_report
 
         launch_and_report(scenario, single_pursuer, session, summary_path, ctx.find_root().obj or {}, record,
-                          viewer_flag and not headless)
+                          viewer_flag and not headless, agents_per_process)
         return
     from zenswarm.core.scenario import load_scenario
     from zenswarm.core.signals import wait_for_signal
@@ -71,7 +74,8 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
     if src("endpoint").name == "DEFAULT":
         session = session.with_(endpoint=scn.network.endpoint)
     verbose = (ctx.find_root().obj or {}).get("verbose", 0)
-    cfg = settings_from(scn, scenario, duration, lockstep, headless, record, summary_path, viewer_flag, verbose)
+    cfg = settings_from(scn, scenario, duration, lockstep, headless, record, summary_path, viewer_flag, verbose,
+                        agents_per_process)
     from dataclasses import replace
 
     cfg = replace(cfg, progress=not quiet, hsi_device=hsi_device)

@@ -25,6 +25,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "launch": ("zenswarm.cli.launch", "launch", "Start, supervise and stop a whole scenario."),
     "sim": ("zenswarm.cli.sim", "sim", "Run the simulated world (pymunk, mocap, clock, MAVLink vehicles)."),
     "agent": ("zenswarm.cli.agent", "agent", "Run one robot or UAV agent process."),
+    "host": ("zenswarm.cli.host", "host", "Run K robots' agents in one process over one Zenoh session."),
     "bridge": ("zenswarm.cli.bridge", "bridge", "MAVLink <-> Zenoh bridge, one link per UAV."),
     "operator": ("zenswarm.cli.operator", "operator", "Operator console and one-shot commands."),
     "viz": ("zenswarm.cli.viz", "viz", "Live Rerun view of a running swarm."),

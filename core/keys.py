@@ -50,6 +50,26 @@ The examples below are the schema (they run as doctests). All keys start with
     >>> alive_of("zenswarm/demo/alive/agent/7")
     ('agent', '7')
 
+Batched keys (hosts, ``agents/host.py``): one message per round carries every entry a host has
+in one region; the key names the region and the contiguous id range ``<lo>-<hi>`` the entries
+belong to, so an allow-list can tie a key to the process that may publish it and a receiver drops
+any entry whose id lies outside the range its key names.
+
+    >>> batch("demo", (1, 2), 0, 49)
+    'zenswarm/demo/batch/1_2/0-49'
+    >>> batch_sub("demo", (1, 2)), batch_sub("demo")
+    ('zenswarm/demo/batch/1_2/*', 'zenswarm/demo/batch/*/*')
+    >>> batch_of("zenswarm/demo/batch/1_2/0-49")
+    ((1, 2), 0, 49)
+    >>> batch_of("zenswarm/demo/batch/1_2/49-0") is None, batch_of("zenswarm/demo/batch/x/0-4") is None
+    (True, True)
+    >>> cmd_batch("demo", 0, 49), cmd_batch("demo")
+    ('zenswarm/demo/cmds/0-49', 'zenswarm/demo/cmds/*')
+    >>> id_range_of("zenswarm/demo/cmds/0-49"), id_range_of("zenswarm/demo/cmds/7"), id_range_of("zenswarm/demo/cmds/3-1")
+    ((0, 49), None, None)
+    >>> id_chunks([0, 1, 2, 3, 7, 8, 12])                       # a host's ids as contiguous ranges
+    [(0, 3), (7, 8), (12, 12)]
+
 Region keys (the last chunk ``<ix>_<iy>`` of state and law keys) let an agent subscribe only to the
 grid regions near it, so the router drops far agents' traffic before it reaches the agent.
 Addressed keys (``.../to/<recipient>``) let a sender reach exactly the agents that need its
@@ -145,6 +165,65 @@ def exchange_kind(key: str) -> str | None:
     if len(parts) < 6 or parts[2] != "agent" or parts[4] not in ("state", "law"):
         return None
     return parts[4] if len(parts) == 6 or (parts[5] == "to" and len(parts) > 6) else None
+
+
+def id_range_chunk(lo: int, hi: int) -> str:
+    """``(0, 49)`` -> ``'0-49'``: the ids a batched message may carry, lo <= hi."""
+    lo, hi = int(lo), int(hi)
+    if not 0 <= lo <= hi:
+        raise ZenswarmError(f"an id range needs 0 <= lo <= hi, got {lo}-{hi}")
+    return f"{lo}-{hi}"
+
+
+def id_chunks(ids) -> list[tuple[int, int]]:
+    """Sorted ids as maximal contiguous ranges (lo, hi): one batched key each."""
+    out: list[tuple[int, int]] = []
+    for i in sorted(set(int(i) for i in ids)):
+        if out and i == out[-1][1] + 1:
+            out[-1] = (out[-1][0], i)
+        else:
+            out.append((i, i))
+    return out
+
+
+def batch(swarm: str, region: Region, lo: int, hi: int) -> str:
+    """A host's batch of exchange entries (ids lo..hi) for agents in ``region``."""
+    return f"{_base(swarm)}/batch/{region_chunk(region)}/{id_range_chunk(lo, hi)}"
+
+
+def batch_sub(swarm: str, region: Region | None = None) -> str:
+    """Every host's batches for one region (or all regions)."""
+    return f"{_base(swarm)}/batch/{_region(region)}/*"
+
+
+def cmd_batch(swarm: str, lo: int | None = None, hi: int | None = None) -> str:
+    """A host's velocity commands for its robots lo..hi (or, with no range, every host's)."""
+    return f"{_base(swarm)}/cmds/{'*' if lo is None else id_range_chunk(lo, hi)}"
+
+
+_RANGE = re.compile(r"^(\d{1,6})-(\d{1,6})$")
+_REGION = re.compile(r"^(\d{1,6})_(\d{1,6})$")
+
+
+def _range_of(chunk: str) -> tuple[int, int] | None:
+    m = _RANGE.match(chunk)
+    if m is None or int(m.group(1)) > int(m.group(2)):
+        return None
+    return int(m.group(1)), int(m.group(2))
+
+
+def id_range_of(key: str) -> tuple[int, int] | None:
+    """The id range (lo, hi) a batched key names in its last chunk, None if it names none."""
+    return _range_of(str(key).rsplit("/", 1)[-1])
+
+
+def batch_of(key: str) -> tuple[Region, int, int] | None:
+    """``(region, lo, hi)`` of a batch key, None if it is not one."""
+    parts = str(key).split("/")
+    if len(parts) != 5 or parts[2] != "batch" or (m := _REGION.match(parts[3])) is None:
+        return None
+    rng = _range_of(parts[4])
+    return None if rng is None else ((int(m.group(1)), int(m.group(2))), *rng)
 
 
 def agent_cmd(swarm: str, agent_id: int | None = None) -> str:

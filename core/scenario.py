@@ -6,7 +6,7 @@ and every table optional with defaults, so a typo is an error naming key and lin
 tables by adding one Struct and one field of ``Scenario`` (additive edits only):
 
     [domain] [agents] [[density.gaussian]] [control]      coverage (this file's first tables)
-    [sim] [network] [launch]                              runtime
+    [sim] [network] [launch] [runtime]                    runtime
     [wind] [uav] [pursuit] [evader]                       mavlink
     [leader_follower]                                     hsi (kept raw here: hsi/settings.py
                                                           validates it, so core imports no area)
@@ -31,7 +31,14 @@ from zenswarm.core.config import convert_toml_text, load_toml
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import convex_polygon, inside_convex
-from zenswarm.core.scenario_runtime import LaunchSpec, NetworkSpec, SimSpec, check_runtime_tables
+from zenswarm.core.scenario_runtime import (
+    LaunchSpec,
+    NetworkSpec,
+    RuntimeSpec,
+    SimSpec,
+    check_runtime,
+    check_runtime_tables,
+)
 from zenswarm.core.scenario_uav import EvaderSpec, PursuitSpec, UavSpec, check_uav_tables
 
 __all__ = ["Scenario", "Domain", "Agents", "DensitySpec", "GaussianSpec", "Control", "load_scenario",
@@ -117,6 +124,7 @@ class Scenario(msgspec.Struct, **_STRUCT):
     sim: SimSpec = msgspec.field(default_factory=SimSpec)  # runtime: see core/scenario_runtime.py
     network: NetworkSpec = msgspec.field(default_factory=NetworkSpec)  # runtime
     launch: LaunchSpec = msgspec.field(default_factory=LaunchSpec)  # runtime
+    runtime: RuntimeSpec = msgspec.field(default_factory=RuntimeSpec)  # runtime: agents per process
 
     def __post_init__(self):
         poly = convex_polygon(self.domain.polygon, "domain.polygon")
@@ -148,6 +156,7 @@ class Scenario(msgspec.Struct, **_STRUCT):
             raise ZenswarmError(f"control.tol must be in (0, 1), got {c.tol}")
         check_uav_tables(self.wind, self.uav, self.pursuit, self.evader)
         check_runtime_tables(self.sim, self.network, self.launch)
+        check_runtime(self.runtime)
 
     def domain_polygon(self) -> np.ndarray:
         """The domain as a counter-clockwise (m, 2) array."""

@@ -1,10 +1,16 @@
-"""The runtime tables of the scenario schema: [sim], [network], [launch].
+"""The runtime tables of the scenario schema: [sim], [network], [launch], [runtime].
 
 Imported by core/scenario.py (one field per table on ``Scenario``). Defaults run the main job,
 ``zenswarm launch scenarios/coverage.toml``, on one machine with the embedded router hub.
 
     >>> s = SimSpec(); s.mode, s.robot_radius_m, s.max_wheel_speed_m_s
     ('lockstep', 0.035, 0.4)
+    >>> RuntimeSpec().agents_per_process, check_runtime(RuntimeSpec(agents_per_process="auto"))
+    (1, None)
+    >>> check_runtime(RuntimeSpec(agents_per_process=0))
+    Traceback (most recent call last):
+    ...
+    zenswarm.core.errors.ZenswarmError: runtime.agents_per_process must be >= 1 or "auto", got 0
     >>> check_runtime_tables(SimSpec(dt_s=-1.0), NetworkSpec(), LaunchSpec())
     Traceback (most recent call last):
     ...
@@ -62,6 +68,22 @@ class LaunchSpec(msgspec.Struct, **_STRUCT):
     restart_agents: bool = False
     restart_hub: bool = True
     sample_every_s: float = 0.25           # sim-time spacing of the centroid_error / cost series
+
+
+class RuntimeSpec(msgspec.Struct, **_STRUCT):
+    """[runtime] how agents map to processes (agents/host.py, docs/runtime.md "Hosting")."""
+    # 1: one process per robot (zenswarm agent); K > 1: hosts of K agents over one Zenoh session
+    # each (zenswarm host, the batched exchange); "auto": ceil(N / cpu_count) agents per host
+    agents_per_process: int | Literal["auto"] = 1
+    batch_region_m: float = 1.0            # hosts: side of the batch keys' regions (inf: one region)
+
+
+def check_runtime(runtime: RuntimeSpec) -> None:
+    k = runtime.agents_per_process
+    if k != "auto" and k < 1:
+        raise ZenswarmError(f'runtime.agents_per_process must be >= 1 or "auto", got {k}')
+    if not runtime.batch_region_m > 0:
+        raise ZenswarmError(f"runtime.batch_region_m must be > 0, got {runtime.batch_region_m}")
 
 
 def check_runtime_tables(sim: SimSpec, network: NetworkSpec, launch: LaunchSpec) -> None:

@@ -25,6 +25,18 @@ wrong schema version, a non-finite number, an out-of-range id or an oversized li
     >>> decode(old, Command, stats) is None, stats.by_reason["version"]
     (True, 1)
 
+Batches (hosts, ``agents/host.py``) carry many robots' entries packed as a numpy array of
+``ENTRY`` records, so that a receiver handles a thousand entries with a few array operations
+instead of a thousand structs; ``unpack`` drops (and counts) the entries outside the id range the
+key names and the non-finite ones:
+
+    >>> b = ExchangeBatch(tick=3, round=0, lo=10, hi=19, entries=pack([10, 12, 25], [0.1, 0.2, 0.3],
+    ...                   [1.0, float("nan"), 1.0], [0.2, 0.2, 0.2]))
+    >>> unpack(b, (10, 19), stats)["id"].tolist(), stats.by_reason["out-of-range"], stats.by_reason["non-finite"]
+    ([10], 1, 2)
+    >>> unpack(b, (10, 12), stats) is None, stats.by_reason["key-mismatch"]       # the key names another range
+    (True, 1)
+
 Other areas add their messages here (vehicle state/setpoint, leader input, haptic force, ...):
 subclass ``Message`` with a unique ``tag`` and list the type in ``MESSAGES``.
 """
@@ -39,6 +51,7 @@ from collections import Counter
 from typing import Annotated, Any, TypeVar, get_args, get_origin
 
 import msgspec
+import numpy as np
 
 from zenswarm.core import keys  # noqa: F401  (re-exported: wire.keys.agent_state(...))
 
@@ -286,10 +299,69 @@ class PursuitEvent(Message, tag="pursuit_event"):
     pursuer: int | None = None
 
 
+#: one entry of a batch: a robot id and three numbers, whose meaning the batch type gives
+ENTRY = np.dtype([("id", "<u4"), ("a", "<f8"), ("b", "<f8"), ("c", "<f8")])
+Entries = Annotated[bytes, msgspec.Meta(max_length=MAX_LIST * ENTRY.itemsize)]
+
+
+class ExchangeBatch(Message, tag="batch"):
+    """A host's exchange entries of one round for robots lo..hi (the range its key names).
+
+    Round 0: (x_m, y_m, cell_radius_m) per robot; round r >= 1: (zx_m_s, zy_m_s, 0), the robot's
+    z^(r-1) (e_i for r = 1). ``entries`` are packed ``ENTRY`` records (``pack``/``unpack``)."""
+
+    tick: Tick
+    round: Round
+    lo: AgentId
+    hi: AgentId
+    entries: Entries
+
+
+class CommandBatch(Message, tag="cmds"):
+    """A host's planar velocity commands for tick ``tick``: (vx_m_s, vy_m_s, 0) per robot lo..hi."""
+
+    tick: Tick
+    lo: AgentId
+    hi: AgentId
+    entries: Entries
+
+
+def pack(ids, a, b, c) -> bytes:
+    """Entries (id, a, b, c) as the bytes of an ``ENTRY`` array."""
+    out = np.empty(len(ids), dtype=ENTRY)
+    out["id"], out["a"], out["b"], out["c"] = ids, a, b, c
+    return out.tobytes()
+
+
+def unpack(batch: ExchangeBatch | CommandBatch, key_range: tuple[int, int], stats: WireStats) -> np.ndarray | None:
+    """The batch's entries whose id lies in the range its key names and whose numbers are finite.
+
+    A batch whose own range differs from its key's, or whose bytes are not whole entries, is
+    dropped whole (None, counted); single bad entries are dropped and counted by reason."""
+    lo, hi = key_range
+    if (batch.lo, batch.hi) != (lo, hi):
+        stats.drop("key-mismatch", f"key names {lo}-{hi}, the batch {batch.lo}-{batch.hi}")
+        return None
+    if len(batch.entries) % ENTRY.itemsize:
+        stats.drop("malformed", f"{len(batch.entries)} bytes are not whole {ENTRY.itemsize}-byte entries")
+        return None
+    arr = np.frombuffer(batch.entries, dtype=ENTRY)
+    ok = (arr["id"] >= lo) & (arr["id"] <= hi)
+    if not ok.all():
+        stats.drop("out-of-range", f"{int((~ok).sum())} entries outside {lo}-{hi}")
+        stats.by_reason["out-of-range"] += int((~ok).sum()) - 1
+    fin = np.isfinite(arr["a"]) & np.isfinite(arr["b"]) & np.isfinite(arr["c"])
+    if not fin.all():
+        stats.drop("non-finite", f"{int((~fin).sum())} entries of {lo}-{hi}")
+        stats.by_reason["non-finite"] += int((~fin).sum()) - 1
+    return arr if (ok & fin).all() else arr[ok & fin]
+
+
 MESSAGES: tuple[type[Message], ...] = (
     Pose, Frame, Clock, AgentState, LawMsg, Command, AgentStats, DensityState, DensityEdit, EditReply,
     LeaderInput, HapticForce,
     VehicleState, VehicleSetpoint, PursuerClaim, TargetState, TargetCommand, PursuitEvent,
+    ExchangeBatch, CommandBatch,
 )
 
 M = TypeVar("M", bound=Message)
@@ -348,7 +420,7 @@ def _floatless(t: Any) -> bool:
     """An int, str or bool field (constrained or not): it cannot hold a NaN."""
     if get_origin(t) is Annotated:
         t = get_args(t)[0]
-    return t in (int, str, bool)
+    return t in (int, str, bool, bytes)
 
 
 def _all_finite(msg: Message) -> bool:

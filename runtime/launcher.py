@@ -2,12 +2,15 @@
 
 Order: the embedded hub (router on the scenario's endpoint; joined instead if a router already
 listens there, so a second swarm can share it), the monitor (a client session in this process),
-simworld, one agent process per robot (or the TVD-C coordinator), the viewer if wanted. The world
+simworld, one agent process per robot or hosts of K agents each (``agents_per_process``; or the
+TVD-C coordinator), the viewer if wanted. The world
 starts ticking when every agent is alive. The run ends when simworld reaches the duration, on
 Ctrl-C/SIGTERM, or if simworld dies; then agents, simworld and hub stop in that order (SIGTERM,
 then SIGKILL after a grace period). Children get PR_SET_PDEATHSIG, so even a SIGKILLed launcher
 leaves no orphans. A dead agent is reported (and restarted if ``launch.restart_agents``); a dead
-hub is restarted (clients reconnect).
+hub is restarted (clients reconnect). A hosted agent whose law raised is reported when its token
+goes while its host lives (the host restarts it if ``launch.restart_agents``); a dead host is
+reported with its agents and restarted under the same policy.
 """
 
 from __future__ import annotations
@@ -85,17 +88,55 @@ class LaunchSettings:
     progress: bool = True
     verbose: int = 0
     hsi_device: str | None = None   # the validated [leader_follower] device (cli/launch.py reads the table)
+    agents_per_process: int = 1     # 1: one `zenswarm agent` per robot; K > 1: `zenswarm host` of K robots
+
+
+def resolve_agents_per_process(setting, n: int, cpus: int | None = None) -> int:
+    """K from ``[runtime] agents_per_process`` or ``--agents-per-process``: an int >= 1, or "auto".
+
+    "auto" gives one host per core, ceil(N / cpu_count): one Python thread of law per core (the GIL
+    serialises a host's agents), with Zenoh's own threads and simworld in the gaps.
+
+    >>> resolve_agents_per_process("auto", 1000, cpus=2), resolve_agents_per_process("auto", 12, cpus=2)
+    (500, 6)
+    >>> resolve_agents_per_process("4", 12), resolve_agents_per_process(1, 12)
+    (4, 1)
+    >>> resolve_agents_per_process("many", 12)
+    Traceback (most recent call last):
+    ...
+    zenswarm.core.errors.ZenswarmError: agents per process must be an integer >= 1 or "auto", got 'many'
+    """
+    if setting == "auto":
+        return max(1, -(-n // max(1, cpus or os.cpu_count() or 1)))
+    try:
+        k = int(setting)
+    except (TypeError, ValueError):
+        k = 0
+    if k < 1:
+        raise ZenswarmError(f'agents per process must be an integer >= 1 or "auto", got {setting!r}')
+    return min(k, max(n, 1))
+
+
+def host_chunks(n: int, k: int) -> list[tuple[int, int]]:
+    """Contiguous id ranges of at most k robots, one per host.
+
+    >>> host_chunks(10, 4)
+    [(0, 3), (4, 7), (8, 9)]
+    """
+    return [(lo, min(lo + k, n) - 1) for lo in range(0, n, k)]
 
 
 def settings_from(scenario, path: Path, duration, lockstep, headless: bool, record, summary, viewer_flag: bool,
-                  verbose: int = 0) -> LaunchSettings:
+                  verbose: int = 0, agents_per_process=None) -> LaunchSettings:
     ln = scenario.launch
     mode_lockstep = (scenario.sim.mode == "lockstep") if lockstep is None else lockstep
     has_display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
     viewer = not headless and (viewer_flag or ln.viewer == "always" or (ln.viewer == "auto" and has_display))
     return LaunchSettings(path, duration or ln.duration_s or scenario.control.duration, mode_lockstep, viewer, record,
                           summary, scenario.control.law, scenario.network.exchange, ln.restart_agents,
-                          ln.restart_hub, verbose=verbose)
+                          ln.restart_hub, verbose=verbose, agents_per_process=resolve_agents_per_process(
+                              agents_per_process or scenario.runtime.agents_per_process,
+                              len(scenario.initial_positions())))
 
 
 class Launcher:
@@ -111,6 +152,7 @@ class Launcher:
         self.events: list[dict] = []
         self.interrupted = False
         self.hsi: dict[str, dict] = {}      # leader-follower scenarios: the device's and feedback's summaries
+        self.host_counts: dict[str, dict] = {}   # hosts: batches received and sent
 
     def _say(self, text: str) -> None:
         if self.cfg.progress:
@@ -131,6 +173,24 @@ class Launcher:
         v = ["-v"] * self.cfg.verbose
         return ["zenswarm.cli.main", *v, "agent", "--id", str(i), "--scenario", str(self.cfg.scenario_path),
                 "--lockstep" if self.cfg.lockstep else "--realtime", *self.opts.to_args()]
+
+    def _host_args(self, lo: int, hi: int) -> list[str]:
+        v = ["-v"] * self.cfg.verbose
+        return ["zenswarm.cli.main", *v, "host", "--ids", f"{lo}-{hi}", "--scenario", str(self.cfg.scenario_path),
+                "--lockstep" if self.cfg.lockstep else "--realtime",
+                *(["--restart-agents"] if self.cfg.restart_agents else []), *self.opts.to_args()]
+
+    @property
+    def hosted(self) -> bool:
+        return self.cfg.agents_per_process > 1
+
+    def _start_agents(self) -> None:
+        if self.hosted:
+            for lo, hi in host_chunks(self.n, self.cfg.agents_per_process):
+                self.children[f"host-{lo}-{hi}"] = self._child(f"host-{lo}-{hi}", self._host_args(lo, hi))
+        else:
+            for i in range(self.n):
+                self.children[f"agent-{i}"] = self._child(f"agent-{i}", self._agent_args(i))
 
     def run(self) -> dict:
         t_wall = time.monotonic()
@@ -169,11 +229,12 @@ class Launcher:
                 self.children["coordinator"] = self._child("coordinator", [
                     "zenswarm.agents.coordinator", "--scenario", str(self.cfg.scenario_path), *self.opts.to_args()])
             else:
-                for i in range(self.n):
-                    self.children[f"agent-{i}"] = self._child(f"agent-{i}", self._agent_args(i))
+                self._start_agents()
             mode_name = "lockstep" if self.cfg.lockstep else "real time"
-            self._say(f"launch: {self.n} robots, law {self.cfg.law}, {mode_name}, {self.cfg.duration_s:g} s of sim time, "
-                      f"swarm '{self.opts.swarm}' on {self.opts.endpoint} (logs in {self.logs})")
+            hosts = (f", {len(host_chunks(self.n, self.cfg.agents_per_process))} hosts of up to "
+                     f"{self.cfg.agents_per_process} agents" if self.hosted else "")
+            self._say(f"launch: {self.n} robots{hosts}, law {self.cfg.law}, {mode_name}, {self.cfg.duration_s:g} s of "
+                      f"sim time, swarm '{self.opts.swarm}' on {self.opts.endpoint} (logs in {self.logs})")
             sim_ok = self._supervise(monitor)
             self.interrupted = self.stop.is_set()
         finally:
@@ -222,8 +283,10 @@ class Launcher:
                     restarts = self.hub.restarts + 1
                     self._start_hub()
                     self.hub.restarts = restarts
+            if self.hosted:
+                self._watch_hosted_agents(monitor)
             for name, c in self.children.items():
-                if name.startswith(("agent-", "coordinator")) and not c.alive() and not c.reported:
+                if name.startswith(("agent-", "host-", "coordinator")) and not c.alive() and not c.reported:
                     c.reported = True
                     t, *_ = monitor.snapshot()
                     self._event(name, c, c.proc.returncode, t)
@@ -236,6 +299,22 @@ class Launcher:
                 last_progress = time.monotonic()
                 self._progress(monitor)
         return False
+
+    def _watch_hosted_agents(self, monitor: Monitor) -> None:
+        """An agent whose token went while its host lives stopped on its own (its law raised: the
+        traceback is in the host's log); report it once per stop."""
+        t, _, _, alive = monitor.snapshot()
+        seen = getattr(self, "_seen_alive", set())
+        for name, c in self.children.items():
+            if not name.startswith("host-") or not c.alive():
+                continue
+            lo, hi = (int(x) for x in name[5:].split("-"))
+            for i in range(lo, hi + 1):
+                if i in seen and i not in alive:
+                    self.events.append({"process": f"agent-{i}", "pid": c.pid, "exit_code": None, "t_s": t,
+                                        "reason": f"agent stopped inside its host (see {c.log_path})"})
+                    self._say(f"launch: agent {i} (host pid {c.pid}) stopped at t = {t:.2f} s; see {c.log_path}")
+        self._seen_alive = set(alive)
 
     def _event(self, name: str, c: Child, code, t: float | None = None) -> None:
         c.exits.append(code)
@@ -280,37 +359,60 @@ class Launcher:
                 rows = [ln for ln in out.splitlines() if ln.startswith("{")]
                 if rows:
                     self.hsi[name[4:]] = json.loads(rows[-1])
-            if name.startswith("agent-"):
+            if name.startswith(("agent-", "host-")):
                 for line in reversed(out.splitlines()):
                     if line.startswith("{"):
                         try:
-                            finals[int(name[6:])] = json.loads(line)
+                            row = json.loads(line)
                         except json.JSONDecodeError:
-                            pass
+                            break
+                        for r in row.get("agents", [row]):      # a host's summary lists its agents
+                            finals[int(r["id"])] = r
+                        if "batches_received" in row:
+                            self.host_counts[name] = {"received": row["batches_received"], "sent": row["batches_sent"]}
                         break
         return finals
+
+    def _carrier(self, i: int) -> Child | None:
+        """The process that runs robot i's agent."""
+        if not self.hosted:
+            return self.children.get(f"agent-{i}")
+        k = self.cfg.agents_per_process
+        lo = i // k * k
+        return self.children.get(f"host-{lo}-{min(lo + k, self.n) - 1}")
 
     def _summary(self, monitor: Monitor, finals: dict[int, dict], sim_ok: bool, wall: float) -> dict:
         _, tick, stats, _ = monitor.snapshot()
         agents = []
         for i in range(self.n):
-            c = self.children.get(f"agent-{i}")
+            c = self._carrier(i)
             row = finals.get(i)
             if row is None and i in stats:
                 m = stats[i]
                 row = {f: getattr(m, f) for f in ("id", "pid", "ticks", "sent", "received", "dropped_malformed",
                                                   "dropped_stale", "age_p50_ms", "age_p99_ms", "rate_hz")}
-            row = dict(row or {"id": i, "pid": c.pid if c else None})
-            row["restarts"] = c.restarts if c else 0
+            row = dict(row or {"id": i})
+            row["pid"] = c.pid if c else row.get("pid")             # the process that hosted it (last start)
+            row["restarts"] = (c.restarts if c else 0) + row.pop("restarts_in_host", 0)
             row["exit_codes"] = c.exits if c else []
             agents.append(row)
         p50s = [a["age_p50_ms"] for a in agents if "age_p50_ms" in a]
         p99s = [a["age_p99_ms"] for a in agents if "age_p99_ms" in a]
         s = monitor.series
+        carriers = [(n, c) for n, c in self.children.items() if n.startswith(("agent-", "host-", "coordinator"))]
+        processes = [{"pid": c.pid, "ids": list(range(self.n)) if n == "coordinator" else
+                      [int(n[6:])] if n.startswith("agent-") else
+                      list(range(int(n[5:].split("-")[0]), int(n[5:].split("-")[1]) + 1)),
+                      **self.host_counts.get(n, {})} for n, c in carriers]
+        frame = monitor.last_frame
+        where = {j: m for m, j in enumerate(frame.ids)} if frame is not None else {}
+        final = [[float(frame.x_m[where[i]]), float(frame.y_m[where[i]])] if i in where else None
+                 for i in range(self.n)] if frame is not None else []
         return {
             "scenario": str(self.cfg.scenario_path), "swarm": self.opts.swarm, "endpoint": self.opts.endpoint,
             "law": self.cfg.law, "mode": "lockstep" if self.cfg.lockstep else "realtime", "interrupted": self.interrupted,
-            "exchange": self.cfg.exchange, "completed": sim_ok, "duration_s": self.cfg.duration_s,
+            "exchange": "batch" if self.hosted else self.cfg.exchange, "completed": sim_ok,
+            "agents_per_process": self.cfg.agents_per_process, "processes": processes, "final_positions": final, "duration_s": self.cfg.duration_s,
             "t_end_s": s["t"][-1] if s["t"] else 0.0, "ticks": tick + 1, "wall_s": wall,
             "run_wall_s": (monitor.last_wall - monitor.first_wall) if monitor.first_wall else 0.0,
             "agents": agents,

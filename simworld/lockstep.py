@@ -47,6 +47,13 @@ class Gate:
                 self._cmds[agent] = v
                 self._lock.notify_all()
 
+    def command_many(self, tick: int, commands: dict[int, tuple[float, float]]) -> None:
+        """A host's batch: one wake-up of the waiting world for all of them."""
+        with self._lock:
+            if tick == self._tick:
+                self._cmds.update(commands)
+                self._lock.notify_all()
+
     def missing(self) -> set[int]:
         with self._lock:
             return self._live - set(self._cmds)

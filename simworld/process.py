@@ -76,6 +76,26 @@ class Sim:
         self.gate.command(msg.tick, msg.id, v)
         self.watchdog.command(msg.id, v, time.monotonic())
 
+    def _on_cmd_batch(self, sample) -> None:
+        """A host's commands for its robots: only ids in the range the key names count (wire.unpack)."""
+        rng = keys.id_range_of(str(sample.key_expr))
+        msg = wire.decode(sample.payload, wire.CommandBatch, self.stats)
+        if msg is None or rng is None:
+            if rng is None:
+                self.stats.drop("unexpected-key", str(sample.key_expr))
+            return
+        if wire.age_s(msg) > self.scn.network.max_age_s:
+            self.stats.drop("stale", f"cmds {rng[0]}-{rng[1]} aged {wire.age_s(msg):.3f} s")
+            return
+        arr = wire.unpack(msg, rng, self.stats)
+        if arr is None:
+            return
+        now = time.monotonic()
+        cmds = {i: (vx, vy) for i, vx, vy in zip(arr["id"].tolist(), arr["a"].tolist(), arr["b"].tolist()) if i < self.n}
+        self.gate.command_many(msg.tick, cmds)
+        for i, v in cmds.items():
+            self.watchdog.command(i, v, now)
+
     def _on_alive(self, sample) -> None:
         import zenoh
 
@@ -118,6 +138,7 @@ class Sim:
             token = session.liveliness().declare_token(keys.alive(swarm, "sim", "0"))
             subs = [
                 session.declare_subscriber(keys.agent_cmd(swarm), self._on_cmd),
+                session.declare_subscriber(keys.cmd_batch(swarm), self._on_cmd_batch),
                 session.liveliness().declare_subscriber(keys.alive(swarm, "agent"), self._on_alive, history=True),
                 session.declare_queryable(keys.density_state(swarm), self._on_density_query),
                 session.declare_queryable(keys.density_edit(swarm), self._on_edit),

@@ -1,0 +1,500 @@
+"""A host process: K coverage agents over ONE Zenoh session, with the batched exchange.
+
+Each hosted agent stays a logical agent: its own liveliness token (``alive/agent/<id>``), its own
+stats key, its own law state (cell radius, neighbours, k-hop vector) and counters. It computes its
+law only from entries it could have received over the network: its own pose from the sim's
+frame, and the round-0 / round-r entries of the robots within its listen disk (the same rules as
+``agents/process.py``). Agents of the same host see each other's entries at once, other hosts'
+through Zenoh; timing differs, behaviour does not.
+
+Per sim tick k (driven by the sim's frame, which carries every robot's pose):
+
+1. round 0: one ``ExchangeBatch`` per (region, contiguous id chunk) the host's agents occupy,
+   on ``batch/<region>/<lo>-<hi>``; wait (``0.6 dt / (rounds + 1)`` in real time, at most
+   ``network.round_timeout_s`` in lockstep) for the live robots heard last tick within some hosted
+   agent's listen radius (the first tick: every live robot);
+2. for each hosted agent: its cell and local quantities from the entries within its listen
+   radius (``coverage.integrals.local_quantities``), e_i;
+3. each round: one batch of z vectors, wait for the face neighbours' entries, one Horner step;
+4. one ``CommandBatch`` per contiguous id chunk on ``cmds/<lo>-<hi>``.
+
+The host subscribes to the batch regions that meet its agents' listen disks (widened to 1.5x at
+once, shrunk only when the need falls to half; at first and until every agent has a cell: all),
+so at a thousand robots a host hears only its neighbourhood. Entries are decoded as arrays
+(``wire.unpack``: out-of-range and non-finite entries dropped and counted), and only the entries
+the host's agents wait for become Python objects.
+
+An exception in one agent's law is contained: its traceback goes to the host's log, its token is
+undeclared (the neighbours re-tile around it, as if its process had died) and it stops; with
+``restart_agents`` it starts again, fresh, on the next tick.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import threading
+import time
+import traceback
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from zenswarm.agents.batchbox import BatchBox
+from zenswarm.agents.coverage_step import (
+    cell_radius,
+    command,
+    first_vector,
+    listen_radius,
+    next_vector,
+    rounds_for,
+)
+from zenswarm.agents.densities import DensityFollower
+from zenswarm.agents.process import RING_CAPACITY, AgentSettings
+from zenswarm.agents.regions import RegionGrid
+from zenswarm.core import keys, wire
+from zenswarm.core.ages import AgeHistogram
+from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.geometry import project_points
+from zenswarm.core.session import SessionOptions, open_session
+from zenswarm.coverage.integrals import local_quantities
+
+log = logging.getLogger(__name__)
+
+
+def parse_ids(text: str, n: int) -> tuple[int, ...]:
+    """``"0-3,7"`` -> (0, 1, 2, 3, 7); every id must be a robot of the scenario (0..n-1).
+
+    >>> parse_ids("0-3,7", 10), parse_ids("5", 10)
+    ((0, 1, 2, 3, 7), (5,))
+    >>> parse_ids("3-12", 10)
+    Traceback (most recent call last):
+    ...
+    zenswarm.core.errors.ZenswarmError: --ids 3-12: ids must be in 0..9 for this scenario
+    """
+    out: set[int] = set()
+    try:
+        for part in str(text).split(","):
+            lo, _, hi = part.strip().partition("-")
+            a, b = int(lo), int(hi or lo)
+            if a > b:
+                raise ValueError
+            out.update(range(a, b + 1))
+    except ValueError:
+        raise ZenswarmError(f"--ids takes ranges and lists like 0-9,12, got {text!r}") from None
+    if not out or min(out) < 0 or max(out) >= n:
+        raise ZenswarmError(f"--ids {text}: ids must be in 0..{n - 1} for this scenario")
+    return tuple(sorted(out))
+
+
+@dataclass(frozen=True)
+class HostSettings:
+    ids: tuple[int, ...]
+    agent: AgentSettings                    # the law's settings (the same for every hosted agent)
+    region_size_m: float                    # side of the batch keys' regions
+    restart_agents: bool = False
+    faults: tuple[tuple[int, int], ...] = ()   # (id, tick): that agent's law raises once at that tick (tests)
+
+
+@dataclass
+class HostedAgent:
+    """One agent's own state and counters inside a host."""
+
+    id: int
+    radius: float | None = None
+    token: object = None
+    stats_pub: object = None
+    failed: str | None = None               # the traceback that stopped it
+    failed_tick: int = -1
+    restarts: int = 0
+    ticks: int = 0
+    sent: int = 0
+    received: int = 0
+    errors: int = 0
+    centroid_error: float = 0.0
+    neighbors: tuple[int, ...] = ()
+    tick_times: deque = field(default_factory=lambda: deque(maxlen=100))
+
+    def rate_hz(self) -> float:
+        t = self.tick_times
+        return (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 and t[-1] > t[0] else 0.0
+
+
+class Host:
+    def __init__(self, scenario, opts: SessionOptions, cfg: HostSettings, stop: threading.Event):
+        self.scn, self.opts, self.cfg, self.stop = scenario, opts, cfg, stop
+        a = cfg.agent
+        self.domain = scenario.domain_polygon()
+        self.n = len(scenario.initial_positions())
+        self.rounds = rounds_for(a.law, a.hops)
+        self.step = a.max_speed_m_s * a.dt_s
+        self.grid = RegionGrid.for_domain(self.domain, cfg.region_size_m)
+        self._boxes = np.array([self.grid._box(r) for r in self._regions()])   # (M, 4): x0, y0, x1, y1
+        self.agents = {i: HostedAgent(i) for i in cfg.ids}
+        self.chunks = keys.id_chunks(cfg.ids)
+        self._chunk_lo = np.array([c[0] for c in self.chunks])
+        self.hosted = np.zeros(self.n, dtype=bool)
+        self.hosted[list(cfg.ids)] = True
+        self.faults = dict(cfg.faults)
+        self.stats = wire.WireStats()
+        self.ages = AgeHistogram()
+        self.density = DensityFollower(scenario.density_field(), self.stats, f"host {os.getpid()}")
+        self.box = BatchBox(self.n, self._pump)
+        self.alive = np.zeros(self.n, dtype=bool)     # remote agents' liveliness
+        self._lock = threading.Lock()
+        self._frame_cv = threading.Condition()
+        self._frame: wire.Frame | None = None
+        self._last_tick = -1
+        self._tick_now = -1
+        self._routes: dict[str, tuple | None] = {}
+        self._pubs: dict[tuple, object] = {}
+        self._rings: list = []
+        self._subs: dict[object, object] = {}          # region (None: all) -> subscriber
+        self._resubscribing = threading.Event()
+        self._last_heard: tuple[np.ndarray, np.ndarray] | None = None   # ids, positions of last tick
+        self.batches_sent = self.batches_received = self.late = 0
+        self.ticks = 0
+
+    def _regions(self) -> list[tuple[int, int]]:
+        nx, ny = self.grid.shape
+        return [(i, j) for i in range(nx) for j in range(ny)]
+
+    # callbacks and the ring drain ------------------------------------------------------------------
+    def _on_frame(self, sample) -> None:
+        f = wire.decode(sample.payload, wire.Frame, self.stats)
+        if f is None or len(f.ids) != len(f.x_m) or len(f.ids) != len(f.y_m):
+            return
+        with self._frame_cv:
+            if self._frame is None or f.tick > self._frame.tick:
+                self._frame = f
+                self._frame_cv.notify_all()
+
+    def _on_alive(self, sample) -> None:
+        import zenoh
+
+        kn = keys.alive_of(str(sample.key_expr))
+        if kn is None or not kn[1].isdigit() or int(kn[1]) >= self.n:
+            return
+        with self._lock:
+            self.alive[int(kn[1])] = sample.kind == zenoh.SampleKind.PUT
+
+    def _pump(self) -> None:
+        for sub in self._rings:
+            try:
+                while (sample := sub.try_recv()) is not None:
+                    self._on_batch(sample)
+            except Exception as exc:  # noqa: BLE001 - a region subscription undeclared under us
+                log.debug("batch drain: %s", exc)
+
+    def _on_batch(self, sample) -> None:
+        key = str(sample.key_expr)
+        if key not in self._routes:
+            if len(self._routes) > 65536:
+                self._routes.clear()
+            self._routes[key] = keys.batch_of(key)
+        route = self._routes[key]
+        if route is None:
+            self.stats.drop("unexpected-key", key)
+            return
+        msg = wire.decode(sample.payload, wire.ExchangeBatch, self.stats)
+        if msg is None:
+            return
+        self.batches_received += 1
+        age = wire.age_s(msg)
+        if age > self.cfg.agent.max_age_s:
+            self.stats.drop("stale", f"batch {route[1]}-{route[2]} aged {age:.3f} s")
+            return
+        if msg.tick < self._tick_now:
+            self.late += 1
+            return
+        arr = wire.unpack(msg, route[1:], self.stats)
+        if arr is None:
+            return
+        ids = arr["id"]
+        own = (ids >= self.n) | self.hosted[np.minimum(ids, self.n - 1)]
+        if own.any():   # not a robot of this scenario, or one this host runs itself: an impostor
+            self.stats.drop("unknown-id", f"batch {route[1]}-{route[2]} carries ids of this host or beyond {self.n - 1}")
+            arr = arr[~own]
+        self.ages.add(age)
+        self.box.put(msg.tick, msg.round, arr)
+
+    # sending ---------------------------------------------------------------------------------------
+    def _send(self, k: int, rnd: int, ids: np.ndarray, xy: np.ndarray, a, b, c) -> None:
+        """One batch per (region, id chunk) of the agents at ``xy``; also filed for the host's own agents."""
+        local = np.empty(len(ids), dtype=wire.ENTRY)
+        local["id"], local["a"], local["b"], local["c"] = ids, a, b, c
+        self.box.put(k, rnd, local)
+        nx, ny = self.grid.shape
+        gx = np.clip(np.floor((xy[:, 0] - self.grid.lo[0]) / self.grid.size), 0, nx - 1).astype(int)
+        gy = np.clip(np.floor((xy[:, 1] - self.grid.lo[1]) / self.grid.size), 0, ny - 1).astype(int)
+        chunk = np.searchsorted(self._chunk_lo, ids, side="right") - 1
+        group = (gx * ny + gy) * len(self.chunks) + chunk
+        now = time.time()
+        for g in np.unique(group):
+            sel = local[group == g]
+            region, (lo, hi) = (int(gx[group == g][0]), int(gy[group == g][0])), self.chunks[int(g % len(self.chunks))]
+            pub = self._pubs.get((region, lo, hi))
+            if pub is None:
+                pub = self._pubs[(region, lo, hi)] = self.session.declare_publisher(keys.batch(self.opts.swarm, region, lo, hi))
+            pub.put(wire.encode(wire.ExchangeBatch(stamp=now, tick=k, round=rnd, lo=lo, hi=hi, entries=sel.tobytes())))
+            self.batches_sent += 1
+
+    def _send_commands(self, k: int, cmds: dict[int, tuple[float, float]]) -> None:
+        now = time.time()
+        for lo, hi in self.chunks:
+            ids = [i for i in range(lo, hi + 1) if i in cmds]
+            if not ids:
+                continue
+            v = np.array([cmds[i] for i in ids])
+            payload = wire.CommandBatch(stamp=now, tick=k, lo=lo, hi=hi, entries=wire.pack(ids, v[:, 0], v[:, 1], 0.0))
+            self._cmd_pubs[(lo, hi)].put(wire.encode(payload))
+
+    # agents' lives ---------------------------------------------------------------------------------
+    def _declare(self, a: HostedAgent) -> None:
+        a.token = self.session.liveliness().declare_token(keys.alive(self.opts.swarm, "agent", a.id))
+
+    def _fail(self, a: HostedAgent, k: int) -> None:
+        a.failed, a.failed_tick, a.errors = traceback.format_exc(), k, a.errors + 1
+        log.error("agent %d (host pid %d) failed at tick %d and stops%s:\n%s", a.id, os.getpid(), k,
+                  " (restarting next tick)" if self.cfg.restart_agents else "", a.failed)
+        if a.token is not None:
+            a.token.undeclare()
+            a.token = None
+
+    def _revive(self, k: int) -> None:
+        for a in self.agents.values():
+            if a.failed is not None and self.cfg.restart_agents and k > a.failed_tick:
+                a.failed, a.radius, a.restarts = None, None, a.restarts + 1
+                self._declare(a)
+                log.warning("agent %d restarted (restart %d)", a.id, a.restarts)
+
+    def _law_fault(self, a: HostedAgent, k: int) -> None:
+        if self.faults.get(a.id) is not None and k >= self.faults[a.id]:
+            del self.faults[a.id]
+            raise RuntimeError(f"injected fault in agent {a.id}'s law at tick {k}")
+
+    # main loop -------------------------------------------------------------------------------------
+    def run(self) -> dict:
+        import zenoh
+        from scipy.spatial import cKDTree  # noqa: F401 - imported before the first tick, not during it
+
+        sw = self.opts.swarm
+        self.session = session = open_session(self.opts, role="client")
+        try:
+            subs = [session.declare_subscriber(keys.sim_frame(sw), self._on_frame),
+                    session.liveliness().declare_subscriber(keys.alive(sw, "agent"), self._on_alive, history=True)]
+            self._set_regions(None)
+            subs.append(self.density.follow(session, sw))
+            self._cmd_pubs = {c: session.declare_publisher(keys.cmd_batch(sw, *c),
+                                                           congestion_control=zenoh.CongestionControl.DROP)
+                              for c in self.chunks}
+            for a in self.agents.values():
+                a.stats_pub = session.declare_publisher(keys.agent_stats(sw, a.id))
+                self._declare(a)
+            log.info("host up (pid %d, %d agents %s, law %s)", os.getpid(), len(self.agents),
+                     ",".join(f"{lo}-{hi}" for lo, hi in self.chunks), self.cfg.agent.law)
+            last_stats = 0.0
+            while not self.stop.is_set():
+                frame = self._next_frame(0.2)
+                if frame is not None:
+                    self._tick(frame)
+                if time.monotonic() - last_stats >= 1.0:
+                    last_stats = time.monotonic()
+                    self._publish_stats()
+            self._publish_stats()
+            for a in self.agents.values():
+                if a.token is not None:
+                    a.token.undeclare()
+            for sub in [*subs, *self._subs.values()]:
+                sub.undeclare()
+            return self.summary()
+        finally:
+            session.close()
+
+    def _next_frame(self, timeout: float) -> wire.Frame | None:
+        with self._frame_cv:
+            self._frame_cv.wait_for(lambda: self._frame is not None and self._frame.tick > self._last_tick, timeout)
+            f = self._frame
+        if f is None or f.tick <= self._last_tick:
+            return None
+        self._last_tick = f.tick
+        return f
+
+    def _positions(self, f: wire.Frame, ids: list[int]) -> np.ndarray:
+        if len(f.ids) == self.n and f.ids[-1] == self.n - 1 and f.ids[0] == 0:
+            idx = ids
+        else:
+            where = {j: n for n, j in enumerate(f.ids)}
+            idx = [where[i] for i in ids]
+        return project_points(self.domain, np.stack([np.asarray(f.x_m)[idx], np.asarray(f.y_m)[idx]], axis=1))
+
+    def _expected(self, xy: np.ndarray, need: np.ndarray, first: bool) -> np.ndarray:
+        """Round 0: the remote live robots heard last tick within some hosted agent's listen radius
+        (the first tick, or while an agent has no cell yet: every remote live robot)."""
+        with self._lock:
+            alive = self.alive & ~self.hosted
+        if first or self._last_heard is None:
+            return alive
+        from scipy.spatial import cKDTree
+
+        ids, pts = self._last_heard
+        out = np.zeros(self.n, dtype=bool)
+        if len(ids):
+            hits = cKDTree(pts).query_ball_point(xy, need)
+            near = np.unique(np.concatenate([np.asarray(h, dtype=int) for h in hits] + [np.empty(0, int)]))
+            out[ids[near]] = True
+        return out & alive
+
+    def _tick(self, frame: wire.Frame) -> None:
+        from scipy.spatial import cKDTree
+
+        cfg, k, t = self.cfg.agent, frame.tick, frame.t_s
+        self._tick_now = k
+        t0 = time.monotonic()
+        budget = cfg.round_timeout_s if cfg.lockstep else 0.6 * cfg.dt_s / (self.rounds + 1)
+        self._pump()
+        self._revive(k)
+        running = [a for a in self.agents.values() if a.failed is None]
+        if not running:
+            return
+        ids = np.array([a.id for a in running])
+        xy = self._positions(frame, ids.tolist())
+        radius = np.array([a.radius or 0.0 for a in running])
+        first = any(a.radius is None for a in running)
+        need = listen_radius(radius, self.step)
+        self._send(k, 0, ids, xy, xy[:, 0], xy[:, 1], radius)
+        self.box.wait_for(k, 0, self._expected(xy, need, first), budget)
+        heard = self.box.entries(k, 0)
+        with self._lock:
+            live = self.alive | self.hosted
+        heard = heard[live[heard["id"]]]
+        hid, pts = heard["id"].astype(int), np.stack([heard["a"], heard["b"]], axis=1)
+        self._last_heard = (hid, pts)
+        tree = cKDTree(pts) if len(hid) else None
+        density = self.density.at(t)
+        cmds: dict[int, tuple[float, float]] = {}
+        work = {}                                       # id -> (agent, q, e, z)
+        for n, a in enumerate(running):
+            p = xy[n]
+            try:
+                self._law_fault(a, k)
+                idx = tree.query_ball_point(p, need[n]) if a.radius is not None else range(len(hid))
+                nb = {int(hid[j]): pts[j] for j in idx
+                      if hid[j] != a.id and math.hypot(pts[j][0] - p[0], pts[j][1] - p[1]) > 1e-9}
+                try:
+                    q = local_quantities(self.domain, p, nb, density, t, cfg.tol)
+                except (ZenswarmError, ValueError, FloatingPointError) as exc:
+                    a.errors += 1
+                    log.warning("agent %d tick %d: %s; holding still", a.id, k, exc)
+                    cmds[a.id] = (0.0, 0.0)
+                    continue
+                a.received += len(nb)
+                a.radius = cell_radius(q)
+                a.centroid_error = float(np.hypot(*(q.centroid - p)))
+                a.neighbors = tuple(sorted(q.dcdp))
+                e = first_vector(cfg.law, q, p, cfg.kappa)
+                work[a.id] = (a, q, e, e)
+            except Exception:  # noqa: BLE001 - one agent's failure must not stop the others
+                self._fail(a, k)
+        for rnd in range(1, self.rounds + 1):
+            wids = np.array(list(work), dtype=int)
+            if len(wids):
+                z = np.array([w[3] for w in work.values()])
+                self._send(k, rnd, wids, xy[np.searchsorted(ids, wids)], z[:, 0], z[:, 1], 0.0)
+            wanted = set().union(*(w[1].dcdp for w in work.values())) if work else set()
+            mask = np.zeros(self.n, dtype=bool)
+            mask[list(wanted)] = True
+            with self._lock:
+                mask &= self.alive & ~self.hosted
+            self.box.wait_for(k, rnd, mask, budget)
+            zs = self.box.values(k, rnd, wanted)
+            for i, (a, q, e, zi) in list(work.items()):
+                try:
+                    work[i] = (a, q, e, next_vector(q, e, zi, {j: zs[j][:2] for j in q.dcdp if j in zs}))
+                except Exception:  # noqa: BLE001
+                    del work[i]
+                    self._fail(a, k)
+        for i, (*_, zi) in work.items():
+            vx, vy = command(zi, cfg.vmax)
+            cmds[i] = (vx, vy) if math.isfinite(vx) and math.isfinite(vy) else (0.0, 0.0)
+        self._send_commands(k, cmds)
+        self.box.prune(k)
+        for a in running:
+            if a.failed is None:
+                a.ticks += 1
+                a.sent += 1 + self.rounds
+                a.tick_times.append(t0)
+        self.ticks += 1
+        if not first:
+            self._maybe_resubscribe(xy, need)
+
+    # localisation: which batch regions to hear --------------------------------------------------------
+    def _wanted_regions(self, xy: np.ndarray, radius: np.ndarray) -> set:
+        b = self._boxes
+        dx = np.maximum(np.maximum(b[None, :, 0] - xy[:, None, 0], 0.0), xy[:, None, 0] - b[None, :, 2])
+        dy = np.maximum(np.maximum(b[None, :, 1] - xy[:, None, 1], 0.0), xy[:, None, 1] - b[None, :, 3])
+        hit = (dx * dx + dy * dy <= (radius * radius)[:, None]).any(axis=0)
+        regions = self._regions()
+        return {regions[m] for m in np.flatnonzero(hit)}
+
+    def _maybe_resubscribe(self, xy: np.ndarray, need: np.ndarray) -> None:
+        if len(self._boxes) == 1 or self._resubscribing.is_set():
+            return
+        held = set(self._regions()) if None in self._subs else set(self._subs)
+        wanted = self._wanted_regions(xy, need + self.step)
+        if wanted <= held and 2 * len(wanted) > len(held):
+            return
+        self._resubscribing.set()   # declaring subscribers blocks: off the tick's path
+        threading.Thread(target=self._resubscribe, args=(self._wanted_regions(xy, 1.5 * (need + self.step)),),
+                         daemon=True).start()
+
+    def _resubscribe(self, wanted: set) -> None:
+        try:
+            self._set_regions(None if wanted >= set(self._regions()) else wanted)
+        except Exception as exc:  # noqa: BLE001 - the session may be closing under us
+            log.debug("resubscribe failed: %s", exc)
+        finally:
+            self._resubscribing.clear()
+
+    def _set_regions(self, wanted: set | None) -> None:
+        """One ring-buffered subscription per wanted region, or one wildcard (None: every region)."""
+        import zenoh
+
+        want = {None} if wanted is None else set(wanted)
+        for r in [r for r in self._subs if r not in want]:
+            self._subs.pop(r).undeclare()
+        for r in want - set(self._subs):
+            self._subs[r] = self.session.declare_subscriber(keys.batch_sub(self.opts.swarm, r),
+                                                            zenoh.handlers.RingChannel(RING_CAPACITY),
+                                                            allowed_origin=zenoh.Locality.REMOTE)
+        self._rings = list(self._subs.values())    # one assignment: the pump sees old or new
+
+    # stats -----------------------------------------------------------------------------------------
+    def agent_row(self, a: HostedAgent) -> dict:
+        return {"id": a.id, "pid": os.getpid(), "ticks": a.ticks, "sent": a.sent, "received": a.received,
+                "dropped_malformed": self.stats.malformed, "dropped_stale": self.stats.stale, "late": self.late,
+                "age_p50_ms": self.ages.percentile_ms(50), "age_p99_ms": self.ages.percentile_ms(99),
+                "rate_hz": a.rate_hz(), "centroid_error_m": a.centroid_error, "neighbors": list(a.neighbors),
+                "errors": a.errors, "restarts_in_host": a.restarts,
+                "failed": a.failed.strip().splitlines()[-1] if a.failed else None}
+
+    def summary(self) -> dict:
+        return {"pid": os.getpid(), "ids": list(self.cfg.ids), "ticks": self.ticks,
+                "batches_sent": self.batches_sent, "batches_received": self.batches_received, "late": self.late,
+                "regions_heard": len(self._regions()) if None in self._subs else len(self._subs),
+                "dropped": dict(self.stats.by_reason), "agents": [self.agent_row(a) for a in self.agents.values()]}
+
+    def _publish_stats(self) -> None:
+        now = time.time()
+        for a in self.agents.values():
+            if a.failed is not None:
+                continue
+            s = self.agent_row(a)
+            msg = wire.AgentStats(stamp=now, id=a.id, pid=s["pid"], ticks=s["ticks"], sent=s["sent"],
+                                  received=s["received"], dropped_malformed=s["dropped_malformed"],
+                                  dropped_stale=s["dropped_stale"], age_p50_ms=s["age_p50_ms"],
+                                  age_p99_ms=s["age_p99_ms"], rate_hz=s["rate_hz"],
+                                  centroid_error_m=s["centroid_error_m"], neighbors=s["neighbors"][:64])
+            a.stats_pub.put(wire.encode(msg))

@@ -1,0 +1,74 @@
+"""``zenswarm host --ids 0-49``: K agents in one process over one Zenoh session (agents/host.py).
+
+Coverage agents run the batched exchange (``agents/host.py``); pursuers and the leader-follower
+team run each agent's own loop on a thread of the host, over the shared session
+(``agents/thread_host.py``). Prints the host's summary (its agents' counters) as JSON on exit.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from zenswarm.core.session import SessionOptions, session_options
+
+
+def _fault(text: str) -> tuple[int, int]:
+    agent, _, tick = text.partition("@")
+    try:
+        return int(agent), int(tick)
+    except ValueError:
+        raise click.BadParameter(f"expected ID@TICK, got {text!r}") from None
+
+
+@click.command("host")
+@click.option("--scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              default=Path("scenarios/coverage.toml"), show_default=True, help="Scenario file.")
+@click.option("--ids", "ids_text", required=True, help="Robot ids to host: ranges and lists like 0-9,12.")
+@click.option("--role", type=click.Choice(["coverage", "pursuer", "leader-follower"]), default=None,
+              help="Agent role (default: pursuer for a pursuit scenario, leader-follower for a [leader_follower] "
+                   "scenario, else coverage).")
+@click.option("--law", type=click.Choice(["lloyd", "tvd-d1", "khop"]), default=None,
+              help="Coverage law (default: the scenario's control.law).")
+@click.option("--lockstep/--realtime", "lockstep", default=None, help="Round timeouts for lockstep or real time.")
+@click.option("--restart-agents", is_flag=True, help="Restart an agent whose law raised (else it stops).")
+@click.option("--region-size", type=float, default=None,
+              help="Side (m) of the batch keys' regions (default: the scenario's runtime.batch_region_m).")
+@click.option("--single-pursuer", type=int, default=None, help="Pursuit baseline: only this pursuer chases.")
+@click.option("--fault", "faults", multiple=True, hidden=True,
+              help="Fault injection for tests: ID@TICK makes that agent's law raise once at that tick.")
+@session_options
+def host(scenario: Path, ids_text, role, law, lockstep, restart_agents, region_size, single_pursuer, faults,
+         session: SessionOptions) -> None:
+    """Run the agents of several robots in one process until SIGTERM/SIGINT."""
+    from zenswarm.agents.host import parse_ids
+    from zenswarm.core.scenario import load_scenario
+    from zenswarm.core.signals import wait_for_signal
+
+    scn = load_scenario(scenario)
+    if single_pursuer is not None:
+        import msgspec
+
+        scn = msgspec.structs.replace(scn, pursuit=msgspec.structs.replace(scn.pursuit, single_pursuer=single_pursuer))
+    ids = parse_ids(ids_text, len(scn.initial_positions()))
+    fault_list = tuple(_fault(f) for f in faults)
+    if role is None:
+        from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
+
+        role = ("pursuer" if is_pursuit_scenario(scenario) else
+                "leader-follower" if scn.leader_follower is not None else "coverage")
+    if role == "coverage":
+        from zenswarm.agents.host import Host, HostSettings
+        from zenswarm.agents.process import settings_from
+
+        cfg = HostSettings(ids, settings_from(scn, ids[0], law, None, lockstep),
+                           region_size or scn.runtime.batch_region_m, restart_agents, fault_list)
+        summary = Host(scn, session, cfg, wait_for_signal()).run()
+    else:
+        from zenswarm.agents.thread_host import run_threads
+
+        summary = run_threads(role, scn, scenario, ids, session, wait_for_signal(), restart_agents, fault_list,
+                              lockstep)
+    click.echo(json.dumps(summary))
