@@ -155,6 +155,7 @@ class Host:
         self._resubscribing = threading.Event()
         self._last_heard: tuple[np.ndarray, np.ndarray] | None = None   # ids, positions of last tick
         self.batches_sent = self.batches_received = self.late = 0
+        self.law_cpu_s = 0.0          # thread CPU in the agents' law (cells, integrals, Horner steps)
         self.ticks = 0
 
     def _regions(self) -> list[tuple[int, int]]:
@@ -376,6 +377,7 @@ class Host:
         density = self.density.at(t)
         cmds: dict[int, tuple[float, float]] = {}
         work = {}                                       # id -> (agent, q, e, z)
+        law0 = time.thread_time()
         for n, a in enumerate(running):
             p = xy[n]
             try:
@@ -398,6 +400,7 @@ class Host:
                 work[a.id] = (a, q, e, e)
             except Exception:  # noqa: BLE001 - one agent's failure must not stop the others
                 self._fail(a, k)
+        self.law_cpu_s += time.thread_time() - law0
         for rnd in range(1, self.rounds + 1):
             wids = np.array(list(work), dtype=int)
             if len(wids):
@@ -410,12 +413,14 @@ class Host:
                 mask &= self.alive & ~self.hosted
             self.box.wait_for(k, rnd, mask, budget)
             zs = self.box.values(k, rnd, wanted)
+            law0 = time.thread_time()
             for i, (a, q, e, zi) in list(work.items()):
                 try:
                     work[i] = (a, q, e, next_vector(q, e, zi, {j: zs[j][:2] for j in q.dcdp if j in zs}))
                 except Exception:  # noqa: BLE001
                     del work[i]
                     self._fail(a, k)
+            self.law_cpu_s += time.thread_time() - law0
         for i, (*_, zi) in work.items():
             vx, vy = command(zi, cfg.vmax)
             cmds[i] = (vx, vy) if math.isfinite(vx) and math.isfinite(vy) else (0.0, 0.0)
@@ -483,6 +488,7 @@ class Host:
     def summary(self) -> dict:
         return {"pid": os.getpid(), "ids": list(self.cfg.ids), "ticks": self.ticks,
                 "batches_sent": self.batches_sent, "batches_received": self.batches_received, "late": self.late,
+                "law_cpu_s": self.law_cpu_s,
                 "regions_heard": len(self._regions()) if None in self._subs else len(self._subs),
                 "dropped": dict(self.stats.by_reason), "agents": [self.agent_row(a) for a in self.agents.values()]}
 

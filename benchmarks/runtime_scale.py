@@ -10,7 +10,8 @@ the same scenario and seed. The domain grows with N at the main scenario's robot
 sqrt(N / 12) m); robots are numbered along a Hilbert curve so that a host's contiguous ids are
 neighbours in space (the batch keys' regions then localise).
 
-Modes: ``process`` (one process per robot, ``zenswarm agent``, all-to-all exchange), ``auto``
+Modes: ``process`` (one process per robot, ``zenswarm agent``, all-to-all exchange), ``host1``
+(one ``zenswarm host`` per robot: region-keyed entries without batching), ``auto``
 (``agents_per_process = "auto"``: one host per core) and ``K`` (an integer: hosts of K agents).
 
     python benchmarks/runtime_scale.py --n 50 200 --modes process auto 25
@@ -145,7 +146,14 @@ class Sampler(threading.Thread):
 
 
 class MonitoredLauncher(Launcher):
-    """The launcher, with its monitor reachable by the sampler (to start sampling at the first tick)."""
+    """The launcher, with its monitor reachable by the sampler (to start sampling at the first tick);
+    ``hosts_of_one`` runs ``zenswarm host`` per robot (the batched, region-keyed exchange without batching)."""
+
+    hosts_of_one = False
+
+    @property
+    def hosted(self) -> bool:
+        return self.hosts_of_one or super().hosted
 
     def _supervise(self, monitor):
         self.monitor = monitor
@@ -163,7 +171,7 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
              offline: dict) -> dict:
     side = math.sqrt(n / 12)
     dt = 1.0 / rate
-    k = 1 if mode == "process" else mode
+    k = 1 if mode in ("process", "host1") else mode
     path = workdir / f"scale_{n}_{mode}.toml"
     path.write_text(TEMPLATE.format(
         L=round(side, 4), positions=json.dumps(np.round(positions(n, side), 5).tolist()), sigma=round(0.15 * side, 4),
@@ -173,6 +181,7 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
     opts = SessionOptions(swarm=f"bench{n}", endpoint=f"tcp/127.0.0.1:{free_port()}")
     cfg = replace(settings_from(scn, path, None, False, True, None, None, False), progress=False)
     launcher = MonitoredLauncher(scn, opts, cfg, threading.Event())
+    launcher.hosts_of_one = mode == "host1"
     sampler = Sampler(launcher)
     sampler.start()
     load_before = load()
@@ -182,7 +191,7 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
     agents = s["agents"]
     ticks = sum(a.get("ticks", 0) for a in agents)
     rates = [a.get("rate_hz", 0.0) for a in agents]
-    if k == 1:
+    if not launcher.hosted:
         received = sum(a.get("received", 0) for a in agents)
     else:   # a host's batches reach all its agents at once: per agent-tick, batches / agents of the host
         received = sum(p.get("received", 0) for p in s["processes"])
@@ -193,6 +202,9 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
             "rate_hz_mean": float(np.mean(rates)), "rate_hz_min": float(np.min(rates)),
             "age_p50_ms": s["age_ms"]["p50"], "age_p99_ms": s["age_ms"]["p99"],
             "cpu_us_per_agent_tick": 1e6 * sampler.cpu_s("agents") / max(ticks, 1),
+            # hosts: what is not the law (exchange, Zenoh's threads, stats), from the hosts' own law timer
+            "nonlaw_us_per_agent_tick": (1e6 * (sampler.cpu_s("agents") - sum(p.get("law_cpu_s", math.nan)
+                                                                               for p in s["processes"])) / max(ticks, 1)),
             "rss_mb_per_robot": sampler.rss_mb("agents") / n,
             "hub_cpu_pct": 100 * sampler.cpu_s("hub") / max(run_s, 1e-9),
             "sim_cpu_pct": 100 * sampler.cpu_s("sim") / max(run_s, 1e-9),
@@ -207,7 +219,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, nargs="*", default=[50, 100, 200, 500, 1000])
     ap.add_argument("--modes", nargs="*", default=["process", "auto", "25", "100"],
-                    help="process (one per robot, N <= 50), auto, or an integer K")
+                    help="process or host1 (one per robot, N <= 50), auto, or an integer K")
     ap.add_argument("--rate", type=float, default=20.0, help="control rate (Hz): the sim's dt is 1 / rate")
     ap.add_argument("--duration", type=float, default=10.0, help="sim seconds per case (real time)")
     ap.add_argument("--region-size", type=float, default=1.0, help="side of the batch keys' regions (m)")
@@ -220,24 +232,24 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.n:
             for mode in args.modes:
-                if mode == "process" and n > 50:
+                if mode in ("process", "host1") and n > 50:
                     continue
-                m = mode if mode in ("process", "auto") else int(mode)
+                m = mode if mode in ("process", "host1", "auto") else int(mode)
                 row = run_case(n, m, args.rate, args.duration, args.region_size, Path(tmp), offline)
                 rows.append(row)
                 print(f"N={n:4d} {str(mode):7s} K={row['k']:4d} hosts={row['hosts']:4d} rate {row['rate_hz_mean']:5.1f} "
                       f"(min {row['rate_hz_min']:5.1f}) Hz  age p50 {row['age_p50_ms']:6.1f} p99 {row['age_p99_ms']:7.1f} ms  "
-                      f"CPU {row['cpu_us_per_agent_tick']:6.0f} us/agent-tick  RSS {row['rss_mb_per_robot']:5.1f} MB/robot  "
+                      f"CPU {row['cpu_us_per_agent_tick']:6.0f} (not law {row['nonlaw_us_per_agent_tick']:5.0f}) us/agent-tick  RSS {row['rss_mb_per_robot']:5.1f} MB/robot  "
                       f"start {row['startup_s']:5.1f} s  msgs {row['messages_per_agent_tick']:6.2f}/agent-tick  "
                       f"err {row['centroid_error_first']:.3f} -> {row['centroid_error_last']:.3f} "
                       f"(offline {row['offline_error_last']:.3f})  hub {row['hub_cpu_pct']:4.1f} % sim "
                       f"{row['sim_cpu_pct']:4.1f} %  [{row['load_before']} -> {row['load_after']}]", flush=True)
-    print("| N | mode | K | rate Hz mean (min) | age p50 ms | age p99 ms | CPU us / agent-tick | RSS MB / robot "
+    print("| N | mode | K | rate Hz mean (min) | age p50 ms | age p99 ms | CPU us / agent-tick (not law) | RSS MB / robot "
           "| start-up s | msgs / agent-tick | centroid error (offline) | load |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['n']} | {r['mode']} | {r['k']} | {r['rate_hz_mean']:.1f} ({r['rate_hz_min']:.1f}) | "
-              f"{r['age_p50_ms']:.1f} | {r['age_p99_ms']:.1f} | {r['cpu_us_per_agent_tick']:.0f} | "
+              f"{r['age_p50_ms']:.1f} | {r['age_p99_ms']:.1f} | {r['cpu_us_per_agent_tick']:.0f} ({r['nonlaw_us_per_agent_tick']:.0f}) | "
               f"{r['rss_mb_per_robot']:.1f} | {r['startup_s']:.1f} | {r['messages_per_agent_tick']:.2f} | "
               f"{r['centroid_error_last']:.3f} ({r['offline_error_last']:.3f}) | {r['load_after']} |")
     if args.json:

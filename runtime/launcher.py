@@ -369,7 +369,8 @@ class Launcher:
                         for r in row.get("agents", [row]):      # a host's summary lists its agents
                             finals[int(r["id"])] = r
                         if "batches_received" in row:
-                            self.host_counts[name] = {"received": row["batches_received"], "sent": row["batches_sent"]}
+                            self.host_counts[name] = {"received": row["batches_received"], "sent": row["batches_sent"],
+                                                      "law_cpu_s": row["law_cpu_s"]}
                         break
         return finals
 
