@@ -211,7 +211,7 @@ class Host:
             self.late += 1
             return
         arr = wire.unpack(msg, route[1:], self.stats)
-        if arr is None:
+        if arr is None or not len(arr):
             return
         ids = arr["id"]
         own = (ids >= self.n) | self.hosted[np.minimum(ids, self.n - 1)]

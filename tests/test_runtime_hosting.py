@@ -96,3 +96,40 @@ def test_killing_a_host_loses_its_agents_and_the_others_retile(tmp_path):
     final, peak = cost[-1], max(cost[k:k + 5])
     later = next(c for tt, c in zip(t, cost) if tt >= t[k] + 2.0)
     assert peak > final and later - final <= 0.1 * (peak - final), (t[k], peak, later, final)
+
+
+@pytest.mark.processes
+def test_forged_batches_lose_the_entries_their_key_does_not_name(tmp_path):
+    import threading
+    import time
+
+    from zenswarm.core import keys, wire
+    from zenswarm.core.session import open_session
+
+    path, opts = scenario(tmp_path, duration=3.0, swarm="forge", exchange="all")
+    done = threading.Event()
+
+    def forge():
+        assert wait_until(lambda: _port_open(opts.endpoint), 60)
+        session = open_session(opts)
+        key = keys.batch(opts.swarm, (0, 0), 3, 5)      # robots 3-5 live in the other host
+        try:
+            while not done.wait(0.05):
+                entries = wire.pack([0, 4], [0.5, float("nan")], [0.5, 0.5], [0.1, 0.1])   # 0: not 3-5; 4: NaN
+                for lo, hi in ((3, 5), (3, 4)):                                              # (3, 4): not the key's
+                    session.put(key, wire.encode(wire.ExchangeBatch(stamp=time.time(), tick=10**6, round=0, lo=lo,
+                                                                    hi=hi, entries=entries)))
+                session.put(key, b"\x93garbage")
+        finally:
+            session.close()
+
+    forger = threading.Thread(target=forge, daemon=True)
+    forger.start()
+    try:
+        (a, b), _ = _run_hosts(tmp_path, path, opts, ["--ids", "0-2"], ["--ids", "3-5"])
+    finally:
+        done.set()
+        forger.join(10)
+    assert a["dropped"]["out-of-range"] > 0 and a["dropped"]["non-finite"] > 0, a["dropped"]
+    assert a["dropped"]["key-mismatch"] > 0 and a["dropped"].get("malformed", 0) + a["dropped"].get("schema", 0) > 0
+    assert all(r["ticks"] > 50 and r["failed"] is None for r in a["agents"] + b["agents"])
