@@ -12,14 +12,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.processes
-def test_live_loop_reaches_both_marks_and_feels_the_force(tmp_path):
+@pytest.mark.parametrize("hosted", [[], ["--agents-per-process", "5"]], ids=["per-process", "hosted"])
+def test_live_loop_reaches_both_marks_and_feels_the_force(tmp_path, hosted):
     from zenswarm.core.session import free_port
 
     summary_path = tmp_path / "summary.json"
     proc = subprocess.run(
         [sys.executable, "-m", "zenswarm.cli.main", "launch", str(ROOT / "scenarios" / "leader_follower.toml"),
          "--headless", "--quiet", "--summary", str(summary_path), "--swarm", "hsitest",
-         "--endpoint", f"tcp/127.0.0.1:{free_port()}"],
+         "--endpoint", f"tcp/127.0.0.1:{free_port()}", *hosted],
         capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "hsi: marks at" in proc.stdout

@@ -82,3 +82,12 @@ def test_spdg_evader_turns_away_and_is_still_captured(tmp_path):
     straight = [4.0 - 0.4 * t, 4.0 - 0.5 * t]
     assert world["commands"] > 0 and math.dist(world["position_m"], straight) > 0.5
     assert math.dist(world["position_m"], [4.0, 4.0]) <= 0.64 * t + 0.1  # never faster than v_e
+
+
+def test_hosted_pursuers_capture_as_one_process_per_pursuer_does(tmp_path):
+    path = copy_scenario(tmp_path, 2900)
+    relay = launch_pursuit(path, zenoh_port=17524, agents_per_process=6)    # two hosts of six pursuers
+    assert relay["captured"] and relay["vehicles_ready_at_start"] == 12
+    assert relay["active_sequence"][0] == relay["offline"]["active_sequence"][0] == 11
+    assert len(relay["active_sequence"]) >= 2 and relay["max_overlap_s"] <= 2 * ROUND_S
+    assert relay["failsafes_in_chase"] == 0
