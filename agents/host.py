@@ -379,6 +379,8 @@ class Host:
         work = {}                                       # id -> (agent, q, e, z)
         law0 = time.thread_time()
         for n, a in enumerate(running):
+            if self.stop.is_set():      # a long tick of many agents must not hold up a shutdown
+                return
             p = xy[n]
             try:
                 self._law_fault(a, k)

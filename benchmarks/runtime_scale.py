@@ -4,7 +4,7 @@ Runs the real launcher (hub, simworld, agent processes or hosts) on loopback and
 case: achieved control rate (Hz: mean and minimum over agents), message age p50 / p99 (ms: median
 of the agents' p50, worst agent's p99), CPU per agent-tick (us: all agent-carrying processes' CPU
 over the run divided by the agent-ticks they made), RSS per robot (MB: their RSS summed over N),
-start-up time (s: launch to the first tick), messages received per agent-tick, and the final
+start-up time (s: launch to the first frame, which simworld sends once every agent is alive), messages received per agent-tick, and the final
 centroid error beside the offline ``coverage run`` (``coverage.simulate``, Euler at the same dt) of
 the same scenario and seed. The domain grows with N at the main scenario's robot density (side
 sqrt(N / 12) m); robots are numbered along a Hilbert curve so that a host's contiguous ids are
@@ -176,7 +176,10 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
     path.write_text(TEMPLATE.format(
         L=round(side, 4), positions=json.dumps(np.round(positions(n, side), 5).tolist()), sigma=round(0.15 * side, 4),
         c=round(side / 2, 4), r=round(side / 4, 4), dt=dt, duration=duration, watchdog=max(0.5, 3 * dt),
-        k=f'"{k}"' if k == "auto" else k, region=region, sample=max(0.5, duration / 10)))
+        k=f'"{k}"' if k == "auto" else k, region=region,
+        # the launcher's monitor computes every robot's cell per sample: at N >= 500 that is CPU the
+        # agents need, so sample only twice
+        sample=max(0.5, duration / 10) if n <= 200 else duration / 2))
     scn = load_scenario(path)
     opts = SessionOptions(swarm=f"bench{n}", endpoint=f"tcp/127.0.0.1:{free_port()}")
     cfg = replace(settings_from(scn, path, None, False, True, None, None, False), progress=False)
@@ -208,7 +211,8 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
             "rss_mb_per_robot": sampler.rss_mb("agents") / n,
             "hub_cpu_pct": 100 * sampler.cpu_s("hub") / max(run_s, 1e-9),
             "sim_cpu_pct": 100 * sampler.cpu_s("sim") / max(run_s, 1e-9),
-            "startup_s": s["wall_s"] - run_s, "messages_per_agent_tick": received / max(ticks, 1),
+            # launch to the first frame (the world starts once every agent is alive)
+            "startup_s": (launcher.monitor.first_wall or math.nan) - t0, "messages_per_agent_tick": received / max(ticks, 1),
             "centroid_error_first": s["centroid_error"][0] if s["centroid_error"] else math.nan,
             "centroid_error_last": s["centroid_error"][-1] if s["centroid_error"] else math.nan,
             "offline_error_last": offline[n], "completed": s["completed"], "exits": len(s["events"]),
