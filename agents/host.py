@@ -89,6 +89,27 @@ def parse_ids(text: str, n: int) -> tuple[int, ...]:
     return tuple(sorted(out))
 
 
+def batch_region_side(setting, domain, n: int, k: int) -> float:
+    """The batch keys' region side: a number as given, or "auto": about one host's share of the domain.
+
+    A host sends one batch per region its agents occupy, and hears the regions near its agents:
+    regions much smaller than a host's patch split its round into many messages, much larger ones
+    stop localising. Measured at N = 200, K = 25 (8 hosts): 1 m regions gave 3.1 messages per
+    agent-tick, one region 0.56 (docs/runtime.md).
+
+    >>> round(batch_region_side("auto", [[0, 0], [10, 0], [10, 10], [0, 10]], 1000, 100), 3)   # sqrt(100 * 100 / 1000)
+    3.162
+    >>> batch_region_side(2.0, None, 1000, 100)
+    2.0
+    """
+    if setting != "auto":
+        return float(setting)
+    poly = np.asarray(domain, dtype=float)
+    x, y = poly[:, 0], poly[:, 1]
+    area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+    return math.sqrt(area * k / max(n, 1))
+
+
 @dataclass(frozen=True)
 class HostSettings:
     ids: tuple[int, ...]

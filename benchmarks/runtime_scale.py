@@ -176,7 +176,7 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
     path.write_text(TEMPLATE.format(
         L=round(side, 4), positions=json.dumps(np.round(positions(n, side), 5).tolist()), sigma=round(0.15 * side, 4),
         c=round(side / 2, 4), r=round(side / 4, 4), dt=dt, duration=duration, watchdog=max(0.5, 3 * dt),
-        k=f'"{k}"' if k == "auto" else k, region=region,
+        k=f'"{k}"' if k == "auto" else k, region='"auto"' if region == "auto" else float(region),
         # the launcher's monitor computes every robot's cell per sample: at N >= 500 that is CPU the
         # agents need, so sample only twice
         sample=max(0.5, duration / 10) if n <= 200 else duration / 2))
@@ -226,7 +226,7 @@ def main() -> None:
                     help="process or host1 (one per robot, N <= 50), auto, or an integer K")
     ap.add_argument("--rate", type=float, default=20.0, help="control rate (Hz): the sim's dt is 1 / rate")
     ap.add_argument("--duration", type=float, default=10.0, help="sim seconds per case (real time)")
-    ap.add_argument("--region-size", type=float, default=1.0, help="side of the batch keys' regions (m)")
+    ap.add_argument("--region-size", default="auto", help="side of the batch keys' regions (m), or auto")
     ap.add_argument("--offline-max-n", type=int, default=200, help="offline reference only up to this N (slow)")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
     args = ap.parse_args()

@@ -34,8 +34,8 @@ def _fault(text: str) -> tuple[int, int]:
               help="Coverage law (default: the scenario's control.law).")
 @click.option("--lockstep/--realtime", "lockstep", default=None, help="Round timeouts for lockstep or real time.")
 @click.option("--restart-agents", is_flag=True, help="Restart an agent whose law raised (else it stops).")
-@click.option("--region-size", type=float, default=None,
-              help="Side (m) of the batch keys' regions (default: the scenario's runtime.batch_region_m).")
+@click.option("--region-size", default=None,
+              help="Side (m) of the batch keys' regions (default: the scenario's runtime.batch_region_m; auto: sqrt(area K / N)).")
 @click.option("--single-pursuer", type=int, default=None, help="Pursuit baseline: only this pursuer chases.")
 @click.option("--fault", "faults", multiple=True, hidden=True,
               help="Fault injection for tests: ID@TICK makes that agent's law raise once at that tick.")
@@ -60,11 +60,12 @@ def host(scenario: Path, ids_text, role, law, lockstep, restart_agents, region_s
         role = ("pursuer" if is_pursuit_scenario(scenario) else
                 "leader-follower" if scn.leader_follower is not None else "coverage")
     if role == "coverage":
-        from zenswarm.agents.host import Host, HostSettings
+        from zenswarm.agents.host import Host, HostSettings, batch_region_side
         from zenswarm.agents.process import settings_from
 
-        cfg = HostSettings(ids, settings_from(scn, ids[0], law, None, lockstep),
-                           region_size or scn.runtime.batch_region_m, restart_agents, fault_list)
+        side = batch_region_side(float(region_size) if region_size else scn.runtime.batch_region_m, scn.domain_polygon(),
+                                 len(scn.initial_positions()), len(ids))
+        cfg = HostSettings(ids, settings_from(scn, ids[0], law, None, lockstep), side, restart_agents, fault_list)
         summary = Host(scn, session, cfg, wait_for_signal()).run()
     else:
         from zenswarm.agents.thread_host import run_threads

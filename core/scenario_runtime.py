@@ -75,14 +75,16 @@ class RuntimeSpec(msgspec.Struct, **_STRUCT):
     # 1: one process per robot (zenswarm agent); K > 1: hosts of K agents over one Zenoh session
     # each (zenswarm host, the batched exchange); "auto": ceil(N / cpu_count) agents per host
     agents_per_process: int | Literal["auto"] = 1
-    batch_region_m: float = 1.0            # hosts: side of the batch keys' regions (inf: one region)
+    # hosts: side of the batch keys' regions; "auto": about one host's share of the domain,
+    # sqrt(area K / N) (agents/host.py: batch_region_side); inf: one region, no localisation
+    batch_region_m: float | Literal["auto"] = "auto"
 
 
 def check_runtime(runtime: RuntimeSpec) -> None:
     k = runtime.agents_per_process
     if k != "auto" and k < 1:
         raise ZenswarmError(f'runtime.agents_per_process must be >= 1 or "auto", got {k}')
-    if not runtime.batch_region_m > 0:
+    if runtime.batch_region_m != "auto" and not runtime.batch_region_m > 0:
         raise ZenswarmError(f"runtime.batch_region_m must be > 0, got {runtime.batch_region_m}")
 
 
