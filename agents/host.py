@@ -318,11 +318,14 @@ class Host:
             log.info("host up (pid %d, %d agents %s, law %s)", os.getpid(), len(self.agents),
                      ",".join(f"{lo}-{hi}" for lo, hi in self.chunks), self.cfg.agent.law)
             last_stats = 0.0
+            # one stats message per agent per second at K <= 50; beyond, fewer (a put costs a host
+            # 0.1-0.5 ms here, and 500 a second would be a quarter of its core)
+            stats_every = max(1.0, len(self.agents) / 50)
             while not self.stop.is_set():
                 frame = self._next_frame(0.2)
                 if frame is not None:
                     self._tick(frame)
-                if time.monotonic() - last_stats >= 1.0:
+                if time.monotonic() - last_stats >= stats_every:
                     last_stats = time.monotonic()
                     self._publish_stats()
             self._publish_stats()
@@ -405,9 +408,10 @@ class Host:
             p = xy[n]
             try:
                 self._law_fault(a, k)
-                idx = tree.query_ball_point(p, need[n]) if a.radius is not None else range(len(hid))
-                nb = {int(hid[j]): pts[j] for j in idx
-                      if hid[j] != a.id and math.hypot(pts[j][0] - p[0], pts[j][1] - p[1]) > 1e-9}
+                idx = (np.asarray(tree.query_ball_point(p, need[n]), dtype=int) if a.radius is not None
+                       else np.arange(len(hid)))
+                idx = idx[(hid[idx] != a.id) & (np.hypot(pts[idx, 0] - p[0], pts[idx, 1] - p[1]) > 1e-9)]
+                nb = dict(zip(hid[idx].tolist(), pts[idx]))
                 try:
                     q = local_quantities(self.domain, p, nb, density, t, cfg.tol)
                 except (ZenswarmError, ValueError, FloatingPointError) as exc:
