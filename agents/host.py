@@ -305,10 +305,10 @@ class Host:
         sw = self.opts.swarm
         self.session = session = open_session(self.opts, role="client")
         try:
-            subs = [session.declare_subscriber(keys.sim_frame(sw), self._on_frame),
-                    session.liveliness().declare_subscriber(keys.alive(sw, "agent"), self._on_alive, history=True)]
+            self._held = [session.declare_subscriber(keys.sim_frame(sw), self._on_frame),   # closed with the session
+                          session.liveliness().declare_subscriber(keys.alive(sw, "agent"), self._on_alive, history=True)]
             self._set_regions(None)
-            subs.append(self.density.follow(session, sw))
+            self._held.append(self.density.follow(session, sw))
             self._cmd_pubs = {c: session.declare_publisher(keys.cmd_batch(sw, *c),
                                                            congestion_control=zenoh.CongestionControl.DROP)
                               for c in self.chunks}
@@ -329,11 +329,8 @@ class Host:
                     last_stats = time.monotonic()
                     self._publish_stats()
             self._publish_stats()
-            for a in self.agents.values():
-                if a.token is not None:
-                    a.token.undeclare()
-            for sub in [*subs, *self._subs.values()]:
-                sub.undeclare()
+            # closing the session drops every token and subscription at once: undeclaring 500
+            # tokens one by one outlasted the launcher's 5 s grace at load 12 (no summary then)
             return self.summary()
         finally:
             session.close()
