@@ -56,6 +56,7 @@ class Child:
     restarts: int = 0
     exits: list[int] = field(default_factory=list)
     reported: bool = False
+    output: str = ""         # what it printed on stdout, collected when it stopped
 
     def start(self) -> None:
         out = open(self.log_path, "a")
@@ -342,10 +343,14 @@ class Launcher:
         for c in children:
             if c.proc is None:
                 continue
+            # read stdout while waiting: a host's summary (hundreds of agents) is larger than a pipe
+            # holds, and a child blocked on writing it never exits
             try:
-                c.proc.wait(max(0.1, deadline - time.monotonic()))
+                c.output += c.proc.communicate(timeout=max(0.1, deadline - time.monotonic()))[0] or ""
             except subprocess.TimeoutExpired:
                 c.proc.kill()
+                c.output += c.proc.communicate()[0] or ""
+            except ValueError:    # stdout already drained and closed by an earlier call
                 c.proc.wait()
 
     def _shutdown(self) -> dict[int, dict]:
@@ -354,7 +359,7 @@ class Launcher:
         self._terminate([self.children[n] for n in ("sim",) if n in self.children])
         finals: dict[int, dict] = {}
         for name, c in self.children.items():
-            out = c.proc.stdout.read() if c.proc and c.proc.stdout else ""
+            out = c.output
             if name.startswith("hsi-"):
                 rows = [ln for ln in out.splitlines() if ln.startswith("{")]
                 if rows:
