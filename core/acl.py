@@ -24,7 +24,9 @@ the swarm and the identity, so rows can be per robot id (``each_id``) or per ide
     >>> acl["default_permission"], [s["cert_common_names"] for s in acl["subjects"]]
     ('deny', [['agent-3'], ['operator']])
     >>> sorted(allowed(acl, "agent-3", "ingress", "put"))
-    ['zenswarm/demo/agent/3/**']
+    ['zenswarm/demo/agent/3/**', 'zenswarm/demo/batch/*/3-3', 'zenswarm/demo/cmds/3-3']
+    >>> sorted(allowed(acl_config("demo", [parse_identity("agents-0-49")]), "agents-0-49", "ingress", "put"))[-2:]
+    ['zenswarm/demo/batch/*/0-49', 'zenswarm/demo/cmds/0-49']
     >>> "zenswarm/demo/density/edit" in allowed(acl, "operator", "ingress", "query")
     True
     >>> allowed(acl, "agent-3", "ingress", "query")
@@ -55,6 +57,11 @@ def each_id(build: Callable[[str, int], str]) -> Keys:
     return lambda swarm, who: [build(swarm, i) for i in who.ids]
 
 
+def id_range(build: Callable[[str, int, int], str]) -> Keys:
+    """One key naming the identity's whole id range ``lo-hi`` (a host's batched keys)."""
+    return lambda swarm, who: [build(swarm, min(who.ids), max(who.ids))]
+
+
 def one(build: Callable[[str], str]) -> Keys:
     """One key for the whole swarm."""
     return lambda swarm, who: [build(swarm)]
@@ -71,6 +78,9 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("subscribe", one(keys.density_state)),
         ("query", one(keys.density_state)),                       # late joiners
         ("subscribe", one(keys.leader_input)),                    # hsi: the leader follows the operator
+        ("publish", id_range(lambda s, lo, hi: keys.batch(s, None, lo, hi))),  # a host's batches, any region
+        ("publish", id_range(keys.cmd_batch)),                    # a host's commands for its robots
+        ("subscribe", one(keys.batch_sub)),                       # other hosts' batches
     ],
     "sim": [
         ("publish", one(keys.sim_pose)),
@@ -80,6 +90,7 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("serve", one(keys.density_state)),
         ("serve", one(keys.density_edit)),
         ("subscribe", one(keys.agent_cmd)),
+        ("subscribe", one(keys.cmd_batch)),                       # hosts' batched commands
         ("token", one(lambda s: keys.alive(s, "sim"))),
     ],
     "operator": [

@@ -188,9 +188,9 @@ def id_chunks(ids) -> list[tuple[int, int]]:
     return out
 
 
-def batch(swarm: str, region: Region, lo: int, hi: int) -> str:
-    """A host's batch of exchange entries (ids lo..hi) for agents in ``region``."""
-    return f"{_base(swarm)}/batch/{region_chunk(region)}/{id_range_chunk(lo, hi)}"
+def batch(swarm: str, region: Region | None, lo: int, hi: int) -> str:
+    """A host's batch of exchange entries (ids lo..hi) for agents in ``region`` (None: any region)."""
+    return f"{_base(swarm)}/batch/{_region(region)}/{id_range_chunk(lo, hi)}"
 
 
 def batch_sub(swarm: str, region: Region | None = None) -> str:
