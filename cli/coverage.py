@@ -2,9 +2,12 @@
 
 JSON keys are a contract (tests/test_coverage_cli.py):
 - cells: ``{"time": T, "agents": [{"id", "position", "mass", "centroid", "dcdt", "neighbors"}, ...]}``
-- run:   ``{"law", "t", "centroid_error", "cost", "final_positions", ...}``
+- run:   ``{"law", "t", "centroid_error", "cost", "final_positions", "projections", "hops", "law_steps",
+  "law_counts", "sigma_min", "sigma_guard"}``: ``law_steps`` has one entry per step, the law, or for
+  tvd-c ``"tvd-c"`` (eq. 30), ``"guarded"`` or ``"fallback"``; ``sigma_min`` (tvd-c) per recorded time
 - bench: ``{"conditions": {...}, "methods": {name: {"median_ms", "p90_ms", "median_centroid_error",
-  "max_centroid_error"}}}``
+  "max_centroid_error"}}, "step_vs_monte_carlo", "startup": {"cold", "cached", "load_avg"} | null}``
+- warm:  ``{"compiled", "seconds", "cache_dir"}``
 """
 
 from __future__ import annotations
@@ -57,13 +60,16 @@ def run(scenario: Path, law: str | None, hops: int | None, duration: float | Non
         as_json: bool, plot: Path | None) -> None:
     """Simulate a law on the scenario; report centroid error ||p - c|| and cost H over time."""
     from zenswarm.core.scenario import load_scenario
+    from zenswarm.coverage.laws import SIGMA_GUARD
     from zenswarm.coverage.simulate import simulate_scenario
 
     s = load_scenario(scenario)
     r = simulate_scenario(s, law=law, hops=hops, duration=duration, dt=dt)
+    counts = {m: r.law_steps.count(m) for m in dict.fromkeys(r.law_steps)}
     result = {"law": r.law, "hops": (hops or s.control.hops) if r.law == "khop" else None, "t": r.t,
               "centroid_error": r.centroid_error, "cost": r.cost, "final_positions": r.positions[-1],
-              "projections": r.projections}
+              "projections": r.projections, "law_steps": list(r.law_steps), "law_counts": counts,
+              "sigma_min": r.sigma_min, "sigma_guard": SIGMA_GUARD if r.law == "tvd-c" else None}
     if plot is not None:
         from zenswarm.coverage.plot import plot_run
 
@@ -72,6 +78,10 @@ def run(scenario: Path, law: str | None, hops: int | None, duration: float | Non
              f"centroid error ||p - c||: {r.centroid_error[0]:.4g} -> {r.centroid_error[-1]:.4g} "
              f"(time average {float(r.centroid_error.mean()):.4g})\n"
              f"cost H: {r.cost[0]:.5g} -> {r.cost[-1]:.5g}" + (f"\nplot: {plot}" if plot else ""))
+    if r.law == "tvd-c":
+        human += (f"\nsteps: {counts.get('tvd-c', 0)} tvd-c (eq. 30), {counts.get('guarded', 0)} guarded "
+                  f"(smallest singular value of I - dc/dp < {SIGMA_GUARD:g}), {counts.get('fallback', 0)} fallback "
+                  f"(tvd-d1); smallest singular value seen {float(r.sigma_min.min()):.3g}")
     emit(result, as_json, human)
 
 
@@ -80,13 +90,31 @@ def run(scenario: Path, law: str | None, hops: int | None, duration: float | Non
 @click.option("--measured", type=click.IntRange(min=1), default=20, show_default=True,
               help="Agents (with 6-8 neighbours) timed.")
 @click.option("--repeats", type=click.IntRange(min=1), default=5, show_default=True, help="Best of this many.")
+@click.option("--startup/--no-startup", default=True, show_default=True,
+              help="Also time first-use compilation and cached start-up in fresh processes (a cold compile).")
 @json_option
-def bench(agents: int, measured: int, repeats: int, as_json: bool) -> None:
+def bench(agents: int, measured: int, repeats: int, startup: bool, as_json: bool) -> None:
     """Per-agent step time and centroid error: quadrature vs Monte Carlo 10^4 vs raster 256^2."""
     from zenswarm.coverage.bench import format_bench, run_bench
 
-    result = run_bench(n_agents=agents, measured=measured, repeats=repeats)
+    result = run_bench(n_agents=agents, measured=measured, repeats=repeats, startup=startup)
     emit(result, as_json, format_bench(result))
+
+
+@coverage.command("warm")
+@json_option
+def warm(as_json: bool) -> None:
+    """Compile the coverage kernels into numba's cache now (once per machine; agents then only load them)."""
+    import time
+
+    from zenswarm.coverage.compiled import cache_dir, ensure_compiled
+
+    t0 = time.perf_counter()
+    compiled = ensure_compiled()
+    seconds = time.perf_counter() - t0
+    result = {"compiled": compiled, "seconds": seconds, "cache_dir": str(cache_dir())}
+    emit(result, as_json, f"coverage kernels {'compiled' if compiled else 'already cached'} in {seconds:.2f} s "
+                          f"({result['cache_dir']})")
 
 
 def _xy(v, digits: int = 4) -> str:

@@ -13,21 +13,31 @@ adaptive quadrature, against two centroid-only baselines on the same cells:
 Errors are max-norm centroid errors, divided by the domain size, against an independent reference:
 the same cell split into 4^3 sub-triangles per fan triangle with a fixed 20 x 20 collapsed rule
 (other points, no adaptivity); its own spread is reported against a 4^4-split 16 x 16 version. Times are medians over agents of the
-minimum over repeats.
+minimum over repeats. The quadrature rows are the compiled kernels (``coverage.kernels``) called
+through ``local_quantities``, Python wrapping included.
+
+``startup`` times fresh processes on an empty numba cache of their own (``NUMBA_CACHE_DIR``): the
+first one compiles the kernels (first-use compile time), the second finds them cached (cached
+start-up: import, cache load and the first step, what each agent process pays).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
 
+import numba
 import numpy as np
 
 from zenswarm.core.density import density_from_dict
 from zenswarm.coverage.cells import voronoi_cell
 from zenswarm.coverage.integrals import delaunay_candidates, local_quantities
-from zenswarm.coverage.quadrature import _split4, _tri_points, fan_triangles
+from zenswarm.coverage.quadrature import fan_triangles, fixed_rule_points, split4
 
 DOMAIN = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
 DENSITY = {"floor": 0.05, "gaussian": [
@@ -50,8 +60,8 @@ def _best_of(fn, repeats: int) -> tuple[float, object]:
 def reference_centroid(cell, density, t, splits: int = 3, order: int = 20) -> np.ndarray:
     tris = fan_triangles(cell.polygon)
     for _ in range(splits):
-        tris = _split4(tris)
-    pts, w = _tri_points(tris, order)
+        tris = split4(tris)
+    pts, w = fixed_rule_points(tris, order)
     w = w.ravel() * density.phi(pts, t)
     return (w @ pts) / w.sum()
 
@@ -90,8 +100,37 @@ def raster_centroid(p_i, neighbor_positions: np.ndarray, density, t, pixels: int
     return (w @ q) / w.sum()
 
 
+_STARTUP = """
+import json, time
+t0 = time.perf_counter()
+from zenswarm.core.density import Density
+from zenswarm.coverage.compiled import ensure_compiled
+from zenswarm.coverage.integrals import local_quantities
+t1 = time.perf_counter()
+compiled = ensure_compiled()
+t2 = time.perf_counter()
+local_quantities([[0, 0], [1, 0], [1, 1], [0, 1]], [0.25, 0.5], {1: [0.75, 0.5]}, Density(1.0), 0.0)
+t3 = time.perf_counter()
+print(json.dumps({"import_s": t1 - t0, "compile_s": t2 - t1, "first_step_s": t3 - t2, "to_first_step_s": t3 - t0,
+                  "compiled": compiled}))
+"""
+
+
+def measure_startup() -> dict:
+    """First use on a cold cache, then a fresh process on the warm cache (module docstring)."""
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for name in ("cold", "cached"):
+            t0 = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-c", _STARTUP], env=env, capture_output=True, text=True, check=True)
+            out[name] = {**json.loads(proc.stdout), "process_s": time.perf_counter() - t0}
+    out["load_avg"] = [round(x, 2) for x in os.getloadavg()]
+    return out
+
+
 def run_bench(n_agents: int = 60, measured: int = 20, repeats: int = 5, tols=(1e-8, 1e-10), seed: int = 7,
-              t: float = 1.0) -> dict:
+              t: float = 1.0, startup: bool = True) -> dict:
     density = density_from_dict(DENSITY)
     rng = np.random.default_rng(seed)
     positions = rng.uniform(0.02, 0.98, size=(n_agents, 2))
@@ -136,15 +175,19 @@ def run_bench(n_agents: int = 60, measured: int = 20, repeats: int = 5, tols=(1e
         errs.append(float(np.abs(c - ref[i]).max()) / size)
     rows["raster 256^2 (centroid only)"] = _row(times, errs)
     counts = [len(cand[i]) for i in chosen]
+    step = rows[f"quadrature tol={tols[0]:g} (cell+integrals+dc/dt+dc/dp)"]
+    monte_carlo = rows["monte carlo 1e4 samples (cell+centroid)"]
     return {
         "conditions": {
             "agents_total": n_agents, "agents_measured": len(chosen), "neighbors_min": min(counts),
-            "neighbors_max": max(counts), "gaussians": len(density.components), "t": t, "repeats": repeats,
+            "neighbors_max": max(counts), "gaussians": len(density.components), "t": t, "repeats": repeats, "tols": list(tols),
             "reference_spread": ref_spread, "numpy": np.__version__,
             "python": platform.python_version(), "load_avg": [round(x, 2) for x in os.getloadavg()],
-            "cpu_count": os.cpu_count(),
+            "cpu_count": os.cpu_count(), "numba": numba.__version__,
         },
         "methods": rows,
+        "step_vs_monte_carlo": monte_carlo["median_ms"] / step["median_ms"],
+        "startup": measure_startup() if startup else None,
     }
 
 
@@ -163,4 +206,14 @@ def format_bench(result: dict) -> str:
     for name, r in result["methods"].items():
         lines.append(f"{name:<52} {r['median_ms']:>10.3f} {r['p90_ms']:>8.3f} "
                      f"{r['median_centroid_error']:>11.1e} {r['max_centroid_error']:>9.1e}")
+    lines.append(f"compiled step (tol {c['tols'][0]:g}) vs Monte Carlo 1e4 in the cell: "
+                 f"{result['step_vs_monte_carlo']:.1f}x faster")
+    st = result["startup"]
+    if st is not None:
+        cold, cached = st["cold"], st["cached"]
+        lines.append(f"first use, cold cache: compile {cold['compile_s']:.2f} s (to first step {cold['to_first_step_s']:.2f} s, "
+                     f"process {cold['process_s']:.2f} s); cached start-up: to first step {cached['to_first_step_s']:.3f} s "
+                     f"(import {cached['import_s']:.3f} s, cache load + first step "
+                     f"{cached['compile_s'] + cached['first_step_s']:.3f} s, process {cached['process_s']:.2f} s); "
+                     f"load {st['load_avg']}")
     return "\n".join(lines)

@@ -5,7 +5,7 @@ agents it hears about; it needs no global diagram. Each clip keeps
 
     { q : (q - (p_i + p_j)/2) . (p_j - p_i) <= 0 }
 
-and labels the new edge with j, so the faces shared with neighbours (the ∂V_ij of eqs. 31-34) come
+and labels the new edge with j (compiled: ``coverage.kernels.clip_cell``), so the faces shared with neighbours (the ∂V_ij of eqs. 31-34) come
 out with the polygon. A neighbour whose bisector only touches the cell at a vertex is not a face
 neighbour (Lemma 4: its block dc_i/dp_j is zero).
 
@@ -32,9 +32,12 @@ from typing import Mapping
 import numpy as np
 
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.geometry import convex_polygon, inside_convex
+from zenswarm.core.geometry import convex_polygon
+from zenswarm.coverage import kernels
+from zenswarm.coverage.compiled import ensure_compiled
 
-__all__ = ["Cell", "voronoi_cell", "as_domain", "DOMAIN_EDGE"]
+__all__ = ["Cell", "voronoi_cell", "as_domain", "DOMAIN_EDGE", "cell_from_edges", "raise_for_status",
+           "check_position", "neighbor_array"]
 
 #: label of an edge that lies on the domain boundary (neighbour ids are any other ints)
 DOMAIN_EDGE = None
@@ -71,51 +74,50 @@ def as_domain(domain) -> np.ndarray:
 def voronoi_cell(domain, p_i, neighbors: Mapping[int, object]) -> Cell:
     """V_i ∩ D from p_i (2,) and neighbour positions {id: (2,)}; see the module docstring."""
     poly = as_domain(domain)
-    p = np.asarray(p_i, dtype=float)
-    scale = float(np.ptp(poly, axis=0).max())
-    if p.shape != (2,) or not np.all(np.isfinite(p)):
-        raise ZenswarmError(f"p_i must be two finite numbers, got {p_i!r}")
-    if not inside_convex(poly, p, 1e-9 * scale):
-        raise ZenswarmError(f"p_i = {p.tolist()} is outside the domain")
-    px, py = float(p[0]), float(p[1])
-    verts = [(float(x), float(y)) for x, y in poly]
-    labels: list = [DOMAIN_EDGE] * len(verts)
-    eps = 1e-14 * scale
+    p = check_position(p_i)
     ids = list(neighbors)
-    q = _neighbor_array(neighbors, ids)
-    d = q - p
-    dist = np.hypot(d[:, 0], d[:, 1])
-    for k in np.flatnonzero(dist <= 1e-12 * scale):
-        raise ZenswarmError(f"neighbor {ids[k]} coincides with p_i = {p.tolist()}: the Voronoi bisector is undefined")
-    # nearest first; a neighbour farther than twice the cell's radius cannot cut it (its bisector
-    # is dist/2 from p_i), and neither can any after it: clipping stops there
-    radius = max(math.hypot(x - px, y - py) for x, y in verts)
-    for k in np.argsort(dist, kind="stable").tolist():
-        if dist[k] > 2.0 * radius + eps:
-            break
-        nx, ny = float(d[k, 0] / dist[k]), float(d[k, 1] / dist[k])
-        offset = nx * (px + 0.5 * float(d[k, 0])) + ny * (py + 0.5 * float(d[k, 1]))
-        verts, labels = _clip(verts, labels, (nx, ny), offset, ids[k], eps)
-        if len(verts) < 3:     # cannot happen while p_i is inside the domain; keep the guard explicit
-            raise ZenswarmError(f"the cell became empty when clipped by neighbor {ids[k]}")
-        radius = max(math.hypot(x - px, y - py) for x, y in verts)
+    q = neighbor_array(neighbors, ids)
+    ensure_compiled()
+    verts = np.empty((len(poly) + len(ids) + 1, 2))
+    labels = np.empty(len(verts), np.int64)
+    nv, status, bad = kernels.clip_cell(poly, p, q, verts, labels)
+    raise_for_status(status, bad, p, ids)
+    return cell_from_edges(verts[:nv], labels[:nv], ids, float(np.ptp(poly, axis=0).max()))
+
+
+def check_position(p_i) -> np.ndarray:
+    p = np.asarray(p_i, dtype=float)
+    if p.shape != (2,) or not math.isfinite(p[0] + p[1]):
+        raise ZenswarmError(f"p_i must be two finite numbers, got {p_i!r}")
+    return p
+
+
+def raise_for_status(status: int, bad: int, p: np.ndarray, ids: list) -> None:
+    """The kernels' status code as the error a caller reads (nothing for OK)."""
+    if status == kernels.OUTSIDE:
+        raise ZenswarmError(f"p_i = {p.tolist()} is outside the domain")
+    if status == kernels.COINCIDENT:
+        raise ZenswarmError(f"neighbor {ids[bad]} coincides with p_i = {p.tolist()}: the Voronoi bisector is undefined")
+    if status == kernels.EMPTY:     # cannot happen while p_i is inside the domain; keep the guard explicit
+        raise ZenswarmError(f"the cell became empty when clipped by neighbor {ids[bad]}")
+
+
+def cell_from_edges(verts: np.ndarray, labels: np.ndarray, ids: list, scale: float) -> Cell:
+    """A ``Cell`` from the clipped polygon and its edge labels (indices into ``ids``, -1 on the boundary)."""
     faces: dict[int, np.ndarray] = {}
-    min_len = 1e-12 * scale
-    m = len(verts)
-    for k, lab in enumerate(labels):
-        if lab is DOMAIN_EDGE:
-            continue
-        a, b = verts[k], verts[(k + 1) % m]
-        if math.hypot(b[0] - a[0], b[1] - a[1]) > min_len:
-            faces[lab] = np.array([a, b])
-    return Cell(np.array(verts), tuple(sorted(faces)), {j: faces[j] for j in sorted(faces)})
+    nxt = np.roll(verts, -1, axis=0)
+    length = np.hypot(*(nxt - verts).T)
+    for k in np.flatnonzero((labels >= 0) & (length > 1e-12 * scale)).tolist():
+        faces[ids[labels[k]]] = np.array([verts[k], nxt[k]])
+    order = sorted(faces)
+    return Cell(verts.copy(), tuple(order), {j: faces[j] for j in order})
 
 
-def _neighbor_array(neighbors: Mapping[int, object], ids: list) -> np.ndarray:
+def neighbor_array(neighbors: Mapping[int, object], ids: list) -> np.ndarray:
     """Neighbour positions as an (n, 2) array; a bad one is an error naming it."""
     try:
         q = np.array([neighbors[j] for j in ids], dtype=float)
-        if q.shape == (len(ids), 2) and np.all(np.isfinite(q)):
+        if q.shape == (len(ids), 2) and math.isfinite(q.sum()):     # a sum: one pass, cheap
             return q
     except (TypeError, ValueError):
         pass
@@ -128,34 +130,3 @@ def _neighbor_array(neighbors: Mapping[int, object], ids: list) -> np.ndarray:
         if not ok:
             raise ZenswarmError(f"neighbor {j}: position must be two finite numbers, got {neighbors[j]!r}")
     return np.empty((0, 2))  # unreachable: the array failed, so some neighbour is bad
-
-
-def _clip(verts, labels, n, offset, label, eps):
-    """Sutherland-Hodgman clip of a convex polygon by {q : n.q <= offset}; edge k runs v[k] -> v[k+1]."""
-    s = [n[0] * v[0] + n[1] * v[1] - offset for v in verts]
-    if max(s) <= eps:
-        return verts, labels
-    out_v, out_l = [], []
-    m = len(verts)
-    for k in range(m):
-        a, b = verts[k], verts[(k + 1) % m]
-        sa, sb = s[k], s[(k + 1) % m]
-        a_in, b_in = sa <= eps, sb <= eps
-        if a_in:
-            out_v.append(a)
-            out_l.append(labels[k])
-        if a_in != b_in:
-            u = sa / (sa - sb)
-            x = (a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]))
-            out_v.append(x)
-            out_l.append(label if a_in else labels[k])
-    # drop zero-length edges (an intersection on an existing vertex); the later edge's label wins
-    keep_v, keep_l = [], []
-    m = len(out_v)
-    for k in range(m):
-        a, b = out_v[k], out_v[(k + 1) % m]
-        if abs(a[0] - b[0]) + abs(a[1] - b[1]) <= eps:
-            continue
-        keep_v.append(a)
-        keep_l.append(out_l[k])
-    return keep_v, keep_l

@@ -17,7 +17,9 @@ differences of ``centroid``.
 Area integrals are taken in coordinates relative to p_i (better conditioned) on a fan of the
 cell, adaptively to the relative tolerance ``tol`` (mass to tol * m_i, moments to tol * m_i * L
 with L the cell's size, so the centroid is good to about tol * L); face integrals to an absolute
-tol on the blocks dc_i/dp_j. The work depends only on the number of neighbours given.
+tol on the blocks dc_i/dp_j. The work depends only on the number of neighbours given. All of it
+runs in the compiled ``coverage.kernels.agent_step`` (``global_quantities`` and ``stacked_quantities``
+loop over the agents inside the compiled code); this module wraps its arrays.
 
     >>> from zenswarm.core.density import Density
     >>> q = local_quantities([[0, 0], [1, 0], [1, 1], [0, 1]], [0.25, 0.5], {1: [0.75, 0.5]}, Density(1.0), 0.0)
@@ -30,17 +32,22 @@ the face about its midpoint: dc_y = -delta/3.)
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
 
 from zenswarm.core.density import Density
-from zenswarm.coverage.cells import Cell, as_domain, voronoi_cell
-from zenswarm.coverage.quadrature import fan_triangles, integrate_segments, integrate_triangles
+from zenswarm.core.errors import ZenswarmError
+from zenswarm.coverage import kernels
+from zenswarm.coverage.cells import Cell, as_domain, check_position, neighbor_array, raise_for_status
+from zenswarm.coverage.compiled import SEG_HI, SEG_RULE, TRI_HI, TRI_RULE, ensure_compiled, pack_density
+
+log = logging.getLogger(__name__)
 
 __all__ = ["LocalQuantities", "local_quantities", "global_quantities", "locational_cost", "centroid",
-           "delaunay_candidates"]
+           "delaunay_candidates", "candidate_csr", "Stacked", "stacked_quantities"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,54 +66,97 @@ class LocalQuantities:
 def local_quantities(domain, p_i, neighbors: Mapping[int, object], density: Density, t: float,
                      tol: float = 1e-10) -> LocalQuantities:
     """Cell, mass, centroid, dc/dt and the dc/dp blocks of agent i from its neighbours' positions."""
-    cell = voronoi_cell(domain, p_i, neighbors)
-    p = np.asarray(p_i, dtype=float)
-    poly = cell.polygon
-    size = float(np.ptp(poly, axis=0).max())
-    field = density.at(t)
+    poly = as_domain(domain)
+    p = check_position(p_i)
+    ids = list(neighbors)
+    nbrs = neighbor_array(neighbors, ids)
+    ensure_compiled()
+    dens, floor = pack_density(density, t)
+    n = len(ids)
+    verts, labels = np.empty((len(poly) + n + 1, 2)), np.empty(len(poly) + n + 1, np.int64)
+    scalars, dcdp_self = np.empty(kernels.N_SCALARS), np.empty((2, 2))
+    blocks, face_edge = np.empty((n, 2, 2)), np.empty(n, np.int64)
+    status = kernels.agent_step(poly, p, nbrs, dens, floor, TRI_RULE, TRI_HI, SEG_RULE, SEG_HI, float(tol),
+                                verts, labels, scalars, dcdp_self, blocks, face_edge)
+    if status:
+        raise_for_status(status, int(scalars[kernels.BAD_NEIGHBOR]), p, ids)
+    return _wrap(p, ids, verts[:int(scalars[kernels.NVERTS]) + 1], scalars, dcdp_self, blocks, face_edge)
 
-    def area_integrand(q):
-        phi, rate = field.phi_and_rate(q)
-        r = q - p
-        out = np.empty((len(q), 7))
-        out[:, 0], out[:, 4] = phi, rate
-        out[:, 1:3] = phi[:, None] * r
-        out[:, 3] = phi * (r[:, 0] ** 2 + r[:, 1] ** 2)
-        out[:, 5:7] = rate[:, None] * r
-        return out
 
-    def scale(est):
-        m = abs(est[0])
-        return np.array([m, m * size, m * size, m * size * size, m, m * size, m * size])
+def _wrap(p, ids, verts, scalars, dcdp_self, blocks, face_edge) -> LocalQuantities:
+    """The kernels' arrays for one agent as ``LocalQuantities`` (``verts`` closed; neighbour ids ascending)."""
+    if scalars[kernels.FORCED]:
+        log.warning("quadrature stopped at %d levels on %d pieces (error estimate above tol)",
+                    kernels.MAX_LEVEL, int(scalars[kernels.FORCED]))
+    fe = face_edge.tolist()
+    ks = sorted((k for k, e in enumerate(fe) if e >= 0), key=ids.__getitem__)
+    faces = {ids[k]: verts[fe[k]:fe[k] + 2] for k in ks}
+    dcdp = {ids[k]: blocks[k] for k in ks}
+    cell = Cell(verts[:-1], tuple(faces), faces)
+    sc = scalars.tolist()
+    return LocalQuantities(cell, sc[kernels.MASS], scalars[kernels.CX:kernels.CY + 1],
+                           scalars[kernels.DCDT_X:kernels.DCDT_Y + 1], dcdp_self, dcdp, p.copy(),
+                           sc[kernels.COST], sc[kernels.MASS_RATE])
 
-    tot, _ = integrate_triangles(fan_triangles(poly), area_integrand, tol, scale)
-    m = float(tot[0])
-    c = p + tot[1:3] / m
-    dcdt = (tot[5:7] - (c - p) * tot[4]) / m
 
-    dcdp: dict[int, np.ndarray] = {}
-    dcdp_self = np.zeros((2, 2))
-    if cell.neighbors:
-        ids = cell.neighbors
-        segs = np.stack([cell.faces[j] for j in ids])
-        dvec = np.stack([np.asarray(neighbors[j], dtype=float) - p for j in ids])
-        dist = np.hypot(dvec[:, 0], dvec[:, 1])
+@dataclass(frozen=True, eq=False)
+class Stacked:
+    """Everyone's quantities as arrays (what the offline simulation and TVD-C use, no per-agent objects).
 
-        def face_integrand(q):
-            phi = field.phi(q)
-            u, w = q - c, q - p
-            return np.stack([phi * u[:, 0], phi * u[:, 1], phi * u[:, 0] * w[:, 0], phi * u[:, 0] * w[:, 1],
-                             phi * u[:, 1] * w[:, 0], phi * u[:, 1] * w[:, 1]], axis=1)
+    Candidate neighbours in CSR form: agent i's are ``indices[indptr[i]:indptr[i+1]]``; ``blocks`` and
+    ``face_edge`` follow that list (a block is dc_i/dp_j, zero where j shares no face with i).
+    """
+    positions: np.ndarray          # (n, 2)
+    mass: np.ndarray               # (n,)
+    centroid: np.ndarray           # (n, 2)
+    dcdt: np.ndarray               # (n, 2)
+    cost: np.ndarray               # (n,)
+    mass_rate: np.ndarray          # (n,)
+    dcdp_self: np.ndarray          # (n, 2, 2)
+    indptr: np.ndarray             # (n + 1,)
+    indices: np.ndarray            # (nnz,)
+    blocks: np.ndarray             # (nnz, 2, 2)
+    face_edge: np.ndarray          # (nnz,) the cell edge shared with the candidate, -1 if none
+    verts: np.ndarray              # (n, vmax, 2)
+    nverts: np.ndarray             # (n,)
+    forced: int                    # quadrature pieces kept at the level cap
 
-        scales = np.repeat(np.stack([np.full(len(ids), m), m * dist], axis=1), [2, 4], axis=1)
-        vals = integrate_segments(segs, face_integrand, scales, tol)
-        g = vals[:, :2]                                 # ∫ phi (q - c)
-        G = vals[:, 2:].reshape(-1, 2, 2)               # ∫ phi (q - c)(q - p_i)^T
-        blocks_self = G / (m * dist)[:, None, None]
-        dcdp_self = blocks_self.sum(axis=0)
-        cross = (G - g[:, :, None] * dvec[:, None, :]) / (m * dist)[:, None, None]   # ∫ phi (q-c)(q-p_j)^T /(m d)
-        dcdp = {j: -cross[k] for k, j in enumerate(ids)}
-    return LocalQuantities(cell, m, c, dcdt, dcdp_self, dcdp, p.copy(), float(tot[3]), float(tot[4]))
+    def jacobian(self) -> np.ndarray:
+        """The stacked (2n, 2n) dc/dp."""
+        n = len(self.mass)
+        J = np.zeros((n, 2, n, 2))
+        J[np.arange(n), :, np.arange(n), :] = self.dcdp_self
+        rows = np.repeat(np.arange(n), np.diff(self.indptr))
+        J[rows, :, self.indices, :] += self.blocks
+        return J.reshape(2 * n, 2 * n)
+
+
+def stacked_quantities(domain, positions, density: Density, t: float, tol: float = 1e-10) -> Stacked:
+    """Everyone's cells, integrals and blocks in one compiled call (candidates: the Delaunay neighbours)."""
+    poly = as_domain(domain)
+    pos = np.ascontiguousarray(positions, dtype=float)
+    if pos.ndim != 2 or pos.shape[1] != 2 or not np.all(np.isfinite(pos)):
+        raise ZenswarmError(f"positions must be finite (n, 2), got shape {pos.shape}")
+    indptr, indices = candidate_csr(pos)
+    ensure_compiled()
+    dens, floor = pack_density(density, t)
+    n, nnz = len(pos), len(indices)
+    vmax = len(poly) + int(np.diff(indptr).max(initial=0)) + 1
+    verts, nverts = np.empty((n, vmax, 2)), np.empty(n, np.int64)
+    scalars, dcdp_self = np.empty((n, kernels.N_SCALARS)), np.empty((n, 2, 2))
+    blocks, face_edge = np.empty((nnz, 2, 2)), np.empty(nnz, np.int64)
+    bad = kernels.all_agents(poly, pos, indptr, indices, dens, floor, TRI_RULE, TRI_HI, SEG_RULE, SEG_HI,
+                             float(tol), verts, nverts, scalars, dcdp_self, blocks, face_edge)
+    if bad >= 0:
+        ids = indices[indptr[bad]:indptr[bad + 1]].tolist()
+        raise_for_status(int(scalars[bad, kernels.STATUS]), int(scalars[bad, kernels.BAD_NEIGHBOR]), pos[bad], ids)
+    forced = int(scalars[:, kernels.FORCED].sum())
+    if forced:
+        log.warning("quadrature stopped at %d levels on %d pieces (error estimate above tol)", kernels.MAX_LEVEL, forced)
+    return Stacked(pos, scalars[:, kernels.MASS].copy(), scalars[:, kernels.CX:kernels.CY + 1].copy(),
+                   scalars[:, kernels.DCDT_X:kernels.DCDT_Y + 1].copy(), scalars[:, kernels.COST].copy(),
+                   scalars[:, kernels.MASS_RATE].copy(), dcdp_self, indptr, indices, blocks, face_edge,
+                   verts, nverts, forced)
 
 
 def centroid(domain, p_i, neighbors: Mapping[int, object], density: Density, t: float, tol: float = 1e-12) -> np.ndarray:
@@ -119,6 +169,12 @@ def delaunay_candidates(positions: np.ndarray) -> list[list[int]]:
 
     Falls back to "everyone" when Qhull cannot triangulate (fewer than 3 agents, all collinear).
     """
+    indptr, indices = candidate_csr(np.asarray(positions, dtype=float))
+    return [indices[indptr[i]:indptr[i + 1]].tolist() for i in range(len(indptr) - 1)]
+
+
+def candidate_csr(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``delaunay_candidates`` in CSR form (indptr (n + 1,), indices), int64."""
     from scipy.spatial import Delaunay, QhullError  # here, not at import: an agent never needs it (0.2 s)
 
     n = len(positions)
@@ -126,18 +182,25 @@ def delaunay_candidates(positions: np.ndarray) -> list[list[int]]:
         if n < 4:
             raise QhullError("too few points")
         indptr, indices = Delaunay(positions).vertex_neighbor_vertices
-        return [indices[indptr[i]:indptr[i + 1]].tolist() for i in range(n)]
+        return indptr.astype(np.int64), indices.astype(np.int64)
     except QhullError:
-        return [[j for j in range(n) if j != i] for i in range(n)]
+        others = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64).reshape(-1)
+        return np.arange(n + 1, dtype=np.int64) * max(n - 1, 0), others
 
 
 def global_quantities(domain, positions, density: Density, t: float, tol: float = 1e-10) -> list[LocalQuantities]:
     """Everyone's local quantities (neighbour ids are indices into ``positions``)."""
-    domain = as_domain(domain)
-    pos = np.asarray(positions, dtype=float)
-    cand = delaunay_candidates(pos)
-    return [local_quantities(domain, pos[i], {j: pos[j] for j in cand[i]}, density, t, tol)
-            for i in range(len(pos))]
+    s = stacked_quantities(domain, positions, density, t, tol)
+    out = []
+    for i in range(len(s.mass)):
+        lo, hi = s.indptr[i], s.indptr[i + 1]
+        scalars = np.empty(kernels.N_SCALARS)
+        scalars[kernels.MASS], scalars[kernels.CX:kernels.CY + 1] = s.mass[i], s.centroid[i]
+        scalars[kernels.DCDT_X:kernels.DCDT_Y + 1], scalars[kernels.COST] = s.dcdt[i], s.cost[i]
+        scalars[kernels.MASS_RATE], scalars[kernels.FORCED] = s.mass_rate[i], 0
+        out.append(_wrap(s.positions[i], s.indices[lo:hi].tolist(), s.verts[i, :s.nverts[i] + 1], scalars,
+                         s.dcdp_self[i], s.blocks[lo:hi], s.face_edge[lo:hi]))
+    return out
 
 
 def locational_cost(domain, positions, density: Density, t: float, tol: float = 1e-10) -> float:

@@ -29,14 +29,21 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.coverage.integrals import LocalQuantities
+from zenswarm.coverage import kernels
+from zenswarm.coverage.integrals import LocalQuantities, Stacked
 
 log = logging.getLogger(__name__)
 
-__all__ = ["lloyd", "tvd_d1_error", "khop_round", "tvd_c", "saturate", "jacobian", "velocities", "MAX_COND"]
+__all__ = ["lloyd", "tvd_d1_error", "khop_round", "tvd_c", "tvd_c_guarded", "saturate", "jacobian", "velocities",
+           "stacked_velocities", "MAX_COND", "SIGMA_GUARD", "LAW_MODES"]
 
 #: TVD-C refuses to solve with a worse condition number of I - dc/dp than this
 MAX_COND = 1e8
+#: below this smallest singular value of I - dc/dp the guarded TVD-C filters the weak directions
+SIGMA_GUARD = 0.01
+#: what ran, from least to most altered: eq. 30 exactly, eq. 30 with the weak directions damped,
+#: TVD-D1 because the Jacobian could not be decomposed (not finite)
+LAW_MODES = ("tvd-c", "guarded", "fallback")
 
 
 def lloyd(q: LocalQuantities, p_i, kappa: float) -> np.ndarray:
@@ -50,15 +57,19 @@ def tvd_d1_error(q: LocalQuantities, p_i, kappa: float) -> np.ndarray:
 
 
 def khop_round(q: LocalQuantities, e_i, z_self, z_neighbors: Mapping[int, object]) -> np.ndarray:
-    """One exchange round: e_i + dc_i/dp_i z_self + sum_j dc_i/dp_j z_j (unknown z_j count as zero)."""
-    out = np.asarray(e_i, dtype=float) + q.dcdp_self @ np.asarray(z_self, dtype=float)
-    for j, block in q.dcdp.items():
-        z = z_neighbors.get(j)
-        if z is None:
-            log.debug("khop_round: no value from neighbour %s; its term is left out", j)
-            continue
-        out = out + block @ np.asarray(z, dtype=float)
-    return out
+    """One exchange round: e_i + dc_i/dp_i z_self + sum_j dc_i/dp_j z_j (unknown z_j count as zero).
+
+    The arithmetic is the compiled ``kernels.khop_row``, the same the offline simulation runs.
+    """
+    ids = list(q.dcdp)
+    heard = np.array([j in z_neighbors for j in ids], dtype=bool)
+    if not heard.all():
+        log.debug("khop_round: no value from neighbours %s; their terms are left out",
+                  [j for j, h in zip(ids, heard) if not h])
+    blocks = np.array([q.dcdp[j] for j in ids]).reshape(-1, 2, 2)
+    z = np.array([z_neighbors[j] if h else (0.0, 0.0) for j, h in zip(ids, heard)], dtype=float).reshape(-1, 2)
+    return kernels.khop_row(np.asarray(e_i, dtype=float), q.dcdp_self, np.asarray(z_self, dtype=float),
+                            blocks, z, heard)
 
 
 def saturate(v, vmax: float | None) -> np.ndarray:
@@ -98,6 +109,58 @@ def tvd_c(quantities: Sequence[LocalQuantities], positions, kappa: float, max_co
     return np.linalg.solve(A, e).reshape(-1, 2)
 
 
+def tvd_c_guarded(J: np.ndarray, e: np.ndarray, sigma_guard: float = SIGMA_GUARD) -> tuple[np.ndarray, str]:
+    """Eq. 30 that stays bounded where I - dc/dp is near singular; returns (velocity (2n,), mode).
+
+    With I - J = U diag(s) V^T, TVD-C is v = V diag(1/s) U^T e. Where the smallest singular value
+    is below ``sigma_guard`` the gains 1/s become s / sigma_guard^2 for s < sigma_guard (continuous
+    at s = sigma_guard, zero at s = 0): the well-conditioned directions keep eq. 30 exactly and the
+    weak ones, which no bounded velocity can correct, are damped, so |v| <= |e| / sigma_guard
+    (mode "guarded"). A Jacobian that cannot be decomposed (not finite) runs TVD-D1 for that
+    evaluation, v = e + J e (mode "fallback").
+    """
+    A = np.eye(len(e)) - J
+    try:
+        if not np.all(np.isfinite(A)):
+            raise np.linalg.LinAlgError("not finite")
+        U, s, Vt = np.linalg.svd(A)
+    except np.linalg.LinAlgError:
+        J0 = np.where(np.isfinite(J), J, 0.0)
+        return e + J0 @ e, "fallback"
+    if s[-1] >= sigma_guard:
+        return Vt.T @ ((U.T @ e) / s), "tvd-c"
+    gain = s / np.maximum(s, sigma_guard) ** 2
+    return Vt.T @ (gain * (U.T @ e)), "guarded"
+
+
+def stacked_velocities(law: str, s: Stacked, kappa: float, hops: int = 2, vmax: float | None = None,
+                       sigma_guard: float = SIGMA_GUARD) -> tuple[np.ndarray, str | None]:
+    """Everyone's velocity from the stacked quantities, as ``velocities`` but without per-agent objects.
+
+    Returns ((n, 2) velocities, mode): mode is one of ``LAW_MODES`` for TVD-C (guarded), None otherwise.
+    """
+    p = s.positions
+    mode = None
+    if law == "lloyd":
+        v = kappa * (s.centroid - p)
+    elif law == "tvd-c":
+        e = s.dcdt + kappa * (s.centroid - p)
+        v, mode = tvd_c_guarded(s.jacobian(), e.ravel(), sigma_guard)
+        v = v.reshape(-1, 2)
+    elif law in ("tvd-d1", "khop"):
+        rounds = 1 if law == "tvd-d1" else int(hops)
+        if rounds < 1:
+            raise ZenswarmError(f"khop: hops must be >= 1, got {hops}")
+        e = s.dcdt + kappa * (s.centroid - p)
+        v = kernels.khop_all(e, s.dcdp_self, s.indptr, s.indices, s.blocks, s.face_edge, rounds)
+    else:
+        raise ZenswarmError(f"unknown coverage law {law!r} (expected lloyd, tvd-c, tvd-d1 or khop)")
+    if vmax is not None:
+        speed = np.hypot(v[:, 0], v[:, 1])
+        v = v * np.where(speed > vmax, vmax / np.maximum(speed, 1e-300), 1.0)[:, None]
+    return v, mode
+
+
 def velocities(law: str, quantities: Sequence[LocalQuantities], positions, kappa: float, hops: int = 2,
                vmax: float | None = None) -> np.ndarray:
     """Everyone's velocity under ``law`` (lloyd | tvd-c | tvd-d1 | khop), computed as the agents would."""
@@ -105,7 +168,8 @@ def velocities(law: str, quantities: Sequence[LocalQuantities], positions, kappa
     if law == "lloyd":
         v = np.stack([lloyd(q, p[i], kappa) for i, q in enumerate(quantities)])
     elif law == "tvd-c":
-        v = tvd_c(quantities, p, kappa)
+        e = np.stack([tvd_d1_error(q, p[i], kappa) for i, q in enumerate(quantities)]).ravel()
+        v = tvd_c_guarded(jacobian(quantities), e)[0].reshape(-1, 2)
     elif law in ("tvd-d1", "khop"):
         rounds = 1 if law == "tvd-d1" else int(hops)
         if rounds < 1:

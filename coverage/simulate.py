@@ -1,7 +1,9 @@
 """Deterministic fixed-step simulation of a coverage law (single integrator p_i' = u_i).
 
-Every step evaluates the law exactly as the agents would (``laws.velocities``) and advances with
-classical RK4 or explicit Euler. A stage position that leaves the convex domain is projected back
+Every step evaluates the law exactly as the agents would (the same compiled kernels, through
+``integrals.stacked_quantities`` and ``laws.stacked_velocities``) and advances with classical RK4
+or explicit Euler. TVD-C runs guarded (``laws.tvd_c_guarded``): ``Run.law_steps`` says for each
+step whether eq. 30 ran as printed, guarded or fell back (the most altered of the step's stages). A stage position that leaves the convex domain is projected back
 onto it (a wall; counted in ``Run.projections``, zero for the shipped scenarios). At each recorded
 time the run stores the positions, the stacked centroid error ||p - c|| (Theorem 2) and the
 locational cost H (eq. 22).
@@ -24,8 +26,8 @@ from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import inside_convex, project_into
 from zenswarm.coverage.cells import as_domain
-from zenswarm.coverage.integrals import global_quantities
-from zenswarm.coverage.laws import velocities
+from zenswarm.coverage.integrals import stacked_quantities
+from zenswarm.coverage.laws import LAW_MODES, SIGMA_GUARD, stacked_velocities
 
 log = logging.getLogger(__name__)
 
@@ -43,11 +45,13 @@ class Run:
     centroid_error: np.ndarray       # (K,) ||p - c|| stacked over agents
     cost: np.ndarray                 # (K,) H(p, t), eq. 22
     projections: int                 # stage positions pulled back into the domain
+    law_steps: tuple[str, ...] = ()  # (K - 1,) what ran each step: the law, or for tvd-c one of LAW_MODES
+    sigma_min: np.ndarray | None = None   # (K,) smallest singular value of I - dc/dp (tvd-c runs only)
 
 
 def simulate(domain, positions, density: Density, law: str = "tvd-d1", kappa: float = 1.0, dt: float = 0.01,
              duration: float = 10.0, hops: int = 2, integrator: str = "rk4", vmax: float | None = None,
-             tol: float = 1e-10, t0: float = 0.0) -> Run:
+             tol: float = 1e-10, t0: float = 0.0, sigma_guard: float = SIGMA_GUARD) -> Run:
     """Integrate ``law`` from ``positions`` (n, 2) at ``t0`` for ``duration`` seconds in steps of ``dt``."""
     if integrator not in INTEGRATORS:
         raise ZenswarmError(f"unknown integrator {integrator!r} (expected rk4 or euler)")
@@ -72,33 +76,40 @@ def simulate(domain, positions, density: Density, law: str = "tvd-d1", kappa: fl
                 x[i] = project_into(dom, x[i])
         return x
 
-    def rhs(x, t, quantities=None):
-        qs = quantities if quantities is not None else global_quantities(dom, x, density, t, tol)
-        return velocities(law, qs, x, kappa, hops, vmax)
+    def rhs(x, t, stacked=None):
+        st = stacked if stacked is not None else stacked_quantities(dom, x, density, t, tol)
+        return stacked_velocities(law, st, kappa, hops, vmax, sigma_guard)
 
-    ts, ps, cs, errs, costs = [], [], [], [], []
+    def worst(*modes):
+        return law if law != "tvd-c" else max(modes, key=LAW_MODES.index)
+
+    ts, ps, cs, errs, costs, steps_law, sigmas = [], [], [], [], [], [], []
     for k in range(steps + 1):
         t = t0 + k * dt
-        qs = global_quantities(dom, p, density, t, tol)
-        c = np.stack([q.centroid for q in qs])
+        st = stacked_quantities(dom, p, density, t, tol)
         ts.append(t)
         ps.append(p.copy())
-        cs.append(c)
-        errs.append(float(np.sqrt(np.sum((p - c) ** 2))))
-        costs.append(float(sum(q.cost for q in qs)))
+        cs.append(st.centroid)
+        errs.append(float(np.sqrt(np.sum((p - st.centroid) ** 2))))
+        costs.append(float(st.cost.sum()))
+        if law == "tvd-c":
+            sigmas.append(float(np.linalg.svd(np.eye(2 * len(p)) - st.jacobian(), compute_uv=False)[-1]))
         if k == steps:
             break
-        k1 = rhs(p, t, qs)
+        k1, m1 = rhs(p, t, st)
         if integrator == "euler":
             p = inside(p + dt * k1)
+            steps_law.append(worst(m1))
             continue
-        k2 = rhs(inside(p + 0.5 * dt * k1), t + 0.5 * dt)
-        k3 = rhs(inside(p + 0.5 * dt * k2), t + 0.5 * dt)
-        k4 = rhs(inside(p + dt * k3), t + dt)
+        k2, m2 = rhs(inside(p + 0.5 * dt * k1), t + 0.5 * dt)
+        k3, m3 = rhs(inside(p + 0.5 * dt * k2), t + 0.5 * dt)
+        k4, m4 = rhs(inside(p + dt * k3), t + dt)
         p = inside(p + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4))
+        steps_law.append(worst(m1, m2, m3, m4))
     if projections:
         log.info("%d stage positions were projected back into the domain", projections)
-    return Run(law, np.array(ts), np.array(ps), np.array(cs), np.array(errs), np.array(costs), projections)
+    return Run(law, np.array(ts), np.array(ps), np.array(cs), np.array(errs), np.array(costs), projections,
+               tuple(steps_law), np.array(sigmas) if sigmas else None)
 
 
 def simulate_scenario(scenario, law: str | None = None, hops: int | None = None, duration: float | None = None,

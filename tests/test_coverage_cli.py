@@ -49,6 +49,9 @@ def test_run_json_keys(capsys, tmp_path, law):
     assert out["law"] == law and len(out["t"]) == 11 and out["t"][-1] == pytest.approx(0.5)
     assert len(out["centroid_error"]) == len(out["cost"]) == 11 and len(out["final_positions"]) == 4
     assert out["centroid_error"][-1] < out["centroid_error"][0]
+    assert len(out["law_steps"]) == 10 and sum(out["law_counts"].values()) == 10
+    assert set(out["law_steps"]) <= ({"tvd-c", "guarded", "fallback"} if law == "tvd-c" else {law})
+    assert (out["sigma_min"] is None) == (law != "tvd-c")
 
 
 def test_run_writes_a_plot(tmp_path):
@@ -73,8 +76,9 @@ def test_bad_scenario_key_is_a_one_line_error(tmp_path):
 
 
 def test_bench_json_keys(capsys):
-    out = run_json(capsys, "coverage", "bench", "--agents", "30", "--measured", "2", "--repeats", "1", "--json")
+    out = run_json(capsys, "coverage", "bench", "--agents", "30", "--measured", "2", "--repeats", "1", "--no-startup",
+                   "--json")
     assert {"numpy", "agents_measured", "neighbors_min", "load_avg"} <= set(out["conditions"])
-    assert len(out["methods"]) == 5
+    assert len(out["methods"]) == 5 and out["step_vs_monte_carlo"] > 0 and out["startup"] is None
     for row in out["methods"].values():
         assert set(row) == {"median_ms", "p90_ms", "median_centroid_error", "max_centroid_error"}

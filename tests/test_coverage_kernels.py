@@ -1,0 +1,144 @@
+"""The compiled coverage step against independent references: the numpy path it replaced, dense cubature.
+
+Finite differences of the centroid map (dc/dp, dc/dt) are in test_coverage_integrals.py; they run
+on the same kernels.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from coverage_reference import reference_local_quantities
+
+from zenswarm.core.density import density_from_dict
+from zenswarm.coverage import kernels
+from zenswarm.coverage.compiled import cache_dir
+from zenswarm.coverage.integrals import (
+    delaunay_candidates,
+    global_quantities,
+    local_quantities,
+    stacked_quantities,
+)
+from zenswarm.coverage.laws import LAW_MODES, jacobian, stacked_velocities, velocities
+from zenswarm.coverage.quadrature import fan_triangles, fixed_rule_points, split4
+
+SQUARE = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+HEXAGON = np.array([[np.cos(a), np.sin(a)] for a in np.linspace(0, 2 * np.pi, 7)[:-1]]) * 0.5 + 0.5
+MIXTURE = density_from_dict({"floor": 0.05, "gaussian": [
+    {"name": "a", "weight": 1.0, "mean": [0.3, 0.4], "sigma": 0.12, "velocity": [0.05, 0.02]},
+    {"name": "b", "weight": 0.6, "sigma": 0.09, "orbit": {"center": [0.6, 0.6], "radius": 0.15, "omega": 0.7}},
+    {"name": "c", "weight": 0.4, "cov": [[0.02, 0.006], [0.006, 0.01]], "mean": [0.75, 0.25],
+     "weight_ramp": {"t0": 0.0, "t1": 2.0, "to": 1.0}},
+]})
+
+
+def configurations():
+    for seed, domain in ((0, SQUARE), (1, SQUARE), (2, HEXAGON), (3, SQUARE)):
+        rng = np.random.default_rng(seed)
+        n = int(rng.integers(4, 25))
+        pts = rng.uniform(0.2, 0.8, size=(n, 2)) if domain is HEXAGON else rng.uniform(0, 1, size=(n, 2))
+        yield domain, pts, float(rng.uniform(0, 3))
+
+
+@pytest.mark.parametrize("tol", [1e-8, 1e-10, 1e-12])
+def test_kernel_equals_the_numpy_reference(tol):
+    """Every agent, every neighbour given (far ones included): all fields to round-off."""
+    for domain, pts, t in configurations():
+        for i in range(len(pts)):
+            nb = {j + 100: pts[j] for j in range(len(pts)) if j != i}      # ids that are not indices
+            q = local_quantities(domain, pts[i], nb, MIXTURE, t, tol)
+            ref = reference_local_quantities(domain, pts[i], nb, MIXTURE, t, tol)
+            assert np.array_equal(q.cell.polygon, ref["polygon"]), f"agent {i}: the clipping differs"
+            assert q.cell.neighbors == tuple(ref["faces"]) == tuple(q.dcdp)
+            for j, seg in ref["faces"].items():
+                assert np.array_equal(q.cell.faces[j], seg)
+            m = ref["mass"]
+            assert q.mass == pytest.approx(m, rel=1e-13)
+            assert np.allclose(q.centroid, ref["centroid"], rtol=0, atol=1e-13)
+            assert np.allclose(q.dcdt, ref["dcdt"], rtol=0, atol=1e-12)
+            assert q.cost == pytest.approx(ref["cost"], rel=1e-12)
+            assert q.mass_rate == pytest.approx(ref["mass_rate"], rel=0, abs=1e-12 * m)   # to tol of m
+            assert np.allclose(q.dcdp_self, ref["dcdp_self"], rtol=0, atol=1e-11)
+            for j, block in ref["dcdp"].items():
+                assert np.allclose(q.dcdp[j], block, rtol=0, atol=1e-11)
+
+
+def test_kernel_equals_dense_fixed_cubature():
+    """No adaptivity at all: a 20 x 20 collapsed rule on each fan triangle split 4^4 times."""
+    for domain, pts, t in configurations():
+        for i in range(0, len(pts), 3):
+            q = local_quantities(domain, pts[i], {j: pts[j] for j in range(len(pts)) if j != i}, MIXTURE, t, 1e-12)
+            tris = fan_triangles(q.cell.polygon)
+            for _ in range(4):
+                tris = split4(tris)
+            x, w = fixed_rule_points(tris, 20)
+            phi, rate = MIXTURE.phi_and_rate(x, t)
+            w = w.ravel()
+            m = w @ phi
+            c = (w * phi) @ x / m
+            assert q.mass == pytest.approx(m, rel=1e-13)
+            assert np.allclose(q.centroid, c, rtol=0, atol=1e-13)
+            assert np.allclose(q.dcdt, (w * rate) @ (x - c) / m, rtol=0, atol=1e-12)
+            assert q.cost == pytest.approx(w @ (phi * ((x - pts[i]) ** 2).sum(axis=1)), rel=1e-12)
+
+
+def test_all_agents_in_one_call_equal_one_at_a_time():
+    pts = np.random.default_rng(5).uniform(0, 1, size=(30, 2))
+    s = stacked_quantities(SQUARE, pts, MIXTURE, 0.7)
+    cand = delaunay_candidates(pts)
+    J = jacobian(global_quantities(SQUARE, pts, MIXTURE, 0.7))
+    assert np.array_equal(s.jacobian(), J)
+    for i in range(len(pts)):
+        q = local_quantities(SQUARE, pts[i], {j: pts[j] for j in cand[i]}, MIXTURE, 0.7)
+        assert np.array_equal(s.centroid[i], q.centroid) and s.mass[i] == q.mass and s.cost[i] == q.cost
+        assert np.array_equal(s.dcdt[i], q.dcdt) and np.array_equal(s.dcdp_self[i], q.dcdp_self)
+        for j, block in q.dcdp.items():
+            assert np.array_equal(J[2 * i:2 * i + 2, 2 * j:2 * j + 2], block)
+
+
+@pytest.mark.parametrize("law", ["lloyd", "tvd-d1", "khop", "tvd-c"])
+def test_stacked_laws_equal_the_per_agent_laws(law):
+    pts = np.random.default_rng(6).uniform(0.05, 0.95, size=(9, 2))
+    qs = global_quantities(SQUARE, pts, MIXTURE, 0.3)
+    v, mode = stacked_velocities(law, stacked_quantities(SQUARE, pts, MIXTURE, 0.3), 1.2, hops=3, vmax=0.2)
+    assert np.allclose(v, velocities(law, qs, pts, 1.2, hops=3, vmax=0.2), rtol=0, atol=1e-13)
+    assert (mode in LAW_MODES) if law == "tvd-c" else mode is None
+
+
+def test_khop_row_is_the_block_sum():
+    rng = np.random.default_rng(7)
+    e, zs, self_block = rng.normal(size=2), rng.normal(size=2), rng.normal(size=(2, 2))
+    blocks, z = rng.normal(size=(4, 2, 2)), rng.normal(size=(4, 2))
+    heard = np.array([True, False, True, True])
+    expected = e + self_block @ zs + sum(blocks[k] @ z[k] for k in (0, 2, 3))
+    assert np.allclose(kernels.khop_row(e, self_block, zs, blocks, z, heard), expected, rtol=0, atol=1e-15)
+
+
+@pytest.mark.processes
+def test_a_cold_cache_is_compiled_by_one_process_only(tmp_path):
+    """Three processes start at once on an empty cache: one compiles, the others wait and load it."""
+    code = textwrap.dedent("""
+        import json
+        from zenswarm.core.density import Density
+        from zenswarm.coverage import kernels
+        from zenswarm.coverage.compiled import ensure_compiled
+        from zenswarm.coverage.integrals import local_quantities
+        compiled = ensure_compiled()
+        q = local_quantities([[0, 0], [1, 0], [1, 1], [0, 1]], [0.25, 0.5], {1: [0.75, 0.5]}, Density(1.0), 0.0)
+        print(json.dumps({"compiled": compiled, "mass": q.mass,
+                          "misses": sum(kernels.agent_step.stats.cache_misses.values()),
+                          "hits": sum(kernels.agent_step.stats.cache_hits.values())}))
+    """)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, text=True)
+             for _ in range(3)]
+    outs = [json.loads(p.communicate(timeout=600)[0]) for p in procs]
+    assert sorted(o["compiled"] for o in outs) == [False, False, True]
+    assert all(o["mass"] == pytest.approx(0.5, rel=1e-14) for o in outs)
+    assert [o["misses"] for o in outs if not o["compiled"]] == [0, 0]       # loaded, not compiled again
+    assert all(o["hits"] >= 1 for o in outs if not o["compiled"])
+    assert str(cache_dir()) != str(tmp_path)          # this process's own cache was left alone
