@@ -1,8 +1,9 @@
 """The TVD-C coordinator: the centralised baseline (eq. 30) in one process.
 
 It hears every mocap frame, computes all cells and the whole Jacobian dc/dp with
-``coverage.integrals.global_quantities`` and ``coverage.laws.tvd_c``, and publishes each robot's
-command; it holds one liveliness token per robot it drives, so simworld's lockstep gate waits for it
+``coverage.integrals.stacked_quantities`` (the compiled kernels the agents use) and the guarded
+TVD-C of ``coverage.laws.stacked_velocities`` (eq. 30, damped where I - dc/dp is near singular),
+and publishes each robot's command; it holds one liveliness token per robot it drives, so simworld's lockstep gate waits for it
 like for agents. Run by the launcher when ``control.law = "tvd-c"``.
 """
 
@@ -18,8 +19,8 @@ import numpy as np
 from zenswarm.core import keys, wire
 from zenswarm.core.density import Density
 from zenswarm.core.session import SessionOptions, open_session, session_options
-from zenswarm.coverage.integrals import global_quantities
-from zenswarm.coverage.laws import saturate, tvd_c
+from zenswarm.coverage.integrals import stacked_quantities
+from zenswarm.coverage.laws import stacked_velocities
 from zenswarm.simworld.density_keeper import pick
 
 log = logging.getLogger(__name__)
@@ -27,10 +28,11 @@ log = logging.getLogger(__name__)
 
 def tvd_c_commands(domain, positions: np.ndarray, density: Density, t: float, kappa: float,
                    vmax: float | None, tol: float) -> np.ndarray:
-    """(n, 2) saturated TVD-C velocities at time t."""
-    qs = global_quantities(domain, positions, density, t, tol)
-    v = tvd_c(qs, positions, kappa)
-    return np.stack([saturate(x, vmax) for x in v])
+    """(n, 2) saturated TVD-C velocities at time t (guarded near singular configurations)."""
+    v, mode = stacked_velocities("tvd-c", stacked_quantities(domain, positions, density, t, tol), kappa, vmax=vmax)
+    if mode != "tvd-c":
+        log.info("t = %.3f s: tvd-c %s (I - dc/dp near singular)", t, mode)
+    return v
 
 
 def run_coordinator(scenario, opts: SessionOptions, stop) -> int:

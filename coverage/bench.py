@@ -36,7 +36,7 @@ import numpy as np
 
 from zenswarm.core.density import density_from_dict
 from zenswarm.coverage.cells import voronoi_cell
-from zenswarm.coverage.integrals import delaunay_candidates, local_quantities
+from zenswarm.coverage.integrals import local_quantities
 from zenswarm.coverage.quadrature import fan_triangles, fixed_rule_points, split4
 
 DOMAIN = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
@@ -134,7 +134,7 @@ def run_bench(n_agents: int = 60, measured: int = 20, repeats: int = 5, tols=(1e
     density = density_from_dict(DENSITY)
     rng = np.random.default_rng(seed)
     positions = rng.uniform(0.02, 0.98, size=(n_agents, 2))
-    cand = delaunay_candidates(positions)
+    cand = _delaunay_neighbours(positions)
     chosen = [i for i in range(n_agents) if 6 <= len(cand[i]) <= 8][:measured]
     size = float(np.ptp(DOMAIN, axis=0).max())
     neigh = {i: {j: positions[j] for j in cand[i]} for i in chosen}
@@ -189,6 +189,14 @@ def run_bench(n_agents: int = 60, measured: int = 20, repeats: int = 5, tols=(1e
         "step_vs_monte_carlo": monte_carlo["median_ms"] / step["median_ms"],
         "startup": measure_startup() if startup else None,
     }
+
+
+def _delaunay_neighbours(positions: np.ndarray) -> list[list[int]]:
+    """Each agent's Delaunay neighbours: what an agent hears of (6-8 for most) and passes to its step."""
+    from scipy.spatial import Delaunay
+
+    indptr, indices = Delaunay(positions).vertex_neighbor_vertices
+    return [indices[indptr[i]:indptr[i + 1]].tolist() for i in range(len(positions))]
 
 
 def _row(times, errs) -> dict:

@@ -86,7 +86,8 @@ def voronoi_cell(domain, p_i, neighbors: Mapping[int, object]) -> Cell:
 
 
 def check_position(p_i) -> np.ndarray:
-    p = np.asarray(p_i, dtype=float)
+    """p_i as a fresh (2,) array (a copy, so the kernels always see the same array type)."""
+    p = np.array(p_i, dtype=float)
     if p.shape != (2,) or not math.isfinite(p[0] + p[1]):
         raise ZenswarmError(f"p_i must be two finite numbers, got {p_i!r}")
     return p

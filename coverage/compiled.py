@@ -4,8 +4,8 @@ numba keeps its cache next to the source (``coverage/__pycache__``, or ``NUMBA_C
 cold cache must not make each of hundreds of agent processes compile the kernels at once (seconds
 of CPU each). So the first use in any process goes through ``ensure_compiled``:
 
-- if the stamp file for this kernels source (its size, mtime and hash, numba's and Python's
-  versions) is in the cache directory, the kernels load from the cache lazily, no lock taken;
+- if the stamp file for this kernels source (its size and mtime, the sources of the kernels and
+  their wrappers, numba's and Python's versions) is in the cache directory, the kernels load from the cache lazily, no lock taken;
 - otherwise the process takes an exclusive ``flock`` on a lock file there, checks the stamp again,
   compiles every kernel (``warm``) if it is still missing, writes the stamp and lets go. Processes
   that waited find the stamp and load from the cache.
@@ -28,22 +28,28 @@ import numba
 import numpy as np
 
 from zenswarm.coverage import kernels
-from zenswarm.coverage.quadrature import SEG_ORDERS, TRI_ORDERS, segment_rule, triangle_rule
+from zenswarm.coverage.quadrature import SEG_ORDERS, TRI_ORDERS, TRI_ORDERS_HIGH, segment_rule, triangle_rule
 
-__all__ = ["TRI_RULE", "TRI_HI", "SEG_RULE", "SEG_HI", "pack_density", "ensure_compiled", "warm", "cache_dir"]
-
-
-def _stacked_rules():
-    (ch, wh), (cl, wl) = triangle_rule(TRI_ORDERS[0]), triangle_rule(TRI_ORDERS[1])
-    tri = np.concatenate([np.column_stack([ch, wh]), np.column_stack([cl, wl])])
-    (xh, vh), (xl, vl) = segment_rule(SEG_ORDERS[0]), segment_rule(SEG_ORDERS[1])
-    seg = np.concatenate([np.column_stack([xh, vh]), np.column_stack([xl, vl])])
-    return np.ascontiguousarray(tri), len(wh), np.ascontiguousarray(seg), len(vh)
+__all__ = ["RULES", "pack_density", "ensure_compiled", "warm", "cache_dir"]
 
 
-#: both collapsed triangle rules stacked, rows (xi, eta, w), the high rule's TRI_HI rows first
-#: (and the same for segments, rows (x, w) on [0, 1])
-TRI_RULE, TRI_HI, SEG_RULE, SEG_HI = _stacked_rules()
+def _triangle_pair(orders):
+    (ch, wh), (cl, wl) = triangle_rule(orders[0]), triangle_rule(orders[1])
+    return np.ascontiguousarray(np.concatenate([np.column_stack([ch, wh]), np.column_stack([cl, wl])])), len(wh)
+
+
+def _segment_pair(orders):
+    (xh, vh), (xl, vl) = segment_rule(orders[0]), segment_rule(orders[1])
+    return np.ascontiguousarray(np.concatenate([np.column_stack([xh, vh]), np.column_stack([xl, vl])])), len(vh)
+
+
+#: a pair of collapsed triangle rules stacked, rows (xi, eta, w), the high rule's TRI_HI rows first;
+#: the higher pair TRI_RULE2 (TRI_HI2); the segment pair, rows (x, w) on [0, 1]
+TRI_RULE, TRI_HI = _triangle_pair(TRI_ORDERS)
+TRI_RULE2, TRI_HI2 = _triangle_pair(TRI_ORDERS_HIGH)
+SEG_RULE, SEG_HI = _segment_pair(SEG_ORDERS)
+#: the rule arguments of ``kernels.agent_step`` / ``kernels.all_agents``, in their order
+RULES = (TRI_RULE, TRI_HI, TRI_RULE2, TRI_HI2, SEG_RULE, SEG_HI)
 
 _PACKED: dict[tuple[int, float], tuple[object, np.ndarray, float]] = {}
 
@@ -74,32 +80,39 @@ def cache_dir() -> Path:
 
 
 def _stamp_path() -> Path:
+    """The stamp's name: what invalidates numba's cache (the kernels' size and mtime, numba's and
+    Python's versions) and what decides the signatures warmed (the wrappers' sources)."""
     src = Path(kernels.__file__)
     st = src.stat()
-    digest = hashlib.sha256(src.read_bytes()).hexdigest()[:16]
-    tag = f"{st.st_size}-{st.st_mtime_ns}-{digest}-numba{numba.__version__}-py{platform.python_version()}"
+    digest = hashlib.sha256()
+    for module in ("kernels", "compiled", "cells", "integrals", "laws"):
+        digest.update((src.parent / f"{module}.py").read_bytes())
+    tag = f"{st.st_size}-{st.st_mtime_ns}-{digest.hexdigest()}-numba{numba.__version__}-py{platform.python_version()}"
     return cache_dir() / f"zenswarm-kernels-{hashlib.sha256(tag.encode()).hexdigest()[:16]}.ok"
 
 
 def warm() -> float:
-    """Compile (or load from the cache) every kernel signature the library uses; returns seconds."""
+    """Compile (or load from the cache) every kernel signature the library uses; returns seconds.
+
+    It goes through the public wrappers, so the argument types (read-only domain and candidate
+    arrays, fresh positions) are exactly those of real calls: a signature missed here would be
+    compiled by every process on first use.
+    """
+    from zenswarm.core.density import Density
+    from zenswarm.coverage.cells import voronoi_cell
+    from zenswarm.coverage.integrals import local_quantities, stacked_quantities
+    from zenswarm.coverage.laws import khop_round, stacked_velocities
+
     t0 = time.perf_counter()
-    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-    pos = np.array([[0.2, 0.3], [0.7, 0.4], [0.5, 0.8]])
-    dens = np.array([[0.5, 0.5, 10.0, 0.0, 10.0, 1.0, 0.0, 0.1, 0.0]])
-    indptr = np.array([0, 2, 4, 6], dtype=np.int64)
-    indices = np.array([1, 2, 0, 2, 0, 1], dtype=np.int64)
-    n, nnz, vmax = len(pos), len(indices), len(square) + 3
-    out = (np.empty((n, vmax, 2)), np.empty(n, np.int64), np.empty((n, kernels.N_SCALARS)),
-           np.empty((n, 2, 2)), np.empty((nnz, 2, 2)), np.empty(nnz, np.int64))
-    kernels.all_agents(square, pos, indptr, indices, dens, 0.1, TRI_RULE, TRI_HI, SEG_RULE, SEG_HI, 1e-8, *out)
-    kernels.agent_step(square, pos[0], pos[1:], dens, 0.1, TRI_RULE, TRI_HI, SEG_RULE, SEG_HI, 1e-8,
-                       np.empty((7, 2)), np.empty(7, np.int64), np.empty(kernels.N_SCALARS), np.empty((2, 2)),
-                       np.empty((2, 2, 2)), np.empty(2, np.int64))
-    kernels.clip_cell(square, pos[0], pos[1:], np.empty((7, 2)), np.empty(7, np.int64))
-    e = np.zeros((n, 2))
-    kernels.khop_all(e, out[3], indptr, indices, out[4], out[5], 1)
-    kernels.khop_row(e[0], out[3][0], e[0], out[4][:2], e[:2], np.ones(2, np.bool_))
+    square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+    density = Density(0.1)
+    q = local_quantities(square, [0.2, 0.3], {1: [0.7, 0.4], 2: [0.5, 0.8]}, density, 0.0)
+    voronoi_cell(square, [0.2, 0.3], {1: [0.7, 0.4]})
+    khop_round(q, q.dcdt, q.dcdt, {1: (0.0, 0.0)})
+    rng = np.random.default_rng(0)
+    for n in (3, 40):           # every other agent a candidate; Delaunay candidates
+        s = stacked_quantities(square, rng.uniform(0.05, 0.95, size=(n, 2)), density, 0.0)
+        stacked_velocities("khop", s, 1.0, 2)
     return time.perf_counter() - t0
 
 
@@ -123,6 +136,7 @@ def ensure_compiled() -> bool:
                 fcntl.flock(lock, fcntl.LOCK_EX)
                 try:
                     if not stamp.exists():
+                        _READY = True       # warm() goes through the wrappers, which call this again
                         warm()
                         compiled_here = True
                         stamp.write_text(f"compiled by pid {os.getpid()}\n")

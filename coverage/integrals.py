@@ -33,7 +33,9 @@ the face about its midpoint: dc_y = -delta/3.)
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Mapping
 
 import numpy as np
@@ -42,12 +44,12 @@ from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.coverage import kernels
 from zenswarm.coverage.cells import Cell, as_domain, check_position, neighbor_array, raise_for_status
-from zenswarm.coverage.compiled import SEG_HI, SEG_RULE, TRI_HI, TRI_RULE, ensure_compiled, pack_density
+from zenswarm.coverage.compiled import RULES, ensure_compiled, pack_density
 
 log = logging.getLogger(__name__)
 
 __all__ = ["LocalQuantities", "local_quantities", "global_quantities", "locational_cost", "centroid",
-           "delaunay_candidates", "candidate_csr", "Stacked", "stacked_quantities"]
+           "delaunay_candidates", "candidate_csr", "Stacked", "stacked_quantities", "ALL_PAIRS_UP_TO"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,7 +78,7 @@ def local_quantities(domain, p_i, neighbors: Mapping[int, object], density: Dens
     verts, labels = np.empty((len(poly) + n + 1, 2)), np.empty(len(poly) + n + 1, np.int64)
     scalars, dcdp_self = np.empty(kernels.N_SCALARS), np.empty((2, 2))
     blocks, face_edge = np.empty((n, 2, 2)), np.empty(n, np.int64)
-    status = kernels.agent_step(poly, p, nbrs, dens, floor, TRI_RULE, TRI_HI, SEG_RULE, SEG_HI, float(tol),
+    status = kernels.agent_step(poly, p, nbrs, dens, floor, *RULES, float(tol),
                                 verts, labels, scalars, dcdp_self, blocks, face_edge)
     if status:
         raise_for_status(status, int(scalars[kernels.BAD_NEIGHBOR]), p, ids)
@@ -132,10 +134,10 @@ class Stacked:
 
 
 def stacked_quantities(domain, positions, density: Density, t: float, tol: float = 1e-10) -> Stacked:
-    """Everyone's cells, integrals and blocks in one compiled call (candidates: the Delaunay neighbours)."""
+    """Everyone's cells, integrals and blocks in one compiled call (candidates: ``candidate_csr``)."""
     poly = as_domain(domain)
-    pos = np.ascontiguousarray(positions, dtype=float)
-    if pos.ndim != 2 or pos.shape[1] != 2 or not np.all(np.isfinite(pos)):
+    pos = np.array(positions, dtype=float, order="C")   # a fresh writable copy: one kernel signature
+    if pos.ndim != 2 or pos.shape[1] != 2 or not math.isfinite(pos.sum()):
         raise ZenswarmError(f"positions must be finite (n, 2), got shape {pos.shape}")
     indptr, indices = candidate_csr(pos)
     ensure_compiled()
@@ -145,8 +147,8 @@ def stacked_quantities(domain, positions, density: Density, t: float, tol: float
     verts, nverts = np.empty((n, vmax, 2)), np.empty(n, np.int64)
     scalars, dcdp_self = np.empty((n, kernels.N_SCALARS)), np.empty((n, 2, 2))
     blocks, face_edge = np.empty((nnz, 2, 2)), np.empty(nnz, np.int64)
-    bad = kernels.all_agents(poly, pos, indptr, indices, dens, floor, TRI_RULE, TRI_HI, SEG_RULE, SEG_HI,
-                             float(tol), verts, nverts, scalars, dcdp_self, blocks, face_edge)
+    bad = kernels.all_agents(poly, pos, indptr, indices, dens, floor, *RULES, float(tol), verts, nverts, scalars,
+                             dcdp_self, blocks, face_edge)
     if bad >= 0:
         ids = indices[indptr[bad]:indptr[bad + 1]].tolist()
         raise_for_status(int(scalars[bad, kernels.STATUS]), int(scalars[bad, kernels.BAD_NEIGHBOR]), pos[bad], ids)
@@ -165,27 +167,43 @@ def centroid(domain, p_i, neighbors: Mapping[int, object], density: Density, t: 
 
 
 def delaunay_candidates(positions: np.ndarray) -> list[list[int]]:
-    """For each agent, the Delaunay neighbours: a superset of its face neighbours in any convex domain.
-
-    Falls back to "everyone" when Qhull cannot triangulate (fewer than 3 agents, all collinear).
-    """
+    """For each agent, candidate neighbours: a superset of its face neighbours in any convex domain
+    (everyone else up to ``ALL_PAIRS_UP_TO`` agents, else the Delaunay neighbours; everyone when Qhull
+    cannot triangulate, e.g. all collinear)."""
     indptr, indices = candidate_csr(np.asarray(positions, dtype=float))
     return [indices[indptr[i]:indptr[i + 1]].tolist() for i in range(len(indptr) - 1)]
 
 
+#: up to this many agents every other agent is a candidate neighbour: clipping stops at the first
+#: one too far to cut the cell, so that costs less than a Delaunay triangulation (and scipy's import)
+ALL_PAIRS_UP_TO = 32
+
+
 def candidate_csr(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``delaunay_candidates`` in CSR form (indptr (n + 1,), indices), int64."""
+    """Candidate neighbours in CSR form (indptr (n + 1,), indices), int64: a superset of the face
+    neighbours. Everyone else for small swarms (``ALL_PAIRS_UP_TO``), else the Delaunay neighbours.
+    """
+    n = len(positions)
+    if n <= ALL_PAIRS_UP_TO:
+        return _all_pairs(n)
     from scipy.spatial import Delaunay, QhullError  # here, not at import: an agent never needs it (0.2 s)
 
-    n = len(positions)
     try:
-        if n < 4:
-            raise QhullError("too few points")
-        indptr, indices = Delaunay(positions).vertex_neighbor_vertices
-        return indptr.astype(np.int64), indices.astype(np.int64)
-    except QhullError:
-        others = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64).reshape(-1)
-        return np.arange(n + 1, dtype=np.int64) * max(n - 1, 0), others
+        indptr, indices = (a.astype(np.int64) for a in Delaunay(positions).vertex_neighbor_vertices)
+        indptr.setflags(write=False)    # read-only like the cached all-pairs arrays: one kernel signature
+        indices.setflags(write=False)
+        return indptr, indices
+    except QhullError:      # all collinear
+        return _all_pairs(n)
+
+
+@lru_cache(maxsize=ALL_PAIRS_UP_TO + 1)
+def _all_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    others = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64).reshape(-1)
+    indptr = np.arange(n + 1, dtype=np.int64) * max(n - 1, 0)
+    indptr.setflags(write=False)
+    others.setflags(write=False)
+    return indptr, others
 
 
 def global_quantities(domain, positions, density: Density, t: float, tol: float = 1e-10) -> list[LocalQuantities]:

@@ -4,9 +4,9 @@ r"""The compiled per-agent coverage step (numba, ``cache=True``): one implementa
 
 1. the Voronoi cell V_i ∩ D by half-plane clipping (nearest neighbour first, stopping at the first
    one farther than twice the cell's radius), each new edge labelled with its neighbour;
-2. the area integrals of the analytic Gaussian mixture over a fan of the cell, adaptively (a 12 x 12
-   and an 8 x 8 collapsed Gauss-Legendre rule per triangle; a triangle whose rules differ by more
-   than its share of ``tol`` is split in four): mass, first and second moments about p_i, and the
+2. the area integrals of the analytic Gaussian mixture over a fan of the cell, hp-adaptively (a
+   10 x 10 / 7 x 7 pair of collapsed Gauss-Legendre rules per triangle; a triangle whose pair differs
+   by more than its share of ``tol`` is tried with a 14 x 14 / 12 x 12 pair, then split in four): mass, first and second moments about p_i, and the
    same of dphi/dt, giving m_i, c_i, H_i and dc_i/dt (eqs. 22, 25, 26, 36);
 3. the line integrals along each shared face (12- and 8-point Gauss-Legendre, halving adaptively)
    giving the blocks dc_i/dp_j (33) and dc_i/dp_i (34, denominator ||p_k - p_i||).
@@ -15,7 +15,8 @@ r"""The compiled per-agent coverage step (numba, ``cache=True``): one implementa
 TVD-C coordinator, the monitor); ``khop_row`` is the laws' per-agent arithmetic (one exchange round
 of eq. 39). ``coverage.integrals`` and ``coverage.cells`` wrap these with their Python API, and
 ``coverage.kernel_cache`` compiles them once per machine. The arithmetic follows the numpy version it
-replaced term by term (same rules, same acceptance tests), so the results agree to round-off;
+replaced term by term (same integrands, same acceptance tests; the rules are p-refined before a
+triangle is split), so the results agree to round-off;
 tests/coverage_reference.py keeps that version as the independent reference.
 
 The density travels as a (K, 9) array, one row per Gaussian at time t: mean x, y; the inverse
@@ -35,6 +36,8 @@ ROUNDOFF = 1e-15
 #: at most this many halvings of a triangle or segment; beyond, the piece is kept and counted
 MAX_LEVEL = 10
 OK, OUTSIDE, COINCIDENT, EMPTY = 0, 1, 2, 3
+#: a cell wider than this many of the narrowest Gaussian's sigmas starts with the high rule pair
+WIDE = 3.5
 #: scalar outputs of ``agent_step`` (indices into its ``scalars`` array)
 MASS, CX, CY, DCDT_X, DCDT_Y, COST, MASS_RATE, FORCED, NVERTS, STATUS, BAD_NEIGHBOR = range(11)
 N_SCALARS = 11
@@ -169,13 +172,19 @@ def _triangle(ax, ay, bx, by, cx, cy, px, py, dens, floor, rule, hi, lo, n_hi):
 
 
 @njit(cache=True)
-def area_integrals(verts, nv, px, py, dens, floor, rule, n_hi, tol, total):
-    """Adaptive integrals of the 7 area integrands over the fan of the cell; returns forced pieces.
+def area_integrals(verts, nv, px, py, dens, floor, rule, n_hi, rule2, n_hi2, tol, total):
+    """hp-adaptive integrals of the 7 area integrands over the fan of the cell; returns forced pieces.
 
     A triangle is accepted when max_k |high_k - low_k| / scale_k <= max(tol |T| / |V|, ROUNDOFF),
-    the scales (m, m L, m L, m L^2, m, m L, m L; L the cell's size) taken from the first pass.
+    the scales (m, m L, m L, m L^2, m, m L, m L; L the cell's size) taken from the first pass. A
+    triangle that ``rule`` does not resolve is tried with the higher ``rule2``, and split in four
+    only if that fails too (small cells pass with the cheap pair; cells wide against the Gaussians
+    need the high one, and splitting them instead costs more points).
     """
     size = max(verts[:nv, 0].max() - verts[:nv, 0].min(), verts[:nv, 1].max() - verts[:nv, 1].min())
+    # a cell wide against the narrowest Gaussian starts with the high pair (the cheap one would fail)
+    wide = size * size * _max_precision(dens) > WIDE * WIDE
+    first_rule, first_n = (rule2, n_hi2) if wide else (rule, n_hi)
     nfan = nv - 2
     first_hi = np.empty((nfan, 7))
     first_lo = np.empty((nfan, 7))
@@ -183,7 +192,7 @@ def area_integrals(verts, nv, px, py, dens, floor, rule, n_hi, tol, total):
     est = np.zeros(7)
     for t in range(nfan):
         areas[t] = _triangle(verts[0, 0], verts[0, 1], verts[t + 1, 0], verts[t + 1, 1], verts[t + 2, 0],
-                             verts[t + 2, 1], px, py, dens, floor, rule, first_hi[t], first_lo[t], n_hi)
+                             verts[t + 2, 1], px, py, dens, floor, first_rule, first_hi[t], first_lo[t], first_n)
         est += first_hi[t]
     area_total = areas.sum()
     m = abs(est[0])
@@ -199,13 +208,25 @@ def area_integrals(verts, nv, px, py, dens, floor, rule, n_hi, tol, total):
         if _error(first_hi[t], first_lo[t], scales) <= max(tol * areas[t] / area_total, ROUNDOFF):
             total += first_hi[t]
             continue
-        top = _push_children(stack, depth, 0, verts[0, 0], verts[0, 1], verts[t + 1, 0], verts[t + 1, 1],
-                             verts[t + 2, 0], verts[t + 2, 1], 1)
+        stack[0, 0], stack[0, 1], stack[0, 2] = verts[0, 0], verts[0, 1], verts[t + 1, 0]
+        stack[0, 3], stack[0, 4], stack[0, 5] = verts[t + 1, 1], verts[t + 2, 0], verts[t + 2, 1]
+        if wide:            # the high pair has failed already: split
+            top = _push_children(stack, depth, 0, stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3],
+                                 stack[0, 4], stack[0, 5], 1)
+        else:
+            depth[0] = -1   # the cheap pair has failed on this one already: try the high pair
+            top = 1
         while top > 0:      # depth first: at most 3 pending siblings per level
             top -= 1
             ax, ay, bx, by = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3]
             cx, cy, level = stack[top, 4], stack[top, 5], depth[top]
-            area = _triangle(ax, ay, bx, by, cx, cy, px, py, dens, floor, rule, hi, lo, n_hi)
+            if level >= 0:
+                area = _triangle(ax, ay, bx, by, cx, cy, px, py, dens, floor, rule, hi, lo, n_hi)
+                if _error(hi, lo, scales) <= max(tol * area / area_total, ROUNDOFF):
+                    total += hi
+                    continue
+            level = max(level, 0)
+            area = _triangle(ax, ay, bx, by, cx, cy, px, py, dens, floor, rule2, hi, lo, n_hi2)
             bound = max(tol * area / area_total, ROUNDOFF)
             err = _error(hi, lo, scales)
             if err <= bound or level >= MAX_LEVEL:
@@ -214,6 +235,16 @@ def area_integrals(verts, nv, px, py, dens, floor, rule, n_hi, tol, total):
             else:
                 top = _push_children(stack, depth, top, ax, ay, bx, by, cx, cy, level + 1)
     return forced
+
+
+@njit(cache=True)
+def _max_precision(dens):
+    """The largest eigenvalue of any component's inverse covariance: 1 / (narrowest sigma)^2."""
+    out = 0.0
+    for k in range(dens.shape[0]):
+        a, b, c = dens[k, 2], dens[k, 3], dens[k, 4]
+        out = max(out, 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b))
+    return out
 
 
 @njit(cache=True)
@@ -296,7 +327,7 @@ def face_integrals(ax, ay, bx, by, cx, cy, px, py, dens, floor, rule, n_hi, tol,
 
 
 @njit(cache=True)
-def agent_step(domain, p, nbrs, dens, floor, tri_rule, tri_hi, seg_rule, seg_hi, tol,
+def agent_step(domain, p, nbrs, dens, floor, tri_rule, tri_hi, tri_rule2, tri_hi2, seg_rule, seg_hi, tol,
                verts, labels, scalars, dcdp_self, blocks, face_edge):
     """One agent's cell, integrals, dc/dt and dc/dp blocks (module docstring); fills the outputs.
 
@@ -315,7 +346,7 @@ def agent_step(domain, p, nbrs, dens, floor, tri_rule, tri_hi, seg_rule, seg_hi,
         return status
     px, py = p[0], p[1]
     tot = np.empty(7)
-    forced = area_integrals(verts, nv, px, py, dens, floor, tri_rule, tri_hi, tol, tot)
+    forced = area_integrals(verts, nv, px, py, dens, floor, tri_rule, tri_hi, tri_rule2, tri_hi2, tol, tot)
     m = tot[0]
     cx, cy = px + tot[1] / m, py + tot[2] / m
     scalars[MASS], scalars[CX], scalars[CY] = m, cx, cy
@@ -354,8 +385,8 @@ def agent_step(domain, p, nbrs, dens, floor, tri_rule, tri_hi, seg_rule, seg_hi,
 
 
 @njit(cache=True)
-def all_agents(domain, positions, indptr, indices, dens, floor, tri_rule, tri_hi, seg_rule, seg_hi, tol,
-               verts, nverts, scalars, dcdp_self, blocks, face_edge):
+def all_agents(domain, positions, indptr, indices, dens, floor, tri_rule, tri_hi, tri_rule2, tri_hi2, seg_rule,
+               seg_hi, tol, verts, nverts, scalars, dcdp_self, blocks, face_edge):
     """``agent_step`` for every agent i with the candidate neighbours indices[indptr[i]:indptr[i+1]].
 
     Per-agent outputs are stacked: verts (n, vmax, 2), nverts (n,), scalars (n, N_SCALARS),
@@ -369,8 +400,8 @@ def all_agents(domain, positions, indptr, indices, dens, floor, tri_rule, tri_hi
         for c in range(hi - lo):
             nbrs[c, 0], nbrs[c, 1] = positions[indices[lo + c], 0], positions[indices[lo + c], 1]
         labels = np.empty(verts.shape[1], np.int64)
-        status = agent_step(domain, positions[i], nbrs, dens, floor, tri_rule, tri_hi, seg_rule, seg_hi, tol,
-                            verts[i], labels, scalars[i], dcdp_self[i], blocks[lo:hi], face_edge[lo:hi])
+        status = agent_step(domain, positions[i], nbrs, dens, floor, tri_rule, tri_hi, tri_rule2, tri_hi2, seg_rule,
+                            seg_hi, tol, verts[i], labels, scalars[i], dcdp_self[i], blocks[lo:hi], face_edge[lo:hi])
         nverts[i] = int(scalars[i, NVERTS])
         if status != OK:
             return i

@@ -26,12 +26,15 @@ from functools import lru_cache
 import numpy as np
 
 __all__ = ["triangle_rule", "segment_rule", "fan_triangles", "fixed_rule_points", "split4", "TRI_ORDERS",
-           "SEG_ORDERS"]
+           "TRI_ORDERS_HIGH", "SEG_ORDERS"]
 
-#: (high, low) points per direction of the collapsed rule: 100 and 49 points per triangle (the
-#: high rule is exact to total degree 18). Compiled, measured fastest at tol 1e-8..1e-10 on the
-#: benchmark's cells (32-39 us for the area integrals; (12, 8) 44 us, (9, 6) 29-104 us, (8, 5) 79-219 us)
+#: (high, low) points per direction of the collapsed rules, tried in turn on a triangle before it is
+#: split: 100 + 49, then 196 + 144 points (high rules exact to total degree 18 and 26). Measured
+#: (compiled, tol 1e-8 and 1e-10): (10, 7) alone is fastest on small cells (the benchmark's, ~34 us
+#: for the area integrals) but 2-4x slower than (14, 12) on cells wide against the Gaussians (the
+#: shipped scenario's 12 cells, 110-145 us against 33-43 us); the pair of pairs takes the better of both.
 TRI_ORDERS = (10, 7)
+TRI_ORDERS_HIGH = (14, 12)
 #: (high, low) Gauss-Legendre points per segment
 SEG_ORDERS = (12, 8)
 

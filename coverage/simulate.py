@@ -24,7 +24,7 @@ import numpy as np
 
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.geometry import inside_convex, project_into
+from zenswarm.core.geometry import project_into
 from zenswarm.coverage.cells import as_domain
 from zenswarm.coverage.integrals import stacked_quantities
 from zenswarm.coverage.laws import LAW_MODES, SIGMA_GUARD, stacked_velocities
@@ -65,10 +65,13 @@ def simulate(domain, positions, density: Density, law: str = "tvd-d1", kappa: fl
     if p.ndim != 2 or p.shape[1] != 2:
         raise ZenswarmError(f"positions must be (n, 2), got shape {p.shape}")
     projections = 0
+    edges = np.roll(dom, -1, axis=0) - dom
 
     def inside(x):
         nonlocal projections
-        bad = ~inside_convex(dom, x)
+        # core.geometry.inside_convex with tol 0, its edges computed once (this runs every stage)
+        d = x[:, None, :] - dom
+        bad = ~np.all(edges[:, 0] * d[..., 1] - edges[:, 1] * d[..., 0] >= 0, axis=1)
         if bad.any():
             projections += int(bad.sum())
             x = x.copy()

@@ -46,25 +46,27 @@ def configurations():
 
 @pytest.mark.parametrize("tol", [1e-8, 1e-10, 1e-12])
 def test_kernel_equals_the_numpy_reference(tol):
-    """Every agent, every neighbour given (far ones included): all fields to round-off."""
+    """Every agent, every neighbour given (far ones included): the same cells exactly, and the
+    integrals within what ``tol`` promises of the reference at 1e-13 (to round-off from 1e-10 on)."""
+    close = max(tol, 1e-13)
     for domain, pts, t in configurations():
         for i in range(len(pts)):
             nb = {j + 100: pts[j] for j in range(len(pts)) if j != i}      # ids that are not indices
             q = local_quantities(domain, pts[i], nb, MIXTURE, t, tol)
-            ref = reference_local_quantities(domain, pts[i], nb, MIXTURE, t, tol)
+            ref = reference_local_quantities(domain, pts[i], nb, MIXTURE, t, 1e-13)
             assert np.array_equal(q.cell.polygon, ref["polygon"]), f"agent {i}: the clipping differs"
             assert q.cell.neighbors == tuple(ref["faces"]) == tuple(q.dcdp)
             for j, seg in ref["faces"].items():
                 assert np.array_equal(q.cell.faces[j], seg)
             m = ref["mass"]
-            assert q.mass == pytest.approx(m, rel=1e-13)
-            assert np.allclose(q.centroid, ref["centroid"], rtol=0, atol=1e-13)
-            assert np.allclose(q.dcdt, ref["dcdt"], rtol=0, atol=1e-12)
-            assert q.cost == pytest.approx(ref["cost"], rel=1e-12)
-            assert q.mass_rate == pytest.approx(ref["mass_rate"], rel=0, abs=1e-12 * m)   # to tol of m
-            assert np.allclose(q.dcdp_self, ref["dcdp_self"], rtol=0, atol=1e-11)
+            assert q.mass == pytest.approx(m, rel=close)
+            assert np.allclose(q.centroid, ref["centroid"], rtol=0, atol=close)
+            assert np.allclose(q.dcdt, ref["dcdt"], rtol=0, atol=10 * close)
+            assert q.cost == pytest.approx(ref["cost"], rel=10 * close)
+            assert q.mass_rate == pytest.approx(ref["mass_rate"], rel=0, abs=10 * close * m)   # to tol of m
+            assert np.allclose(q.dcdp_self, ref["dcdp_self"], rtol=0, atol=100 * close)
             for j, block in ref["dcdp"].items():
-                assert np.allclose(q.dcdp[j], block, rtol=0, atol=1e-11)
+                assert np.allclose(q.dcdp[j], block, rtol=0, atol=100 * close)
 
 
 def test_kernel_equals_dense_fixed_cubature():
@@ -86,8 +88,9 @@ def test_kernel_equals_dense_fixed_cubature():
             assert q.cost == pytest.approx(w @ (phi * ((x - pts[i]) ** 2).sum(axis=1)), rel=1e-12)
 
 
-def test_all_agents_in_one_call_equal_one_at_a_time():
-    pts = np.random.default_rng(5).uniform(0, 1, size=(30, 2))
+@pytest.mark.parametrize("n", [30, 40])           # every other agent a candidate; Delaunay neighbours
+def test_all_agents_in_one_call_equal_one_at_a_time(n):
+    pts = np.random.default_rng(5).uniform(0, 1, size=(n, 2))
     s = stacked_quantities(SQUARE, pts, MIXTURE, 0.7)
     cand = delaunay_candidates(pts)
     J = jacobian(global_quantities(SQUARE, pts, MIXTURE, 0.7))
@@ -98,6 +101,9 @@ def test_all_agents_in_one_call_equal_one_at_a_time():
         assert np.array_equal(s.dcdt[i], q.dcdt) and np.array_equal(s.dcdp_self[i], q.dcdp_self)
         for j, block in q.dcdp.items():
             assert np.array_equal(J[2 * i:2 * i + 2, 2 * j:2 * j + 2], block)
+        everyone = local_quantities(SQUARE, pts[i], {j: pts[j] for j in range(n) if j != i}, MIXTURE, 0.7)
+        assert everyone.cell.neighbors == q.cell.neighbors          # the candidates missed no face neighbour
+        assert np.allclose(everyone.cell.polygon, q.cell.polygon, rtol=0, atol=1e-14)  # other clipping order
 
 
 @pytest.mark.parametrize("law", ["lloyd", "tvd-d1", "khop", "tvd-c"])
