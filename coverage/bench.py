@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -122,9 +123,11 @@ def measure_startup() -> dict:
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         for name in ("cold", "cached"):
-            t0 = time.perf_counter()
+            t0, before = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
             proc = subprocess.run([sys.executable, "-c", _STARTUP], env=env, capture_output=True, text=True, check=True)
-            out[name] = {**json.loads(proc.stdout), "process_s": time.perf_counter() - t0}
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+            out[name] = {**json.loads(proc.stdout), "process_s": time.perf_counter() - t0, "process_cpu_s": cpu}
     out["load_avg"] = [round(x, 2) for x in os.getloadavg()]
     return out
 
@@ -219,9 +222,9 @@ def format_bench(result: dict) -> str:
     st = result["startup"]
     if st is not None:
         cold, cached = st["cold"], st["cached"]
-        lines.append(f"first use, cold cache: compile {cold['compile_s']:.2f} s (to first step {cold['to_first_step_s']:.2f} s, "
-                     f"process {cold['process_s']:.2f} s); cached start-up: to first step {cached['to_first_step_s']:.3f} s "
-                     f"(import {cached['import_s']:.3f} s, cache load + first step "
-                     f"{cached['compile_s'] + cached['first_step_s']:.3f} s, process {cached['process_s']:.2f} s); "
-                     f"load {st['load_avg']}")
+        lines.append(f"first use, cold cache: compile {cold['compile_s']:.2f} s wall (to first step "
+                     f"{cold['to_first_step_s']:.2f} s; process {cold['process_s']:.2f} s wall, {cold['process_cpu_s']:.2f} s CPU)")
+        lines.append(f"cached start-up: to first step {cached['to_first_step_s']:.3f} s wall (import {cached['import_s']:.3f} s, "
+                     f"cache load + first step {cached['compile_s'] + cached['first_step_s']:.3f} s; process "
+                     f"{cached['process_s']:.2f} s wall, {cached['process_cpu_s']:.2f} s CPU); load {st['load_avg']}")
     return "\n".join(lines)

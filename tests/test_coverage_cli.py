@@ -82,3 +82,9 @@ def test_bench_json_keys(capsys):
     assert len(out["methods"]) == 5 and out["step_vs_monte_carlo"] > 0 and out["startup"] is None
     for row in out["methods"].values():
         assert set(row) == {"median_ms", "p90_ms", "median_centroid_error", "max_centroid_error"}
+
+
+def test_warm_json_keys(capsys):
+    out = run_json(capsys, "coverage", "warm", "--json")
+    assert set(out) == {"compiled", "seconds", "cache_dir"} and isinstance(out["compiled"], bool)
+    assert Path(out["cache_dir"]).is_dir() and out["seconds"] >= 0

@@ -125,6 +125,7 @@ def test_khop_row_is_the_block_sum():
 
 
 @pytest.mark.processes
+@pytest.mark.timeout(900)     # one cold compile: ~20 s of CPU, minutes of wall on a loaded machine
 def test_a_cold_cache_is_compiled_by_one_process_only(tmp_path):
     """Three processes start at once on an empty cache: one compiles, the others wait and load it."""
     code = textwrap.dedent("""
