@@ -5,18 +5,19 @@ r"""The compiled per-agent coverage step (numba, ``cache=True``): one implementa
 1. the Voronoi cell V_i ∩ D by half-plane clipping (nearest neighbour first, stopping at the first
    one farther than twice the cell's radius), each new edge labelled with its neighbour;
 2. the area integrals of the analytic Gaussian mixture over a fan of the cell, hp-adaptively (a
-   10 x 10 / 7 x 7 pair of collapsed Gauss-Legendre rules per triangle; a triangle whose pair differs
-   by more than its share of ``tol`` is tried with a 14 x 14 / 12 x 12 pair, then split in four): mass, first and second moments about p_i, and the
-   same of dphi/dt, giving m_i, c_i, H_i and dc_i/dt (eqs. 22, 25, 26, 36);
+   10 x 10 / 7 x 7 pair of collapsed Gauss-Legendre rules per triangle; a triangle whose pair
+   differs by more than its share of ``tol`` is tried with a 14 x 14 / 12 x 12 pair, then split in
+   four): mass, first and second moments about p_i, and the same of dphi/dt, giving m_i, c_i, H_i
+   and dc_i/dt (eqs. 22, 25, 26, 36);
 3. the line integrals along each shared face (12- and 8-point Gauss-Legendre, halving adaptively)
    giving the blocks dc_i/dp_j (33) and dc_i/dp_i (34, denominator ||p_k - p_i||).
 
 ``all_agents`` runs ``agent_step`` for every agent of a configuration (the offline simulation, the
 TVD-C coordinator, the monitor); ``khop_row`` is the laws' per-agent arithmetic (one exchange round
 of eq. 39). ``coverage.integrals`` and ``coverage.cells`` wrap these with their Python API, and
-``coverage.kernel_cache`` compiles them once per machine. The arithmetic follows the numpy version it
+``coverage.compiled`` compiles them once per machine. The arithmetic follows the numpy version it
 replaced term by term (same integrands, same acceptance tests; the rules are p-refined before a
-triangle is split), so the results agree to round-off;
+triangle is split), so both agree within the tolerance (to round-off from tol 1e-10 on);
 tests/coverage_reference.py keeps that version as the independent reference.
 
 The density travels as a (K, 9) array, one row per Gaussian at time t: mean x, y; the inverse

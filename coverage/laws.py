@@ -9,7 +9,10 @@ r"""Coverage laws as pure functions of local (or, for TVD-C, stacked) quantities
 A distributed agent runs ``tvd_d1_error`` once, publishes e_i, then ``khop_round`` k times, each
 time publishing its z and hearing its neighbours' (TVD-D1 is k = 1). Missing neighbour values (a
 neighbour that died or has not answered yet) count as zero: the law degrades to fewer terms
-rather than stopping.
+rather than stopping. The round's arithmetic is the compiled ``kernels.khop_row``.
+
+TVD-C runs guarded (``tvd_c_guarded``): eq. 30 while the smallest singular value of I - dc/dp is at
+least ``SIGMA_GUARD``, its weak directions damped below; ``tvd_c`` is eq. 30 exactly (strict).
 
     >>> import numpy as np
     >>> from zenswarm.core.density import Density
