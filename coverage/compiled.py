@@ -30,7 +30,7 @@ import numpy as np
 from zenswarm.coverage import kernels
 from zenswarm.coverage.quadrature import SEG_ORDERS, TRI_ORDERS, TRI_ORDERS_HIGH, segment_rule, triangle_rule
 
-__all__ = ["RULES", "pack_density", "ensure_compiled", "warm", "cache_dir"]
+__all__ = ["RULES", "pack_density", "ensure_compiled", "is_warm", "warm", "cache_dir"]
 
 
 def _triangle_pair(orders):
@@ -117,6 +117,14 @@ def warm() -> float:
 
 
 _READY = False
+
+
+def is_warm() -> bool:
+    """Whether the kernels load without compiling (this process has them, or the cache's stamp is there)."""
+    try:
+        return _READY or _stamp_path().exists()
+    except OSError:
+        return False
 
 
 def ensure_compiled() -> bool:

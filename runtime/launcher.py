@@ -185,6 +185,14 @@ class Launcher:
         new = f" ({len(issued)} identities issued)" if issued else ""
         print(f"launch: credentials in {self.credentials}{new}", flush=True)
 
+    def _ensure_kernels(self) -> None:
+        """Compile the coverage kernels here, once per machine, before dozens of agents want them."""
+        from zenswarm.coverage.compiled import ensure_compiled, is_warm
+
+        if not is_warm():
+            self._say("launch: compiling the coverage kernels once for this machine (numba, cached)")
+            ensure_compiled()
+
     def _opts(self, identity: str) -> SessionOptions:
         """The session options of a child (or this process) running as ``identity``."""
         if self.opts.insecure:
@@ -237,6 +245,7 @@ class Launcher:
     def run(self) -> dict:
         self.t_wall = t_wall = time.monotonic()
         self._ensure_credentials()
+        self._ensure_kernels()
         joined = port_in_use(self.opts.endpoint) and not (self.opts.connect or self.opts.zenoh_config)
         if joined:
             self._say(f"launch: a router already listens on {self.opts.endpoint}; joining it as swarm '{self.opts.swarm}'")
