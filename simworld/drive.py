@@ -12,12 +12,20 @@ base); when one would exceed the wheel speed limit both are scaled by the same f
 the direction of motion of p and slows it down. zenswarm publishes and controls the body centre,
 so the tracking error of the centre is at most l.
 
+A command so large that omega overflows to inf (1e308 m/s from a faulty or hostile sender) would
+turn the scaled omega into inf * 0 = NaN and the robot's pose into NaN. Any |u| above
+max_wheel_speed / min(1, b / 2l) saturates a wheel whatever its direction (peak wheel speed >=
+|u| min(1, b / 2l)), and a saturated command keeps only its direction, so ``u`` is first scaled
+down to about that bound: the same (v, omega) for every finite command, and never NaN.
+
     >>> v, w = unicycle_from_velocity(0.1, 0.0, 0.0, 0.02, 0.053, 0.4)     # straight ahead
     >>> round(v, 12), round(w, 12)
     (0.1, 0.0)
     >>> v, w = unicycle_from_velocity(0.0, 0.1, 0.0, 0.02, 0.053, 10.0)    # sideways: pure turn
     >>> round(v, 12), round(w, 12)
     (0.0, 5.0)
+    >>> unicycle_from_velocity(1e308, 0.0, 0.0, 0.02, 0.053, 0.4)          # absurd: the wheel limit
+    (0.4, 0.0)
     >>> v, w = unicycle_from_velocity(0.0, 0.1, 0.0, 0.02, 0.053, 0.1)     # wheel-limited
     >>> [round(s, 6) for s in wheel_speeds(v, w, 0.053)]
     [-0.1, 0.1]
@@ -31,6 +39,10 @@ import math
 def unicycle_from_velocity(ux: float, uy: float, theta: float, lookahead: float, wheel_base: float,
                            max_wheel_speed: float) -> tuple[float, float]:
     """(v, omega) for commanded planar velocity (ux, uy) of the point ``lookahead`` ahead."""
+    bound = 2.0 * max_wheel_speed / min(1.0, wheel_base / (2.0 * lookahead))  # twice: surely saturated
+    largest = max(abs(ux), abs(uy))  # not hypot: it overflows for components near 1.8e308
+    if largest > bound:
+        ux, uy = ux * (bound / largest), uy * (bound / largest)
     c, s = math.cos(theta), math.sin(theta)
     v = c * ux + s * uy
     omega = (-s * ux + c * uy) / lookahead
