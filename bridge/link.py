@@ -59,6 +59,7 @@ class LinkSettings:
     takeoff_alt_m: float = 2.5
     stream_hz: float = 10.0
     setpoint_timeout_s: float = 0.5
+    max_setpoint_m_s: float = 50.0  # faster is a faulty agent (and past 3.4e38 no float32 can carry it)
     link_timeout_s: float = 3.0
     retry_s: float = 1.0
     max_retries: int = 10
@@ -105,16 +106,20 @@ class VehicleLink:
         self.setpoint_world: np.ndarray | None = None
         self.setpoint_stamp = -math.inf
         self.counters = {"received": 0, "setpoints_sent": 0, "heartbeats": 0, "acks": 0, "unexpected": 0,
-                         "link_losses": 0, "retries": 0}
+                         "link_losses": 0, "retries": 0, "refused_setpoints": 0}
         self.loss_vehicle_times_s: list[float] = []
 
     # ------------------------------------------------------------------ input from the agent
     def set_velocity(self, velocity_world_m_s, now: float) -> None:
+        """Take the agent's setpoint; a non-finite or absurd one (beyond ``max_setpoint_m_s``) is
+        refused and counted, and the vehicle keeps the last good one until it goes stale."""
         v = np.zeros(3)
         given = np.asarray(velocity_world_m_s, dtype=float).reshape(-1)
         v[: len(given)] = given
-        if np.all(np.isfinite(v)):
+        if np.all(np.isfinite(v)) and np.max(np.abs(v)) <= self.settings.max_setpoint_m_s:
             self.setpoint_world, self.setpoint_stamp = v, now
+        else:
+            self.counters["refused_setpoints"] += 1
 
     # ------------------------------------------------------------------ input from the vehicle
     def on_message(self, msg, now: float) -> None:
