@@ -334,6 +334,9 @@ def _motion(g: Mapping, where: str) -> Motion:
         return Orbit(check_vec2(o["center"], f"{where}.orbit.center"), radius,
                      check_finite(o["omega"], f"{where}.orbit.omega"), check_finite(o.get("phase", 0.0), f"{where}.orbit.phase"))
     k = check_table(g["keyframes"], f"{where}.keyframes", ("times", "points"), ("times", "points"))
+    for key in ("times", "points"):
+        if not isinstance(k[key], list | tuple):
+            raise ZenswarmError(f"{where}.keyframes.{key} must be a list, got {k[key]!r}")
     times = tuple(check_finite(x, f"{where}.keyframes.times[{i}]") for i, x in enumerate(k["times"]))
     points = tuple(check_vec2(p, f"{where}.keyframes.points[{i}]") for i, p in enumerate(k["points"]))
     if not times or len(times) != len(points):

@@ -34,7 +34,8 @@ def check_finite(value: Any, name: str) -> float:
 
 
 def check_vec2(value: Any, name: str) -> tuple[float, float]:
-    if isinstance(value, str) or not hasattr(value, "__len__") or len(value) != 2:
+    # a list, tuple or array only: a table {0: x, 1: y} or {"a": x, "b": y} also has a length of 2
+    if not isinstance(value, list | tuple | np.ndarray) or len(value) != 2:
         raise ZenswarmError(f"{name} must be two numbers [x, y], got {value!r}")
     return (check_finite(value[0], f"{name}[0]"), check_finite(value[1], f"{name}[1]"))
 

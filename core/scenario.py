@@ -125,7 +125,10 @@ class Scenario(msgspec.Struct, **_STRUCT):
         if a.positions is None and a.count is None:
             raise ZenswarmError("agents: give count (with seed) or positions")
         if a.positions is not None:
-            pts = np.array(a.positions, dtype=float)
+            try:
+                pts = np.array(a.positions, dtype=float)
+            except (ValueError, TypeError):  # ragged rows: numpy's message would not name the key
+                pts = np.empty(0)
             if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) == 0:
                 raise ZenswarmError("agents.positions must be a non-empty list of [x, y] points")
             if a.count is not None and a.count != len(pts):

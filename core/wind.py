@@ -226,17 +226,27 @@ REPORT_VORTICES = {
 
 
 def wind_from_dict(spec: dict) -> Wind:
-    """Build a wind model from its plain-dict form; unknown kinds or keys name themselves."""
+    """Build a wind model from its plain-dict form; unknown kinds or keys name themselves, and a
+    value of the wrong shape or type is a ZenswarmError naming the kind (never a TypeError from
+    deep inside numpy: scenario files reach here)."""
     if not isinstance(spec, dict):
         raise ZenswarmError(f"wind: expected a table, got {spec!r}")
     spec = dict(spec)
     kind = spec.pop("kind", "uniform")
     allowed = {"uniform": {"velocity"}, "affine": {"A", "b"}, "vortex": {"w0", "vortices"}}
-    if kind not in allowed:
+    if not isinstance(kind, str) or kind not in allowed:
         raise ZenswarmError(f"wind: unknown kind {kind!r} (expected one of: {', '.join(allowed)})")
     extra = set(spec) - allowed[kind]
     if extra:
         raise ZenswarmError(f"wind ({kind}): unknown key {sorted(extra)[0]!r} (allowed: {', '.join(sorted(allowed[kind]))})")
+    try:
+        return _wind_of_kind(kind, spec)
+    except (TypeError, ValueError, KeyError, IndexError) as exc:
+        keys = ", ".join(sorted(allowed[kind]))
+        raise ZenswarmError(f"wind ({kind}): invalid {keys}: {exc}") from None
+
+
+def _wind_of_kind(kind: str, spec: dict) -> Wind:
     if kind == "uniform":
         velocity = spec.get("velocity", [0.0, 0.0])
         if not isinstance(velocity, list | tuple) or len(velocity) != 2:
@@ -247,6 +257,8 @@ def wind_from_dict(spec: dict) -> Wind:
             raise ZenswarmError("wind (affine): missing key 'A'")
         return AffineWind(spec["A"], spec.get("b", [0.0, 0.0]))
     vortices = spec.get("vortices", [])
+    if not isinstance(vortices, list | tuple) or not all(isinstance(v, dict) for v in vortices):
+        raise ZenswarmError(f"wind (vortex): vortices must be a list of tables, got {vortices!r}")
     for k, v in enumerate(vortices):
         missing = {"center", "radius", "A"} - set(v)
         unknown = set(v) - {"center", "radius", "A"}

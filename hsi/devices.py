@@ -50,12 +50,12 @@ class ScriptedDevice:
 
     def __post_init__(self):
         if not self.points:
-            raise ZenswarmError("a device path needs at least one point [t, x, z]")
+            raise ZenswarmError("points: a device path needs at least one point [t, x, z]")
         times = [p[0] for p in self.points]
         if any(b <= a for a, b in zip(times, times[1:])):
-            raise ZenswarmError("device path times must increase strictly")
+            raise ZenswarmError("points: device path times must increase strictly")
         if not np.all(np.isfinite(np.asarray(self.points, dtype=float))):
-            raise ZenswarmError("device path points must be finite")
+            raise ZenswarmError("points: device path points must be finite")
 
     @property
     def end_time(self) -> float:
