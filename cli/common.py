@@ -79,6 +79,9 @@ def run_cli(group: click.Group, argv: list[str] | None) -> int:
     except click.Abort:
         click.echo("aborted", err=True)
         return 130
+    except click.exceptions.NoArgsIsHelpError as exc:  # a group without its subcommand: its help, as click shows it
+        click.echo(exc.format_message(), err=True)
+        return 2
     except click.UsageError as exc:
         hint = f" (try 'zenswarm {exc.ctx.command_path.partition(' ')[2]} --help')".replace("  ", " ") if exc.ctx else ""
         click.echo(f"error: {exc.format_message()}{hint}", err=True)

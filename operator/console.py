@@ -36,6 +36,8 @@ class Console(cmd.Cmd):
             self.group.main(args=shlex.split(line), prog_name="", obj=self.obj, standalone_mode=False)
         except click.exceptions.Exit:
             pass
+        except click.exceptions.NoArgsIsHelpError as exc:  # 'density' alone: its help, not an error
+            print(exc.format_message())
         except (click.ClickException, ZenswarmError, ValueError) as exc:
             msg = exc.format_message() if isinstance(exc, click.ClickException) else str(exc)
             print(f"error: {msg}")
