@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import random
+import socket
 import subprocess
 import sys
 import time
@@ -10,6 +12,28 @@ import time
 from pymavlink import mavutil
 
 NAN = float("nan")
+
+
+def free_port_offset(count: int) -> int:
+    """A MAVLink port offset whose vehicle ports (14580 + offset + i) and ground ports
+    (14540 + offset + i), i < count, are all free on loopback now. A fixed offset collides as soon
+    as two test runs share a host (parallel CI jobs, several worktrees): the second fleet cannot bind."""
+    rng = random.Random()
+    for _ in range(200):
+        offset = rng.randrange(1000, 50000 - count)
+        socks = []
+        try:
+            for port in [14540 + offset + i for i in range(count)] + [14580 + offset + i for i in range(count)]:
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", port))
+            return offset
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError(f"no free block of {count} MAVLink port pairs on loopback")
 
 
 def start_fleet(count: int, offset: int, *extra: str) -> subprocess.Popen:

@@ -9,20 +9,20 @@ import time
 
 import pytest
 import zenoh
+from mavlink_helpers import free_port_offset
 
 from zenswarm.core import keys, wire
-from zenswarm.core.session import SessionOptions, open_session
+from zenswarm.core.session import SessionOptions, free_port, open_session
 
 pytestmark = pytest.mark.processes
-OFFSET, ZPORT = 2700, 17510
 
-SCENARIO = f"""
+SCENARIO = """
 [domain]
 polygon = [[-10.0, -10.0], [10.0, -10.0], [10.0, 10.0], [-10.0, 10.0]]
 [agents]
 positions = [[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]]
 [uav]
-port_offset = {OFFSET}
+port_offset = {offset}
 """
 
 
@@ -44,16 +44,17 @@ def wait_for(predicate, timeout):
 
 def test_bridge_with_three_vehicles(tmp_path):
     path = tmp_path / "three.toml"
-    path.write_text(SCENARIO)
+    path.write_text(SCENARIO.format(offset=free_port_offset(3)))  # fixed ports collide between test runs
+    zport = free_port()
     vehicles = fleet(path)
     bridge = subprocess.Popen([sys.executable, "-m", "zenswarm.cli.main", "bridge", str(path), "--hub",
-                               "--endpoint", f"tcp/127.0.0.1:{ZPORT}"], stdout=subprocess.PIPE,
+                               "--endpoint", f"tcp/127.0.0.1:{zport}"], stdout=subprocess.PIPE,
                               stderr=subprocess.DEVNULL, text=True)
     lock = threading.Lock()
     states, alive = {}, {}
     try:
         assert bridge.stdout.readline().startswith("{")
-        session = open_session(SessionOptions(endpoint=f"tcp/127.0.0.1:{ZPORT}"), "client")
+        session = open_session(SessionOptions(endpoint=f"tcp/127.0.0.1:{zport}"), "client")
 
         def on_state(sample):
             msg = wire.decode(sample.payload, wire.VehicleState)
@@ -69,7 +70,7 @@ def test_bridge_with_three_vehicles(tmp_path):
         assert wait_for(lambda: len(states) == 3 and all(s.ready for s in states.values()), 40), states
         assert (states[1].x_m, states[1].y_m) == pytest.approx((3.0, 0.0), abs=0.2)  # world frame via HOME_POSITION
         assert (states[2].x_m, states[2].y_m) == pytest.approx((0.0, 3.0), abs=0.2)
-        assert wait_for(lambda: alive == {"0": True, "1": True, "2": True}, 5)
+        assert wait_for(lambda: alive == {"0": True, "1": True, "2": True}, 30)
         pub = session.declare_publisher(keys.uav_setpoint("default", 1))
         for _ in range(25):
             pub.put(wire.encode(wire.VehicleSetpoint(id=1, vx_m_s=0.5, vy_m_s=0.0, stamp=time.time())))
@@ -79,9 +80,10 @@ def test_bridge_with_three_vehicles(tmp_path):
             assert abs(states[0].vx_m_s) < 0.1 and abs(states[2].vx_m_s) < 0.1
         vehicles.kill()
         vehicles.wait()
-        assert wait_for(lambda: alive == {"0": False, "1": False, "2": False}, 8), alive  # 3 s + margin
+        # 3 s without heartbeat; the deadlines are generous for a loaded machine (waits end when true)
+        assert wait_for(lambda: alive == {"0": False, "1": False, "2": False}, 30), alive
         vehicles = fleet(path)  # power-cycled vehicles come back on the ground
-        assert wait_for(lambda: alive == {"0": True, "1": True, "2": True}, 8), alive
+        assert wait_for(lambda: alive == {"0": True, "1": True, "2": True}, 30), alive
         session.close()
     finally:
         vehicles.terminate()

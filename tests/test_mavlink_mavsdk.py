@@ -5,11 +5,10 @@ and commands velocity. Skipped where mavsdk is not installed (it is not a zenswa
 import time
 
 import pytest
-from mavlink_helpers import start_fleet, stop_fleet
+from mavlink_helpers import free_port_offset, start_fleet, stop_fleet
 
 mavsdk = pytest.importorskip("mavsdk")
 pytestmark = pytest.mark.processes
-OFFSET = 2300
 
 
 def test_mavsdk_arm_takeoff_offboard_velocity():
@@ -20,10 +19,11 @@ def test_mavsdk_arm_takeoff_offboard_velocity():
         from mavsdk.plugins.telemetry import Telemetry
     except Exception as exc:  # mavsdk < 4 (the gRPC package) has another API
         pytest.skip(f"native mavsdk API not available: {exc}")
-    proc = start_fleet(1, OFFSET)
+    offset = free_port_offset(1)
+    proc = start_fleet(1, offset)
     sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     try:
-        assert int(sdk.add_any_connection(f"udpin://127.0.0.1:{14540 + OFFSET}")) == 0
+        assert int(sdk.add_any_connection(f"udpin://127.0.0.1:{14540 + offset}")) == 0
         system = sdk.first_autopilot(10.0)
         assert system is not None and system.get_system_id() == 1
         telemetry, action, offboard = Telemetry(system), Action(system), Offboard(system)

@@ -3,22 +3,17 @@
 import socket
 
 import pytest
-from mavlink_helpers import GroundStation, start_fleet, stop_fleet
+from mavlink_helpers import GroundStation, free_port_offset, start_fleet, stop_fleet
 from pymavlink import mavutil
 
 M = mavutil.mavlink
 pytestmark = pytest.mark.processes
-OFFSET = 2000  # vehicle 0: sends to 16540, listens on 16580
-
-
 vehicle_proc = []
-_next_offset = [OFFSET]
 
 
 @pytest.fixture
 def vehicle():
-    offset = _next_offset[0]
-    _next_offset[0] += 10  # a fresh port per test: never wait for the previous vehicle's socket
+    offset = free_port_offset(1)  # a fresh port per test, free now: never a previous or another run's socket
     proc = start_fleet(1, offset)
     vehicle_proc[:] = [proc, offset]
     gcs = GroundStation(offset)
