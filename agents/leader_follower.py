@@ -21,6 +21,7 @@ import time
 
 from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
+from zenswarm.core.geometry import plausible_position
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.hsi.followers import desired_lengths, neighbour_table
 from zenswarm.hsi.roles import follower_command, leader_command
@@ -54,6 +55,7 @@ class LeaderFollowerAgent:
         edges = [tuple(e) for e in settings.edges]
         self.desired = neighbour_table(edges, desired_lengths(settings.positions, edges), agent_id)
         self.lockstep = scenario.sim.mode == "lockstep"
+        self.domain = scenario.domain_polygon()
         self.inbox = Inbox()
         self.stats = wire.WireStats()
         self.ages = AgeHistogram()
@@ -68,6 +70,9 @@ class LeaderFollowerAgent:
     def _on_state(self, sample) -> None:
         msg = wire.decode(sample.payload, wire.AgentState, self.stats)
         if msg is None or msg.id not in self.desired or keys.agent_id_of(str(sample.key_expr)) != msg.id:
+            return
+        if not plausible_position(self.domain, msg.x_m, msg.y_m):  # a follower would chase it at vmax
+            self.stats.drop("out-of-domain", f"agent {msg.id} reports ({msg.x_m:.6g}, {msg.y_m:.6g})")
             return
         self.ages.add(wire.age_s(msg))
         with self.inbox.cond:

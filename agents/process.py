@@ -41,7 +41,7 @@ from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.geometry import project_into, project_points
+from zenswarm.core.geometry import plausible_position, project_into, project_points
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.coverage.integrals import local_quantities
 from zenswarm.simworld.density_keeper import pick
@@ -160,6 +160,9 @@ class Agent:
     def _on_state(self, payload, sender: int | None) -> None:
         msg = wire.decode(payload, wire.AgentState, self.stats)
         if msg is None or msg.id == self.cfg.id or (age := self._fresh(sender, msg)) is None:
+            return
+        if not plausible_position(self.domain, msg.x_m, msg.y_m):
+            self.stats.drop("out-of-domain", f"agent {msg.id} reports ({msg.x_m:.6g}, {msg.y_m:.6g})")
             return
         h = self.heard.get(msg.id)
         if self.cfg.exchange == "addressed" and (h is None or msg.tick >= h.tick):

@@ -56,6 +56,23 @@ def inside_convex(poly: np.ndarray, q, tol: float = 0.0) -> np.ndarray:
     return np.all(cross >= -tol * norms, axis=-1)
 
 
+#: how far outside the domain a reported robot position may be (rounding of a projection): m
+REPORTED_POSITION_TOL_M = 1e-3
+
+
+def plausible_position(poly: np.ndarray, x: float, y: float) -> bool:
+    """Whether a position a robot reports about itself can be true: inside the domain (within
+    ``REPORTED_POSITION_TOL_M``). simworld keeps every robot inside and senders project their own
+    position, so a state 1e6 m away is a faulty or hostile sender; receivers refuse it instead of
+    projecting it onto the boundary, where it would be a phantom neighbour that shrinks real cells.
+
+        >>> square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+        >>> plausible_position(square, 0.5, 1.0), plausible_position(square, 0.5, 1.1), plausible_position(square, 1e6, 0.5)
+        (True, False, False)
+    """
+    return bool(inside_convex(poly, np.array([x, y]), REPORTED_POSITION_TOL_M))
+
+
 def project_points(poly: np.ndarray, points) -> np.ndarray:
     """``project_into`` for many points (n, 2): one vectorised inside test, a loop only over the few outside."""
     pts = np.array(points, dtype=float).reshape(-1, 2)

@@ -224,6 +224,56 @@ FINITE = st.floats(allow_nan=False, allow_infinity=False)
 DRIVE = Target("sim-drive", st.tuples(st.tuples(FINITE, FINITE), st.floats(-4.0, 4.0)), check_drive)
 
 
+@st.composite
+def neighbour_messages(draw) -> list[tuple[str, int, bytes]]:
+    """(kind, sender in the key, payload): states and law vectors of any finite magnitude, mostly
+    from the sender their key names, some absurd (1e6 m away, 1e3 m/s)."""
+    out = []
+    coord = st.floats(-0.1, 1.1) | st.sampled_from([1e6, -1e6, 1e300, 1.0001, -0.0001]) | FINITE
+    for _ in range(draw(st.integers(1, 12))):
+        sender = draw(st.integers(1, 11))
+        ident = sender if draw(st.integers(0, 5)) else draw(st.integers(0, wire.MAX_ID))
+        tick = draw(st.integers(0, 3))
+        if draw(st.booleans()):
+            msg = wire.AgentState(tick=tick, id=ident, x_m=draw(coord), y_m=draw(coord),
+                                  cell_radius_m=draw(st.floats(0.0, 1.0) | FINITE), stamp=time.time())
+            out.append(("state", sender, wire.encode(msg)))
+        else:
+            msg = wire.LawMsg(tick=tick, id=ident, round=draw(st.integers(0, 16)), zx_m_s=draw(FINITE | st.just(1e3)),
+                              zy_m_s=draw(FINITE), stamp=time.time())
+            out.append(("law", sender, wire.encode(msg)))
+    return out
+
+
+def check_neighbours(messages) -> None:
+    """A coverage agent's exchange callbacks (agents/process.py, no Zenoh needed for them): every
+    position that reaches its mailbox is inside the domain (a state from outside is refused and
+    counted, never projected onto the boundary as a phantom neighbour), from the sender its key
+    names, and every message is either taken or counted."""
+    import threading
+
+    from zenswarm.agents.process import Agent, settings_from
+    from zenswarm.core.geometry import inside_convex
+    from zenswarm.core.scenario import load_scenario
+    from zenswarm.core.session import SessionOptions
+
+    scn = load_scenario(ROOT / "scenarios/coverage.toml")
+    agent = Agent(scn, SessionOptions(), settings_from(scn, 0), threading.Event())
+    domain = scn.domain_polygon()
+    for kind, sender, payload in messages:
+        (agent._on_state if kind == "state" else agent._on_law)(payload, sender)
+    for tick in range(4):
+        for j, (x, y) in agent.box.get(tick, 0).items():
+            assert 1 <= j <= 11 and inside_convex(domain, np.array([x, y]), 1e-3), (j, x, y)
+        for rnd in range(1, 17):
+            assert all(1 <= j <= 11 for j in agent.box.get(tick, rnd))
+    taken = sum(len(agent.box.get(t, r)) for t in range(4) for r in range(17))
+    assert taken <= len(messages) and sum(agent.stats.by_reason.values()) + agent.stats.received >= len(messages)
+
+
+NEIGHBOURS = Target("agent-neighbours", neighbour_messages(), check_neighbours)
+
+
 # ---------------------------------------------------------------------- MAVLink: the vehicle side
 _SRC = mav.MAVLink(None, srcSystem=255, srcComponent=190)
 F32 = st.one_of(st.floats(width=32, allow_nan=True, allow_infinity=True),
@@ -689,4 +739,4 @@ def campaign(target_name: str, strategy: st.SearchStrategy, check: Callable[[Any
     return outcome
 
 
-TARGETS = (WIRE, DENSITY_EDITS, DENSITY_STATES, DRIVE, AUTOPILOT, BRIDGE, SCENARIOS)
+TARGETS = (WIRE, DENSITY_EDITS, DENSITY_STATES, DRIVE, NEIGHBOURS, AUTOPILOT, BRIDGE, SCENARIOS)

@@ -18,6 +18,7 @@ from fuzzing import (
     DENSITY_EDITS,
     DENSITY_STATES,
     DRIVE,
+    NEIGHBOURS,
     ROOT,
     SCENARIO_FILES,
     SCENARIOS,
@@ -35,7 +36,7 @@ CI = settings(derandomize=True, deadline=None, database=None, suppress_health_ch
 
 
 @pytest.mark.parametrize("target,examples", [(WIRE, 300), (DENSITY_EDITS, 60), (DENSITY_STATES, 300), (DRIVE, 200),
-                                             (AUTOPILOT, 40), (BRIDGE, 60), (SCENARIOS, 200)],
+                                             (NEIGHBOURS, 60), (AUTOPILOT, 40), (BRIDGE, 60), (SCENARIOS, 200)],
                          ids=lambda t: getattr(t, "name", ""))
 def test_fuzz_target_holds_its_invariants(target, examples):
     settings(CI, max_examples=examples)(given(target.strategy)(target.check))()
@@ -68,6 +69,35 @@ def test_an_absurd_command_cannot_make_a_robot_pose_nan():
     DRIVE.check(((1.7e308, 1.7e308), 0.3))
     v, w = unicycle_from_velocity(1e308, 1e308, 0.3, 0.02, 0.053, 0.4)
     assert (v, w) == pytest.approx(unicycle_from_velocity(1.0, 1.0, 0.3, 0.02, 0.053, 0.4))  # the same direction
+
+
+def test_a_neighbour_state_outside_the_domain_is_refused_not_projected():
+    """A well-formed AgentState 1e6 m away was projected onto the boundary and used as a phantom
+    neighbour (coverage), or chased at vmax (leader-follower); now both agents refuse it, counted."""
+    import threading
+    import time
+    from types import SimpleNamespace
+
+    from zenswarm.agents.leader_follower import LeaderFollowerAgent
+    from zenswarm.agents.process import Agent, settings_from
+    from zenswarm.core import keys, wire
+    from zenswarm.core.scenario import load_scenario
+    from zenswarm.core.session import SessionOptions
+    from zenswarm.hsi.settings import load_leader_follower
+
+    far = wire.AgentState(tick=1, id=3, x_m=1e6, y_m=0.5, stamp=time.time())
+    near = wire.AgentState(tick=1, id=4, x_m=0.5, y_m=0.5, stamp=time.time())
+    scn = load_scenario(ROOT / "scenarios/coverage.toml")
+    agent = Agent(scn, SessionOptions(), settings_from(scn, 0), threading.Event())
+    agent._on_state(wire.encode(far), 3)
+    agent._on_state(wire.encode(near), 4)
+    assert agent.box.get(1, 0) == {4: (0.5, 0.5)} and agent.stats.by_reason["out-of-domain"] == 1
+
+    path = ROOT / "scenarios/leader_follower.toml"
+    lf = LeaderFollowerAgent(load_scenario(path), load_leader_follower(path), 2, SessionOptions(), threading.Event())
+    for msg in (far, wire.AgentState(tick=1, id=3, x_m=0.6, y_m=0.0, stamp=time.time())):
+        lf._on_state(SimpleNamespace(key_expr=keys.agent_state("default", 3, (0, 0)), payload=wire.encode(msg)))
+    assert lf.inbox.states[3].x_m == 0.6 and lf.stats.by_reason["out-of-domain"] == 1
 
 
 def test_a_setpoint_past_float32_no_longer_kills_the_bridge():
