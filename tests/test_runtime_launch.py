@@ -1,11 +1,12 @@
 """Whole runs through ``zenswarm launch``: real processes, real Zenoh sessions on loopback."""
 
-import threading
+import json
+import signal
 
 import pytest
-from runtime_helpers import launch, scenario, zenswarm
+from runtime_helpers import launch, scenario, wait_until, zenswarm
 
-from zenswarm.core.session import free_port
+from zenswarm.core.session import free_port, port_in_use
 
 
 @pytest.mark.processes
@@ -52,23 +53,22 @@ def test_a_second_swarm_on_the_same_endpoint_does_not_interfere(tmp_path):
     b = tmp_path / "b.toml"
     b.write_text(text)
     results = {}
-
-    def run(name, path, delay):
-        import time
-        time.sleep(delay)
-        # alpha owns the hub and runs 8 s of real time, so that beta (lockstep, 2 s of sim time,
-        # well under a second of wall) starts and ends inside it however fast start-up is
-        extra = ("--realtime", "--duration", "8") if name == "alpha" else ()
-        results[name] = launch(path, tmp_path / f"{name}.json", *extra)
-
-    threads = [threading.Thread(target=run, args=("alpha", a, 0.0)), threading.Thread(target=run, args=("beta", b, 1.5))]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    # alpha owns the hub and runs until beta (lockstep, 2 s of sim time) is over, then gets Ctrl-C:
+    # beta starts once alpha's hub listens, whatever the start-up takes on a loaded machine (fixed
+    # delays and an 8 s alpha made beta miss the hub there, and host its own)
+    alpha = zenswarm("launch", str(a), "--headless", "--summary", str(tmp_path / "alpha.json"), "--realtime",
+                     "--duration", "600")
+    try:
+        assert wait_until(lambda: port_in_use(endpoint), 120)
+        results["beta"] = launch(b, tmp_path / "beta.json", timeout=300)
+    finally:
+        alpha.send_signal(signal.SIGINT)
+        out, err = alpha.communicate(timeout=120)
+    results["alpha"] = (alpha, out, err, json.loads((tmp_path / "alpha.json").read_text()))
+    assert alpha.returncode == 130 and results["alpha"][3]["interrupted"], err[-2000:]
     for name, n in (("alpha", 6), ("beta", 3)):
         proc, out, err, s = results[name]
-        assert proc.returncode == 0, (name, err[-2000:])
+        assert proc.returncode == (130 if name == "alpha" else 0), (name, err[-2000:])
         assert len(s["agents"]) == n
         for agent in s["agents"]:
             # per sim tick: own pose, and one state + one law message from each of the n - 1 others

@@ -56,7 +56,7 @@ def test_hub_relays_between_client_processes_and_bad_messages_are_counted():
         pub = spawn("-c", PUBLISHER, opts.swarm, opts.endpoint)
         out, err = pub.communicate(timeout=60)
         assert pub.returncode == 0, err
-        assert wait_until(lambda: len(got) >= 390, 5)
+        assert wait_until(lambda: len(got) >= 390, 30)  # a generous deadline: the wait ends when true
         assert stats.malformed >= 390 and not heard_other
         ages = sorted(a for _, a in got)
         assert 0 <= ages[len(ages) // 2] < 1.0  # sanity, not a timing assertion: same clock
@@ -76,9 +76,16 @@ def test_clients_reconnect_after_hub_restart():
             got = []
             session.declare_subscriber(keys.agent_cmd(opts.swarm), lambda s: got.append(1))
         with hub(opts):
+            # the old session reconnects by itself; wait for that (a probe reaches its subscriber)
+            # instead of assuming it is back within the publisher's 4 s, which a loaded machine breaks
+            probe = open_session(opts)
+            ping = wire.encode(wire.stamped(wire.Command(tick=0, id=5, vx_m_s=0.0, vy_m_s=0.0)))
+            assert wait_until(lambda: probe.put(keys.agent_cmd(opts.swarm, 5), ping) or bool(got), 120, 0.2)
+            probe.close()
+            got.clear()
             pub = spawn("-c", PUBLISHER, opts.swarm, opts.endpoint)
-            pub.communicate(timeout=60)
-            assert wait_until(lambda: len(got) > 300, 5), len(got)
+            pub.communicate(timeout=120)
+            assert wait_until(lambda: len(got) > 300, 30), len(got)
     finally:
         if session is not None:
             session.close()
