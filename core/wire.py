@@ -24,6 +24,10 @@ wrong schema version, a non-finite number, an out-of-range id or an oversized li
     >>> old = msgspec.msgpack.encode(dict(type="cmd", v=0, stamp=1.5, tick=7, id=3, vx_m_s=0.1, vy_m_s=0.2))
     >>> decode(old, Command, stats) is None, stats.by_reason["version"]
     (True, 1)
+    >>> ragged = msgspec.msgpack.encode(dict(type="frame", v=1, tick=1, t_s=0.0, ids=[0, 1], x_m=[0.5], y_m=[0.5, 0.6],
+    ...                                      theta_rad=[0.0, 0.0]))
+    >>> decode(ragged, Frame, fresh := WireStats()) is None, fresh.by_reason["schema"]  # receivers index x_m by ids
+    (True, 1)
 
 Other areas add their messages here (vehicle state/setpoint, leader input, haptic force, ...):
 subclass ``Message`` with a unique ``tag`` and list the type in ``MESSAGES``.
@@ -84,6 +88,11 @@ class Frame(Message, tag="frame"):
     x_m: Floats
     y_m: Floats
     theta_rad: Floats
+
+    def __post_init__(self):  # on decode too: a frame of ragged lists is refused at the door (schema)
+        if not len(self.ids) == len(self.x_m) == len(self.y_m) == len(self.theta_rad):
+            raise ValueError(f"frame lists differ in length: ids {len(self.ids)}, x_m {len(self.x_m)}, "
+                             f"y_m {len(self.y_m)}, theta_rad {len(self.theta_rad)}")
 
 
 class Clock(Message, tag="clock"):
@@ -283,7 +292,7 @@ class PursuitEvent(Message, tag="pursuit_event"):
 
     kind: str
     t_s: float
-    pursuer: int | None = None
+    pursuer: AgentId | None = None
 
 
 MESSAGES: tuple[type[Message], ...] = (

@@ -74,20 +74,21 @@ def wire_payloads(draw) -> tuple[type, bytes]:
     fields dropped or added, another tag or version; or a valid encoding mangled byte-wise."""
     kind = draw(st.sampled_from(wire.MESSAGES))
     fields = msgspec.structs.fields(kind)
-    raw: dict[str, Any] = {"type": draw(st.sampled_from([kind.__struct_config__.tag] * 4 + [
-        m.__struct_config__.tag for m in wire.MESSAGES] + ["", "nope"]))}
-    raw["v"] = draw(st.sampled_from([wire.WIRE_VERSION] * 6 + [0, 2, -1, 1.0, "1"]))
+    tag = kind.__struct_config__.tag
+    raw: dict[str, Any] = {"type": tag if draw(st.integers(0, 9)) else draw(st.sampled_from(
+        [m.__struct_config__.tag for m in wire.MESSAGES] + ["", "nope"]))}
+    raw["v"] = wire.WIRE_VERSION if draw(st.integers(0, 9)) else draw(st.sampled_from([0, 2, -1, 1.0, "1"]))
     for f in fields:
         if f.name in ("v",):
             continue
-        how = draw(st.integers(0, 9))
+        how = draw(st.integers(0, 19))
         if how == 0:
             continue  # dropped (required fields: refused; defaulted: fine)
         raw[f.name] = draw(WILD if how == 1 else value_for(f.type))
     if draw(st.integers(0, 9)) == 0:
         raw[draw(st.text(min_size=1, max_size=6))] = draw(WILD)
     payload = msgspec.msgpack.encode(raw)
-    mangle = draw(st.integers(0, 4))
+    mangle = draw(st.integers(0, 9))
     if mangle == 1 and payload:
         cut = draw(st.integers(0, len(payload)))
         payload = payload[:cut]
@@ -121,6 +122,8 @@ def check_wire(case) -> None:
         assert wire._all_finite(msg), msg
         assert _id_fields_in_range(msg), msg
         assert wire.decode(wire.encode(msg), kind) == msg
+        if kind is wire.Frame:
+            assert len(msg.ids) == len(msg.x_m) == len(msg.y_m) == len(msg.theta_rad), msg
 
 
 WIRE = Target("wire", wire_payloads(), check_wire)

@@ -71,6 +71,24 @@ def test_an_absurd_command_cannot_make_a_robot_pose_nan():
     assert (v, w) == pytest.approx(unicycle_from_velocity(1.0, 1.0, 0.3, 0.02, 0.053, 0.4))  # the same direction
 
 
+@pytest.mark.parametrize("raw", [
+    {"type": "frame", "v": 1, "tick": 1, "t_s": 0.0, "ids": [0, 1], "x_m": [0.5], "y_m": [0.5, 0.6], "theta_rad": [0, 0]},
+    {"type": "pursuit_event", "v": 1, "kind": "capture", "t_s": 1.0, "pursuer": -5},
+])
+def test_decode_refuses_a_ragged_frame_and_a_pursuer_id_out_of_range(raw):
+    """A Frame whose lists differ in length decoded fine and then raised IndexError in the launcher's
+    monitor and the viewer (they index x_m by the position of an id); PursuitEvent.pursuer took any
+    int. Both are now refused at the door, counted as 'schema'."""
+    import msgspec
+
+    from zenswarm.core import wire
+
+    kind = wire.Frame if raw["type"] == "frame" else wire.PursuitEvent
+    stats = wire.WireStats()
+    assert wire.decode(msgspec.msgpack.encode(raw), kind, stats) is None and stats.by_reason["schema"] == 1
+    WIRE.check((kind, msgspec.msgpack.encode(raw)))
+
+
 def test_a_neighbour_state_outside_the_domain_is_refused_not_projected():
     """A well-formed AgentState 1e6 m away was projected onto the boundary and used as a phantom
     neighbour (coverage), or chased at vmax (leader-follower); now both agents refuse it, counted."""
