@@ -4,7 +4,9 @@ The evader agent only *commands* (wire.TargetCommand); the world integrates the 
 integrates every vehicle, and publishes what its sensor sees (wire.TargetState, like a
 motion-capture fix, optionally with Gaussian position noise). A ground target is unaffected by the
 wind (report section 3.4, eq. 117): x' = v_cmd. A command older than ``timeout_s`` stops the
-target (its agent died or went silent), as a real ground robot's velocity watchdog would.
+target (its agent died or went silent), as a real ground robot's velocity watchdog would, and a
+command faster than the target can drive (``max_speed_m_s``: a faulty or hostile sender's 1e3 m/s)
+is clamped to that speed, its direction kept, and counted.
 
     >>> tgt = GroundTarget((4.0, 4.0))
     >>> tgt.command(-0.4, -0.5, now=0.0, moving=True, chase_start_s=0.0)
@@ -12,10 +14,14 @@ target (its agent died or went silent), as a real ground robot's velocity watchd
     [3.84, 3.8]
     >>> tgt.step(2.0); [round(float(v), 6) for v in tgt.position], tgt.velocity.tolist()  # stale after 0.5 s
     ([3.8, 3.75], [0.0, 0.0])
+    >>> fast = GroundTarget((0.0, 0.0), max_speed_m_s=0.64)
+    >>> fast.command(1e3, 0.0, now=0.0); fast.step(0.5); fast.position.tolist(), fast.clamped
+    ([0.32, 0.0], 1)
 """
 
 from __future__ import annotations
 
+import math
 import threading
 
 import numpy as np
@@ -25,7 +31,8 @@ class GroundTarget:
     """Truth of the target: position integrated from the last fresh velocity command (pure; the
     lock lets Zenoh callbacks command while the world's loop steps)."""
 
-    def __init__(self, start, timeout_s: float = 0.5, noise_m: float = 0.0, seed: int = 0):
+    def __init__(self, start, timeout_s: float = 0.5, noise_m: float = 0.0, seed: int = 0,
+                 max_speed_m_s: float = math.inf):
         self.position = np.asarray(start, dtype=float).copy()
         self.velocity = np.zeros(2)
         self.timeout_s = timeout_s
@@ -33,6 +40,8 @@ class GroundTarget:
         self.rng = np.random.default_rng(seed)
         self.flags = {"moving": False, "captured": False, "chase_start_s": None}
         self.commands = 0
+        self.max_speed_m_s = max_speed_m_s
+        self.clamped = 0
         self._cmd_at: float | None = None
         self._cmd = np.zeros(2)
         self._t: float | None = None
@@ -40,8 +49,13 @@ class GroundTarget:
 
     def command(self, vx: float, vy: float, now: float, moving: bool = False, captured: bool = False,
                 chase_start_s: float | None = None) -> None:
+        cmd = np.array([vx, vy], dtype=float)
+        speed = math.hypot(vx / 2, vy / 2) * 2  # halves: no overflow for components near 1.8e308
+        if speed > self.max_speed_m_s:
+            cmd = np.array([vx / speed, vy / speed]) * self.max_speed_m_s
         with self._lock:
-            self._cmd = np.array([vx, vy], dtype=float)
+            self.clamped += speed > self.max_speed_m_s
+            self._cmd = cmd
             self._cmd_at = now
             self.flags = {"moving": moving, "captured": captured, "chase_start_s": chase_start_s}
             self.commands += 1

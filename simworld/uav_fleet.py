@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import threading
 import time
@@ -118,7 +119,9 @@ def world_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = 
                         starts=scenario.initial_positions().tolist(), params=params, tick_hz=tick_hz,
                         home_lat_deg=u.origin_lat_deg, home_lon_deg=u.origin_lon_deg, home_alt_m=u.origin_alt_m,
                         takeoff_alt_m=u.takeoff_alt_m, failsafe=u.failsafe)
-    link = ChaseLink(wind, GroundTarget(e.start, noise_m=e.sensor_noise_m, seed=e.sensor_seed), e.rate_hz, fleet.now)
+    top_speed = max(e.speed_m_s, math.hypot(*e.velocity))  # what the target can drive: faster commands are clamped
+    link = ChaseLink(wind, GroundTarget(e.start, noise_m=e.sensor_noise_m, seed=e.sensor_seed, max_speed_m_s=top_speed),
+                     e.rate_hz, fleet.now)
     if endpoint is not None:
         link.join(endpoint, swarm)
     return fleet, link
@@ -166,7 +169,7 @@ def main(argv=None) -> int:
             s["mode"], s["armed"] = a.mode, a.armed
         fleet.close()
         target = None if link is None or link.target is None else {
-            "position_m": [round(float(x), 3) for x in link.target.position], "commands": link.target.commands,
+            "position_m": [round(float(x), 3) for x in link.target.position], "commands": link.target.commands, "clamped": link.target.clamped,
             "published": link.published}
         print(json.dumps({"vehicles": stats, "target": target}), flush=True)
     return 0

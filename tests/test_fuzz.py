@@ -118,6 +118,28 @@ def test_a_neighbour_state_outside_the_domain_is_refused_not_projected():
     assert lf.inbox.states[3].x_m == 0.6 and lf.stats.by_reason["out-of-domain"] == 1
 
 
+def test_a_target_command_faster_than_the_target_is_clamped():
+    """The world integrated any TargetCommand: a 1e3 m/s one teleported the target. Now it is clamped
+    to the scenario's top target speed (direction kept) and counted."""
+    from mavlink_helpers import free_port_offset
+
+    from zenswarm.core.config import convert_toml_text
+    from zenswarm.core.scenario import Scenario
+    from zenswarm.simworld.uav_fleet import world_from_scenario
+
+    text = (ROOT / "scenarios/pursuit_wind.toml").read_text()
+    scn = convert_toml_text(text.replace("port_offset = 0", f"port_offset = {free_port_offset(12)}"), Scenario)
+    fleet, link = world_from_scenario(scn)
+    fleet.close()
+    target = link.target
+    target.command(-1e3, -1.25e3, now=0.0, moving=True)
+    target.step(0.5)  # at 0.64 m/s along (-0.4, -0.5)
+    assert target.position.tolist() == pytest.approx([4.0 - 0.2, 4.0 - 0.25]) and target.clamped == 1
+    target.command(1.7e308, 1.7e308, now=1.0, moving=True)
+    target.step(1.5)
+    assert np.all(np.isfinite(target.position)) and target.clamped == 2
+
+
 def test_a_setpoint_past_float32_no_longer_kills_the_bridge():
     """A finite VehicleSetpoint of 1e300 m/s reached the MAVLink encoder, whose float32 pack raised
     OverflowError in the bridge's loop; now setpoints beyond max_setpoint_m_s are refused, counted."""
