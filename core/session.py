@@ -126,7 +126,10 @@ def open_session(opts: SessionOptions, role: str = "client", wait_s: float = 30.
     """
     import zenoh
 
-    zenoh.init_log_from_env_or("error")
+    # zenoh logs only to stdout, where --json output and the processes' JSON summaries are contracts
+    # (under load an ERROR line "Received Data for unknown expr_id" landed inside `operator --json`):
+    # its log is opt-in, with RUST_LOG=error (or warn, debug) set
+    zenoh.try_init_log_from_env()
     deadline = time.monotonic() + wait_s
     delay = 0.05
     while True:

@@ -1,6 +1,7 @@
 """Operator commands against a running swarm; refusals without one."""
 
 import json
+import signal
 
 import pytest
 from runtime_helpers import scenario, stop, wait_until, zenswarm
@@ -28,15 +29,15 @@ def test_bad_density_input_is_refused_before_sending(tmp_path):
 
 @pytest.mark.processes
 def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
-    path, opts = scenario(tmp_path, duration=8.0, swarm="op")
-    timeline = tmp_path / "timeline.toml"
-    timeline.write_text('[[step]]\nat = 4.5\ndo = "density add extra --mean 0.2,0.8 --sigma 0.1 --weight 0.5"\n'
-                        '[[step]]\nat = 5.0\ndo = "density list"\n')
+    # Real time, long enough for every operator command however slowly it starts on a loaded machine
+    # (Ctrl-C ends it once all is checked), and every step placed after the previous one's answer,
+    # in sim time: with fixed times (a timeline at 4.5 s, an 8 s run) a slow 'density move' came
+    # after the timeline's edit there, or the last 'status' after the end of the run.
+    path, opts = scenario(tmp_path, duration=600.0, swarm="op")
     launch = zenswarm("launch", str(path), "--headless", "--realtime", "--summary", str(tmp_path / "op.json"))
     session = player = None
     try:
         assert wait_until(lambda: port_in_use(opts.endpoint), 60)
-        player = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, "play", str(timeline))
         session = open_session(opts)
         t = [0.0]
         session.declare_subscriber(keys.sim_clock(opts.swarm),
@@ -46,13 +47,20 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
         assert code == 0, err
         reply = json.loads(out.splitlines()[0]) if out.count("\n") <= 1 else pytest.fail(out)
         assert reply["ok"] and reply["version"] == 1 and reply["t_effective_s"] >= 1.5
+        t_move = reply["t_effective_s"]
+        timeline = tmp_path / "timeline.toml"
+        timeline.write_text(f'[[step]]\nat = {t_move + 3.0}\ndo = "density add extra --mean 0.2,0.8 --sigma 0.1 '
+                            f'--weight 0.5"\n[[step]]\nat = {t_move + 3.5}\ndo = "density list"\n')
+        player = zenswarm("operator", "--swarm", opts.swarm, "--endpoint", opts.endpoint, "play", str(timeline))
         code, out, err = _op(opts, "density", "move", "nosuch", "--to", "0.8,0.8", "--over", "1.0")
         assert code == 2 and "no density component named 'nosuch'" in err
-        out, err = player.communicate(timeout=90)
+        out, err = player.communicate(timeout=120)
         assert player.returncode == 0, err
         assert "density v2" in out and "extra: weight 0.5" in out
         code, out, err = _op(opts, "status", "--json")
         assert code == 0 and len(json.loads(out)["alive"]["agent"]) == 6
+        assert wait_until(lambda: t[0] >= t_move + 4.0, 120)  # the summary samples past the timeline
+        launch.send_signal(signal.SIGINT)
         out, err = launch.communicate(timeout=120)
     finally:
         if session is not None:
@@ -61,13 +69,15 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
             stop(launch)
         if player is not None:
             stop(player)
-    assert launch.returncode == 0, err[-2000:]
+    assert launch.returncode == 130, err[-2000:]
     s = json.loads((tmp_path / "op.json").read_text())
-    t_move = reply["t_effective_s"]
+    assert s["interrupted"]
     before = next(p for tt, p in zip(s["t"], s["mean_position"]) if tt >= t_move)
-    at_4 = next(p for tt, p in zip(s["t"], s["mean_position"]) if tt >= 4.0)
-    moved = (at_4[0] - before[0]) + (at_4[1] - before[1])
-    assert moved > 0.1, (before, at_4)               # toward (0.8, 0.8)
+    later = next(p for tt, p in zip(s["t"], s["mean_position"]) if tt >= t_move + 2.5)  # before 'extra'
+    moved = (later[0] - before[0]) + (later[1] - before[1])
+    # toward (0.8, 0.8): 0.15-0.2 m on an idle machine; under load the real-time agents skip ticks
+    # and follow more slowly, still far above a converged swarm's drift
+    assert moved > 0.04, (before, later)
     assert max(s["density_version"]) == 2
 
 
