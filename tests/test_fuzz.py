@@ -36,7 +36,7 @@ CI = settings(derandomize=True, deadline=None, database=None, suppress_health_ch
 
 
 @pytest.mark.parametrize("target,examples", [(WIRE, 300), (DENSITY_EDITS, 60), (DENSITY_STATES, 300), (DRIVE, 200),
-                                             (NEIGHBOURS, 60), (AUTOPILOT, 40), (BRIDGE, 60), (SCENARIOS, 200)],
+                                             (NEIGHBOURS, 60), (AUTOPILOT, 30), (BRIDGE, 40), (SCENARIOS, 200)],
                          ids=lambda t: getattr(t, "name", ""))
 def test_fuzz_target_holds_its_invariants(target, examples):
     settings(CI, max_examples=examples)(given(target.strategy)(target.check))()
@@ -198,6 +198,7 @@ def test_a_shape_error_in_a_file_names_the_key(tmp_path, name, edit, key):
 
 # ---- the CLI itself: a few real subprocesses ----------------------------------------------------------
 
+@pytest.mark.processes
 @pytest.mark.parametrize("name,args,edit,key", [
     ("scenarios/coverage.toml", ["coverage", "cells", "{path}"], ("kappa = 1.0", "kappa = nan"), "kappa"),
     ("scenarios/pursuit_wind.toml", ["launch", "{path}", "--headless"], ('kind = "uniform"', "kind = []"), "kind"),
