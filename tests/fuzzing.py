@@ -311,11 +311,11 @@ def vehicle_bound_messages() -> st.SearchStrategy:
     )
 
 
-def _frames(draw, messages: st.SearchStrategy, encoder) -> tuple[bytes, object | None]:
+def _frames(draw, messages: st.SearchStrategy, encoder) -> bytes:
     """One datagram: a packed message (itself, mangled, or truncated) or random bytes."""
     how = draw(st.integers(0, 5))
     if how == 5:
-        return draw(st.binary(max_size=300)), None
+        return draw(st.binary(max_size=300))
     msg = draw(messages)
     data = msg.pack(encoder)
     if how == 3:
@@ -323,7 +323,7 @@ def _frames(draw, messages: st.SearchStrategy, encoder) -> tuple[bytes, object |
         data = data[:i] + bytes([data[i] ^ draw(st.integers(1, 255))]) + data[i + 1:]
     elif how == 4:
         data = data[: draw(st.integers(0, len(data) - 1))]
-    return data, msg
+    return data
 
 
 @st.composite
@@ -334,7 +334,7 @@ def vehicle_sessions(draw) -> tuple[str, list]:
         if draw(st.integers(0, 3)) == 0:
             steps.append(("tick", draw(st.floats(0.0, 1.5))))
         else:
-            steps.append(("datagram", _frames(draw, vehicle_bound_messages(), _SRC)[0]))
+            steps.append(("datagram", _frames(draw, vehicle_bound_messages(), _SRC)))
     return flavour, steps
 
 
@@ -412,7 +412,7 @@ def bridge_sessions(draw) -> tuple[str, list]:
         elif what == 1:
             steps.append(("setpoint", draw(st.lists(FLOATS, min_size=0, max_size=3))))
         else:
-            steps.append(("datagram", _frames(draw, bridge_bound_messages(src), src)[0]))
+            steps.append(("datagram", _frames(draw, bridge_bound_messages(src), src)))
     return flavour, steps
 
 
@@ -579,14 +579,14 @@ def scenario_mutations(draw) -> tuple[str, str, str | None]:
     return name, toml_text(data), how
 
 
-def check_scenario(case, workdir: Path | None = None) -> None:
+def check_scenario(case) -> None:
     """The loaders the CLI uses accept the mutated file or raise a ZenswarmError (the CLI prints it
     as one 'error:' line and exits 2). The line names a key of the file (the one at fault may be
     another than the one mutated: a shorter list of positions makes an edge name a missing robot),
     and an unknown key by its name. Any other exception is a traceback (exit 1) and fails."""
     name, text, how = case
-    with contextlib.ExitStack() as stack:
-        folder = Path(workdir) if workdir else Path(stack.enter_context(tempfile.TemporaryDirectory()))
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
         path = folder / Path(name).name
         path.write_text(text)
         if name != "scenarios/leader_follower_path.toml":  # the script leader_follower.toml names
@@ -603,7 +603,7 @@ def check_scenario(case, workdir: Path | None = None) -> None:
                 assert any(k in message for k in keys), f"error names no key of the file: {message}"
 
 
-SCENARIOS = Target("scenario-files", scenario_mutations(), lambda case: check_scenario(case))
+SCENARIOS = Target("scenario-files", scenario_mutations(), check_scenario)
 
 
 # ---------------------------------------------------------------------------------- the console
