@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import threading
 import time
@@ -127,7 +128,9 @@ def world_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = 
                         starts=scenario.initial_positions().tolist(), params=params, tick_hz=tick_hz,
                         home_lat_deg=u.origin_lat_deg, home_lon_deg=u.origin_lon_deg, home_alt_m=u.origin_alt_m,
                         takeoff_alt_m=u.takeoff_alt_m, failsafe=u.failsafe)
-    link = ChaseLink(wind, GroundTarget(e.start, noise_m=e.sensor_noise_m, seed=e.sensor_seed), e.rate_hz, fleet.now)
+    top_speed = max(e.speed_m_s, math.hypot(*e.velocity))  # what the target can drive: faster commands are clamped
+    link = ChaseLink(wind, GroundTarget(e.start, noise_m=e.sensor_noise_m, seed=e.sensor_seed, max_speed_m_s=top_speed),
+                     e.rate_hz, fleet.now)
     if endpoint is not None:
         link.join(endpoint, swarm)
     return fleet, link
@@ -161,7 +164,7 @@ def serve(fleet: Fleet, link: ChaseLink | None, stop: threading.Event, duration:
         fleet.close()
     target = None if link is None or link.target is None else {
         "position_m": [round(float(x), 3) for x in link.target.position], "commands": link.target.commands,
-        "published": link.published}
+        "clamped": link.target.clamped, "published": link.published}
     return {"vehicles": stats, "target": target}
 
 
