@@ -17,7 +17,7 @@ import time
 from zenswarm.core import keys, wire
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.session import SessionOptions, open_session, port_in_use
+from zenswarm.core.session import SessionOptions, config_dict, open_session, port_in_use
 from zenswarm.simworld.density_keeper import pick
 
 TIMEOUT_S = 3.0
@@ -31,6 +31,7 @@ def require_swarm(opts: SessionOptions, session=None) -> None:
     a liveliness token. Endpoints it cannot probe (udp, a ``--zenoh-config`` file without
     ``--connect``) are given the benefit of the doubt.
     """
+    config_dict(opts, "client")  # a session these options could never open is refused first, for its own reason
     targets = list(opts.connect) or ([] if opts.zenoh_config else [opts.endpoint])
     where = ", ".join(targets) or "the configured endpoints"
     addresses = [_probe_address(e) for e in targets]
