@@ -12,6 +12,9 @@ Two monotone numerical Hamiltonians of the one-sided derivatives (p-, p+):
 - ``lax_friedrichs``: H((p- + p+)/2) - alpha . (p+ - p-)/2 with the local bound
   alpha_i = c + |w_i| >= |dH/dp_i| (the scheme hj_reachability uses, globally).
 
+These numpy forms are the references of the compiled solver (``kernels._hamiltonian``, tested
+equal to them).
+
 ``tube=True`` clips H at 0 from below so that phi never increases: the reachable *tube*
 (used by the affine game's capture map, where the normal speed may be negative).
 
@@ -55,28 +58,6 @@ def lax_friedrichs(pxm, pxp, pym, pyp, speed, wx, wy):
     h += wy * py
     h -= 0.5 * (speed + np.abs(wx)) * (pxp - pxm)
     h -= 0.5 * (speed + np.abs(wy)) * (pyp - pym)
-    return h
-
-
-def lax_friedrichs_mean_jump(px, jx, py, jy, speed, wx, wy):
-    """``lax_friedrichs`` from the means p = (p- + p+)/2 and half jumps j = (p+ - p-)/2 per axis
-    (what ``upwind.weno5_mean_jump`` returns): c|p| + w.p - (c + |w_x|) j_x - (c + |w_y|) j_y.
-    Overwrites its array arguments."""
-    h = px * px
-    h += py * py
-    np.sqrt(h, out=h)
-    h *= speed
-    for p, j, w in ((px, jx, wx), (py, jy, wy)):
-        if np.ndim(w) == 0:
-            h += w * p
-            j *= speed + abs(w)
-        else:
-            p *= w
-            h += p
-            np.abs(w, out=p)  # p has the full shape (fronts, x, y); w broadcasts into it
-            p += speed
-            j *= p
-        h -= j
     return h
 
 

@@ -6,6 +6,8 @@ pair (D-phi, D+phi) along ``axis`` (-2 for x, -1 for y) on the interior nodes on
 fills the ghosts of a whole grid by linear extrapolation (outflow: fronts leave the box undisturbed).
 WENO5 is Jiang & Shu's fifth-order scheme in the Hamilton-Jacobi form of Osher & Fedkiw, *Level Set
 Methods* (2003), eqs. 3.25-3.35; ENO2 their second-order ENO taking the smaller second difference.
+These numpy forms serve reinitialisation (``reinit``) and are the references that the compiled
+front solver (``kernels``, the same schemes fused with the Hamiltonian) is tested against.
 
     >>> import numpy as np
     >>> x = np.linspace(0.0, 1.0, 11)
@@ -124,6 +126,7 @@ def weno5(P: np.ndarray, dx: float, axis: int) -> tuple[np.ndarray, np.ndarray]:
     part (-D_{i-1} + 7 D_i + 7 D_{i+1} - D_{i+2})/12 and every smoothness indicator (each is a
     window of the same three arrays, shifted by one node), so the pair costs about half of two
     separate ``_weno`` calls. ``_weno`` stays as the readable reference (tests compare the two).
+    The front solver itself uses the compiled form in ``kernels``; this one serves ``reinit``.
     """
     d, n = _diffs(P, dx, axis)  # d_m, m = 0..n+4; node i uses d_i..d_{i+5}
     e = np.diff(d, axis=axis)  # e_m = d_{m+1} - d_m, m = 0..n+3
@@ -179,76 +182,6 @@ def weno5(P: np.ndarray, dx: float, axis: int) -> tuple[np.ndarray, np.ndarray]:
     minus = centre - phi_weno(sl(alpha_g, 0), sl(alpha_f, 1), sl(alpha_h, 2), sl(third, 0), sl(third, 1))
     plus = centre + phi_weno(sl(alpha_h, 3), sl(alpha_f, 2), sl(alpha_g, 1), sl(third, 2), sl(third, 1))
     return minus, plus
-
-
-def weno5_mean_jump(P: np.ndarray, dx: float, axis: int) -> tuple[np.ndarray, np.ndarray]:
-    """((D-phi + D+phi)/2, (D+phi - D-phi)/2) of WENO5, without forming D-phi and D+phi.
-
-    What a Lax-Friedrichs Hamiltonian needs; the same algebra as ``weno5`` rearranged for fewer
-    array passes (about 56 per axis against 67 for ``weno5`` and the two sums). With
-    N/S = (a0 E_a/3 + a2 E_b/2)/(a0 + 6 a1 + 3 a2) for each side, D-phi = c + E_1/12 - N-/S- and
-    D+phi = c - E_1/12 + N+/S+ (c the centred part), so the mean is c + (N+/S+ - N-/S-)/2 and the
-    half jump (N+/S+ + N-/S-)/2 - E_1/12. The differences are left unscaled (the indicators'
-    epsilon scaled by dx^2 instead, which leaves every weight unchanged) and 1/dx is folded into the
-    constants. Tested equal to ``weno5`` to rounding.
-    """
-    dt = P.dtype.type
-    n = P.shape[axis] - 2 * GHOST
-    a = _slab(P, axis, 0, n + 2 * GHOST)
-    d = _take(a, axis, 1, n + 5) - _take(a, axis, 0, n + 5)  # d_m * dx, m = 0..n+4
-    e = _take(d, axis, 1, n + 4) - _take(d, axis, 0, n + 4)  # e_m = d_{m+1} - d_m, m = 0..n+3
-    e0, e1 = _take(e, axis, 0, n + 3), _take(e, axis, 1, n + 3)
-    t = e0 - e1
-    t *= t
-    t *= 13.0
-    u = e1 * 3.0
-    np.subtract(e0, u, out=u)
-    u *= u
-    u *= 3.0
-    g = np.add(t, u, out=u)  # 13 (x - y)^2 + 3 (x - 3y)^2
-    u = e0 + e1
-    u *= u
-    u *= 3.0
-    f = np.add(t, u, out=u)  # 13 (x - y)^2 + 3 (x + y)^2
-    u = e0 * 3.0
-    u -= e1
-    u *= u
-    u *= 3.0
-    hh = np.add(t, u, out=t)  # 13 (x - y)^2 + 3 (3x - y)^2
-    eps = dt(12e-6 * dx * dx)  # the indicators of unscaled differences are dx^2 larger
-    for a, num in ((g, 1.0), (f, 6.0), (hh, 1.0)):  # a_k = w_k / (eps + IS_k)^2 (f carries its weight 6)
-        a += eps
-        np.square(a, out=a)
-        np.divide(num, a, out=a)
-    E = _take(e, axis, 1, n + 2) * -2.0
-    E += _take(e, axis, 0, n + 2)
-    E += _take(e, axis, 2, n + 2)  # E_m = e_m - 2 e_{m+1} + e_{m+2}
-    E6 = E * dt(1.0 / (12.0 * dx))  # E/6, halved (the mean and half jump carry 1/2)
-    E *= dt(1.0 / (6.0 * dx))  # E/3, halved
-    centre = _take(d, axis, 2, n) + _take(d, axis, 3, n)
-    centre *= dt(7.0 / (12.0 * dx))
-    rim = _take(d, axis, 1, n) + _take(d, axis, 4, n)
-    rim *= dt(1.0 / (12.0 * dx))
-    centre -= rim
-    sl = lambda a, m: _take(a, axis, m, n)  # noqa: E731
-
-    def ratio(a0, f6, a2, ea, eb):  # (a0 E_a/3 + a2 E_b/2) / (a0 + 6 a1 + 3 a2), halved
-        a2 = a2 * 3.0
-        s = a0 + f6
-        s += a2
-        num = a0 * ea
-        a2 *= eb
-        num += a2
-        num /= s
-        return num
-
-    qm = ratio(sl(g, 0), sl(f, 1), sl(hh, 2), sl(E, 0), sl(E6, 1))
-    qp = ratio(sl(hh, 3), sl(f, 2), sl(g, 1), sl(E, 2), sl(E6, 1))
-    jump = qp + qm
-    jump -= sl(E6, 1)
-    np.subtract(qp, qm, out=qp)
-    qp += centre
-    return qp, jump
 
 
 def weno5_reference(P: np.ndarray, dx: float, axis: int) -> tuple[np.ndarray, np.ndarray]:

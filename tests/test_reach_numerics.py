@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from zenswarm.core.wind import REPORT_VORTICES, UniformWind, wind_from_dict
+from zenswarm.reach import kernels
 from zenswarm.reach.grid import Grid
 from zenswarm.reach.hamiltonian import godunov, lax_friedrichs
 from zenswarm.reach.solver import SolverSettings, Workspace, cfl_step, step
@@ -101,32 +102,68 @@ def test_float32_option_validates():
         SolverSettings(dtype="float16")
 
 
-@pytest.mark.parametrize("dtype", [np.float64, np.float32])
-def test_fused_weno5_lax_friedrichs_equals_the_two_step_form(dtype):
-    from zenswarm.reach.hamiltonian import lax_friedrichs_mean_jump
-    from zenswarm.reach.upwind import weno5_mean_jump
+def _kernel_hamiltonian(P, dx, dy, speed, wx, wy, scheme, hamiltonian):
+    """H on the interior of padded fronts P from one compiled stage: out = P - 1 * H(P)."""
+    typed = P.dtype.type
+    m, nx, ny = P.shape[0], P.shape[1] - 6, P.shape[2] - 6
+    out = P.copy()
+    kernels.rk_stage(P, P, out, kernels.all_runs(m, nx, ny, 8), 8, typed(0), typed(1), typed(1),
+                     typed(1 / dx), typed(1 / dy), typed(12e-6 * dx * dx), typed(12e-6 * dy * dy),
+                     speed, wx, wy, kernels.SCHEME_CODES[scheme], kernels.HAMILTONIAN_CODES[hamiltonian], False)
+    inner = (slice(None), slice(3, -3), slice(3, -3))
+    return P[inner].astype(float) - out[inner].astype(float)
 
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_compiled_stage_equals_the_numpy_forms(dtype):
+    """Every scheme and Hamiltonian of the kernel against the plain-numpy forms in float64 (WENO5:
+    the one-pass form, which test_one_pass_weno5_equals_textbook_form ties to the textbook)."""
     rng = np.random.default_rng(5)
     x = np.linspace(-1, 1, 30)
     smooth = np.sin(2 * x)[:, None] * np.cos(x[:-2])[None]
     kink = np.abs(x)[:, None] + np.zeros(28)  # a front-like kink: the weights move off their linear values
-    tol = 1e-12 if dtype == np.float64 else 3e-5
-    for P in (rng.random((2, 30, 28)), np.stack([smooth, kink])):
-        P = P.astype(dtype)
-        for axis in (-2, -1):
-            m, p = weno5(P, 0.1, axis)
-            mean, jump = weno5_mean_jump(P, 0.1, axis)
-            assert mean.dtype == dtype
-            scale = np.abs(m).max() + 1.0
-            assert np.abs(mean - 0.5 * (m + p)).max() < tol * scale
-            assert np.abs(jump - 0.5 * (p - m)).max() < tol * scale
-        shape = (2, 24, 22)
-        for speed in (np.array([1.0, 0.5], dtype).reshape(2, 1, 1), rng.random(shape).astype(dtype)):
-            for wx, wy in ((0.3, -0.2), (rng.normal(size=shape[1:]).astype(dtype), rng.normal(size=shape[1:]).astype(dtype))):
-                ref = lax_friedrichs(*weno5(P, 0.1, -2), *weno5(P, 0.1, -1), speed, wx, wy)
-                fused = lax_friedrichs_mean_jump(*weno5_mean_jump(P, 0.1, -2), *weno5_mean_jump(P, 0.1, -1),
-                                                 speed, wx, wy)
-                assert np.abs(fused - ref).max() < tol * (np.abs(ref).max() + 1.0)
+    rounding = 1e-12 if dtype == np.float64 else 3e-5
+    shape = (2, 24, 22)
+    for phi in (rng.random((2, 24, 22)), np.stack([smooth, kink])[:, 3:-3, 3:-3]):
+        P = pad_linear(phi.astype(dtype))
+        for speed in (np.broadcast_to(np.array([1.0, 0.5]).reshape(2, 1, 1), shape), rng.random(shape)):
+            for wx, wy in ((np.full(shape[1:], 0.3), np.full(shape[1:], -0.2)),
+                           (rng.normal(size=shape[1:]), rng.normal(size=shape[1:]))):
+                args = [np.ascontiguousarray(v, dtype) for v in (speed, wx, wy)]
+                for scheme, upwind in SCHEMES.items():
+                    for name, ham in (("lax_friedrichs", lax_friedrichs), ("godunov", godunov)):
+                        P64 = P.astype(float)
+                        ref = ham(*upwind(P64, 0.1, -2), *upwind(P64, 0.12, -1), *[a.astype(float) for a in args])
+                        got = _kernel_hamiltonian(P, 0.1, 0.12, *args, scheme, name)
+                        tol = rounding * (np.abs(ref).max() + 1.0)
+                        assert np.abs(got - ref).max() < tol, (scheme, name)
+
+
+def test_active_runs_are_the_tiles_within_the_band():
+    """Against a brute-force numpy reading of the rule: a tile is active when a node of it or of
+    its 3-node ghost ring lies strictly between the lower and upper clip."""
+    rng = np.random.default_rng(9)
+    m, nx, ny, b, hi = 2, 37, 45, 8, 1.0
+    lo = np.array([-1.0, -0.5])
+    phi = np.clip(rng.normal(0.0, 3.0, (m, nx, ny)), lo.reshape(-1, 1, 1), hi)
+    phi[0, :20] = hi  # a wide plateau: these tiles are inactive
+    P = pad_linear(phi)
+    free = (P > lo.reshape(-1, 1, 1) * (1 - 1e-9)) & (P < hi * (1 - 1e-9))
+    expected = {(f, ti, tj) for f in range(m) for ti in range(-(-nx // b)) for tj in range(-(-ny // b))
+                if free[f, ti * b: min(ti * b + b, nx) + 6, tj * b: min(tj * b + b, ny) + 6].any()}
+    runs = kernels.active_runs(P, lo, hi, b)
+    got = [(f, ti, tj) for f, ti, j0, j1 in runs for tj in range(j0, j1)]
+    assert sorted(got) == sorted(expected) and len(got) == len(set(got))
+    assert 0 < len(got) < m * 5 * 6
+
+
+def test_compiled_ghosts_equal_the_numpy_padding():
+    phi = np.random.default_rng(2).random((2, 12, 15))
+    P = pad_linear(phi)
+    Q = P.copy()
+    Q[:, :3], Q[:, -3:], Q[:, :, :3], Q[:, :, -3:] = 0.0, 0.0, 0.0, 0.0
+    kernels.fill_ghosts(Q)
+    assert np.allclose(Q, P, rtol=0, atol=1e-13)
 
 
 def test_float32_fronts_stay_float32():
