@@ -19,7 +19,10 @@ are left unscaled). tests/test_reach_numerics.py compares every scheme and Hamil
 plain-numpy textbook forms of ``upwind`` and ``hamiltonian``.
 
 Compiled on first use and cached on disk (``cache=True``): the benchmark reports the compile time
-apart from the run time. The tile loop runs on every core numba is given (``prange``).
+apart from the run time. One thread: a ``prange`` over the runs on this machine's 2 cores, shared
+with other work, made a step 10x slower in wall time (GNU OpenMP threads spin at every stage's
+barrier while the other core is busy; docs/flow_games.md has the figures), and no faster with
+numba's workqueue layer.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 GHOST = 3
 #: scheme and Hamiltonian codes of the kernels (names in upwind.SCHEMES, hamiltonian.HAMILTONIANS)
@@ -99,7 +102,7 @@ def _run(P, base, out, f, i0, i1, j0, j1, a, b, dt, inv_dx, inv_dy, eps_x, eps_y
             out[f, I, J] = a * base[f, I, J] + b * (P[f, I, J] - dt * h)
 
 
-@njit(parallel=True, **_JIT)
+@njit(**_JIT)
 def rk_stage(P, base, out, runs, tile, a, b, dt, inv_dx, inv_dy, eps_x, eps_y, speed, wx, wy, scheme, ham, tube):
     """out = a base + b (P - dt H(P)) on the interior nodes of the listed runs of tiles
     (front, ti, first tj, last tj + 1): rows ti*tile.., columns tj*tile.. (cut at the grid's end).
@@ -109,7 +112,7 @@ def rk_stage(P, base, out, runs, tile, a, b, dt, inv_dx, inv_dy, eps_x, eps_y, s
     and so does a scheme chosen at run time inside the loop: the default pair (WENO5, local
     Lax-Friedrichs) gets its own copy of the loop with the choice fixed."""
     nx, ny = P.shape[1] - 2 * GHOST, P.shape[2] - 2 * GHOST
-    for k in prange(runs.shape[0]):
+    for k in range(runs.shape[0]):
         f, i0, j0 = runs[k, 0], runs[k, 1] * tile, runs[k, 2] * tile
         i1, j1 = min(i0 + tile, nx), min(runs[k, 3] * tile, ny)
         if scheme == 2 and ham == 0:
@@ -135,7 +138,16 @@ def fill_ghosts(P):
                 P[f, i, g + ny - 1 + k] = P[f, i, g + ny - 1] + k * (P[f, i, g + ny - 1] - P[f, i, g + ny - 2])
 
 
-@njit(parallel=True, **_JIT)
+@njit(inline="always", **_JIT)
+def _any_inside(Q, i0, i1, j0, j1, bottom, top):
+    for i in range(i0, i1):
+        for j in range(j0, j1):
+            if bottom < Q[i, j] < top:
+                return True
+    return False
+
+
+@njit(**_JIT)
 def active_runs(P, lo, hi, tile):
     """Runs (front, ti, first tj, last tj + 1) of consecutive tiles along y whose nodes or 3-node
     ghost ring hold a value strictly inside (lo[front], hi) (both pulled in by a relative 1e-9, so
@@ -144,19 +156,12 @@ def active_runs(P, lo, hi, tile):
     nbx, nby = (nx + tile - 1) // tile, (ny + tile - 1) // tile
     free = np.zeros((m, nbx, nby), dtype=np.bool_)
     top = hi * (1.0 - 1e-9)
-    for q in prange(m * nbx):
-        f, ti = q // nbx, q % nbx
+    for f in range(m):
         bottom = lo[f] * (1.0 - 1e-9)
-        for tj in range(nby):
-            found = False
-            for i in range(ti * tile, min(ti * tile + tile, nx) + 2 * GHOST):
-                for j in range(tj * tile, min(tj * tile + tile, ny) + 2 * GHOST):
-                    if bottom < P[f, i, j] < top:
-                        found = True
-                        break
-                if found:
-                    break
-            free[f, ti, tj] = found
+        for ti in range(nbx):
+            for tj in range(nby):
+                free[f, ti, tj] = _any_inside(P[f], ti * tile, min(ti * tile + tile, nx) + 2 * GHOST, tj * tile,
+                                              min(tj * tile + tile, ny) + 2 * GHOST, bottom, top)
     count = 0
     for f in range(m):
         for ti in range(nbx):

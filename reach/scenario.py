@@ -73,6 +73,7 @@ class SolverSpec(msgspec.Struct, **_STRUCT):
     band: float | None = None
     full_grid: bool = False
     reinit_every: int | None = None
+    dtype: str | None = None  # "float32" (default) or "float64" where accuracy needs it
 
 
 class ProblemFile(msgspec.Struct, **_STRUCT):
@@ -168,7 +169,8 @@ def build_problem(spec: ProblemFile, origin: str = "<dict>", text: str = "", gri
     try:
         settings = SolverSettings.preset(s.preset)
         changes = {k: v for k, v in (("scheme", s.scheme), ("hamiltonian", s.hamiltonian), ("cfl", s.cfl),
-                                     ("band", s.band), ("reinit_every", s.reinit_every)) if v is not None}
+                                     ("band", s.band), ("reinit_every", s.reinit_every), ("dtype", s.dtype))
+                   if v is not None}
         if s.full_grid:
             changes["band"] = None
         settings = settings.with_(**changes)

@@ -60,11 +60,22 @@ def test_grid_option_overrides(capsys, tmp_path):
     (('velocity = ["0.1*cos(t)", 0.05]', "velocity = [1.5, 0.0]"), "faster than both players"),
     (("[wind]", "[game]\ncapture_radius = 0.2\n[wind]"), "capture_radius = 0.2 is below 2 grid cells"),
     (('kind = "uniform"', 'kind = "tornado"'), "unknown kind 'tornado'"),
+    (("[wind]", '[solver]\ndtype = "float16"\n[wind]'), "dtype must be 'float64' or 'float32'"),
 ])
 def test_bad_problems_are_one_line_errors(capsys, tmp_path, edit, message):
     code, out = _run(capsys, tmp_path, BASE.replace(*edit))
     assert code == 2
     assert message in out.err and out.err.startswith("error: ") and out.err.count("\n") == 1
+
+
+def test_float64_fronts_from_the_problem_file(capsys, tmp_path):
+    """[solver] dtype = "float64": the same time to capture as float32, to well under the grid's error."""
+    times = {}
+    for dtype in ("float32", "float64"):
+        code, out = _run(capsys, tmp_path, BASE.replace("[wind]", f'[solver]\ndtype = "{dtype}"\n[wind]'), "--json")
+        assert code == 0
+        times[dtype] = json.loads(out.out)["time_to_capture"]
+    assert times["float64"] != times["float32"] and times["float64"] == pytest.approx(times["float32"], abs=1e-4)
 
 
 def test_shipped_scenarios_validate():
