@@ -236,6 +236,7 @@ def main(argv=None) -> int:
     say(f"load average after: {os.getloadavg()}")
     say("\n| case | grid | zenswarm error | zenswarm wall s (CPU s) |"
         + (" hj error | hj wall s warm (CPU s) / cold | wall ratio hj/zenswarm |" if have_hj else ""))
+    say("|---" * (7 if have_hj else 4) + "|")
     for r in rows:
         line = f"| {r['case']} | {r['grid']}^2 | {r['zenswarm_error']:.2e} | {r['zenswarm_wall_s']:.2f} ({r['zenswarm_cpu_s']:.2f}) |"
         if have_hj:

@@ -9,14 +9,15 @@ Hamiltonian (local Lax-Friedrichs or Godunov) and the stage's convex combination
 all in registers: no temporaries, one read of the stencil and one write per node. Arrays carry
 ``GHOST`` = 3 ghost nodes on both ends of their two spatial axes (``fill_ghosts`` extrapolates them
 linearly, as ``upwind.pad_linear``); fronts are stacked on a leading axis and share the wind.
-Arithmetic is float64 whatever the storage type (float32 fronts are rounded once per stage).
+Arithmetic is in the fronts' type (float32 by default, float64 where the settings ask for it).
 
 WENO5 is Jiang & Shu's scheme in the Hamilton-Jacobi form of Osher & Fedkiw (eqs. 3.25-3.35),
 written as Jiang & Peng (2000) do: D- and D+ share the centred part and the smoothness indicators,
 and local Lax-Friedrichs needs only their mean and half jump, so the kernel forms those two
 directly (the indicators' epsilon, 1e-6 on O(1) slopes, is scaled by dx^2 because the differences
 are left unscaled). tests/test_reach_numerics.py compares every scheme and Hamiltonian with the
-plain-numpy textbook forms of ``upwind`` and ``hamiltonian``.
+plain-numpy forms of ``upwind`` and ``hamiltonian``, and the narrow band's runs and the ghost
+nodes with numpy readings of the same rules.
 
 Compiled on first use and cached on disk (``cache=True``): the benchmark reports the compile time
 apart from the run time. One thread: a ``prange`` over the runs on this machine's 2 cores, shared

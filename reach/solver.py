@@ -22,8 +22,9 @@ The zero level set -- all that the capture test and the path backtracking read -
 than the scheme's error.
 
 Fronts are float32 by default (``dtype``): the kernel computes in the fronts' type, and float32
-fills twice the SIMD lanes of float64; the time to capture moves by under 1e-7 s (uniform 401^2:
-1.8e-7 vs 1.3e-7 error; 201^2 the same to 1e-8). ``dtype="float64"`` where accuracy needs more.
+fills twice the SIMD lanes of float64 (about 1.3-1.4x faster); the time to capture moves by under
+1e-6 s (uniform 401^2: 7.7e-7 vs 4.7e-7 error; 201^2: 1.08e-5 vs 1.12e-5). ``dtype="float64"``
+where accuracy needs more.
 
     >>> SolverSettings.preset("high").scheme
     'weno5'
