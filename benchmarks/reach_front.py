@@ -1,7 +1,7 @@
 """Benchmark: the reach game's front solve, zenswarm (numba) vs hj_reachability (JAX), same problem.
 
     python benchmarks/reach_front.py [--grids 101,201,401] [--cases uniform,vortex] [--repeat 2]
-                                     [--reference-grid 401] [--no-hj] [--json]
+                                     [--reference-grid 401] [--no-hj] [--no-compile-time] [--json]
 
 For each case (scenarios/reach_uniform.toml: uniform w(t), analytic time to capture;
 scenarios/reach_vortex.toml: the report's three vortices, error against zenswarm on the finest grid,
@@ -176,6 +176,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--reference-grid", type=int, default=401, help="vortex: zenswarm's grid taken as the truth")
     ap.add_argument("--no-hj", action="store_true")
+    ap.add_argument("--no-compile-time", action="store_true", help="skip the two fresh-process first-use runs")
     ap.add_argument("--json", action="store_true", help="only a JSON list on stdout; the rest on stderr")
     args = ap.parse_args(argv)
     from zenswarm.reach.scenario import load_problem
@@ -192,11 +193,14 @@ def main(argv=None) -> int:
         except ImportError as exc:
             say(f"hj_reachability not importable ({exc}); install the 'bench' extra to compare. Skipping it.")
     say(conditions(have_hj))
-    compile_times = first_use(ROOT / "scenarios" / "reach_uniform.toml")
-    say("zenswarm first use in a fresh process (import and a 41^2 solve, less the solve's warm time): "
-        f"{compile_times['zenswarm_compile_s']:.2f} s ({compile_times['zenswarm_compile_cpu_s']:.2f} s CPU) with an "
-        f"empty numba cache (compiling), {compile_times['zenswarm_cached_load_s']:.2f} s "
-        f"({compile_times['zenswarm_cached_load_cpu_s']:.2f} s CPU) from the cache")
+    compile_times = dict.fromkeys(["zenswarm_compile_s", "zenswarm_compile_cpu_s", "zenswarm_cached_load_s",
+                                   "zenswarm_cached_load_cpu_s"])
+    if not args.no_compile_time:
+        compile_times = first_use(ROOT / "scenarios" / "reach_uniform.toml")
+        say("zenswarm first use in a fresh process (import and a 41^2 solve, less the solve's warm time): "
+            f"{compile_times['zenswarm_compile_s']:.2f} s ({compile_times['zenswarm_compile_cpu_s']:.2f} s CPU) with "
+            f"an empty numba cache (compiling), {compile_times['zenswarm_cached_load_s']:.2f} s "
+            f"({compile_times['zenswarm_cached_load_cpu_s']:.2f} s CPU) from the cache")
     say(f"load average before: {os.getloadavg()}")
     rows = []
     for case in args.cases.split(","):
@@ -217,7 +221,8 @@ def main(argv=None) -> int:
             prob = load_problem(path, n)
             ttc, wall, steps, t0, cpu = ours(prob.game, prob.settings, args.repeat)
             row = {"case": case, "grid": n, "zenswarm_wall_s": round(wall, 4), "zenswarm_cpu_s": round(cpu, 4),
-                   "zenswarm_ttc": ttc, "zenswarm_steps": steps, "reference_grid": ref_grid}
+                   "zenswarm_ttc": ttc, "zenswarm_steps": steps, "reference_grid": ref_grid, "hj_wall_s": None,
+                   "hj_error": None}  # hj's keys stay (null) without hj_reachability
             if have_hj:
                 guess = exact if math.isfinite(exact) else ttc
                 h_ttc, warm, cold, hcpu = hj_run(prob.game, wind_spec, t0, 1.15 * guess, 0.1, args.repeat)
