@@ -169,6 +169,8 @@ def _stack(phi, speed):
     """phi as (m, X, Y) and speed as a full (m, X, Y) array of phi's type (what the kernel reads)."""
     single = phi.ndim == 2
     phi = phi[None] if single else phi
+    if phi.dtype.kind != "f":  # the kernels take float32 or float64 fronts
+        phi = phi.astype(float)
     speeds = [speed] if single else list(speed)
     sp = np.empty(phi.shape, dtype=phi.dtype)
     for k, v in enumerate(speeds):
