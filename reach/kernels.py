@@ -20,10 +20,10 @@ plain-numpy forms of ``upwind`` and ``hamiltonian``, and the narrow band's runs 
 nodes with numpy readings of the same rules.
 
 Compiled on first use and cached on disk (``cache=True``): the benchmark reports the compile time
-apart from the run time. One thread: a ``prange`` over the runs on this machine's 2 cores, shared
-with other work, made a step 10x slower in wall time (GNU OpenMP threads spin at every stage's
-barrier while the other core is busy; docs/flow_games.md has the figures), and no faster with
-numba's workqueue layer.
+apart from the run time. One thread: a ``prange`` over the runs on this machine's 2 shared cores
+made the solve 6x slower in wall time with numba's default OpenMP layer (its threads spin at every
+stage's barrier, about 0.3 ms of work, while the other core is busy) and at most 1.2x faster with
+the workqueue layer (docs/flow_games.md has the figures).
 """
 
 from __future__ import annotations
