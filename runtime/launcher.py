@@ -245,7 +245,6 @@ class Launcher:
     def run(self) -> dict:
         self.t_wall = t_wall = time.monotonic()
         self._ensure_credentials()
-        self._ensure_kernels()
         joined = port_in_use(self.opts.endpoint) and not (self.opts.connect or self.opts.zenoh_config)
         if joined:
             self._say(f"launch: a router already listens on {self.opts.endpoint}; joining it as swarm '{self.opts.swarm}'")
@@ -261,6 +260,7 @@ class Launcher:
         monitor.start()
         sim_ok = False
         try:
+            self._ensure_kernels()   # with the hub up (clients may join), before any child needs them
             if self.cfg.viewer or self.cfg.record:
                 args = ["zenswarm.cli.main", "viz", "--scenario", str(self.cfg.scenario_path), *self._args("viewer")]
                 if self.cfg.record:
