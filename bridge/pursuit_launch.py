@@ -25,6 +25,12 @@ from zenswarm.core.errors import ZenswarmError
 PY = [sys.executable, "-m"]
 
 
+#: "auto" hosting of pursuers: at most this many per host. Each pursuer runs its own loop on a
+#: thread; with 25 a host (n = 50, two hosts) the threads' GIL turns held setpoints to 2.4-5.1 Hz
+#: with failsafes, with 10 a host they held 10.0 Hz with no link loss (docs/runtime.md)
+PURSUER_THREADS_PER_HOST = 10
+
+
 def _start(args, name, procs, log_dir, nice: int = 0):
     err = open(Path(log_dir) / f"{name}.log", "w") if log_dir else subprocess.DEVNULL
     proc = subprocess.Popen(PY + args, stdout=subprocess.PIPE, stderr=err, text=True,
@@ -122,7 +128,10 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         from zenswarm.runtime.launcher import host_chunks, resolve_agents_per_process
 
         agent = ["zenswarm.cli.main", "agent", "--scenario", str(scenario_path)]
-        k = resolve_agents_per_process(agents_per_process or scenario.runtime.agents_per_process, n)
+        setting = agents_per_process or scenario.runtime.agents_per_process
+        k = resolve_agents_per_process(setting, n)
+        if setting == "auto":   # pursuers are threads: measured at n = 50, 25 a host fell to 4 Hz, 10 held 10 Hz
+            k = min(k, PURSUER_THREADS_PER_HOST)
         if k > 1:
             if kill:
                 raise ZenswarmError("killing single pursuers needs one process per pursuer (agents_per_process = 1)")
