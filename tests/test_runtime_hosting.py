@@ -32,8 +32,8 @@ def test_a_hosted_run_converges_like_one_process_per_robot_and_the_summary_says_
     err1, errh = one["centroid_error"], hosted["centroid_error"]
     assert errh[-1] < errh[0] / 10, errh
     assert errh[-1] < 1.5 * err1[-1] + 0.01, (errh[-1], err1[-1])
-    # lockstep: the same law on the same inputs moves the robots to (almost) the same places (a round
-    # that times out under load, 1 in 10 runs on the shared machine, moves them by 2-4 cm)
+    # lockstep: the same law on the same inputs moves the robots to (almost) the same places (once in
+    # this session's runs at load ~30 the gap exceeded 2 cm: a round or tick timing out under load)
     assert np.abs(np.array(one["final_positions"]) - np.array(hosted["final_positions"])).max() < 0.05
     for a in hosted["agents"]:
         assert a["ticks"] > 50 and a["received"] > 0 and a["dropped_malformed"] == 0 and a["failed"] is None
