@@ -168,6 +168,7 @@ class Launcher:
         self.checkpoint = checkpoint
         self.t_wall = time.monotonic()
         self.credentials: Path | None = None  # the folder of identities (secure runs)
+        self.host_counts: dict[str, dict] = {}   # hosts: batches received and sent
 
     @property
     def groups(self) -> list[list[int]]:
@@ -201,7 +202,6 @@ class Launcher:
 
     def _args(self, identity: str) -> list[str]:
         return self._opts(identity).to_args()
-        self.host_counts: dict[str, dict] = {}   # hosts: batches received and sent
 
     def _say(self, text: str) -> None:
         if self.cfg.progress:
