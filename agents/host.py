@@ -54,6 +54,7 @@ from zenswarm.agents.coverage_step import (
 from zenswarm.agents.densities import DensityFollower
 from zenswarm.agents.process import RING_CAPACITY, AgentSettings
 from zenswarm.agents.regions import RegionGrid
+from zenswarm.agents.user_law import LawInput, call_law, is_user_law, load_law
 from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.errors import ZenswarmError
@@ -149,7 +150,8 @@ class Host:
         a = cfg.agent
         self.domain = scenario.domain_polygon()
         self.n = len(scenario.initial_positions())
-        self.rounds = rounds_for(a.law, a.hops)
+        self.user_law = load_law(a.law, a.law_folder) if is_user_law(a.law) else None
+        self.rounds = 0 if self.user_law is not None else rounds_for(a.law, a.hops)
         self.step = a.max_speed_m_s * a.dt_s
         self.grid = RegionGrid.for_domain(self.domain, cfg.region_size_m)
         self._boxes = np.array([self.grid._box(r) for r in self._regions()])   # (M, 4): x0, y0, x1, y1
@@ -396,6 +398,11 @@ class Host:
         self._last_heard = (hid, pts)
         tree = cKDTree(pts) if len(hid) else None
         density = self.density.at(t)
+        if self.user_law is not None:   # a user law: the positions heard in round 0, then its command
+            self._send_commands(k, {a.id: self._user_command(a, k, t, xy[n], hid, pts, density)
+                                    for n, a in enumerate(running)})
+            self._tick_done(k, running, t0)
+            return
         cmds: dict[int, tuple[float, float]] = {}
         work = {}                                       # id -> (agent, q, e, z)
         law0 = time.thread_time()
@@ -449,6 +456,11 @@ class Host:
             vx, vy = command(zi, cfg.vmax)
             cmds[i] = (vx, vy) if math.isfinite(vx) and math.isfinite(vy) else (0.0, 0.0)
         self._send_commands(k, cmds)
+        self._tick_done(k, running, t0)
+        if not first:
+            self._maybe_resubscribe(xy, need)
+
+    def _tick_done(self, k: int, running: list[HostedAgent], t0: float) -> None:
         self.box.prune(k)
         for a in running:
             if a.failed is None:
@@ -456,8 +468,28 @@ class Host:
                 a.sent += 1 + self.rounds
                 a.tick_times.append(t0)
         self.ticks += 1
-        if not first:
-            self._maybe_resubscribe(xy, need)
+
+    def _user_command(self, a: HostedAgent, k: int, t: float, p: np.ndarray, hid: np.ndarray, pts: np.ndarray,
+                      density) -> tuple[float, float]:
+        """One hosted agent's user-law command from every position heard (as ``agents/process.py``: no
+        cell, so no listen radius). Whatever goes wrong in the user's code is contained: logged (the
+        first few times) and counted, and that robot holds still this tick."""
+        cfg = self.cfg.agent
+        mine = (hid != a.id) & (np.hypot(pts[:, 0] - p[0], pts[:, 1] - p[1]) > 1e-9)
+        law0 = time.thread_time()
+        try:
+            self._law_fault(a, k)
+            inp = LawInput.of(a.id, t, cfg.dt_s, p, dict(zip(hid[mine].tolist(), pts[mine])), density, self.domain)
+            return command(call_law(cfg.law, self.user_law, inp), cfg.vmax)
+        except Exception:  # noqa: BLE001 - the user's code may raise anything
+            a.errors += 1
+            if a.errors <= 3:
+                log.exception("agent %d tick %d: law %s failed; holding still%s", a.id, k, cfg.law,
+                              " (further failures are only counted)" if a.errors == 3 else "")
+            return 0.0, 0.0
+        finally:
+            a.received += int(mine.sum())
+            self.law_cpu_s += time.thread_time() - law0
 
     # localisation: which batch regions to hear --------------------------------------------------------
     def _wanted_regions(self, xy: np.ndarray, radius: np.ndarray) -> set:

@@ -65,7 +65,8 @@ def host(scenario: Path, ids_text, role, law, lockstep, restart_agents, region_s
 
         side = batch_region_side(float(region_size) if region_size else scn.runtime.batch_region_m, scn.domain_polygon(),
                                  len(scn.initial_positions()), len(ids))
-        cfg = HostSettings(ids, settings_from(scn, ids[0], law, None, lockstep), side, restart_agents, fault_list)
+        cfg = HostSettings(ids, settings_from(scn, ids[0], law, None, lockstep, scenario_path=scenario), side,
+                           restart_agents, fault_list)
         summary = Host(scn, session, cfg, wait_for_signal()).run()
     else:
         from zenswarm.agents.thread_host import run_threads

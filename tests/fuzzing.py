@@ -633,7 +633,7 @@ def live_console():
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     sim = subprocess.Popen([sys.executable, "-m", "zenswarm.cli.main", "sim", str(ROOT / "scenarios/coverage.toml"),
-                            "--realtime", "--no-wait", "--endpoint", endpoint, "--swarm", "fuzz"],
+                            "--realtime", "--no-wait", "--endpoint", endpoint, "--swarm", "fuzz", "--insecure"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
     harness = None
     try:
@@ -666,7 +666,7 @@ class ConsoleHarness:
         from zenswarm.operator.client import OperatorClient
         from zenswarm.operator.console import Console
 
-        self.client = OperatorClient(SessionOptions(swarm=swarm, endpoint=endpoint))
+        self.client = OperatorClient(SessionOptions(swarm=swarm, endpoint=endpoint, insecure=True))
         self.console = Console(repl_group, {"client": self.client})
 
     def run(self, line: str) -> str:

@@ -136,6 +136,7 @@ def router_args(host: int, port: int, lease_ms: int, connect_to: int | None = No
     short lease and connect retry so a lost link is noticed and re-made within about a second."""
     args = ["-m", "zenswarm.runtime.hub", "--endpoint", f"tcp/127.0.0.1:{port}",
             "--listen", f"tcp/127.0.0.1:{port}", "--listen", f"tcp/{ADDRESSES[host]}:{port}",
+            "--insecure",  # plain tcp: the hub certificate names only 127.0.0.1 (docs/reliability.md)
             "--zenoh-cfg", f"transport/link/tx/lease:{lease_ms}",
             "--zenoh-cfg", "connect/retry:{period_init_ms: 200, period_max_ms: 500, period_increase_factor: 2}"]
     if connect_to is not None:

@@ -41,7 +41,7 @@ def main() -> None:
     ap.add_argument("--setpoint", default=None)
     args = ap.parse_args()
     stop = wait_for_signal()
-    opts = SessionOptions(swarm=args.swarm, endpoint=args.endpoint)
+    opts = SessionOptions(swarm=args.swarm, endpoint=args.endpoint, insecure=True)
     session = open_session(opts, wait_s=120)
     sw, put = args.swarm, None
     last_uav: dict[int, float] = {}

@@ -32,7 +32,7 @@ def test_leader_follower_launch_prints_no_coverage_figures(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "zenswarm.cli.main", "launch", str(ROOT / "scenarios" / "leader_follower.toml"),
          "--headless", "--realtime", "--duration", "3", "--summary", str(summary_path), "--swarm", "lfout",
-         "--endpoint", f"tcp/127.0.0.1:{free_port()}"], capture_output=True, text=True, timeout=240)
+         "--endpoint", f"tls/127.0.0.1:{free_port()}"], capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     lines = proc.stdout.splitlines()
     assert "law leader-follower" in lines[0]

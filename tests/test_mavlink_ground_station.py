@@ -75,7 +75,7 @@ def test_one_ground_station_sees_all_twelve_vehicles_and_arms_one(tmp_path):
     scenario.write_text(text)
     station = FleetGroundStation(gcs_port)
     proc = subprocess.Popen([sys.executable, "-m", "zenswarm.cli.main", "sim", str(scenario), "--endpoint",
-                             "tcp/127.0.0.1:1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "tcp/127.0.0.1:1", "--insecure"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert json.loads(proc.stdout.readline()) == {"ready": True, "count": 12}
         station.listen(lambda m: len(station.heartbeats) == 12)

@@ -90,7 +90,7 @@ class Swarm:
         assert wait_until(lambda: self.samples(), 180), self._why()
 
     def _opts(self):
-        return ["--swarm", self.swarm, "--endpoint", ENDPOINT]
+        return ["--swarm", self.swarm, "--endpoint", ENDPOINT, "--insecure"]
 
     def _router(self, host, connect_to=None):
         proc = self.hosts.start(host, *router_args(host, PORT, LEASE_MS, connect_to))
@@ -174,7 +174,7 @@ def test_a_partition_splits_the_swarm_and_an_edit_made_meanwhile_reaches_everyon
     t_cut = time.time()
     clean.partition()
     time.sleep(1.0)
-    op = clean.zenswarm(0, "operator", "--swarm", "part", "--endpoint", ENDPOINT,
+    op = clean.zenswarm(0, "operator", "--swarm", "part", "--endpoint", ENDPOINT, "--insecure",
                         "density", "add", "extra", "--mean", "0.8,0.2", "--sigma", "0.12", "--weight", "0.3")
     out, err = op.communicate(timeout=60)
     assert op.returncode == 0 and "density v1" in out, err
@@ -242,7 +242,7 @@ def test_a_cut_mavlink_link_fails_the_vehicle_safe_and_the_bridge_recovers(clean
     path.write_text(UAV_SCENARIO)
     fleet = clean.start(0, "-m", "zenswarm.simworld.uav_fleet", "--scenario", str(path))
     assert fleet.stdout.readline().startswith("{")
-    bridge = clean.zenswarm(0, "bridge", str(path), "--hub", "--swarm", "uav", "--endpoint", ENDPOINT)
+    bridge = clean.zenswarm(0, "bridge", str(path), "--hub", "--swarm", "uav", "--endpoint", ENDPOINT, "--insecure")
     assert bridge.stdout.readline().startswith("{"), bridge.stderr.read() if bridge.poll() is not None else ""
     watch = Lines(clean.start(0, OBSERVER, "--endpoint", ENDPOINT, "--swarm", "uav", "--setpoint", "0,0.5,0"))
 

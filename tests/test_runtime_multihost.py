@@ -1,4 +1,6 @@
-"""Multi-host by configuration: hosts on two Zenoh routers connected to each other (loopback)."""
+"""Multi-host by configuration: hosts on two Zenoh routers connected to each other (loopback).
+
+Plain tcp (``--insecure``): this is about routing between routers; tests/test_security.py covers TLS."""
 
 import numpy as np
 import pytest
@@ -11,21 +13,24 @@ from zenswarm.runtime.monitor import coverage_metrics
 
 
 def _router(endpoint, *connect):
-    proc = spawn("-m", "zenswarm.runtime.hub", "--endpoint", endpoint, *[a for c in connect for a in ("--connect", c)])
+    proc = spawn("-m", "zenswarm.runtime.hub", "--endpoint", endpoint, "--insecure",
+                 *[a for c in connect for a in ("--connect", c)])
     assert "hub listening" in proc.stdout.readline(), proc.stderr.read() if proc.poll() is not None else ""
     return proc
 
 
 def _run(path, swarm, routers_of_hosts, sim_router):
     """simworld on ``sim_router``, host 0-2 and host 3-5 each connected to its own router; the last frame."""
-    watch = open_session(SessionOptions(swarm=swarm, endpoint=sim_router))
+    watch = open_session(SessionOptions(swarm=swarm, endpoint=sim_router, insecure=True))
     last = {}
     sub = watch.declare_subscriber(keys.sim_frame(swarm), lambda s: last.update(f=wire.decode(s.payload, wire.Frame)))
     hosts = []
     try:
-        sim = zenswarm("sim", str(path), "--client", "--duration", "3", "--swarm", swarm, "--endpoint", sim_router)
+        sim = zenswarm("sim", str(path), "--client", "--duration", "3", "--swarm", swarm, "--endpoint", sim_router,
+                       "--insecure")
         for ids, router in zip(("0-2", "3-5"), routers_of_hosts):
-            hosts.append(zenswarm("host", "--scenario", str(path), "--ids", ids, "--swarm", swarm, "--connect", router))
+            hosts.append(zenswarm("host", "--scenario", str(path), "--ids", ids, "--swarm", swarm, "--connect", router,
+                                  "--insecure"))
         _, err = sim.communicate(timeout=120)
         assert sim.returncode == 0, err[-2000:]
     finally:
@@ -40,7 +45,7 @@ def _run(path, swarm, routers_of_hosts, sim_router):
 @pytest.mark.processes
 def test_hosts_split_between_two_connected_routers_converge_as_with_one(tmp_path):
     a, b = f"tcp/127.0.0.1:{free_port()}", f"tcp/127.0.0.1:{free_port()}"
-    path, _ = scenario(tmp_path, duration=3.0, swarm="multi", endpoint=a, exchange="all")
+    path, _ = scenario(tmp_path, duration=3.0, swarm="multi", endpoint=a, exchange="all", insecure=True)
     ra = _router(a)
     rb = _router(b, a)                                  # the second router connects to the first
     try:

@@ -164,14 +164,17 @@ def test_cli_offline_run_of_the_example_reports_the_law_and_converges():
 
 
 @pytest.mark.processes
-def test_example_law_launched_as_processes_does_what_it_says(tmp_path):
-    """examples/spread.toml through `zenswarm launch`, run from another folder: every robot runs
-    Lloyd's rule by sampling, so the exact centroid error falls as in the offline run of the law."""
+@pytest.mark.parametrize("per_process", ["1", "4"])
+def test_example_law_launched_as_processes_does_what_it_says(tmp_path, per_process):
+    """examples/spread.toml through `zenswarm launch`, run from another folder, one process per robot
+    or two hosts of four: every robot runs Lloyd's rule by sampling, so the exact centroid error
+    falls as in the offline run of the law."""
     from zenswarm.coverage.simulate import simulate_scenario
 
     summary = tmp_path / "run.json"
     proc = zenswarm("launch", str(EXAMPLE), "--headless", "--duration", "4", "--summary", str(summary),
-                    "--endpoint", f"tcp/127.0.0.1:{free_port()}", "--swarm", "spread", cwd=str(tmp_path))
+                    "--endpoint", f"tls/127.0.0.1:{free_port()}", "--swarm", "spread",
+                    "--agents-per-process", per_process, cwd=str(tmp_path))
     try:
         out, err = proc.communicate(timeout=150)
     finally:
@@ -179,6 +182,7 @@ def test_example_law_launched_as_processes_does_what_it_says(tmp_path):
     assert proc.returncode == 0, err[-2000:]
     s = json.loads(summary.read_text())
     assert "law spread_law:spread" in out and s["law"] == "spread_law:spread"
+    assert [len(p["ids"]) for p in s["processes"]] == ([1] * 8 if per_process == "1" else [4, 4])
     assert s["completed"] and not s["events"] and [a["errors"] for a in s["agents"]] == [0] * 8
     scn = load_scenario(EXAMPLE)
     offline = simulate_scenario(scn, duration=4.0, user_velocities=offline_velocities(
