@@ -21,7 +21,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 ADDRESSES = ("10.213.0.1", "10.213.0.2")
@@ -166,10 +165,3 @@ class Lines:
 OBSERVER = str(Path(__file__).with_name("netns_observer.py"))
 
 
-def wait_until(predicate, timeout: float, interval: float = 0.05) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(interval)
-    return predicate()

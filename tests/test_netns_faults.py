@@ -13,7 +13,8 @@ import statistics
 import time
 
 import pytest
-from netns_helpers import OBSERVER, Hosts, Lines, router_args, unavailable, wait_until
+from netns_helpers import OBSERVER, Hosts, Lines, router_args, unavailable
+from runtime_helpers import wait_until
 
 pytestmark = [pytest.mark.netns, pytest.mark.processes,
               pytest.mark.skipif(unavailable() is not None, reason=unavailable() or "")]
