@@ -45,13 +45,16 @@ def console(port, host, scenario, rate_hz, session: SessionOptions) -> None:
         server = ConsoleServer((host, port), live, new_token())
     except OSError as exc:
         raise ZenswarmError(f"console: cannot serve on {host}:{port}: {exc.strerror}") from None
+    serving = None
     try:
         live.start()
-        threading.Thread(target=server.serve_forever, name="console-http", daemon=True).start()
+        serving = threading.Thread(target=server.serve_forever, name="console-http", daemon=True)
+        serving.start()
         click.echo(f"console: {world.kind} view of swarm '{session.swarm}' at {server.url()}", err=False)
         stop.wait()
     finally:
-        server.shutdown()
+        if serving is not None:     # shutdown() waits for serve_forever: never call it if that never ran
+            server.shutdown()
         server.server_close()
         live.close()
         client.close()

@@ -37,10 +37,21 @@ def require_swarm(opts: SessionOptions, session=None) -> None:
     addresses = [_probe_address(e) for e in targets]
     if targets and None not in addresses and not any(port_in_use(a) for a in addresses):
         raise ZenswarmError(f"no swarm '{opts.swarm}' is running at {where}: {START_HINT}")
-    if session is not None and not any(r.ok is not None for r in
-                                       session.liveliness().get(keys.alive(opts.swarm), timeout=TIMEOUT_S)):
+    if session is not None and not _swarm_alive(session, opts.swarm):
         raise ZenswarmError(f"no swarm '{opts.swarm}' is running at {where} (a Zenoh router answers there, but no "
                             f"process of swarm '{opts.swarm}' is alive: another --swarm name?): {START_HINT}")
+
+
+def _swarm_alive(session, swarm: str, within_s: float = TIMEOUT_S) -> bool:
+    """Whether some process of ``swarm`` holds a liveliness token, asked until ``within_s`` passes: a
+    swarm whose router has just come up may not have declared its processes' tokens yet."""
+    deadline = time.monotonic() + within_s
+    while True:
+        if any(r.ok is not None for r in session.liveliness().get(keys.alive(swarm), timeout=0.5)):
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.1)
 
 
 def _probe_address(endpoint: str) -> str | None:

@@ -126,6 +126,7 @@ class Live:
         self.device: BrowserDevice | None = None
         self._threads: list[threading.Thread] = []
         self._subs: list = []
+        self._token = None
 
     # ---- subscriptions ---------------------------------------------------------------------------
     def start(self) -> None:
@@ -152,7 +153,8 @@ class Live:
             t.join(timeout=5.0)
         for sub in self._subs:
             sub.undeclare()
-        self._token.undeclare()
+        if self._token is not None:     # start() may have failed before it declared the token
+            self._token.undeclare()
 
     def _on_frame(self, sample) -> None:
         f = wire.decode(sample.payload, wire.Frame)
