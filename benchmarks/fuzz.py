@@ -15,6 +15,7 @@ import argparse
 import json
 import logging
 import os
+import resource
 import sys
 from pathlib import Path
 
@@ -37,8 +38,12 @@ def main(argv=None) -> int:
     parser.add_argument("--target", action="append", choices=names, help="Only these targets (repeatable).")
     parser.add_argument("--seed", type=int, default=0, help="First hypothesis seed (batches use seed, seed + 1, ...).")
     parser.add_argument("--json", action="store_true", help="One JSON object on stdout.")
+    parser.add_argument("--max-memory-gb", type=int, default=4, help="Data segment limit of this process (GB).")
     args = parser.parse_args(argv)
     logging.disable(logging.CRITICAL)  # decode's rate-limited warnings are what the campaign provokes
+    # a memory blow-up (a reach grid of 40000 nodes once took 23 GB and the OOM killer took this
+    # process) becomes a MemoryError counted as a failure, not a machine shared with others in swap
+    resource.setrlimit(resource.RLIMIT_DATA, (args.max_memory_gb << 30, resource.RLIM_INFINITY))
     chosen = args.target or names
     per_target = args.budget / len(chosen)
     load_before = os.getloadavg()

@@ -33,6 +33,7 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import convex_polygon, inside_convex
 from zenswarm.core.scenario_runtime import LaunchSpec, NetworkSpec, SimSpec, check_runtime_tables
 from zenswarm.core.scenario_uav import EvaderSpec, PursuitSpec, UavSpec, check_uav_tables
+from zenswarm.core.wire import MAX_ID
 
 __all__ = ["Scenario", "Domain", "Agents", "DensitySpec", "GaussianSpec", "Control", "load_scenario",
            "convert_toml_text", "LAWS"]
@@ -136,8 +137,8 @@ class Scenario(msgspec.Struct, **_STRUCT):
             outside = np.flatnonzero(~inside_convex(poly, pts, 1e-12))
             if len(outside):
                 raise ZenswarmError(f"agents.positions[{outside[0]}] = {a.positions[outside[0]]} is outside the domain")
-        elif a.count < 1:
-            raise ZenswarmError(f"agents.count must be >= 1, got {a.count}")
+        elif not 1 <= a.count <= MAX_ID + 1:  # ids travel as 0..MAX_ID
+            raise ZenswarmError(f"agents.count must be in 1..{MAX_ID + 1}, got {a.count}")
         c = self.control
         for name in ("kappa", "dt", "duration"):
             value = getattr(c, name)

@@ -202,7 +202,7 @@ def test_continuous_needs_concave_maximiser_cost():
 @pytest.mark.parametrize("edit, message", [
     ("R_uu = [[1.0]]", r":\d+: unknown key 'R_uu'"),
     ("R_u = [[-1.0]]", r":6: R_u must be positive definite"),
-    ("N = 0", r":10: N must be >= 1"),
+    ("N = 0", r":10: N must be in 1\.\.100000"),
     ("dt = -0.1", r":11: dt must be > 0"),
     ("dt = nan", r"dt must be > 0"),
     ("Q_f = [[1.0, 0.0], [0.0, nan]]", r"Q_f must be finite"),

@@ -196,6 +196,22 @@ def test_a_shape_error_in_a_file_names_the_key(tmp_path, name, edit, key):
         SCENARIO_FILES[name](path)
 
 
+@pytest.mark.parametrize("name,edit,key", [
+    ("scenarios/reach_vortex.toml", ("grid = ", "grid = 40000 #"), "domain.grid must be 21..2001"),
+    ("docs/control_lq_game.toml", ("N = 50", "N = 1000000000"), "N must be in 1..100000"),
+    ("scenarios/coverage.toml", ("count = 12", "count = 1000000000"), r"agents.count must be in 1..10000"),
+])
+def test_a_size_that_would_exhaust_memory_is_refused(tmp_path, name, edit, key):
+    """The long campaign's reach file with grid = 40000 took 23 GB before the OOM killer ended it;
+    an LQ horizon N or an agent count of 1e9 would do the same. Sizes have upper bounds now."""
+    text = (ROOT / name).read_text()
+    assert edit[0] in text
+    path = tmp_path / Path(name).name
+    path.write_text(text.replace(edit[0], edit[1], 1))
+    with pytest.raises(ZenswarmError, match=key):
+        SCENARIO_FILES[name](path)
+
+
 # ---- the CLI itself: a few real subprocesses ----------------------------------------------------------
 
 @pytest.mark.processes

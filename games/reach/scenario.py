@@ -107,6 +107,9 @@ class ReachProblem:
         return math.dist(g.pursuer.start, g.evader.start) / margin if margin > 0 else None
 
 
+MAX_GRID = 2001
+
+
 def load_problem(path: str | Path, grid: int | None = None) -> ReachProblem:
     text = Path(path).read_text() if Path(path).exists() else None
     spec = load_toml(path, ProblemFile)
@@ -129,8 +132,8 @@ def build_problem(spec: ProblemFile, origin: str = "<dict>", text: str = "", gri
     for axis, rng in (("x", d.x), ("y", d.y)):
         if len(rng) != 2 or not rng[0] < rng[1]:
             raise ScenarioError(f"{_where(origin, text, 'domain', axis)}: domain.{axis} must be [min, max] with min < max, got {rng}")
-    if n < 21:
-        raise ScenarioError(f"{_where(origin, text, 'domain', 'grid')}: domain.grid must be at least 21 nodes, got {n}")
+    if not 21 <= n <= MAX_GRID:  # 2001^2 nodes: ~64 MB per field; 40000 (a typo) exhausted 23 GB here
+        raise ScenarioError(f"{_where(origin, text, 'domain', 'grid')}: domain.grid must be 21..{MAX_GRID} nodes, got {n}")
     g = Grid.box(d.x, d.y, n)
     h = max(g.spacing)
     players = {}

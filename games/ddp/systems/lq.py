@@ -37,6 +37,7 @@ from zenswarm.games.ddp.problem import DiscreteGame, GameProblem, discretize
 from zenswarm.games.ddp.riccati import continuous_game_riccati, discrete_game_riccati
 
 Matrix = list[list[float]]
+MAX_STEPS = 100_000
 
 
 class LQGameSpec(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
@@ -118,8 +119,8 @@ def _validate(spec: LQGameSpec, text: str, origin: str) -> None:
         low = float(np.linalg.eigvalsh(M).min())
         if (strict and low <= 0) or (not strict and low < -1e-12):
             fail(key, f"must be positive {'definite' if strict else 'semi-definite'}, smallest eigenvalue {low:.3g}")
-    if spec.N < 1:
-        fail("N", f"must be >= 1, got {spec.N}")
+    if not 1 <= spec.N <= MAX_STEPS:  # past that the (N, n, n) Riccati arrays alone exhaust memory
+        fail("N", f"must be in 1..{MAX_STEPS}, got {spec.N}")
     if not (np.isfinite(spec.dt) and spec.dt > 0):
         fail("dt", f"must be > 0, got {spec.dt}")
 
