@@ -617,7 +617,7 @@ def console_lines(draw) -> str:
     if draw(st.integers(0, 4)) == 0:
         return draw(st.text(max_size=40))
     words = draw(st.lists(st.sampled_from(WORDS) | st.text(max_size=6), min_size=1, max_size=8))
-    if "status" in words:  # status listens --listen seconds (1.5 by default): keep the campaign fast
+    if "status" in words or "haptic" in words:  # they listen --listen s (1.5 by default): keep it fast
         words += ["--listen", "0.05"]
     return " ".join(words)
 
@@ -683,7 +683,9 @@ def check_console(harness: ConsoleHarness, line: str) -> None:
     """Any line gives at most one 'error: ...' line or a result, never a traceback (an exception
     out of ``onecmd`` would end the console); afterwards the console still lists the density."""
     text = harness.run(line)
-    errors = [ln for ln in text.splitlines() if ln.startswith("error:")]
+    # lines are what a terminal shows: "\n" only (splitlines would also break at \x1e, \x85, ...
+    # which a line typed at the console may carry into an echoed error)
+    errors = [ln for ln in text.rstrip("\n").split("\n") if ln.startswith("error:")]
     assert len(errors) <= 1 and "Traceback" not in text, text
     if errors:
         assert text.strip() == errors[0], text
