@@ -63,14 +63,24 @@ def _describe(message: str, origin: str, text: str) -> str:
         table = _table_of(unknown["path"] or "$")
         line = locate(text, table, key)
         where = f"[{'.'.join(table)}]" if table else "the top level"
-        return f"{origin}{_line(line)}: unknown key '{key}' in {where}"
+        return f"{origin}{_line(line)}: unknown key {_quoted(key)} in {where}"
     at = _AT.search(message)
     if at:
         parts = _table_of(at["path"])
         line = locate(text, parts[:-1], parts[-1]) if parts else None
         body = message[: at.start()]
-        return f"{origin}{_line(line)}: {'.'.join(parts)}: {body}"
-    return f"{origin}: {message}"
+        return f"{origin}{_line(line)}: {_printable('.'.join(parts))}: {_printable(body)}"
+    return f"{origin}: {_printable(message)}"
+
+
+def _quoted(key: str) -> str:
+    """'key' as written, or its escaped repr when it holds a newline or another unprintable
+    character (a quoted TOML key may): the error stays one line."""
+    return f"'{key}'" if key.isprintable() else repr(key)
+
+
+def _printable(text: str) -> str:
+    return text if text.isprintable() else repr(text)[1:-1]
 
 
 def _line(line: int | None) -> str:

@@ -212,6 +212,16 @@ def test_a_size_that_would_exhaust_memory_is_refused(tmp_path, name, edit, key):
         SCENARIO_FILES[name](path)
 
 
+def test_an_unknown_key_with_a_newline_stays_one_line():
+    """A quoted TOML key "\\n" came back raw inside "unknown key '...'": a two-line error (campaign)."""
+    from zenswarm.core.config import convert_toml_text
+    from zenswarm.core.scenario import Scenario
+
+    with pytest.raises(ZenswarmError) as err:
+        convert_toml_text('[domain]\n"\\n" = 0.0\n', Scenario)
+    assert "\n" not in str(err.value) and "unknown key '\\n' in [domain]" in str(err.value)
+
+
 # ---- the CLI itself: a few real subprocesses ----------------------------------------------------------
 
 @pytest.mark.processes
