@@ -671,6 +671,7 @@ class ConsoleHarness:
 
     def run(self, line: str) -> str:
         out = io.StringIO()
+        self.console.stdout = out  # cmd.Cmd writes help there, bound at construction
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(out):
             self.console.onecmd(line)
         return out.getvalue()
