@@ -81,6 +81,7 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("publish", id_range(lambda s, lo, hi: keys.batch(s, None, lo, hi))),  # a host's batches, any region
         ("publish", id_range(keys.cmd_batch)),                    # a host's commands for its robots
         ("subscribe", one(keys.batch_sub)),                       # other hosts' batches
+        ("subscribe", one(keys.sim_frame)),                       # a host reads its robots' poses from the frame
     ],
     "sim": [
         ("publish", one(keys.sim_pose)),
