@@ -476,7 +476,7 @@ def _device_path(path):
 
 
 def _reach(path):
-    from zenswarm.games.reach.scenario import load_problem
+    from zenswarm.reach.scenario import load_problem
 
     load_problem(path)
 
@@ -494,7 +494,7 @@ def _relay(path):
 
 
 def _lq(path):
-    from zenswarm.games.ddp.systems.lq import load_lq, lq_discrete, lq_problem
+    from zenswarm.control.ddp.systems.lq import load_lq, lq_discrete, lq_problem
 
     spec = load_lq(path)
     lq_problem(spec, name="fuzz")

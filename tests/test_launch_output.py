@@ -34,8 +34,8 @@ def test_leader_follower_launch_prints_no_coverage_figures(tmp_path):
          "--headless", "--realtime", "--duration", "3", "--summary", str(summary_path), "--swarm", "lfout",
          "--endpoint", f"tls/127.0.0.1:{free_port()}"], capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    lines = proc.stdout.splitlines()
-    assert "law leader-follower" in lines[0]
+    lines = [ln for ln in proc.stdout.splitlines() if not ln.startswith("launch: credentials")]
+    assert "law leader-follower" in lines[0], lines
     progress = [ln for ln in lines if ln.startswith("  t = ")]
     assert progress, proc.stdout                              # 3 s of real time: at least one progress line
     assert not any("centroid error" in ln or "cost" in ln for ln in lines), proc.stdout

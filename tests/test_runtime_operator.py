@@ -88,8 +88,9 @@ def test_density_move_makes_the_swarm_follow_and_timelines_play(tmp_path):
     # the summary keeps what the report's map draws: every robot's track, the domain, each version
     rows = s["tracks"]["xy"]
     assert len(rows) >= len(s["t"]) and all(len(r) == 6 and None not in r for r in rows)
-    k = s["tracks"]["t"].index(s["t"][-1])
-    assert np.allclose(np.mean(rows[k], axis=0), s["mean_position"][-1], atol=1e-3)
+    j = max(j for j, alive in enumerate(s["alive"]) if alive == 6)   # Ctrl-C stops agents before the end
+    k = s["tracks"]["t"].index(s["t"][j])
+    assert np.allclose(np.mean(rows[k], axis=0), s["mean_position"][j], atol=1e-3)
     marks = edit_marks(s["density_states"], s["tracks"]["t"][-1])
     assert [(m["op"], m["name"], m["version"]) for m in marks] == [("change", "blob", 1), ("add", "extra", 2)]
     assert np.allclose(marks[0]["xy"], [0.8, 0.8], atol=1e-6) and np.allclose(marks[1]["xy"], [0.2, 0.8])

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from runtime_helpers import scenario, stop, wait_until, zenswarm
+from runtime_helpers import cli_session, scenario, stop, wait_until, zenswarm
 
 from zenswarm.core.session import port_in_use
 
@@ -87,7 +87,8 @@ def test_a_restarted_simworld_restores_the_latest_density_from_its_edit_log(tmp_
     log = tmp_path / "density-log.jsonl"
 
     def start_sim():
-        sim = zenswarm("sim", str(path), "--realtime", "--no-wait", "--density-log", str(log), *opts.to_args())
+        # as typed by hand: alone, simworld hosts the hub and finds its own identity
+        sim = zenswarm("sim", str(path), "--realtime", "--no-wait", "--density-log", str(log), *cli_session(opts))
         assert wait_until(lambda: port_in_use(opts.endpoint), 60), sim.poll()
         return sim
 
