@@ -53,6 +53,10 @@ def host(scenario: Path, ids_text, role, law, lockstep, restart_agents, region_s
 
         scn = msgspec.structs.replace(scn, pursuit=msgspec.structs.replace(scn.pursuit, single_pursuer=single_pursuer))
     ids = parse_ids(ids_text, len(scn.initial_positions()))
+    from zenswarm.core.identity import agent_identity
+
+    # secure: the identity covering exactly these ids (agents-<lo>-<hi>, issued by `zenswarm launch`)
+    session = session.as_identity(agent_identity(ids).name)
     fault_list = tuple(_fault(f) for f in faults)
     if role is None:
         from zenswarm.bridge.pursuit_launch import is_pursuit_scenario

@@ -40,7 +40,9 @@ def test_a_hosted_run_converges_like_one_process_per_robot_and_the_summary_says_
 
 
 def _run_hosts(tmp_path, path, opts, *host_args_per_process):
-    """simworld (hosting the hub) and one ``zenswarm host`` per argument list; returns the hosts' summaries."""
+    """simworld (hosting the hub) and one ``zenswarm host`` per argument list, started by hand on plain
+    tcp (``opts`` insecure: a hub started alone issues no host identities; the launcher does, and the
+    launched tests below run secure); returns the hosts' summaries."""
     sim = zenswarm("sim", str(path), "--duration", "3", *opts.to_args())
     hosts = []
     try:
@@ -57,7 +59,7 @@ def _run_hosts(tmp_path, path, opts, *host_args_per_process):
 @pytest.mark.processes
 @pytest.mark.parametrize("restart", [False, True])
 def test_an_exception_in_one_hosted_agents_law_is_contained(tmp_path, restart):
-    path, opts = scenario(tmp_path, duration=3.0, swarm="fault", exchange="all")
+    path, opts = scenario(tmp_path, duration=3.0, swarm="fault", exchange="all", insecure=True)
     extra = ["--restart-agents"] if restart else []
     (a, b), (_, err_b) = _run_hosts(tmp_path, path, opts, ["--ids", "0-2"], ["--ids", "3-5", "--fault", "4@10", *extra])
     rows = {r["id"]: r for r in a["agents"] + b["agents"]}
@@ -107,7 +109,7 @@ def test_forged_batches_lose_the_entries_their_key_does_not_name(tmp_path):
     from zenswarm.core import keys, wire
     from zenswarm.core.session import open_session
 
-    path, opts = scenario(tmp_path, duration=3.0, swarm="forge", exchange="all")
+    path, opts = scenario(tmp_path, duration=3.0, swarm="forge", exchange="all", insecure=True)  # the receivers' checks, not the ACL
     done = threading.Event()
 
     def forge():
