@@ -24,6 +24,8 @@ ENDPOINT = f"tcp/127.0.0.1:{PORT}"       # each host's own loopback: its clients
 ON_HOST = {0: 0, 1: 0, 2: 0, 3: 1, 4: 1, 5: 1}
 FAR = {3, 4, 5}                          # seen from host 0
 LEASE_MS = 2000                          # router-to-router lease: a silent link is dropped after 2 s
+LOSS_LEASE_MS = 10000                    # zenoh's default lease, for the loss test: under 20 % loss on a
+                                         # loaded machine a 2 s lease dropped a healthy link (1 run in ~12)
 
 
 @pytest.fixture(scope="module")
@@ -80,8 +82,8 @@ def _scenario(tmp_path, swarm):
 
 
 class Swarm:
-    def __init__(self, hosts: Hosts, path, swarm: str, duration: float | None = None):
-        self.hosts, self.path, self.swarm = hosts, path, swarm
+    def __init__(self, hosts: Hosts, path, swarm: str, duration: float | None = None, lease_ms: int = LEASE_MS):
+        self.hosts, self.path, self.swarm, self.lease_ms = hosts, path, swarm, lease_ms
         self.routers = [self._router(0), self._router(1, connect_to=0)]
         self.observer = Lines(hosts.start(0, OBSERVER, "--endpoint", ENDPOINT, "--swarm", swarm,
                                           "--scenario", str(path)))
@@ -94,7 +96,7 @@ class Swarm:
         return ["--swarm", self.swarm, "--endpoint", ENDPOINT, "--insecure"]
 
     def _router(self, host, connect_to=None):
-        proc = self.hosts.start(host, *router_args(host, PORT, LEASE_MS, connect_to))
+        proc = self.hosts.start(host, *router_args(host, PORT, self.lease_ms, connect_to))
         line = proc.stdout.readline()
         assert "hub listening" in line, proc.stderr.read() if proc.poll() is not None else line
         return proc
@@ -139,7 +141,7 @@ def test_twenty_percent_loss_on_the_link_keeps_the_swarm_converging(clean, tmp_p
     finals, tails = {}, {}
     for loss in (0, 20):
         clean.loss(loss)
-        swarm = Swarm(clean, _scenario(tmp_path, f"loss{loss}"), f"loss{loss}", duration=10.0)
+        swarm = Swarm(clean, _scenario(tmp_path, f"loss{loss}"), f"loss{loss}", duration=10.0, lease_ms=LOSS_LEASE_MS)
         assert wait_until(lambda: swarm.sim.poll() is not None, 120)
         exits = swarm.exits()
         rows = [s for _, s in swarm.samples()]
