@@ -64,6 +64,10 @@ class Ports:
         ranges = {"send": self.send_base, "listen": self.listen_base}
         if self.gcs_port:
             ranges["ground-station local"] = self.gcs_local_base
+        for name, base in ranges.items():
+            if not (0 < base and base + count - 1 <= 65535):
+                raise ZenswarmError(f"{count} vehicles: {name} ports {base}+i leave the UDP range 1..65535; "
+                                    f"choose a smaller uav.port_offset")
         names = list(ranges)
         for a, name_a in enumerate(names):
             for name_b in names[a + 1:]:

@@ -15,15 +15,16 @@ NAN = float("nan")
 
 
 def free_port_offset(count: int) -> int:
-    """A MAVLink port offset whose vehicle ports (14580 + offset + i) and ground ports
-    (14540 + offset + i), i < count, are all free on loopback now. A fixed offset collides as soon
-    as two test runs share a host (parallel CI jobs, several worktrees): the second fleet cannot bind."""
+    """A MAVLink port offset whose vehicle ports (14580 + offset + i), ground ports (14540 + offset + i)
+    and ground-station ports (18570 + offset + i), i < count, are all free on loopback now. A fixed
+    offset collides as soon as two test runs share a host (parallel CI jobs, several worktrees): the
+    second fleet cannot bind."""
     rng = random.Random()
     for _ in range(200):
-        offset = rng.randrange(1000, 50000 - count)
+        offset = rng.randrange(1000, 65535 - 18570 - count)
         socks = []
         try:
-            for port in [14540 + offset + i for i in range(count)] + [14580 + offset + i for i in range(count)]:
+            for port in [base + offset + i for base in (14540, 14580, 18570) for i in range(count)]:
                 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
                 socks.append(s)
                 s.bind(("127.0.0.1", port))
