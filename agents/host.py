@@ -43,15 +43,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from zenswarm.agents.batchbox import BatchBox
-from zenswarm.agents.coverage_step import (
-    cell_radius,
-    command,
-    first_vector,
-    listen_radius,
-    next_vector,
-    rounds_for,
-)
+from zenswarm.agents.coverage_step import command, listen_radius, rounds_for
 from zenswarm.agents.densities import DensityFollower
+from zenswarm.agents.host_step import host_step
 from zenswarm.agents.process import RING_CAPACITY, AgentSettings
 from zenswarm.agents.regions import RegionGrid
 from zenswarm.agents.user_law import LawInput, call_law, is_user_law, load_law
@@ -60,7 +54,7 @@ from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import project_points
 from zenswarm.core.session import SessionOptions, open_session
-from zenswarm.coverage.integrals import local_quantities
+from zenswarm.coverage.laws import saturate_rows
 
 log = logging.getLogger(__name__)
 
@@ -136,7 +130,6 @@ class HostedAgent:
     received: int = 0
     errors: int = 0
     centroid_error: float = 0.0
-    neighbors: tuple[int, ...] = ()
     tick_times: deque = field(default_factory=lambda: deque(maxlen=100))
 
     def rate_hz(self) -> float:
@@ -177,6 +170,7 @@ class Host:
         self._subs: dict[object, object] = {}          # region (None: all) -> subscriber
         self._resubscribing = threading.Event()
         self._last_heard: tuple[np.ndarray, np.ndarray] | None = None   # ids, positions of last tick
+        self._last_step = None                  # the last tick's HostStep (neighbours for the stats)
         self.batches_sent = self.batches_received = self.late = 0
         self.law_cpu_s = 0.0          # thread CPU in the agents' law (cells, integrals, Horner steps)
         self.ticks = 0
@@ -372,8 +366,6 @@ class Host:
         return out & alive
 
     def _tick(self, frame: wire.Frame) -> None:
-        from scipy.spatial import cKDTree
-
         cfg, k, t = self.cfg.agent, frame.tick, frame.t_s
         self._tick_now = k
         t0 = time.monotonic()
@@ -386,79 +378,73 @@ class Host:
         ids = np.array([a.id for a in running])
         xy = self._positions(frame, ids.tolist())
         radius = np.array([a.radius or 0.0 for a in running])
-        first = any(a.radius is None for a in running)
+        has_cell = np.array([a.radius is not None for a in running])
         need = listen_radius(radius, self.step)
         self._send(k, 0, ids, xy, xy[:, 0], xy[:, 1], radius)
-        self.box.wait_for(k, 0, self._expected(xy, need, first), budget)
+        self.box.wait_for(k, 0, self._expected(xy, need, not has_cell.all()), budget)
         heard = self.box.entries(k, 0)
         with self._lock:
             live = self.alive | self.hosted
         heard = heard[live[heard["id"]]]
-        hid, pts = heard["id"].astype(int), np.stack([heard["a"], heard["b"]], axis=1)
+        hid, pts = heard["id"].astype(np.int64), np.stack([heard["a"], heard["b"]], axis=1)
         self._last_heard = (hid, pts)
-        tree = cKDTree(pts) if len(hid) else None
         density = self.density.at(t)
         if self.user_law is not None:   # a user law: the positions heard in round 0, then its command
             self._send_commands(k, {a.id: self._user_command(a, k, t, xy[n], hid, pts, density)
                                     for n, a in enumerate(running)})
             self._tick_done(k, running, t0)
             return
-        cmds: dict[int, tuple[float, float]] = {}
-        work = {}                                       # id -> (agent, q, e, z)
         law0 = time.thread_time()
+        if self.faults:
+            running, ids, xy, need, has_cell = self._inject_faults(k, running, ids, xy, need, has_cell)
+        try:
+            st = host_step(self.domain, ids, xy, np.where(has_cell, need, np.inf), hid, pts, density, t, cfg.tol)
+        except Exception:  # noqa: BLE001 - a failure of the shared step stops every agent of the host alike
+            for a in running:
+                self._fail(a, k)
+            return
+        ok = st.ok
+        for n in np.flatnonzero(~ok):
+            running[n].errors += 1
+            log.warning("agent %d tick %d: %s; holding still", running[n].id, k, st.error(int(n)))
+        counts = np.diff(st.indptr)
+        for a, r, c, err in zip(running, st.radius().tolist(), counts.tolist(), st.centroid_error().tolist()):
+            if r > 0.0:
+                a.radius, a.centroid_error = r, err
+            a.received += c
+        self._last_step = st
+        e = st.first_vectors(cfg.law, cfg.kappa)
+        z = e
+        self.law_cpu_s += time.thread_time() - law0
+        waits = st.face_mask(self.n)
+        for rnd in range(1, self.rounds + 1):
+            self._send(k, rnd, ids[ok], xy[ok], z[ok, 0], z[ok, 1], 0.0)
+            with self._lock:
+                mask = waits & self.alive & ~self.hosted
+            self.box.wait_for(k, rnd, mask, budget)
+            got = self.box.entries(k, rnd)
+            z_by_id, heard_by_id = np.zeros((self.n, 2)), np.zeros(self.n, dtype=bool)
+            z_by_id[got["id"], 0], z_by_id[got["id"], 1], heard_by_id[got["id"]] = got["a"], got["b"], True
+            law0 = time.thread_time()
+            z = st.next_vectors(e, z, z_by_id, heard_by_id)
+            self.law_cpu_s += time.thread_time() - law0
+        v = saturate_rows(z, cfg.vmax)
+        v[~ok | ~np.isfinite(v).all(axis=1)] = 0.0
+        self._send_commands(k, dict(zip(ids.tolist(), map(tuple, v.tolist()))))
+        self._tick_done(k, running, t0)
+        if has_cell.all():
+            self._maybe_resubscribe(xy, need)
+
+    def _inject_faults(self, k, running, ids, xy, need, has_cell):
+        """The test hook: an agent whose fault is due fails as if its law had raised (``HostSettings.faults``)."""
+        keep = np.ones(len(running), dtype=bool)
         for n, a in enumerate(running):
-            if self.stop.is_set():      # a long tick of many agents must not hold up a shutdown
-                return
-            p = xy[n]
             try:
                 self._law_fault(a, k)
-                idx = (np.asarray(tree.query_ball_point(p, need[n]), dtype=int) if a.radius is not None
-                       else np.arange(len(hid)))
-                idx = idx[(hid[idx] != a.id) & (np.hypot(pts[idx, 0] - p[0], pts[idx, 1] - p[1]) > 1e-9)]
-                nb = dict(zip(hid[idx].tolist(), pts[idx]))
-                try:
-                    q = local_quantities(self.domain, p, nb, density, t, cfg.tol)
-                except (ZenswarmError, ValueError, FloatingPointError) as exc:
-                    a.errors += 1
-                    log.warning("agent %d tick %d: %s; holding still", a.id, k, exc)
-                    cmds[a.id] = (0.0, 0.0)
-                    continue
-                a.received += len(nb)
-                a.radius = cell_radius(q)
-                a.centroid_error = float(np.hypot(*(q.centroid - p)))
-                a.neighbors = tuple(sorted(q.dcdp))
-                e = first_vector(cfg.law, q, p, cfg.kappa)
-                work[a.id] = (a, q, e, e)
-            except Exception:  # noqa: BLE001 - one agent's failure must not stop the others
+            except RuntimeError:
                 self._fail(a, k)
-        self.law_cpu_s += time.thread_time() - law0
-        for rnd in range(1, self.rounds + 1):
-            wids = np.array(list(work), dtype=int)
-            if len(wids):
-                z = np.array([w[3] for w in work.values()])
-                self._send(k, rnd, wids, xy[np.searchsorted(ids, wids)], z[:, 0], z[:, 1], 0.0)
-            wanted = set().union(*(w[1].dcdp for w in work.values())) if work else set()
-            mask = np.zeros(self.n, dtype=bool)
-            mask[list(wanted)] = True
-            with self._lock:
-                mask &= self.alive & ~self.hosted
-            self.box.wait_for(k, rnd, mask, budget)
-            zs = self.box.values(k, rnd, wanted)
-            law0 = time.thread_time()
-            for i, (a, q, e, zi) in list(work.items()):
-                try:
-                    work[i] = (a, q, e, next_vector(q, e, zi, {j: zs[j][:2] for j in q.dcdp if j in zs}))
-                except Exception:  # noqa: BLE001
-                    del work[i]
-                    self._fail(a, k)
-            self.law_cpu_s += time.thread_time() - law0
-        for i, (*_, zi) in work.items():
-            vx, vy = command(zi, cfg.vmax)
-            cmds[i] = (vx, vy) if math.isfinite(vx) and math.isfinite(vy) else (0.0, 0.0)
-        self._send_commands(k, cmds)
-        self._tick_done(k, running, t0)
-        if not first:
-            self._maybe_resubscribe(xy, need)
+                keep[n] = False
+        return [a for a, kp in zip(running, keep) if kp], ids[keep], xy[keep], need[keep], has_cell[keep]
 
     def _tick_done(self, k: int, running: list[HostedAgent], t0: float) -> None:
         self.box.prune(k)
@@ -537,9 +523,17 @@ class Host:
         return {"id": a.id, "pid": os.getpid(), "ticks": a.ticks, "sent": a.sent, "received": a.received,
                 "dropped_malformed": self.stats.malformed, "dropped_stale": self.stats.stale, "late": self.late,
                 "age_p50_ms": self.ages.percentile_ms(50), "age_p99_ms": self.ages.percentile_ms(99),
-                "rate_hz": a.rate_hz(), "centroid_error_m": a.centroid_error, "neighbors": list(a.neighbors),
+                "rate_hz": a.rate_hz(), "centroid_error_m": a.centroid_error, "neighbors": self._neighbours(a),
                 "errors": a.errors, "restarts_in_host": a.restarts,
                 "failed": a.failed.strip().splitlines()[-1] if a.failed else None}
+
+    def _neighbours(self, a: HostedAgent) -> list[int]:
+        """Agent a's face neighbours in the last tick it ran (worked out here, for the stats, not every tick)."""
+        st = self._last_step
+        if st is None or a.failed is not None:
+            return []
+        row = int(np.searchsorted(st.ids, a.id))
+        return st.face_neighbours(row) if row < len(st.ids) and st.ids[row] == a.id else []
 
     def summary(self) -> dict:
         return {"pid": os.getpid(), "ids": list(self.cfg.ids), "ticks": self.ticks,

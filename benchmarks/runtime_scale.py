@@ -6,7 +6,8 @@ of the agents' p50, worst agent's p99), CPU per agent-tick (us: all agent-carryi
 over the run divided by the agent-ticks they made), RSS per robot (MB: their RSS summed over N),
 start-up time (s: launch to the first frame, which simworld sends once every agent is alive), messages received per agent-tick, and the final
 centroid error beside the offline ``coverage run`` (``coverage.simulate``, Euler at the same dt) of
-the same scenario and seed. The domain grows with N at the main scenario's robot density (side
+the same scenario and seed, and beside the same law driving the same pymunk robots offline (exact
+neighbours, no middleware: what separates the robots' dynamics from the exchange). The domain grows with N at the main scenario's robot density (side
 sqrt(N / 12) m); robots are numbered along a Hilbert curve so that a host's contiguous ids are
 neighbours in space (the batch keys' regions then localise).
 
@@ -167,6 +168,29 @@ def offline_error(path: Path) -> float:
     return float(r.centroid_error[-1])
 
 
+def offline_robots_error(path: Path) -> float:
+    """The same law on the same pymunk robots (simworld's world, seed and headings), stepped in one
+    process with every robot's exact neighbours: the swarm's error if the middleware added nothing.
+    The integrator reference above moves points; these robots turn before they drive (unicycles
+    tracking a point 2 cm ahead), which is the rest of the gap."""
+    from zenswarm.coverage.integrals import stacked_quantities
+    from zenswarm.coverage.laws import stacked_velocities
+    from zenswarm.runtime.monitor import coverage_metrics
+    from zenswarm.simworld.world import World
+
+    scn = load_scenario(path)
+    c, s = scn.control, scn.sim
+    dom, density, p0 = scn.domain_polygon(), scn.density_field(), scn.initial_positions()
+    headings = np.random.default_rng(s.seed).uniform(-np.pi, np.pi, len(p0))
+    world = World(dom, p0, headings, s.robot_radius_m, s.wheel_base_m, s.max_wheel_speed_m_s, s.lookahead_m, s.substeps)
+    steps = int(round(c.duration / c.dt))
+    for k in range(steps):
+        p = world.poses()[:, :2]
+        v, _ = stacked_velocities(c.law, stacked_quantities(dom, p, density, k * c.dt, c.tol), c.kappa, c.hops, c.vmax)
+        world.step(dict(enumerate(map(tuple, v.tolist()))), c.dt)
+    return coverage_metrics(dom, world.poses()[:, :2], density, steps * c.dt)[0]
+
+
 def run_case(n: int, mode: str, rate: float, duration: float, region: float, workdir: Path,
              offline: dict, secure: bool = False) -> dict:
     side = math.sqrt(n / 12)
@@ -203,7 +227,8 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
     else:   # a host's batches reach all its agents at once: per agent-tick, batches / agents of the host
         received = sum(p.get("received", 0) for p in s["processes"])
     if n not in offline:
-        offline[n] = offline_error(path) if n <= offline.get("max_n", 200) else math.nan
+        big = n > offline.get("max_n", 200)
+        offline[n] = (math.nan, math.nan) if big else (offline_error(path), offline_robots_error(path))
     run_s = s["run_wall_s"]
     return {"n": n, "mode": str(mode), "k": cfg.agents_per_process, "rate": rate, "hosts": len(s["processes"]),
             "rate_hz_mean": float(np.mean(rates)), "rate_hz_min": float(np.min(rates)),
@@ -219,7 +244,7 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
             "startup_s": (launcher.monitor.first_wall or math.nan) - t0, "messages_per_agent_tick": received / max(ticks, 1),
             "centroid_error_first": s["centroid_error"][0] if s["centroid_error"] else math.nan,
             "centroid_error_last": s["centroid_error"][-1] if s["centroid_error"] else math.nan,
-            "offline_error_last": offline[n], "completed": s["completed"], "exits": len(s["events"]),
+            "offline_error_last": offline[n][0], "offline_robots_error_last": offline[n][1], "completed": s["completed"], "exits": len(s["events"]),
             "wall_s": time.monotonic() - t0, "load_before": load_before, "load_after": load()}
 
 
@@ -253,16 +278,17 @@ def main() -> None:
                       f"CPU {row['cpu_us_per_agent_tick']:6.0f} (not law {row['nonlaw_us_per_agent_tick']:5.0f}) us/agent-tick  RSS {row['rss_mb_per_robot']:5.1f} MB/robot  "
                       f"start {row['startup_s']:5.1f} s  msgs {row['messages_per_agent_tick']:6.2f}/agent-tick  "
                       f"err {row['centroid_error_first']:.3f} -> {row['centroid_error_last']:.3f} "
-                      f"(offline {row['offline_error_last']:.3f})  hub {row['hub_cpu_pct']:4.1f} % sim "
+                      f"(offline {row['offline_error_last']:.3f}, same robots {row['offline_robots_error_last']:.3f})  hub {row['hub_cpu_pct']:4.1f} % sim "
                       f"{row['sim_cpu_pct']:4.1f} %  [{row['load_before']} -> {row['load_after']}]", flush=True)
     print("| N | mode | K | rate Hz mean (min) | age p50 ms | age p99 ms | CPU us / agent-tick (not law) | RSS MB / robot "
-          "| start-up s | msgs / agent-tick | centroid error (offline) | load |")
+          "| start-up s | msgs / agent-tick | centroid error (offline; same robots offline) | load |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['n']} | {r['mode']} | {r['k']} | {r['rate_hz_mean']:.1f} ({r['rate_hz_min']:.1f}) | "
               f"{r['age_p50_ms']:.1f} | {r['age_p99_ms']:.1f} | {r['cpu_us_per_agent_tick']:.0f} ({r['nonlaw_us_per_agent_tick']:.0f}) | "
               f"{r['rss_mb_per_robot']:.1f} | {r['startup_s']:.1f} | {r['messages_per_agent_tick']:.2f} | "
-              f"{r['centroid_error_last']:.3f} ({r['offline_error_last']:.3f}) | {r['load_after']} |")
+              f"{r['centroid_error_last']:.3f} ({r['offline_error_last']:.3f}; {r['offline_robots_error_last']:.3f}) | "
+              f"{r['load_after']} |")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
 

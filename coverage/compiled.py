@@ -48,7 +48,7 @@ def _segment_pair(orders):
 TRI_RULE, TRI_HI = _triangle_pair(TRI_ORDERS)
 TRI_RULE2, TRI_HI2 = _triangle_pair(TRI_ORDERS_HIGH)
 SEG_RULE, SEG_HI = _segment_pair(SEG_ORDERS)
-#: the rule arguments of ``kernels.agent_step`` / ``kernels.all_agents``, in their order
+#: the rule arguments of ``kernels.agent_step`` / ``kernels.agents_among``, in their order
 RULES = (TRI_RULE, TRI_HI, TRI_RULE2, TRI_HI2, SEG_RULE, SEG_HI)
 
 _PACKED: dict[tuple[int, float], tuple[object, np.ndarray, float]] = {}
@@ -100,8 +100,8 @@ def warm() -> float:
     """
     from zenswarm.core.density import Density
     from zenswarm.coverage.cells import voronoi_cell
-    from zenswarm.coverage.integrals import local_quantities, stacked_quantities
-    from zenswarm.coverage.laws import khop_round, stacked_velocities
+    from zenswarm.coverage.integrals import local_quantities, quantities_among, stacked_quantities
+    from zenswarm.coverage.laws import khop_among, khop_round, stacked_velocities
 
     t0 = time.perf_counter()
     square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
@@ -113,6 +113,10 @@ def warm() -> float:
     for n in (3, 40):           # every other agent a candidate; Delaunay candidates
         s = stacked_quantities(square, rng.uniform(0.05, 0.95, size=(n, 2)), density, 0.0)
         stacked_velocities("khop", s, 1.0, 2)
+    # a host's step: agents among the positions heard (a view of them: the wrapper copies), one round
+    pts = rng.uniform(0.05, 0.95, size=(5, 2))
+    s, _ = quantities_among(square, pts[:2], pts, [0, 4, 8], [1, 2, 3, 4, 0, 2, 3, 4], density, 0.0)
+    khop_among(s.dcdt, s.dcdp_self, s.dcdt, s.indptr, s.indices, s.blocks, s.face_edge, pts, np.ones(5, bool))
     return time.perf_counter() - t0
 
 

@@ -49,7 +49,7 @@ from zenswarm.coverage.compiled import RULES, ensure_compiled, pack_density
 log = logging.getLogger(__name__)
 
 __all__ = ["LocalQuantities", "local_quantities", "global_quantities", "locational_cost", "centroid",
-           "delaunay_candidates", "candidate_csr", "Stacked", "stacked_quantities", "ALL_PAIRS_UP_TO"]
+           "delaunay_candidates", "candidate_csr", "Stacked", "stacked_quantities", "quantities_among", "ALL_PAIRS_UP_TO"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,6 +122,7 @@ class Stacked:
     verts: np.ndarray              # (n, vmax, 2)
     nverts: np.ndarray             # (n,)
     forced: int                    # quadrature pieces kept at the level cap
+    bad_neighbor: np.ndarray       # (n,) the candidate (index into its list) that left an agent without a cell, else -1
 
     def jacobian(self) -> np.ndarray:
         """The stacked (2n, 2n) dc/dp."""
@@ -135,30 +136,50 @@ class Stacked:
 
 def stacked_quantities(domain, positions, density: Density, t: float, tol: float = 1e-10) -> Stacked:
     """Everyone's cells, integrals and blocks in one compiled call (candidates: ``candidate_csr``)."""
-    poly = as_domain(domain)
     pos = np.array(positions, dtype=float, order="C")   # a fresh writable copy: one kernel signature
     if pos.ndim != 2 or pos.shape[1] != 2 or not math.isfinite(pos.sum()):
         raise ZenswarmError(f"positions must be finite (n, 2), got shape {pos.shape}")
     indptr, indices = candidate_csr(pos)
+    s, status = quantities_among(domain, pos, pos, indptr, indices, density, t, tol)
+    bad = np.flatnonzero(status)
+    if len(bad):
+        i = int(bad[0])
+        ids = indices[indptr[i]:indptr[i + 1]].tolist()
+        raise_for_status(int(status[i]), int(s.bad_neighbor[i]), pos[i], ids)
+    return s
+
+
+def quantities_among(domain, centers, points, indptr, indices, density: Density, t: float,
+                     tol: float = 1e-10) -> tuple[Stacked, np.ndarray]:
+    """The quantities of agents at ``centers`` (K, 2) whose candidate neighbours are
+    ``points[indices[indptr[i]:indptr[i+1]]]``, in one compiled call, and each agent's status
+    (``kernels.OK`` or the reason it has no cell; such an agent's outputs are zero).
+
+    This is a host's step: its agents among the positions it heard, an agent failing alone.
+    The returned ``indices`` index ``points`` (``centers`` itself in ``stacked_quantities``).
+    """
+    poly = as_domain(domain)
+    # fresh writable arrays whatever came in (read-only Delaunay output, views): one kernel signature
+    centers = np.array(centers, dtype=float, order="C").reshape(-1, 2)
+    points = np.array(points, dtype=float, order="C").reshape(-1, 2)
+    indptr, indices = np.array(indptr, dtype=np.int64), np.array(indices, dtype=np.int64)
     ensure_compiled()
     dens, floor = pack_density(density, t)
-    n, nnz = len(pos), len(indices)
+    n, nnz = len(centers), len(indices)
     vmax = len(poly) + int(np.diff(indptr).max(initial=0)) + 1
     verts, nverts = np.empty((n, vmax, 2)), np.empty(n, np.int64)
     scalars, dcdp_self = np.empty((n, kernels.N_SCALARS)), np.empty((n, 2, 2))
     blocks, face_edge = np.empty((nnz, 2, 2)), np.empty(nnz, np.int64)
-    bad = kernels.all_agents(poly, pos, indptr, indices, dens, floor, *RULES, float(tol), verts, nverts, scalars,
-                             dcdp_self, blocks, face_edge)
-    if bad >= 0:
-        ids = indices[indptr[bad]:indptr[bad + 1]].tolist()
-        raise_for_status(int(scalars[bad, kernels.STATUS]), int(scalars[bad, kernels.BAD_NEIGHBOR]), pos[bad], ids)
+    kernels.agents_among(poly, centers, points, indptr, indices, dens, floor, *RULES, float(tol), verts, nverts,
+                         scalars, dcdp_self, blocks, face_edge)
     forced = int(scalars[:, kernels.FORCED].sum())
     if forced:
         log.warning("quadrature stopped at %d levels on %d pieces (error estimate above tol)", kernels.MAX_LEVEL, forced)
-    return Stacked(pos, scalars[:, kernels.MASS].copy(), scalars[:, kernels.CX:kernels.CY + 1].copy(),
-                   scalars[:, kernels.DCDT_X:kernels.DCDT_Y + 1].copy(), scalars[:, kernels.COST].copy(),
-                   scalars[:, kernels.MASS_RATE].copy(), dcdp_self, indptr, indices, blocks, face_edge,
-                   verts, nverts, forced)
+    s = Stacked(centers, scalars[:, kernels.MASS].copy(), scalars[:, kernels.CX:kernels.CY + 1].copy(),
+                scalars[:, kernels.DCDT_X:kernels.DCDT_Y + 1].copy(), scalars[:, kernels.COST].copy(),
+                scalars[:, kernels.MASS_RATE].copy(), dcdp_self, indptr, indices, blocks, face_edge,
+                verts, nverts, forced, scalars[:, kernels.BAD_NEIGHBOR].astype(np.int64))
+    return s, scalars[:, kernels.STATUS].astype(np.int64)
 
 
 def centroid(domain, p_i, neighbors: Mapping[int, object], density: Density, t: float, tol: float = 1e-12) -> np.ndarray:

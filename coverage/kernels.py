@@ -12,10 +12,12 @@ r"""The compiled per-agent coverage step (numba, ``cache=True``): one implementa
 3. the line integrals along each shared face (12- and 8-point Gauss-Legendre, halving adaptively)
    giving the blocks dc_i/dp_j (33) and dc_i/dp_i (34, denominator ||p_k - p_i||).
 
-``all_agents`` runs ``agent_step`` for every agent of a configuration (the offline simulation, the
-TVD-C coordinator, the monitor); ``khop_row`` is the laws' per-agent arithmetic (one exchange round
-of eq. 39). ``coverage.integrals`` and ``coverage.cells`` wrap these with their Python API, and
-``coverage.compiled`` compiles them once per machine. The arithmetic follows the numpy version it
+``agents_among`` runs ``agent_step`` for every agent of a configuration (the offline simulation, the
+TVD-C coordinator, the monitor) or for a host's agents among the positions it heard;
+``khop_row`` is the laws' per-agent arithmetic (one exchange round of eq. 39), ``khop_all`` and
+``khop_among`` the same for a whole configuration and for a host's agents. ``coverage.integrals``
+and ``coverage.cells`` wrap these with their Python API, and ``coverage.compiled`` compiles them
+once per machine. The arithmetic follows the numpy version it
 replaced term by term (same integrands, same acceptance tests; the rules are p-refined before a
 triangle is split), so both agree within the tolerance (to round-off from tol 1e-10 on);
 tests/coverage_reference.py keeps that version as the independent reference.
@@ -386,27 +388,24 @@ def agent_step(domain, p, nbrs, dens, floor, tri_rule, tri_hi, tri_rule2, tri_hi
 
 
 @njit(cache=True)
-def all_agents(domain, positions, indptr, indices, dens, floor, tri_rule, tri_hi, tri_rule2, tri_hi2, seg_rule,
-               seg_hi, tol, verts, nverts, scalars, dcdp_self, blocks, face_edge):
-    """``agent_step`` for every agent i with the candidate neighbours indices[indptr[i]:indptr[i+1]].
+def agents_among(domain, centers, points, indptr, indices, dens, floor, tri_rule, tri_hi, tri_rule2, tri_hi2,
+                 seg_rule, seg_hi, tol, verts, nverts, scalars, dcdp_self, blocks, face_edge):
+    """``agent_step`` for every agent i at centers[i] with the candidate neighbours
+    points[indices[indptr[i]:indptr[i+1]]] (a host's agents among the positions it heard).
 
     Per-agent outputs are stacked: verts (n, vmax, 2), nverts (n,), scalars (n, N_SCALARS),
     dcdp_self (n, 2, 2); per-candidate ones follow the candidate list: blocks (nnz, 2, 2), face_edge
-    (nnz,). Returns the first agent whose status is not OK, or -1.
+    (nnz,). An agent whose status is not OK (scalars[i, STATUS]) does not stop the others.
     """
-    n = positions.shape[0]
-    for i in range(n):
+    for i in range(centers.shape[0]):
         lo, hi = indptr[i], indptr[i + 1]
         nbrs = np.empty((hi - lo, 2))
         for c in range(hi - lo):
-            nbrs[c, 0], nbrs[c, 1] = positions[indices[lo + c], 0], positions[indices[lo + c], 1]
+            nbrs[c, 0], nbrs[c, 1] = points[indices[lo + c], 0], points[indices[lo + c], 1]
         labels = np.empty(verts.shape[1], np.int64)
-        status = agent_step(domain, positions[i], nbrs, dens, floor, tri_rule, tri_hi, tri_rule2, tri_hi2, seg_rule,
-                            seg_hi, tol, verts[i], labels, scalars[i], dcdp_self[i], blocks[lo:hi], face_edge[lo:hi])
+        agent_step(domain, centers[i], nbrs, dens, floor, tri_rule, tri_hi, tri_rule2, tri_hi2, seg_rule, seg_hi, tol,
+                   verts[i], labels, scalars[i], dcdp_self[i], blocks[lo:hi], face_edge[lo:hi])
         nverts[i] = int(scalars[i, NVERTS])
-        if status != OK:
-            return i
-    return -1
 
 
 @njit(cache=True)
@@ -439,3 +438,19 @@ def khop_all(e, dcdp_self, indptr, indices, blocks, face_edge, rounds):
             new[i] = khop_row(e[i], dcdp_self[i], z[i], blocks[lo:hi], zn, heard)
         z = new
     return z
+
+
+@njit(cache=True)
+def khop_among(e, dcdp_self, z_self, indptr, nbr_ids, blocks, face_edge, z_by_id, heard_by_id):
+    """One exchange round for each of a host's agents: e_i + dc_i/dp_i z_i + sum_j dc_i/dp_j z_j over
+    its face neighbours j heard this round (``z_by_id``/``heard_by_id`` are indexed by robot id)."""
+    out = np.empty_like(e)
+    for i in range(e.shape[0]):
+        for a in range(2):
+            v = e[i, a] + dcdp_self[i, a, 0] * z_self[i, 0] + dcdp_self[i, a, 1] * z_self[i, 1]
+            for c in range(indptr[i], indptr[i + 1]):
+                j = nbr_ids[c]
+                if face_edge[c] >= 0 and heard_by_id[j]:
+                    v += blocks[c, a, 0] * z_by_id[j, 0] + blocks[c, a, 1] * z_by_id[j, 1]
+            out[i, a] = v
+    return out

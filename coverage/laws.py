@@ -37,8 +37,8 @@ from zenswarm.coverage.integrals import LocalQuantities, Stacked
 
 log = logging.getLogger(__name__)
 
-__all__ = ["lloyd", "tvd_d1_error", "khop_round", "tvd_c", "tvd_c_guarded", "saturate", "jacobian", "velocities",
-           "stacked_velocities", "MAX_COND", "SIGMA_GUARD", "LAW_MODES"]
+__all__ = ["lloyd", "tvd_d1_error", "khop_round", "khop_among", "tvd_c", "tvd_c_guarded", "saturate", "saturate_rows",
+           "jacobian", "velocities", "stacked_velocities", "MAX_COND", "SIGMA_GUARD", "LAW_MODES"]
 
 #: TVD-C refuses to solve with a worse condition number of I - dc/dp than this
 MAX_COND = 1e8
@@ -75,6 +75,15 @@ def khop_round(q: LocalQuantities, e_i, z_self, z_neighbors: Mapping[int, object
                             blocks, z, heard)
 
 
+def khop_among(e, dcdp_self, z_self, indptr, nbr_ids, blocks, face_edge, z_by_id, heard_by_id) -> np.ndarray:
+    """One exchange round for K agents at once (a host's): row i is ``khop_round`` of agent i, its
+    candidates' robot ids ``nbr_ids[indptr[i]:indptr[i+1]]`` and its z_j read from ``z_by_id``
+    where ``heard_by_id`` (both indexed by robot id). Compiled: ``kernels.khop_among``."""
+    f, i = (lambda a: np.ascontiguousarray(a, dtype=float)), (lambda a: np.ascontiguousarray(a, dtype=np.int64))
+    return kernels.khop_among(f(e), f(dcdp_self), f(z_self), i(indptr), i(nbr_ids), f(blocks), i(face_edge),
+                              f(z_by_id), np.ascontiguousarray(heard_by_id, dtype=np.bool_))
+
+
 def saturate(v, vmax: float | None) -> np.ndarray:
     """v scaled down to speed vmax if faster (direction kept); vmax None means no limit."""
     v = np.asarray(v, dtype=float)
@@ -82,6 +91,15 @@ def saturate(v, vmax: float | None) -> np.ndarray:
         return v
     speed = float(np.hypot(v[0], v[1]))
     return v * (vmax / speed) if speed > vmax else v
+
+
+def saturate_rows(v, vmax: float | None) -> np.ndarray:
+    """``saturate`` for each row of an (n, 2) array of velocities."""
+    v = np.asarray(v, dtype=float)
+    if vmax is None:
+        return v.copy()
+    speed = np.hypot(v[:, 0], v[:, 1])
+    return v * np.where(speed > vmax, vmax / np.maximum(speed, 1e-300), 1.0)[:, None]
 
 
 def jacobian(quantities: Sequence[LocalQuantities]) -> np.ndarray:
@@ -158,10 +176,7 @@ def stacked_velocities(law: str, s: Stacked, kappa: float, hops: int = 2, vmax: 
         v = kernels.khop_all(e, s.dcdp_self, s.indptr, s.indices, s.blocks, s.face_edge, rounds)
     else:
         raise ZenswarmError(f"unknown coverage law {law!r} (expected lloyd, tvd-c, tvd-d1 or khop)")
-    if vmax is not None:
-        speed = np.hypot(v[:, 0], v[:, 1])
-        v = v * np.where(speed > vmax, vmax / np.maximum(speed, 1e-300), 1.0)[:, None]
-    return v, mode
+    return saturate_rows(v, vmax), mode
 
 
 def velocities(law: str, quantities: Sequence[LocalQuantities], positions, kappa: float, hops: int = 2,
