@@ -156,6 +156,7 @@ class Host:
         self.faults = dict(cfg.faults)
         self.stats = wire.WireStats()
         self.ages = AgeHistogram()
+        self.loop = AgeHistogram()      # frame stamp -> the tick's commands sent: the control loop's latency
         self.density = DensityFollower(scenario.density_field(), self.stats, f"host {os.getpid()}")
         self.box = BatchBox(self.n, self._pump)
         self.alive = np.zeros(self.n, dtype=bool)     # remote agents' liveliness
@@ -392,7 +393,7 @@ class Host:
         if self.user_law is not None:   # a user law: the positions heard in round 0, then its command
             self._send_commands(k, {a.id: self._user_command(a, k, t, xy[n], hid, pts, density)
                                     for n, a in enumerate(running)})
-            self._tick_done(k, running, t0)
+            self._tick_done(frame, running, t0)
             return
         law0 = time.thread_time()
         if self.faults:
@@ -431,7 +432,7 @@ class Host:
         v = saturate_rows(z, cfg.vmax)
         v[~ok | ~np.isfinite(v).all(axis=1)] = 0.0
         self._send_commands(k, dict(zip(ids.tolist(), map(tuple, v.tolist()))))
-        self._tick_done(k, running, t0)
+        self._tick_done(frame, running, t0)
         if has_cell.all():
             self._maybe_resubscribe(xy, need)
 
@@ -446,8 +447,9 @@ class Host:
                 keep[n] = False
         return [a for a, kp in zip(running, keep) if kp], ids[keep], xy[keep], need[keep], has_cell[keep]
 
-    def _tick_done(self, k: int, running: list[HostedAgent], t0: float) -> None:
-        self.box.prune(k)
+    def _tick_done(self, frame: wire.Frame, running: list[HostedAgent], t0: float) -> None:
+        self.loop.add(wire.age_s(frame))
+        self.box.prune(frame.tick)
         for a in running:
             if a.failed is None:
                 a.ticks += 1
@@ -539,6 +541,7 @@ class Host:
         return {"pid": os.getpid(), "ids": list(self.cfg.ids), "ticks": self.ticks,
                 "batches_sent": self.batches_sent, "batches_received": self.batches_received, "late": self.late,
                 "law_cpu_s": self.law_cpu_s,
+                "loop_p50_ms": self.loop.percentile_ms(50), "loop_p99_ms": self.loop.percentile_ms(99),
                 "regions_heard": len(self._regions()) if None in self._subs else len(self._subs),
                 "dropped": dict(self.stats.by_reason), "agents": [self.agent_row(a) for a in self.agents.values()]}
 

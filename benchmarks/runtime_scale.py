@@ -2,7 +2,9 @@
 
 Runs the real launcher (hub, simworld, agent processes or hosts) on loopback and reports, per
 case: achieved control rate (Hz: mean and minimum over agents), message age p50 / p99 (ms: median
-of the agents' p50, worst agent's p99), CPU per agent-tick (us: all agent-carrying processes' CPU
+of the agents' p50, worst agent's p99; the exchange between processes, so zero with one host),
+the control loop's latency p50 / p99 (hosts: ms from the sim's frame stamp to that tick's
+commands sent, rounds and law included), CPU per agent-tick (us: all agent-carrying processes' CPU
 over the run divided by the agent-ticks they made), RSS per robot (MB: their RSS summed over N),
 start-up time (s: launch to the first frame, which simworld sends once every agent is alive), messages received per agent-tick, and the final
 centroid error beside the offline ``coverage run`` (``coverage.simulate``, Euler at the same dt) of
@@ -191,6 +193,11 @@ def offline_robots_error(path: Path) -> float:
     return coverage_metrics(dom, world.poses()[:, :2], density, steps * c.dt)[0]
 
 
+def _stat(values, f) -> float:
+    vals = [v for v in values if v is not None]
+    return float(f(vals)) if vals else math.nan
+
+
 def run_case(n: int, mode: str, rate: float, duration: float, region: float, workdir: Path,
              offline: dict, secure: bool = False) -> dict:
     side = math.sqrt(n / 12)
@@ -233,6 +240,9 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
     return {"n": n, "mode": str(mode), "k": cfg.agents_per_process, "rate": rate, "hosts": len(s["processes"]),
             "rate_hz_mean": float(np.mean(rates)), "rate_hz_min": float(np.min(rates)),
             "age_p50_ms": s["age_ms"]["p50"], "age_p99_ms": s["age_ms"]["p99"],
+            # hosts: frame stamp -> that tick's commands sent (median of the hosts' p50, worst p99)
+            "loop_p50_ms": _stat([p.get("loop_p50_ms") for p in s["processes"]], np.median),
+            "loop_p99_ms": _stat([p.get("loop_p99_ms") for p in s["processes"]], np.max),
             "cpu_us_per_agent_tick": 1e6 * sampler.cpu_s("agents") / max(ticks, 1),
             # hosts: what is not the law (exchange, Zenoh's threads, stats), from the hosts' own law timer
             "nonlaw_us_per_agent_tick": (1e6 * (sampler.cpu_s("agents") - sum(p.get("law_cpu_s", math.nan)
@@ -275,17 +285,18 @@ def main() -> None:
                 rows.append(row)
                 print(f"N={n:4d} {str(mode):7s} K={row['k']:4d} hosts={row['hosts']:4d} rate {row['rate_hz_mean']:5.1f} "
                       f"(min {row['rate_hz_min']:5.1f}) Hz  age p50 {row['age_p50_ms']:6.1f} p99 {row['age_p99_ms']:7.1f} ms  "
+                      f"loop p50 {row['loop_p50_ms']:6.1f} p99 {row['loop_p99_ms']:6.1f} ms  "
                       f"CPU {row['cpu_us_per_agent_tick']:6.0f} (not law {row['nonlaw_us_per_agent_tick']:5.0f}) us/agent-tick  RSS {row['rss_mb_per_robot']:5.1f} MB/robot  "
                       f"start {row['startup_s']:5.1f} s  msgs {row['messages_per_agent_tick']:6.2f}/agent-tick  "
                       f"err {row['centroid_error_first']:.3f} -> {row['centroid_error_last']:.3f} "
                       f"(offline {row['offline_error_last']:.3f}, same robots {row['offline_robots_error_last']:.3f})  hub {row['hub_cpu_pct']:4.1f} % sim "
                       f"{row['sim_cpu_pct']:4.1f} %  [{row['load_before']} -> {row['load_after']}]", flush=True)
-    print("| N | mode | K | rate Hz mean (min) | age p50 ms | age p99 ms | CPU us / agent-tick (not law) | RSS MB / robot "
+    print("| N | mode | K | rate Hz mean (min) | age p50 ms | age p99 ms | loop p50 / p99 ms | CPU us / agent-tick (not law) | RSS MB / robot "
           "| start-up s | msgs / agent-tick | centroid error (offline; same robots offline) | load |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['n']} | {r['mode']} | {r['k']} | {r['rate_hz_mean']:.1f} ({r['rate_hz_min']:.1f}) | "
-              f"{r['age_p50_ms']:.1f} | {r['age_p99_ms']:.1f} | {r['cpu_us_per_agent_tick']:.0f} ({r['nonlaw_us_per_agent_tick']:.0f}) | "
+              f"{r['age_p50_ms']:.1f} | {r['age_p99_ms']:.1f} | {r['loop_p50_ms']:.1f} / {r['loop_p99_ms']:.1f} | {r['cpu_us_per_agent_tick']:.0f} ({r['nonlaw_us_per_agent_tick']:.0f}) | "
               f"{r['rss_mb_per_robot']:.1f} | {r['startup_s']:.1f} | {r['messages_per_agent_tick']:.2f} | "
               f"{r['centroid_error_last']:.3f} ({r['offline_error_last']:.3f}; {r['offline_robots_error_last']:.3f}) | "
               f"{r['load_after']} |")

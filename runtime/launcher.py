@@ -22,6 +22,7 @@ from __future__ import annotations
 import ctypes
 import json
 import logging
+import math
 import os
 import signal
 import subprocess
@@ -101,13 +102,26 @@ class LaunchSettings:
     agents_per_process: int = 1     # 1: one `zenswarm agent` per robot; K > 1: `zenswarm host` of K robots
 
 
-def resolve_agents_per_process(setting, n: int, cpus: int | None = None) -> int:
+#: what "auto" assumes a hosted coverage agent costs per tick, all in (law, exchange, Zenoh's
+#: threads): docs/runtime.md measured 44-208 us here, the upper end at N = 50 where a host's fixed
+#: costs fall on few agents
+AGENT_TICK_CPU_S = 200e-6
+#: the share of a core "auto" gives one host before it adds another (the rest: simworld, Zenoh)
+HOST_CORE_SHARE = 0.5
+
+
+def resolve_agents_per_process(setting, n: int, cpus: int | None = None, rate_hz: float | None = None) -> int:
     """K from ``[runtime] agents_per_process`` or ``--agents-per-process``: an int >= 1, or "auto".
 
-    "auto" gives one host per core, ceil(N / cpu_count): one Python thread of law per core (the GIL
-    serialises a host's agents), with Zenoh's own threads and simworld in the gaps.
+    "auto" adds hosts only as the work needs them: as many as N robots at ``rate_hz`` take at
+    ``AGENT_TICK_CPU_S`` each and ``HOST_CORE_SHARE`` of a core per host, at most one per core (the
+    GIL serialises a host's agents, so a second host on one core buys nothing). Each host costs
+    its own Python, numba and Zenoh (about 190 MB of RSS, 70 MB of it shared library pages), so
+    50 robots at 20 Hz run in one host, 200 in two. Without a rate: one host per core.
 
-    >>> resolve_agents_per_process("auto", 1000, cpus=2), resolve_agents_per_process("auto", 12, cpus=2)
+    >>> resolve_agents_per_process("auto", 50, cpus=2, rate_hz=20), resolve_agents_per_process("auto", 200, cpus=2, rate_hz=20)
+    (50, 100)
+    >>> resolve_agents_per_process("auto", 1000, cpus=2, rate_hz=5), resolve_agents_per_process("auto", 12, cpus=2)
     (500, 6)
     >>> resolve_agents_per_process("4", 12), resolve_agents_per_process(1, 12)
     (4, 1)
@@ -117,7 +131,10 @@ def resolve_agents_per_process(setting, n: int, cpus: int | None = None) -> int:
     zenswarm.core.errors.ZenswarmError: agents per process must be an integer >= 1 or "auto", got 'many'
     """
     if setting == "auto":
-        return max(1, -(-n // max(1, cpus or os.cpu_count() or 1)))
+        hosts = max(1, cpus or os.cpu_count() or 1)
+        if rate_hz is not None:
+            hosts = min(hosts, max(1, math.ceil(n * rate_hz * AGENT_TICK_CPU_S / HOST_CORE_SHARE - 1e-9)))
+        return max(1, -(-n // hosts))
     try:
         k = int(setting)
     except (TypeError, ValueError):
@@ -148,7 +165,7 @@ def settings_from(scenario, path: Path, duration, lockstep, headless: bool, reco
                           summary, law, scenario.network.exchange, ln.restart_agents,
                           ln.restart_hub, verbose=verbose, agents_per_process=resolve_agents_per_process(
                               agents_per_process or scenario.runtime.agents_per_process,
-                              len(scenario.initial_positions())))
+                              len(scenario.initial_positions()), rate_hz=1.0 / (scenario.sim.dt_s or scenario.control.dt)))
 
 
 class Launcher:
@@ -433,7 +450,9 @@ class Launcher:
                             finals[int(r["id"])] = r
                         if "batches_received" in row:
                             self.host_counts[name] = {"received": row["batches_received"], "sent": row["batches_sent"],
-                                                      "law_cpu_s": row["law_cpu_s"]}
+                                                      "law_cpu_s": row["law_cpu_s"],
+                                                      "loop_p50_ms": row.get("loop_p50_ms"),
+                                                      "loop_p99_ms": row.get("loop_p99_ms")}
                         break
         return finals
 

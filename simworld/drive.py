@@ -33,27 +33,33 @@ down to about that bound: the same (v, omega) for every finite command, and neve
 
 from __future__ import annotations
 
-import math
+import numpy as np
 
 
 def unicycle_from_velocity(ux: float, uy: float, theta: float, lookahead: float, wheel_base: float,
                            max_wheel_speed: float) -> tuple[float, float]:
     """(v, omega) for commanded planar velocity (ux, uy) of the point ``lookahead`` ahead."""
+    v, omega = unicycles_from_velocities(np.array([[ux, uy]], dtype=float), np.array([theta], dtype=float),
+                                         lookahead, wheel_base, max_wheel_speed)
+    return float(v[0]), float(omega[0])
+
+
+def unicycles_from_velocities(u: np.ndarray, theta: np.ndarray, lookahead: float, wheel_base: float,
+                              max_wheel_speed: float) -> tuple[np.ndarray, np.ndarray]:
+    """``unicycle_from_velocity`` for n robots at once: u (n, 2), theta (n,) -> v (n,), omega (n,)."""
     bound = 2.0 * max_wheel_speed / min(1.0, wheel_base / (2.0 * lookahead))  # twice: surely saturated
-    largest = max(abs(ux), abs(uy))  # not hypot: it overflows for components near 1.8e308
-    if largest > bound:
-        ux, uy = ux * (bound / largest), uy * (bound / largest)
-    c, s = math.cos(theta), math.sin(theta)
-    v = c * ux + s * uy
-    omega = (-s * ux + c * uy) / lookahead
+    largest = np.abs(u).max(axis=1)    # not hypot: it overflows for components near 1.8e308
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = u * np.where(largest > bound, bound / largest, 1.0)[:, None]
+    c, s = np.cos(theta), np.sin(theta)
+    v = c * u[:, 0] + s * u[:, 1]
+    omega = (-s * u[:, 0] + c * u[:, 1]) / lookahead
     left, right = wheel_speeds(v, omega, wheel_base)
-    peak = max(abs(left), abs(right))
-    if peak > max_wheel_speed:
-        k = max_wheel_speed / peak
-        v, omega = v * k, omega * k
-    return v, omega
+    peak = np.maximum(np.abs(left), np.abs(right))
+    k = np.where(peak > max_wheel_speed, max_wheel_speed / np.maximum(peak, 1e-300), 1.0)
+    return v * k, omega * k
 
 
-def wheel_speeds(v: float, omega: float, wheel_base: float) -> tuple[float, float]:
-    """(left, right) wheel rim speeds in m/s."""
+def wheel_speeds(v, omega, wheel_base: float):
+    """(left, right) wheel rim speeds in m/s (floats or arrays)."""
     return v - omega * wheel_base / 2, v + omega * wheel_base / 2

@@ -2,7 +2,7 @@
 
 Each robot is a dynamic circle dragged by a kinematic control body through a pivot joint and a
 gear joint of bounded force (pymunk's top-down "tank" pattern): every substep the control body
-moves with the unicycle (v, omega) from ``drive.unicycle_from_velocity``, and the joints make the
+moves with the unicycle (v, omega) from ``drive.unicycles_from_velocities``, and the joints make the
 robot follow unless a contact (another robot, a wall) resists, so robots push each other rather
 than overlap or pass through walls. (Setting body velocities directly overrides the contact
 solver: robots then tunnel through walls.) Poses are the body centres and headings.
@@ -23,7 +23,7 @@ import numpy as np
 import pymunk
 
 from zenswarm.core.geometry import convex_polygon, inside_convex, project_into
-from zenswarm.simworld.drive import unicycle_from_velocity
+from zenswarm.simworld.drive import unicycles_from_velocities
 
 
 class World:
@@ -72,19 +72,23 @@ class World:
 
     def step(self, commands: Mapping[int, tuple[float, float]], dt: float) -> None:
         """Advance ``dt`` seconds; robots missing from ``commands`` hold still."""
-        h = dt / self.substeps
+        n, h = len(self.bodies), dt / self.substeps
+        u = np.zeros((n, 2))
+        for i, c in commands.items():
+            if 0 <= i < n:
+                u[i] = c
         for _ in range(self.substeps):
-            for i, (body, control) in enumerate(zip(self.bodies, self.controls)):
-                ux, uy = commands.get(i, (0.0, 0.0))
-                v, omega = unicycle_from_velocity(ux, uy, body.angle, self.lookahead, self.wheel_base,
-                                                  self.max_wheel_speed)
-                control.velocity = (v * math.cos(body.angle), v * math.sin(body.angle))
-                control.angular_velocity = omega
+            theta = np.fromiter((b.angle for b in self.bodies), float, n)
+            v, omega = unicycles_from_velocities(u, theta, self.lookahead, self.wheel_base, self.max_wheel_speed)
+            vx, vy = (v * np.cos(theta)).tolist(), (v * np.sin(theta)).tolist()
+            for control, cx, cy, w in zip(self.controls, vx, vy, omega.tolist()):
+                control.velocity = (cx, cy)
+                control.angular_velocity = w
             self.space.step(h)
-        for body in self.bodies:  # last resort: a robot pushed out of the convex domain comes back in
-            p = np.array([body.position.x, body.position.y])
-            if not inside_convex(self.polygon, p[None, :])[0]:
-                body.position = tuple(project_into(self.polygon, p))
+        xy = np.array([tuple(b.position) for b in self.bodies]).reshape(-1, 2)
+        for i in np.flatnonzero(~inside_convex(self.polygon, xy)):
+            # last resort: a robot pushed out of the convex domain comes back in
+            self.bodies[i].position = tuple(project_into(self.polygon, xy[i]))
 
     def pose(self, i: int) -> tuple[float, float, float]:
         b = self.bodies[i]
