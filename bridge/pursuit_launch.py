@@ -55,7 +55,8 @@ def cpu_seconds(pid: int) -> float | None:
         return None
 
 
-def _stop(proc, timeout=10.0) -> dict | None:
+def _stop(proc, timeout=10.0, name: str = "process") -> dict | None:
+    """SIGTERM, then the summary line it prints (None if none); SIGKILL after ``timeout`` s."""
     if proc.poll() is None:
         proc.terminate()
     try:
@@ -64,7 +65,11 @@ def _stop(proc, timeout=10.0) -> dict | None:
         proc.kill()
         out, _ = proc.communicate()
     lines = [l for l in (out or "").strip().splitlines() if l.startswith("{")]
-    return json.loads(lines[-1]) if lines else None
+    try:
+        return json.loads(lines[-1]) if lines else None
+    except json.JSONDecodeError:   # killed while it wrote its summary (seen once: cut at 8192 of 60 KB)
+        raise ZenswarmError(f"the {name}'s summary was cut off after {len(lines[-1])} characters: it did not "
+                            f"finish within {timeout:g} s of SIGTERM (see its log)") from None
 
 
 class _sim_clock:
@@ -157,7 +162,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
             clock.close()
         cpu = {name: cpu_seconds(proc.pid) for name, proc in procs}
         chase_wall = time.monotonic() - started
-        referee = _stop(evader, timeout=5.0)
+        # the referee's summary carries the whole chase (60 KB at 50 pursuers): time to write it
+        referee = _stop(evader, timeout=20.0, name="evader/referee")
         if referee is None:
             raise ZenswarmError("the evader/referee ended without a summary (see its log)")
         pursuer_summaries = [row for p in pursuers for row in (lambda s: s.get("agents", [s]))(_stop(p, timeout=5.0) or {})]
