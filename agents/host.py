@@ -54,6 +54,7 @@ from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import project_points
 from zenswarm.core.session import SessionOptions, open_session
+from zenswarm.coverage.compiled import load_kernels
 from zenswarm.coverage.laws import saturate_rows
 
 log = logging.getLogger(__name__)
@@ -299,6 +300,8 @@ class Host:
         import zenoh
         from scipy.spatial import cKDTree  # noqa: F401 - imported before the first tick, not during it
 
+        if self.user_law is None:
+            load_kernels("host")
         sw = self.opts.swarm
         self.session = session = open_session(self.opts, role="client")
         try:

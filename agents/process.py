@@ -50,6 +50,7 @@ from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import plausible_position, project_into, project_points
 from zenswarm.core.session import SessionOptions, open_session
+from zenswarm.coverage.compiled import load_kernels
 from zenswarm.coverage.integrals import local_quantities
 
 log = logging.getLogger(__name__)
@@ -254,6 +255,8 @@ class Agent:
     # main loop ------------------------------------------------------------------------------------------------
     def run(self) -> dict:
         sw, me = self.opts.swarm, self.cfg.id
+        if self.user_law is None:
+            load_kernels("agent")
         self.session = session = open_session(self.opts, role="client")
         try:
             subs = [

@@ -1,17 +1,19 @@
 """N = 50 ... 1000 robots in real time: one process per robot against hosts of K agents.
 
 Runs the real launcher (hub, simworld, agent processes or hosts) on loopback and reports, per
-case: achieved control rate (Hz: mean and minimum over agents), message age p50 / p99 (ms: median
-of the agents' p50, worst agent's p99; the exchange between processes, so zero with one host),
-the control loop's latency p50 / p99 (hosts: ms from the sim's frame stamp to that tick's
-commands sent, rounds and law included), CPU per agent-tick (us: all agent-carrying processes' CPU
-over the run divided by the agent-ticks they made), RSS per robot (MB: their RSS summed over N),
-start-up time (s: launch to the first frame, which simworld sends once every agent is alive), messages received per agent-tick, and the final
-centroid error beside the offline ``coverage run`` (``coverage.simulate``, Euler at the same dt) of
-the same scenario and seed, and beside the same law driving the same pymunk robots offline (exact
-neighbours, no middleware: what separates the robots' dynamics from the exchange). The domain grows with N at the main scenario's robot density (side
-sqrt(N / 12) m); robots are numbered along a Hilbert curve so that a host's contiguous ids are
-neighbours in space (the batch keys' regions then localise).
+case: achieved control rate (Hz: mean and minimum over agents); message age p50 / p99 (ms:
+median of the agents' p50, worst agent's p99; the exchange between processes, so zero with one
+host); the control loop's latency p50 / p99 (hosts: ms from the sim's frame stamp to that tick's
+commands sent, rounds and law included); CPU per agent-tick (us: all agent-carrying processes'
+CPU over the run divided by the agent-ticks they made); RSS per robot (MB: their RSS summed over
+N; PSS beside it, shared library pages divided among the processes that map them); start-up
+time (s: launch to the first frame, which simworld sends once every agent is alive); messages
+received per agent-tick; and the final centroid error beside the offline ``coverage run``
+(``coverage.simulate``, Euler at the same dt) of the same scenario and seed, and beside the same
+law driving the same pymunk robots offline (exact neighbours, no middleware: what separates the
+robots' dynamics from the exchange). The domain grows with N at the main scenario's robot
+density (side sqrt(N / 12) m); robots are numbered along a Hilbert curve so that a host's
+contiguous ids are neighbours in space (the batch keys' regions then localise).
 
 Modes: ``process`` (one process per robot, ``zenswarm agent``, all-to-all exchange), ``host1``
 (one ``zenswarm host`` per robot: region-keyed entries without batching), ``auto``
@@ -105,15 +107,16 @@ def positions(n: int, side: float, seed: int = 1) -> np.ndarray:
     return p[np.argsort([hilbert_index(6, int(x), int(y)) for x, y in cells], kind="stable")]
 
 
-def proc_sample(pid: int) -> tuple[float, float] | None:
-    """(cpu seconds, rss MB) of a live process, None if gone."""
+def proc_sample(pid: int) -> tuple[float, float, float] | None:
+    """(cpu seconds, RSS MB, PSS MB) of a live process, None if gone. PSS divides each shared page
+    among the processes mapping it (llvmlite's 70 MB library is counted once over all hosts)."""
     try:
         fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
         cpu = (int(fields[11]) + int(fields[12])) / TICKS
-        rss = next(int(line.split()[1]) for line in Path(f"/proc/{pid}/status").read_text().splitlines()
-                   if line.startswith("VmRSS")) / 1024
-        return cpu, rss
-    except (OSError, StopIteration, IndexError, ValueError):
+        mem = {line.split(":")[0]: int(line.split()[1]) for line in
+               Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines()[1:] if line.endswith("kB")}
+        return cpu, mem["Rss"] / 1024, mem["Pss"] / 1024
+    except (OSError, KeyError, IndexError, ValueError):
         return None
 
 
@@ -125,7 +128,7 @@ class Sampler(threading.Thread):
         self.launcher = launcher
         self.done = threading.Event()
         self.first: dict[int, float] = {}
-        self.last: dict[int, tuple[float, float]] = {}
+        self.last: dict[int, tuple[float, float, float]] = {}
         self.role: dict[int, str] = {}
 
     def run(self) -> None:
@@ -146,6 +149,9 @@ class Sampler(threading.Thread):
 
     def rss_mb(self, role: str) -> float:
         return sum(self.last[p][1] for p in self.last if self.role.get(p) == role)
+
+    def pss_mb(self, role: str) -> float:
+        return sum(self.last[p][2] for p in self.last if self.role.get(p) == role)
 
 
 class MonitoredLauncher(Launcher):
@@ -208,9 +214,9 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
         L=round(side, 4), positions=json.dumps(np.round(positions(n, side), 5).tolist()), sigma=round(0.15 * side, 4),
         c=round(side / 2, 4), r=round(side / 4, 4), dt=dt, duration=duration, watchdog=max(0.5, 3 * dt),
         k=f'"{k}"' if k == "auto" else k, region='"auto"' if region == "auto" else float(region),
-        # the launcher's monitor computes every robot's cell per sample: at N >= 500 that is CPU the
-        # agents need, so sample only twice
-        sample=max(0.5, duration / 10) if n <= 200 else duration / 2))
+        # the launcher's monitor computes every robot's cell per sample (one compiled call: ~50 ms
+        # at N = 1000), ten samples a run
+        sample=max(0.5, duration / 10)))
     scn = load_scenario(path)
     # plain tcp by default, as the figures of docs/runtime.md; --security secure: mutual TLS + access control
     if secure:
@@ -247,7 +253,7 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
             # hosts: what is not the law (exchange, Zenoh's threads, stats), from the hosts' own law timer
             "nonlaw_us_per_agent_tick": (1e6 * (sampler.cpu_s("agents") - sum(p.get("law_cpu_s", math.nan)
                                                                                for p in s["processes"])) / max(ticks, 1)),
-            "rss_mb_per_robot": sampler.rss_mb("agents") / n,
+            "rss_mb_per_robot": sampler.rss_mb("agents") / n, "pss_mb_per_robot": sampler.pss_mb("agents") / n,
             "hub_cpu_pct": 100 * sampler.cpu_s("hub") / max(run_s, 1e-9),
             "sim_cpu_pct": 100 * sampler.cpu_s("sim") / max(run_s, 1e-9),
             # launch to the first frame (the world starts once every agent is alive)
@@ -286,18 +292,18 @@ def main() -> None:
                 print(f"N={n:4d} {str(mode):7s} K={row['k']:4d} hosts={row['hosts']:4d} rate {row['rate_hz_mean']:5.1f} "
                       f"(min {row['rate_hz_min']:5.1f}) Hz  age p50 {row['age_p50_ms']:6.1f} p99 {row['age_p99_ms']:7.1f} ms  "
                       f"loop p50 {row['loop_p50_ms']:6.1f} p99 {row['loop_p99_ms']:6.1f} ms  "
-                      f"CPU {row['cpu_us_per_agent_tick']:6.0f} (not law {row['nonlaw_us_per_agent_tick']:5.0f}) us/agent-tick  RSS {row['rss_mb_per_robot']:5.1f} MB/robot  "
+                      f"CPU {row['cpu_us_per_agent_tick']:6.0f} (not law {row['nonlaw_us_per_agent_tick']:5.0f}) us/agent-tick  RSS {row['rss_mb_per_robot']:5.1f} (PSS {row['pss_mb_per_robot']:4.1f}) MB/robot  "
                       f"start {row['startup_s']:5.1f} s  msgs {row['messages_per_agent_tick']:6.2f}/agent-tick  "
                       f"err {row['centroid_error_first']:.3f} -> {row['centroid_error_last']:.3f} "
                       f"(offline {row['offline_error_last']:.3f}, same robots {row['offline_robots_error_last']:.3f})  hub {row['hub_cpu_pct']:4.1f} % sim "
                       f"{row['sim_cpu_pct']:4.1f} %  [{row['load_before']} -> {row['load_after']}]", flush=True)
-    print("| N | mode | K | rate Hz mean (min) | age p50 ms | age p99 ms | loop p50 / p99 ms | CPU us / agent-tick (not law) | RSS MB / robot "
+    print("| N | mode | K | rate Hz mean (min) | age p50 ms | age p99 ms | loop p50 / p99 ms | CPU us / agent-tick (not law) | RSS (PSS) MB / robot "
           "| start-up s | msgs / agent-tick | centroid error (offline; same robots offline) | load |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['n']} | {r['mode']} | {r['k']} | {r['rate_hz_mean']:.1f} ({r['rate_hz_min']:.1f}) | "
               f"{r['age_p50_ms']:.1f} | {r['age_p99_ms']:.1f} | {r['loop_p50_ms']:.1f} / {r['loop_p99_ms']:.1f} | {r['cpu_us_per_agent_tick']:.0f} ({r['nonlaw_us_per_agent_tick']:.0f}) | "
-              f"{r['rss_mb_per_robot']:.1f} | {r['startup_s']:.1f} | {r['messages_per_agent_tick']:.2f} | "
+              f"{r['rss_mb_per_robot']:.1f} ({r['pss_mb_per_robot']:.1f}) | {r['startup_s']:.1f} | {r['messages_per_agent_tick']:.2f} | "
               f"{r['centroid_error_last']:.3f} ({r['offline_error_last']:.3f}; {r['offline_robots_error_last']:.3f}) | "
               f"{r['load_after']} |")
     if args.json:

@@ -30,7 +30,7 @@ import numpy as np
 from zenswarm.coverage import kernels
 from zenswarm.coverage.quadrature import SEG_ORDERS, TRI_ORDERS, TRI_ORDERS_HIGH, segment_rule, triangle_rule
 
-__all__ = ["RULES", "pack_density", "ensure_compiled", "is_warm", "warm", "cache_dir"]
+__all__ = ["RULES", "pack_density", "ensure_compiled", "load_kernels", "is_warm", "warm", "cache_dir"]
 
 
 def _triangle_pair(orders):
@@ -91,8 +91,12 @@ def _stamp_path() -> Path:
     return cache_dir() / f"zenswarm-kernels-{hashlib.sha256(tag.encode()).hexdigest()[:16]}.ok"
 
 
-def warm() -> float:
-    """Compile (or load from the cache) every kernel signature the library uses; returns seconds.
+#: what each kind of process calls (``load_kernels``); ``warm`` loads them all
+USES = ("agent", "stacked", "host")
+
+
+def warm(uses=USES) -> float:
+    """Compile (or load from the cache) the kernel signatures of ``uses``; returns seconds.
 
     It goes through the public wrappers, so the argument types (read-only domain and candidate
     arrays, fresh positions) are exactly those of real calls: a signature missed here would be
@@ -106,17 +110,19 @@ def warm() -> float:
     t0 = time.perf_counter()
     square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
     density = Density(0.1)
-    q = local_quantities(square, [0.2, 0.3], {1: [0.7, 0.4], 2: [0.5, 0.8]}, density, 0.0)
-    voronoi_cell(square, [0.2, 0.3], {1: [0.7, 0.4]})
-    khop_round(q, q.dcdt, q.dcdt, {1: (0.0, 0.0)})
     rng = np.random.default_rng(0)
-    for n in (3, 40):           # every other agent a candidate; Delaunay candidates
-        s = stacked_quantities(square, rng.uniform(0.05, 0.95, size=(n, 2)), density, 0.0)
-        stacked_velocities("khop", s, 1.0, 2)
-    # a host's step: agents among the positions heard (a view of them: the wrapper copies), one round
-    pts = rng.uniform(0.05, 0.95, size=(5, 2))
-    s, _ = quantities_among(square, pts[:2], pts, [0, 4, 8], [1, 2, 3, 4, 0, 2, 3, 4], density, 0.0)
-    khop_among(s.dcdt, s.dcdp_self, s.dcdt, s.indptr, s.indices, s.blocks, s.face_edge, pts, np.ones(5, bool))
+    if "agent" in uses:         # one agent's step and round (agents/process.py)
+        q = local_quantities(square, [0.2, 0.3], {1: [0.7, 0.4], 2: [0.5, 0.8]}, density, 0.0)
+        voronoi_cell(square, [0.2, 0.3], {1: [0.7, 0.4]})
+        khop_round(q, q.dcdt, q.dcdt, {1: (0.0, 0.0)})
+    if "stacked" in uses:       # a whole configuration: every other agent a candidate; Delaunay candidates
+        for n in (3, 40):
+            s = stacked_quantities(square, rng.uniform(0.05, 0.95, size=(n, 2)), density, 0.0)
+            stacked_velocities("khop", s, 1.0, 2)
+    if "host" in uses:          # a host's agents among the positions heard (the wrapper copies), one round
+        pts = rng.uniform(0.05, 0.95, size=(5, 2))
+        s, _ = quantities_among(square, pts[:2], pts, [0, 4, 8], [1, 2, 3, 4, 0, 2, 3, 4], density, 0.0)
+        khop_among(s.dcdt, s.dcdp_self, s.dcdt, s.indptr, s.indices, s.blocks, s.face_edge, pts, np.ones(5, bool))
     return time.perf_counter() - t0
 
 
@@ -158,3 +164,17 @@ def ensure_compiled() -> bool:
         pass        # an unwritable cache: numba compiles in memory on first call, as without a cache
     _READY = True
     return compiled_here
+
+
+_LOADED: set[str] = set()
+
+
+def load_kernels(use: str) -> None:
+    """Compile if needed (``ensure_compiled``), then load the kernels of ``use`` (one of ``USES``)
+    into this process now: an agent or host calls this before it goes live, so that its first tick
+    does not pay numba's cache load (0.3-0.4 s here: a hosted run's first loop latency was 333 ms
+    without it)."""
+    if use not in _LOADED:
+        if not ensure_compiled():
+            warm((use,))
+        _LOADED.add(use)
