@@ -401,6 +401,8 @@ class Host:
         law0 = time.thread_time()
         if self.faults:
             running, ids, xy, need, has_cell = self._inject_faults(k, running, ids, xy, need, has_cell)
+            if not running:
+                return
         try:
             st = host_step(self.domain, ids, xy, np.where(has_cell, need, np.inf), hid, pts, density, t, cfg.tol)
         except Exception:  # noqa: BLE001 - a failure of the shared step stops every agent of the host alike
