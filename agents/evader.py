@@ -27,7 +27,6 @@ switch times from the claims, then prints one JSON summary and exits (also on ma
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import threading
@@ -251,5 +250,4 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
             "dropped_messages": dict(stats.by_reason),
             "cpu_s": round(time.process_time(), 2),  # own CPU (the launcher cannot read it after exit)
         }
-    print(json.dumps(summary), flush=True)
     return summary

@@ -53,8 +53,7 @@ def main(argv=None) -> int:
     try:
         summary = run_role(args.role, args.scenario, args.id, SessionOptions(args.swarm, args.endpoint, insecure=True),
                            args.single_pursuer)
-        if args.role == "pursuer":
-            print(json.dumps(summary), flush=True)
+        print(json.dumps(summary), flush=True)
     except ZenswarmError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

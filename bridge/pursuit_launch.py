@@ -14,8 +14,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import queue
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -31,18 +33,54 @@ PY = [sys.executable, "-m"]
 PURSUER_THREADS_PER_HOST = 10
 
 
-def _start(args, name, procs, log_dir, nice: int = 0):
+class _Child(subprocess.Popen):
+    """A child whose stdout is read line by line on a thread from its start.
+
+    The referee's summary is 40-60 KB at 50 pursuers, about the pipe's 64 KB: read only at the end,
+    a child could block in its last write while the launcher waited for it to exit, and then be
+    stopped mid-line (seen twice: a summary cut at 8,192 and at 38,086 characters).
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.lines: queue.Queue = queue.Queue()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.stdout:
+            self.lines.put(line)
+        self.lines.put(None)
+
+    def next_line(self, timeout: float) -> str | None:
+        try:
+            return self.lines.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+    def rest(self, timeout: float = 5.0) -> list[str]:
+        """Every line not taken yet, once stdout has closed (or ``timeout``)."""
+        self._reader.join(timeout)
+        out = []
+        while not self.lines.empty():
+            line = self.lines.get_nowait()
+            if line is not None:
+                out.append(line)
+        return out
+
+
+def _start(args, name, procs, log_dir, nice: int = 0) -> _Child:
     err = open(Path(log_dir) / f"{name}.log", "w") if log_dir else subprocess.DEVNULL
-    proc = subprocess.Popen(PY + args, stdout=subprocess.PIPE, stderr=err, text=True,
-                            preexec_fn=(lambda: os.nice(nice)) if nice else None)
+    proc = _Child(PY + args, stdout=subprocess.PIPE, stderr=err, text=True,
+                  preexec_fn=(lambda: os.nice(nice)) if nice else None)
     procs.append((name, proc))
     return proc
 
 
-def _wait_ready(proc, name, timeout=30.0):
-    line = proc.stdout.readline()
+def _wait_ready(proc: _Child, name, timeout=30.0):
+    line = proc.next_line(timeout) or ""
     if not line.startswith("{"):
-        raise ZenswarmError(f"{name} did not start (exit code {proc.poll()}): {line.strip()!r}")
+        raise ZenswarmError(f"{name} did not start within {timeout:g} s (exit code {proc.poll()}): {line.strip()!r}")
     return json.loads(line)
 
 
@@ -55,21 +93,21 @@ def cpu_seconds(pid: int) -> float | None:
         return None
 
 
-def _stop(proc, timeout=10.0, name: str = "process") -> dict | None:
-    """SIGTERM, then the summary line it prints (None if none); SIGKILL after ``timeout`` s."""
+def _stop(proc: _Child, timeout=10.0, name: str = "process") -> dict | None:
+    """SIGTERM, then the last summary line it printed (None if none); SIGKILL after ``timeout`` s."""
     if proc.poll() is None:
         proc.terminate()
     try:
-        out, _ = proc.communicate(timeout=timeout)
+        proc.wait(timeout=timeout)
     except subprocess.TimeoutExpired:
         proc.kill()
-        out, _ = proc.communicate()
-    lines = [l for l in (out or "").strip().splitlines() if l.startswith("{")]
+        proc.wait()
+    lines = [line for line in proc.rest() if line.startswith("{")]
     try:
         return json.loads(lines[-1]) if lines else None
-    except json.JSONDecodeError:   # killed while it wrote its summary (seen once: cut at 8192 of 60 KB)
-        raise ZenswarmError(f"the {name}'s summary was cut off after {len(lines[-1])} characters: it did not "
-                            f"finish within {timeout:g} s of SIGTERM (see its log)") from None
+    except json.JSONDecodeError:
+        raise ZenswarmError(f"the {name}'s summary was cut off after {len(lines[-1])} characters "
+                            f"(exit code {proc.returncode}; see its log)") from None
 
 
 class _sim_clock:
@@ -162,8 +200,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
             clock.close()
         cpu = {name: cpu_seconds(proc.pid) for name, proc in procs}
         chase_wall = time.monotonic() - started
-        # the referee's summary carries the whole chase (60 KB at 50 pursuers): time to write it
-        referee = _stop(evader, timeout=20.0, name="evader/referee")
+        referee = _stop(evader, timeout=10.0, name="evader/referee")
         if referee is None:
             raise ZenswarmError("the evader/referee ended without a summary (see its log)")
         pursuer_summaries = [row for p in pursuers for row in (lambda s: s.get("agents", [s]))(_stop(p, timeout=5.0) or {})]
