@@ -1,4 +1,4 @@
-"""A bounded fuzzing campaign over every target of tests/fuzzing.py (CI runs the same targets
+"""A bounded fuzzing campaign over every target of tests/fuzzing/ (CI runs the same targets
 briefly and deterministically in tests/test_fuzz.py).
 
     python benchmarks/fuzz.py --budget 600               # ~600 s shared by the targets
@@ -22,7 +22,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-import fuzzing  # noqa: E402  (tests/fuzzing.py: the targets, shared with the test suite)
+import fuzzing  # noqa: E402  (tests/fuzzing/: the targets, shared with the test suite)
 
 
 def _console_target(budget_s: float, seed: int):

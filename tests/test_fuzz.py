@@ -1,6 +1,6 @@
 """Fuzzing, short and deterministic (``derandomize=True``: the same inputs on every CI run), and one
 regression test per bug the fuzzing found. The targets and their invariants are in
-tests/fuzzing.py; ``python benchmarks/fuzz.py --budget SECONDS`` runs them for longer.
+tests/fuzzing/; ``python benchmarks/fuzz.py --budget SECONDS`` runs them for longer.
 """
 
 import contextlib
