@@ -413,9 +413,9 @@ class Host:
         for n in np.flatnonzero(~ok):
             running[n].errors += 1
             log.warning("agent %d tick %d: %s; holding still", running[n].id, k, st.error(int(n)))
-        counts = np.diff(st.indptr)
-        for a, r, c, err in zip(running, st.radius().tolist(), counts.tolist(), st.centroid_error().tolist()):
-            if r > 0.0:
+        for a, has, r, err, c in zip(running, ok.tolist(), st.radius().tolist(), st.centroid_error().tolist(),
+                                      np.diff(st.indptr).tolist()):
+            if has:         # an agent without a cell this tick keeps last tick's radius, as before
                 a.radius, a.centroid_error = r, err
             a.received += c
         self._last_step = st

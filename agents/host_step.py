@@ -34,9 +34,9 @@ from itertools import chain
 import numpy as np
 
 from zenswarm.coverage import kernels
-from zenswarm.coverage.cells import raise_for_status
+from zenswarm.coverage.cells import status_message
 from zenswarm.coverage.integrals import Stacked, quantities_among
-from zenswarm.coverage.laws import khop_among
+from zenswarm.coverage.laws import first_vectors, khop_among
 
 #: a heard position this close to an agent's own is its own echo (or an impostor), not a neighbour
 SAME_POINT_M = 1e-9
@@ -60,14 +60,10 @@ class HostStep:
         return self.status == kernels.OK
 
     def error(self, k: int) -> str:
-        """Why agent row k has no cell, in the words of the per-agent step."""
+        """Why agent row k has no cell, in the words of the per-agent step ("ok" if it has one)."""
         lo, hi = self.s.indptr[k], self.s.indptr[k + 1]
-        try:
-            raise_for_status(int(self.status[k]), int(self.s.bad_neighbor[k]), self.s.positions[k],
-                             self.nbr_ids[lo:hi].tolist())
-        except Exception as exc:  # noqa: BLE001 - the message is what we want
-            return str(exc)
-        return "ok"
+        return status_message(int(self.status[k]), int(self.s.bad_neighbor[k]), self.s.positions[k],
+                              self.nbr_ids[lo:hi].tolist()) or "ok"
 
     def radius(self) -> np.ndarray:
         """R_k = max over the cell's vertices of |v - p_k| (0 for an agent without a cell)."""
@@ -91,12 +87,8 @@ class HostStep:
         return out
 
     def first_vectors(self, law: str, kappa: float) -> np.ndarray:
-        """Lloyd's velocity kappa (c - p), or e = dc/dt + kappa (c - p) (TVD-D1, k-hop); zero without a cell."""
-        s = self.s
-        e = kappa * (s.centroid - s.positions)
-        if law != "lloyd":
-            e = e + s.dcdt
-        return np.where(self.ok[:, None], e, 0.0)
+        """Lloyd's velocity or e (``coverage.laws.first_vectors``); zero for an agent without a cell."""
+        return np.where(self.ok[:, None], first_vectors(law, self.s, kappa), 0.0)
 
     def next_vectors(self, e: np.ndarray, z: np.ndarray, z_by_id: np.ndarray, heard_by_id: np.ndarray) -> np.ndarray:
         """One exchange round for every agent (eq. 39, Horner step); neighbours not heard count as zero."""

@@ -187,10 +187,8 @@ def offline_robots_error(path: Path) -> float:
     from zenswarm.simworld.world import World
 
     scn = load_scenario(path)
-    c, s = scn.control, scn.sim
-    dom, density, p0 = scn.domain_polygon(), scn.density_field(), scn.initial_positions()
-    headings = np.random.default_rng(s.seed).uniform(-np.pi, np.pi, len(p0))
-    world = World(dom, p0, headings, s.robot_radius_m, s.wheel_base_m, s.max_wheel_speed_m_s, s.lookahead_m, s.substeps)
+    c, dom, density = scn.control, scn.domain_polygon(), scn.density_field()
+    world = World.for_scenario(scn, np.random.default_rng(scn.sim.seed))
     steps = int(round(c.duration / c.dt))
     for k in range(steps):
         p = world.poses()[:, :2]

@@ -36,7 +36,7 @@ from zenswarm.core.geometry import convex_polygon
 from zenswarm.coverage import kernels
 from zenswarm.coverage.compiled import ensure_compiled
 
-__all__ = ["Cell", "voronoi_cell", "as_domain", "DOMAIN_EDGE", "cell_from_edges", "raise_for_status",
+__all__ = ["Cell", "voronoi_cell", "as_domain", "DOMAIN_EDGE", "cell_from_edges", "raise_for_status", "status_message",
            "check_position", "neighbor_array"]
 
 #: label of an edge that lies on the domain boundary (neighbour ids are any other ints)
@@ -93,14 +93,22 @@ def check_position(p_i) -> np.ndarray:
     return p
 
 
+def status_message(status: int, bad: int, p: np.ndarray, ids: list) -> str | None:
+    """The kernels' status code in words (None for OK)."""
+    if status == kernels.OUTSIDE:
+        return f"p_i = {p.tolist()} is outside the domain"
+    if status == kernels.COINCIDENT:
+        return f"neighbor {ids[bad]} coincides with p_i = {p.tolist()}: the Voronoi bisector is undefined"
+    if status == kernels.EMPTY:     # cannot happen while p_i is inside the domain; keep the guard explicit
+        return f"the cell became empty when clipped by neighbor {ids[bad]}"
+    return None
+
+
 def raise_for_status(status: int, bad: int, p: np.ndarray, ids: list) -> None:
     """The kernels' status code as the error a caller reads (nothing for OK)."""
-    if status == kernels.OUTSIDE:
-        raise ZenswarmError(f"p_i = {p.tolist()} is outside the domain")
-    if status == kernels.COINCIDENT:
-        raise ZenswarmError(f"neighbor {ids[bad]} coincides with p_i = {p.tolist()}: the Voronoi bisector is undefined")
-    if status == kernels.EMPTY:     # cannot happen while p_i is inside the domain; keep the guard explicit
-        raise ZenswarmError(f"the cell became empty when clipped by neighbor {ids[bad]}")
+    message = status_message(status, bad, p, ids)
+    if message is not None:
+        raise ZenswarmError(message)
 
 
 def cell_from_edges(verts: np.ndarray, labels: np.ndarray, ids: list, scale: float) -> Cell:

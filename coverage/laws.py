@@ -38,7 +38,7 @@ from zenswarm.coverage.integrals import LocalQuantities, Stacked
 log = logging.getLogger(__name__)
 
 __all__ = ["lloyd", "tvd_d1_error", "khop_round", "khop_among", "tvd_c", "tvd_c_guarded", "saturate", "saturate_rows",
-           "jacobian", "velocities", "stacked_velocities", "MAX_COND", "SIGMA_GUARD", "LAW_MODES"]
+           "jacobian", "velocities", "stacked_velocities", "first_vectors", "MAX_COND", "SIGMA_GUARD", "LAW_MODES"]
 
 #: TVD-C refuses to solve with a worse condition number of I - dc/dp than this
 MAX_COND = 1e8
@@ -154,26 +154,31 @@ def tvd_c_guarded(J: np.ndarray, e: np.ndarray, sigma_guard: float = SIGMA_GUARD
     return Vt.T @ (gain * (U.T @ e)), "guarded"
 
 
+def first_vectors(law: str, s: Stacked, kappa: float) -> np.ndarray:
+    """``lloyd`` / ``tvd_d1_error`` for every agent of ``s`` at once: kappa (c - p) for Lloyd, else
+    e = dc/dt + kappa (c - p) (TVD-D1, k-hop, and the right-hand side of TVD-C)."""
+    e = kappa * (s.centroid - s.positions)
+    return e if law == "lloyd" else e + s.dcdt
+
+
 def stacked_velocities(law: str, s: Stacked, kappa: float, hops: int = 2, vmax: float | None = None,
                        sigma_guard: float = SIGMA_GUARD) -> tuple[np.ndarray, str | None]:
     """Everyone's velocity from the stacked quantities, as ``velocities`` but without per-agent objects.
 
     Returns ((n, 2) velocities, mode): mode is one of ``LAW_MODES`` for TVD-C (guarded), None otherwise.
     """
-    p = s.positions
     mode = None
     if law == "lloyd":
-        v = kappa * (s.centroid - p)
+        v = first_vectors(law, s, kappa)
     elif law == "tvd-c":
-        e = s.dcdt + kappa * (s.centroid - p)
-        v, mode = tvd_c_guarded(s.jacobian(), e.ravel(), sigma_guard)
+        v, mode = tvd_c_guarded(s.jacobian(), first_vectors(law, s, kappa).ravel(), sigma_guard)
         v = v.reshape(-1, 2)
     elif law in ("tvd-d1", "khop"):
         rounds = 1 if law == "tvd-d1" else int(hops)
         if rounds < 1:
             raise ZenswarmError(f"khop: hops must be >= 1, got {hops}")
-        e = s.dcdt + kappa * (s.centroid - p)
-        v = kernels.khop_all(e, s.dcdp_self, s.indptr, s.indices, s.blocks, s.face_edge, rounds)
+        v = kernels.khop_all(first_vectors(law, s, kappa), s.dcdp_self, s.indptr, s.indices, s.blocks, s.face_edge,
+                             rounds)
     else:
         raise ZenswarmError(f"unknown coverage law {law!r} (expected lloyd, tvd-c, tvd-d1 or khop)")
     return saturate_rows(v, vmax), mode

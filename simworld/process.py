@@ -47,13 +47,9 @@ class Sim:
     def __init__(self, scenario, opts: SessionOptions, settings: SimSettings, stop: threading.Event):
         self.scn, self.opts, self.cfg, self.stop = scenario, opts, settings, stop
         s = scenario.sim
-        positions = scenario.initial_positions()
-        rng = np.random.default_rng(s.seed)
-        self.rng = rng
-        headings = rng.uniform(-np.pi, np.pi, len(positions))
-        self.world = World(scenario.domain_polygon(), positions, headings, s.robot_radius_m, s.wheel_base_m,
-                           s.max_wheel_speed_m_s, s.lookahead_m, s.substeps)
-        self.n = len(positions)
+        self.rng = np.random.default_rng(s.seed)     # the headings first, then the mocap noise
+        self.world = World.for_scenario(scenario, self.rng)
+        self.n = len(self.world)
         self.gate = Gate()
         self.watchdog = Watchdog(s.watchdog_s)
         self.keeper = DensityKeeper(scenario.density_field(), lead_s=2 * settings.dt_s if settings.mode == "lockstep"

@@ -61,6 +61,14 @@ class World:
             self.bodies.append(body)
             self.controls.append(control)
 
+    @classmethod
+    def for_scenario(cls, scenario, rng: np.random.Generator) -> "World":
+        """The scenario's robots ([agents], [sim] robot sizes) with headings drawn from ``rng``."""
+        s, positions = scenario.sim, scenario.initial_positions()
+        headings = rng.uniform(-np.pi, np.pi, len(positions))
+        return cls(scenario.domain_polygon(), positions, headings, s.robot_radius_m, s.wheel_base_m,
+                   s.max_wheel_speed_m_s, s.lookahead_m, s.substeps)
+
     @staticmethod
     def _outward(poly: np.ndarray) -> float:
         """+1 if the edge normal (dy, -dx) points outward (counter-clockwise polygon), else -1."""
