@@ -7,7 +7,7 @@ JSON keys are a contract (tests/test_coverage_cli.py):
   tvd-c ``"tvd-c"`` (eq. 30), ``"guarded"`` or ``"fallback"``; ``sigma_min`` (tvd-c) per recorded time
 - bench: ``{"conditions": {...}, "methods": {name: {"median_ms", "p90_ms", "median_centroid_error",
   "max_centroid_error"}}, "step_vs_monte_carlo", "startup": {"cold", "cached", "load_avg"} | null}``
-- warm:  ``{"compiled", "seconds", "cache_dir"}``
+- warm:  ``{"compiled", "seconds", "cache_dir", "kernels"}``
 """
 
 from __future__ import annotations
@@ -107,17 +107,22 @@ def bench(agents: int, measured: int, repeats: int, startup: bool, as_json: bool
 
 
 @coverage.command("warm")
+@click.option("--use", "uses", multiple=True, metavar="USE",
+              help="Only the kernels a kind of process calls: agent, host, monitor or stacked (repeatable; default: all).")
 @json_option
-def warm(as_json: bool) -> None:
+def warm(uses: tuple[str, ...], as_json: bool) -> None:
     """Compile the coverage kernels into numba's cache now (once per machine; agents then only load them)."""
     import time
 
-    from zenswarm.coverage.compiled import cache_dir, ensure_compiled
+    from zenswarm.coverage.compiled import KERNELS, cache_dir, ensure_compiled, kernels_of
 
+    names = kernels_of(*uses) if uses else KERNELS
     t0 = time.perf_counter()
-    compiled = ensure_compiled()
+    compiled = False
+    for name in names:      # one at a time: a process waiting for one kernel gets it as soon as it is there
+        compiled |= ensure_compiled(name)
     seconds = time.perf_counter() - t0
-    result = {"compiled": compiled, "seconds": seconds, "cache_dir": str(cache_dir())}
+    result = {"compiled": compiled, "seconds": seconds, "cache_dir": str(cache_dir()), "kernels": list(names)}
     emit(result, as_json, f"coverage kernels {'compiled' if compiled else 'already cached'} in {seconds:.2f} s "
                           f"({result['cache_dir']})")
 

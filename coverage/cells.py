@@ -77,7 +77,7 @@ def voronoi_cell(domain, p_i, neighbors: Mapping[int, object]) -> Cell:
     p = check_position(p_i)
     ids = list(neighbors)
     q = neighbor_array(neighbors, ids)
-    ensure_compiled()
+    ensure_compiled("clip_cell")
     verts = np.empty((len(poly) + len(ids) + 1, 2))
     labels = np.empty(len(verts), np.int64)
     nv, status, bad = kernels.clip_cell(poly, p, q, verts, labels)

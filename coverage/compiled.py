@@ -2,17 +2,23 @@
 
 numba keeps its cache next to the source (``coverage/__pycache__``, or ``NUMBA_CACHE_DIR``). A
 cold cache must not make each of hundreds of agent processes compile the kernels at once (seconds
-of CPU each). So the first use in any process goes through ``ensure_compiled``:
+of CPU each), nor make a run compile kernels it never calls. So each public kernel (``KERNELS``)
+is compiled on its own, at most once per machine, through ``ensure_compiled(name, ...)``:
 
-- if the stamp file for this kernels source (its size and mtime, the sources of the kernels and
-  their wrappers, numba's and Python's versions) is in the cache directory, the kernels load from the cache lazily, no lock taken;
-- otherwise the process takes an exclusive ``flock`` on a lock file there, checks the stamp again,
-  compiles every kernel (``warm``) if it is still missing, writes the stamp and lets go. Processes
-  that waited find the stamp and load from the cache.
+- if the kernel's stamp file (this source: the kernels and their wrappers, numba's and Python's
+  versions; and the kernel's name) is in the cache directory, it loads from the cache lazily, no
+  lock taken;
+- otherwise the process takes an exclusive ``flock`` on that kernel's lock file there, checks the
+  stamp again, compiles the kernel (``warm``: one call of its Python wrapper) if it is still
+  missing, writes the stamp and lets go. Processes that waited find the stamp and load from the
+  cache. A kernel that calls another (``DEPENDS``) has that one made first, under its own lock,
+  so no two processes ever compile the same code at once.
 
-So at most one process per machine compiles; ``zenswarm coverage warm`` does it ahead of time (the
-launcher or an install step can run it before starting agents). If the cache directory cannot be
-written, numba compiles in memory in each process and nothing is locked.
+Each kind of process names what it calls (``USES``) and loads just that before it goes live
+(``load_kernels``). ``zenswarm launch`` compiles the uses of its run in a child process while the
+others start (agents first: they wait on the kernels' locks while it compiles), and ``zenswarm
+coverage warm [--use USE]`` does it ahead of time. If the cache directory cannot be written,
+numba compiles in memory in each process and nothing is locked.
 """
 
 from __future__ import annotations
@@ -21,16 +27,20 @@ import fcntl
 import hashlib
 import os
 import platform
+import threading
 import time
+from functools import lru_cache
 from pathlib import Path
 
 import numba
 import numpy as np
 
+from zenswarm.core.errors import ZenswarmError
 from zenswarm.coverage import kernels
 from zenswarm.coverage.quadrature import SEG_ORDERS, TRI_ORDERS, TRI_ORDERS_HIGH, segment_rule, triangle_rule
 
-__all__ = ["RULES", "pack_density", "ensure_compiled", "load_kernels", "is_warm", "warm", "cache_dir"]
+__all__ = ["RULES", "pack_density", "KERNELS", "USES", "kernels_of", "ensure_compiled", "load_kernels", "is_warm", "warm",
+           "cache_dir"]
 
 
 def _triangle_pair(orders):
@@ -79,90 +89,147 @@ def cache_dir() -> Path:
     return Path(kernels.agent_step._cache.cache_path)
 
 
-def _stamp_path() -> Path:
-    """The stamp's name: what invalidates numba's cache (the kernels' size and mtime, numba's and
-    Python's versions) and what decides the signatures warmed (the wrappers' sources)."""
+#: the kernels called from Python, each compiled (and stamped) on its own
+KERNELS = ("clip_cell", "agent_step", "khop_row", "agents_among", "khop_among", "khop_all")
+#: the kernels whose own compile builds another's: that one is made first (then loaded, not compiled twice)
+DEPENDS = {"khop_row": ("agent_step",), "agents_among": ("agent_step",), "khop_all": ("agents_among",)}
+#: what each kind of process calls, in the order it needs it (``load_kernels``)
+USES = {
+    "agent": ("agent_step", "khop_row"),        # one agent per process (agents/process.py)
+    "host": ("agents_among", "khop_among"),     # a host's agents among the positions heard (agents/host.py)
+    "monitor": ("agents_among",),               # everyone's quantities: the launcher's monitor, the console, TVD-C
+    "stacked": ("agents_among", "khop_all"),    # the offline simulation (k-hop and TVD-D1 for everyone at once)
+}
+
+
+def kernels_of(*uses: str) -> tuple[str, ...]:
+    """The kernels of ``uses``, each once, in the order they are needed.
+
+    >>> kernels_of("agent", "monitor")
+    ('agent_step', 'khop_row', 'agents_among')
+    >>> kernels_of("robot")
+    Traceback (most recent call last):
+    ...
+    zenswarm.core.errors.ZenswarmError: unknown kernel use 'robot' (expected agent, host, monitor or stacked)
+    """
+    for use in uses:
+        if use not in USES:
+            *first, last = USES
+            raise ZenswarmError(f"unknown kernel use {use!r} (expected {', '.join(first)} or {last})")
+    return tuple(dict.fromkeys(name for use in uses for name in USES[use]))
+
+
+@lru_cache(maxsize=1)
+def _source_tag() -> str:
+    """What invalidates numba's cache (the kernels' size and mtime, numba's and Python's versions) and
+    what decides the signatures warmed (the wrappers' sources)."""
     src = Path(kernels.__file__)
     st = src.stat()
     digest = hashlib.sha256()
     for module in ("kernels", "compiled", "cells", "integrals", "laws"):
         digest.update((src.parent / f"{module}.py").read_bytes())
     tag = f"{st.st_size}-{st.st_mtime_ns}-{digest.hexdigest()}-numba{numba.__version__}-py{platform.python_version()}"
-    return cache_dir() / f"zenswarm-kernels-{hashlib.sha256(tag.encode()).hexdigest()[:16]}.ok"
+    return hashlib.sha256(tag.encode()).hexdigest()[:16]
 
 
-#: what each kind of process calls (``load_kernels``); ``warm`` loads them all
-USES = ("agent", "stacked", "host")
+def _stamp_path(name: str) -> Path:
+    return cache_dir() / f"zenswarm-kernels-{_source_tag()}-{name}.ok"
 
 
-def warm(uses=USES) -> float:
-    """Compile (or load from the cache) the kernel signatures of ``uses``; returns seconds.
-
-    It goes through the public wrappers, so the argument types (read-only domain and candidate
-    arrays, fresh positions) are exactly those of real calls: a signature missed here would be
-    compiled by every process on first use.
-    """
+def _warm_one(name: str) -> None:
+    """One call of the Python wrapper of kernel ``name`` on a small case: it compiles the kernel (or
+    loads it from the cache) with exactly the argument types of real calls (read-only domains, fresh
+    positions, the wrappers' own copies); a signature missed here would be compiled by every process
+    on first use."""
     from zenswarm.core.density import Density
     from zenswarm.coverage.cells import voronoi_cell
     from zenswarm.coverage.integrals import local_quantities, quantities_among, stacked_quantities
     from zenswarm.coverage.laws import khop_among, khop_round, stacked_velocities
 
-    t0 = time.perf_counter()
     square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
     density = Density(0.1)
-    rng = np.random.default_rng(0)
-    if "agent" in uses:         # one agent's step and round (agents/process.py)
-        q = local_quantities(square, [0.2, 0.3], {1: [0.7, 0.4], 2: [0.5, 0.8]}, density, 0.0)
+    pts = np.random.default_rng(0).uniform(0.05, 0.95, size=(5, 2))
+    if name == "clip_cell":
         voronoi_cell(square, [0.2, 0.3], {1: [0.7, 0.4]})
-        khop_round(q, q.dcdt, q.dcdt, {1: (0.0, 0.0)})
-    if "stacked" in uses:       # a whole configuration: every other agent a candidate; Delaunay candidates
-        for n in (3, 40):
-            s = stacked_quantities(square, rng.uniform(0.05, 0.95, size=(n, 2)), density, 0.0)
-            stacked_velocities("khop", s, 1.0, 2)
-    if "host" in uses:          # a host's agents among the positions heard (the wrapper copies), one round
-        pts = rng.uniform(0.05, 0.95, size=(5, 2))
-        s, _ = quantities_among(square, pts[:2], pts, [0, 4, 8], [1, 2, 3, 4, 0, 2, 3, 4], density, 0.0)
-        khop_among(s.dcdt, s.dcdp_self, s.dcdt, s.indptr, s.indices, s.blocks, s.face_edge, pts, np.ones(5, bool))
+    elif name in ("agent_step", "khop_row"):
+        q = local_quantities(square, [0.2, 0.3], {1: [0.7, 0.4], 2: [0.5, 0.8]}, density, 0.0)
+        if name == "khop_row":
+            khop_round(q, q.dcdt, q.dcdt, {1: (0.0, 0.0)})
+    elif name == "agents_among":     # the wrapper copies its inputs: one signature for hosts and stacked calls
+        quantities_among(square, pts[:2], pts, [0, 4, 8], [1, 2, 3, 4, 0, 2, 3, 4], density, 0.0)
+    elif name == "khop_among":       # the wrapper makes every argument a contiguous array of its dtype
+        khop_among(np.zeros((1, 2)), np.zeros((1, 2, 2)), np.zeros((1, 2)), [0, 1], [0], np.zeros((1, 2, 2)), [0],
+                   np.zeros((1, 2)), [True])
+    elif name == "khop_all":
+        stacked_velocities("khop", stacked_quantities(square, pts[:3], density, 0.0), 1.0, 2)
+    else:
+        raise ZenswarmError(f"unknown kernel {name!r} (expected one of {', '.join(KERNELS)})")
+
+
+def warm(names=KERNELS) -> float:
+    """Compile (or load from the cache) kernels ``names`` in this process now; returns seconds."""
+    t0 = time.perf_counter()
+    for name in names:
+        if name not in _LIVE:
+            _READY.add(name)        # the wrapper called comes back to ensure_compiled: let it through
+            _warm_one(name)
+            _LIVE.add(name)
     return time.perf_counter() - t0
 
 
-_READY = False
+#: kernels this process may call without a lock (stamped, or compiled here); kernels it holds (called once)
+_READY: set[str] = set()
+_LIVE: set[str] = set()
+#: one thread of this process at a time past the stamps (a flock does not exclude the process's own threads)
+_GUARD = threading.RLock()
 
 
-def is_warm() -> bool:
-    """Whether the kernels load without compiling (this process has them, or the cache's stamp is there)."""
+def is_warm(*names: str) -> bool:
+    """Whether kernels ``names`` (default: all) load without compiling (here already, or stamped in the cache)."""
     try:
-        return _READY or _stamp_path().exists()
+        return all(n in _READY or _stamp_path(n).exists() for n in names or KERNELS)
     except OSError:
         return False
 
 
-def ensure_compiled() -> bool:
-    """Make the kernels usable in this process, compiling at most once per machine (module docstring).
-
-    Returns whether this call compiled them (False: the cache had them, or another process did).
-    """
-    global _READY
+def ensure_compiled(*names: str) -> bool:
+    """Make kernels ``names`` (default: all) usable in this process, each compiled at most once per
+    machine (module docstring). Returns whether this call compiled any of them (False: the cache
+    had them, or another process compiled them)."""
+    wanted = [n for n in names or KERNELS if n not in _READY]
+    if not wanted:
+        return False
     compiled_here = False
-    if _READY:
-        return compiled_here
+    with _GUARD:
+        for name in wanted:
+            compiled_here |= _ensure_one(name)
+    return compiled_here
+
+
+def _ensure_one(name: str) -> bool:
+    if name in _READY:
+        return False
+    if name not in KERNELS:
+        raise ZenswarmError(f"unknown kernel {name!r} (expected one of {', '.join(KERNELS)})")
+    compiled_here = False
+    for dep in DEPENDS.get(name, ()):
+        compiled_here |= _ensure_one(dep)
     try:
-        stamp = _stamp_path()
+        stamp = _stamp_path(name)
         if not stamp.exists():
             stamp.parent.mkdir(parents=True, exist_ok=True)
-            with open(stamp.parent / "zenswarm-kernels.lock", "a") as lock:
+            with open(stamp.parent / f"zenswarm-kernels-{name}.lock", "a") as lock:
                 fcntl.flock(lock, fcntl.LOCK_EX)
                 try:
                     if not stamp.exists():
-                        _READY = True       # warm() goes through the wrappers, which call this again
-                        warm()
+                        warm((name,))
                         compiled_here = True
                         stamp.write_text(f"compiled by pid {os.getpid()}\n")
                 finally:
                     fcntl.flock(lock, fcntl.LOCK_UN)
     except OSError:
         pass        # an unwritable cache: numba compiles in memory on first call, as without a cache
-    _READY = True
+    _READY.add(name)
     return compiled_here
 
 
@@ -175,6 +242,7 @@ def load_kernels(use: str) -> None:
     does not pay numba's cache load (0.3-0.4 s here: a hosted run's first loop latency was 333 ms
     without it)."""
     if use not in _LOADED:
-        if not ensure_compiled():
-            warm((use,))
+        names = kernels_of(use)
+        ensure_compiled(*names)
+        warm(names)
         _LOADED.add(use)

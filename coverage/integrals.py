@@ -72,7 +72,7 @@ def local_quantities(domain, p_i, neighbors: Mapping[int, object], density: Dens
     p = check_position(p_i)
     ids = list(neighbors)
     nbrs = neighbor_array(neighbors, ids)
-    ensure_compiled()
+    ensure_compiled("agent_step")
     dens, floor = pack_density(density, t)
     n = len(ids)
     verts, labels = np.empty((len(poly) + n + 1, 2)), np.empty(len(poly) + n + 1, np.int64)
@@ -163,7 +163,7 @@ def quantities_among(domain, centers, points, indptr, indices, density: Density,
     centers = np.array(centers, dtype=float, order="C").reshape(-1, 2)
     points = np.array(points, dtype=float, order="C").reshape(-1, 2)
     indptr, indices = np.array(indptr, dtype=np.int64), np.array(indices, dtype=np.int64)
-    ensure_compiled()
+    ensure_compiled("agents_among")
     dens, floor = pack_density(density, t)
     n, nnz = len(centers), len(indices)
     vmax = len(poly) + int(np.diff(indptr).max(initial=0)) + 1

@@ -33,6 +33,7 @@ import numpy as np
 
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.coverage import kernels
+from zenswarm.coverage.compiled import ensure_compiled
 from zenswarm.coverage.integrals import LocalQuantities, Stacked
 
 log = logging.getLogger(__name__)
@@ -71,6 +72,7 @@ def khop_round(q: LocalQuantities, e_i, z_self, z_neighbors: Mapping[int, object
                   [j for j, h in zip(ids, heard) if not h])
     blocks = np.array([q.dcdp[j] for j in ids]).reshape(-1, 2, 2)
     z = np.array([z_neighbors[j] if h else (0.0, 0.0) for j, h in zip(ids, heard)], dtype=float).reshape(-1, 2)
+    ensure_compiled("khop_row")
     return kernels.khop_row(np.asarray(e_i, dtype=float), q.dcdp_self, np.asarray(z_self, dtype=float),
                             blocks, z, heard)
 
@@ -80,6 +82,7 @@ def khop_among(e, dcdp_self, z_self, indptr, nbr_ids, blocks, face_edge, z_by_id
     candidates' robot ids ``nbr_ids[indptr[i]:indptr[i+1]]`` and its z_j read from ``z_by_id``
     where ``heard_by_id`` (both indexed by robot id). Compiled: ``kernels.khop_among``."""
     f, i = (lambda a: np.ascontiguousarray(a, dtype=float)), (lambda a: np.ascontiguousarray(a, dtype=np.int64))
+    ensure_compiled("khop_among")
     return kernels.khop_among(f(e), f(dcdp_self), f(z_self), i(indptr), i(nbr_ids), f(blocks), i(face_edge),
                               f(z_by_id), np.ascontiguousarray(heard_by_id, dtype=np.bool_))
 
@@ -177,6 +180,7 @@ def stacked_velocities(law: str, s: Stacked, kappa: float, hops: int = 2, vmax: 
         rounds = 1 if law == "tvd-d1" else int(hops)
         if rounds < 1:
             raise ZenswarmError(f"khop: hops must be >= 1, got {hops}")
+        ensure_compiled("khop_all")
         v = kernels.khop_all(first_vectors(law, s, kappa), s.dcdp_self, s.indptr, s.indices, s.blocks, s.face_edge,
                              rounds)
     else:

@@ -86,5 +86,15 @@ def test_bench_json_keys(capsys):
 
 def test_warm_json_keys(capsys):
     out = run_json(capsys, "coverage", "warm", "--json")
-    assert set(out) == {"compiled", "seconds", "cache_dir"} and isinstance(out["compiled"], bool)
+    assert set(out) == {"compiled", "seconds", "cache_dir", "kernels"} and isinstance(out["compiled"], bool)
     assert Path(out["cache_dir"]).is_dir() and out["seconds"] >= 0
+    assert out["kernels"] == ["clip_cell", "agent_step", "khop_row", "agents_among", "khop_among", "khop_all"]
+    host = run_json(capsys, "coverage", "warm", "--use", "host", "--use", "monitor", "--json")
+    assert host["kernels"] == ["agents_among", "khop_among"] and host["compiled"] is False   # cached above
+
+
+def test_warm_names_an_unknown_use():
+    proc = subprocess.run([sys.executable, "-m", "zenswarm.cli.main", "coverage", "warm", "--use", "robot"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "error: unknown kernel use 'robot' (expected agent, host, monitor or stacked)"
