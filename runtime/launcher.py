@@ -3,9 +3,10 @@
 Order: the swarm's identities (secure runs: a local CA and one certificate per process, created
 once per credentials folder; each child gets its own), the embedded hub (router on the scenario's
 endpoint; joined instead if a router already listens there, so a second swarm can share it when
-insecure), the monitor (a client session in this process), simworld, one agent process per robot
-or hosts of K agents each (``agents_per_process``; or the TVD-C coordinator), the viewer if wanted. The world
-starts ticking when every agent is alive. The run ends when simworld reaches the duration, on
+insecure), the monitor (a client session in this process), on a cold numba cache a child that
+compiles the kernels this run uses, the viewer if wanted, one agent process per robot or hosts of K
+agents each (``agents_per_process``; or the TVD-C coordinator), which import while the kernels
+compile, then simworld once they are compiled. The world starts ticking when every agent is alive. The run ends when simworld reaches the duration, on
 Ctrl-C/SIGTERM, or if simworld dies; then agents, simworld and hub stop in that order (SIGTERM,
 then SIGKILL after a grace period). Children get PR_SET_PDEATHSIG, so even a SIGKILLed launcher
 leaves no orphans. A dead agent is reported (and restarted if ``launch.restart_agents``); a dead
@@ -39,6 +40,7 @@ import numpy as np
 from zenswarm.core import keys
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.identity import agent_identity
+from zenswarm.core.scenario import LAWS
 from zenswarm.core.session import SessionOptions, open_session, port_in_use
 from zenswarm.runtime.credentials import ensure_swarm_credentials
 from zenswarm.runtime.monitor import Monitor
@@ -203,13 +205,31 @@ class Launcher:
         new = f" ({len(issued)} identities issued)" if issued else ""
         print(f"launch: credentials in {self.credentials}{new}", flush=True)
 
-    def _ensure_kernels(self) -> None:
-        """Compile the coverage kernels here, once per machine, before dozens of agents want them."""
-        from zenswarm.coverage.compiled import ensure_compiled, is_warm
+    def _kernel_uses(self) -> tuple[str, ...]:
+        """What this run's processes call (``coverage.compiled.USES``): the agents' kernels first (the
+        clock waits for them), then the monitor's (it computes every sample's centroid error)."""
+        agents = (("host" if self.hosted else "agent"),) if self.cfg.law in LAWS and self.cfg.law != "tvd-c" else ()
+        return (*agents, "monitor")
 
-        if not is_warm():
+    def _compile_kernels(self) -> None:
+        """A cold cache: compile the kernels this run uses, once for this machine, in a child while the
+        other processes start; they wait for each kernel on its lock in the cache (``coverage.compiled``)."""
+        from zenswarm.coverage.compiled import is_warm, kernels_of
+
+        uses = self._kernel_uses()
+        if not is_warm(*kernels_of(*uses)):
             self._say("launch: compiling the coverage kernels once for this machine (numba, cached)")
-            ensure_compiled()
+            self.children["kernels"] = self._child("kernels", ["zenswarm.cli.main", "coverage", "warm",
+                                                               *(f"--use={u}" for u in uses)])
+
+    def _await_kernels(self) -> None:
+        """Until the kernels are compiled: the sim's deadline for every agent to go live starts after."""
+        c = self.children.get("kernels")
+        while c is not None and c.alive() and not self.stop.wait(0.1):
+            pass
+        if c is not None and c.proc.poll() not in (None, 0):
+            self._say(f"launch: compiling the kernels failed (code {c.proc.returncode}; see {c.log_path}); "
+                      f"the agents compile them")
 
     def _opts(self, identity: str) -> SessionOptions:
         """The session options of a child (or this process) running as ``identity``."""
@@ -277,7 +297,7 @@ class Launcher:
         monitor.start()
         sim_ok = False
         try:
-            self._ensure_kernels()   # with the hub up (clients may join), before any child needs them
+            self._compile_kernels()   # a cold cache: in a child, while the others start
             if self.cfg.viewer or self.cfg.record:
                 args = ["zenswarm.cli.main", "viz", "--scenario", str(self.cfg.scenario_path), *self._args("viewer")]
                 if self.cfg.record:
@@ -290,17 +310,18 @@ class Launcher:
                     time.sleep(0.05)  # the world must not start before the recorder listens
             if self.scn.leader_follower is not None:
                 self._start_hsi()
-            mode = "--lockstep" if self.cfg.lockstep else "--realtime"
-            self.children["sim"] = self._child("sim", ["zenswarm.cli.main", "sim", str(self.cfg.scenario_path), mode,
-                                                       "--duration", str(self.cfg.duration_s), "--client",
-                                                       "--density-log", str(self.logs / "density-log.jsonl"),
-                                                       *self._args("sim")])
             if self.cfg.law == "tvd-c":
                 self.children["coordinator"] = self._child("coordinator", [
                     "zenswarm.agents.coordinator", "--scenario", str(self.cfg.scenario_path),
                     *self._args("coordinator")])
             else:
                 self._start_agents()
+            self._await_kernels()
+            mode = "--lockstep" if self.cfg.lockstep else "--realtime"
+            self.children["sim"] = self._child("sim", ["zenswarm.cli.main", "sim", str(self.cfg.scenario_path), mode,
+                                                       "--duration", str(self.cfg.duration_s), "--client",
+                                                       "--density-log", str(self.logs / "density-log.jsonl"),
+                                                       *self._args("sim")])
             mode_name = "lockstep" if self.cfg.lockstep else "real time"
             hosts = (f", {len(host_chunks(self.n, self.cfg.agents_per_process))} hosts of up to "
                      f"{self.cfg.agents_per_process} agents" if self.hosted else "")
