@@ -23,9 +23,9 @@ the swarm and the identity, so rows can be per robot id (``each_id``) or per ide
     >>> acl = acl_config("demo", [parse_identity("agent-3"), parse_identity("operator")])
     >>> acl["default_permission"], [s["cert_common_names"] for s in acl["subjects"]]
     ('deny', [['agent-3'], ['operator']])
-    >>> sorted(allowed(acl, "agent-3", "ingress", "put"))
-    ['zenswarm/demo/agent/3/**', 'zenswarm/demo/batch/*/3-3', 'zenswarm/demo/cmds/3-3']
-    >>> sorted(allowed(acl_config("demo", [parse_identity("agents-0-49")]), "agents-0-49", "ingress", "put"))[-2:]
+    >>> sorted(allowed(acl, "agent-3", "ingress", "put"))     # as robot 3's agent, and as UAV 3's pursuer
+    ['zenswarm/demo/agent/3/**', 'zenswarm/demo/batch/*/3-3', 'zenswarm/demo/cmds/3-3', 'zenswarm/demo/pursuit/claim/3', 'zenswarm/demo/uav/3/setpoint']
+    >>> [k for k in allowed(acl_config("demo", [parse_identity("agents-0-49")]), "agents-0-49", "ingress", "put") if "0-49" in k]
     ['zenswarm/demo/batch/*/0-49', 'zenswarm/demo/cmds/0-49']
     >>> "zenswarm/demo/density/edit" in allowed(acl, "operator", "ingress", "query")
     True
@@ -127,6 +127,37 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
     ],
     "hub": [],
 }
+
+#: UAV pursuit (issue 20). A pursuer is the agent of its UAV (``agent-<id>``, a host's
+#: ``agents-<lo>-<hi>``): it commands only its own vehicles and claims only as itself. The bridge
+#: carries telemetry and setpoints between MAVLink and Zenoh and holds each heard vehicle's token;
+#: the fleet (simulated vehicles) moves the target, which the evader commands and referees.
+UAV_TABLE: dict[str, list[tuple[str, Keys]]] = {
+    "agent": [
+        ("publish", each_id(keys.uav_setpoint)),                  # its own UAV's setpoint
+        ("publish", each_id(keys.pursuit_claim)),                 # its own relay claim
+        ("subscribe", each_id(keys.uav_state)),                   # its own UAV's telemetry
+        ("subscribe", one(keys.pursuit_claim)),                   # every pursuer's claims
+        ("subscribe", one(keys.target_state)),
+        ("token", each_id(lambda s, i: keys.alive(s, "pursuer", i))),
+    ],
+    "bridge": [
+        ("token", one(lambda s: keys.alive(s, "uav"))),           # a vehicle's heartbeat heard
+    ],
+    "fleet": [
+        ("publish", one(keys.target_state)),                      # the target as sensed
+        ("subscribe", one(keys.target_command)),
+        ("subscribe", one(keys.pursuit_event)),                   # the chase start sets the wind's clock
+    ],
+    "evader": [
+        ("publish", one(keys.target_command)),
+        ("publish", one(keys.pursuit_event)),                     # start, capture, timeout
+        ("subscribe", one(keys.uav_state)),                       # the referee watches every vehicle
+        ("subscribe", one(keys.pursuit_claim)),
+        ("subscribe", one(keys.target_state)),
+    ],
+}
+TABLE = {role: TABLE.get(role, []) + UAV_TABLE.get(role, []) for role in {**TABLE, **UAV_TABLE}}
 
 #: granted to every identity: declarations flowing out to it (they carry no data) and watching liveliness
 COMMON = [

@@ -34,6 +34,9 @@ from zenswarm.core.keys import check_swarm
 
 #: identities every swarm has, whatever its robots (the hub is the router's own certificate)
 FIXED = ("hub", "operator", "sim", "bridge", "viewer", "coordinator")
+#: UAV pursuit's own processes beside the bridge: the simulated vehicles (they move the target) and
+#: the evader (it commands the target and referees); a pursuer is its UAV's agent (``agent-<id>``)
+UAV_ROLES = ("fleet", "evader")
 _AGENT = re.compile(r"^agent-(\d{1,6})$")
 _HOST = re.compile(r"^agents-(\d{1,6})-(\d{1,6})$")
 
@@ -41,7 +44,7 @@ _HOST = re.compile(r"^agents-(\d{1,6})-(\d{1,6})$")
 @dataclass(frozen=True)
 class Identity:
     name: str
-    role: str                   # one of FIXED, or 'agent'
+    role: str                   # one of FIXED or UAV_ROLES, or 'agent'
     ids: tuple[int, ...] = ()   # the robots an agent identity speaks for
 
     @property
@@ -65,19 +68,28 @@ def agent_identity(ids: Iterable[int]) -> Identity:
 
 def parse_identity(name: str) -> Identity:
     """The identity a folder or certificate name stands for; ZenswarmError for any other name."""
-    if name in FIXED:
+    if name in FIXED or name in UAV_ROLES:
         return Identity(name, name)
     if m := _AGENT.match(name):
         return agent_identity([int(m.group(1))])
     if (m := _HOST.match(name)) and int(m.group(1)) < int(m.group(2)):
         return agent_identity(range(int(m.group(1)), int(m.group(2)) + 1))
-    raise ZenswarmError(f"not a zenswarm identity name: {name!r} (expected one of {', '.join(FIXED)}, "
+    raise ZenswarmError(f"not a zenswarm identity name: {name!r} (expected one of {', '.join(FIXED + UAV_ROLES)}, "
                         f"agent-<id> or agents-<lo>-<hi>)")
 
 
 def swarm_identities(groups: Iterable[Iterable[int]]) -> list[Identity]:
     """Every identity a swarm needs: the fixed roles, then one per agent process (its ids)."""
     return [Identity(n, n) for n in FIXED] + [agent_identity(g) for g in groups]
+
+
+def pursuit_identities(groups: Iterable[Iterable[int]]) -> list[Identity]:
+    """A UAV pursuit swarm's identities: a swarm's, then the fleet's and the evader's.
+
+    >>> [i.name for i in pursuit_identities([[0], [1]])][-4:]
+    ['agent-0', 'agent-1', 'fleet', 'evader']
+    """
+    return swarm_identities(groups) + [Identity(n, n) for n in UAV_ROLES]
 
 
 def default_credentials_dir(swarm: str, env: Mapping[str, str] = os.environ) -> Path:
