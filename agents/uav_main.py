@@ -32,11 +32,11 @@ def run_role(role: str, scenario_path, pursuer_id: int | None = None, session: S
             raise ZenswarmError("--role pursuer needs --id")
         from zenswarm.agents.pursuer import main
 
-        return main(scenario, pursuer_id, session)
+        return main(scenario, pursuer_id, session.as_identity(f"agent-{pursuer_id}"))   # its UAV's agent
     if role == "evader":
         from zenswarm.agents.evader import main
 
-        return main(scenario, session)
+        return main(scenario, session.as_identity("evader"))
     raise ZenswarmError(f"unknown role {role!r} (expected one of: {', '.join(ROLES)})")
 
 
@@ -46,7 +46,7 @@ def main(argv=None) -> int:
     ap.add_argument("--role", required=True, choices=ROLES)
     ap.add_argument("--id", type=int, default=None)
     ap.add_argument("--swarm", default="default")
-    ap.add_argument("--endpoint", default=INSECURE_ENDPOINT, help="the hub's endpoint (plain tcp: pursuit has no identities yet)")
+    ap.add_argument("--endpoint", default=INSECURE_ENDPOINT, help="the hub's endpoint (plain tcp here; `zenswarm agent --role` runs secure)")
     ap.add_argument("--single-pursuer", type=int, default=None)
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s: %(message)s")

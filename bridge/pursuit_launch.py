@@ -1,10 +1,13 @@
 """Start, supervise and stop a whole UAV pursuit scenario; print one summary.
 
-    python -m zenswarm.bridge.pursuit_launch scenarios/pursuit_wind.toml [--single-pursuer 11] [--json]
+    python -m zenswarm.bridge.pursuit_launch scenarios/pursuit_wind.toml [--single-pursuer 11] [--json] [--insecure]
 
-Processes (all on loopback): the simulated vehicles (``zenswarm sim``, simworld/uav_fleet.py), the bridge (router
-of the Zenoh session, listening on ``tcp/127.0.0.1:<zenoh-port>``), one pursuer agent per UAV and
-the evader (also the referee), all clients. The run ends when the evader reports capture or
+Processes (all on loopback): the Zenoh hub on ``tls/127.0.0.1:<zenoh-port>`` with the swarm's
+access control (``core/acl.py``), the simulated vehicles (``zenswarm sim``, simworld/uav_fleet.py,
+identity ``fleet``), the bridge (``bridge``), one pursuer agent per UAV (``agent-<id>``, or a host's
+``agents-<lo>-<hi>``) and the evader (``evader``, also the referee), all clients, each with its own
+identity: a pursuer may command only its own UAV and claim only as itself. With ``--insecure``:
+plain tcp, and the bridge is the hub. The run ends when the evader reports capture or
 timeout; the others are then stopped with SIGTERM and their summaries merged. ``zenswarm launch``
 uses ``launch_pursuit`` for scenarios with a [pursuit] table.
 """
@@ -23,6 +26,7 @@ from pathlib import Path
 
 from zenswarm.agents.evader import START_WAIT_S
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.identity import agent_identity
 
 PY = [sys.executable, "-m"]
 
@@ -93,6 +97,30 @@ def cpu_seconds(pid: int) -> float | None:
         return None
 
 
+class _Identities:
+    """The run's session options, and each process's own identity from one folder (None: insecure)."""
+
+    def __init__(self, opts, folder: Path | None):
+        self.opts, self.folder = opts, folder
+
+    def of(self, name: str):
+        return self.opts if self.folder is None else self.opts.with_(credentials=self.folder / name)
+
+
+def pursuit_session(swarm: str, port: int, groups, insecure: bool, credentials: Path | None = None) -> _Identities:
+    """The run's sessions on loopback ``port``: plain tcp, or TLS with every identity of a pursuit
+    swarm whose pursuer processes run ``groups`` of ids (created once per folder, kept after)."""
+    from zenswarm.core.identity import default_credentials_dir, pursuit_identities
+    from zenswarm.core.session import SessionOptions
+    from zenswarm.runtime.credentials import ensure_credentials
+
+    if insecure:
+        return _Identities(SessionOptions(swarm, f"tcp/127.0.0.1:{port}", insecure=True), None)
+    folder = Path(credentials) if credentials is not None else default_credentials_dir(swarm)
+    ensure_credentials(folder, pursuit_identities(groups), swarm)
+    return _Identities(SessionOptions(swarm, f"tls/127.0.0.1:{port}"), folder)
+
+
 def _stop(proc: _Child, timeout=10.0, name: str = "process") -> dict | None:
     """SIGTERM, then the last summary line it printed (None if none); SIGKILL after ``timeout`` s."""
     if proc.poll() is None:
@@ -113,12 +141,13 @@ def _stop(proc: _Child, timeout=10.0, name: str = "process") -> dict | None:
 class _sim_clock:
     """The simulation clock as the target's TargetState carries it (for timed fault injection)."""
 
-    def __init__(self, endpoint: str, swarm: str):
+    def __init__(self, opts):
         from zenswarm.core import keys, wire
-        from zenswarm.core.session import SessionOptions, open_session
+        from zenswarm.core.session import open_session
 
+        swarm = opts.swarm
         self.t = self.t0 = None
-        self.session = open_session(SessionOptions(swarm, endpoint, insecure=True), "client")
+        self.session = open_session(opts, "client")
 
         def on_target(sample):
             msg = wire.decode(sample.payload, wire.TargetState)
@@ -139,56 +168,65 @@ class _sim_clock:
 
 def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port: int = 7447, swarm: str = "default",
                    log_dir=None, kill: dict[int, float] | None = None, record=None, viewer: bool = False,
-                   agent_nice: int = 0, agents_per_process=None) -> dict:
+                   agent_nice: int = 0, agents_per_process=None, insecure: bool = False,
+                   credentials: Path | None = None) -> dict:
     """Run the scenario; ``kill`` = {pursuer id: chase time} SIGKILLs pursuer agents mid-chase (tests);
     ``agents_per_process`` (K or "auto"; default the scenario's ``runtime.agents_per_process``) > 1
     runs the pursuers in hosts of K over one Zenoh session each (``zenswarm host --role pursuer``);
     ``agent_nice`` > 0 runs the agents at a lower CPU priority than the simulated world and the
-    bridge (benchmarks: on real hardware the autopilots do not share the agents' processors)."""
+    bridge (benchmarks: on real hardware the autopilots do not share the agents' processors).
+
+    Secure by default (``pursuit_session``): a hub with the swarm's access control, every process a
+    client with its own identity from ``credentials`` (default: the swarm's folder); ``insecure``
+    runs plain tcp with the bridge as the hub."""
     from zenswarm.agents.pursuit_offline import library_reference, offline_for_scenario
     from zenswarm.core.scenario import load_scenario
 
     scenario = load_scenario(scenario_path)
     n = len(scenario.initial_positions())
-    endpoint = f"tcp/127.0.0.1:{zenoh_port}"
-    # pursuit runs on plain tcp: its processes have no identities or access-control rows yet (docs/runtime.md)
-    common = ["--swarm", swarm, "--endpoint", endpoint, "--insecure"]
+    from zenswarm.runtime.launcher import host_chunks, resolve_agents_per_process
+
+    setting = agents_per_process or scenario.runtime.agents_per_process
+    k = resolve_agents_per_process(setting, n)
+    if setting == "auto":   # pursuers are threads: measured at n = 50, 25 a host fell to 4 Hz, 10 held 10 Hz
+        k = min(k, PURSUER_THREADS_PER_HOST)
+    chunks = host_chunks(n, k)
+    ids = pursuit_session(swarm, zenoh_port, [range(lo, hi + 1) for lo, hi in chunks], insecure, credentials)
+    common = lambda identity: ids.of(identity).to_args()   # noqa: E731 - each process its own identity
     single = ["--single-pursuer", str(single_pursuer)] if single_pursuer is not None else []
     procs: list = []
     started = time.monotonic()
     load_before = os.getloadavg()
     try:
-        fleet = _start(["zenswarm.cli.main", "sim", str(scenario_path), *common], "fleet", procs, log_dir)
+        if not insecure:    # the hub enforces every identity's rows; the bridge is a client like the rest
+            hub = _start(["zenswarm.runtime.hub", *common("hub")], "hub", procs, log_dir)
+            if "hub listening" not in (hub.next_line(30.0) or ""):
+                raise ZenswarmError(f"the Zenoh hub did not start (exit code {hub.poll()}; see its log)")
+        fleet = _start(["zenswarm.cli.main", "sim", str(scenario_path), *common("fleet")], "fleet", procs, log_dir)
         _wait_ready(fleet, "fleet")
-        bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), "--hub", *common], "bridge", procs,
-                        log_dir)
+        bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), *(["--hub"] if insecure else []),
+                         *common("bridge")], "bridge", procs, log_dir)
         _wait_ready(bridge, "bridge")
         view = None
         if record is not None or viewer:
-            view = _start(["zenswarm.bridge.pursuit_view", str(scenario_path), *common,
+            view = _start(["zenswarm.bridge.pursuit_view", str(scenario_path), *common("viewer"),
                            *(["--record", str(record)] if record is not None else []),
                            *(["--spawn"] if viewer else [])], "view", procs, log_dir)
-        from zenswarm.runtime.launcher import host_chunks, resolve_agents_per_process
-
         agent = ["zenswarm.cli.main", "agent", "--scenario", str(scenario_path)]
-        setting = agents_per_process or scenario.runtime.agents_per_process
-        k = resolve_agents_per_process(setting, n)
-        if setting == "auto":   # pursuers are threads: measured at n = 50, 25 a host fell to 4 Hz, 10 held 10 Hz
-            k = min(k, PURSUER_THREADS_PER_HOST)
         if k > 1:
             if kill:
                 raise ZenswarmError("killing single pursuers needs one process per pursuer (agents_per_process = 1)")
             host = ["zenswarm.cli.main", "host", "--role", "pursuer", "--scenario", str(scenario_path)]
-            pursuers = [_start([*host, "--ids", f"{lo}-{hi}", *common, *single], f"pursuers{lo}-{hi}", procs,
-                               log_dir, agent_nice) for lo, hi in host_chunks(n, k)]
+            pursuers = [_start([*host, "--ids", f"{lo}-{hi}", *common(agent_identity(range(lo, hi + 1)).name), *single],
+                               f"pursuers{lo}-{hi}", procs, log_dir, agent_nice) for lo, hi in chunks]
         else:
-            pursuers = [_start([*agent, "--role", "pursuer", "--id", str(i), *common, *single], f"pursuer{i}",
-                               procs, log_dir, agent_nice) for i in range(n)]
-        evader = _start([*agent, "--role", "evader", *common, *single], "evader", procs, log_dir, agent_nice)
+            pursuers = [_start([*agent, "--role", "pursuer", "--id", str(i), *common(f"agent-{i}"), *single],
+                               f"pursuer{i}", procs, log_dir, agent_nice) for i in range(n)]
+        evader = _start([*agent, "--role", "evader", *common("evader"), *single], "evader", procs, log_dir, agent_nice)
         # the referee may hold the chase up to START_WAIT_S for late vehicles, then it runs its course
         deadline = time.monotonic() + scenario.pursuit.start_s + START_WAIT_S + scenario.pursuit.max_duration_s + 30.0
         kills = dict(kill or {})
-        clock = _sim_clock(endpoint, swarm) if kills else None
+        clock = _sim_clock(ids.of("viewer")) if kills else None
         while evader.poll() is None and time.monotonic() < deadline:
             time.sleep(0.02)
             tau = clock.tau() if clock else None
@@ -289,12 +327,11 @@ def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj,
 
     if port_in_use(session.endpoint):
         raise ZenswarmError(f"{session.endpoint} is in use: the pursuit launcher hosts its own hub "
-                            f"(pass --endpoint tcp/127.0.0.1:PORT)")
+                            f"(pass --endpoint {'tcp' if session.insecure else 'tls'}/127.0.0.1:PORT)")
     port = int(session.endpoint.rpartition(":")[2])
-    if not session.insecure:
-        print("launch: pursuit scenarios run on plain tcp for now (no TLS or access control for UAV pursuit yet)")
     summary = launch_pursuit(scenario_path, single_pursuer, port, session.swarm, record=record, viewer=viewer,
-                             agents_per_process=agents_per_process)
+                             agents_per_process=agents_per_process, insecure=session.insecure,
+                             credentials=session.credentials)
     if summary_path:
         Path(summary_path).write_text(json.dumps(summary, indent=1))
     print(result_line(summary))
@@ -310,9 +347,10 @@ def main(argv=None) -> int:
     ap.add_argument("--log-dir", default=None)
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--record", default=None, help="save a Rerun recording of the chase (.rrd)")
+    ap.add_argument("--insecure", action="store_true", help="plain tcp, no identities or access control")
     args = ap.parse_args(argv)
     summary = launch_pursuit(args.scenario, args.single_pursuer, args.zenoh_port, log_dir=args.log_dir,
-                             record=args.record)
+                             record=args.record, insecure=args.insecure)
     if args.json:
         print(json.dumps(summary))
     else:

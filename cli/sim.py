@@ -60,9 +60,7 @@ def _uav_world(scn, duration, session: SessionOptions, stop) -> None:
 
     from zenswarm.simworld.uav_fleet import describe, serve, world_from_scenario
 
-    # the pursuit runtime has no identities yet (docs/uav.md): its hub is plain tcp on loopback
-    endpoint = session.endpoint.replace("tls/", "tcp/", 1)
-    fleet, link = world_from_scenario(scn, endpoint=endpoint, swarm=session.swarm)
+    fleet, link = world_from_scenario(scn, session=session.as_identity("fleet"))
     click.echo(f"sim: {describe(fleet)}", err=True)
     click.echo(json.dumps({"ready": True, "count": len(fleet.links)}))
     click.echo(json.dumps(serve(fleet, link, stop, duration)))

@@ -87,14 +87,19 @@ class ChaseLink:
                                                   vy_m_s=float(v[1]), stamp=time.time(), **flags)))
         self.published += 1
 
-    def join(self, endpoint: str, swarm: str) -> None:
+    def join(self, opts) -> None:
+        """Join the hub of ``opts`` (``core.session.SessionOptions``: the fleet's identity, or insecure)."""
         from zenswarm.core import keys, wire
-        from zenswarm.core.session import SessionOptions, open_session
+        from zenswarm.core.session import check_identity, config_dict, open_session
+
+        config_dict(opts, "client")     # a plain endpoint or a missing identity: one line now, not retries
+        check_identity(opts)
+        swarm = opts.swarm
 
         def run():
             while True:  # the hub may come up much later (or never, for a fleet run alone)
                 try:
-                    session = open_session(SessionOptions(swarm, endpoint, insecure=True), "client", wait_s=60.0)
+                    session = open_session(opts, "client", wait_s=60.0)
                     break
                 except ZenswarmError:
                     continue
@@ -117,9 +122,10 @@ class ChaseLink:
 
 
 def world_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = None,
-                        swarm: str = "default") -> tuple[Fleet, ChaseLink]:
+                        swarm: str = "default", session=None) -> tuple[Fleet, ChaseLink]:
     """All pursuers of a scenario as simulated vehicles (ids 0..n-1 at their initial positions),
-    and the chase link owning the target at ``evader.start`` (joined to the hub if ``endpoint``)."""
+    and the chase link owning the target at ``evader.start`` (joined to the hub of ``session``, a
+    ``SessionOptions``, or insecurely to ``endpoint``)."""
     u, e = scenario.uav, scenario.evader
     params = VehicleParams(airspeed_max_m_s=u.airspeed_max_m_s, climb_max_m_s=u.climb_max_m_s,
                            accel_max_m_s2=u.accel_max_m_s2, tau_s=u.tau_s)
@@ -131,8 +137,12 @@ def world_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = 
     top_speed = max(e.speed_m_s, math.hypot(*e.velocity))  # what the target can drive: faster commands are clamped
     link = ChaseLink(wind, GroundTarget(e.start, noise_m=e.sensor_noise_m, seed=e.sensor_seed, max_speed_m_s=top_speed),
                      e.rate_hz, fleet.now)
-    if endpoint is not None:
-        link.join(endpoint, swarm)
+    if session is None and endpoint is not None:
+        from zenswarm.core.session import SessionOptions
+
+        session = SessionOptions(swarm, endpoint, insecure=True)
+    if session is not None:
+        link.join(session)
     return fleet, link
 
 
