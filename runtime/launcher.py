@@ -223,13 +223,18 @@ class Launcher:
                                                                *(f"--use={u}" for u in uses)])
 
     def _await_kernels(self) -> None:
-        """Until the kernels are compiled: the sim's deadline for every agent to go live starts after."""
+        """Until the kernels are compiled (the sim's deadline for every agent to go live starts after),
+        then the monitor's into this process while the agents start: loaded at its first sample, they
+        held up the supervision loop (0.3-0.4 s of CPU, seconds under load)."""
+        from zenswarm.coverage.compiled import load_kernels
+
         c = self.children.get("kernels")
         while c is not None and c.alive() and not self.stop.wait(0.1):
             pass
         if c is not None and c.proc.poll() not in (None, 0):
             self._say(f"launch: compiling the kernels failed (code {c.proc.returncode}; see {c.log_path}); "
                       f"the agents compile them")
+        load_kernels("monitor")
 
     def _opts(self, identity: str) -> SessionOptions:
         """The session options of a child (or this process) running as ``identity``."""

@@ -122,15 +122,16 @@ def test_a_pursuer_identity_cannot_command_another_uav_nor_claim_as_another_purs
 
 @pytest.mark.timeout(900)
 def test_a_secure_chase_captures_as_an_insecure_one_does(tmp_path):
-    """The section-3.4 chase, secure (the default) and ``insecure``: the same first pursuer and relay,
-    both capture (the run is real time, not lockstep: capture times differ by scheduling)."""
+    """The section-3.4 chase, secure (the default) and ``insecure``: both bring every vehicle up and
+    capture, by a pursuer the relay made active. The run is real time, not lockstep: which pursuer
+    leads and when it captures follow the processes' scheduling (tests/test_pursuit_scenario.py
+    checks them against the offline reference)."""
     path = copy_scenario(tmp_path)
     secure = launch_pursuit(path, zenoh_port=free_port(), credentials=tmp_path / "creds")
     plain = launch_pursuit(path, zenoh_port=free_port(), insecure=True)
-    for run in (secure, plain):
-        assert run["captured"] and run["vehicles_ready_at_start"] == 12
-        assert run["active_sequence"][0] == run["offline"]["active_sequence"][0] == 11
-        assert all(v["vehicle_setpoints"] > 0 for v in run["mavlink"])
-    assert secure["captured_by"] in secure["active_sequence"]
+    for name, run in (("secure", secure), ("insecure", plain)):
+        assert run["captured"] and run["vehicles_ready_at_start"] == 12, (name, run["active_sequence"])
+        assert run["captured_by"] in run["active_sequence"], name
+        assert all(v["vehicle_setpoints"] > 0 and v["bad_datagrams"] == 0 for v in run["mavlink"]), name
     names = {p.name for p in (tmp_path / "creds").iterdir()}
     assert {"hub", "bridge", "fleet", "evader", *(f"agent-{i}" for i in range(12))} <= names
