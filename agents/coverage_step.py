@@ -1,38 +1,47 @@
-"""Pure pieces of one coverage agent's tick: who to wait for, how far to listen, the law rounds.
+"""The coverage role's stepper: Lloyd, TVD-D1 and k-hop for all of a host's agents in one call per tick.
 
-Nothing here touches Zenoh; ``agents/process.py`` calls these between its sends and receives.
+Per tick, with the exchange of ``agents/host.py`` (``agents/stepper.py``: the interface):
 
-    >>> import numpy as np
-    >>> from zenswarm.core.density import Density
-    >>> from zenswarm.coverage.integrals import local_quantities
-    >>> square = [[0, 0], [1, 0], [1, 1], [0, 1]]
-    >>> q = local_quantities(square, [0.25, 0.5], {1: [0.75, 0.5]}, Density(1.0), 0.0)
-    >>> round(cell_radius(q), 6)                    # farthest vertex of the strip [0, 0.5] x [0, 1]
-    0.559017
-    >>> sorted(expected_senders(0, {0, 1, 2, 3}, {1: (0.3, 0.5), 2: (0.9, 0.9)}, (0.25, 0.5), 0.5))
-    [1, 3]
+1. round 0: each agent's position and cell radius; wait for the live robots heard last tick
+   within some agent's listen radius (the first tick, or while an agent has no cell: every live
+   robot). An awaited neighbour that missed the round stands in with the position it sent up to
+   ``STAND_IN_TICKS`` ticks ago (on a lossy link a resent TCP segment misses the round,
+   docs/reliability.md), rather than vanish from the cell;
+2. every agent's cell and local quantities from the entries within its listen radius, in one
+   compiled call (``agents/host_step.py``); an agent left without a cell holds still this tick
+   (counted in ``errors``) while the others go on;
+3. each further round: the z vectors, a wait for the face neighbours' entries, one Horner step;
+4. the saturated commands, and the listen disks the host must hear next tick.
+
     >>> rounds_for("tvd-d1", 3), rounds_for("khop", 3), rounds_for("lloyd", 3)
     (1, 3, 0)
-    >>> last, at = {1: (0.3, 0.5), 2: (0.9, 0.9), 3: (0.1, 0.1)}, {1: 9, 2: 6, 3: 9}
-    >>> with_stand_ins({4: (0.5, 0.5)}, expected={1, 2, 4}, last_position=last, heard_at=at, tick=10)
-    {4: (0.5, 0.5), 1: (0.3, 0.5)}
+    >>> float(listen_radius(0.25, 0.01))            # 2 R plus what two ticks of motion can add
+    0.54
+    >>> heard = (np.array([1, 2, 3]), np.array([[0.3, 0.5], [0.9, 0.9], [0.1, 0.1]]))
+    >>> expected_senders(np.array([[0.25, 0.5]]), np.array([0.5]), heard, 5).nonzero()[0].tolist()
+    [1, 3]
+    >>> expected_senders(np.array([[0.25, 0.5]]), np.array([0.5]), None, 5).all()   # nothing heard yet: all
+    np.True_
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping
+import logging
+from dataclasses import dataclass
 
 import numpy as np
 
+from zenswarm.agents.host_step import host_step
+from zenswarm.agents.stepper import HostedAgent, Step, Stepper, Tick
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.coverage.integrals import LocalQuantities
-from zenswarm.coverage.laws import khop_round, lloyd, saturate, tvd_d1_error
+from zenswarm.core.wire import ENTRY
+from zenswarm.coverage.laws import saturate, saturate_rows
+
+log = logging.getLogger(__name__)
 
 AGENT_LAWS = ("lloyd", "tvd-d1", "khop")
 #: an awaited neighbour whose position missed this tick's round stands in with the one it sent up
-#: to this many ticks ago (it moved at most that many steps since) rather than vanish from the cell:
-#: on a lossy link between hosts a resent TCP segment misses the round (docs/reliability.md)
+#: to this many ticks ago (it moved at most that many steps since) rather than vanish from the cell
 STAND_IN_TICKS = 3
 
 
@@ -49,56 +58,115 @@ def rounds_for(law: str, hops: int) -> int:
     raise ZenswarmError(f"an agent runs lloyd, tvd-d1 or khop, got {law!r} (tvd-c runs in the coordinator)")
 
 
-def cell_radius(q: LocalQuantities) -> float:
-    """R_i = max over the cell's vertices of |v - p_i|."""
-    d = q.cell.polygon - q.position
-    return float(np.sqrt((d ** 2).sum(axis=1)).max())
-
-
-def listen_radius(r_cell: float, step: float) -> float:
-    """Subscribe to regions within 2 R plus what two ticks of motion can add."""
+def listen_radius(r_cell, step: float):
+    """Hear the robots within 2 R (any farther cannot cut the cell) plus what two ticks of motion can add."""
     return 2.0 * r_cell + 4.0 * step
 
 
-def with_stand_ins(got: Mapping[int, tuple[float, float]], expected, last_position: Mapping,
-                   heard_at: Mapping[int, int], tick: int, max_age: int = STAND_IN_TICKS) -> dict:
-    """The positions heard this tick, plus the last position of each awaited neighbour that did not
-    come, if heard at most ``max_age`` ticks ago (in the example, 2 is 4 ticks old; 3 was not awaited)."""
-    out = dict(got)
-    for j in sorted(set(expected) - set(got)):
-        if j in last_position and tick - heard_at[j] <= max_age:
-            out[j] = last_position[j]
+def expected_senders(xy: np.ndarray, need: np.ndarray, last_heard, n: int) -> np.ndarray:
+    """(n,) mask: the robots heard last tick (``last_heard`` = ids, positions) within some agent's
+    ``need`` radius of its position ``xy``; every robot when nothing was heard yet."""
+    if last_heard is None:
+        return np.ones(n, dtype=bool)
+    from scipy.spatial import cKDTree
+
+    ids, pts = last_heard
+    out = np.zeros(n, dtype=bool)
+    if len(ids):
+        hits = cKDTree(pts).query_ball_point(xy, need)
+        out[ids[np.unique(np.concatenate([np.asarray(h, dtype=int) for h in hits] + [np.empty(0, int)]))]] = True
     return out
-
-
-def expected_senders(self_id: int, alive: set[int], last_position: Mapping[int, tuple[float, float]],
-                     p, radius: float | None) -> set[int]:
-    """Live agents to wait for in the position round.
-
-    With no radius yet (first tick) everyone alive; after, the live agents last heard within
-    ``radius`` plus live agents never heard (a joiner: wait for it once).
-    """
-    others = set(alive) - {self_id}
-    if radius is None:
-        return others
-    out = set()
-    for j in others:
-        pos = last_position.get(j)
-        if pos is None or math.hypot(pos[0] - p[0], pos[1] - p[1]) <= radius:
-            out.add(j)
-    return out
-
-
-def first_vector(law: str, q: LocalQuantities, p, kappa: float) -> np.ndarray:
-    """Lloyd's velocity, or e_i = dc_i/dt + kappa (c_i - p_i) for TVD-D1 / k-hop."""
-    return lloyd(q, p, kappa) if law == "lloyd" else tvd_d1_error(q, p, kappa)
-
-
-def next_vector(q: LocalQuantities, e, z_self, z_neighbors: Mapping[int, tuple[float, float]]) -> np.ndarray:
-    """One exchange round (Horner step of eq. 39); unheard neighbours count as zero."""
-    return khop_round(q, e, z_self, {j: np.asarray(z) for j, z in z_neighbors.items() if j in q.dcdp})
 
 
 def command(v, vmax: float | None) -> tuple[float, float]:
     s = saturate(v, vmax)
     return float(s[0]), float(s[1])
+
+
+@dataclass
+class CoverageState:
+    """One agent's law state: its last cell radius (None: no cell yet) and centroid error."""
+
+    radius: float | None = None
+    centroid_error: float = 0.0
+
+
+class CoverageStepper(Stepper):
+    role = "coverage"
+    kernels = True
+
+    def __init__(self, scenario, cfg):
+        self.cfg, self.domain, self.n = cfg, scenario.domain_polygon(), len(scenario.initial_positions())
+        self.rounds = rounds_for(cfg.law, cfg.hops)
+        self.step_m = cfg.max_speed_m_s * cfg.dt_s
+        self.last_heard: tuple[np.ndarray, np.ndarray] | None = None   # ids, positions of last tick
+        self.last_pos = np.zeros((self.n, 2))          # each robot's last position heard, and when
+        self.heard_at = np.full(self.n, -(10 ** 9))
+        self.last_step = None                          # the last tick's HostStep (neighbours for the stats)
+
+    def start(self, host) -> list:
+        from scipy.spatial import cKDTree  # noqa: F401 - imported before the first tick, not during it
+
+        self.host = host
+        return []
+
+    def fresh(self, agent_id: int) -> CoverageState:
+        return CoverageState()
+
+    def step(self, tick: Tick, agents: list[HostedAgent]) -> Step:
+        cfg, k, xy = self.cfg, tick.k, tick.xy
+        radius = np.array([a.law.radius or 0.0 for a in agents])
+        has_cell = np.array([a.law.radius is not None for a in agents])
+        need = listen_radius(radius, self.step_m)
+        live = self.host.live_remote()
+        waits = live if not has_cell.all() else expected_senders(xy, need, self.last_heard, self.n) & live
+        heard = self._with_stand_ins(k, tick.exchange(0, xy[:, 0], xy[:, 1], radius, waits), waits & live)
+        hid, pts = heard["id"].astype(np.int64), np.stack([heard["a"], heard["b"]], axis=1)
+        self.last_heard = (hid, pts)
+        st = host_step(self.domain, tick.ids, xy, np.where(has_cell, need, np.inf), hid, pts,
+                       self.host.density.at(tick.t), tick.t, cfg.tol)
+        ok = st.ok
+        for row in np.flatnonzero(~ok):
+            agents[row].errors += 1
+            log.warning("agent %d tick %d: %s; holding still", agents[row].id, k, st.error(int(row)))
+        for a, has, r, err, c in zip(agents, ok.tolist(), st.radius().tolist(), st.centroid_error().tolist(),
+                                      np.diff(st.indptr).tolist()):
+            if has:         # an agent without a cell this tick keeps last tick's radius
+                a.law.radius, a.law.centroid_error = r, err
+            a.received += c
+        self.last_step = st
+        e = st.first_vectors(cfg.law, cfg.kappa)
+        z = e
+        faces = st.face_mask(self.n)
+        for rnd in range(1, self.rounds + 1):
+            got = tick.exchange(rnd, z[:, 0], z[:, 1], 0.0, faces)
+            z_by_id, heard_by_id = np.zeros((self.n, 2)), np.zeros(self.n, dtype=bool)
+            z_by_id[got["id"], 0], z_by_id[got["id"], 1], heard_by_id[got["id"]] = got["a"], got["b"], True
+            z = np.where(ok[:, None], st.next_vectors(e, z, z_by_id, heard_by_id), 0.0)
+        v = saturate_rows(z, cfg.vmax)
+        v[~ok] = 0.0
+        return Step(v, listen=np.where(has_cell, need + self.step_m, np.inf))
+
+    def _with_stand_ins(self, k: int, got: np.ndarray, awaited: np.ndarray) -> np.ndarray:
+        """Round 0's entries, plus the last entry of each awaited robot that missed it if heard recently."""
+        self.last_pos[got["id"], 0], self.last_pos[got["id"], 1] = got["a"], got["b"]
+        self.heard_at[got["id"]] = k
+        missing = awaited.copy()
+        missing[got["id"]] = False
+        stand = np.flatnonzero(missing & (k - self.heard_at <= STAND_IN_TICKS))
+        if not len(stand):
+            return got
+        extra = np.zeros(len(stand), dtype=ENTRY)
+        extra["id"], extra["a"], extra["b"] = stand, self.last_pos[stand, 0], self.last_pos[stand, 1]
+        return np.concatenate([got, extra])
+
+    def row(self, agent: HostedAgent) -> dict:
+        return {"centroid_error_m": agent.law.centroid_error, "neighbors": self._neighbours(agent)}
+
+    def _neighbours(self, a: HostedAgent) -> list[int]:
+        """Agent a's face neighbours in the last tick it ran (worked out here, for the stats, not every tick)."""
+        st = self.last_step
+        if st is None or a.failed is not None:
+            return []
+        row = int(np.searchsorted(st.ids, a.id))
+        return st.face_neighbours(row) if row < len(st.ids) and st.ids[row] == a.id else []

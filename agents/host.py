@@ -1,32 +1,31 @@
-"""A host process: K coverage agents over ONE Zenoh session, with the batched exchange.
+"""The agent runtime: a process hosting K >= 1 agents of one role over ONE Zenoh session.
+
+``zenswarm agent --id 3`` is a host of one, ``zenswarm host --ids 0-49`` the same code with more
+ids. This file is the loop; each role's law is a ``Stepper`` in its own file
+(``agents/stepper.py`` says what a stepper gets and returns).
 
 Each hosted agent stays a logical agent: its own liveliness token (``alive/agent/<id>``), its own
-stats key, its own law state (cell radius, neighbours, k-hop vector) and counters. It computes its
-law only from entries it could have received over the network: its own pose from the sim's
-frame, and the round-0 / round-r entries of the robots within its listen disk (the same rules as
-``agents/process.py``). Agents of the same host see each other's entries at once, other hosts'
-through Zenoh; timing differs, behaviour does not.
+stats key, its own law state and counters. It computes its law only from what it could have
+received over the network: its own pose from the sim's frame and the entries of the exchange.
+Agents of the same host see each other's entries at once, other hosts' through Zenoh; timing
+differs, behaviour does not.
 
-Per sim tick k (driven by the sim's frame, which carries every robot's pose):
+Per tick (the sim's frame, which carries every robot's pose; or the host's clock, for a stepper
+with ``period_s``): drain the exchange's ring buffers, restart failed agents if asked, then one
+``stepper.step`` for all running agents. Inside it, each ``tick.exchange`` round is one
+``ExchangeBatch`` per (region, contiguous id chunk) the host's agents occupy, on
+``batch/<region>/<lo>-<hi>`` (round 0 carries positions: entries outside the domain are dropped), and a wait (``0.6 dt / (rounds + 1)`` in real time, at most
+``network.round_timeout_s`` in lockstep) for the live remote robots the stepper expects. Then one
+``CommandBatch`` per id chunk on ``cmds/<lo>-<hi>``.
 
-1. round 0: one ``ExchangeBatch`` per (region, contiguous id chunk) the host's agents occupy,
-   on ``batch/<region>/<lo>-<hi>``; wait (``0.6 dt / (rounds + 1)`` in real time, at most
-   ``network.round_timeout_s`` in lockstep) for the live robots heard last tick within some hosted
-   agent's listen radius (the first tick: every live robot);
-2. for each hosted agent: its cell and local quantities from the entries within its listen
-   radius (``coverage.integrals.local_quantities``), e_i;
-3. each round: one batch of z vectors, wait for the face neighbours' entries, one Horner step;
-4. one ``CommandBatch`` per contiguous id chunk on ``cmds/<lo>-<hi>``.
+The host subscribes to the batch regions that meet its agents' listen disks (``Step.listen``,
+widened to 1.5x at once, shrunk only when the need falls to half; at first and while any agent
+listens everywhere: all), so at a thousand robots a host hears only its neighbourhood. Entries are
+decoded as arrays (``wire.unpack``: out-of-range and non-finite entries dropped and counted).
 
-The host subscribes to the batch regions that meet its agents' listen disks (widened to 1.5x at
-once, shrunk only when the need falls to half; at first and until every agent has a cell: all),
-so at a thousand robots a host hears only its neighbourhood. Entries are decoded as arrays
-(``wire.unpack``: out-of-range and non-finite entries dropped and counted), and only the entries
-the host's agents wait for become Python objects.
-
-An exception in one agent's law is contained: its traceback goes to the host's log, its token is
-undeclared (the neighbours re-tile around it, as if its process had died) and it stops; with
-``restart_agents`` it starts again, fresh, on the next tick.
+An exception in one agent's law is contained (``Step.failed``): its traceback goes to the host's
+log, its token is undeclared (the neighbours re-tile around it, as if its process had died) and it
+stops; with ``restart_agents`` it starts again, fresh, on the next tick.
 """
 
 from __future__ import annotations
@@ -37,27 +36,24 @@ import os
 import threading
 import time
 import traceback
-from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
 from zenswarm.agents.batchbox import BatchBox
-from zenswarm.agents.coverage_step import command, listen_radius, rounds_for
 from zenswarm.agents.densities import DensityFollower
-from zenswarm.agents.host_step import host_step
-from zenswarm.agents.process import RING_CAPACITY, AgentSettings
-from zenswarm.agents.regions import RegionGrid
-from zenswarm.agents.user_law import LawInput, call_law, is_user_law, load_law
+from zenswarm.agents.stepper import HostedAgent, Step, Stepper, Tick
 from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.geometry import project_points
+from zenswarm.core.geometry import REPORTED_POSITION_TOL_M, inside_convex, project_points
 from zenswarm.core.session import SessionOptions, open_session
-from zenswarm.coverage.compiled import load_kernels
-from zenswarm.coverage.laws import saturate_rows
 
 log = logging.getLogger(__name__)
+
+#: exchange samples held per region subscription between drains (a tick brings a few per host)
+RING_CAPACITY = 4096
 
 
 def parse_ids(text: str, n: int) -> tuple[int, ...]:
@@ -107,6 +103,80 @@ def batch_region_side(setting, domain, n: int, k: int) -> float:
 
 
 @dataclass(frozen=True)
+class RegionGrid:
+    """Square regions of side ``size`` over the domain's bounding box (the batch keys' ``<r>``).
+
+    >>> g = RegionGrid.for_domain([[0, 0], [1, 0], [1, 1], [0, 1]], 0.3)
+    >>> g.shape, g.of(np.array([[0.1, 0.95], [1.0, 0.0]])).tolist(), g.boxes()[-1].round(6).tolist()
+    ((4, 4), [[0, 3], [3, 0]], [0.9, 0.9, 1.0, 1.0])
+    """
+
+    lo: tuple[float, float]
+    hi: tuple[float, float]
+    size: float
+
+    @staticmethod
+    def for_domain(polygon, size: float) -> RegionGrid:
+        poly = np.asarray(polygon, dtype=float)
+        lo, hi = poly.min(axis=0), poly.max(axis=0)
+        return RegionGrid((float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1])), float(size))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (max(1, math.ceil((self.hi[0] - self.lo[0]) / self.size - 1e-9)),
+                max(1, math.ceil((self.hi[1] - self.lo[1]) / self.size - 1e-9)))
+
+    def regions(self) -> list[tuple[int, int]]:
+        nx, ny = self.shape
+        return [(i, j) for i in range(nx) for j in range(ny)]
+
+    def of(self, xy: np.ndarray) -> np.ndarray:
+        """(M, 2) region indices of the points ``xy`` (clipped to the grid)."""
+        g = np.floor((np.asarray(xy, float).reshape(-1, 2) - self.lo) / self.size).astype(int)
+        return np.clip(g, 0, np.array(self.shape) - 1)
+
+    def boxes(self) -> np.ndarray:
+        """(M, 4) x0, y0, x1, y1 of each region, in ``regions()`` order (the last row and column end at ``hi``)."""
+        r = np.array(self.regions(), dtype=float)
+        nx, ny = self.shape
+        x0, y0 = self.lo[0] + r[:, 0] * self.size, self.lo[1] + r[:, 1] * self.size
+        x1 = np.where(r[:, 0] == nx - 1, self.hi[0], x0 + self.size)
+        y1 = np.where(r[:, 1] == ny - 1, self.hi[1], y0 + self.size)
+        return np.stack([x0, y0, x1, y1], axis=1)
+
+
+@dataclass(frozen=True)
+class AgentSettings:
+    """The agents' settings (the same for every agent of a host), from the scenario (``settings_from``)."""
+
+    law: str
+    kappa: float
+    hops: int
+    vmax: float | None
+    tol: float
+    dt_s: float
+    lockstep: bool
+    max_age_s: float
+    round_timeout_s: float
+    max_speed_m_s: float
+    law_folder: str | None = None   # where a user law's module is looked for (the scenario's folder)
+
+
+def settings_from(scenario, law: str | None = None, lockstep: bool | None = None, scenario_path=None) -> AgentSettings:
+    from zenswarm.agents.coverage_step import rounds_for
+    from zenswarm.agents.user_law import is_user_law
+
+    c, n, s = scenario.control, scenario.network, scenario.sim
+    law = law or c.law
+    if not is_user_law(law) and law != "leader-follower":
+        rounds_for(law, c.hops)
+    return AgentSettings(law, c.kappa, c.hops, c.vmax, max(c.tol, 1e-6), s.dt_s or c.dt,
+                         (s.mode == "lockstep") if lockstep is None else lockstep, n.max_age_s,
+                         n.round_timeout_s, s.max_wheel_speed_m_s,
+                         None if scenario_path is None else str(os.path.dirname(os.path.abspath(scenario_path))))
+
+
+@dataclass(frozen=True)
 class HostSettings:
     ids: tuple[int, ...]
     agent: AgentSettings                    # the law's settings (the same for every hosted agent)
@@ -115,41 +185,16 @@ class HostSettings:
     faults: tuple[tuple[int, int], ...] = ()   # (id, tick): that agent's law raises once at that tick (tests)
 
 
-@dataclass
-class HostedAgent:
-    """One agent's own state and counters inside a host."""
-
-    id: int
-    radius: float | None = None
-    token: object = None
-    stats_pub: object = None
-    failed: str | None = None               # the traceback that stopped it
-    failed_tick: int = -1
-    restarts: int = 0
-    ticks: int = 0
-    sent: int = 0
-    received: int = 0
-    errors: int = 0
-    centroid_error: float = 0.0
-    tick_times: deque = field(default_factory=lambda: deque(maxlen=100))
-
-    def rate_hz(self) -> float:
-        t = self.tick_times
-        return (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 and t[-1] > t[0] else 0.0
-
-
 class Host:
-    def __init__(self, scenario, opts: SessionOptions, cfg: HostSettings, stop: threading.Event):
-        self.scn, self.opts, self.cfg, self.stop = scenario, opts, cfg, stop
-        a = cfg.agent
+    def __init__(self, scenario, opts: SessionOptions, cfg: HostSettings, stepper: Stepper, stop: threading.Event):
+        self.scn, self.opts, self.cfg, self.stepper, self.stop = scenario, opts, cfg, stepper, stop
+        self.swarm = opts.swarm
         self.domain = scenario.domain_polygon()
         self.n = len(scenario.initial_positions())
-        self.user_law = load_law(a.law, a.law_folder) if is_user_law(a.law) else None
-        self.rounds = 0 if self.user_law is not None else rounds_for(a.law, a.hops)
-        self.step = a.max_speed_m_s * a.dt_s
         self.grid = RegionGrid.for_domain(self.domain, cfg.region_size_m)
-        self._boxes = np.array([self.grid._box(r) for r in self._regions()])   # (M, 4): x0, y0, x1, y1
-        self.agents = {i: HostedAgent(i) for i in cfg.ids}
+        self._regions = self.grid.regions()
+        self._boxes = self.grid.boxes()
+        self.agents = {i: HostedAgent(i, law=stepper.fresh(i)) for i in cfg.ids}
         self.chunks = keys.id_chunks(cfg.ids)
         self._chunk_lo = np.array([c[0] for c in self.chunks])
         self.hosted = np.zeros(self.n, dtype=bool)
@@ -171,15 +216,15 @@ class Host:
         self._rings: list = []
         self._subs: dict[object, object] = {}          # region (None: all) -> subscriber
         self._resubscribing = threading.Event()
-        self._last_heard: tuple[np.ndarray, np.ndarray] | None = None   # ids, positions of last tick
-        self._last_step = None                  # the last tick's HostStep (neighbours for the stats)
         self.batches_sent = self.batches_received = self.late = 0
-        self.law_cpu_s = 0.0          # thread CPU in the agents' law (cells, integrals, Horner steps)
+        self.law_cpu_s = 0.0          # thread CPU in the steppers' laws (cells, integrals, Horner steps), not the exchange
+        self._exchange_cpu_s = 0.0
         self.ticks = 0
 
-    def _regions(self) -> list[tuple[int, int]]:
-        nx, ny = self.grid.shape
-        return [(i, j) for i in range(nx) for j in range(ny)]
+    def live_remote(self) -> np.ndarray:
+        """(n,) the live agents of other hosts (whom an exchange round can wait for)."""
+        with self._lock:
+            return self.alive & ~self.hosted
 
     # callbacks and the ring drain ------------------------------------------------------------------
     def _on_frame(self, sample) -> None:
@@ -237,48 +282,67 @@ class Host:
         if own.any():   # not a robot of this scenario, or one this host runs itself: an impostor
             self.stats.drop("unknown-id", f"batch {route[1]}-{route[2]} carries ids of this host or beyond {self.n - 1}")
             arr = arr[~own]
+        if msg.round == 0:    # positions: one outside the domain would be a phantom neighbour (or chased at vmax)
+            inside = inside_convex(self.domain, np.stack([arr["a"], arr["b"]], axis=1), REPORTED_POSITION_TOL_M)
+            if not inside.all():
+                self.stats.drop("out-of-domain", f"batch {route[1]}-{route[2]}: {int((~inside).sum())} positions")
+                arr = arr[inside]
         self.ages.add(age)
         self.box.put(msg.tick, msg.round, arr)
 
-    # sending ---------------------------------------------------------------------------------------
+    # the exchange ----------------------------------------------------------------------------------
+    def _exchange(self, k: int, running: list[HostedAgent], ids: np.ndarray, xy: np.ndarray | None, budget: float,
+                  rnd: int, a, b, c, expected: np.ndarray) -> np.ndarray:
+        """One round (``Tick.exchange``): send the agents' entries, wait for ``expected``, the round's live entries."""
+        cpu0 = time.thread_time()
+        self._send(k, rnd, ids, np.zeros((len(ids), 2)) if xy is None else xy, a, b, c)
+        for ag in running:
+            ag.sent += 1
+        self.box.wait_for(k, rnd, expected & self.live_remote(), budget)
+        got = self.box.entries(k, rnd)
+        with self._lock:
+            live = self.alive | self.hosted
+        self._exchange_cpu_s += time.thread_time() - cpu0
+        return got[live[got["id"]]]
+
     def _send(self, k: int, rnd: int, ids: np.ndarray, xy: np.ndarray, a, b, c) -> None:
         """One batch per (region, id chunk) of the agents at ``xy``; also filed for the host's own agents."""
         local = np.empty(len(ids), dtype=wire.ENTRY)
         local["id"], local["a"], local["b"], local["c"] = ids, a, b, c
         self.box.put(k, rnd, local)
-        nx, ny = self.grid.shape
-        gx = np.clip(np.floor((xy[:, 0] - self.grid.lo[0]) / self.grid.size), 0, nx - 1).astype(int)
-        gy = np.clip(np.floor((xy[:, 1] - self.grid.lo[1]) / self.grid.size), 0, ny - 1).astype(int)
+        g = self.grid.of(xy)
+        ny = self.grid.shape[1]
         chunk = np.searchsorted(self._chunk_lo, ids, side="right") - 1
-        group = (gx * ny + gy) * len(self.chunks) + chunk
+        group = (g[:, 0] * ny + g[:, 1]) * len(self.chunks) + chunk
         now = time.time()
-        for g in np.unique(group):
-            sel = local[group == g]
-            region, (lo, hi) = (int(gx[group == g][0]), int(gy[group == g][0])), self.chunks[int(g % len(self.chunks))]
+        for grp in np.unique(group):
+            pick = group == grp
+            region, (lo, hi) = tuple(g[pick][0].tolist()), self.chunks[int(grp % len(self.chunks))]
             pub = self._pubs.get((region, lo, hi))
             if pub is None:
-                pub = self._pubs[(region, lo, hi)] = self.session.declare_publisher(keys.batch(self.opts.swarm, region, lo, hi))
-            pub.put(wire.encode(wire.ExchangeBatch(stamp=now, tick=k, round=rnd, lo=lo, hi=hi, entries=sel.tobytes())))
+                pub = self._pubs[(region, lo, hi)] = self.session.declare_publisher(keys.batch(self.swarm, region, lo, hi))
+            pub.put(wire.encode(wire.ExchangeBatch(stamp=now, tick=k, round=rnd, lo=lo, hi=hi,
+                                                   entries=local[pick].tobytes())))
             self.batches_sent += 1
 
-    def _send_commands(self, k: int, cmds: dict[int, tuple[float, float]]) -> None:
+    def _send_commands(self, k: int, ids: np.ndarray, v: np.ndarray) -> None:
+        v = np.where(np.isfinite(v).all(axis=1, keepdims=True), v, 0.0)
         now = time.time()
         for lo, hi in self.chunks:
-            ids = [i for i in range(lo, hi + 1) if i in cmds]
-            if not ids:
-                continue
-            v = np.array([cmds[i] for i in ids])
-            payload = wire.CommandBatch(stamp=now, tick=k, lo=lo, hi=hi, entries=wire.pack(ids, v[:, 0], v[:, 1], 0.0))
-            self._cmd_pubs[(lo, hi)].put(wire.encode(payload))
+            pick = (ids >= lo) & (ids <= hi)
+            if pick.any():
+                payload = wire.CommandBatch(stamp=now, tick=k, lo=lo, hi=hi,
+                                            entries=wire.pack(ids[pick], v[pick, 0], v[pick, 1], 0.0))
+                self._cmd_pubs[(lo, hi)].put(wire.encode(payload))
 
     # agents' lives ---------------------------------------------------------------------------------
     def _declare(self, a: HostedAgent) -> None:
-        a.token = self.session.liveliness().declare_token(keys.alive(self.opts.swarm, "agent", a.id))
+        a.token = self.session.liveliness().declare_token(keys.alive(self.swarm, "agent", a.id))
 
-    def _fail(self, a: HostedAgent, k: int) -> None:
-        a.failed, a.failed_tick, a.errors = traceback.format_exc(), k, a.errors + 1
+    def _fail(self, a: HostedAgent, k: int, tb: str) -> None:
+        a.failed, a.failed_tick, a.errors = tb, k, a.errors + 1
         log.error("agent %d (host pid %d) failed at tick %d and stops%s:\n%s", a.id, os.getpid(), k,
-                  " (restarting next tick)" if self.cfg.restart_agents else "", a.failed)
+                  " (restarting next tick)" if self.cfg.restart_agents else "", tb)
         if a.token is not None:
             a.token.undeclare()
             a.token = None
@@ -286,23 +350,30 @@ class Host:
     def _revive(self, k: int) -> None:
         for a in self.agents.values():
             if a.failed is not None and self.cfg.restart_agents and k > a.failed_tick:
-                a.failed, a.radius, a.restarts = None, None, a.restarts + 1
+                a.failed, a.law, a.restarts = None, self.stepper.fresh(a.id), a.restarts + 1
                 self._declare(a)
                 log.warning("agent %d restarted (restart %d)", a.id, a.restarts)
 
-    def _law_fault(self, a: HostedAgent, k: int) -> None:
-        if self.faults.get(a.id) is not None and k >= self.faults[a.id]:
-            del self.faults[a.id]
-            raise RuntimeError(f"injected fault in agent {a.id}'s law at tick {k}")
+    def _inject_faults(self, k: int, running: list[HostedAgent]) -> list[HostedAgent]:
+        """The test hook (``HostSettings.faults``): an agent whose fault is due fails as if its law had raised."""
+        for a in running:
+            if self.faults.get(a.id) is not None and k >= self.faults[a.id]:
+                del self.faults[a.id]
+                try:
+                    raise RuntimeError(f"injected fault in agent {a.id}'s law at tick {k}")
+                except RuntimeError:
+                    self._fail(a, k, traceback.format_exc())
+        return [a for a in running if a.failed is None]
 
     # main loop -------------------------------------------------------------------------------------
     def run(self) -> dict:
         import zenoh
-        from scipy.spatial import cKDTree  # noqa: F401 - imported before the first tick, not during it
 
-        if self.user_law is None:
+        if self.stepper.kernels:
+            from zenswarm.coverage.compiled import load_kernels
+
             load_kernels("host")
-        sw = self.opts.swarm
+        sw = self.swarm
         self.session = session = open_session(self.opts, role="client")
         try:
             self._held = [session.declare_subscriber(keys.sim_frame(sw), self._on_frame),   # closed with the session
@@ -312,19 +383,26 @@ class Host:
             self._cmd_pubs = {c: session.declare_publisher(keys.cmd_batch(sw, *c),
                                                            congestion_control=zenoh.CongestionControl.DROP)
                               for c in self.chunks}
+            self._held += self.stepper.start(self) or []
             for a in self.agents.values():
                 a.stats_pub = session.declare_publisher(keys.agent_stats(sw, a.id))
                 self._declare(a)
-            log.info("host up (pid %d, %d agents %s, law %s)", os.getpid(), len(self.agents),
+            log.info("host up (pid %d, %d %s agents %s, law %s)", os.getpid(), len(self.agents), self.stepper.role,
                      ",".join(f"{lo}-{hi}" for lo, hi in self.chunks), self.cfg.agent.law)
             last_stats = 0.0
             # one stats message per agent per second at K <= 50; beyond, fewer (a put costs a host
             # 0.1-0.5 ms here, and 500 a second would be a quarter of its core)
             stats_every = max(1.0, len(self.agents) / 50)
+            period, next_tick = self.stepper.period_s, time.monotonic()
             while not self.stop.is_set():
-                frame = self._next_frame(0.2)
-                if frame is not None:
-                    self._tick(frame)
+                if period is None:
+                    frame = self._next_frame(0.2)
+                    if frame is not None:
+                        self._tick(frame.tick, frame.t_s, frame)
+                else:   # clock-driven: ticks at the stepper's period, none skipped to catch up
+                    self.stop.wait(max(0.0, next_tick - time.monotonic()))
+                    next_tick = max(next_tick + period, time.monotonic())
+                    self._tick(self.ticks, time.monotonic(), None)
                 if time.monotonic() - last_stats >= stats_every:
                     last_stats = time.monotonic()
                     self._publish_stats()
@@ -352,137 +430,44 @@ class Host:
             idx = [where[i] for i in ids]
         return project_points(self.domain, np.stack([np.asarray(f.x_m)[idx], np.asarray(f.y_m)[idx]], axis=1))
 
-    def _expected(self, xy: np.ndarray, need: np.ndarray, first: bool) -> np.ndarray:
-        """Round 0: the remote live robots heard last tick within some hosted agent's listen radius
-        (the first tick, or while an agent has no cell yet: every remote live robot)."""
-        with self._lock:
-            alive = self.alive & ~self.hosted
-        if first or self._last_heard is None:
-            return alive
-        from scipy.spatial import cKDTree
-
-        ids, pts = self._last_heard
-        out = np.zeros(self.n, dtype=bool)
-        if len(ids):
-            hits = cKDTree(pts).query_ball_point(xy, need)
-            near = np.unique(np.concatenate([np.asarray(h, dtype=int) for h in hits] + [np.empty(0, int)]))
-            out[ids[near]] = True
-        return out & alive
-
-    def _tick(self, frame: wire.Frame) -> None:
-        cfg, k, t = self.cfg.agent, frame.tick, frame.t_s
+    def _tick(self, k: int, t: float, frame: wire.Frame | None) -> None:
+        cfg = self.cfg.agent
         self._tick_now = k
         t0 = time.monotonic()
-        budget = cfg.round_timeout_s if cfg.lockstep else 0.6 * cfg.dt_s / (self.rounds + 1)
         self._pump()
         self._revive(k)
-        running = [a for a in self.agents.values() if a.failed is None]
+        running = self._inject_faults(k, [a for a in self.agents.values() if a.failed is None])
         if not running:
             return
         ids = np.array([a.id for a in running])
-        xy = self._positions(frame, ids.tolist())
-        radius = np.array([a.radius or 0.0 for a in running])
-        has_cell = np.array([a.radius is not None for a in running])
-        need = listen_radius(radius, self.step)
-        self._send(k, 0, ids, xy, xy[:, 0], xy[:, 1], radius)
-        self.box.wait_for(k, 0, self._expected(xy, need, not has_cell.all()), budget)
-        heard = self.box.entries(k, 0)
-        with self._lock:
-            live = self.alive | self.hosted
-        heard = heard[live[heard["id"]]]
-        hid, pts = heard["id"].astype(np.int64), np.stack([heard["a"], heard["b"]], axis=1)
-        self._last_heard = (hid, pts)
-        density = self.density.at(t)
-        if self.user_law is not None:   # a user law: the positions heard in round 0, then its command
-            self._send_commands(k, {a.id: self._user_command(a, k, t, xy[n], hid, pts, density)
-                                    for n, a in enumerate(running)})
-            self._tick_done(frame, running, t0)
-            return
-        law0 = time.thread_time()
-        if self.faults:
-            running, ids, xy, need, has_cell = self._inject_faults(k, running, ids, xy, need, has_cell)
-            if not running:
-                return
+        xy = None if frame is None else self._positions(frame, ids.tolist())
+        budget = cfg.round_timeout_s if cfg.lockstep else 0.6 * cfg.dt_s / (self.stepper.rounds + 1)
+        tick = Tick(k, t, ids, xy, frame, partial(self._exchange, k, running, ids, xy, budget))
+        cpu0, ex0 = time.thread_time(), self._exchange_cpu_s
         try:
-            st = host_step(self.domain, ids, xy, np.where(has_cell, need, np.inf), hid, pts, density, t, cfg.tol)
-        except Exception:  # noqa: BLE001 - a failure of the shared step stops every agent of the host alike
+            st: Step = self.stepper.step(tick, running)
+        except Exception:  # noqa: BLE001 - a failure of the shared step stops every agent of the call alike
+            tb = traceback.format_exc()
             for a in running:
-                self._fail(a, k)
+                self._fail(a, k, tb)
             return
-        ok = st.ok
-        for n in np.flatnonzero(~ok):
-            running[n].errors += 1
-            log.warning("agent %d tick %d: %s; holding still", running[n].id, k, st.error(int(n)))
-        for a, has, r, err, c in zip(running, ok.tolist(), st.radius().tolist(), st.centroid_error().tolist(),
-                                      np.diff(st.indptr).tolist()):
-            if has:         # an agent without a cell this tick keeps last tick's radius, as before
-                a.radius, a.centroid_error = r, err
-            a.received += c
-        self._last_step = st
-        e = st.first_vectors(cfg.law, cfg.kappa)
-        z = e
-        self.law_cpu_s += time.thread_time() - law0
-        waits = st.face_mask(self.n)
-        for rnd in range(1, self.rounds + 1):
-            self._send(k, rnd, ids[ok], xy[ok], z[ok, 0], z[ok, 1], 0.0)
-            with self._lock:
-                mask = waits & self.alive & ~self.hosted
-            self.box.wait_for(k, rnd, mask, budget)
-            got = self.box.entries(k, rnd)
-            z_by_id, heard_by_id = np.zeros((self.n, 2)), np.zeros(self.n, dtype=bool)
-            z_by_id[got["id"], 0], z_by_id[got["id"], 1], heard_by_id[got["id"]] = got["a"], got["b"], True
-            law0 = time.thread_time()
-            z = st.next_vectors(e, z, z_by_id, heard_by_id)
-            self.law_cpu_s += time.thread_time() - law0
-        v = saturate_rows(z, cfg.vmax)
-        v[~ok | ~np.isfinite(v).all(axis=1)] = 0.0
-        self._send_commands(k, dict(zip(ids.tolist(), map(tuple, v.tolist()))))
-        self._tick_done(frame, running, t0)
-        if has_cell.all():
-            self._maybe_resubscribe(xy, need)
-
-    def _inject_faults(self, k, running, ids, xy, need, has_cell):
-        """The test hook: an agent whose fault is due fails as if its law had raised (``HostSettings.faults``)."""
-        keep = np.ones(len(running), dtype=bool)
-        for n, a in enumerate(running):
-            try:
-                self._law_fault(a, k)
-            except RuntimeError:
-                self._fail(a, k)
-                keep[n] = False
-        return [a for a, kp in zip(running, keep) if kp], ids[keep], xy[keep], need[keep], has_cell[keep]
-
-    def _tick_done(self, frame: wire.Frame, running: list[HostedAgent], t0: float) -> None:
-        self.loop.add(wire.age_s(frame))
-        self.box.prune(frame.tick)
+        finally:
+            self.law_cpu_s += time.thread_time() - cpu0 - (self._exchange_cpu_s - ex0)
+        for a in running:
+            if a.id in st.failed:
+                self._fail(a, k, st.failed[a.id])
+        if st.v is not None:
+            self._send_commands(k, ids, np.asarray(st.v, dtype=float).reshape(-1, 2))
+        if frame is not None:
+            self.loop.add(wire.age_s(frame))
+        self.box.prune(k)
         for a in running:
             if a.failed is None:
                 a.ticks += 1
-                a.sent += 1 + self.rounds
                 a.tick_times.append(t0)
         self.ticks += 1
-
-    def _user_command(self, a: HostedAgent, k: int, t: float, p: np.ndarray, hid: np.ndarray, pts: np.ndarray,
-                      density) -> tuple[float, float]:
-        """One hosted agent's user-law command from every position heard (as ``agents/process.py``: no
-        cell, so no listen radius). Whatever goes wrong in the user's code is contained: logged (the
-        first few times) and counted, and that robot holds still this tick."""
-        cfg = self.cfg.agent
-        mine = (hid != a.id) & (np.hypot(pts[:, 0] - p[0], pts[:, 1] - p[1]) > 1e-9)
-        law0 = time.thread_time()
-        try:
-            self._law_fault(a, k)
-            inp = LawInput.of(a.id, t, cfg.dt_s, p, dict(zip(hid[mine].tolist(), pts[mine])), density, self.domain)
-            return command(call_law(cfg.law, self.user_law, inp), cfg.vmax)
-        except Exception:  # noqa: BLE001 - the user's code may raise anything
-            a.errors += 1
-            if a.errors <= 3:
-                log.exception("agent %d tick %d: law %s failed; holding still%s", a.id, k, cfg.law,
-                              " (further failures are only counted)" if a.errors == 3 else "")
-            return 0.0, 0.0
-        finally:
-            a.received += int(mine.sum())
-            self.law_cpu_s += time.thread_time() - law0
+        if st.listen is not None and xy is not None:
+            self._maybe_resubscribe(xy, np.asarray(st.listen, dtype=float))
 
     # localisation: which batch regions to hear --------------------------------------------------------
     def _wanted_regions(self, xy: np.ndarray, radius: np.ndarray) -> set:
@@ -490,23 +475,21 @@ class Host:
         dx = np.maximum(np.maximum(b[None, :, 0] - xy[:, None, 0], 0.0), xy[:, None, 0] - b[None, :, 2])
         dy = np.maximum(np.maximum(b[None, :, 1] - xy[:, None, 1], 0.0), xy[:, None, 1] - b[None, :, 3])
         hit = (dx * dx + dy * dy <= (radius * radius)[:, None]).any(axis=0)
-        regions = self._regions()
-        return {regions[m] for m in np.flatnonzero(hit)}
+        return {self._regions[m] for m in np.flatnonzero(hit)}
 
-    def _maybe_resubscribe(self, xy: np.ndarray, need: np.ndarray) -> None:
+    def _maybe_resubscribe(self, xy: np.ndarray, listen: np.ndarray) -> None:
         if len(self._boxes) == 1 or self._resubscribing.is_set():
             return
-        held = set(self._regions()) if None in self._subs else set(self._subs)
-        wanted = self._wanted_regions(xy, need + self.step)
+        held = set(self._regions) if None in self._subs else set(self._subs)
+        wanted = self._wanted_regions(xy, listen)
         if wanted <= held and 2 * len(wanted) > len(held):
             return
         self._resubscribing.set()   # declaring subscribers blocks: off the tick's path
-        threading.Thread(target=self._resubscribe, args=(self._wanted_regions(xy, 1.5 * (need + self.step)),),
-                         daemon=True).start()
+        threading.Thread(target=self._resubscribe, args=(self._wanted_regions(xy, 1.5 * listen),), daemon=True).start()
 
     def _resubscribe(self, wanted: set) -> None:
         try:
-            self._set_regions(None if wanted >= set(self._regions()) else wanted)
+            self._set_regions(None if wanted >= set(self._regions) else wanted)
         except Exception as exc:  # noqa: BLE001 - the session may be closing under us
             log.debug("resubscribe failed: %s", exc)
         finally:
@@ -520,7 +503,7 @@ class Host:
         for r in [r for r in self._subs if r not in want]:
             self._subs.pop(r).undeclare()
         for r in want - set(self._subs):
-            self._subs[r] = self.session.declare_subscriber(keys.batch_sub(self.opts.swarm, r),
+            self._subs[r] = self.session.declare_subscriber(keys.batch_sub(self.swarm, r),
                                                             zenoh.handlers.RingChannel(RING_CAPACITY),
                                                             allowed_origin=zenoh.Locality.REMOTE)
         self._rings = list(self._subs.values())    # one assignment: the pump sees old or new
@@ -530,24 +513,20 @@ class Host:
         return {"id": a.id, "pid": os.getpid(), "ticks": a.ticks, "sent": a.sent, "received": a.received,
                 "dropped_malformed": self.stats.malformed, "dropped_stale": self.stats.stale, "late": self.late,
                 "age_p50_ms": self.ages.percentile_ms(50), "age_p99_ms": self.ages.percentile_ms(99),
-                "rate_hz": a.rate_hz(), "centroid_error_m": a.centroid_error, "neighbors": self._neighbours(a),
-                "errors": a.errors, "restarts_in_host": a.restarts,
-                "failed": a.failed.strip().splitlines()[-1] if a.failed else None}
+                "rate_hz": a.rate_hz(), "centroid_error_m": 0.0, "neighbors": [],
+                "regions": self._regions_heard(), "errors": a.errors, "restarts_in_host": a.restarts,
+                "density_version": max(self.density.densities), "density_updates": self.density.updates,
+                "failed": a.failed.strip().splitlines()[-1] if a.failed else None, **self.stepper.row(a)}
 
-    def _neighbours(self, a: HostedAgent) -> list[int]:
-        """Agent a's face neighbours in the last tick it ran (worked out here, for the stats, not every tick)."""
-        st = self._last_step
-        if st is None or a.failed is not None:
-            return []
-        row = int(np.searchsorted(st.ids, a.id))
-        return st.face_neighbours(row) if row < len(st.ids) and st.ids[row] == a.id else []
+    def _regions_heard(self) -> int:
+        return len(self._regions) if None in self._subs else len(self._subs)
 
     def summary(self) -> dict:
-        return {"pid": os.getpid(), "ids": list(self.cfg.ids), "ticks": self.ticks,
+        return {"pid": os.getpid(), "ids": list(self.cfg.ids), "role": self.stepper.role, "ticks": self.ticks,
                 "batches_sent": self.batches_sent, "batches_received": self.batches_received, "late": self.late,
                 "law_cpu_s": self.law_cpu_s,
                 "loop_p50_ms": self.loop.percentile_ms(50), "loop_p99_ms": self.loop.percentile_ms(99),
-                "regions_heard": len(self._regions()) if None in self._subs else len(self._subs),
+                "regions_heard": self._regions_heard(),
                 "dropped": dict(self.stats.by_reason), "agents": [self.agent_row(a) for a in self.agents.values()]}
 
     def _publish_stats(self) -> None:
@@ -560,5 +539,22 @@ class Host:
                                   received=s["received"], dropped_malformed=s["dropped_malformed"],
                                   dropped_stale=s["dropped_stale"], age_p50_ms=s["age_p50_ms"],
                                   age_p99_ms=s["age_p99_ms"], rate_hz=s["rate_hz"],
-                                  centroid_error_m=s["centroid_error_m"], neighbors=s["neighbors"][:64])
+                                  centroid_error_m=s["centroid_error_m"], neighbors=s["neighbors"][:64],
+                                  density_version=s["density_version"], density_updates=s["density_updates"])
             a.stats_pub.put(wire.encode(msg))
+
+
+def stepper_for(role: str, scenario, cfg: AgentSettings, scenario_path=None) -> Stepper:
+    """The stepper of a role: coverage (the scenario's law, or a user-written one) or leader-follower."""
+    if role == "leader-follower":
+        from zenswarm.agents.leader_follower import LeaderFollowerStepper
+        from zenswarm.hsi.settings import load_leader_follower
+
+        return LeaderFollowerStepper(scenario, load_leader_follower(scenario_path), cfg)
+    from zenswarm.agents.user_law import UserLawStepper, is_user_law
+
+    if is_user_law(cfg.law):
+        return UserLawStepper(scenario, cfg)
+    from zenswarm.agents.coverage_step import CoverageStepper
+
+    return CoverageStepper(scenario, cfg)

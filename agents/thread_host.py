@@ -1,8 +1,8 @@
-"""Hosting for the roles whose agents run their own loops: pursuers and the leader-follower team.
+"""Hosting for the pursuers, whose agents still run their own loops (the other roles are steppers
+of the one host loop, ``agents/host.py``; the pursuers move there with their vectorised law).
 
-Each agent runs its unchanged loop (``agents/pursuer.py``, ``agents/leader_follower.py``) on a
-thread of the host, over the host's one Zenoh session: its own liveliness token, its own keys and
-counters. Zenoh hands a session's own publications to its own subscribers, so an agent hears its
+Each agent runs its unchanged loop (``agents/pursuer.py``) on a thread of the host, over the
+host's one Zenoh session: its own liveliness token, its own keys and counters. Zenoh hands a session's own publications to its own subscribers, so an agent hears its
 host-mates exactly as it hears remote agents. An exception in one agent is contained: its
 traceback goes to the host's log, its token is undeclared by its loop's ``finally`` (the others
 see it go as if its process had died), and with ``restart_agents`` it starts again after a second.
@@ -28,20 +28,7 @@ def _runner(role: str, scenario, scenario_path, opts: SessionOptions, lockstep: 
         from zenswarm.agents.pursuer import main
 
         return lambda i, stop, session: main(scenario, i, opts, stop, session=session)
-    if role == "leader-follower":
-        from zenswarm.agents.leader_follower import LeaderFollowerAgent
-        from zenswarm.hsi.settings import load_leader_follower
-
-        lf = load_leader_follower(scenario_path)
-
-        def run(i, stop, session):
-            agent = LeaderFollowerAgent(scenario, lf, i, opts, stop, session=session)
-            if lockstep is not None:
-                agent.lockstep = lockstep
-            return agent.run()
-
-        return run
-    raise ValueError(f"thread hosting runs pursuer or leader-follower agents, got {role!r}")
+    raise ValueError(f"thread hosting runs pursuer agents, got {role!r}")
 
 
 def run_threads(role: str, scenario, scenario_path, ids, opts: SessionOptions, stop: threading.Event,

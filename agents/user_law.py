@@ -2,9 +2,9 @@
 
 Each tick an agent hears its neighbours' positions (round 0 of the exchange, no further rounds),
 hands the function one frozen ``LawInput`` and sends the velocity it returns, saturated to
-``control.vmax``, to its robot. This module holds the mechanics and nothing else: find and import
-the function, build its input, check what it returns. The agent (``agents/process.py``) and the
-offline ``zenswarm coverage run`` call it; neither needs Zenoh to be tested.
+``control.vmax``, to its robot. This module holds the mechanics: find and import the function,
+build its input, check what it returns; and the role's stepper (``UserLawStepper``, run by
+``agents/host.py``). The offline ``zenswarm coverage run`` calls the same mechanics without Zenoh.
 
 Where the module is found: the scenario file's folder is appended to ``sys.path`` (after the
 standard library, installed packages and ``PYTHONPATH``, so a file there cannot shadow them), then
@@ -29,6 +29,7 @@ value that is not callable, a return value that is not a finite velocity of shap
 from __future__ import annotations
 
 import importlib
+import logging
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -37,12 +38,15 @@ from types import MappingProxyType
 
 import numpy as np
 
+from zenswarm.agents.stepper import HostedAgent, Step, Stepper, Tick
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.scenario import user_law_parts
 
+log = logging.getLogger(__name__)
+
 __all__ = ["LawInput", "is_user_law", "load_law", "velocity_from", "call_law", "check_scenario_law",
-           "offline_velocities"]
+           "offline_velocities", "UserLawStepper"]
 
 UserLaw = Callable[["LawInput"], object]
 
@@ -154,6 +158,46 @@ def offline_velocities(spec: str, fn: UserLaw, scenario, dt: float) -> Callable[
         return out
 
     return velocities
+
+
+class UserLawStepper(Stepper):
+    """A user law in every hosted agent: the positions heard in round 0 (no cell, so no listen
+    radius: every live robot), then its command. Whatever goes wrong in the user's code is
+    contained: logged (the first few times) and counted in ``errors``, and that robot holds still
+    this tick; the agent keeps running."""
+
+    role = "coverage"
+
+    def __init__(self, scenario, cfg):
+        # imported here, before any session opens: a missing law is a one-line error
+        self.cfg, self.fn, self.domain = cfg, load_law(cfg.law, cfg.law_folder), scenario.domain_polygon()
+
+    def start(self, host) -> list:
+        self.host = host
+        return []
+
+    def step(self, tick: Tick, agents: list[HostedAgent]) -> Step:
+        from zenswarm.agents.coverage_step import command
+
+        cfg, xy = self.cfg, tick.xy
+        heard = tick.exchange(0, xy[:, 0], xy[:, 1], 0.0, self.host.live_remote())
+        hid, pts = heard["id"], np.stack([heard["a"], heard["b"]], axis=1)
+        density = self.host.density.at(tick.t)
+        v = np.zeros((len(agents), 2))
+        for row, a in enumerate(agents):
+            p = xy[row]
+            mine = (hid != a.id) & (np.hypot(pts[:, 0] - p[0], pts[:, 1] - p[1]) > 1e-9)
+            a.received += int(mine.sum())
+            try:
+                inp = LawInput.of(a.id, tick.t, cfg.dt_s, p, dict(zip(hid[mine].tolist(), pts[mine])), density,
+                                  self.domain)
+                v[row] = command(call_law(cfg.law, self.fn, inp), cfg.vmax)
+            except Exception:  # noqa: BLE001 - the user's code may raise anything
+                a.errors += 1
+                if a.errors <= 3:
+                    log.exception("agent %d tick %d: law %s failed; holding still%s", a.id, tick.k, cfg.law,
+                                  " (further failures are only counted)" if a.errors == 3 else "")
+        return Step(v)
 
 
 def _one_line(exc: BaseException) -> str:

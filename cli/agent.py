@@ -1,8 +1,9 @@
-"""``zenswarm agent --id ID``: one robot's coverage agent (see agents/process.py)."""
+"""``zenswarm agent --id ID``: one robot's agent, a host of one (``zenswarm host --ids ID``, agents/host.py)."""
 
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
 import click
@@ -21,10 +22,12 @@ from zenswarm.core.session import SessionOptions, session_options
               help="Coverage law (default: the scenario's control.law), or leader-follower (the default when the "
                    "scenario has a [leader_follower] table: this robot leads or keeps distances, see hsi).")
 @click.option("--exchange", type=click.Choice(["all", "addressed", "regions"]), default=None,
-              help="Who hears this agent's exchange messages (default: the scenario's network.exchange).")
+              help="Ignored: every agent runs the batched exchange (docs/runtime.md); kept so old commands still run.")
 @click.option("--lockstep/--realtime", "lockstep", default=None, help="Round timeouts for lockstep or real time.")
+@click.option("--restart-agents", is_flag=True, help="Restart the agent in its process if its law raised (else it stops).")
 @session_options
-def agent(agent_id, role, single_pursuer, scenario: Path, law, exchange, lockstep, session: SessionOptions) -> None:
+def agent(agent_id, role, single_pursuer, scenario: Path, law, exchange, lockstep, restart_agents,
+          session: SessionOptions) -> None:
     """Run one robot's agent until SIGTERM/SIGINT; prints its counters as JSON on exit."""
     if role != "coverage":
         from zenswarm.agents.uav_main import run_role
@@ -33,21 +36,17 @@ def agent(agent_id, role, single_pursuer, scenario: Path, law, exchange, lockste
         return
     if agent_id is None:
         raise click.UsageError("--id is required")
-    from zenswarm.agents.process import Agent, settings_from
+    if exchange is not None:
+        logging.getLogger(__name__).warning("--exchange %s is ignored: every agent runs the batched exchange", exchange)
+    from zenswarm.cli.host import serve
+    from zenswarm.core.errors import ZenswarmError
     from zenswarm.core.scenario import load_scenario
-    from zenswarm.core.signals import wait_for_signal
 
     scn = load_scenario(scenario)
-    session = session.as_identity(f"agent-{agent_id}")
-    if law == "leader-follower" or (law is None and scn.leader_follower is not None):
-        from zenswarm.agents.leader_follower import LeaderFollowerAgent
-        from zenswarm.hsi.settings import load_leader_follower
-
-        lf_agent = LeaderFollowerAgent(scn, load_leader_follower(scenario), agent_id, session, wait_for_signal())
-        if lockstep is not None:
-            lf_agent.lockstep = lockstep
-        click.echo(json.dumps(lf_agent.run()))
-        return
-    cfg = settings_from(scn, agent_id, law, exchange, lockstep, scenario_path=scenario)
-    summary = Agent(scn, session, cfg, wait_for_signal()).run()
-    click.echo(json.dumps(summary))
+    if not 0 <= agent_id < len(scn.initial_positions()):
+        raise ZenswarmError(f"--id must be in 0..{len(scn.initial_positions()) - 1} for this scenario, got {agent_id}")
+    lf = law == "leader-follower" or (law is None and scn.leader_follower is not None)
+    summary = serve(scenario, (agent_id,), "leader-follower" if lf else "coverage", None if lf else law, lockstep,
+                    restart_agents, None, single_pursuer, (), session)
+    # one robot's row, as before, with its host's counters beside it (batches, law CPU, loop latency)
+    click.echo(json.dumps({**{k: v for k, v in summary.items() if k != "agents"}, **summary["agents"][0]}))

@@ -1,8 +1,9 @@
 """``zenswarm host --ids 0-49``: K agents in one process over one Zenoh session (agents/host.py).
 
-Coverage agents run the batched exchange (``agents/host.py``); pursuers and the leader-follower
-team run each agent's own loop on a thread of the host, over the shared session
-(``agents/thread_host.py``). Prints the host's summary (its agents' counters) as JSON on exit.
+Coverage (the scenario's law or a user-written one) and the leader-follower team run as steppers
+in the one host loop (``agents/host.py``); pursuers still run each agent's own loop on a thread of
+the host, over the shared session (``agents/thread_host.py``). ``zenswarm agent --id 3`` is a host
+of one (``serve``). Prints the host's summary (its agents' counters) as JSON on exit.
 """
 
 from __future__ import annotations
@@ -21,6 +22,41 @@ def _fault(text: str) -> tuple[int, int]:
         return int(agent), int(tick)
     except ValueError:
         raise click.BadParameter(f"expected ID@TICK, got {text!r}") from None
+
+
+def serve(scenario: Path, ids, role, law, lockstep, restart_agents, region_size, single_pursuer, faults,
+          session: SessionOptions) -> dict:
+    """Run the agents of robots ``ids`` (a text like 0-9,12, or a tuple) until SIGTERM/SIGINT; their host's summary."""
+    from zenswarm.agents.host import parse_ids
+    from zenswarm.core.identity import agent_identity
+    from zenswarm.core.scenario import load_scenario
+    from zenswarm.core.signals import wait_for_signal
+
+    scn = load_scenario(scenario)
+    if single_pursuer is not None:
+        import msgspec
+
+        scn = msgspec.structs.replace(scn, pursuit=msgspec.structs.replace(scn.pursuit, single_pursuer=single_pursuer))
+    n = len(scn.initial_positions())
+    ids = parse_ids(ids, n) if isinstance(ids, str) else parse_ids(",".join(map(str, ids)), n)
+    # secure: the identity covering exactly these ids (agent-<id>, agents-<lo>-<hi>, issued by `zenswarm launch`)
+    session = session.as_identity(agent_identity(ids).name)
+    if role is None:
+        from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
+
+        role = ("pursuer" if is_pursuit_scenario(scenario) else
+                "leader-follower" if scn.leader_follower is not None else "coverage")
+    if role == "pursuer":
+        from zenswarm.agents.thread_host import run_threads
+
+        return run_threads(role, scn, scenario, ids, session, wait_for_signal(), restart_agents, faults, lockstep)
+    from zenswarm.agents.host import Host, HostSettings, batch_region_side, settings_from, stepper_for
+
+    cfg = settings_from(scn, "leader-follower" if role == "leader-follower" else law, lockstep, scenario_path=scenario)
+    side = batch_region_side(float(region_size) if region_size else scn.runtime.batch_region_m, scn.domain_polygon(),
+                             n, len(ids))
+    host_cfg = HostSettings(ids, cfg, side, restart_agents, tuple(faults))
+    return Host(scn, session, host_cfg, stepper_for(role, scn, cfg, scenario), wait_for_signal()).run()
 
 
 @click.command("host")
@@ -43,38 +79,6 @@ def _fault(text: str) -> tuple[int, int]:
 def host(scenario: Path, ids_text, role, law, lockstep, restart_agents, region_size, single_pursuer, faults,
          session: SessionOptions) -> None:
     """Run the agents of several robots in one process until SIGTERM/SIGINT."""
-    from zenswarm.agents.host import parse_ids
-    from zenswarm.core.scenario import load_scenario
-    from zenswarm.core.signals import wait_for_signal
-
-    scn = load_scenario(scenario)
-    if single_pursuer is not None:
-        import msgspec
-
-        scn = msgspec.structs.replace(scn, pursuit=msgspec.structs.replace(scn.pursuit, single_pursuer=single_pursuer))
-    ids = parse_ids(ids_text, len(scn.initial_positions()))
-    from zenswarm.core.identity import agent_identity
-
-    # secure: the identity covering exactly these ids (agents-<lo>-<hi>, issued by `zenswarm launch`)
-    session = session.as_identity(agent_identity(ids).name)
-    fault_list = tuple(_fault(f) for f in faults)
-    if role is None:
-        from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
-
-        role = ("pursuer" if is_pursuit_scenario(scenario) else
-                "leader-follower" if scn.leader_follower is not None else "coverage")
-    if role == "coverage":
-        from zenswarm.agents.host import Host, HostSettings, batch_region_side
-        from zenswarm.agents.process import settings_from
-
-        side = batch_region_side(float(region_size) if region_size else scn.runtime.batch_region_m, scn.domain_polygon(),
-                                 len(scn.initial_positions()), len(ids))
-        cfg = HostSettings(ids, settings_from(scn, ids[0], law, None, lockstep, scenario_path=scenario), side,
-                           restart_agents, fault_list)
-        summary = Host(scn, session, cfg, wait_for_signal()).run()
-    else:
-        from zenswarm.agents.thread_host import run_threads
-
-        summary = run_threads(role, scn, scenario, ids, session, wait_for_signal(), restart_agents, fault_list,
-                              lockstep)
+    summary = serve(scenario, ids_text, role, law, lockstep, restart_agents, region_size, single_pursuer,
+                    [_fault(f) for f in faults], session)
     click.echo(json.dumps(summary))

@@ -50,11 +50,11 @@ class NetworkSpec(msgspec.Struct, **_STRUCT):
     """[network] swarm name, hub endpoint, who hears which exchange messages, staleness."""
     swarm: str = "default"
     endpoint: str = "tls/127.0.0.1:7447"     # tls (mutual TLS + access control); tcp needs --insecure
-    # all: everyone hears everyone; addressed: each message only to the agents that need it
-    # (agents/addressing.py); regions: region-keyed subscriptions (agents/regions.py). At N <= 50
-    # on 2 cores "all" measured fastest or level with "addressed" (docs/runtime.md).
-    exchange: Literal["all", "addressed", "regions"] = "all"
-    broadcast_every: int = 5               # addressed: ticks between an agent's discovery broadcasts
+    # ignored (the launcher says so in one line): every agent runs the batched exchange of
+    # agents/host.py, whose regions localise by themselves; the old values stay valid so that
+    # existing scenario files still run (a misspelt value is still an error)
+    exchange: Literal["all", "addressed", "regions"] | None = None
+    broadcast_every: int = 5               # ignored too (was: the addressed exchange's discovery period)
     region_size_m: float = 0.25
     max_age_s: float = 1.0                 # messages older than this (wall) are dropped as stale
     round_timeout_s: float = 1.0           # lockstep: wait at most this per exchange round

@@ -162,7 +162,7 @@ def settings_from(scenario, path: Path, duration, lockstep, headless: bool, reco
     # a [leader_follower] team runs its own law: control.law (a coverage law) means nothing there
     law = LEADER_FOLLOWER if scenario.leader_follower is not None else scenario.control.law
     return LaunchSettings(path, duration or ln.duration_s or scenario.control.duration, mode_lockstep, viewer, record,
-                          summary, law, scenario.network.exchange, ln.restart_agents,
+                          summary, law, "batch", ln.restart_agents,
                           ln.restart_hub, verbose=verbose, agents_per_process=resolve_agents_per_process(
                               agents_per_process or scenario.runtime.agents_per_process,
                               len(scenario.initial_positions()), rate_hz=1.0 / (scenario.sim.dt_s or scenario.control.dt)))
@@ -238,7 +238,8 @@ class Launcher:
     def _agent_args(self, i: int) -> list[str]:
         v = ["-v"] * self.cfg.verbose
         return ["zenswarm.cli.main", *v, "agent", "--id", str(i), "--scenario", str(self.cfg.scenario_path),
-                "--lockstep" if self.cfg.lockstep else "--realtime", *self._args(agent_identity([i]).name)]
+                "--lockstep" if self.cfg.lockstep else "--realtime",
+                *(["--restart-agents"] if self.cfg.restart_agents else []), *self._args(agent_identity([i]).name)]
 
     def _host_args(self, lo: int, hi: int) -> list[str]:
         v = ["-v"] * self.cfg.verbose
@@ -306,6 +307,9 @@ class Launcher:
                      f"{self.cfg.agents_per_process} agents" if self.hosted else "")
             self._say(f"launch: {self.n} robots{hosts}, law {self.cfg.law}, {mode_name}, {self.cfg.duration_s:g} s of "
                       f"sim time, swarm '{self.opts.swarm}' on {self.opts.endpoint} (logs in {self.logs})")
+            if self.scn.network.exchange is not None:
+                self._say(f"launch: [network] exchange = \"{self.scn.network.exchange}\" is ignored: every agent runs "
+                          f"the batched exchange (docs/runtime.md)")
             sim_ok = self._supervise(monitor)
             self.interrupted = self.stop.is_set()
         finally:
@@ -358,8 +362,7 @@ class Launcher:
                     restarts = self.hub.restarts + 1
                     self._start_hub()
                     self.hub.restarts = restarts
-            if self.hosted:
-                self._watch_hosted_agents(monitor)
+            self._watch_hosted_agents(monitor)
             for name, c in self.children.items():
                 if name.startswith(("agent-", "host-", "coordinator")) and not c.alive() and not c.reported:
                     c.reported = True
@@ -376,14 +379,15 @@ class Launcher:
         return False
 
     def _watch_hosted_agents(self, monitor: Monitor) -> None:
-        """An agent whose token went while its host lives stopped on its own (its law raised: the
-        traceback is in the host's log); report it once per stop."""
+        """An agent whose token went while its host (or its own process, a host of one) lives stopped on
+        its own (its law raised: the traceback is in the host's log); report it once per stop."""
         t, _, _, alive = monitor.snapshot()
         seen = getattr(self, "_seen_alive", set())
         for name, c in self.children.items():
-            if not name.startswith("host-") or not c.alive():
+            if not name.startswith(("host-", "agent-")) or not c.alive():
                 continue
-            lo, hi = (int(x) for x in name[5:].split("-"))
+            lo, _, hi = name.partition("-")[2].partition("-")
+            lo, hi = int(lo), int(hi or lo)
             for i in range(lo, hi + 1):
                 if i in seen and i not in alive:
                     self.events.append({"process": f"agent-{i}", "pid": c.pid, "exit_code": None, "t_s": t,
@@ -496,7 +500,7 @@ class Launcher:
             "scenario": str(self.cfg.scenario_path), "swarm": self.opts.swarm, "endpoint": self.opts.endpoint,
             "law": self.cfg.law, "mode": "lockstep" if self.cfg.lockstep else "realtime", "interrupted": self.interrupted,
             "final": final,   # False: a checkpoint written while the run went on
-            "exchange": "batch" if self.hosted else self.cfg.exchange, "completed": sim_ok,
+            "exchange": "batch", "completed": sim_ok,   # every agent runs the batched exchange (agents/host.py)
             "agents_per_process": self.cfg.agents_per_process, "processes": processes,
             "final_positions": final_positions, "duration_s": self.cfg.duration_s,
             "t_end_s": s["t"][-1] if s["t"] else 0.0, "ticks": tick + 1, "wall_s": wall,
