@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from zenswarm.agents.host_step import host_step
+from zenswarm.agents.host_step import DENSE_PAIRS, host_step
 from zenswarm.agents.stepper import HostedAgent, Step, Stepper, Tick
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.wire import ENTRY
@@ -68,11 +68,14 @@ def expected_senders(xy: np.ndarray, need: np.ndarray, last_heard, n: int) -> np
     ``need`` radius of its position ``xy``; every robot when nothing was heard yet."""
     if last_heard is None:
         return np.ones(n, dtype=bool)
-    from scipy.spatial import cKDTree
-
     ids, pts = last_heard
     out = np.zeros(n, dtype=bool)
-    if len(ids):
+    if len(ids) * len(xy) <= DENSE_PAIRS:   # small hosts: every distance at once beats building a tree
+        d = np.hypot(pts[None, :, 0] - xy[:, None, 0], pts[None, :, 1] - xy[:, None, 1])
+        out[ids[(d <= np.asarray(need, float).reshape(-1, 1)).any(axis=0)]] = True
+    else:
+        from scipy.spatial import cKDTree
+
         hits = cKDTree(pts).query_ball_point(xy, need)
         out[ids[np.unique(np.concatenate([np.asarray(h, dtype=int) for h in hits] + [np.empty(0, int)]))]] = True
     return out

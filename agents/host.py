@@ -47,13 +47,18 @@ from zenswarm.agents.stepper import HostedAgent, Step, Stepper, Tick
 from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.geometry import REPORTED_POSITION_TOL_M, inside_convex, project_points
+from zenswarm.core.geometry import REPORTED_POSITION_TOL_M, project_points
 from zenswarm.core.session import SessionOptions, open_session
 
 log = logging.getLogger(__name__)
 
 #: exchange samples held per region subscription between drains (a tick brings a few per host)
 RING_CAPACITY = 4096
+#: the law's CPU (``law_cpu_s``) is timed on one tick in this many and scaled: a ``thread_time()``
+#: call costs 10-30 us on this machine (a system call, no vDSO), and a tick would need six
+LAW_CPU_EVERY = 16
+#: "auto" batch regions: up to this many hosts hear each other whole (``batch_region_side``)
+LOCALISE_ABOVE_HOSTS = 50
 
 
 def parse_ids(text: str, n: int) -> tuple[int, ...]:
@@ -82,20 +87,24 @@ def parse_ids(text: str, n: int) -> tuple[int, ...]:
 
 
 def batch_region_side(setting, domain, n: int, k: int) -> float:
-    """The batch keys' region side: a number as given, or "auto": about one host's share of the domain.
+    """The batch keys' region side: a number as given, or "auto".
 
-    A host sends one batch per region its agents occupy, and hears the regions near its agents:
-    regions much smaller than a host's patch split its round into many messages, much larger ones
-    stop localising. Measured at N = 200, K = 25 (8 hosts): 1 m regions gave 3.1 messages per
-    agent-tick, one region 0.56 (docs/runtime.md).
+    "auto" is one region (no localisation) while there are at most ``LOCALISE_ABOVE_HOSTS`` hosts,
+    else about one host's share of the domain, sqrt(area K / N). Localising pays only when hosts
+    are many: each region change declares and undeclares subscriptions that every session hears
+    of, and hosts of one robot localised at N = 12 and 25 ran at a quarter to an eighth of the
+    rate of hearing everyone (docs/runtime.md); at N = 200, K = 25 (8 hosts) 1 m regions gave 3.1
+    messages per agent-tick, one region 0.56.
 
-    >>> round(batch_region_side("auto", [[0, 0], [10, 0], [10, 10], [0, 10]], 1000, 100), 3)   # sqrt(100 * 100 / 1000)
-    3.162
-    >>> batch_region_side(2.0, None, 1000, 100)
-    2.0
+    >>> batch_region_side("auto", [[0, 0], [10, 0], [10, 10], [0, 10]], 1000, 10)   # 100 hosts: sqrt(100 * 10 / 1000)
+    1.0
+    >>> batch_region_side("auto", [[0, 0], [10, 0], [10, 10], [0, 10]], 25, 1), batch_region_side(2.0, None, 1000, 100)
+    (inf, 2.0)
     """
     if setting != "auto":
         return float(setting)
+    if -(-n // max(k, 1)) <= LOCALISE_ABOVE_HOSTS:
+        return math.inf
     poly = np.asarray(domain, dtype=float)
     x, y = poly[:, 0], poly[:, 1]
     area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
@@ -139,10 +148,33 @@ class RegionGrid:
         """(M, 4) x0, y0, x1, y1 of each region, in ``regions()`` order (the last row and column end at ``hi``)."""
         r = np.array(self.regions(), dtype=float)
         nx, ny = self.shape
-        x0, y0 = self.lo[0] + r[:, 0] * self.size, self.lo[1] + r[:, 1] * self.size
-        x1 = np.where(r[:, 0] == nx - 1, self.hi[0], x0 + self.size)
-        y1 = np.where(r[:, 1] == ny - 1, self.hi[1], y0 + self.size)
+        size = min(self.size, np.finfo(float).max)      # one infinite region: 0 * inf is nan
+        x0, y0 = self.lo[0] + r[:, 0] * size, self.lo[1] + r[:, 1] * size
+        x1 = np.where(r[:, 0] == nx - 1, self.hi[0], x0 + size)
+        y1 = np.where(r[:, 1] == ny - 1, self.hi[1], y0 + size)
         return np.stack([x0, y0, x1, y1], axis=1)
+
+
+def half_planes(poly: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """(m, 2) inward unit normals and (m,) offsets of a CCW convex polygon's edges, moved out by
+    ``tol``: q lies inside (within tol) iff ``normal @ q >= offset`` for every edge, as
+    ``core.geometry.inside_convex`` says, in one product for a whole batch.
+
+    >>> normal, offset = half_planes(np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float), 1e-3)
+    >>> (np.array([[0.5, 1.0005], [0.5, 1.1]]) @ normal.T >= offset).all(axis=1).tolist()
+    [True, False]
+    """
+    e = np.roll(poly, -1, axis=0) - poly
+    normal = np.stack([-e[:, 1], e[:, 0]], axis=1) / np.hypot(e[:, 0], e[:, 1])[:, None]
+    return normal, (normal * poly).sum(axis=1) - tol
+
+
+def regions_meeting(boxes: np.ndarray, xy: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """(M,) mask of the region boxes (x0, y0, x1, y1) that meet some disk (centre ``xy[k]``, radius
+    ``radius[k]``): the nearest-point test, region by region (tests/test_runtime_simworld.py)."""
+    dx = np.maximum(np.maximum(boxes[None, :, 0] - xy[:, None, 0], 0.0), xy[:, None, 0] - boxes[None, :, 2])
+    dy = np.maximum(np.maximum(boxes[None, :, 1] - xy[:, None, 1], 0.0), xy[:, None, 1] - boxes[None, :, 3])
+    return (dx * dx + dy * dy <= (radius * radius)[:, None]).any(axis=0)
 
 
 @dataclass(frozen=True)
@@ -194,6 +226,7 @@ class Host:
         self.grid = RegionGrid.for_domain(self.domain, cfg.region_size_m)
         self._regions = self.grid.regions()
         self._boxes = self.grid.boxes()
+        self._half_planes = half_planes(self.domain, REPORTED_POSITION_TOL_M)
         self.agents = {i: HostedAgent(i, law=stepper.fresh(i)) for i in cfg.ids}
         self.chunks = keys.id_chunks(cfg.ids)
         self._chunk_lo = np.array([c[0] for c in self.chunks])
@@ -217,7 +250,7 @@ class Host:
         self._subs: dict[object, object] = {}          # region (None: all) -> subscriber
         self._resubscribing = threading.Event()
         self.batches_sent = self.batches_received = self.late = 0
-        self.law_cpu_s = 0.0          # thread CPU in the steppers' laws (cells, integrals, Horner steps), not the exchange
+        self.law_cpu_s = 0.0          # thread CPU in the steppers' laws, not the exchange (sampled: LAW_CPU_EVERY)
         self._exchange_cpu_s = 0.0
         self.ticks = 0
 
@@ -283,7 +316,8 @@ class Host:
             self.stats.drop("unknown-id", f"batch {route[1]}-{route[2]} carries ids of this host or beyond {self.n - 1}")
             arr = arr[~own]
         if msg.round == 0:    # positions: one outside the domain would be a phantom neighbour (or chased at vmax)
-            inside = inside_convex(self.domain, np.stack([arr["a"], arr["b"]], axis=1), REPORTED_POSITION_TOL_M)
+            normal, offset = self._half_planes
+            inside = (np.outer(arr["a"], normal[:, 0]) + np.outer(arr["b"], normal[:, 1]) >= offset).all(axis=1)
             if not inside.all():
                 self.stats.drop("out-of-domain", f"batch {route[1]}-{route[2]}: {int((~inside).sum())} positions")
                 arr = arr[inside]
@@ -294,7 +328,8 @@ class Host:
     def _exchange(self, k: int, running: list[HostedAgent], ids: np.ndarray, xy: np.ndarray | None, budget: float,
                   rnd: int, a, b, c, expected: np.ndarray) -> np.ndarray:
         """One round (``Tick.exchange``): send the agents' entries, wait for ``expected``, the round's live entries."""
-        cpu0 = time.thread_time()
+        timed = self.ticks % LAW_CPU_EVERY == 0
+        cpu0 = time.thread_time() if timed else 0.0
         self._send(k, rnd, ids, np.zeros((len(ids), 2)) if xy is None else xy, a, b, c)
         for ag in running:
             ag.sent += 1
@@ -302,7 +337,8 @@ class Host:
         got = self.box.entries(k, rnd)
         with self._lock:
             live = self.alive | self.hosted
-        self._exchange_cpu_s += time.thread_time() - cpu0
+        if timed:
+            self._exchange_cpu_s += time.thread_time() - cpu0
         return got[live[got["id"]]]
 
     def _send(self, k: int, rnd: int, ids: np.ndarray, xy: np.ndarray, a, b, c) -> None:
@@ -310,20 +346,24 @@ class Host:
         local = np.empty(len(ids), dtype=wire.ENTRY)
         local["id"], local["a"], local["b"], local["c"] = ids, a, b, c
         self.box.put(k, rnd, local)
+        now = time.time()
+        if len(self._regions) == 1 and len(self.chunks) == 1:   # one message: no grouping to do
+            self._put_batch(k, rnd, (0, 0), *self.chunks[0], local, now)
+            return
         g = self.grid.of(xy)
         ny = self.grid.shape[1]
         chunk = np.searchsorted(self._chunk_lo, ids, side="right") - 1
         group = (g[:, 0] * ny + g[:, 1]) * len(self.chunks) + chunk
-        now = time.time()
         for grp in np.unique(group):
             pick = group == grp
-            region, (lo, hi) = tuple(g[pick][0].tolist()), self.chunks[int(grp % len(self.chunks))]
-            pub = self._pubs.get((region, lo, hi))
-            if pub is None:
-                pub = self._pubs[(region, lo, hi)] = self.session.declare_publisher(keys.batch(self.swarm, region, lo, hi))
-            pub.put(wire.encode(wire.ExchangeBatch(stamp=now, tick=k, round=rnd, lo=lo, hi=hi,
-                                                   entries=local[pick].tobytes())))
-            self.batches_sent += 1
+            self._put_batch(k, rnd, tuple(g[pick][0].tolist()), *self.chunks[int(grp % len(self.chunks))], local[pick], now)
+
+    def _put_batch(self, k: int, rnd: int, region: tuple, lo: int, hi: int, entries: np.ndarray, now: float) -> None:
+        pub = self._pubs.get((region, lo, hi))
+        if pub is None:
+            pub = self._pubs[(region, lo, hi)] = self.session.declare_publisher(keys.batch(self.swarm, region, lo, hi))
+        pub.put(wire.encode(wire.ExchangeBatch(stamp=now, tick=k, round=rnd, lo=lo, hi=hi, entries=entries.tobytes())))
+        self.batches_sent += 1
 
     def _send_commands(self, k: int, ids: np.ndarray, v: np.ndarray) -> None:
         v = np.where(np.isfinite(v).all(axis=1, keepdims=True), v, 0.0)
@@ -443,7 +483,8 @@ class Host:
         xy = None if frame is None else self._positions(frame, ids.tolist())
         budget = cfg.round_timeout_s if cfg.lockstep else 0.6 * cfg.dt_s / (self.stepper.rounds + 1)
         tick = Tick(k, t, ids, xy, frame, partial(self._exchange, k, running, ids, xy, budget))
-        cpu0, ex0 = time.thread_time(), self._exchange_cpu_s
+        timed = self.ticks % LAW_CPU_EVERY == 0
+        cpu0, ex0 = (time.thread_time() if timed else 0.0), self._exchange_cpu_s
         try:
             st: Step = self.stepper.step(tick, running)
         except Exception:  # noqa: BLE001 - a failure of the shared step stops every agent of the call alike
@@ -452,7 +493,8 @@ class Host:
                 self._fail(a, k, tb)
             return
         finally:
-            self.law_cpu_s += time.thread_time() - cpu0 - (self._exchange_cpu_s - ex0)
+            if timed:
+                self.law_cpu_s += LAW_CPU_EVERY * (time.thread_time() - cpu0 - (self._exchange_cpu_s - ex0))
         for a in running:
             if a.id in st.failed:
                 self._fail(a, k, st.failed[a.id])
@@ -471,11 +513,7 @@ class Host:
 
     # localisation: which batch regions to hear --------------------------------------------------------
     def _wanted_regions(self, xy: np.ndarray, radius: np.ndarray) -> set:
-        b = self._boxes
-        dx = np.maximum(np.maximum(b[None, :, 0] - xy[:, None, 0], 0.0), xy[:, None, 0] - b[None, :, 2])
-        dy = np.maximum(np.maximum(b[None, :, 1] - xy[:, None, 1], 0.0), xy[:, None, 1] - b[None, :, 3])
-        hit = (dx * dx + dy * dy <= (radius * radius)[:, None]).any(axis=0)
-        return {self._regions[m] for m in np.flatnonzero(hit)}
+        return {self._regions[m] for m in np.flatnonzero(regions_meeting(self._boxes, xy, radius))}
 
     def _maybe_resubscribe(self, xy: np.ndarray, listen: np.ndarray) -> None:
         if len(self._boxes) == 1 or self._resubscribing.is_set():

@@ -40,6 +40,8 @@ from zenswarm.coverage.laws import first_vectors, khop_among
 
 #: a heard position this close to an agent's own is its own echo (or an impostor), not a neighbour
 SAME_POINT_M = 1e-9
+#: up to this many (agent, heard) pairs, candidates come from a dense distance matrix, not a k-d tree
+DENSE_PAIRS = 4096
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,11 +102,18 @@ def candidates(xy: np.ndarray, listen: np.ndarray, ids: np.ndarray, heard_ids: n
                heard: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """CSR (indptr (K + 1,), indices into ``heard``) of each agent's candidate neighbours: the heard
     positions within its listen radius (``inf``: all), minus its own entry and any at its position."""
-    from scipy.spatial import cKDTree
-
     k = len(xy)
     if not len(heard):
         return np.zeros(k + 1, np.int64), np.empty(0, np.int64)
+    if k * len(heard) <= DENSE_PAIRS:   # small hosts: every distance at once beats building a tree
+        d = np.hypot(heard[None, :, 0] - xy[:, None, 0], heard[None, :, 1] - xy[:, None, 1])
+        rows, idx = np.nonzero((d <= np.asarray(listen, float).reshape(-1, 1)) & (d > SAME_POINT_M)
+                               & (heard_ids[None, :] != ids[:, None]))
+        indptr = np.zeros(k + 1, np.int64)
+        np.cumsum(np.bincount(rows, minlength=k), out=indptr[1:])
+        return indptr, idx.astype(np.int64)
+    from scipy.spatial import cKDTree
+
     hits = cKDTree(heard).query_ball_point(xy, listen)
     counts = np.fromiter(map(len, hits), np.int64, k)
     idx = np.fromiter(chain.from_iterable(hits), np.int64, int(counts.sum()))

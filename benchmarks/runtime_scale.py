@@ -15,13 +15,19 @@ robots' dynamics from the exchange). The domain grows with N at the main scenari
 density (side sqrt(N / 12) m); robots are numbered along a Hilbert curve so that a host's
 contiguous ids are neighbours in space (the batch keys' regions then localise).
 
-Modes: ``process`` (one process per robot, ``zenswarm agent``, all-to-all exchange), ``host1``
-(one ``zenswarm host`` per robot: region-keyed entries without batching), ``auto``
-(``agents_per_process = "auto"``: one host per core) and ``K`` (an integer: hosts of K agents).
+Modes: ``process`` (one process per robot, ``zenswarm agent``: a host of one), ``host1`` (one
+``zenswarm host`` per robot: the same code by the other command), ``legacy`` (one ``zenswarm
+agent`` per robot run by ``--legacy-python``, the Python of another checkout: e.g. one before the
+one runtime, whose agents ran their own per-agent loop), ``auto`` (``agents_per_process =
+"auto"``: one host per core) and ``K`` (an integer: hosts of K agents). ``--repeat R`` runs the
+whole list R times, interleaved, so that modes compared share the machine's load; the last table
+gives each mode's median over the repeats.
 
     python benchmarks/runtime_scale.py --n 50 200 --modes process auto 25
     python benchmarks/runtime_scale.py --n 1000 --modes auto --rate 5 --duration 10
     python benchmarks/runtime_scale.py --n 200 --modes 50 --region-size 1e9   # batching without localisation
+    git worktree add --detach /tmp/old OLD && python3 -m venv /tmp/old/.venv && /tmp/old/.venv/bin/pip install -e /tmp/old
+    python benchmarks/runtime_scale.py --n 12 25 --modes legacy process --repeat 3 --legacy-python /tmp/old/.venv/bin/python
 
 The machine's load average is printed with every row: figures taken on a shared machine are upper
 bounds of what an idle one gives.
@@ -33,6 +39,7 @@ import argparse
 import json
 import math
 import os
+import subprocess
 import sys
 import tempfile
 import threading
@@ -44,7 +51,7 @@ import numpy as np
 
 from zenswarm.core.scenario import load_scenario
 from zenswarm.core.session import SessionOptions, free_port
-from zenswarm.runtime.launcher import Launcher, settings_from
+from zenswarm.runtime.launcher import Child, Launcher, settings_from
 
 TEMPLATE = """
 [domain]
@@ -154,15 +161,37 @@ class Sampler(threading.Thread):
         return sum(self.last[p][2] for p in self.last if self.role.get(p) == role)
 
 
+class OtherPython(Child):
+    """A launcher child run by another checkout's Python (mode ``legacy``)."""
+
+    python = sys.executable
+
+    def start(self) -> None:
+        with open(self.log_path, "a") as out:
+            self.proc = subprocess.Popen([self.python, "-m", *self.args], stdout=subprocess.PIPE, stderr=out,
+                                         stdin=subprocess.DEVNULL, text=True, process_group=0,
+                                         env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        self.reported = False
+
+
 class MonitoredLauncher(Launcher):
     """The launcher, with its monitor reachable by the sampler (to start sampling at the first tick);
-    ``hosts_of_one`` runs ``zenswarm host`` per robot (the batched, region-keyed exchange without batching)."""
+    ``hosts_of_one`` runs ``zenswarm host`` per robot, ``legacy_python`` runs the agents by that Python."""
 
     hosts_of_one = False
+    legacy_python: str | None = None
 
     @property
     def hosted(self) -> bool:
         return self.hosts_of_one or super().hosted
+
+    def _child(self, name: str, args: list[str]) -> Child:
+        if self.legacy_python is None or not name.startswith("agent-"):
+            return super()._child(name, args)
+        c = OtherPython(name, args, self.logs / f"{name}.log")
+        c.python = self.legacy_python
+        c.start()
+        return c
 
     def _supervise(self, monitor):
         self.monitor = monitor
@@ -202,11 +231,14 @@ def _stat(values, f) -> float:
     return float(f(vals)) if vals else math.nan
 
 
+ONE_PER_ROBOT = ("process", "host1", "legacy")
+
+
 def run_case(n: int, mode: str, rate: float, duration: float, region: float, workdir: Path,
-             offline: dict, secure: bool = False) -> dict:
+             offline: dict, secure: bool = False, legacy_python: str | None = None) -> dict:
     side = math.sqrt(n / 12)
     dt = 1.0 / rate
-    k = 1 if mode in ("process", "host1") else mode
+    k = 1 if mode in ONE_PER_ROBOT else mode
     path = workdir / f"scale_{n}_{mode}.toml"
     path.write_text(TEMPLATE.format(
         L=round(side, 4), positions=json.dumps(np.round(positions(n, side), 5).tolist()), sigma=round(0.15 * side, 4),
@@ -224,6 +256,10 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
     cfg = replace(settings_from(scn, path, None, False, True, None, None, False), progress=False)
     launcher = MonitoredLauncher(scn, opts, cfg, threading.Event())
     launcher.hosts_of_one = mode == "host1"
+    if mode == "legacy":
+        if legacy_python is None:
+            raise SystemExit("mode legacy needs --legacy-python (the Python of the checkout to compare with)")
+        launcher.legacy_python = legacy_python
     sampler = Sampler(launcher)
     sampler.start()
     load_before = load()
@@ -233,7 +269,7 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
     agents = s["agents"]
     ticks = sum(a.get("ticks", 0) for a in agents)
     rates = [a.get("rate_hz", 0.0) for a in agents]
-    if not launcher.hosted:
+    if not launcher.hosted or not s["processes"] or "received" not in s["processes"][0]:
         received = sum(a.get("received", 0) for a in agents)
     else:   # a host's batches reach all its agents at once: per agent-tick, batches / agents of the host
         received = sum(p.get("received", 0) for p in s["processes"])
@@ -266,7 +302,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, nargs="*", default=[50, 100, 200, 500, 1000])
     ap.add_argument("--modes", nargs="*", default=["process", "auto", "25", "100"],
-                    help="process or host1 (one per robot, N <= 50), auto, or an integer K")
+                    help="process, host1 or legacy (one per robot, N <= 50), auto, or an integer K")
+    ap.add_argument("--repeat", type=int, default=1, help="run the cases this many times, interleaved")
+    ap.add_argument("--legacy-python", default=None, help="mode legacy: the Python of the checkout to compare with")
     ap.add_argument("--rate", type=float, default=20.0, help="control rate (Hz): the sim's dt is 1 / rate")
     ap.add_argument("--duration", type=float, default=10.0, help="sim seconds per case (real time)")
     ap.add_argument("--region-size", default="auto", help="side of the batch keys' regions (m), or auto")
@@ -279,22 +317,21 @@ def main() -> None:
           f"{os.cpu_count()} cores, {args.rate:g} Hz real time, {args.duration:g} s per case; {load()}")
     rows, offline = [], {"max_n": args.offline_max_n}
     with tempfile.TemporaryDirectory() as tmp:
-        for n in args.n:
-            for mode in args.modes:
-                if mode in ("process", "host1") and n > 50:
-                    continue
-                m = mode if mode in ("process", "host1", "auto") else int(mode)
-                row = run_case(n, m, args.rate, args.duration, args.region_size, Path(tmp), offline,
-                               secure=args.security == "secure")
-                rows.append(row)
-                print(f"N={n:4d} {str(mode):7s} K={row['k']:4d} hosts={row['hosts']:4d} rate {row['rate_hz_mean']:5.1f} "
-                      f"(min {row['rate_hz_min']:5.1f}) Hz  age p50 {row['age_p50_ms']:6.1f} p99 {row['age_p99_ms']:7.1f} ms  "
-                      f"loop p50 {row['loop_p50_ms']:6.1f} p99 {row['loop_p99_ms']:6.1f} ms  "
-                      f"CPU {row['cpu_us_per_agent_tick']:6.0f} (not law {row['nonlaw_us_per_agent_tick']:5.0f}) us/agent-tick  RSS {row['rss_mb_per_robot']:5.1f} (PSS {row['pss_mb_per_robot']:4.1f}) MB/robot  "
-                      f"start {row['startup_s']:5.1f} s  msgs {row['messages_per_agent_tick']:6.2f}/agent-tick  "
-                      f"err {row['centroid_error_first']:.3f} -> {row['centroid_error_last']:.3f} "
-                      f"(offline {row['offline_error_last']:.3f}, same robots {row['offline_robots_error_last']:.3f})  hub {row['hub_cpu_pct']:4.1f} % sim "
-                      f"{row['sim_cpu_pct']:4.1f} %  [{row['load_before']} -> {row['load_after']}]", flush=True)
+        for n, mode in [(n, mode) for _ in range(args.repeat) for n in args.n for mode in args.modes]:
+            if mode in ONE_PER_ROBOT and n > 50:
+                continue
+            m = mode if mode in (*ONE_PER_ROBOT, "auto") else int(mode)
+            row = run_case(n, m, args.rate, args.duration, args.region_size, Path(tmp), offline,
+                           secure=args.security == "secure", legacy_python=args.legacy_python)
+            rows.append(row)
+            print(f"N={n:4d} {str(mode):7s} K={row['k']:4d} hosts={row['hosts']:4d} rate {row['rate_hz_mean']:5.1f} "
+                  f"(min {row['rate_hz_min']:5.1f}) Hz  age p50 {row['age_p50_ms']:6.1f} p99 {row['age_p99_ms']:7.1f} ms  "
+                  f"loop p50 {row['loop_p50_ms']:6.1f} p99 {row['loop_p99_ms']:6.1f} ms  "
+                  f"CPU {row['cpu_us_per_agent_tick']:6.0f} (not law {row['nonlaw_us_per_agent_tick']:5.0f}) us/agent-tick  RSS {row['rss_mb_per_robot']:5.1f} (PSS {row['pss_mb_per_robot']:4.1f}) MB/robot  "
+                  f"start {row['startup_s']:5.1f} s  msgs {row['messages_per_agent_tick']:6.2f}/agent-tick  "
+                  f"err {row['centroid_error_first']:.3f} -> {row['centroid_error_last']:.3f} "
+                  f"(offline {row['offline_error_last']:.3f}, same robots {row['offline_robots_error_last']:.3f})  hub {row['hub_cpu_pct']:4.1f} % sim "
+                  f"{row['sim_cpu_pct']:4.1f} %  [{row['load_before']} -> {row['load_after']}]", flush=True)
     print("| N | mode | K | rate Hz mean (min) | age p50 ms | age p99 ms | loop p50 / p99 ms | CPU us / agent-tick (not law) | RSS (PSS) MB / robot "
           "| start-up s | msgs / agent-tick | centroid error (offline; same robots offline) | load |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -304,6 +341,15 @@ def main() -> None:
               f"{r['rss_mb_per_robot']:.1f} ({r['pss_mb_per_robot']:.1f}) | {r['startup_s']:.1f} | {r['messages_per_agent_tick']:.2f} | "
               f"{r['centroid_error_last']:.3f} ({r['offline_error_last']:.3f}; {r['offline_robots_error_last']:.3f}) | "
               f"{r['load_after']} |")
+    if args.repeat > 1:
+        print("\nmedian over the repeats:\n| N | mode | runs | CPU us / agent-tick | rate Hz | final centroid error |")
+        print("|---|---|---|---|---|---|")
+        for n, mode in dict.fromkeys((r["n"], r["mode"]) for r in rows):
+            same = [r for r in rows if (r["n"], r["mode"]) == (n, mode)]
+            med = {key: float(np.median([r[key] for r in same]))
+                   for key in ("cpu_us_per_agent_tick", "rate_hz_mean", "centroid_error_last")}
+            print(f"| {n} | {mode} | {len(same)} | {med['cpu_us_per_agent_tick']:.0f} | {med['rate_hz_mean']:.1f} | "
+                  f"{med['centroid_error_last']:.3f} |")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
 

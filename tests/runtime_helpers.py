@@ -121,3 +121,18 @@ def launch(path, summary, *extra, timeout=150):
         raise AssertionError(f"launch timed out\n{out}\n{err}") from exc
     data = json.loads(summary.read_text()) if summary.exists() else None
     return proc, out, err, data
+
+
+def host_for(path, ids=(0,), role="coverage", opts: SessionOptions | None = None):
+    """A ``Host`` of the scenario at ``path`` (not running: no session until ``run``), for tests
+    that feed its callbacks or open its session by hand."""
+    import threading
+
+    from zenswarm.agents.host import Host, HostSettings, batch_region_side, settings_from, stepper_for
+    from zenswarm.core.scenario import load_scenario
+
+    scn = load_scenario(path)
+    cfg = settings_from(scn, "leader-follower" if role == "leader-follower" else None, scenario_path=path)
+    side = batch_region_side(scn.runtime.batch_region_m, scn.domain_polygon(), len(scn.initial_positions()), len(ids))
+    return Host(scn, opts or SessionOptions(), HostSettings(tuple(ids), cfg, side), stepper_for(role, scn, cfg, path),
+                threading.Event())

@@ -1,8 +1,8 @@
 """A host's batched step against the per-agent step it replaces, agent by agent.
 
-The reference is what ``agents/process.py`` computes for one agent: its neighbours are the heard
-positions within its listen radius (``local_quantities``), then ``first_vector`` and
-``next_vector`` round by round. The host does the K agents in one compiled call each; the two
+The reference is what one agent computes on its own (the per-agent loop the host replaced): its
+neighbours are the heard positions within its listen radius (``local_quantities``), then Lloyd's
+velocity or e_i (``coverage.laws``) and one ``khop_round`` per round. The host does the K agents in one compiled call each; the two
 must agree to round-off (same kernels, same candidates; only the order of the candidates differs,
 which changes the clipping order and so the last bits).
 """
@@ -10,11 +10,13 @@ which changes the clipping order and so the last bits).
 import numpy as np
 import pytest
 
-from zenswarm.agents.coverage_step import first_vector, listen_radius, next_vector
+from zenswarm.agents import host_step as host_step_module
+from zenswarm.agents.coverage_step import listen_radius
 from zenswarm.agents.host_step import candidates, host_step
 from zenswarm.core.density import density_from_dict
 from zenswarm.coverage import kernels
 from zenswarm.coverage.integrals import local_quantities
+from zenswarm.coverage.laws import khop_round, lloyd, tvd_d1_error
 
 DOMAIN = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 3.0], [0.0, 3.0]])
 DENSITY = density_from_dict({"floor": 0.05, "gaussian": [
@@ -45,16 +47,24 @@ def reference(pts, heard_ids, rows, listen, law, rounds, t):
         nb = {int(j): pts[m] for m, j in enumerate(heard_ids) if m != r and d[m] <= rad and d[m] > 1e-9}
         q = local_quantities(DOMAIN, p, nb, DENSITY, t, TOL)
         qs.append(q)
-        es.append(first_vector(law, q, p, 1.0))
+        es.append(lloyd(q, p, 1.0) if law == "lloyd" else tvd_d1_error(q, p, 1.0))
     z = list(es)
     for _ in range(rounds):   # every robot's z is "heard": the host's agents' own, the rest as zero
         by_id = {int(heard_ids[r]): z[n] for n, r in enumerate(rows)}
-        z = [next_vector(q, es[n], z[n], {j: by_id[j] for j in q.dcdp if j in by_id}) for n, q in enumerate(qs)]
+        z = [khop_round(q, es[n], z[n], {j: by_id[j] for j in q.dcdp if j in by_id}) for n, q in enumerate(qs)]
     return qs, np.array(es), np.array(z)
 
 
+@pytest.fixture(params=["dense", "tree"])
+def neighbour_search(request, monkeypatch):
+    """Candidates from the dense distance matrix (small hosts) and from the k-d tree (large ones)."""
+    if request.param == "tree":
+        monkeypatch.setattr(host_step_module, "DENSE_PAIRS", 0)
+    return request.param
+
+
 @pytest.mark.parametrize("seed,law,rounds", [(0, "tvd-d1", 1), (1, "khop", 3), (2, "lloyd", 0)])
-def test_the_host_step_equals_the_per_agent_step_for_every_agent(seed, law, rounds):
+def test_the_host_step_equals_the_per_agent_step_for_every_agent(seed, law, rounds, neighbour_search):
     pts, heard_ids, rows, listen = configuration(seed)
     t = 0.7
     qs, e_ref, z_ref = reference(pts, heard_ids, rows, listen, law, rounds, t)
@@ -82,7 +92,7 @@ def test_the_host_step_equals_the_per_agent_step_for_every_agent(seed, law, roun
     np.testing.assert_allclose(z, z_ref, rtol=0, atol=1e-11)
 
 
-def test_candidates_are_the_heard_positions_in_the_listen_disk_without_self_or_echoes():
+def test_candidates_are_the_heard_positions_in_the_listen_disk_without_self_or_echoes(neighbour_search):
     rng = np.random.default_rng(5)
     heard = rng.uniform(0, 3, size=(40, 2))
     heard[7] = heard[3] + 1e-12              # another robot's echo of robot 3's position

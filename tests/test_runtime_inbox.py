@@ -1,16 +1,14 @@
-"""The agent's inbox: exchange messages wait in real Zenoh ring buffers and the mailbox drains them.
+"""A host's inbox: exchange batches wait in real Zenoh ring buffers and the batch box drains them.
 
-A hub process, a publisher process sending states and law vectors as agent 3 would (plus garbage),
-and in this process an ``Agent`` whose exchange subscribers are drained only while it waits.
+A hub process, a publisher process sending batches as a host of robots 3-4 would (plus garbage,
+forged ranges and a phantom position), and in this process a ``Host`` of robot 0 whose region
+subscription is drained only while it waits.
 """
 
-import threading
-
+import numpy as np
 import pytest
-from runtime_helpers import hub, options, scenario, spawn, stop, wait_until
+from runtime_helpers import host_for, hub, options, scenario, spawn, stop, wait_until
 
-from zenswarm.agents.process import Agent, settings_from
-from zenswarm.core.scenario import load_scenario
 from zenswarm.core.session import open_session
 
 PUBLISHER = """
@@ -20,13 +18,16 @@ from zenswarm.core.session import SessionOptions, open_session
 opts = SessionOptions(swarm=sys.argv[1], endpoint=sys.argv[2], insecure=True)
 s = open_session(opts)
 time.sleep(1.0)   # the test's subscribers are declared before this process starts; let routes settle
-send = lambda key, msg: s.put(key, wire.encode(wire.stamped(msg)))
+key = keys.batch(opts.swarm, (0, 0), 3, 4)
+def send(tick, rnd, ids, a, b, lo=3, hi=4):
+    s.put(key, wire.encode(wire.ExchangeBatch(stamp=time.time(), tick=tick, round=rnd, lo=lo, hi=hi,
+                                              entries=wire.pack(ids, a, b, 0.1))))
 for rnd in range(3):
-    send(keys.agent_state(opts.swarm, 3, (0, 0)), wire.AgentState(tick=4, id=3, x_m=0.2, y_m=0.3, cell_radius_m=0.1))
-    send(keys.agent_state(opts.swarm, 3, (0, 0)), wire.AgentState(tick=7, id=3, x_m=0.25, y_m=0.3, cell_radius_m=0.1))
-    send(keys.agent_law(opts.swarm, 3, (0, 0)), wire.LawMsg(tick=7, id=3, round=1, zx_m_s=0.5, zy_m_s=-0.5))
-    send(keys.agent_law(opts.swarm, 4, (0, 0)), wire.LawMsg(tick=7, id=3, round=1, zx_m_s=9.0, zy_m_s=9.0))
-    s.put(keys.agent_law(opts.swarm, 3, (0, 0)), b"not msgpack")
+    send(4, 0, [3], [0.2], [0.3])                       # a tick already over: late
+    send(7, 0, [3, 4], [0.25, 1e6], [0.3, 0.5])         # 4 reports a position 1e6 m away
+    send(7, 1, [3], [0.5], [-0.5])
+    send(7, 1, [3], [9.0], [9.0], lo=3, hi=3)           # the batch names 3-3, its key 3-4
+    s.put(key, b"not msgpack")
     time.sleep(0.2)
 print("sent", flush=True)
 time.sleep(2.0)
@@ -35,28 +36,32 @@ s.close()
 
 
 @pytest.mark.processes
-def test_the_mailbox_drains_the_ring_buffers_and_counts_late_and_bad_messages(tmp_path):
+def test_the_batch_box_drains_the_ring_buffers_and_counts_late_and_bad_messages(tmp_path):
     opts = options("inbox")
     path, _ = scenario(tmp_path, swarm="inbox", endpoint=opts.endpoint, exchange="all", insecure=True)
-    scn = load_scenario(path)
-    agent = Agent(scn, opts, settings_from(scn, 0), threading.Event())
+    host = host_for(path, ids=(0,), opts=opts)
+    three = np.zeros(host.n, dtype=bool)
+    three[3] = True
     with hub(opts):
-        agent.session = open_session(opts)
+        host.session = open_session(opts)
         try:
-            agent._set_regions(agent.grid.all())          # the all-to-all subscription, ring-buffered
-            agent._tick_now = 7                           # as if tick 7 were in progress
+            host._set_regions(None)                      # every region, ring-buffered
+            host._tick_now = 7                           # as if tick 7 were in progress
             pub = spawn("-c", PUBLISHER, opts.swarm, opts.endpoint)
             try:
-                assert wait_until(lambda: agent.box.wait_for(7, 1, {3}, 0.05) != {}, 15.0), stop(pub)
+                assert wait_until(lambda: host.box.wait_for(7, 1, three, 0.05), 15.0), stop(pub)
                 assert wait_until(lambda: pub.poll() is not None or "sent" in pub.stdout.readline(), 15.0)
-                got0 = agent.box.wait_for(7, 0, {3, 5}, 0.5)      # 5 never speaks: returns at the deadline
+                five = three.copy()
+                five[5] = True                                   # 5 never speaks: returns at the deadline
+                assert not host.box.wait_for(7, 0, five, 0.5)
             finally:
                 stop(pub)
         finally:
-            agent.session.close()
-    assert got0 == {3: (0.25, 0.3)}
-    assert agent.box.get(7, 1) == {3: (0.5, -0.5)}
-    assert agent.late == 3                          # the three tick-4 states: read after their tick
-    assert agent.stats.by_reason["key-mismatch"] == 3      # id 3 on agent 4's key
-    assert agent.stats.malformed == 6                       # and three payloads that are not msgpack maps
-    assert agent.ages.count == 6                    # only what the law could use is aged
+            host.session.close()
+    assert host.box.values(7, 0, {3, 4}) == {3: (0.25, 0.3, 0.1)}      # the phantom 4 was refused
+    assert host.box.values(7, 1, {3}) == {3: (0.5, -0.5, 0.1)}
+    assert host.late == 3                             # the three tick-4 batches: read after their tick
+    assert host.stats.by_reason["key-mismatch"] == 3  # a range the key does not name
+    assert host.stats.by_reason["out-of-domain"] == 3
+    assert host.stats.malformed == 9                  # those six and three payloads that are not msgpack maps
+    assert host.ages.count == 6                       # only what the law could use is aged

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from zenswarm.agents.coverage_step import expected_senders, listen_radius
-from zenswarm.agents.regions import RegionGrid
+from zenswarm.agents.host import RegionGrid, regions_meeting
 from zenswarm.simworld.drive import unicycle_from_velocity
 from zenswarm.simworld.world import World
 
@@ -43,23 +43,36 @@ def test_robots_collide_instead_of_overlapping_and_walls_hold():
 
 def test_regions_within_the_listen_disk_contain_every_possible_voronoi_neighbour():
     rng = np.random.default_rng(0)
-    from zenswarm.agents.coverage_step import cell_radius
     from zenswarm.core.density import Density
     from zenswarm.coverage.integrals import global_quantities
 
     grid = RegionGrid.for_domain(SQUARE, 0.125)
+    regions, boxes = grid.regions(), grid.boxes()
     p = rng.uniform(0, 1, (30, 2))
     qs = global_quantities(SQUARE, p, Density(1.0), 0.0, 1e-6)
     for i, q in enumerate(qs):
-        regions = grid.regions_in_disk(p[i], listen_radius(cell_radius(q), 0.0))
+        r_cell = float(np.sqrt(((q.cell.polygon - q.position) ** 2).sum(axis=1)).max())
+        hit = regions_meeting(boxes, p[i:i + 1], np.array([listen_radius(r_cell, 0.0)]))
+        heard = {regions[m] for m in np.flatnonzero(hit)}
+        assert len(heard) < len(regions)
         for j in q.dcdp:  # every face neighbour publishes into a subscribed region
-            assert grid.region_of(p[j]) in regions
+            assert tuple(grid.of(p[j])[0].tolist()) in heard
 
 
-def test_expected_senders_skip_dead_and_far_agents_but_wait_for_joiners():
-    last = {1: (0.1, 0.1), 2: (0.9, 0.9), 3: (0.2, 0.1)}
-    assert expected_senders(0, {0, 1, 2, 4}, last, (0.1, 0.1), 0.3) == {1, 4}
-    assert expected_senders(0, {0, 1, 2}, last, (0.1, 0.1), None) == {1, 2}
+def test_regions_meeting_is_the_nearest_point_test_region_by_region():
+    grid = RegionGrid.for_domain([[0, 0], [1, 0], [1, 1], [0, 1]], 0.25)
+    hit = regions_meeting(grid.boxes(), np.array([[0.1, 0.1]]), np.array([0.2]))
+    assert sorted(r for r, h in zip(grid.regions(), hit) if h) == [(0, 0), (0, 1), (1, 0)]
+    assert regions_meeting(grid.boxes(), np.array([[0.5, 0.5]]), np.array([np.inf])).all()
+
+
+def test_expected_senders_are_the_robots_heard_near_some_agent_or_everyone_at_first():
+    # the host's agents at (0.1, 0.1) and (0.9, 0.1); robots heard last tick: 1, 2 near, 3 far
+    heard = (np.array([1, 2, 3]), np.array([[0.15, 0.1], [0.9, 0.3], [0.5, 0.9]]))
+    xy, need = np.array([[0.1, 0.1], [0.9, 0.1]]), np.array([0.3, 0.3])
+    assert expected_senders(xy, need, heard, 6).nonzero()[0].tolist() == [1, 2]
+    assert expected_senders(xy, need, None, 6).all()    # nothing heard yet: wait for every live robot
+    # (the stepper masks these with liveliness: a dead robot is never waited for, agents/coverage_step.py)
 
 
 def test_project_points_equals_projecting_one_by_one():
