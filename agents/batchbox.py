@@ -28,7 +28,9 @@ import numpy as np
 
 from zenswarm.core.wire import ENTRY
 
-#: how often an incomplete round looks at the ring buffers again (s), as ``agents/mailbox.py``
+#: how often an incomplete round looks at the ring buffers again (s): measured at 50 agents on 2
+#: cores, a Python callback per message cost two thread wake-ups and a GIL hand-over each, more than
+#: the message itself; polling costs one wake-up per POLL_S and delays a round by at most that
 POLL_S = 0.001
 
 
@@ -53,9 +55,11 @@ class BatchBox:
     def wait_for(self, tick: int, rnd: int, expected: np.ndarray, timeout: float) -> bool:
         """Until every id set in the mask ``expected`` is heard for (tick, round), or ``timeout``."""
         deadline = time.monotonic() + timeout
+        want = np.flatnonzero(expected)          # once: a poll then tests only these ids
         while True:
             self.pump()
-            if not (expected & ~self.heard(tick, rnd)).any():
+            heard = self._heard.get((tick, rnd))
+            if not len(want) or (heard is not None and heard[want].all()):
                 return True
             left = deadline - time.monotonic()
             if left <= 0:

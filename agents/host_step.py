@@ -2,7 +2,7 @@
 
 A host runs K agents; calling the per-agent step K times costs more in Python around the kernel
 than in the kernel (0.2-0.3 ms an agent against 0.07 ms). Here the same work is done for the K
-agents at once, with exactly the per-agent rules of ``agents/process.py``:
+agents at once, with exactly the rules one agent would apply on its own:
 
 - agent i's candidate neighbours are the positions heard this tick within its listen radius
   (every position heard while it has no cell yet), not its own entry and none at its position;

@@ -90,32 +90,24 @@ def test_decode_refuses_a_ragged_frame_and_a_pursuer_id_out_of_range(raw):
 
 
 def test_a_neighbour_state_outside_the_domain_is_refused_not_projected():
-    """A well-formed AgentState 1e6 m away was projected onto the boundary and used as a phantom
-    neighbour (coverage), or chased at vmax (leader-follower); now both agents refuse it, counted."""
-    import threading
+    """A well-formed state 1e6 m away was projected onto the boundary and used as a phantom
+    neighbour (coverage), or chased at vmax (leader-follower); now the host of either role refuses
+    such a round-0 entry, counted, and keeps the plausible one beside it."""
     import time
     from types import SimpleNamespace
 
-    from zenswarm.agents.leader_follower import LeaderFollowerAgent
-    from zenswarm.agents.process import Agent, settings_from
+    from runtime_helpers import host_for
+
     from zenswarm.core import keys, wire
-    from zenswarm.core.scenario import load_scenario
-    from zenswarm.core.session import SessionOptions
-    from zenswarm.hsi.settings import load_leader_follower
 
-    far = wire.AgentState(tick=1, id=3, x_m=1e6, y_m=0.5, stamp=time.time())
-    near = wire.AgentState(tick=1, id=4, x_m=0.5, y_m=0.5, stamp=time.time())
-    scn = load_scenario(ROOT / "scenarios/coverage.toml")
-    agent = Agent(scn, SessionOptions(), settings_from(scn, 0), threading.Event())
-    agent._on_state(wire.encode(far), 3)
-    agent._on_state(wire.encode(near), 4)
-    assert agent.box.get(1, 0) == {4: (0.5, 0.5)} and agent.stats.by_reason["out-of-domain"] == 1
-
-    path = ROOT / "scenarios/leader_follower.toml"
-    lf = LeaderFollowerAgent(load_scenario(path), load_leader_follower(path), 2, SessionOptions(), threading.Event())
-    for msg in (far, wire.AgentState(tick=1, id=3, x_m=0.6, y_m=0.0, stamp=time.time())):
-        lf._on_state(SimpleNamespace(key_expr=keys.agent_state("default", 3, (0, 0)), payload=wire.encode(msg)))
-    assert lf.inbox.states[3].x_m == 0.6 and lf.stats.by_reason["out-of-domain"] == 1
+    for path, role in ((ROOT / "scenarios/coverage.toml", "coverage"), (ROOT / "scenarios/leader_follower.toml",
+                                                                          "leader-follower")):
+        host = host_for(path, ids=(2,), role=role)
+        batch = wire.ExchangeBatch(tick=1, round=0, lo=3, hi=4, stamp=time.time(),
+                                   entries=wire.pack([3, 4], [1e6, 0.5], [0.5, 0.0], [0.0, 0.0]))
+        host._on_batch(SimpleNamespace(key_expr=keys.batch("default", (0, 0), 3, 4), payload=wire.encode(batch)))
+        assert host.box.values(1, 0, {3, 4}) == {4: (0.5, 0.0, 0.0)}, role
+        assert host.stats.by_reason["out-of-domain"] == 1, role
 
 
 def test_a_target_command_faster_than_the_target_is_clamped():

@@ -177,50 +177,47 @@ DRIVE = Target("sim-drive", st.tuples(st.tuples(FINITE, FINITE), st.floats(-4.0,
 
 
 @st.composite
-def neighbour_messages(draw) -> list[tuple[str, int, bytes]]:
-    """(kind, sender in the key, payload): states and law vectors of any finite magnitude, mostly
-    from the sender their key names, some absurd (1e6 m away, 1e3 m/s)."""
+def neighbour_messages(draw) -> list[tuple[tuple[int, int], bytes]]:
+    """(the id range its key names, payload): exchange batches of any finite magnitude, mostly from
+    the range their key names, some absurd (positions 1e6 m away, 1e3 m/s, ids of another range)."""
     out = []
     coord = st.floats(-0.1, 1.1) | st.sampled_from([1e6, -1e6, 1e300, 1.0001, -0.0001]) | FINITE
     for _ in range(draw(st.integers(1, 12))):
-        sender = draw(st.integers(1, 11))
-        ident = sender if draw(st.integers(0, 5)) else draw(st.integers(0, wire.MAX_ID))
-        tick = draw(st.integers(0, 3))
-        if draw(st.booleans()):
-            msg = wire.AgentState(tick=tick, id=ident, x_m=draw(coord), y_m=draw(coord),
-                                  cell_radius_m=draw(st.floats(0.0, 1.0) | FINITE), stamp=time.time())
-            out.append(("state", sender, wire.encode(msg)))
-        else:
-            msg = wire.LawMsg(tick=tick, id=ident, round=draw(st.integers(0, 16)), zx_m_s=draw(FINITE | st.just(1e3)),
-                              zy_m_s=draw(FINITE), stamp=time.time())
-            out.append(("law", sender, wire.encode(msg)))
+        lo = draw(st.integers(1, 11))
+        hi = draw(st.integers(lo, 11))
+        lo_msg, hi_msg = (lo, hi) if draw(st.integers(0, 5)) else (draw(st.integers(0, 11)), hi)
+        ids = draw(st.lists(st.integers(lo, hi) | st.integers(0, wire.MAX_ID), min_size=1, max_size=4))
+        k = len(ids)
+        a, b = draw(st.lists(coord, min_size=k, max_size=k)), draw(st.lists(coord, min_size=k, max_size=k))
+        c = draw(st.lists(st.floats(0.0, 1.0) | FINITE | st.just(1e3), min_size=k, max_size=k))
+        msg = wire.ExchangeBatch(tick=draw(st.integers(0, 3)), round=draw(st.integers(0, 16)), lo=lo_msg, hi=hi_msg,
+                                 entries=wire.pack(ids, a, b, c), stamp=time.time())
+        out.append(((lo, hi), wire.encode(msg)))
     return out
 
 
 def check_neighbours(messages) -> None:
-    """A coverage agent's exchange callbacks (agents/process.py, no Zenoh needed for them): every
-    position that reaches its mailbox is inside the domain (a state from outside is refused and
-    counted, never projected onto the boundary as a phantom neighbour), from the sender its key
-    names, and every message is either taken or counted."""
-    import threading
+    """A host's exchange callback (agents/host.py, no Zenoh needed for it): every position that
+    reaches its batch box is inside the domain (one from outside is refused and counted, never
+    projected onto the boundary as a phantom neighbour), from the range its key names, and every
+    batch is either taken or counted."""
+    from types import SimpleNamespace
 
-    from zenswarm.agents.process import Agent, settings_from
+    from runtime_helpers import host_for
+
+    from zenswarm.core import keys
     from zenswarm.core.geometry import inside_convex
-    from zenswarm.core.scenario import load_scenario
-    from zenswarm.core.session import SessionOptions
 
-    scn = load_scenario(ROOT / "scenarios/coverage.toml")
-    agent = Agent(scn, SessionOptions(), settings_from(scn, 0), threading.Event())
-    domain = scn.domain_polygon()
-    for kind, sender, payload in messages:
-        (agent._on_state if kind == "state" else agent._on_law)(payload, sender)
+    host = host_for(ROOT / "scenarios/coverage.toml", ids=(0,))
+    for (lo, hi), payload in messages:
+        host._on_batch(SimpleNamespace(key_expr=keys.batch("default", (0, 0), lo, hi), payload=payload))
     for tick in range(4):
-        for j, (x, y) in agent.box.get(tick, 0).items():
-            assert 1 <= j <= 11 and inside_convex(domain, np.array([x, y]), 1e-3), (j, x, y)
+        for j, (x, y, _) in host.box.values(tick, 0, set(range(host.n))).items():
+            assert 1 <= j <= 11 and inside_convex(host.domain, np.array([x, y]), 1e-3), (j, x, y)
         for rnd in range(1, 17):
-            assert all(1 <= j <= 11 for j in agent.box.get(tick, rnd))
-    taken = sum(len(agent.box.get(t, r)) for t in range(4) for r in range(17))
-    assert taken <= len(messages) and sum(agent.stats.by_reason.values()) + agent.stats.received >= len(messages)
+            assert all(1 <= j <= 11 for j in host.box.values(tick, rnd, set(range(host.n))))
+    taken = host.batches_received
+    assert taken <= len(messages) and sum(host.stats.by_reason.values()) + host.stats.received >= len(messages)
 
 
 NEIGHBOURS = Target("agent-neighbours", neighbour_messages(), check_neighbours)
