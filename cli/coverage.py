@@ -108,7 +108,7 @@ def bench(agents: int, measured: int, repeats: int, startup: bool, as_json: bool
 
 @coverage.command("warm")
 @click.option("--use", "uses", multiple=True, metavar="USE",
-              help="Only the kernels a kind of process calls: agent, host, monitor or stacked (repeatable; default: all).")
+              help="Only the kernels a kind of process calls: host, monitor or stacked (repeatable; default: all).")
 @json_option
 def warm(uses: tuple[str, ...], as_json: bool) -> None:
     """Compile the coverage kernels into numba's cache now (once per machine; agents then only load them)."""

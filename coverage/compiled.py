@@ -95,8 +95,7 @@ KERNELS = ("clip_cell", "agent_step", "khop_row", "agents_among", "khop_among", 
 DEPENDS = {"khop_row": ("agent_step",), "agents_among": ("agent_step",), "khop_all": ("agents_among",)}
 #: what each kind of process calls, in the order it needs it (``load_kernels``)
 USES = {
-    "agent": ("agent_step", "khop_row"),        # one agent per process (agents/process.py)
-    "host": ("agents_among", "khop_among"),     # a host's agents among the positions heard (agents/host.py)
+    "host": ("agents_among", "khop_among"),     # a host's agents (K >= 1) among the positions heard (agents/host.py)
     "monitor": ("agents_among",),               # everyone's quantities: the launcher's monitor, the console, TVD-C
     "stacked": ("agents_among", "khop_all"),    # the offline simulation (k-hop and TVD-D1 for everyone at once)
 }
@@ -105,12 +104,14 @@ USES = {
 def kernels_of(*uses: str) -> tuple[str, ...]:
     """The kernels of ``uses``, each once, in the order they are needed.
 
-    >>> kernels_of("agent", "monitor")
-    ('agent_step', 'khop_row', 'agents_among')
+    >>> kernels_of("host", "monitor")
+    ('agents_among', 'khop_among')
+    >>> kernels_of("stacked")
+    ('agents_among', 'khop_all')
     >>> kernels_of("robot")
     Traceback (most recent call last):
     ...
-    zenswarm.core.errors.ZenswarmError: unknown kernel use 'robot' (expected agent, host, monitor or stacked)
+    zenswarm.core.errors.ZenswarmError: unknown kernel use 'robot' (expected host, monitor or stacked)
     """
     for use in uses:
         if use not in USES:

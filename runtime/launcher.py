@@ -6,9 +6,9 @@ endpoint; joined instead if a router already listens there, so a second swarm ca
 insecure), the monitor (a client session in this process), on a cold numba cache a child that
 compiles the kernels this run uses, the viewer if wanted, one agent process per robot or hosts of K
 agents each (``agents_per_process``; or the TVD-C coordinator), which import while the kernels
-compile, then simworld once they are compiled. The world starts ticking when every agent is alive. The run ends when simworld reaches the duration, on
-Ctrl-C/SIGTERM, or if simworld dies; then agents, simworld and hub stop in that order (SIGTERM,
-then SIGKILL after a grace period). Children get PR_SET_PDEATHSIG, so even a SIGKILLed launcher
+compile, then simworld once they are compiled. The world starts ticking when every agent is alive.
+The run ends when simworld reaches the duration, on Ctrl-C/SIGTERM, or if simworld dies; then
+agents, simworld and hub stop in that order (SIGTERM, then SIGKILL after a grace period). Children get PR_SET_PDEATHSIG, so even a SIGKILLed launcher
 leaves no orphans. A dead agent is reported (and restarted if ``launch.restart_agents``); a dead
 hub is restarted (clients reconnect). While the run goes, the summary so far is handed to
 ``checkpoint`` every ``LaunchSettings.checkpoint_every_s`` (the CLI writes it atomically to
@@ -208,7 +208,7 @@ class Launcher:
     def _kernel_uses(self) -> tuple[str, ...]:
         """What this run's processes call (``coverage.compiled.USES``): the agents' kernels first (the
         clock waits for them), then the monitor's (it computes every sample's centroid error)."""
-        agents = (("host" if self.hosted else "agent"),) if self.cfg.law in LAWS and self.cfg.law != "tvd-c" else ()
+        agents = ("host",) if self.cfg.law in LAWS and self.cfg.law != "tvd-c" else ()
         return (*agents, "monitor")
 
     def _compile_kernels(self) -> None:

@@ -97,4 +97,4 @@ def test_warm_names_an_unknown_use():
     proc = subprocess.run([sys.executable, "-m", "zenswarm.cli.main", "coverage", "warm", "--use", "robot"],
                           capture_output=True, text=True)
     assert proc.returncode == 2
-    assert proc.stderr.strip() == "error: unknown kernel use 'robot' (expected agent, host, monitor or stacked)"
+    assert proc.stderr.strip() == "error: unknown kernel use 'robot' (expected host, monitor or stacked)"

@@ -127,7 +127,7 @@ def test_khop_row_is_the_block_sum():
 @pytest.mark.processes
 @pytest.mark.timeout(900)     # one cold compile: ~12 s of CPU, minutes of wall on a loaded machine
 def test_a_cold_cache_compiles_each_kernel_in_one_process_and_only_what_is_used(tmp_path):
-    """Two agents and a monitor start at once on an empty cache: each kernel they use is compiled by
+    """Two hosts and a monitor start at once on an empty cache: each kernel they use is compiled by
     one process, the others wait and load it; kernels nobody uses are not compiled."""
     code = textwrap.dedent("""
         import json, sys
@@ -135,32 +135,34 @@ def test_a_cold_cache_compiles_each_kernel_in_one_process_and_only_what_is_used(
         from zenswarm.core.density import Density
         from zenswarm.coverage import kernels
         from zenswarm.coverage.compiled import load_kernels
-        from zenswarm.coverage.integrals import global_quantities, local_quantities
-        from zenswarm.coverage.laws import khop_round
+        from zenswarm.coverage.integrals import global_quantities, quantities_among
+        from zenswarm.coverage.laws import khop_among
         use = sys.argv[1]
         load_kernels(use)
         misses = lambda: {k: sum(getattr(kernels, k).stats.cache_misses.values())
                           for k in ("agent_step", "khop_row", "agents_among", "khop_among", "khop_all")}
         before = misses()
         square, d = [[0, 0], [1, 0], [1, 1], [0, 1]], Density(1.0)
-        if use == "agent":      # the calls agents/process.py makes
-            q = local_quantities(square, [0.25, 0.5], {1: [0.75, 0.5]}, d, 0.0, 1e-6)
-            khop_round(q, q.dcdt, q.dcdt, {1: np.zeros(2)})
+        pts = np.array([[0.25, 0.5], [0.75, 0.5]])
+        if use == "host":       # the calls a host's step makes (agents/host_step.py)
+            s, _ = quantities_among(square, pts[:1], pts, [0, 1], [1], d, 0.0, 1e-6)
+            khop_among(s.dcdt, s.dcdp_self, s.dcdt, s.indptr, s.indices, s.blocks, s.face_edge, pts, [True, True])
+            mass = float(s.mass[0])
         else:                   # the monitor's
-            q = global_quantities(square, np.array([[0.25, 0.5], [0.75, 0.5]]), d, 0.0, 1e-6)[0]
-        print(json.dumps({"use": use, "compiled": before, "recompiled": misses() != before, "mass": q.mass}))
+            mass = global_quantities(square, pts, d, 0.0, 1e-6)[0].mass
+        print(json.dumps({"use": use, "compiled": before, "recompiled": misses() != before, "mass": mass}))
     """)
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
     procs = [subprocess.Popen([sys.executable, "-c", code, use], env=env, stdout=subprocess.PIPE, text=True)
-             for use in ("agent", "agent", "monitor")]
+             for use in ("host", "host", "monitor")]
     outs = [json.loads(p.communicate(timeout=800)[0]) for p in procs]
     compiled = {k: [o["compiled"][k] for o in outs] for k in outs[0]["compiled"]}
-    assert sum(compiled["agent_step"]) == 1             # by one process (an agent, or the monitor first)
-    assert compiled["khop_row"][2] == 0 and sum(compiled["khop_row"]) == 1
-    assert compiled["agents_among"] == [0, 0, 1]        # the monitor's own (reusing agent_step)
-    assert compiled["khop_among"] == compiled["khop_all"] == [0, 0, 0]
+    assert sum(compiled["agent_step"]) == 1             # inside agents_among: made first, by one process
+    assert sum(compiled["agents_among"]) == 1           # the hosts' and the monitor's, by one of them
+    assert compiled["khop_among"][2] == 0 and sum(compiled["khop_among"]) == 1
+    assert compiled["khop_row"] == compiled["khop_all"] == [0, 0, 0]
     assert not any(o["recompiled"] for o in outs)       # the real calls have the warmed signatures
     assert all(o["mass"] == pytest.approx(0.5, rel=1e-9) for o in outs)
     stamps = sorted(p.name.rsplit("-", 1)[1] for p in tmp_path.rglob("zenswarm-kernels-*.ok"))
-    assert stamps == ["agent_step.ok", "agents_among.ok", "khop_row.ok"]   # not clip_cell, khop_among, khop_all
+    assert stamps == ["agent_step.ok", "agents_among.ok", "khop_among.ok"]   # not clip_cell, khop_row, khop_all
     assert str(cache_dir()) != str(tmp_path)          # this process's own cache was left alone
