@@ -17,6 +17,7 @@ import sys
 import threading
 from collections import deque
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -88,6 +89,8 @@ def main(argv=None) -> int:
     ap.add_argument("--endpoint", default="tcp/127.0.0.1:7447")
     ap.add_argument("--swarm", default="default")
     ap.add_argument("--every", type=float, default=0.2, help="wall seconds between frames")
+    ap.add_argument("--credentials", default=None, help="this process's identity folder (DIR/viewer)")
+    ap.add_argument("--insecure", action="store_true", help="plain tcp, no identity")
     args = ap.parse_args(argv)
     from zenswarm.core import keys, wire
     from zenswarm.core.scenario import load_scenario
@@ -123,7 +126,9 @@ def main(argv=None) -> int:
 
     view = RerunPursuitView(args.record, args.spawn)
     print('{"ready": true}', flush=True)
-    with open_session(SessionOptions(args.swarm, args.endpoint, insecure=True), "client") as session:
+    opts = SessionOptions(args.swarm, args.endpoint, insecure=args.insecure,
+                          credentials=Path(args.credentials) if args.credentials else None).as_identity("viewer")
+    with open_session(opts, "client") as session:
         subs = [session.declare_subscriber(keys.uav_state(args.swarm), on_state),
                 session.declare_subscriber(keys.pursuit_claim(args.swarm), on_claim),
                 session.declare_subscriber(keys.target_state(args.swarm), on_target)]
