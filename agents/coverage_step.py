@@ -2,9 +2,9 @@
 
 Per tick, with the exchange of ``agents/host.py`` (``agents/stepper.py``: the interface):
 
-1. round 0: each agent's position and cell radius; wait for the live robots heard last tick
-   within some agent's listen radius (the first tick, or while an agent has no cell: every live
-   robot). An awaited neighbour that missed the round stands in with the position it sent up to
+1. round 0: each agent's position and cell radius; wait for the live robots last heard within
+   some agent's listen radius, however long ago (the first tick, or while an agent has no cell:
+   every live robot). An awaited neighbour that missed the round stands in with the position it sent up to
    ``STAND_IN_TICKS`` ticks ago (on a lossy link a resent TCP segment misses the round,
    docs/reliability.md), rather than vanish from the cell;
 2. every agent's cell and local quantities from the entries within its listen radius, in one
@@ -64,7 +64,7 @@ def listen_radius(r_cell, step: float):
 
 
 def expected_senders(xy: np.ndarray, need: np.ndarray, last_heard, n: int) -> np.ndarray:
-    """(n,) mask: the robots heard last tick (``last_heard`` = ids, positions) within some agent's
+    """(n,) mask: the robots last heard (``last_heard`` = ids, last positions) within some agent's
     ``need`` radius of its position ``xy``; every robot when nothing was heard yet."""
     if last_heard is None:
         return np.ones(n, dtype=bool)
@@ -102,7 +102,6 @@ class CoverageStepper(Stepper):
         self.cfg, self.domain, self.n = cfg, scenario.domain_polygon(), len(scenario.initial_positions())
         self.rounds = rounds_for(cfg.law, cfg.hops)
         self.step_m = cfg.max_speed_m_s * cfg.dt_s
-        self.last_heard: tuple[np.ndarray, np.ndarray] | None = None   # ids, positions of last tick
         self.last_pos = np.zeros((self.n, 2))          # each robot's last position heard, and when
         self.heard_at = np.full(self.n, -(10 ** 9))
         self.last_step = None                          # the last tick's HostStep (neighbours for the stats)
@@ -122,10 +121,11 @@ class CoverageStepper(Stepper):
         has_cell = np.array([a.law.radius is not None for a in agents])
         need = listen_radius(radius, self.step_m)
         live = self.host.live_remote()
-        waits = live if not has_cell.all() else expected_senders(xy, need, self.last_heard, self.n) & live
-        heard = self._with_stand_ins(k, tick.exchange(0, xy[:, 0], xy[:, 1], radius, waits), waits & live)
+        known = np.flatnonzero(self.heard_at > -(10 ** 9))     # every robot heard, at its last position
+        waits = (live if not has_cell.all() or not len(known) else
+                 expected_senders(xy, need, (known, self.last_pos[known]), self.n) & live)
+        heard = self._with_stand_ins(k, tick.exchange(0, xy[:, 0], xy[:, 1], radius, waits), waits)
         hid, pts = heard["id"].astype(np.int64), np.stack([heard["a"], heard["b"]], axis=1)
-        self.last_heard = (hid, pts)
         st = host_step(self.domain, tick.ids, xy, np.where(has_cell, need, np.inf), hid, pts,
                        self.host.density.at(tick.t), tick.t, cfg.tol)
         ok = st.ok
