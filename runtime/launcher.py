@@ -46,6 +46,8 @@ from zenswarm.runtime.monitor import Monitor
 log = logging.getLogger(__name__)
 
 GRACE_S = 5.0
+#: after the hub restarts, agents' tokens come back as their sessions reconnect: not a stop
+HUB_GRACE_S = 10.0
 LEADER_FOLLOWER = "leader-follower"   # the law named in a [leader_follower] run's lines and summary
 
 
@@ -186,6 +188,7 @@ class Launcher:
         self.t_wall = time.monotonic()
         self.credentials: Path | None = None  # the folder of identities (secure runs)
         self.host_counts: dict[str, dict] = {}   # hosts: batches received and sent
+        self._hub_restarted = -math.inf
 
     @property
     def groups(self) -> list[list[int]]:
@@ -360,6 +363,7 @@ class Launcher:
                 if self.cfg.restart_hub:
                     self._say(f"launch: the Zenoh hub died (code {self.hub.proc.returncode}); restarting it")
                     restarts = self.hub.restarts + 1
+                    self._hub_restarted = time.monotonic()
                     self._start_hub()
                     self.hub.restarts = restarts
             self._watch_hosted_agents(monitor)
@@ -383,6 +387,10 @@ class Launcher:
         its own (its law raised: the traceback is in the host's log); report it once per stop."""
         t, _, _, alive = monitor.snapshot()
         seen = getattr(self, "_seen_alive", set())
+        self._seen_alive = set(alive)
+        hub_down = self.hub is not None and (not self.hub.alive() or time.monotonic() - self._hub_restarted < HUB_GRACE_S)
+        if hub_down or not alive:     # every token goes with the router: no agent stopped on its own
+            return
         for name, c in self.children.items():
             if not name.startswith(("host-", "agent-")) or not c.alive():
                 continue
@@ -393,7 +401,6 @@ class Launcher:
                     self.events.append({"process": f"agent-{i}", "pid": c.pid, "exit_code": None, "t_s": t,
                                         "reason": f"agent stopped inside its host (see {c.log_path})"})
                     self._say(f"launch: agent {i} (host pid {c.pid}) stopped at t = {t:.2f} s; see {c.log_path}")
-        self._seen_alive = set(alive)
 
     def _event(self, name: str, c: Child, code, t: float | None = None) -> None:
         c.exits.append(code)
