@@ -231,3 +231,155 @@ def pure_pursuit_command(own, target, airspeed: float) -> np.ndarray:
     d = target - own
     n = float(np.hypot(*d))
     return np.zeros(2) if n == 0.0 else v * d / n
+
+
+# ---------------------------------------------------------------------------- many vehicles at once
+def _first_roots_constant(d0: np.ndarray, r: np.ndarray, v: float) -> np.ndarray:
+    """``_first_root_constant`` row by row: d0 (K, 2), r (2,) or (K, 2) -> (K,) first T >= 0."""
+    r = np.broadcast_to(r, d0.shape)
+    dd = np.einsum("kd,kd->k", d0, d0)
+    b = np.einsum("kd,kd->k", d0, r)
+    disc = b * b + (v * v - np.einsum("kd,kd->k", r, r)) * dd
+    with np.errstate(invalid="ignore", divide="ignore"):
+        den = np.sqrt(np.maximum(disc, 0.0)) - b
+        out = np.where((disc >= 0) & (den > 0), dd / den, math.inf)
+    return np.where(dd == 0.0, 0.0, out)
+
+
+def times_to_reach(own, target, wind, t0: float, airspeed: float, horizon: float = 1.0e3) -> np.ndarray:
+    """``time_to_reach`` for K vehicles at once (a host's pursuers): the first T > 0 with
+
+        v T = |X - x_k - W(t0, t0 + T)|,   W(t0, t0 + T) = integral of w over [t0, t0 + T]   (eq. 118)
+
+    for each row x_k of ``own`` (K, 2), the fixed point ``target`` X ((2,) or (K, 2)) and the
+    start time ``t0`` (a number or (K,): each vehicle's own clock) in a spatially uniform wind. Constant w: the closed form of ``_first_root_constant`` on all rows.
+    w(t): per row the same bracket (doubling from max(|d0| / v, 1.25 T_frozen), the wind's speed
+    sampled at 17 points of each bracket) and the same safeguarded Newton as the scalar law, run
+    on all open rows together. Pure and never raises for a row: where the scalar law raises (the
+    wind reaches the airspeed, eq. 116) or the bracket passes ``horizon``, the row is ``inf``.
+
+        >>> from zenswarm.core.wind import UniformWind
+        >>> times_to_reach([[0, 0], [6, 0]], [3, 0], UniformWind((0.5, 0.0)), 0.0, 1.0).round(6).tolist()
+        [2.0, 6.0]
+    """
+    _require_uniform(wind)
+    own = np.asarray(own, dtype=float).reshape(-1, 2)
+    v = _check_airspeed(airspeed)
+    d0 = np.broadcast_to(np.asarray(target, dtype=float), own.shape) - own
+    t0 = np.broadcast_to(np.asarray(t0, dtype=float), (len(own),))
+    if wind.is_constant:
+        w = wind.at(0.0)
+        if float(np.hypot(*w)) >= v:
+            return np.full(len(own), math.inf)
+        return _first_roots_constant(d0, -w, v)
+    T = np.zeros(len(own))
+    norm0 = np.hypot(d0[:, 0], d0[:, 1])
+    guess = _first_roots_constant(d0, -wind.at_many(t0), v)
+    lo = np.zeros(len(own))
+    hi = np.maximum(norm0 / v, np.where(np.isfinite(guess), 1.25 * guess, 0.0))
+    open_ = np.nonzero(norm0 > 0)[0]
+    bracketed = []
+    while len(open_):  # f is increasing while |w| < v: bracket by doubling, rows in step
+        a, b = lo[open_], hi[open_]
+        when = t0[open_, None] + a[:, None] + (b - a)[:, None] * (np.arange(17) / 16)[None, :]
+        speed = np.linalg.norm(wind.at_many(when.reshape(-1)), axis=-1).reshape(when.shape).max(axis=1)
+        too_fast = speed >= v
+        reached = ~too_fast & (_miss(d0[open_], wind, t0[open_], b, v)[0] >= 0)
+        T[open_[too_fast]] = math.inf
+        bracketed.append(open_[reached])
+        on = ~too_fast & ~reached
+        lo[open_[on]], hi[open_[on]] = b[on], 2 * b[on]
+        past = on & (2 * b > horizon)
+        T[open_[past]] = math.inf
+        open_ = open_[on & ~past]
+    rows = np.concatenate(bracketed) if bracketed else np.zeros(0, dtype=int)
+    if len(rows):
+        T[rows] = _newton_in_brackets(d0[rows], wind, t0[rows], v, lo[rows], hi[rows], guess[rows])
+    return T
+
+
+def displacements(wind, t0, T) -> np.ndarray:
+    """W(t0_k, t0_k + T_k) per row, (K, 2), for T_k >= 0: ``displacement`` with each row's own start.
+
+    All rows share one antiderivative A(t) = integral of w from t_ref = min t0_k: exact sums of
+    8-point Gauss-Legendre over whole 1 s panels from t_ref, plus one 8-point rule over the last
+    partial panel, so W = A(t0_k + T_k) - A(t0_k) costs 16 wind values a row however long T is
+    (the same rule and accuracy as ``displacement``, ~1e-13 for the report's winds).
+    """
+    T = np.asarray(T, dtype=float).reshape(-1)
+    t0 = np.broadcast_to(np.asarray(t0, dtype=float), T.shape)
+    if wind.is_constant or not len(T):
+        return T[:, None] * wind.at(0.0)
+    ref = float(t0.min())
+    ends = np.concatenate([t0, t0 + T]) - ref
+    panels = int(math.ceil(float(ends.max()))) + 1
+    nodes = (np.arange(panels)[:, None] + (_GL_X[None, :] + 1) / 2).reshape(-1)
+    whole = np.einsum("k,pkd->pd", _GL_W / 2, wind.at_many(ref + nodes).reshape(panels, len(_GL_X), 2))
+    cumulative = np.concatenate([np.zeros((1, 2)), np.cumsum(whole, axis=0)])  # A at ref + j
+    j = np.minimum(np.floor(ends), panels - 1)
+    part = ends - j
+    inside = ref + j[:, None] + part[:, None] * (_GL_X[None, :] + 1) / 2
+    values = wind.at_many(inside.reshape(-1)).reshape(len(ends), len(_GL_X), 2)
+    A = cumulative[j.astype(int)] + part[:, None] * np.einsum("k,mkd->md", _GL_W / 2, values)
+    return A[len(T):] - A[:len(T)]
+
+
+def _miss(d0: np.ndarray, wind, t0: np.ndarray, T: np.ndarray, v: float) -> tuple[np.ndarray, np.ndarray]:
+    """f(T) = v T - |d0 - W(t0, t0 + T)| and its slope v + e.w(t0 + T), e = d / |d|, per row."""
+    d = d0 - displacements(wind, t0, T)
+    n = np.hypot(d[:, 0], d[:, 1])
+    w_end = wind.at_many(t0 + T)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        slope = np.where(n > 0, v + np.einsum("kd,kd->k", d, w_end) / n, v)
+    return v * T - n, slope
+
+
+def _newton_in_brackets(d0, wind, t0: np.ndarray, v: float, lo, hi, guess, tol: float = 1e-12) -> np.ndarray:
+    """``_newton_in_bracket`` on every row at once: the same steps, each row stopping on its own."""
+    lo, hi = lo.copy(), hi.copy()
+    x = np.where((lo < guess) & (guess < hi), guess, 0.5 * (lo + hi))
+    out = np.full(len(x), np.nan)
+    live = np.arange(len(x))
+    for _ in range(200):
+        if not len(live):
+            break
+        xs = x[live]
+        fx, slope = _miss(d0[live], wind, t0[live], xs, v)
+        exact = fx == 0.0
+        polish = ~exact & (np.abs(fx) < 1e-11 * np.maximum(1.0, np.abs(xs))) & (slope > 0)
+        out[live[exact]] = xs[exact]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            step = xs - fx / slope
+        out[live[polish]] = step[polish]
+        go = ~exact & ~polish
+        below = go & (fx < 0)
+        lo[live[below]] = xs[below]
+        hi[live[go & ~below]] = xs[go & ~below]
+        a, b = lo[live], hi[live]
+        new = np.where(slope > 0, step, 0.5 * (a + b))
+        new = np.where((a < new) & (new < b), new, 0.5 * (a + b))
+        done = go & ((np.abs(new - xs) < tol * np.maximum(1.0, np.abs(xs))) | (b - a < tol * np.maximum(1.0, b)))
+        out[live[done]] = new[done]
+        x[live] = new
+        live = live[go & ~done]
+    out[live] = x[live]
+    return out
+
+
+def pursuit_commands(own, target, wind, t, airspeed: float) -> tuple[np.ndarray, np.ndarray]:
+    """(T (K,), air-velocity commands (K, 2)) of the Zermelo law (eq. 119-120) for K vehicles and
+    a fixed point in a uniform wind: heading d / |d|, d = X - x_k - W(t, t + T_k), as
+    ``pursuit_command`` gives row by row (``t`` a number or (K,)). A row that cannot reach (T = inf) or is at the target
+    gets a zero command (the scalar law raises or returns zero there)."""
+    own = np.asarray(own, dtype=float).reshape(-1, 2)
+    T = times_to_reach(own, target, wind, t, airspeed)
+    reach = np.isfinite(T)
+    d = np.zeros_like(own)
+    if reach.any():
+        t = np.broadcast_to(np.asarray(t, dtype=float), T.shape)
+        X = np.broadcast_to(np.asarray(target, dtype=float), own.shape)
+        d[reach] = X[reach] - own[reach] - displacements(wind, t[reach], T[reach])
+    n = np.hypot(d[:, 0], d[:, 1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = np.where((n > 0)[:, None], float(airspeed) * d / n[:, None], 0.0)
+    return T, u
