@@ -1,6 +1,6 @@
-"""Hosting for the roles whose agents run their own loops: pursuers and the leader-follower team.
+"""Hosting for the role whose agents run their own loops: the leader-follower team.
 
-Each agent runs its unchanged loop (``agents/pursuer.py``, ``agents/leader_follower.py``) on a
+Each agent runs its unchanged loop (``agents/leader_follower.py``) on a
 thread of the host, over the host's one Zenoh session: its own liveliness token, its own keys and
 counters. Zenoh hands a session's own publications to its own subscribers, so an agent hears its
 host-mates exactly as it hears remote agents. An exception in one agent is contained: its
@@ -24,10 +24,6 @@ RESTART_AFTER_S = 1.0
 
 def _runner(role: str, scenario, scenario_path, opts: SessionOptions, lockstep: bool | None):
     """agent id, stop, session -> the agent's summary dict."""
-    if role == "pursuer":
-        from zenswarm.agents.pursuer import main
-
-        return lambda i, stop, session: main(scenario, i, opts, stop, session=session)
     if role == "leader-follower":
         from zenswarm.agents.leader_follower import LeaderFollowerAgent
         from zenswarm.hsi.settings import load_leader_follower
@@ -41,7 +37,7 @@ def _runner(role: str, scenario, scenario_path, opts: SessionOptions, lockstep: 
             return agent.run()
 
         return run
-    raise ValueError(f"thread hosting runs pursuer or leader-follower agents, got {role!r}")
+    raise ValueError(f"thread hosting runs leader-follower agents, got {role!r}")
 
 
 def run_threads(role: str, scenario, scenario_path, ids, opts: SessionOptions, stop: threading.Event,

@@ -30,9 +30,11 @@ def run_role(role: str, scenario_path, pursuer_id: int | None = None, session: S
     if role == "pursuer":
         if pursuer_id is None:
             raise ZenswarmError("--role pursuer needs --id")
-        from zenswarm.agents.pursuer import main
+        from zenswarm.agents.pursuer_host import PursuerHost
+        from zenswarm.core.signals import wait_for_signal
 
-        return main(scenario, pursuer_id, session)
+        row = PursuerHost(scenario, [pursuer_id], session, wait_for_signal()).run()["agents"][0]
+        return {k: row[k] for k in ("id", "rounds", "claims_sent", "dropped")}  # a host of one: a lone agent's row
     if role == "evader":
         from zenswarm.agents.evader import main
 

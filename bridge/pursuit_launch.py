@@ -27,10 +27,10 @@ from zenswarm.core.errors import ZenswarmError
 PY = [sys.executable, "-m"]
 
 
-#: "auto" hosting of pursuers: at most this many per host. Each pursuer runs its own loop on a
-#: thread; with 25 a host (n = 50, two hosts) the threads' GIL turns held setpoints to 2.4-5.1 Hz
-#: with failsafes, with 10 a host they held 10.0 Hz with no link loss (docs/runtime.md)
-PURSUER_THREADS_PER_HOST = 10
+#: CPU of one pursuer's round in a host (its share of the batched step, decoding what it heard,
+#: publishing its setpoint and claim): "auto" sizes pursuer hosts by it as it does coverage hosts
+#: by AGENT_TICK_CPU_S. Measured as the hosts' round_cpu_us_per_pursuer (docs/uav.md).
+PURSUER_ROUND_CPU_S = 300e-6
 
 
 class _Child(subprocess.Popen):
@@ -172,9 +172,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
 
         agent = ["zenswarm.cli.main", "agent", "--scenario", str(scenario_path)]
         setting = agents_per_process or scenario.runtime.agents_per_process
-        k = resolve_agents_per_process(setting, n)
-        if setting == "auto":   # pursuers are threads: measured at n = 50, 25 a host fell to 4 Hz, 10 held 10 Hz
-            k = min(k, PURSUER_THREADS_PER_HOST)
+        k = resolve_agents_per_process(setting, n, rate_hz=scenario.pursuit.round_hz, tick_cpu_s=PURSUER_ROUND_CPU_S)
         if k > 1:
             if kill:
                 raise ZenswarmError("killing single pursuers needs one process per pursuer (agents_per_process = 1)")

@@ -13,7 +13,7 @@ from zenswarm.core.session import SessionOptions, session_options
 @click.command("agent")
 @click.option("--id", "agent_id", type=int, default=None, help="Robot id (0-based index in the scenario).")
 @click.option("--role", type=click.Choice(["coverage", "pursuer", "evader"]), default="coverage", show_default=True,
-              help="coverage robot, UAV pursuer (Zermelo law + relay, agents/pursuer.py) or the evader/referee.")
+              help="coverage robot, UAV pursuer (Zermelo law + relay, agents/pursuer_step.py) or the evader/referee.")
 @click.option("--single-pursuer", type=int, default=None, help="Pursuit baseline: only this pursuer chases.")
 @click.option("--scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               default=Path("scenarios/coverage.toml"), show_default=True, help="Scenario file (domain, law, density).")

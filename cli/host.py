@@ -1,8 +1,8 @@
 """``zenswarm host --ids 0-49``: K agents in one process over one Zenoh session (agents/host.py).
 
-Coverage agents run the batched exchange (``agents/host.py``); pursuers and the leader-follower
-team run each agent's own loop on a thread of the host, over the shared session
-(``agents/thread_host.py``). Prints the host's summary (its agents' counters) as JSON on exit.
+Coverage agents run the batched exchange (``agents/host.py``), pursuers one batched round
+(``agents/pursuer_host.py``); the leader-follower team runs each agent's own loop on a thread of
+the host, over the shared session (``agents/thread_host.py``). Prints the host's summary (its agents' counters) as JSON on exit.
 """
 
 from __future__ import annotations
@@ -72,6 +72,10 @@ def host(scenario: Path, ids_text, role, law, lockstep, restart_agents, region_s
         cfg = HostSettings(ids, settings_from(scn, ids[0], law, None, lockstep, scenario_path=scenario), side,
                            restart_agents, fault_list)
         summary = Host(scn, session, cfg, wait_for_signal()).run()
+    elif role == "pursuer":
+        from zenswarm.agents.pursuer_host import PursuerHost
+
+        summary = PursuerHost(scn, ids, session, wait_for_signal(), restart_agents, fault_list).run()
     else:
         from zenswarm.agents.thread_host import run_threads
 

@@ -110,14 +110,16 @@ AGENT_TICK_CPU_S = 200e-6
 HOST_CORE_SHARE = 0.5
 
 
-def resolve_agents_per_process(setting, n: int, cpus: int | None = None, rate_hz: float | None = None) -> int:
+def resolve_agents_per_process(setting, n: int, cpus: int | None = None, rate_hz: float | None = None,
+                               tick_cpu_s: float = AGENT_TICK_CPU_S) -> int:
     """K from ``[runtime] agents_per_process`` or ``--agents-per-process``: an int >= 1, or "auto".
 
     "auto" adds hosts only as the work needs them: as many as N robots at ``rate_hz`` take at
-    ``AGENT_TICK_CPU_S`` each and ``HOST_CORE_SHARE`` of a core per host, at most one per core (the
-    GIL serialises a host's agents, so a second host on one core buys nothing). Each host costs
-    its own Python, numba and Zenoh (about 190 MB of RSS, 70 MB of it shared library pages), so
-    50 robots at 20 Hz run in one host, 200 in two. Without a rate: one host per core.
+    ``tick_cpu_s`` each (``AGENT_TICK_CPU_S`` for coverage; pursuers pass their own) and
+    ``HOST_CORE_SHARE`` of a core per host, at most one per core (the GIL serialises a host's
+    agents, so a second host on one core buys nothing). Each host costs its own Python, numba and
+    Zenoh (about 190 MB of RSS, 70 MB of it shared library pages), so 50 robots at 20 Hz run in
+    one host, 200 in two. Without a rate: one host per core.
 
     >>> resolve_agents_per_process("auto", 50, cpus=2, rate_hz=20), resolve_agents_per_process("auto", 200, cpus=2, rate_hz=20)
     (50, 100)
@@ -133,7 +135,7 @@ def resolve_agents_per_process(setting, n: int, cpus: int | None = None, rate_hz
     if setting == "auto":
         hosts = max(1, cpus or os.cpu_count() or 1)
         if rate_hz is not None:
-            hosts = min(hosts, max(1, math.ceil(n * rate_hz * AGENT_TICK_CPU_S / HOST_CORE_SHARE - 1e-9)))
+            hosts = min(hosts, max(1, math.ceil(n * rate_hz * tick_cpu_s / HOST_CORE_SHARE - 1e-9)))
         return max(1, -(-n // hosts))
     try:
         k = int(setting)

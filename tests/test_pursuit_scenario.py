@@ -113,7 +113,7 @@ def test_spdg_evader_turns_away_and_is_still_captured(tmp_path):
 
 def test_hosted_pursuers_capture_as_one_process_per_pursuer_does(tmp_path):
     path = copy_scenario(tmp_path)
-    relay = launch_pursuit(path, zenoh_port=17524, agents_per_process=6)    # two hosts of six pursuers
+    relay = launch_pursuit(path, zenoh_port=free_port(), agents_per_process=6)    # two hosts of six pursuers
     assert relay["captured"] and relay["vehicles_ready_at_start"] == 12
     assert relay["active_sequence"][0] == relay["offline"]["active_sequence"][0] == 11
     assert len(relay["active_sequence"]) >= 2 and relay["max_overlap_s"] <= 2 * ROUND_S
