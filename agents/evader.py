@@ -11,7 +11,8 @@ the world's ``TargetState`` (a motion-capture-like fix, ``evader.sensor_noise_m`
   suboptimal_heading) at ``evader.speed_m_s``, against the active pursuer (from the claims) with
   the other pursuers as guards, integrated per tick;
 - ``spdg``: the suicidal pedestrian's optimal turn (games.spdg, eq. 44) against the active
-  pursuer (the nearest while nobody holds the role), turning radius ``evader.turn_radius_m``.
+  pursuer (the nearest while nobody holds the role), turning radius ``evader.turn_radius_m``;
+- ``circuit``: laps the circle about the origin through ``evader.start`` (benchmarks).
 The laws are in agents/evader_laws.py.
 
 The chase starts at sim time t0 >= pursuit.start_s, once every vehicle reports ready and every

@@ -11,6 +11,10 @@ agent only chooses it. Strategies (``evader.strategy``):
   turning radius R that turns at -(v_e / R) u with u = -sign x (P on her right: turn left, away)
   until a straight dash is safe, then dashes. v_p is the pursuers' airspeed (the wind is not
   part of the SPDG: the law treats the pursuer as a simple-motion player), l the capture radius.
+- ``circuit``: laps, counter-clockwise at ``evader.speed_m_s``, the circle about the origin
+  through ``evader.start``, whoever chases: a target faster than the pursuers lapping a ring of
+  them hands the role from pursuer to pursuer all the way round (benchmarks/mavlink_pursuit.py
+  uses it for the many timed hand-overs its latency figures rest on).
 """
 
 from __future__ import annotations
@@ -35,6 +39,24 @@ def relay_suboptimal_velocity(evader_xy, active_xy, guards_xy, pursuer_speed: fl
 
     heading = suboptimal_heading(evader_xy, active_xy, guards_xy, pursuer_speed, evader_speed)
     return evader_speed * np.asarray(heading, dtype=float)
+
+
+def circuit_velocity(xy, radius: float, speed: float) -> np.ndarray:
+    """Ground velocity of the ``circuit`` target: along the circle of ``radius`` about the origin
+    (counter-clockwise), steered back onto it at 1 rad per metre off, at ``speed``.
+
+        >>> circuit_velocity([2.0, 0.0], 2.0, 3.0).round(6).tolist()
+        [0.0, 3.0]
+        >>> v = circuit_velocity([3.0, 0.0], 2.0, 1.0); bool(v[0] < 0 < v[1])   # outside: turns in
+        True
+    """
+    xy = np.asarray(xy, dtype=float)
+    r = float(np.hypot(*xy))
+    if r == 0.0:
+        return np.array([speed, 0.0])
+    out = xy / r
+    d = np.array([-out[1], out[0]]) + math.atan(radius - r) * out
+    return speed * d / float(np.hypot(*d))
 
 
 class SpdgTurn:
@@ -93,7 +115,10 @@ def strategy_function(evader_spec, pursuit_spec=None):
     if s == "spdg":
         turn = SpdgTurn(spdg_parameters(evader_spec, pursuit_spec), initial_heading(evader_spec))
         return lambda xy, active, guards, dt: turn.velocity(xy, active, dt)
-    raise ZenswarmError(f"evader.strategy = {s!r} is unknown (use 'straight', 'relay-suboptimal' or 'spdg')")
+    if s == "circuit":
+        radius = math.hypot(*evader_spec.start)
+        return lambda xy, active, guards, dt: circuit_velocity(xy, radius, ve)
+    raise ZenswarmError(f"evader.strategy = {s!r} is unknown (use 'straight', 'relay-suboptimal', 'spdg' or 'circuit')")
 
 
 def opponent(active: dict, positions: dict, target_xy) -> int | None:

@@ -1,17 +1,31 @@
 """Benchmark: N simulated UAVs with the bridge and N pursuer agents in real time.
 
-    python benchmarks/mavlink_pursuit.py            # N = 12 and 50
-    python benchmarks/mavlink_pursuit.py --n 12
-    python benchmarks/mavlink_pursuit.py --n 50 --slow-claim-hz 0   # every pursuer claims every round
+    python benchmarks/mavlink_pursuit.py --n 200 --json   # the hand-over circuit, hosted pursuers (auto)
+    python benchmarks/mavlink_pursuit.py --n 12 --n 50
+    python benchmarks/mavlink_pursuit.py --n 50 --scenario ring --agents-per-process 1   # the earlier runs
 
-Each case generates a pursuit scenario (pursuers on a jittered ring of radius 6 m, wind as in the
-report's section 3.4, a target starting 17 m out and running away at 0.42 m/s so that the chase
-lasts the whole ``--chase`` seconds) and runs it with bridge/pursuit_launch.py. Reported:
-achieved setpoint rate at the vehicles (Hz, bridge streams at 10), setpoint and telemetry loss
-(1 - received / sent, MAVLink over loopback UDP), setpoint-to-motion latency (agent stamp to the
-first telemetry showing the vehicle responding; includes the 0.3 s first-order lag reaching 10 %
-of a step, about 30 ms), and CPU seconds per process over the run, and the relay's claim load (claims/s, deliveries/s). Conditions printed with the
-figures: N, chase length, CPU count, load average before/after (the machine may be shared).
+Scenarios (generated per N, pursuers at 2.5 m, capture radius 0.05 m):
+
+- ``circuit`` (default): the pursuers on a jittered ring (radius max(6, 0.6 N / 2 pi) m: 0.6-0.75 m
+  apart), a crossing wind w = (0.3, 0.4 sin 0.7 t), and a target faster than the pursuers
+  (3 m/s against 1 m/s airspeed) lapping a circle 1 m outside the ring (evader.strategy =
+  "circuit"): every few pursuers it passes take the role over, so each run has hundreds of
+  activations (a pursuer starting or stopping its chase), each a timed setpoint-to-motion probe.
+  (The relay-suboptimal evader in the same wind was tried first: offline it kept one holder for
+  the whole chase, by design it stays inside the active pursuer's cell.)
+- ``ring``: the earlier case: ring of radius 6 m, the report's wind, a target 17 m out running
+  away at 0.42 m/s (one holder; two to seven probes a run).
+
+Reported per N (``--json``: one object per N with at least ``n``, ``setpoint_hz_min``,
+``link_losses``, ``failsafes``, ``latency_p50_ms``, ``latency_p99_ms``, ``activations``,
+``startup_s``): setpoint rate at every vehicle (its own count over its own span; min / median /
+max), setpoint and telemetry loss (MAVLink over loopback UDP), link losses and failsafes (in the
+chase and in all), setpoint-to-motion latency (agent stamp to the first telemetry showing 10 % of
+the commanded change; includes the vehicle's 0.3 s first-order lag, about 30 ms, and up to 50 ms
+of 20 Hz telemetry) over ``activations`` probes, start-up (launch to the chase start: every
+vehicle ready and every pursuer heard), CPU seconds per process, the pursuer hosts' round cost,
+and the load average before and after (the machine may be shared). The vehicles' ground-station
+link is off (uav.gcs_port = 0): nobody listens there, and at 200 vehicles it doubled the fleet's sends.
 """
 
 from __future__ import annotations
@@ -20,6 +34,8 @@ import argparse
 import json
 import os
 import platform
+import random
+import socket
 import subprocess
 import sys
 import tempfile
@@ -27,79 +43,131 @@ from pathlib import Path
 
 import numpy as np
 
+SEND_BASE = 14540
 
-def scenario_text(n: int, chase_s: float, seed: int = 0, slow_claim_hz: float = 1.0) -> str:
+
+def free_ports(n: int) -> tuple[int, int]:
+    """(port_offset, listen_base) whose 2 N MAVLink ports are free on loopback now."""
+    rng = random.Random()
+    for _ in range(200):
+        offset, listen = rng.randrange(1000, 20000), rng.randrange(36000, 60000 - n)
+        socks = []
+        try:
+            for port in [*(SEND_BASE + offset + i for i in range(n)), *(listen + i for i in range(n))]:
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", port))
+            return offset, listen
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError(f"no free block of {n} MAVLink port pairs on loopback")
+
+
+def ring(n: int, radius: float, seed: int = 0) -> str:
     rng = np.random.default_rng(seed)
     angles = 2 * np.pi * np.arange(n) / n
-    radius = 6.0 + rng.uniform(-0.3, 0.3, n)
-    pts = np.c_[radius * np.cos(angles), radius * np.sin(angles)]
-    positions = ", ".join(f"[{x:.2f}, {y:.2f}]" for x, y in pts)
+    r = radius + rng.uniform(-0.3, 0.3, n) * min(1.0, 2 * np.pi * radius / n)
+    return ", ".join(f"[{x:.2f}, {y:.2f}]" for x, y in zip(r * np.cos(angles), r * np.sin(angles)))
+
+
+def scenario_text(n: int, chase_s: float, kind: str = "circuit", slow_claim_hz: float = 1.0) -> str:
+    offset, listen = free_ports(n)
+    if kind == "circuit":
+        radius = max(6.0, 0.6 * n / (2 * np.pi))
+        half = radius + 8.0
+        wind = '["0.3", "0.4*sin(0.7*t)"]'
+        evader = f'strategy = "circuit"\nstart = [{radius + 1.0:.2f}, 0.0]\nspeed_m_s = 3.0'
+        start_s = 1.0
+    else:
+        radius, half = 6.0, 30.0
+        wind = '["-0.2 - 0.2*cos(t)", "0.3"]'
+        evader = "start = [12.0, 12.0]\nvelocity = [0.3, 0.3]"
+        start_s = 12.0
     return f"""
 [domain]
-polygon = [[-30.0, -30.0], [30.0, -30.0], [30.0, 30.0], [-30.0, 30.0]]
+polygon = [[-{half}, -{half}], [{half}, -{half}], [{half}, {half}], [-{half}, {half}]]
 [agents]
-positions = [{positions}]
+positions = [{ring(n, radius)}]
 [wind]
 kind = "uniform"
-velocity = ["-0.2 - 0.2*cos(t)", "0.3"]
+velocity = {wind}
 [uav]
-port_offset = 3000
-listen_base = 19000
+port_offset = {offset}
+listen_base = {listen}
+gcs_port = 0
 [pursuit]
-start_s = 12.0
+start_s = {start_s}
 max_duration_s = {chase_s}
 capture_radius_m = 0.05
 slow_claim_hz = {slow_claim_hz}
 [evader]
-start = [12.0, 12.0]
-velocity = [0.3, 0.3]
+{evader}
 """
 
 
-def run(n: int, chase_s: float, port: int, slow_claim_hz: float = 1.0, agent_nice: int = 0,
-        agents_per_process=None) -> dict:
+def run(n: int, chase_s: float, port: int, kind: str = "circuit", slow_claim_hz: float = 1.0, agent_nice: int = 0,
+        agents_per_process="auto") -> dict:
     from zenswarm.bridge.pursuit_launch import launch_pursuit
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"bench_{n}.toml"
-        path.write_text(scenario_text(n, chase_s, slow_claim_hz=slow_claim_hz))
-        s = launch_pursuit(path, zenoh_port=port, log_dir=tmp, agent_nice=agent_nice,
-                           agents_per_process=agents_per_process)
+        path.write_text(scenario_text(n, chase_s, kind, slow_claim_hz))
+        s = launch_pursuit(path, zenoh_port=port, log_dir=os.environ.get("BENCH_LOG_DIR") or tmp,
+                           agent_nice=agent_nice, agents_per_process=agents_per_process)
     v = s["mavlink"]
     rates = [x["setpoint_rate_hz"] for x in v]
     sp_loss = [x["setpoint_loss"] for x in v if x["setpoint_loss"] is not None]
     tl_loss = [x["telemetry_loss"] for x in v if x["telemetry_loss"] is not None]
+    lat = s["latency_setpoint_to_motion"] or {}
+    end = s["capture_time_s"] or chase_s
     return {
-        "n": n, "chase_s": chase_s, "slow_claim_hz": slow_claim_hz, "claims": s["claims"], "end": s["end"], "vehicles_ready_at_start": s["vehicles_ready_at_start"],
-        "chase_start_delay_s": s["start_delay_s"],
+        "n": n, "scenario": kind, "setpoint_hz_min": min(rates),
+        "link_losses": sum(x["link_losses"] for x in v),
+        "failsafes": sum(x["failsafes"] for x in v),
+        "latency_p50_ms": lat.get("p50_ms"), "latency_p99_ms": lat.get("p99_ms"), "activations": lat.get("n", 0),
+        "startup_s": (round(s["conditions"]["fleet_up_s"] + s["chase_start_s"], 1)
+                      if s["chase_start_s"] is not None else None),
+        "chase_s": chase_s, "end": s["end"], "capture_time_s": s["capture_time_s"],
+        "handovers": len(s["switch_times_s"]), "max_overlap_s": s["max_overlap_s"],
+        "vehicles_ready_at_start": s["vehicles_ready_at_start"], "chase_start_delay_s": s["start_delay_s"],
         "setpoint_rate_hz": {"min": min(rates), "median": float(np.median(rates)), "max": max(rates)},
-        "setpoint_loss": {"mean": float(np.mean(sp_loss)), "max": max(sp_loss)},
-        "telemetry_loss": {"mean": float(np.mean(tl_loss)), "max": max(tl_loss)},
-        "failsafes_in_chase": s["failsafes_in_chase"], "link_losses": sum(x["link_losses"] for x in v),
-        "link_losses_in_chase": sum(1 for x in v for t in x["link_loss_chase_times_s"] if 0.0 <= t <= chase_s),
-        "latency_setpoint_to_motion": s["latency_setpoint_to_motion"],
-        "cpu_s": s["cpu_s"], "conditions": s["conditions"],
+        "setpoint_loss": {"mean": float(np.mean(sp_loss)), "max": max(sp_loss)} if sp_loss else None,
+        "telemetry_loss": {"mean": float(np.mean(tl_loss)), "max": max(tl_loss)} if tl_loss else None,
+        "failsafes_in_chase": s["failsafes_in_chase"],
+        "link_losses_in_chase": sum(1 for x in v for t in x["link_loss_chase_times_s"] if 0.0 <= t <= end),
+        "latency_setpoint_to_motion": lat, "slow_claim_hz": slow_claim_hz, "claims": s["claims"],
+        "pursuer_hosts": s["pursuer_hosts"], "cpu_s": s["cpu_s"], "conditions": s["conditions"],
     }
 
 
 def main() -> int:
+    from zenswarm.core.session import free_port
+
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, action="append", default=None)
-    ap.add_argument("--chase", type=float, default=15.0)
-    ap.add_argument("--port", type=int, default=17600)
+    ap.add_argument("--scenario", choices=("circuit", "ring"), default="circuit")
+    ap.add_argument("--chase", type=float, default=None, help="chase length, s (default: 40 circuit, 15 ring)")
+    ap.add_argument("--port", type=int, default=None, help="the hub's port (default: a free one)")
     ap.add_argument("--agent-nice", type=int, default=0, help="run the agents at this nice level (world and bridge at 0)")
     ap.add_argument("--slow-claim-hz", type=float, default=1.0, help="relay rule 6 (0: every pursuer claims every round)")
-    ap.add_argument("--agents-per-process", default=None, metavar="K|auto",
-                    help="pursuers per process (default: one process per pursuer)")
+    ap.add_argument("--agents-per-process", default="auto", metavar="K|auto",
+                    help="pursuers per host process (default: auto, by the measured round cost)")
+    ap.add_argument("--json", action="store_true", help="one JSON object per N, nothing else")
     args = ap.parse_args()
+    chase = args.chase or (40.0 if args.scenario == "circuit" else 15.0)
+    say = (lambda *a: None) if args.json else print
     uptime = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
-    print(f"# python {platform.python_version()}, numpy {np.__version__}, {os.cpu_count()} CPUs; uptime: {uptime}")
+    say(f"# python {platform.python_version()}, numpy {np.__version__}, {os.cpu_count()} CPUs; uptime: {uptime}")
     for n in args.n or [12, 50]:
-        result = run(n, args.chase, args.port, args.slow_claim_hz, args.agent_nice, args.agents_per_process)
-        result["agents_per_process"] = args.agents_per_process or 1
+        result = run(n, chase, args.port or free_port(), args.scenario, args.slow_claim_hz, args.agent_nice,
+                     args.agents_per_process)
+        result["agents_per_process"] = args.agents_per_process
         print(json.dumps(result))
         sys.stdout.flush()
-    print(f"# after: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
+    say(f"# after: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
     return 0
 
 

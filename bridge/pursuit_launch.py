@@ -160,6 +160,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     try:
         fleet = _start(["zenswarm.cli.main", "sim", str(scenario_path), *common], "fleet", procs, log_dir)
         _wait_ready(fleet, "fleet")
+        fleet_up_s = time.monotonic() - started  # the vehicles' clock starts about here
         bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), "--hub", *common], "bridge", procs,
                         log_dir)
         _wait_ready(bridge, "bridge")
@@ -201,7 +202,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         referee = _stop(evader, timeout=10.0, name="evader/referee")
         if referee is None:
             raise ZenswarmError("the evader/referee ended without a summary (see its log)")
-        pursuer_summaries = [row for p in pursuers for row in (lambda s: s.get("agents", [s]))(_stop(p, timeout=5.0) or {})]
+        hosts = [_stop(p, timeout=5.0) or {} for p in pursuers]
+        pursuer_summaries = [row for h in hosts for row in h.get("agents", [h])]
         if view is not None:
             _stop(view)
         bridge_summary = _stop(bridge) or {}
@@ -246,11 +248,14 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         "claims": {"sent": sum(sent), "per_s": round(claim_rate, 1), "every_round_per_s": n * scenario.pursuit.round_hz,
                    "deliveries_per_s": round(claim_rate * (n - 1), 0)},  # each claim reaches the other pursuers
         "mavlink": vehicles,
+        "pursuer_hosts": [{key: h.get(key) for key in ("ids", "round_ms", "round_cpu_us_per_pursuer")}
+                          for h in hosts if "agents" in h],
         "cpu_s": {"fleet": cpu.get("fleet"), "bridge": cpu.get("bridge"),
                   "evader": cpu.get("evader") if cpu.get("evader") is not None else referee.get("cpu_s"),
                   "pursuer_mean": round(sum(pursuer_cpu) / len(pursuer_cpu), 2) if pursuer_cpu else None,
                   "pursuer_max": max(pursuer_cpu) if pursuer_cpu else None, "over_wall_s": round(chase_wall, 1)},
-        "conditions": {"wall_s": round(time.monotonic() - started, 1), "agent_nice": agent_nice, "load_before": [round(x, 2) for x in load_before],
+        "conditions": {"wall_s": round(time.monotonic() - started, 1), "fleet_up_s": round(fleet_up_s, 2),
+                       "agents_per_process": k, "agent_nice": agent_nice, "load_before": [round(x, 2) for x in load_before],
                        "load_after": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count()},
     }
 

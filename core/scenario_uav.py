@@ -62,7 +62,7 @@ class PursuitSpec(msgspec.Struct, **_STRUCT):
 
 class EvaderSpec(msgspec.Struct, **_STRUCT):
     """[evader] the target."""
-    strategy: Literal["straight", "relay-suboptimal", "spdg"] = "straight"  # agents/evader_laws.py
+    strategy: Literal["straight", "relay-suboptimal", "spdg", "circuit"] = "straight"  # agents/evader_laws.py
     start: list[float] = msgspec.field(default_factory=lambda: [4.0, 4.0])
     velocity: list[float] = msgspec.field(default_factory=lambda: [-0.4, -0.5])  # straight line
     speed_m_s: float = 0.64  # reacting strategies (|[-0.4, -0.5]|)

@@ -81,6 +81,24 @@ def test_spdg_strategy_from_a_scenario():
     assert strategy_function(load_scenario("scenarios/pursuit_wind.toml").evader, s.pursuit) is None
 
 
+def test_circuit_target_laps_its_circle_at_its_speed():
+    """Integrated from off the circle (radius 5 through start = [3, 4]): it joins the circle and
+    laps it counter-clockwise at speed_m_s, one lap in 2 pi r / v."""
+    s = convert_toml_text('[agents]\ncount = 2\n[evader]\nstrategy = "circuit"\nstart = [3.0, 4.0]\n'
+                          'speed_m_s = 2.0\n', Scenario)
+    law = strategy_function(s.evader, s.pursuit)
+    xy, dt, angle, last = np.array([6.0, 0.0]), 1e-3, 0.0, 0.0
+    for _ in range(int(3 * 2 * math.pi * 5 / 2.0 / dt)):
+        v = law(xy, None, np.zeros((0, 2)), dt)
+        assert np.hypot(*v) == pytest.approx(2.0)
+        xy = xy + v * dt
+        now = math.atan2(xy[1], xy[0])
+        angle += math.remainder(now - last, 2 * math.pi)
+        last = now
+    assert np.hypot(*xy) == pytest.approx(5.0, abs=1e-3)
+    assert angle / (2 * math.pi) == pytest.approx(3.0 - 1.0 / (2 * math.pi * 5), abs=0.02)  # the first metre: joining
+
+
 @pytest.mark.parametrize("text, message", [
     ('[evader]\nstrategy = "spdg"\nturn_radius_m = 0.0\n', "evader.turn_radius_m must be > 0"),
     ('[evader]\nspeed_m_s = -1.0\n', "evader.speed_m_s must be > 0"),
