@@ -30,11 +30,11 @@ def run_role(role: str, scenario_path, pursuer_id: int | None = None, session: S
     if role == "pursuer":
         if pursuer_id is None:
             raise ZenswarmError("--role pursuer needs --id")
-        from zenswarm.agents.pursuer_host import PursuerHost
-        from zenswarm.core.signals import wait_for_signal
+        from zenswarm.cli.host import serve
 
-        row = PursuerHost(scenario, [pursuer_id], session, wait_for_signal()).run()["agents"][0]
-        return {k: row[k] for k in ("id", "rounds", "claims_sent", "dropped")}  # a host of one: a lone agent's row
+        summary = serve(scenario_path, (pursuer_id,), "pursuer", None, None, False, None, single_pursuer, (), session)
+        # a host of one: its pursuer's row, with the host's counters beside it (as zenswarm agent prints)
+        return {**{k: v for k, v in summary.items() if k != "agents"}, **summary["agents"][0]}
     if role == "evader":
         from zenswarm.agents.evader import main
 

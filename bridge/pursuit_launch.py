@@ -248,8 +248,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         "claims": {"sent": sum(sent), "per_s": round(claim_rate, 1), "every_round_per_s": n * scenario.pursuit.round_hz,
                    "deliveries_per_s": round(claim_rate * (n - 1), 0)},  # each claim reaches the other pursuers
         "mavlink": vehicles,
-        "pursuer_hosts": [{key: h.get(key) for key in ("ids", "round_ms", "round_cpu_us_per_pursuer")}
-                          for h in hosts if "agents" in h],
+        "pursuer_hosts": [host_cost(h) for h in hosts if "agents" in h],
         "cpu_s": {"fleet": cpu.get("fleet"), "bridge": cpu.get("bridge"),
                   "evader": cpu.get("evader") if cpu.get("evader") is not None else referee.get("cpu_s"),
                   "pursuer_mean": round(sum(pursuer_cpu) / len(pursuer_cpu), 2) if pursuer_cpu else None,
@@ -258,6 +257,19 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                        "agents_per_process": k, "agent_nice": agent_nice, "load_before": [round(x, 2) for x in load_before],
                        "load_after": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count()},
     }
+
+
+def host_cost(host: dict) -> dict:
+    """A pursuer host's ids, rounds and the CPU of its law per pursuer and round (what
+    ``PURSUER_ROUND_CPU_S`` is set from).
+
+    >>> host_cost({"ids": [0, 1, 2, 3], "ticks": 100, "law_cpu_s": 0.08, "agents": []})
+    {'ids': '0-3', 'rounds': 100, 'law_cpu_us_per_pursuer_round': 200.0}
+    """
+    ids, ticks = host["ids"], host.get("ticks") or 0
+    return {"ids": f"{min(ids)}-{max(ids)}", "rounds": ticks,
+            "law_cpu_us_per_pursuer_round": round(1e6 * host.get("law_cpu_s", 0.0) / ticks / len(ids), 1)
+            if ticks else None}
 
 
 def is_pursuit_scenario(path) -> bool:
