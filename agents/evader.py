@@ -32,6 +32,7 @@ import logging
 import math
 import threading
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -56,6 +57,58 @@ def _react(law, referee, xy, t, last_t) -> np.ndarray:
         return np.zeros(2)
     guards = [p for i, p in referee.positions.items() if i != against]
     return law(xy, referee.positions[against], np.array(guards).reshape(-1, 2), dt)
+
+
+@dataclass(frozen=True, eq=False)
+class EvaderCommand:
+    v: np.ndarray            # (2,) the target's ground velocity command, m/s
+    moving: bool             # the chase runs (started, not captured)
+    captured: bool
+    event: str | None        # "start", "capture" or "timeout" on the tick it happens, else None
+
+
+class EvaderStep:
+    """The evader's tick without its clock or its session (the agent's loop is only the shell):
+    when the chase starts, what the target is commanded, when the chase ends.
+
+    The chase starts at the first tick with t >= ``pursuit.start_s`` at which every vehicle is
+    ready and every pursuer has claimed, or ``START_WAIT_S`` after start_s at the latest. Before
+    it and after capture the command is zero; then ``evader.velocity`` (straight) or the law's
+    reaction to the referee's view. It ends at capture (the referee's) or past ``max_duration_s``.
+
+        >>> from zenswarm.core.scenario_uav import EvaderSpec, PursuitSpec
+        >>> e, p = EvaderSpec(), PursuitSpec(start_s=1.0, max_duration_s=2.0)
+        >>> step = EvaderStep(e, p, 2, None, Referee(p.capture_radius_m, 2))
+        >>> [step.step(t, np.array(e.start), 2, c).event for t, c in [(0.5, 2), (1.0, 1), (1.1, 2), (2.0, 2), (3.2, 2)]]
+        [None, None, 'start', None, 'timeout']
+        >>> step.step(3.3, np.array(e.start), 2, 2).v.tolist(), step.t0   # after the end: the same straight line
+        ([-0.4, -0.5], 1.1)
+    """
+
+    def __init__(self, evader_spec, pursuit_spec, n: int, law, referee: "Referee"):
+        self.e, self.p, self.n, self.law, self.referee = evader_spec, pursuit_spec, n, law, referee
+        self.t0: float | None = None
+        self.ready_at_start: int | None = None
+        self.ended = False
+        self._last_t = {"t": None}
+
+    def step(self, t: float, target_xy, ready: int, claimed: int) -> EvaderCommand:
+        p, event = self.p, None
+        if self.t0 is None and t >= p.start_s and ((ready == claimed == self.n) or t >= p.start_s + START_WAIT_S):
+            self.t0, self.ready_at_start, event = t, ready, "start"
+        tau = -math.inf if self.t0 is None else t - self.t0
+        captured = self.referee.capture is not None
+        if not self.ended:
+            self.referee.sample_paths(tau, target_xy)
+        if tau < 0 or captured:
+            v = np.zeros(2)
+        elif self.law is None:
+            v = np.asarray(self.e.velocity, dtype=float)
+        else:
+            v = _react(self.law, self.referee, target_xy, t, self._last_t)
+        if not self.ended and (captured or tau > p.max_duration_s):
+            self.ended, event = True, "capture" if captured else "timeout"
+        return EvaderCommand(v, tau >= 0 and not captured, captured, event)
 
 
 class Referee:
@@ -141,7 +194,6 @@ class Referee:
 def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: threading.Event | None = None) -> dict:
     e, p = scenario.evader, scenario.pursuit
     law = strategy_function(e, p)
-    last_t = {"t": None}
     n = len(scenario.initial_positions())
     stop = wait_for_signal(stop)
     swarm = session_opts.swarm
@@ -200,7 +252,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
                 session.liveliness().declare_subscriber(keys.alive(swarm, "pursuer"), on_alive)]
         pub = session.declare_publisher(keys.target_command(swarm))
         events = session.declare_publisher(keys.pursuit_event(swarm))
-        ready_at_start = None
+        chase_step = EvaderStep(e, p, n, law, referee)
         end_reason = "stopped"
         period = 1.0 / e.rate_hz
         next_tick = time.monotonic()
@@ -212,28 +264,17 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
                 t = sim_time()
                 if t is None:
                     continue
-                if chase["t0"] is None and t >= p.start_s and (
-                        (len(ready) == n and len(claimed) == n) or t >= p.start_s + START_WAIT_S):
-                    chase["t0"] = t
-                    ready_at_start = len(ready)
-                    events.put(wire.encode(wire.PursuitEvent(kind="start", t_s=t, stamp=time.time())))
-                tau = -math.inf if chase["t0"] is None else t - chase["t0"]
-                captured = referee.capture is not None
-                if linger_until is None:
-                    referee.sample_paths(tau, target_now["xy"])
-                if tau < 0 or captured:
-                    v = np.zeros(2)
-                elif law is None:
-                    v = np.asarray(e.velocity, dtype=float)
-                else:
-                    v = _react(law, referee, target_now["xy"], t, last_t)
-            pub.put(wire.encode(wire.TargetCommand(vx_m_s=float(v[0]), vy_m_s=float(v[1]),
-                                                   moving=tau >= 0 and not captured, captured=captured,
-                                                   chase_start_s=chase["t0"], stamp=time.time())))
-            if linger_until is None and (captured or tau > p.max_duration_s):
-                end_reason = "capture" if captured else "timeout"
+                cmd = chase_step.step(t, target_now["xy"], len(ready), len(claimed))
+                chase["t0"] = chase_step.t0
+            pub.put(wire.encode(wire.TargetCommand(vx_m_s=float(cmd.v[0]), vy_m_s=float(cmd.v[1]), moving=cmd.moving,
+                                                   captured=cmd.captured, chase_start_s=chase_step.t0,
+                                                   stamp=time.time())))
+            if cmd.event is not None:
                 events.put(wire.encode(wire.PursuitEvent(
-                    kind=end_reason, t_s=t, pursuer=referee.capture[1] if captured else None, stamp=time.time())))
+                    kind=cmd.event, t_s=t, pursuer=referee.capture[1] if cmd.event == "capture" else None,
+                    stamp=time.time())))
+            if cmd.event in ("capture", "timeout"):
+                end_reason = cmd.event
                 linger_until = time.monotonic() + 0.5  # let the pursuers hear "captured"
             if linger_until is not None and time.monotonic() >= linger_until:
                 break
@@ -242,7 +283,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
     with lock:
         summary = referee.summary(referee.capture[0] if referee.capture else None) | {
             "end": end_reason,
-            "vehicles_ready_at_start": ready_at_start,
+            "vehicles_ready_at_start": chase_step.ready_at_start,
             "chase_start_s": None if chase["t0"] is None else round(chase["t0"], 3),
             "start_delay_s": None if chase["t0"] is None else round(chase["t0"] - p.start_s, 3),
             "pursuers": n,

@@ -26,6 +26,7 @@ of 20 Hz telemetry) over ``activations`` probes, start-up (launch to the chase s
 vehicle ready and every pursuer heard), CPU seconds per process, the pursuer hosts' round cost,
 and the load average before and after (the machine may be shared). The vehicles' ground-station
 link is off (uav.gcs_port = 0): nobody listens there, and at 200 vehicles it doubled the fleet's sends.
+With ``BENCH_LOG_DIR`` set, every process's log and the launch summary (summary_N.json) are kept there.
 """
 
 from __future__ import annotations
@@ -117,7 +118,11 @@ def run(n: int, chase_s: float, port: int, kind: str = "circuit", slow_claim_hz:
         path.write_text(scenario_text(n, chase_s, kind, slow_claim_hz))
         s = launch_pursuit(path, zenoh_port=port, log_dir=os.environ.get("BENCH_LOG_DIR") or tmp,
                            agent_nice=agent_nice, agents_per_process=agents_per_process)
+    if os.environ.get("BENCH_LOG_DIR"):
+        Path(os.environ["BENCH_LOG_DIR"], f"summary_{n}.json").write_text(json.dumps(s))
     v = s["mavlink"]
+    if not v:
+        raise SystemExit(f"n = {n}: no MAVLink counters (the bridge or the fleet printed no summary; see their logs)")
     rates = [x["setpoint_rate_hz"] for x in v]
     sp_loss = [x["setpoint_loss"] for x in v if x["setpoint_loss"] is not None]
     tl_loss = [x["telemetry_loss"] for x in v if x["telemetry_loss"] is not None]

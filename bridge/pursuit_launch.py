@@ -206,8 +206,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         pursuer_summaries = [row for h in hosts for row in h.get("agents", [h])]
         if view is not None:
             _stop(view)
-        bridge_summary = _stop(bridge) or {}
-        fleet_summary = _stop(fleet) or {}
+        bridge_summary = _stop(bridge, timeout=30.0) or {}  # 200 links: a large summary, on a loaded machine
+        fleet_summary = _stop(fleet, timeout=30.0) or {}
     finally:
         for _, proc in procs:
             if proc.poll() is None:

@@ -94,7 +94,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = 
                 "dropped_messages": dict(wire_stats.by_reason),
             }
             runner.close()
-            for token in tokens.values():
-                token.undeclare()
-    print(json.dumps(summary), flush=True)
+            # the summary first: closing the session then drops every token at once (undeclaring
+            # 200 one by one, then printing, outlasted the launcher's grace on a loaded machine)
+            print(json.dumps(summary), flush=True)
     return summary
