@@ -8,9 +8,9 @@ For the K pursuers of a host, a round (``pursuit.round_hz``) applies the per-pur
    extrapolated since receipt), t0 the chase start the target's state carries;
 2. every Zermelo time T_k to the target's current position and every heading in one vectorised
    call (``games.zermelo.pursuit_commands``, eq. 118-120);
-3. per pursuer, the relay round on the claims heard, its own excluded (``relay.decide``,
-   ``relay.claim_validity``: the ZVD assignment, unchanged); a pursuer that just joined only
-   listens for one claim timeout;
+3. the relay round of every pursuer on the claims heard, its own excluded: ``relay.decide`` and
+   ``relay.claim_validity`` (the ZVD assignment, unchanged) on arrays (``agents/relay_batch.py``);
+   a pursuer that just joined only listens for one claim timeout;
 4. setpoints: active, its vehicle ready and the target moving: ground velocity u_ZN + w(tau_k),
    the autopilot subtracting the true wind again; otherwise hold. Altitude: a P term on z.
 
@@ -40,7 +40,9 @@ from typing import Mapping
 
 import numpy as np
 
-from zenswarm.agents.relay import Claim, ClaimRate, RelaySettings, claim_validity, decide
+from zenswarm.agents.relay import Claim, ClaimRate, RelaySettings
+from zenswarm.agents.relay_batch import Heard as HeardClaims
+from zenswarm.agents.relay_batch import relay_round
 from zenswarm.games.zermelo import pursuit_commands
 
 ALT_GAIN = 1.0  # 1/s: vertical speed per metre off the takeoff altitude
@@ -111,10 +113,6 @@ class PursuerRound:
     memory: tuple[PursuerMemory, ...]
 
 
-def _others(claims: Mapping[int, Claim], own: int) -> Mapping[int, Claim]:
-    return claims if own not in claims else {j: c for j, c in claims.items() if j != own}
-
-
 def pursuer_step(law: PursuitLaw, heard: Heard, claims: Mapping[int, Claim],
                  memory: tuple[PursuerMemory, ...]) -> PursuerRound:
     """One round of all a host's pursuers (pure; see the module docstring)."""
@@ -137,20 +135,25 @@ def pursuer_step(law: PursuitLaw, heard: Heard, claims: Mapping[int, Claim],
         else:  # the live law is the uniform-wind one: w(x, t) has no time to reach, so nobody chases
             T, u = np.full(len(rows), math.inf), np.zeros((len(rows), 2))
         times[rows] = T
-        for k, Tk in zip(rows.tolist(), T.tolist()):
-            i, now, mem = int(heard.ids[k]), float(t[k]), memory[k]
-            listen_until = mem.listen_until if mem.listen_until is not None else now + law.claim_timeout_s
-            if law.single_pursuer is not None:
-                active[k] = i == law.single_pursuer
-            elif now >= listen_until:
-                active[k] = decide(i, Tk, mem.own_claim, claims, now, law.settings).active
-            valid = claim_validity(bool(active[k]), Tk, mem.own_claim, _others(claims, i), now, law.settings,
-                                   law.rate, law.round_s)
-            own_claim = mem.own_claim
-            if valid is not None:
-                own_claim = Claim(i, Tk, bool(active[k]), now, valid)
+        now = t[rows]
+        mems = [memory[k] for k in rows.tolist()]
+        listen_until = np.array([m.listen_until if m.listen_until is not None else tk + law.claim_timeout_s
+                                 for m, tk in zip(mems, now.tolist())])
+        last = [m.own_claim for m in mems]
+        ids = np.asarray(heard.ids, dtype=int)[rows]
+        act, valid = relay_round(
+            ids, T, [c.time_to_target_s if c else np.nan for c in last], [bool(c and c.active) for c in last],
+            [c.stamp_s if c else np.nan for c in last],
+            [c.valid_s if c and c.valid_s is not None else np.nan for c in last], now, HeardClaims.of(claims),
+            law.settings, law.rate, law.round_s, may_claim=now >= listen_until,
+            forced=None if law.single_pursuer is None else ids == law.single_pursuer)
+        active[rows] = act
+        for j, k in enumerate(rows.tolist()):
+            own_claim = last[j]
+            if not np.isnan(valid[j]):
+                own_claim = Claim(int(ids[j]), float(T[j]), bool(act[j]), float(now[j]), float(valid[j]))
                 published.append(own_claim)
-            memory[k] = PursuerMemory(own_claim, listen_until)
+            memory[k] = PursuerMemory(own_claim, float(listen_until[j]))
         chase = rows[active[rows] & np.asarray(heard.ready, dtype=bool)[rows]] if tgt.moving else rows[:0]
         if len(chase):
             # u + w(tau): the wind is uniform, one value per pursuer's clock

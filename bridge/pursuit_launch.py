@@ -203,6 +203,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         if referee is None:
             raise ZenswarmError("the evader/referee ended without a summary (see its log)")
         hosts = [_stop(p, timeout=5.0) or {} for p in pursuers]
+        pursuer_procs = [(name, proc) for name, proc in procs if name.startswith("pursuer")]
         pursuer_summaries = [row for h in hosts for row in h.get("agents", [h])]
         if view is not None:
             _stop(view)
@@ -248,7 +249,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         "claims": {"sent": sum(sent), "per_s": round(claim_rate, 1), "every_round_per_s": n * scenario.pursuit.round_hz,
                    "deliveries_per_s": round(claim_rate * (n - 1), 0)},  # each claim reaches the other pursuers
         "mavlink": vehicles,
-        "pursuer_hosts": [host_cost(h) for h in hosts if "agents" in h],
+        "pursuer_hosts": [host_cost(h, cpu.get(name)) for (name, _), h in zip(pursuer_procs, hosts) if "agents" in h],
         "cpu_s": {"fleet": cpu.get("fleet"), "bridge": cpu.get("bridge"),
                   "evader": cpu.get("evader") if cpu.get("evader") is not None else referee.get("cpu_s"),
                   "pursuer_mean": round(sum(pursuer_cpu) / len(pursuer_cpu), 2) if pursuer_cpu else None,
@@ -259,17 +260,19 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     }
 
 
-def host_cost(host: dict) -> dict:
-    """A pursuer host's ids, rounds and the CPU of its law per pursuer and round (what
+def host_cost(host: dict, process_cpu_s: float | None = None) -> dict:
+    """A pursuer host's ids and rounds, and per pursuer and round: the CPU of its step (law and
+    publishing) and of its whole process (with decoding what it hears; what
     ``PURSUER_ROUND_CPU_S`` is set from).
 
-    >>> host_cost({"ids": [0, 1, 2, 3], "ticks": 100, "law_cpu_s": 0.08, "agents": []})
-    {'ids': '0-3', 'rounds': 100, 'law_cpu_us_per_pursuer_round': 200.0}
+    >>> host_cost({"ids": [0, 1, 2, 3], "ticks": 100, "law_cpu_s": 0.08, "agents": []}, 0.2)
+    {'ids': '0-3', 'rounds': 100, 'step_cpu_us': 200.0, 'process_cpu_us': 500.0}
     """
     ids, ticks = host["ids"], host.get("ticks") or 0
+    per = 1e6 / ticks / len(ids) if ticks else None
     return {"ids": f"{min(ids)}-{max(ids)}", "rounds": ticks,
-            "law_cpu_us_per_pursuer_round": round(1e6 * host.get("law_cpu_s", 0.0) / ticks / len(ids), 1)
-            if ticks else None}
+            "step_cpu_us": round(host.get("law_cpu_s", 0.0) * per, 1) if per else None,
+            "process_cpu_us": round(process_cpu_s * per, 1) if per and process_cpu_s is not None else None}
 
 
 def is_pursuit_scenario(path) -> bool:
