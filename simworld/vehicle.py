@@ -25,7 +25,8 @@ climbing) the vehicle sits still: wind does not move a landed aircraft.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -83,12 +84,15 @@ class VehicleState:
 
 def saturate_air_velocity(v_air, params: VehicleParams) -> np.ndarray:
     """Horizontal part clipped to the airspeed limit (direction kept), vertical to the climb limit."""
-    v = np.array(v_air, dtype=float)
-    speed = float(np.hypot(v[0], v[1]))
+    vx, vy, vz = (float(c) for c in v_air)
+    return np.array(_saturated(vx, vy, vz, params))
+
+
+def _saturated(vx: float, vy: float, vz: float, params: VehicleParams) -> tuple[float, float, float]:
+    speed = math.hypot(vx, vy)
     if speed > params.airspeed_max_m_s:
-        v[:2] *= params.airspeed_max_m_s / speed
-    v[2] = float(np.clip(v[2], -params.climb_max_m_s, params.climb_max_m_s))
-    return v
+        vx, vy = vx * params.airspeed_max_m_s / speed, vy * params.airspeed_max_m_s / speed
+    return vx, vy, min(max(vz, -params.climb_max_m_s), params.climb_max_m_s)
 
 
 def step(state: VehicleState, ground_velocity_setpoint, wind, t: float, dt: float,
@@ -96,32 +100,34 @@ def step(state: VehicleState, ground_velocity_setpoint, wind, t: float, dt: floa
     """Advance by ``dt`` towards a world-frame ground-velocity setpoint (3,) in ``wind`` at time t.
 
     ``ground_velocity_setpoint`` None means "motors idle" (disarmed): the vehicle stays on the
-    ground, or falls back to it at the climb limit if it was flying.
+    ground, or falls back to it at the climb limit if it was flying. (Plain floats inside: a fleet
+    steps every vehicle 50 times a second, and numpy's per-call cost on 3-vectors was most of it.)
     """
     if dt <= 0:
         return state
-    w = np.zeros(3)
-    w[:2] = np.asarray(wind.velocity(state.position_m[:2], t), dtype=float)
+    w = wind.velocity(state.position_m[:2], t)
+    wx, wy = float(w[0]), float(w[1])
     if ground_velocity_setpoint is None:
         if state.on_ground:
             return VehicleState(state.position_m.copy(), np.zeros(3), np.zeros(3))
-        target_air = np.array([0.0, 0.0, -params.climb_max_m_s])
+        tx, ty, tz = 0.0, 0.0, -params.climb_max_m_s
     else:
-        target_air = saturate_air_velocity(np.asarray(ground_velocity_setpoint, dtype=float) - w, params)
+        sx, sy, sz = (float(c) for c in ground_velocity_setpoint)
+        tx, ty, tz = _saturated(sx - wx, sy - wy, sz, params)
     # first-order lag, exact over dt, then the acceleration limit on the change
-    alpha = 1.0 - np.exp(-dt / params.tau_s)
-    dv = alpha * (target_air - state.air_velocity_m_s)
-    dv_max = params.accel_max_m_s2 * dt
-    norm = float(np.linalg.norm(dv))
+    alpha = 1.0 - math.exp(-dt / params.tau_s)
+    ox, oy, oz = (float(c) for c in state.air_velocity_m_s)
+    dx, dy, dz = alpha * (tx - ox), alpha * (ty - oy), alpha * (tz - oz)
+    norm, dv_max = math.sqrt(dx * dx + dy * dy + dz * dz), params.accel_max_m_s2 * dt
     if norm > dv_max:
-        dv *= dv_max / norm
-    v_air = state.air_velocity_m_s + dv
-    ground = v_air + w
-    position = state.position_m + ground * dt
-    if position[2] <= 0.0 and ground[2] <= 0.0:
+        dx, dy, dz = dx * dv_max / norm, dy * dv_max / norm, dz * dv_max / norm
+    ax, ay, az = ox + dx, oy + dy, oz + dz
+    gx, gy, gz = ax + wx, ay + wy, az
+    px, py, pz = (float(c) for c in state.position_m)
+    if pz + gz * dt <= 0.0 and gz <= 0.0:
         # touched down (or never left): stop on the ground, wind cannot move a landed aircraft
-        position = np.array([state.position_m[0], state.position_m[1], 0.0]) if state.on_ground else \
-            np.array([position[0], position[1], 0.0])
-        v_air = np.zeros(3)
-        ground = np.zeros(3)
-    return replace(state, position_m=position, air_velocity_m_s=v_air, ground_velocity_m_s=ground)
+        if not state.on_ground:
+            px, py = px + gx * dt, py + gy * dt
+        return VehicleState(np.array([px, py, 0.0]), np.zeros(3), np.zeros(3))
+    return VehicleState(np.array([px + gx * dt, py + gy * dt, pz + gz * dt]), np.array([ax, ay, az]),
+                        np.array([gx, gy, gz]))
