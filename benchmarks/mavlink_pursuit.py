@@ -122,23 +122,23 @@ def run(n: int, chase_s: float, port: int, kind: str = "circuit", slow_claim_hz:
         Path(os.environ["BENCH_LOG_DIR"], f"summary_{n}.json").write_text(json.dumps(s))
     v = s["mavlink"]
     if not v:
-        raise SystemExit(f"n = {n}: no MAVLink counters (the bridge or the fleet printed no summary; see their logs)")
-    rates = [x["setpoint_rate_hz"] for x in v]
+        raise SystemExit(f"n = {n}: no MAVLink counters (the bridge printed no summary; see its log)")
+    rates = [x["setpoint_rate_hz"] for x in v if x["setpoint_rate_hz"] is not None]   # none: the fleet printed none
     sp_loss = [x["setpoint_loss"] for x in v if x["setpoint_loss"] is not None]
     tl_loss = [x["telemetry_loss"] for x in v if x["telemetry_loss"] is not None]
     lat = s["latency_setpoint_to_motion"] or {}
     end = s["capture_time_s"] or chase_s
     return {
-        "n": n, "scenario": kind, "setpoint_hz_min": min(rates),
+        "n": n, "scenario": kind, "setpoint_hz_min": min(rates) if rates else None,
         "link_losses": sum(x["link_losses"] for x in v),
-        "failsafes": sum(x["failsafes"] for x in v),
+        "failsafes": sum(x["failsafes"] for x in v) if rates else None,
         "latency_p50_ms": lat.get("p50_ms"), "latency_p99_ms": lat.get("p99_ms"), "activations": lat.get("n", 0),
         "startup_s": (round(s["conditions"]["fleet_up_s"] + s["chase_start_s"], 1)
                       if s["chase_start_s"] is not None else None),
         "chase_s": chase_s, "end": s["end"], "capture_time_s": s["capture_time_s"],
         "handovers": len(s["switch_times_s"]), "max_overlap_s": s["max_overlap_s"],
         "vehicles_ready_at_start": s["vehicles_ready_at_start"], "chase_start_delay_s": s["start_delay_s"],
-        "setpoint_rate_hz": {"min": min(rates), "median": float(np.median(rates)), "max": max(rates)},
+        "setpoint_rate_hz": {"min": min(rates), "median": float(np.median(rates)), "max": max(rates)} if rates else None,
         "setpoint_loss": {"mean": float(np.mean(sp_loss)), "max": max(sp_loss)} if sp_loss else None,
         "telemetry_loss": {"mean": float(np.mean(tl_loss)), "max": max(tl_loss)} if tl_loss else None,
         "failsafes_in_chase": s["failsafes_in_chase"],

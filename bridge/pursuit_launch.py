@@ -27,10 +27,12 @@ from zenswarm.core.errors import ZenswarmError
 PY = [sys.executable, "-m"]
 
 
-#: CPU of one pursuer's round in a host (its share of the batched step, decoding what it heard,
-#: publishing its setpoint and claim): "auto" sizes pursuer hosts by it as it does coverage hosts
-#: by AGENT_TICK_CPU_S. Measured as the hosts' round_cpu_us_per_pursuer (docs/uav.md).
-PURSUER_ROUND_CPU_S = 300e-6
+#: CPU of one pursuer's round in a host (its share of the batched step, decoding its vehicle's
+#: state and the claims it hears, publishing its setpoint and claim): "auto" sizes pursuer hosts by
+#: it as it does coverage hosts by AGENT_TICK_CPU_S. Measured as the hosts' process CPU per pursuer
+#: and round (summary "pursuer_hosts"): 182 us at 50 a host, 71-78 us at 100 (docs/uav.md); the
+#: upper end, so 200 pursuers at 10 Hz make one host (0.4 of a core)
+PURSUER_ROUND_CPU_S = 200e-6
 
 
 class _Child(subprocess.Popen):
@@ -215,20 +217,23 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                 proc.kill()
                 proc.wait()
     vehicles = []
-    for b, f in zip(bridge_summary.get("vehicles", []), fleet_summary.get("vehicles", [])):
+    # a fleet stopped without its summary (starved past its exit deadline) leaves the bridge's side
+    fleet_rows = fleet_summary.get("vehicles") or [{}] * len(bridge_summary.get("vehicles", []))
+    for b, f in zip(bridge_summary.get("vehicles", []), fleet_rows):
         vehicles.append({"id": b["system_id"] - 1, "bridge_received": b["received"],
-                         "bridge_setpoints_sent": b["setpoints_sent"], "vehicle_sent": f["sent"],
-                         "vehicle_received": f["received"], "vehicle_setpoints": f["setpoints"],
-                         "bad_datagrams": b["bad_datagrams"] + f["bad_datagrams"], "failsafes": f["failsafes"],
+                         "bridge_setpoints_sent": b["setpoints_sent"], "vehicle_sent": f.get("sent"),
+                         "vehicle_received": f.get("received"), "vehicle_setpoints": f.get("setpoints"),
+                         "bad_datagrams": b["bad_datagrams"] + f.get("bad_datagrams", 0), "failsafes": f.get("failsafes"),
                          "failsafe_chase_times_s": [round(t - (referee.get("chase_start_s") or 0.0), 2)
                                                     for t in f.get("failsafe_times_s", [])],
                          "link_losses": b["link_losses"],
                          "link_loss_chase_times_s": [round(t - (referee.get("chase_start_s") or 0.0), 2)
                                                      for t in b.get("loss_vehicle_times_s", [])],
-                         "setpoint_rate_hz": f["setpoint_rate_hz"],
-                         "setpoint_loss": round(1 - f["setpoints"] / b["setpoints_sent"], 4) if b["setpoints_sent"] else None,
+                         "setpoint_rate_hz": f.get("setpoint_rate_hz"),
+                         "setpoint_loss": round(1 - f["setpoints"] / b["setpoints_sent"], 4)
+                         if f and b["setpoints_sent"] else None,
                          "telemetry_loss": round(max(0.0, 1 - b["received"] / f["sent_to_peer"]), 4)
-                         if f["sent_to_peer"] else None,
+                         if f.get("sent_to_peer") else None,
                          "latency": b["latency"]})
     pursuer_cpu = [c for name, c in cpu.items() if name.startswith("pursuer") and c is not None]
     sent = [q.get("claims_sent", 0) for q in pursuer_summaries]
