@@ -46,11 +46,14 @@ class _Child(subprocess.Popen):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self.lines: queue.Queue = queue.Queue()
+        self.first_line_at: float | None = None   # when it said it was up (the fleet: its clock starts about then)
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
     def _read(self) -> None:
         for line in self.stdout:
+            if self.first_line_at is None:
+                self.first_line_at = time.monotonic()
             self.lines.put(line)
         self.lines.put(None)
 
@@ -162,7 +165,6 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     try:
         fleet = _start(["zenswarm.cli.main", "sim", str(scenario_path), *common], "fleet", procs, log_dir)
         _wait_ready(fleet, "fleet")
-        fleet_up_s = time.monotonic() - started  # the vehicles' clock starts about here
         bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), "--hub", *common], "bridge", procs,
                         log_dir)
         _wait_ready(bridge, "bridge")
@@ -259,7 +261,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                   "evader": cpu.get("evader") if cpu.get("evader") is not None else referee.get("cpu_s"),
                   "pursuer_mean": round(sum(pursuer_cpu) / len(pursuer_cpu), 2) if pursuer_cpu else None,
                   "pursuer_max": max(pursuer_cpu) if pursuer_cpu else None, "over_wall_s": round(chase_wall, 1)},
-        "conditions": {"wall_s": round(time.monotonic() - started, 1), "fleet_up_s": round(fleet_up_s, 2),
+        "conditions": {"wall_s": round(time.monotonic() - started, 1),
+                       "fleet_up_s": round(fleet.first_line_at - started, 2),
                        "agents_per_process": k, "agent_nice": agent_nice, "load_before": [round(x, 2) for x in load_before],
                        "load_after": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count()},
     }
