@@ -19,8 +19,9 @@ Scenarios (generated per N, pursuers at 2.5 m, capture radius 0.05 m):
 Reported per N (``--json``: one object per N with at least ``n``, ``setpoint_hz_min``,
 ``link_losses``, ``failsafes``, ``latency_p50_ms``, ``latency_p99_ms``, ``activations``,
 ``startup_s``): setpoint rate at every vehicle (its own count over its own span; min / median /
-max), setpoint and telemetry loss (MAVLink over loopback UDP), link losses and failsafes (in the
-chase and in all), setpoint-to-motion latency (agent stamp to the first telemetry showing 10 % of
+max), setpoint and telemetry loss (MAVLink over loopback UDP), link losses (in all and in the
+chase) and failsafes in the chase (``failsafes``; ``failsafes_total`` adds those at teardown,
+where every vehicle fails safe to Hold once its agent has stopped), setpoint-to-motion latency (agent stamp to the first telemetry showing 10 % of
 the commanded change; includes the vehicle's 0.3 s first-order lag, about 30 ms, and up to 50 ms
 of 20 Hz telemetry) over ``activations`` probes, start-up (launch to the chase start: every
 vehicle ready and every pursuer heard), CPU seconds per process, the pursuer hosts' round cost,
@@ -131,17 +132,19 @@ def run(n: int, chase_s: float, port: int, kind: str = "circuit", slow_claim_hz:
     return {
         "n": n, "scenario": kind, "setpoint_hz_min": min(rates) if rates else None,
         "link_losses": sum(x["link_losses"] for x in v),
-        "failsafes": sum(x["failsafes"] for x in v) if rates else None,
+        # vehicles fail safe to Hold at teardown (the agents stop first): the chase's are the figure
+        "failsafes": s["failsafes_in_chase"] if rates else None,
+        "failsafes_total": sum(x["failsafes"] for x in v) if rates else None,
         "latency_p50_ms": lat.get("p50_ms"), "latency_p99_ms": lat.get("p99_ms"), "activations": lat.get("n", 0),
+        # None unless every vehicle was ready when the chase started (else the referee gave up waiting)
         "startup_s": (round(s["conditions"]["fleet_up_s"] + s["chase_start_s"], 1)
-                      if s["chase_start_s"] is not None else None),
+                      if s["chase_start_s"] is not None and s["vehicles_ready_at_start"] == n else None),
         "chase_s": chase_s, "end": s["end"], "capture_time_s": s["capture_time_s"],
         "handovers": len(s["switch_times_s"]), "max_overlap_s": s["max_overlap_s"],
         "vehicles_ready_at_start": s["vehicles_ready_at_start"], "chase_start_delay_s": s["start_delay_s"],
         "setpoint_rate_hz": {"min": min(rates), "median": float(np.median(rates)), "max": max(rates)} if rates else None,
         "setpoint_loss": {"mean": float(np.mean(sp_loss)), "max": max(sp_loss)} if sp_loss else None,
         "telemetry_loss": {"mean": float(np.mean(tl_loss)), "max": max(tl_loss)} if tl_loss else None,
-        "failsafes_in_chase": s["failsafes_in_chase"],
         "link_losses_in_chase": sum(1 for x in v for t in x["link_loss_chase_times_s"] if 0.0 <= t <= end),
         "latency_setpoint_to_motion": lat, "slow_claim_hz": slow_claim_hz, "claims": s["claims"],
         "pursuer_hosts": s["pursuer_hosts"], "cpu_s": s["cpu_s"], "conditions": s["conditions"],
