@@ -377,7 +377,7 @@ class Host:
 
     # agents' lives ---------------------------------------------------------------------------------
     def _declare(self, a: HostedAgent) -> None:
-        a.token = self.session.liveliness().declare_token(keys.alive(self.swarm, "agent", a.id))
+        a.token = self.session.liveliness().declare_token(keys.alive(self.swarm, self.stepper.alive_kind, a.id))
 
     def _fail(self, a: HostedAgent, k: int, tb: str) -> None:
         a.failed, a.failed_tick, a.errors = tb, k, a.errors + 1

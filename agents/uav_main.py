@@ -30,9 +30,11 @@ def run_role(role: str, scenario_path, pursuer_id: int | None = None, session: S
     if role == "pursuer":
         if pursuer_id is None:
             raise ZenswarmError("--role pursuer needs --id")
-        from zenswarm.agents.pursuer import main
+        from zenswarm.cli.host import serve
 
-        return main(scenario, pursuer_id, session)
+        summary = serve(scenario_path, (pursuer_id,), "pursuer", None, None, False, None, single_pursuer, (), session)
+        # a host of one: its pursuer's row, with the host's counters beside it (as zenswarm agent prints)
+        return {**{k: v for k, v in summary.items() if k != "agents"}, **summary["agents"][0]}
     if role == "evader":
         from zenswarm.agents.evader import main
 

@@ -27,10 +27,12 @@ from zenswarm.core.errors import ZenswarmError
 PY = [sys.executable, "-m"]
 
 
-#: "auto" hosting of pursuers: at most this many per host. Each pursuer runs its own loop on a
-#: thread; with 25 a host (n = 50, two hosts) the threads' GIL turns held setpoints to 2.4-5.1 Hz
-#: with failsafes, with 10 a host they held 10.0 Hz with no link loss (docs/runtime.md)
-PURSUER_THREADS_PER_HOST = 10
+#: CPU of one pursuer's round in a host (its share of the batched step, decoding its vehicle's
+#: state and the claims it hears, publishing its setpoint and claim): "auto" sizes pursuer hosts by
+#: it as it does coverage hosts by AGENT_TICK_CPU_S. Measured as the hosts' process CPU per pursuer
+#: and round (summary "pursuer_hosts"): 182 us at 50 a host, 71-78 us at 100 (docs/uav.md); the
+#: upper end, so 200 pursuers at 10 Hz make one host (0.4 of a core)
+PURSUER_ROUND_CPU_S = 200e-6
 
 
 class _Child(subprocess.Popen):
@@ -44,11 +46,14 @@ class _Child(subprocess.Popen):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self.lines: queue.Queue = queue.Queue()
+        self.first_line_at: float | None = None   # when it said it was up (the fleet: its clock starts about then)
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
     def _read(self) -> None:
         for line in self.stdout:
+            if self.first_line_at is None:
+                self.first_line_at = time.monotonic()
             self.lines.put(line)
         self.lines.put(None)
 
@@ -172,9 +177,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
 
         agent = ["zenswarm.cli.main", "agent", "--scenario", str(scenario_path)]
         setting = agents_per_process or scenario.runtime.agents_per_process
-        k = resolve_agents_per_process(setting, n)
-        if setting == "auto":   # pursuers are threads: measured at n = 50, 25 a host fell to 4 Hz, 10 held 10 Hz
-            k = min(k, PURSUER_THREADS_PER_HOST)
+        k = resolve_agents_per_process(setting, n, rate_hz=scenario.pursuit.round_hz, tick_cpu_s=PURSUER_ROUND_CPU_S)
         if k > 1:
             if kill:
                 raise ZenswarmError("killing single pursuers needs one process per pursuer (agents_per_process = 1)")
@@ -203,31 +206,36 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         referee = _stop(evader, timeout=10.0, name="evader/referee")
         if referee is None:
             raise ZenswarmError("the evader/referee ended without a summary (see its log)")
-        pursuer_summaries = [row for p in pursuers for row in (lambda s: s.get("agents", [s]))(_stop(p, timeout=5.0) or {})]
+        hosts = [_stop(p, timeout=5.0) or {} for p in pursuers]
+        pursuer_procs = [(name, proc) for name, proc in procs if name.startswith("pursuer")]
+        pursuer_summaries = [row for h in hosts for row in h.get("agents", [h])]
         if view is not None:
             _stop(view)
-        bridge_summary = _stop(bridge) or {}
-        fleet_summary = _stop(fleet) or {}
+        bridge_summary = _stop(bridge, timeout=30.0) or {}  # 200 links: a large summary, on a loaded machine
+        fleet_summary = _stop(fleet, timeout=30.0) or {}
     finally:
         for _, proc in procs:
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
     vehicles = []
-    for b, f in zip(bridge_summary.get("vehicles", []), fleet_summary.get("vehicles", [])):
+    # a fleet stopped without its summary (starved past its exit deadline) leaves the bridge's side
+    fleet_rows = fleet_summary.get("vehicles") or [{}] * len(bridge_summary.get("vehicles", []))
+    for b, f in zip(bridge_summary.get("vehicles", []), fleet_rows):
         vehicles.append({"id": b["system_id"] - 1, "bridge_received": b["received"],
-                         "bridge_setpoints_sent": b["setpoints_sent"], "vehicle_sent": f["sent"],
-                         "vehicle_received": f["received"], "vehicle_setpoints": f["setpoints"],
-                         "bad_datagrams": b["bad_datagrams"] + f["bad_datagrams"], "failsafes": f["failsafes"],
+                         "bridge_setpoints_sent": b["setpoints_sent"], "vehicle_sent": f.get("sent"),
+                         "vehicle_received": f.get("received"), "vehicle_setpoints": f.get("setpoints"),
+                         "bad_datagrams": b["bad_datagrams"] + f.get("bad_datagrams", 0), "failsafes": f.get("failsafes"),
                          "failsafe_chase_times_s": [round(t - (referee.get("chase_start_s") or 0.0), 2)
                                                     for t in f.get("failsafe_times_s", [])],
                          "link_losses": b["link_losses"],
                          "link_loss_chase_times_s": [round(t - (referee.get("chase_start_s") or 0.0), 2)
                                                      for t in b.get("loss_vehicle_times_s", [])],
-                         "setpoint_rate_hz": f["setpoint_rate_hz"],
-                         "setpoint_loss": round(1 - f["setpoints"] / b["setpoints_sent"], 4) if b["setpoints_sent"] else None,
+                         "setpoint_rate_hz": f.get("setpoint_rate_hz"),
+                         "setpoint_loss": round(1 - f["setpoints"] / b["setpoints_sent"], 4)
+                         if f and b["setpoints_sent"] else None,
                          "telemetry_loss": round(max(0.0, 1 - b["received"] / f["sent_to_peer"]), 4)
-                         if f["sent_to_peer"] else None,
+                         if f.get("sent_to_peer") else None,
                          "latency": b["latency"]})
     pursuer_cpu = [c for name, c in cpu.items() if name.startswith("pursuer") and c is not None]
     sent = [q.get("claims_sent", 0) for q in pursuer_summaries]
@@ -248,13 +256,31 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         "claims": {"sent": sum(sent), "per_s": round(claim_rate, 1), "every_round_per_s": n * scenario.pursuit.round_hz,
                    "deliveries_per_s": round(claim_rate * (n - 1), 0)},  # each claim reaches the other pursuers
         "mavlink": vehicles,
+        "pursuer_hosts": [host_cost(h, cpu.get(name)) for (name, _), h in zip(pursuer_procs, hosts) if "agents" in h],
         "cpu_s": {"fleet": cpu.get("fleet"), "bridge": cpu.get("bridge"),
                   "evader": cpu.get("evader") if cpu.get("evader") is not None else referee.get("cpu_s"),
                   "pursuer_mean": round(sum(pursuer_cpu) / len(pursuer_cpu), 2) if pursuer_cpu else None,
                   "pursuer_max": max(pursuer_cpu) if pursuer_cpu else None, "over_wall_s": round(chase_wall, 1)},
-        "conditions": {"wall_s": round(time.monotonic() - started, 1), "agent_nice": agent_nice, "load_before": [round(x, 2) for x in load_before],
+        "conditions": {"wall_s": round(time.monotonic() - started, 1),
+                       "fleet_up_s": round(fleet.first_line_at - started, 2),
+                       "agents_per_process": k, "agent_nice": agent_nice, "load_before": [round(x, 2) for x in load_before],
                        "load_after": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count()},
     }
+
+
+def host_cost(host: dict, process_cpu_s: float | None = None) -> dict:
+    """A pursuer host's ids and rounds, and per pursuer and round: the CPU of its step (law and
+    publishing) and of its whole process (with decoding what it hears; what
+    ``PURSUER_ROUND_CPU_S`` is set from).
+
+    >>> host_cost({"ids": [0, 1, 2, 3], "ticks": 100, "law_cpu_s": 0.08, "agents": []}, 0.2)
+    {'ids': '0-3', 'rounds': 100, 'step_cpu_us': 200.0, 'process_cpu_us': 500.0}
+    """
+    ids, ticks = host["ids"], host.get("ticks") or 0
+    per = 1e6 / ticks / len(ids) if ticks else None
+    return {"ids": f"{min(ids)}-{max(ids)}", "rounds": ticks,
+            "step_cpu_us": round(host.get("law_cpu_s", 0.0) * per, 1) if per else None,
+            "process_cpu_us": round(process_cpu_s * per, 1) if per and process_cpu_s is not None else None}
 
 
 def is_pursuit_scenario(path) -> bool:

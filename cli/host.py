@@ -1,9 +1,8 @@
 """``zenswarm host --ids 0-49``: K agents in one process over one Zenoh session (agents/host.py).
 
-Coverage (the scenario's law or a user-written one) and the leader-follower team run as steppers
-in the one host loop (``agents/host.py``); pursuers still run each agent's own loop on a thread of
-the host, over the shared session (``agents/thread_host.py``). ``zenswarm agent --id 3`` is a host
-of one (``serve``). Prints the host's summary (its agents' counters) as JSON on exit.
+Coverage (the scenario's law or a user-written one), the leader-follower team and the pursuers
+(``agents/pursuer.py``) run as steppers in the one host loop (``agents/host.py``).
+``zenswarm agent --id 3`` is a host of one (``serve``). Prints the host's summary (its agents' counters) as JSON on exit.
 """
 
 from __future__ import annotations
@@ -46,17 +45,19 @@ def serve(scenario: Path, ids, role, law, lockstep, restart_agents, region_size,
 
         role = ("pursuer" if is_pursuit_scenario(scenario) else
                 "leader-follower" if scn.leader_follower is not None else "coverage")
-    if role == "pursuer":
-        from zenswarm.agents.thread_host import run_threads
-
-        return run_threads(role, scn, scenario, ids, session, wait_for_signal(), restart_agents, faults, lockstep)
     from zenswarm.agents.host import Host, HostSettings, batch_region_side, settings_from, stepper_for
 
     cfg = settings_from(scn, "leader-follower" if role == "leader-follower" else law, lockstep, scenario_path=scenario)
     side = batch_region_side(float(region_size) if region_size else scn.runtime.batch_region_m, scn.domain_polygon(),
                              n, len(ids))
     host_cfg = HostSettings(ids, cfg, side, restart_agents, tuple(faults))
-    return Host(scn, session, host_cfg, stepper_for(role, scn, cfg, scenario), wait_for_signal()).run()
+    if role == "pursuer":
+        from zenswarm.agents.pursuer import PursuerStepper
+
+        stepper = PursuerStepper(scn, ids)
+    else:
+        stepper = stepper_for(role, scn, cfg, scenario)
+    return Host(scn, session, host_cfg, stepper, wait_for_signal()).run()
 
 
 @click.command("host")
