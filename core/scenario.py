@@ -8,6 +8,7 @@ tables by adding one Struct and one field of ``Scenario`` (additive edits only):
     [domain] [agents] [[density.gaussian]] [control]      coverage (this file's first tables)
     [sim] [network] [launch] [runtime]                    runtime
     [wind] [uav] [pursuit] [evader]                       mavlink
+    [ros2] [ros2.clicked_point] [[ros2.robot]]            ros2 (core/scenario_ros2.py)
     [leader_follower]                                     hsi (kept raw here: hsi/settings.py
                                                           validates it, so core imports no area)
 
@@ -32,6 +33,7 @@ from zenswarm.core.config import convert_toml_text, load_toml
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import convex_polygon, inside_convex
+from zenswarm.core.scenario_ros2 import Ros2Spec, check_ros2
 from zenswarm.core.scenario_runtime import (
     LaunchSpec,
     NetworkSpec,
@@ -145,6 +147,7 @@ class Scenario(msgspec.Struct, **_STRUCT):
     network: NetworkSpec = msgspec.field(default_factory=NetworkSpec)  # runtime
     launch: LaunchSpec = msgspec.field(default_factory=LaunchSpec)  # runtime
     runtime: RuntimeSpec = msgspec.field(default_factory=RuntimeSpec)  # runtime: agents per process
+    ros2: Ros2Spec = msgspec.field(default_factory=Ros2Spec)  # ros2: see core/scenario_ros2.py
 
     def __post_init__(self):
         poly = convex_polygon(self.domain.polygon, "domain.polygon")
@@ -183,6 +186,7 @@ class Scenario(msgspec.Struct, **_STRUCT):
         check_uav_tables(self.wind, self.uav, self.pursuit, self.evader)
         check_runtime_tables(self.sim, self.network, self.launch)
         check_runtime(self.runtime)
+        check_ros2(self.ros2, len(a.positions) if a.positions is not None else a.count)
 
     def domain_polygon(self) -> np.ndarray:
         """The domain as a counter-clockwise (m, 2) array."""
