@@ -48,6 +48,7 @@ from zenswarm.agents.densities import DensityFollower
 from zenswarm.agents.host_step import host_step
 from zenswarm.agents.process import RING_CAPACITY, AgentSettings
 from zenswarm.agents.regions import RegionGrid
+from zenswarm.agents.ros2_commands import HostRos2, frame_headings
 from zenswarm.agents.user_law import LawInput, call_law, is_user_law, load_law
 from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
@@ -315,6 +316,7 @@ class Host:
             for a in self.agents.values():
                 a.stats_pub = session.declare_publisher(keys.agent_stats(sw, a.id))
                 self._declare(a)
+            self.ros2 = HostRos2(session, self.scn, self.cfg.ids, self.cfg.agent.dt_s) if self.scn.ros2.enabled else None
             log.info("host up (pid %d, %d agents %s, law %s)", os.getpid(), len(self.agents),
                      ",".join(f"{lo}-{hi}" for lo, hi in self.chunks), self.cfg.agent.law)
             last_stats = 0.0
@@ -376,7 +378,8 @@ class Host:
         budget = cfg.round_timeout_s if cfg.lockstep else 0.6 * cfg.dt_s / (self.rounds + 1)
         self._pump()
         self._revive(k)
-        running = [a for a in self.agents.values() if a.failed is None]
+        in_frame = set(frame.ids)   # a ROS 2 robot without a recent pose is out of the frame: its agent sits out
+        running = [a for a in self.agents.values() if a.failed is None and a.id in in_frame]
         if not running:
             return
         ids = np.array([a.id for a in running])
@@ -437,6 +440,8 @@ class Host:
         v = saturate_rows(z, cfg.vmax)
         v[~ok | ~np.isfinite(v).all(axis=1)] = 0.0
         self._send_commands(k, dict(zip(ids.tolist(), map(tuple, v.tolist()))))
+        if self.ros2 is not None:
+            self.ros2.publish(k, ids.tolist(), v, frame_headings(frame, ids.tolist()))
         self._tick_done(frame, running, t0)
         if has_cell.all():
             self._maybe_resubscribe(xy, need)

@@ -37,17 +37,19 @@ def _fault(text: str) -> tuple[int, int]:
 @click.option("--region-size", default=None,
               help="Side (m) of the batch keys' regions (default: the scenario's runtime.batch_region_m; auto: sqrt(area K / N)).")
 @click.option("--single-pursuer", type=int, default=None, help="Pursuit baseline: only this pursuer chases.")
+@click.option("--ros2", is_flag=True, help="Publish each agent's cmd_vel in ROS 2 (as the scenario's [ros2] enabled = true).")
 @click.option("--fault", "faults", multiple=True, hidden=True,
               help="Fault injection for tests: ID@TICK makes that agent's law raise once at that tick.")
 @session_options
-def host(scenario: Path, ids_text, role, law, lockstep, restart_agents, region_size, single_pursuer, faults,
+def host(scenario: Path, ids_text, role, law, lockstep, restart_agents, region_size, single_pursuer, ros2, faults,
          session: SessionOptions) -> None:
     """Run the agents of several robots in one process until SIGTERM/SIGINT."""
     from zenswarm.agents.host import parse_ids
     from zenswarm.core.scenario import load_scenario
+    from zenswarm.core.scenario_ros2 import with_ros2
     from zenswarm.core.signals import wait_for_signal
 
-    scn = load_scenario(scenario)
+    scn = with_ros2(load_scenario(scenario), ros2)
     if single_pursuer is not None:
         import msgspec
 

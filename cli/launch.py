@@ -52,10 +52,11 @@ def write_summary(path: Path, summary: dict) -> None:
 @click.option("--agents-per-process", "agents_per_process", metavar="K|auto", default=None,
               help="Agents per process: 1 (one process per robot), K (hosts of K agents, one Zenoh session "
                    "each), or auto (one host per core). Default: the scenario's runtime.agents_per_process.")
+@click.option("--ros2", is_flag=True, help="The swarm in ROS 2 over rmw_zenoh (as [ros2] enabled = true; docs/ros2.md).")
 @session_options
 @click.pass_context
 def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, record, summary_path, quiet,
-           single_pursuer, agents_per_process, session: SessionOptions) -> None:
+           single_pursuer, agents_per_process, ros2, session: SessionOptions) -> None:
     """Start simworld, one agent per robot and the hub; supervise; stop everything at the end."""
     from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
 
@@ -67,10 +68,11 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
         return
     from zenswarm.agents.user_law import check_scenario_law, is_user_law
     from zenswarm.core.scenario import load_scenario
+    from zenswarm.core.scenario_ros2 import with_ros2
     from zenswarm.core.signals import wait_for_signal
     from zenswarm.runtime.launcher import Launcher, settings_from
 
-    scn = load_scenario(scenario)
+    scn = with_ros2(load_scenario(scenario), ros2)
     if is_user_law(scn.control.law):   # import it and call it once as robot 0: a bad law fails here, in one line
         check_scenario_law(scn, scenario)
     hsi_device = None

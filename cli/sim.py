@@ -17,8 +17,9 @@ from zenswarm.core.session import SessionOptions, session_options
 @click.option("--no-wait", is_flag=True, help="Start ticking without waiting for the agents.")
 @click.option("--density-log", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Keep the density edit log here; a restart on the same log restores the latest version.")
+@click.option("--ros2", is_flag=True, help="Publish poses, /tf and the density in ROS 2 (as [ros2] enabled = true).")
 @session_options
-def sim(scenario: Path, lockstep, duration, client, no_wait, density_log, session: SessionOptions) -> None:
+def sim(scenario: Path, lockstep, duration, client, no_wait, density_log, ros2, session: SessionOptions) -> None:
     """Run the simulated world of SCENARIO.
 
     Ground robots: the pymunk world, motion capture, clock and density holder; alone it hosts the
@@ -33,10 +34,11 @@ def sim(scenario: Path, lockstep, duration, client, no_wait, density_log, sessio
     from dataclasses import replace
 
     from zenswarm.core.scenario import load_scenario, tables_of
+    from zenswarm.core.scenario_ros2 import with_ros2
     from zenswarm.core.signals import wait_for_signal
     from zenswarm.simworld.process import Sim, settings_from
 
-    scn = load_scenario(scenario)
+    scn = with_ros2(load_scenario(scenario), ros2)
     if "uav" in tables_of(scenario):
         return _uav_world(scn, duration, session, wait_for_signal())
     explicit = client or session.connect or session.mode == "client"

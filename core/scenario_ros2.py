@@ -103,3 +103,10 @@ def check_ros2(spec: Ros2Spec, n_robots: int) -> None:
         seen.add(r.id)
         _absolute(f"ros2.robot[{n}].pose", r.pose)
         _absolute(f"ros2.robot[{n}].cmd_vel", r.cmd_vel)
+
+
+def with_ros2(scenario, on: bool):
+    """The scenario with [ros2] turned on (``--ros2``); unchanged when ``on`` is False."""
+    if not on or scenario.ros2.enabled:
+        return scenario
+    return msgspec.structs.replace(scenario, ros2=msgspec.structs.replace(scenario.ros2, enabled=True))

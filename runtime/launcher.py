@@ -244,8 +244,12 @@ class Launcher:
         v = ["-v"] * self.cfg.verbose
         return ["zenswarm.cli.main", *v, "host", "--ids", f"{lo}-{hi}", "--scenario", str(self.cfg.scenario_path),
                 "--lockstep" if self.cfg.lockstep else "--realtime",
-                *(["--restart-agents"] if self.cfg.restart_agents else []),
+                *(["--restart-agents"] if self.cfg.restart_agents else []), *self._ros2_flag(),
                 *self._args(agent_identity(range(lo, hi + 1)).name)]
+
+    def _ros2_flag(self) -> list[str]:
+        """``--ros2`` for the children that publish in ROS 2 when this run does (launch --ros2)."""
+        return ["--ros2"] if self.scn.ros2.enabled else []
 
     @property
     def hosted(self) -> bool:
@@ -274,6 +278,10 @@ class Launcher:
                                 f"pass --swarm NAME (or stop the other run)")
         monitor = Monitor(session, self.opts.swarm, self.scn.domain_polygon(), self.scn.density_field(),
                           self.scn.launch.sample_every_s)
+        if self.scn.ros2.enabled:
+            from zenswarm.runtime.ros2_monitor import MonitorRos2
+
+            monitor.on_sample = MonitorRos2(session, self.scn).on_sample
         monitor.start()
         sim_ok = False
         try:
@@ -294,6 +302,7 @@ class Launcher:
             self.children["sim"] = self._child("sim", ["zenswarm.cli.main", "sim", str(self.cfg.scenario_path), mode,
                                                        "--duration", str(self.cfg.duration_s), "--client",
                                                        "--density-log", str(self.logs / "density-log.jsonl"),
+                                                       *self._ros2_flag(),
                                                        *self._args("sim")])
             if self.cfg.law == "tvd-c":
                 self.children["coordinator"] = self._child("coordinator", [

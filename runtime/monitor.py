@@ -56,6 +56,7 @@ class Monitor:
         self.tracks: dict[str, list] = {"t": [], "xy": []}
         self._next_sample = 0.0
         self._frames: queue.Queue = queue.Queue()
+        self.on_sample = None    # called with (t_s, positions, density) per sample (runtime/ros2_monitor.py)
         self._lock = threading.Lock()
         self._subs = []
 
@@ -149,6 +150,8 @@ class Monitor:
                                ("mean_x", float(mean[0])), ("mean_y", float(mean[1])),
                                ("density_version", state.version)):
                 self.series[key].append(value)
+            if self.on_sample is not None:
+                self.on_sample(f.t_s, pos, density)
             done += 1
 
     def snapshot(self) -> tuple[float, int, dict[int, wire.AgentStats], set[int]]:

@@ -20,9 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from zenswarm.core import keys, wire
+from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.simworld.density_keeper import DensityKeeper
 from zenswarm.simworld.lockstep import Gate, Watchdog
+from zenswarm.simworld.ros2_side import SimRos2
 from zenswarm.simworld.world import World
 
 log = logging.getLogger(__name__)
@@ -58,6 +60,9 @@ class Sim:
         self.live: set[int] = set()
         self.tick, self.t = 0, 0.0
         self._lock = threading.Lock()
+        self.ros2: SimRos2 | None = None
+        if scenario.ros2.enabled and scenario.ros2.robot and settings.mode == "lockstep":
+            raise ZenswarmError("[[ros2.robot]]: real robots run in real time; set sim.mode = \"realtime\" or pass --realtime")
 
     # callbacks: decode, validate, hand over ---------------------------------------------------------
     def _on_cmd(self, sample) -> None:
@@ -124,12 +129,16 @@ class Sim:
         if edit is None:
             reply = wire.EditReply(ok=False, message="malformed density edit")
         else:
-            ok, message, state = self.keeper.apply(edit, self.t)
-            reply = wire.EditReply(ok=ok, message=message, version=state.version, t_effective_s=state.t_effective_s)
-            if ok:
-                self.session.put(keys.density_state(self.opts.swarm), wire.encode(state))
-                log.info("density edit %s %s -> v%d", edit.op, edit.name, state.version)
+            reply = self._apply_edit(edit)
         query.reply(keys.density_edit(self.opts.swarm), wire.encode(wire.stamped(reply)))
+
+    def _apply_edit(self, edit: wire.DensityEdit) -> wire.EditReply:
+        """One edit, from an operator's query or from ROS 2's clicked point: applied, published, logged."""
+        ok, message, state = self.keeper.apply(edit, self.t)
+        if ok:
+            self.session.put(keys.density_state(self.opts.swarm), wire.encode(state))
+            log.info("density edit %s %s -> v%d", edit.op, edit.name, state.version)
+        return wire.EditReply(ok=ok, message=message, version=state.version, t_effective_s=state.t_effective_s)
 
     # main loop -----------------------------------------------------------------------------------------
     def run(self) -> dict:
@@ -150,6 +159,7 @@ class Sim:
                          for i in range(self.n)]
             frame_pub = session.declare_publisher(keys.sim_frame(swarm))
             clock_pub = session.declare_publisher(keys.sim_clock(swarm))
+            self.ros2 = SimRos2(session, self.scn, self.n, self.cfg.dt_s, self._apply_edit) if self.scn.ros2.enabled else None
             print(f"sim: {self.n} robots, {self.cfg.mode}, dt {self.cfg.dt_s} s, pid {os.getpid()}", flush=True)
             if self.keeper.current.version > 0:
                 session.put(keys.density_state(swarm), wire.encode(self.keeper.current))
@@ -180,13 +190,22 @@ class Sim:
         poses = self.world.poses()
         noise = self.scn.sim.mocap_noise_m
         xy = poses[:, :2] + (self.rng.normal(0, noise, (self.n, 2)) if noise > 0 else 0.0)
+        ids = list(range(self.n))
+        if self.ros2 is not None:   # real ROS 2 robots: their own poses (no mocap noise), while they are heard
+            poses, present = self.ros2.poses(poses)
+            real = list(self.ros2.real.ids)
+            xy[real], ids = poses[real, :2], np.flatnonzero(present).tolist()
+        self.last_poses = poses
         clock_pub.put(wire.encode(wire.Clock(stamp=now, tick=self.tick, t_s=self.t, dt_s=self.cfg.dt_s, mode=self.cfg.mode)))
-        for i, pub in enumerate(pose_pubs):
-            pub.put(wire.encode(wire.Pose(stamp=now, tick=self.tick, t_s=self.t, id=i, x_m=float(xy[i, 0]),
-                                          y_m=float(xy[i, 1]), theta_rad=float(poses[i, 2]))))
-        frame_pub.put(wire.encode(wire.Frame(stamp=now, tick=self.tick, t_s=self.t, ids=list(range(self.n)),
-                                             x_m=xy[:, 0].tolist(), y_m=xy[:, 1].tolist(),
-                                             theta_rad=poses[:, 2].tolist())))
+        for i in ids:
+            pose_pubs[i].put(wire.encode(wire.Pose(stamp=now, tick=self.tick, t_s=self.t, id=i, x_m=float(xy[i, 0]),
+                                                   y_m=float(xy[i, 1]), theta_rad=float(poses[i, 2]))))
+        frame_pub.put(wire.encode(wire.Frame(stamp=now, tick=self.tick, t_s=self.t, ids=ids,
+                                             x_m=xy[ids, 0].tolist(), y_m=xy[ids, 1].tolist(),
+                                             theta_rad=poses[ids, 2].tolist())))
+        if self.ros2 is not None:
+            self.ros2.publish(self.tick, now, ids, xy[ids], poses[ids, 2])
+            self.ros2.publish_density(self.keeper.current, self.keeper.density_at(self.t), self.t)
 
     def _loop(self, pose_pubs, frame_pub, clock_pub) -> dict:
         dt, lockstep = self.cfg.dt_s, self.cfg.mode == "lockstep"
@@ -213,6 +232,8 @@ class Sim:
                 else:
                     next_wall = time.monotonic()  # overrun: do not try to catch up
                 commands = self.watchdog.commands(time.monotonic())
+            if self.ros2 is not None:   # real robots' commands go out as Twist; the world moves the others
+                commands = self.ros2.drive(commands, self.last_poses)
             self.world.step(commands, dt)
             self.tick += 1
             self.t = self.tick * dt
