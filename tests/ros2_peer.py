@@ -161,15 +161,15 @@ def cmd_turtlebot(session, args) -> dict:
         m = STORE.deserialize_cdr(sample.payload.to_bytes(), "geometry_msgs/msg/Twist")
         with lock:
             cmd[:] = [m.linear.x, m.angular.z]
-        cmds.append(cmd[:])
+        cmds.append([round(time.monotonic() - start, 3), m.linear.x, m.angular.z])
 
+    start = time.monotonic()
     # the swarm's publisher of our cmd_vel is found by its key, any type hash
     sub = session.declare_subscriber(f"{DOMAIN}/{args.cmd_vel.strip('/')}/{dds('geometry_msgs/msg/Twist')}/*", on_cmd)
     odom = Publisher(session, "turtlebot3", args.odom, "nav_msgs/msg/Odometry", [0, 1])
     cells = []
     cell_sub = subscribe(session, graph(session), args.cells, lambda m, a: cells.append(m)) if args.cells else None
     track, dt = [], 0.05
-    start = time.monotonic()
     while time.monotonic() - start < args.seconds:
         with lock:
             v, w = cmd
@@ -190,8 +190,7 @@ def cmd_turtlebot(session, args) -> dict:
     sub.undeclare()
     if cell_sub is not None:
         cell_sub.undeclare()
-    return {"track": track, "commands": len(cmds), "nonzero_commands": sum(1 for c in cmds if c != [0.0, 0.0]),
-            "last_command": cmds[-1] if cmds else None, "own_centroid": own_centroid(cells[-1], x, y) if cells else None}
+    return {"track": track, "commands": cmds, "own_centroid": own_centroid(cells[-1], x, y) if cells else None}
 
 
 def own_centroid(markers, x: float, y: float):
