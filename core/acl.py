@@ -37,8 +37,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 
-from zenswarm.core import keys
+from zenswarm.core import keys, ros2_acl
 from zenswarm.core.identity import Identity
+from zenswarm.core.ros2_acl import Ros2Access
 
 #: capability -> ((flow, messages), ...)
 CAPABILITIES: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
@@ -126,6 +127,7 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("token", one(lambda s: keys.alive(s, "bridge"))),
     ],
     "hub": [],
+    "ros2": [],       # ROS 2 machines and tools: rights only in a run with [ros2] on (core/ros2_acl.py)
 }
 
 #: granted to every identity: declarations flowing out to it (they carry no data) and watching liveliness
@@ -136,16 +138,19 @@ COMMON = [
 ]
 
 
-def acl_config(swarm: str, identities: Iterable[Identity]) -> dict:
-    """The ``access_control`` section of the hub's configuration (pure: same input, same output)."""
+def acl_config(swarm: str, identities: Iterable[Identity], ros2: Ros2Access | None = None) -> dict:
+    """The ``access_control`` section of the hub's configuration (pure: same input, same output);
+    ``ros2``: this run's ROS 2 side, whose rows ``core/ros2_acl.py`` adds (none when it is off)."""
     identities = list(identities)
     rules, subjects, policies = [], [], []
     for who in identities:
         merged: dict[tuple[str, tuple[str, ...]], list[str]] = {}
-        for capability, build in TABLE[who.role]:
+        granted = [(capability, build(swarm, who)) for capability, build in TABLE[who.role]]
+        granted += ros2_acl.rows(who.role, who, ros2) if ros2 else []
+        for capability, key_exprs in granted:
             for flow, messages in CAPABILITIES[capability]:
                 bucket = merged.setdefault((flow, messages), [])
-                bucket += [k for k in build(swarm, who) if k not in bucket]
+                bucket += [k for k in key_exprs if k not in bucket]
         ids = []
         for n, ((flow, messages), key_exprs) in enumerate(merged.items()):
             ids.append(f"{who.name}/{n}")
@@ -159,6 +164,10 @@ def acl_config(swarm: str, identities: Iterable[Identity]) -> dict:
         common.append(f"common/{n}")
         rules.append({"id": common[-1], "permission": "allow", "flows": [flow], "messages": list(messages),
                       "key_exprs": [build(swarm)]})
+    for n, (flow, messages, key) in enumerate(ros2_acl.common(ros2) if ros2 else []):
+        common.append(f"common/ros2/{n}")
+        rules.append({"id": common[-1], "permission": "allow", "flows": [flow], "messages": list(messages),
+                      "key_exprs": [key]})
     if identities:
         policies.append({"id": "common", "rules": common, "subjects": [w.name for w in identities]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,

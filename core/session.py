@@ -187,7 +187,9 @@ def hub_acl(opts: SessionOptions) -> dict:
                 identities.append(parse_identity(p.name))
             except ZenswarmError:  # a stray folder gets no rights, and must not take the hub down
                 log.warning("hub: %s is not an identity folder; ignored", p)
-    return acl_config(opts.swarm, identities)
+    from zenswarm.core.ros2_acl import read_access
+
+    return acl_config(opts.swarm, identities, read_access(folder))
 
 
 def check_identity(opts: SessionOptions) -> None:

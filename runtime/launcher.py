@@ -39,6 +39,7 @@ import numpy as np
 from zenswarm.core import keys
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.identity import agent_identity
+from zenswarm.core.ros2_acl import Ros2Access, write_access
 from zenswarm.core.session import SessionOptions, open_session, port_in_use
 from zenswarm.runtime.credentials import ensure_swarm_credentials
 from zenswarm.runtime.monitor import Monitor
@@ -200,6 +201,9 @@ class Launcher:
         if self.opts.insecure:
             return
         self.credentials, issued = ensure_swarm_credentials(self.opts.swarm, self.groups, self.opts.credentials)
+        write_access(self.credentials, Ros2Access.of(self.scn.ros2))   # the hub grants this run's ROS 2 side
+        if self.scn.ros2.enabled:
+            print(f"launch: ROS 2 nodes join as identity 'ros2' ({self.credentials / 'ros2'}; docs/ros2.md)", flush=True)
         new = f" ({len(issued)} identities issued)" if issued else ""
         print(f"launch: credentials in {self.credentials}{new}", flush=True)
 

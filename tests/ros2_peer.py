@@ -5,6 +5,7 @@ It shares NO code with zenswarm (it must not import it): the point of the tests 
 sees and drives the swarm. It plays what a ROS 2 machine would do:
 
     python tests/ros2_peer.py --connect tcp/127.0.0.1:PORT discover
+    python tests/ros2_peer.py --connect tls/127.0.0.1:PORT --override "$ZENOH_CONFIG_OVERRIDE" discover
     python tests/ros2_peer.py ... echo /zenswarm/robot_3/pose --count 3
     python tests/ros2_peer.py ... click 0.8 0.2 --watch /zenswarm/density
     python tests/ros2_peer.py ... turtlebot --odom /tb3/odom --cmd-vel /tb3/cmd_vel --x 0.1 --y 0.1 --seconds 8
@@ -193,6 +194,27 @@ def cmd_turtlebot(session, args) -> dict:
     return {"track": track, "commands": cmds, "own_centroid": own_centroid(cells[-1], x, y) if cells else None}
 
 
+def cmd_relay(session, args) -> dict:
+    """Publish ``--count`` PointStamped on a topic from this session and count what a second session
+    of the same identity receives through the router: 0 where the router's access control denies it."""
+    got = []
+    other = zenoh.open(args.conf)
+    try:
+        point = dds("geometry_msgs/msg/PointStamped")   # only ours: the swarm may publish other types there
+        sub = other.declare_subscriber(f"{DOMAIN}/{args.topic.strip('/')}/{point}/*", lambda s: got.append(1))
+        pub = Publisher(session, "relay", args.topic, "geometry_msgs/msg/PointStamped", [0, 1])
+        time.sleep(1.0)
+        for _ in range(args.count):
+            pub.publish(T["geometry_msgs/msg/PointStamped"](header=header("map"),
+                                                            point=T["geometry_msgs/msg/Point"](x=0.5, y=0.5, z=0.0)))
+            time.sleep(0.02)
+        time.sleep(1.0)
+        sub.undeclare()
+    finally:
+        other.close()
+    return {"received": len(got)}
+
+
 def own_centroid(markers, x: float, y: float):
     """The centroid of the cell (line strip) that holds (x, y): cells and centroids come in one order."""
     strips = [m for m in markers.markers if m.ns == "cells"]
@@ -209,10 +231,23 @@ def own_centroid(markers, x: float, y: float):
     return None
 
 
+def config(args):
+    """The session as rmw_zenoh's is configured: a client of the router, then the overrides in
+    ``ZENOH_CONFIG_OVERRIDE``'s own syntax (``key=json5;key=json5``), as docs/ros2.md gives them."""
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    for item in filter(None, (args.override or "").split(";")):
+        key, _, value = item.partition("=")
+        conf.insert_json5(key.strip(), value.strip())
+    return conf
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--connect", required=True)
-    ap.add_argument("--config", default=None, help="a JSON5 zenoh configuration (e.g. TLS with an identity)")
+    ap.add_argument("--override", default=None, help="ZENOH_CONFIG_OVERRIDE-style settings (e.g. TLS with an identity)")
     sub = ap.add_subparsers(dest="command", required=True)
     sub.add_parser("discover")
     e = sub.add_parser("echo")
@@ -235,15 +270,15 @@ def main() -> int:
     b.add_argument("--seconds", type=float, default=8.0)
     b.add_argument("--silent-from", type=float, default=math.inf, help="stop publishing odom at this second...")
     b.add_argument("--silent-to", type=float, default=math.inf, help="...and resume at this one")
+    r = sub.add_parser("relay")
+    r.add_argument("topic")
+    r.add_argument("--count", type=int, default=20)
     args = ap.parse_args()
-    conf = zenoh.Config.from_json5(open(args.config).read()) if args.config else zenoh.Config()
-    conf.insert_json5("mode", '"client"')
-    conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(conf)
+    args.conf = config(args)
+    session = zenoh.open(args.conf)
     try:
-        result = {"discover": cmd_discover, "echo": cmd_echo, "click": cmd_click, "turtlebot": cmd_turtlebot}[
-            args.command](session, args)
+        result = {"discover": cmd_discover, "echo": cmd_echo, "click": cmd_click, "turtlebot": cmd_turtlebot,
+                  "relay": cmd_relay}[args.command](session, args)
     finally:
         session.close()
     # this participant is an independent implementation: nothing of the product may have come in

@@ -2,18 +2,27 @@
 side, and on the other ``tests/ros2_peer.py``, a ROS 2 participant written on plain zenoh +
 rosbags that shares no code with zenswarm. It discovers the swarm from the liveliness tokens,
 receives robot 3's pose, clicks a point and sees the density version rise, and plays a
-TurtleBot (odometry out, cmd_vel in) that covers with the simulated robots."""
+TurtleBot (odometry out, cmd_vel in) that covers with the simulated robots. The run is on the
+secure default: the peer is a client of the hub as identity ``ros2``, with the
+``ZENOH_CONFIG_OVERRIDE`` docs/ros2.md gives rmw_zenoh, and may publish only what the scenario
+lists."""
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from runtime_helpers import options, stop, wait_until, zenswarm
+from runtime_helpers import stop, wait_until, zenswarm
+
+from zenswarm.core.identity import default_credentials_dir
+from zenswarm.core.ros2_acl import zenoh_config_override
+from zenswarm.core.session import free_port
 
 pytestmark = pytest.mark.processes
 
@@ -46,9 +55,15 @@ cmd_vel = "/tb3/cmd_vel"
 """
 
 
-def peer(endpoint: str, *args: str, timeout: float = 60.0) -> dict:
-    done = subprocess.run([sys.executable, str(PEER), "--connect", endpoint, *args], capture_output=True, text=True,
-                          timeout=timeout)
+@dataclass(frozen=True)
+class Swarm:
+    endpoint: str
+    override: str          # ZENOH_CONFIG_OVERRIDE of a ROS 2 node on the ros2 identity
+
+
+def peer(swarm: Swarm, *args: str, timeout: float = 60.0) -> dict:
+    done = subprocess.run([sys.executable, str(PEER), "--connect", swarm.endpoint, "--override", swarm.override, *args],
+                          capture_output=True, text=True, timeout=timeout)
     assert done.returncode == 0, done.stderr[-2000:]
     result = json.loads(done.stdout.strip().splitlines()[-1])
     assert result.pop("imported_zenswarm") is False
@@ -57,11 +72,13 @@ def peer(endpoint: str, *args: str, timeout: float = 60.0) -> dict:
 
 @pytest.fixture(scope="module")
 def swarm(tmp_path_factory):
+    """A secure launch (mutual TLS, default-deny access control): the peer joins as identity ros2."""
     folder = tmp_path_factory.mktemp("ros2")
     (folder / "scn.toml").write_text(SCENARIO)
-    opts = options("ros2test")
+    endpoint = f"tls/127.0.0.1:{free_port()}"
+    env = dict(os.environ, XDG_STATE_HOME=str(folder / "state"))
     proc = zenswarm("launch", str(folder / "scn.toml"), "--ros2", "--headless", "--duration", "120",
-                    "--swarm", opts.swarm, "--endpoint", opts.endpoint, "--insecure", cwd=folder)
+                    "--swarm", "ros2test", "--endpoint", endpoint, cwd=folder, env=env)
     lines: list[str] = []
 
     def started() -> bool:
@@ -71,7 +88,9 @@ def swarm(tmp_path_factory):
     try:
         assert wait_until(started, 120, 0), "".join(lines)
         assert proc.poll() is None, "".join(lines) + proc.stderr.read()
-        yield opts.endpoint
+        assert any("identity 'ros2'" in line for line in lines), "".join(lines)
+        identity = default_credentials_dir("ros2test", env) / "ros2"
+        yield Swarm(endpoint, zenoh_config_override(identity, endpoint))
     finally:
         stop(proc, timeout=30)
 
@@ -121,3 +140,9 @@ def test_a_turtlebot_covers_with_the_swarm_and_stops_without_odometry(swarm):
     assert zero, f"no zero Twist while silent: {during}"
     assert all(x[1:] == [0.0, 0.0] for x in during[zero[0]:]), during
     assert any(x[0] >= quiet[1] and x[1:] != [0.0, 0.0] for x in cmds), "no command after it came back"
+
+
+def test_the_ros2_identity_publishes_only_what_the_scenario_lists(swarm):
+    """The hub relays its real robot's pose topic, and drops a put on a swarm topic it does not own."""
+    assert peer(swarm, "relay", "/tb3/odom")["received"] > 0
+    assert peer(swarm, "relay", "/zenswarm/robot_3/pose")["received"] == 0
