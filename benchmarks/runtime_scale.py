@@ -22,6 +22,7 @@ Modes: ``process`` (one process per robot, ``zenswarm agent``, all-to-all exchan
     python benchmarks/runtime_scale.py --n 50 200 --modes process auto 25
     python benchmarks/runtime_scale.py --n 1000 --modes auto --rate 5 --duration 10
     python benchmarks/runtime_scale.py --n 200 --modes 50 --region-size 1e9   # batching without localisation
+    python benchmarks/runtime_scale.py --n 200 --modes auto --ros2    # CPU with and without ROS 2 publishing
 
 The machine's load average is printed with every row: figures taken on a shared machine are upper
 bounds of what an idle one gives.
@@ -78,6 +79,9 @@ batch_region_m = {region}
 [launch]
 sample_every_s = {sample}
 """
+
+#: --ros2: every process also publishes in ROS 2 (docs/ros2.md): poses, /tf, cmd_vel, markers
+ROS2_TABLE = "[ros2]\nenabled = true\n"
 
 TICKS = os.sysconf("SC_CLK_TCK")
 
@@ -203,12 +207,12 @@ def _stat(values, f) -> float:
 
 
 def run_case(n: int, mode: str, rate: float, duration: float, region: float, workdir: Path,
-             offline: dict, secure: bool = False) -> dict:
+             offline: dict, secure: bool = False, ros2: bool = False) -> dict:
     side = math.sqrt(n / 12)
     dt = 1.0 / rate
     k = 1 if mode in ("process", "host1") else mode
-    path = workdir / f"scale_{n}_{mode}.toml"
-    path.write_text(TEMPLATE.format(
+    path = workdir / f"scale_{n}_{mode}{'_ros2' if ros2 else ''}.toml"
+    path.write_text(ROS2_TABLE * ros2 + TEMPLATE.format(
         L=round(side, 4), positions=json.dumps(np.round(positions(n, side), 5).tolist()), sigma=round(0.15 * side, 4),
         c=round(side / 2, 4), r=round(side / 4, 4), dt=dt, duration=duration, watchdog=max(0.5, 3 * dt),
         k=f'"{k}"' if k == "auto" else k, region='"auto"' if region == "auto" else float(region),
@@ -241,7 +245,7 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
         big = n > offline.get("max_n", 200)
         offline[n] = (math.nan, math.nan) if big else (offline_error(path), offline_robots_error(path))
     run_s = s["run_wall_s"]
-    return {"n": n, "mode": str(mode), "k": cfg.agents_per_process, "rate": rate, "hosts": len(s["processes"]),
+    return {"n": n, "mode": str(mode), "ros2": ros2, "k": cfg.agents_per_process, "rate": rate, "hosts": len(s["processes"]),
             "rate_hz_mean": float(np.mean(rates)), "rate_hz_min": float(np.min(rates)),
             "age_p50_ms": s["age_ms"]["p50"], "age_p99_ms": s["age_ms"]["p99"],
             # hosts: frame stamp -> that tick's commands sent (median of the hosts' p50, worst p99)
@@ -274,6 +278,8 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
     ap.add_argument("--security", choices=["insecure", "secure"], default="insecure",
                     help="plain tcp (default, as the docs' figures) or mutual TLS + access control")
+    ap.add_argument("--ros2", action="store_true",
+                    help="run every case without and then with ROS 2 publishing ([ros2] enabled), and compare CPU")
     args = ap.parse_args()
     print(f"zenswarm runtime_scale: python {sys.version.split()[0]}, numpy {np.__version__}, "
           f"{os.cpu_count()} cores, {args.rate:g} Hz real time, {args.duration:g} s per case; {load()}")
@@ -284,17 +290,34 @@ def main() -> None:
                 if mode in ("process", "host1") and n > 50:
                     continue
                 m = mode if mode in ("process", "host1", "auto") else int(mode)
-                row = run_case(n, m, args.rate, args.duration, args.region_size, Path(tmp), offline,
-                               secure=args.security == "secure")
-                rows.append(row)
-                print(f"N={n:4d} {str(mode):7s} K={row['k']:4d} hosts={row['hosts']:4d} rate {row['rate_hz_mean']:5.1f} "
-                      f"(min {row['rate_hz_min']:5.1f}) Hz  age p50 {row['age_p50_ms']:6.1f} p99 {row['age_p99_ms']:7.1f} ms  "
-                      f"loop p50 {row['loop_p50_ms']:6.1f} p99 {row['loop_p99_ms']:6.1f} ms  "
-                      f"CPU {row['cpu_us_per_agent_tick']:6.0f} (not law {row['nonlaw_us_per_agent_tick']:5.0f}) us/agent-tick  RSS {row['rss_mb_per_robot']:5.1f} (PSS {row['pss_mb_per_robot']:4.1f}) MB/robot  "
-                      f"start {row['startup_s']:5.1f} s  msgs {row['messages_per_agent_tick']:6.2f}/agent-tick  "
-                      f"err {row['centroid_error_first']:.3f} -> {row['centroid_error_last']:.3f} "
-                      f"(offline {row['offline_error_last']:.3f}, same robots {row['offline_robots_error_last']:.3f})  hub {row['hub_cpu_pct']:4.1f} % sim "
-                      f"{row['sim_cpu_pct']:4.1f} %  [{row['load_before']} -> {row['load_after']}]", flush=True)
+                for ros2 in (False, True) if args.ros2 else (False,):
+                    row = run_case(n, m, args.rate, args.duration, args.region_size, Path(tmp), offline,
+                                   secure=args.security == "secure", ros2=ros2)
+                    rows.append(row)
+                    print_row(row)
+    if args.ros2:   # the target: ROS 2 publishing costs at most 10 % more CPU per agent-tick
+        for off, on in zip(rows[::2], rows[1::2]):
+            print(f"ROS 2: N={off['n']} {off['mode']}: CPU {off['cpu_us_per_agent_tick']:.0f} -> "
+                  f"{on['cpu_us_per_agent_tick']:.0f} us/agent-tick ({100 * (on['cpu_us_per_agent_tick'] / off['cpu_us_per_agent_tick'] - 1):+.1f} %), "
+                  f"sim {off['sim_cpu_pct']:.1f} -> {on['sim_cpu_pct']:.1f} % of a core  [{off['load_before']} -> {on['load_after']}]")
+    print_table(rows)
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1))
+
+
+def print_row(row: dict) -> None:
+    n, mode = row["n"], row["mode"] + (" +ros2" if row["ros2"] else "")
+    print(f"N={n:4d} {mode:7s} K={row['k']:4d} hosts={row['hosts']:4d} rate {row['rate_hz_mean']:5.1f} "
+          f"(min {row['rate_hz_min']:5.1f}) Hz  age p50 {row['age_p50_ms']:6.1f} p99 {row['age_p99_ms']:7.1f} ms  "
+          f"loop p50 {row['loop_p50_ms']:6.1f} p99 {row['loop_p99_ms']:6.1f} ms  "
+          f"CPU {row['cpu_us_per_agent_tick']:6.0f} (not law {row['nonlaw_us_per_agent_tick']:5.0f}) us/agent-tick  RSS {row['rss_mb_per_robot']:5.1f} (PSS {row['pss_mb_per_robot']:4.1f}) MB/robot  "
+          f"start {row['startup_s']:5.1f} s  msgs {row['messages_per_agent_tick']:6.2f}/agent-tick  "
+          f"err {row['centroid_error_first']:.3f} -> {row['centroid_error_last']:.3f} "
+          f"(offline {row['offline_error_last']:.3f}, same robots {row['offline_robots_error_last']:.3f})  hub {row['hub_cpu_pct']:4.1f} % sim "
+          f"{row['sim_cpu_pct']:4.1f} %  [{row['load_before']} -> {row['load_after']}]", flush=True)
+
+
+def print_table(rows: list[dict]) -> None:
     print("| N | mode | K | rate Hz mean (min) | age p50 ms | age p99 ms | loop p50 / p99 ms | CPU us / agent-tick (not law) | RSS (PSS) MB / robot "
           "| start-up s | msgs / agent-tick | centroid error (offline; same robots offline) | load |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -304,8 +327,6 @@ def main() -> None:
               f"{r['rss_mb_per_robot']:.1f} ({r['pss_mb_per_robot']:.1f}) | {r['startup_s']:.1f} | {r['messages_per_agent_tick']:.2f} | "
               f"{r['centroid_error_last']:.3f} ({r['offline_error_last']:.3f}; {r['offline_robots_error_last']:.3f}) | "
               f"{r['load_after']} |")
-    if args.json:
-        args.json.write_text(json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

@@ -32,7 +32,9 @@ from zenswarm.simworld.ros2_robots import RealRobots
 
 log = logging.getLogger(__name__)
 
-MAX_RATE_HZ = 30.0
+#: what a viewer needs, not the control rate: at 200 robots one /tf message costs the sim
+#: milliseconds to build and encode, and each cmd_vel a host tens of microseconds
+MAX_RATE_HZ = 10.0
 POSE, TF, TWIST = "geometry_msgs/msg/PoseStamped", "tf2_msgs/msg/TFMessage", "geometry_msgs/msg/Twist"
 MARKERS, POINT, ODOM = "visualization_msgs/msg/MarkerArray", "geometry_msgs/msg/PointStamped", "nav_msgs/msg/Odometry"
 
@@ -40,8 +42,8 @@ MARKERS, POINT, ODOM = "visualization_msgs/msg/MarkerArray", "geometry_msgs/msg/
 def publish_every(dt_s: float, max_rate_hz: float = MAX_RATE_HZ) -> int:
     """Publish every k-th tick so that the rate stays at most ``max_rate_hz``.
 
-    >>> publish_every(0.05), publish_every(0.01), publish_every(1.0)
-    (1, 4, 1)
+    >>> publish_every(0.05), publish_every(0.01), publish_every(1.0), publish_every(0.05, 30.0)
+    (2, 10, 1, 1)
     """
     return max(1, math.ceil(1.0 / (dt_s * max_rate_hz) - 1e-9))
 
