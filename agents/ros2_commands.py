@@ -40,15 +40,17 @@ class HostRos2:
     def publish(self, tick: int, ids, v_xy: np.ndarray, theta: np.ndarray) -> None:
         """The tick's commands (planar velocities ``v_xy`` (n, 2) of robots ``ids`` at headings
         ``theta``) as Twist, on every k-th tick."""
-        if tick % self.every or len(ids) == 0:
+        if tick % self.every:
+            return
+        pubs = [self.pubs.get(i) for i in ids]
+        wanted = [n for n, pub in enumerate(pubs) if pub is not None and pub.wanted]   # someone listens
+        if not wanted:
             return
         s = self.sim
-        v, w = unicycles_from_velocities(np.asarray(v_xy, dtype=float), np.asarray(theta, dtype=float),
+        v, w = unicycles_from_velocities(np.asarray(v_xy, dtype=float)[wanted], np.asarray(theta, dtype=float)[wanted],
                                          s.lookahead_m, s.wheel_base_m, s.max_wheel_speed_m_s)
-        for i, vi, wi in zip(ids, v.tolist(), w.tolist()):
-            pub = self.pubs.get(i)
-            if pub is not None:
-                pub.publish(twist(self.p.types, vi, wi))
+        for n, vi, wi in zip(wanted, v.tolist(), w.tolist()):
+            pubs[n].publish(twist(self.p.types, vi, wi))
 
 
 def frame_headings(frame, ids) -> np.ndarray:

@@ -80,7 +80,8 @@ batch_region_m = {region}
 sample_every_s = {sample}
 """
 
-#: --ros2: every process also publishes in ROS 2 (docs/ros2.md): poses, /tf, cmd_vel, markers
+#: --ros2: every process also publishes in ROS 2 (docs/ros2.md): poses, /tf, cmd_vel, markers; a
+#: subscriber on every ROS 2 topic in this process makes each publisher publish (they skip unheard topics)
 ROS2_TABLE = "[ros2]\nenabled = true\n"
 
 TICKS = os.sysconf("SC_CLK_TCK")
@@ -163,6 +164,7 @@ class MonitoredLauncher(Launcher):
     ``hosts_of_one`` runs ``zenswarm host`` per robot (the batched, region-keyed exchange without batching)."""
 
     hosts_of_one = False
+    ros2_heard = 0      # --ros2: samples a ROS 2 viewer on every topic received (so every publisher has a subscriber)
 
     @property
     def hosted(self) -> bool:
@@ -170,7 +172,20 @@ class MonitoredLauncher(Launcher):
 
     def _supervise(self, monitor):
         self.monitor = monitor
-        return super()._supervise(monitor)
+        if not self.scn.ros2.enabled:
+            return super()._supervise(monitor)
+        from zenswarm.core.scenario_ros2 import domain_id
+        from zenswarm.core.session import open_session
+
+        viewer = open_session(self._opts("ros2"), role="client")   # like RViz2 on every topic, as identity ros2
+
+        def heard(_sample) -> None:
+            self.ros2_heard += 1
+        viewer.declare_subscriber(f"{domain_id(self.scn.ros2)}/**", heard)
+        try:
+            return super()._supervise(monitor)
+        finally:
+            viewer.close()
 
 
 def offline_error(path: Path) -> float:
@@ -263,6 +278,7 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
             "centroid_error_first": s["centroid_error"][0] if s["centroid_error"] else math.nan,
             "centroid_error_last": s["centroid_error"][-1] if s["centroid_error"] else math.nan,
             "offline_error_last": offline[n][0], "offline_robots_error_last": offline[n][1], "completed": s["completed"], "exits": len(s["events"]),
+            "ros2_samples_heard": launcher.ros2_heard,
             "wall_s": time.monotonic() - t0, "load_before": load_before, "load_after": load()}
 
 
@@ -299,7 +315,8 @@ def main() -> None:
         for off, on in zip(rows[::2], rows[1::2]):
             print(f"ROS 2: N={off['n']} {off['mode']}: CPU {off['cpu_us_per_agent_tick']:.0f} -> "
                   f"{on['cpu_us_per_agent_tick']:.0f} us/agent-tick ({100 * (on['cpu_us_per_agent_tick'] / off['cpu_us_per_agent_tick'] - 1):+.1f} %), "
-                  f"sim {off['sim_cpu_pct']:.1f} -> {on['sim_cpu_pct']:.1f} % of a core  [{off['load_before']} -> {on['load_after']}]")
+                  f"sim {off['sim_cpu_pct']:.1f} -> {on['sim_cpu_pct']:.1f} % of a core; a viewer on every ROS 2 topic "
+                  f"heard {on['ros2_samples_heard']} samples  [{off['load_before']} -> {on['load_after']}]")
     print_table(rows)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))

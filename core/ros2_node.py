@@ -88,7 +88,9 @@ class Ros2Node:
         pub = p.session.declare_publisher(key, congestion_control=zenoh.CongestionControl.DROP)
         p._held.append(pub)
         token = self._token("MP", topic, ros_type, qos)
-        return Ros2Publisher(pub, p.types, ros2.gid(token), topic)
+        out = Ros2Publisher(pub, p.types, ros2.gid(token), topic)
+        p._held.append(pub.declare_matching_listener(out._on_matching))
+        return out
 
     def subscription(self, topic: str, ros_types: Sequence[str], callback: Callable[[str, object], None],
                      qos: ros2.Qos = ros2.Qos()) -> None:
@@ -118,11 +120,20 @@ class Ros2Node:
 
 
 class Ros2Publisher:
+    """Publishes only while some subscriber matches its key (Zenoh's matching status): a topic
+    nobody in ROS 2 listens to costs no message building, encoding or put."""
+
     def __init__(self, publisher, types: Ros2Types, gid: bytes, topic: str):
         self.publisher, self.types, self.gid, self.topic = publisher, types, gid, topic
         self.sequence_number = 0
+        self.wanted = False
+
+    def _on_matching(self, status) -> None:
+        self.wanted = status.matching
 
     def publish(self, message) -> None:
+        if not self.wanted:
+            return
         self.sequence_number += 1
         attachment = ros2.attachment(self.sequence_number, time.time_ns(), self.gid)
         self.publisher.put(self.types.encode(message), attachment=attachment)

@@ -23,7 +23,7 @@ class MonitorRos2:
 
     def on_sample(self, t_s: float, positions, density) -> None:
         """One sample's cells and centroids (the monitor's hook; an error is logged, never raised)."""
-        if len(positions) == 0:
+        if len(positions) == 0 or not self.pub.wanted:   # nobody in ROS 2 listens: no cells to compute
             return
         try:
             qs = global_quantities(self.domain, positions, density, t_s, 1e-6)

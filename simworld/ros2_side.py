@@ -106,15 +106,17 @@ class SimRos2:
             return
         real = set(self.real.ids)
         for i, p, th in zip(ids, xy.tolist(), theta.tolist()):
-            if i not in real:   # a real robot's own pose topic is its truth; it is not echoed
+            # a real robot's own pose topic is its truth; it is not echoed. Unheard topics cost nothing.
+            if i not in real and self.pose_pubs[i].wanted:
                 self.pose_pubs[i].publish(pose_stamped(self.t, stamp_s, p[0], p[1], th))
-        self.tf_pub.publish(tf_message(self.t, stamp_s, self.settings.namespace, ids, xy, theta))
+        if self.tf_pub.wanted:
+            self.tf_pub.publish(tf_message(self.t, stamp_s, self.settings.namespace, ids, xy, theta))
 
     def publish_density(self, state: wire.DensityState, density, t_s: float) -> None:
         """The density's markers on a new version, and once a second (a late RViz2 sees it)."""
         now = time.monotonic()
         version, sent = self._density_sent
-        if state.version != version or now - sent >= 1.0:
+        if self.density_pub.wanted and (state.version != version or now - sent >= 1.0):
             self._density_sent = (state.version, now)
             self.density_pub.publish(density_markers(self.t, time.time(), density, t_s, state.version))
 
