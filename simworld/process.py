@@ -195,6 +195,8 @@ class Sim:
             poses, present = self.ros2.poses(poses)
             real = list(self.ros2.real.ids)
             xy[real], ids = poses[real, :2], np.flatnonzero(present).tolist()
+            for i in real:
+                self.world.place(i, *poses[i])
         self.last_poses = poses
         clock_pub.put(wire.encode(wire.Clock(stamp=now, tick=self.tick, t_s=self.t, dt_s=self.cfg.dt_s, mode=self.cfg.mode)))
         for i in ids:

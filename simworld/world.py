@@ -98,6 +98,12 @@ class World:
             # last resort: a robot pushed out of the convex domain comes back in
             self.bodies[i].position = tuple(project_into(self.polygon, xy[i]))
 
+    def place(self, i: int, x: float, y: float, theta: float) -> None:
+        """Put robot i at a pose measured elsewhere (a real ROS 2 robot): the simulated robots collide
+        with it where it really is."""
+        for body in (self.bodies[i], self.controls[i]):
+            body.position, body.angle, body.velocity, body.angular_velocity = (x, y), theta, (0.0, 0.0), 0.0
+
     def pose(self, i: int) -> tuple[float, float, float]:
         b = self.bodies[i]
         return float(b.position.x), float(b.position.y), float(math.remainder(b.angle, math.tau))

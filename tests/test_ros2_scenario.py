@@ -49,3 +49,29 @@ def test_bad_tables_are_one_line_errors(table, message):
         convert_toml_text(BASE + table, Scenario, "scn.toml")
     text = str(err.value)
     assert message in text and "\n" not in text, text
+
+
+def test_real_robots_refuse_lockstep(tmp_path):
+    import threading
+
+    from zenswarm.core.errors import ZenswarmError
+    from zenswarm.core.session import SessionOptions
+    from zenswarm.simworld.process import Sim, settings_from
+
+    s = convert_toml_text(BASE + '[ros2]\nenabled = true\n[[ros2.robot]]\nid = 1\npose = "/odom"\ncmd_vel = "/cmd_vel"\n',
+                          Scenario)
+    opts = SessionOptions(swarm="t", endpoint="tcp/127.0.0.1:1", insecure=True)
+    with pytest.raises(ZenswarmError, match="real robots run in real time"):
+        Sim(s, opts, settings_from(s, "lockstep", 1.0, "client"), threading.Event())
+    Sim(s, opts, settings_from(s, "realtime", 1.0, "client"), threading.Event())      # real time: fine
+
+
+def test_the_world_places_a_real_robot_where_it_is():
+    import numpy as np
+
+    from zenswarm.simworld.world import World
+
+    w = World([[0, 0], [1, 0], [1, 1], [0, 1]], [[0.2, 0.2], [0.8, 0.8]])
+    w.place(1, 0.5, 0.4, 1.0)
+    w.step({}, 0.05)
+    assert np.allclose(w.pose(1), (0.5, 0.4, 1.0), atol=1e-6)
