@@ -61,6 +61,8 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
     from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
 
     if is_pursuit_scenario(scenario):  # UAV pursuit: vehicles, bridge, pursuers, evader (bridge/pursuit_launch.py)
+        if ros2:   # its fleet reads [ros2] from the file it is given (docs/ros2.md)
+            raise click.UsageError("a pursuit run publishes in ROS 2 from its scenario: set [ros2] enabled = true there")
         from zenswarm.bridge.pursuit_launch import launch_and_report
 
         launch_and_report(scenario, single_pursuer, session, summary_path, ctx.find_root().obj or {}, record,

@@ -28,9 +28,10 @@ from zenswarm.core.ros2_types import Ros2Types
 WORLD_FRAME = "map"
 
 
-def pose_stamped(t: Ros2Types, stamp_s: float, x: float, y: float, theta_rad: float, frame: str = WORLD_FRAME):
-    """geometry_msgs/msg/PoseStamped of a planar pose."""
-    pose = t.new("geometry_msgs/msg/Pose", position=t.point(x, y), orientation=t.yaw(theta_rad))
+def pose_stamped(t: Ros2Types, stamp_s: float, x: float, y: float, theta_rad: float, frame: str = WORLD_FRAME,
+                 z_m: float = 0.0):
+    """geometry_msgs/msg/PoseStamped of a pose with a heading (a UAV's altitude in ``z_m``)."""
+    pose = t.new("geometry_msgs/msg/Pose", position=t.point(x, y, z_m), orientation=t.yaw(theta_rad))
     return t.new("geometry_msgs/msg/PoseStamped", header=t.header(stamp_s, frame), pose=pose)
 
 

@@ -66,6 +66,8 @@ class ChaseLink:
         self.pub = None
         self.published = 0
         self._keep = ()
+        self.ros2_scenario = None   # set for a run with [ros2] on: the vehicles' and target's poses in ROS 2
+        self.ros2 = None
 
     def on_command(self, msg) -> None:
         if msg.chase_start_s is not None and self.wind.t0 is None:
@@ -74,6 +76,8 @@ class ChaseLink:
             self.target.command(msg.vx_m_s, msg.vy_m_s, self.clock(), msg.moving, msg.captured, msg.chase_start_s)
 
     def on_tick(self, now: float, fleet=None) -> None:
+        if self.ros2 is not None:
+            self.ros2.on_tick(now, fleet, self.target)
         if self.target is None:
             return
         self.target.step(now)
@@ -112,6 +116,10 @@ class ChaseLink:
             self._keep = (session.declare_subscriber(keys.pursuit_event(swarm), on_event),
                           session.declare_subscriber(keys.target_command(swarm), on_command), session)
             self.pub = session.declare_publisher(keys.target_state(swarm))
+            if self.ros2_scenario is not None:
+                from zenswarm.simworld.ros2_uav import UavRos2
+
+                self.ros2 = UavRos2(session, self.ros2_scenario, len(self.ros2_scenario.initial_positions()))
 
         threading.Thread(target=run, name="chase-link", daemon=True).start()
 
@@ -131,6 +139,7 @@ def world_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = 
     top_speed = max(e.speed_m_s, math.hypot(*e.velocity))  # what the target can drive: faster commands are clamped
     link = ChaseLink(wind, GroundTarget(e.start, noise_m=e.sensor_noise_m, seed=e.sensor_seed, max_speed_m_s=top_speed),
                      e.rate_hz, fleet.now)
+    link.ros2_scenario = scenario if scenario.ros2.enabled else None
     if endpoint is not None:
         link.join(endpoint, swarm)
     return fleet, link

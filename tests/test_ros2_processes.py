@@ -27,6 +27,7 @@ from zenswarm.core.session import free_port
 pytestmark = pytest.mark.processes
 
 PEER = Path(__file__).with_name("ros2_peer.py")
+ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = """
 [domain]
 polygon = [[0, 0], [1, 0], [1, 1], [0, 1]]
@@ -146,3 +147,27 @@ def test_the_ros2_identity_publishes_only_what_the_scenario_lists(swarm):
     """The hub relays its real robot's pose topic, and drops a put on a swarm topic it does not own."""
     assert peer(swarm, "relay", "/tb3/odom")["received"] > 0
     assert peer(swarm, "relay", "/zenswarm/robot_3/pose")["received"] == 0
+
+
+def test_the_uav_world_publishes_the_vehicles_and_the_target(tmp_path):
+    """A pursuit scenario's simulated fleet with [ros2] on: each UAV's pose and the target's."""
+    from mavlink_helpers import free_port_offset
+    from runtime_helpers import hub, options
+
+    text = (ROOT / "scenarios" / "pursuit_wind.toml").read_text()
+    text = text.replace("port_offset = 0", f"port_offset = {free_port_offset(12)}\ngcs_port = 0")
+    (tmp_path / "uav.toml").write_text(text + "\n[ros2]\nenabled = true\n")
+    opts = options("ros2uav")
+    with hub(opts):
+        fleet = zenswarm("sim", str(tmp_path / "uav.toml"), "--swarm", opts.swarm, "--endpoint", opts.endpoint,
+                         "--insecure")
+        try:
+            assert '"ready": true' in fleet.stdout.readline()      # its one line before it stops
+            plain = Swarm(opts.endpoint, "")
+            assert wait_until(lambda: "/zenswarm/uav_11/pose" in {t[0] for t in peer(plain, "discover")["topics"]}, 30)
+            uav = peer(plain, "echo", "/zenswarm/uav_0/pose", "--count", "1")["samples"][0]
+            target = peer(plain, "echo", "/zenswarm/target/pose", "--count", "1")["samples"][0]
+            assert uav["frame"] == "map" and uav["attachment_bytes"] == 33
+            assert (round(target["x"], 6), round(target["y"], 6)) == (4.0, 4.0)       # evader.start, before the chase
+        finally:
+            stop(fleet)
