@@ -61,6 +61,7 @@ class Sim:
         self.tick, self.t = 0, 0.0
         self._lock = threading.Lock()
         self.ros2: SimRos2 | None = None
+        self.last_poses: np.ndarray | None = None   # the tick's (n, 3) poses, real robots' included
         if scenario.ros2.enabled and scenario.ros2.robot and settings.mode == "lockstep":
             raise ZenswarmError("[[ros2.robot]]: real robots run in real time; set sim.mode = \"realtime\" or pass --realtime")
 
