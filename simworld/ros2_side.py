@@ -83,7 +83,8 @@ class SimRos2:
         x, y = point_of(message)
         with self._lock:
             self._clicks += 1
-            name = f"clicked_{self._clicks}"
+            # named by wall time: a sim restarted on its edit log must not reuse an earlier click's name
+            name = f"clicked_{time.time_ns() // 1_000_000}_{self._clicks}"
         cp = self.spec.clicked_point
         self.apply_edit(wire.DensityEdit(op="add", name=name, mean=[x, y], sigma=cp.sigma, weight=cp.weight))
 
