@@ -43,6 +43,7 @@ import numpy as np
 
 from zenswarm.agents.batchbox import BatchBox
 from zenswarm.agents.densities import DensityFollower
+from zenswarm.agents.ros2_commands import HostRos2, frame_headings
 from zenswarm.agents.stepper import HostedAgent, Step, Stepper, Tick
 from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
@@ -427,6 +428,7 @@ class Host:
             for a in self.agents.values():
                 a.stats_pub = session.declare_publisher(keys.agent_stats(sw, a.id))
                 self._declare(a)
+            self.ros2 = HostRos2(session, self.scn, self.cfg.ids, self.cfg.agent.dt_s) if self.scn.ros2.enabled else None
             log.info("host up (pid %d, %d %s agents %s, law %s)", os.getpid(), len(self.agents), self.stepper.role,
                      ",".join(f"{lo}-{hi}" for lo, hi in self.chunks), self.cfg.agent.law)
             last_stats = 0.0
@@ -476,7 +478,10 @@ class Host:
         t0 = time.monotonic()
         self._pump()
         self._revive(k)
-        running = self._inject_faults(k, [a for a in self.agents.values() if a.failed is None])
+        # a ROS 2 robot without a recent pose is out of the frame: its agent sits out (docs/ros2.md)
+        present = set(frame.ids) if frame is not None and len(frame.ids) < self.n else None
+        running = self._inject_faults(k, [a for a in self.agents.values()
+                                          if a.failed is None and (present is None or a.id in present)])
         if not running:
             return
         ids = np.array([a.id for a in running])
@@ -500,6 +505,9 @@ class Host:
                 self._fail(a, k, st.failed[a.id])
         if st.v is not None:
             self._send_commands(k, ids, np.asarray(st.v, dtype=float).reshape(-1, 2))
+            if self.ros2 is not None and frame is not None:
+                self.ros2.publish(k, ids.tolist(), np.asarray(st.v, dtype=float).reshape(-1, 2),
+                                  frame_headings(frame, ids.tolist()))
         if frame is not None:
             self.loop.add(wire.age_s(frame))
         self.box.prune(k)

@@ -40,6 +40,7 @@ import numpy as np
 from zenswarm.core import keys
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.identity import agent_identity
+from zenswarm.core.ros2_acl import Ros2Access, write_access
 from zenswarm.core.scenario import LAWS
 from zenswarm.core.session import SessionOptions, open_session, port_in_use
 from zenswarm.runtime.credentials import ensure_swarm_credentials
@@ -207,6 +208,9 @@ class Launcher:
         if self.opts.insecure:
             return
         self.credentials, issued = ensure_swarm_credentials(self.opts.swarm, self.groups, self.opts.credentials)
+        write_access(self.credentials, Ros2Access.of(self.scn.ros2))   # the hub grants this run's ROS 2 side
+        if self.scn.ros2.enabled:
+            print(f"launch: ROS 2 nodes join as identity 'ros2' ({self.credentials / 'ros2'}; docs/ros2.md)", flush=True)
         new = f" ({len(issued)} identities issued)" if issued else ""
         print(f"launch: credentials in {self.credentials}{new}", flush=True)
 
@@ -269,14 +273,19 @@ class Launcher:
         v = ["-v"] * self.cfg.verbose
         return ["zenswarm.cli.main", *v, "agent", "--id", str(i), "--scenario", str(self.cfg.scenario_path),
                 "--lockstep" if self.cfg.lockstep else "--realtime",
-                *(["--restart-agents"] if self.cfg.restart_agents else []), *self._args(agent_identity([i]).name)]
+                *(["--restart-agents"] if self.cfg.restart_agents else []), *self._ros2_flag(),
+                *self._args(agent_identity([i]).name)]
 
     def _host_args(self, lo: int, hi: int) -> list[str]:
         v = ["-v"] * self.cfg.verbose
         return ["zenswarm.cli.main", *v, "host", "--ids", f"{lo}-{hi}", "--scenario", str(self.cfg.scenario_path),
                 "--lockstep" if self.cfg.lockstep else "--realtime",
-                *(["--restart-agents"] if self.cfg.restart_agents else []),
+                *(["--restart-agents"] if self.cfg.restart_agents else []), *self._ros2_flag(),
                 *self._args(agent_identity(range(lo, hi + 1)).name)]
+
+    def _ros2_flag(self) -> list[str]:
+        """``--ros2`` for the children that publish in ROS 2 when this run does (launch --ros2)."""
+        return ["--ros2"] if self.scn.ros2.enabled else []
 
     @property
     def hosted(self) -> bool:
@@ -305,6 +314,10 @@ class Launcher:
                                 f"pass --swarm NAME (or stop the other run)")
         monitor = Monitor(session, self.opts.swarm, self.scn.domain_polygon(), self.scn.density_field(),
                           self.scn.launch.sample_every_s)
+        if self.scn.ros2.enabled:
+            from zenswarm.runtime.ros2_monitor import MonitorRos2
+
+            monitor.on_sample = MonitorRos2(session, self.scn).on_sample
         monitor.start()
         sim_ok = False
         try:
@@ -332,7 +345,7 @@ class Launcher:
             self.children["sim"] = self._child("sim", ["zenswarm.cli.main", "sim", str(self.cfg.scenario_path), mode,
                                                        "--duration", str(self.cfg.duration_s), "--client",
                                                        "--density-log", str(self.logs / "density-log.jsonl"),
-                                                       *self._args("sim")])
+                                                       *self._ros2_flag(), *self._args("sim")])
             mode_name = "lockstep" if self.cfg.lockstep else "real time"
             hosts = (f", {len(host_chunks(self.n, self.cfg.agents_per_process))} hosts of up to "
                      f"{self.cfg.agents_per_process} agents" if self.hosted else "")
