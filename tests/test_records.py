@@ -1,0 +1,139 @@
+"""MCAP records without processes: the wire types' ROS 2 schemas, CDR both ways (bytes exact, so
+a replay sends what was sent), and a recording read back by rosbags and by mcap's reader."""
+
+import math
+import os
+from pathlib import Path
+
+import msgspec
+import numpy as np
+import pytest
+from fuzzing.base import value_for
+from hypothesis import given, reject, settings
+from hypothesis import strategies as st
+
+from zenswarm.core import ros2, wire
+from zenswarm.core.ros2_types import Ros2Types
+from zenswarm.runtime import records
+from zenswarm.runtime.recorder import RecordWriter
+
+
+def field_values(t):
+    """A field's values: value_for's edges of its declared type, bytes as bytes (batch entries)."""
+    base = t.__origin__ if hasattr(t, "__metadata__") else t
+    return st.binary(max_size=3 * wire.ENTRY.itemsize) if base is bytes else value_for(t)
+
+
+@st.composite
+def messages(draw):
+    kind = draw(st.sampled_from(wire.MESSAGES))
+    values = {f.name: draw(field_values(f.type)) for f in msgspec.structs.fields(kind)}
+    if any(isinstance(v, int) and not -(2**63) <= v < 2**63 for v in values.values()):
+        reject()   # msgpack carries wider ints than ROS 2's int64; no zenswarm field holds one
+    try:
+        return kind(**values)
+    except ValueError:  # a frame's ragged lists: refused at construction as at decode
+        reject()
+
+
+@settings(max_examples=400, deadline=None)
+@given(messages())
+def test_every_wire_message_survives_cdr_byte_for_byte(msg):
+    back = records.from_cdr(records.to_cdr(msg), type(msg))
+    assert wire.encode(back) == wire.encode(msg)
+
+
+def test_every_wire_type_has_a_ros2_schema_that_rosbags_parses_back():
+    from rosbags.typesys import get_types_from_msg
+
+    for kind in wire.MESSAGES:
+        name = records.ros_type(kind)
+        assert records.schema(name) == records.msg_definition(kind)      # flat: no nested types
+        parsed = get_types_from_msg(records.schema(name), name)[name]
+        assert [f[0] for f in parsed[1]] == list(kind.__struct_fields__)
+    assert records.schema("geometry_msgs/msg/PoseStamped") == Ros2Types.of("jazzy").schema("geometry_msgs/msg/PoseStamped")
+
+
+def _sample_run(path: Path) -> list[tuple[str, bytes]]:
+    """A small recording: a frame, commands, a batch, a density and a ROS 2 pose with its attachment."""
+    t = Ros2Types.of("jazzy")
+    pose = t.new("geometry_msgs/msg/PoseStamped", header=t.header(12.5, "map"),
+                 pose=t.new("geometry_msgs/msg/Pose", position=t.point(0.3, 0.4), orientation=t.yaw(0.5)))
+    ros_key = ros2.data_key(0, "/zenswarm/robot_3/pose", ros2.dds_type_name("geometry_msgs/msg/PoseStamped"),
+                            t.type_hash("geometry_msgs/msg/PoseStamped"))
+    sent = [
+        ("zenswarm/demo/sim/frame", wire.encode(wire.Frame(stamp=1.0, tick=0, t_s=0.0, ids=[0, 1], x_m=[0.1, 0.2],
+                                                           y_m=[0.3, 0.4], theta_rad=[0.0, math.pi]))),
+        ("zenswarm/demo/agent/1/cmd", wire.encode(wire.Command(stamp=1.01, tick=0, id=1, vx_m_s=0.1, vy_m_s=0.0))),
+        ("zenswarm/demo/batch/0_0/0-1", wire.encode(wire.ExchangeBatch(stamp=1.02, tick=0, round=0, lo=0, hi=1,
+                                                                       entries=wire.pack([0, 1], [0.1, 0.2], [0.3, 0.4], [0, 0])))),
+        ("zenswarm/demo/density/state", wire.encode(wire.DensityState(stamp=1.03, version=1, t_effective_s=0.5, density={
+            "floor": 0.2, "gaussians": [{"name": "blob", "weight": 1.0, "sigma": 0.2, "mean": [0.5, 0.5]}]}))),
+        (ros_key, t.encode(pose)),
+        ("zenswarm/demo/agent/1/cmd", wire.encode(wire.Command(stamp=1.05, tick=1, id=1, vx_m_s=0.2, vy_m_s=0.0))),
+    ]
+    w = RecordWriter(path, {"swarm": "demo", "domain": [[0, 0], [1, 0], [1, 1]]})
+    for n, (key, payload) in enumerate(sent):
+        att = ros2.attachment(7, 1_700_000_000_000_000_000, bytes(16)) if key == ros_key else None
+        assert w.write(key, payload, 1_000_000_000 + n * 10_000_000, att)
+    w.close()
+    return sent
+
+
+def test_a_recording_reads_back_as_sent_through_ours_mcap_and_rosbags(tmp_path):
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    path = tmp_path / "run.mcap"
+    sent = _sample_run(path)
+    assert [(s.key, s.payload) for s in records.read_samples(path)] == sent
+    assert records.read_metadata(path)["domain"] == [[0, 0], [1, 0], [1, 1]]
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert reader.get_header().profile == "ros2"
+        assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+        assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
+        assert summary.statistics.message_count == len(sent) and summary.chunk_indexes
+        topics = [c.topic for _, c, _ in reader.iter_messages(log_time_order=False)]
+    assert topics[:2] == ["/zenswarm/demo/sim/frame", "/zenswarm/demo/agent/1/cmd"]
+    assert "/zenswarm/robot_3/pose" in topics
+    with AnyReader([path], default_typestore=records.typestore()) as bag:
+        got = [(c.topic, bag.deserialize(raw, c.msgtype)) for c, _, raw in bag.messages()]
+    assert len(got) == len(sent)
+    frame = next(m for topic, m in got if topic == "/zenswarm/demo/sim/frame")
+    assert frame.ids.tolist() == [0, 1] and frame.theta_rad[1] == math.pi
+    pose = next(m for topic, m in got if topic == "/zenswarm/robot_3/pose")
+    assert (pose.header.frame_id, pose.pose.position.x) == ("map", 0.3)
+    batch = next(m for topic, m in got if topic == "/zenswarm/demo/batch/0_0/0-1")
+    assert np.frombuffer(batch.entries.tobytes(), dtype=wire.ENTRY)["a"].tolist() == [0.1, 0.2]
+
+
+def test_from_and_to_select_by_seconds_after_the_first_message(tmp_path):
+    path = tmp_path / "run.mcap"
+    sent = _sample_run(path)                        # one message every 10 ms
+    assert [s.key for s in records.read_samples(path, from_s=0.015, to_s=0.035)] == [k for k, _ in sent[2:4]]
+
+
+def test_a_recording_cut_after_a_flush_reads_up_to_it(tmp_path):
+    path = tmp_path / "cut.mcap"
+    w = RecordWriter(path)
+    cmd = wire.Command(stamp=1.0, tick=0, id=1, vx_m_s=0.1, vy_m_s=0.0)
+    for k in range(5):
+        w.write("zenswarm/demo/agent/1/cmd", wire.encode(msgspec.structs.replace(cmd, tick=k)), 1000 + k)
+    w.flush()
+    for k in range(5, 9):                           # written after the last flush: in memory only
+        w.write("zenswarm/demo/agent/1/cmd", wire.encode(msgspec.structs.replace(cmd, tick=k)), 1000 + k)
+    size = os.path.getsize(path)
+    os.close(w._stream._fd)                         # as a kill leaves it: no summary, no footer
+    assert os.path.getsize(path) == size
+    assert [s.message().tick for s in records.read_samples(path)] == [0, 1, 2, 3, 4]
+
+
+def test_not_a_recording_is_one_line_error(tmp_path):
+    from zenswarm.core.errors import ZenswarmError
+
+    bad = tmp_path / "run.mcap"
+    bad.write_text("{}")
+    with pytest.raises(ZenswarmError, match="not an MCAP file"):
+        list(records.read_samples(bad))
