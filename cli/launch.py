@@ -43,7 +43,8 @@ def write_summary(path: Path, summary: dict) -> None:
 @click.option("--viewer", "viewer_flag", is_flag=True, help="Open the Rerun viewer (default only if a display exists and [launch] viewer = 'auto').")
 @click.option("--duration", type=float, default=None, help="Sim seconds to run (default: launch.duration_s or control.duration).")
 @click.option("--lockstep/--realtime", "lockstep", default=None, help="Clock mode (default: the scenario's sim.mode).")
-@click.option("--record", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Save a Rerun recording (.rrd).")
+@click.option("--record", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Save a recording: RUN.mcap every bus message (ROS 2 schemas; zenswarm replay, report), "
+                   "else a Rerun view (.rrd).")
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the run summary JSON here.")
 @click.option("--quiet", is_flag=True, help="No progress lines.")

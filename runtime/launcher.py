@@ -153,6 +153,11 @@ def host_chunks(n: int, k: int) -> list[tuple[int, int]]:
     return [(lo, min(lo + k, n) - 1) for lo in range(0, n, k)]
 
 
+def is_mcap(record: Path | None) -> bool:
+    """``--record`` picks its format by suffix: ``.mcap`` every bus message (cli/record.py), else Rerun's ``.rrd``."""
+    return record is not None and record.suffix == ".mcap"
+
+
 def settings_from(scenario, path: Path, duration, lockstep, headless: bool, record, summary, viewer_flag: bool,
                   verbose: int = 0, agents_per_process=None) -> LaunchSettings:
     ln = scenario.launch
@@ -186,6 +191,7 @@ class Launcher:
         self.t_wall = time.monotonic()
         self.credentials: Path | None = None  # the folder of identities (secure runs)
         self.host_counts: dict[str, dict] = {}   # hosts: batches received and sent
+        self.record_result: dict | None = None   # the MCAP recorder's final counts
 
     @property
     def groups(self) -> list[list[int]]:
@@ -278,10 +284,13 @@ class Launcher:
         sim_ok = False
         try:
             self._ensure_kernels()   # with the hub up (clients may join), before any child needs them
-            if self.cfg.viewer or self.cfg.record:
+            rrd = None if is_mcap(self.cfg.record) else self.cfg.record
+            if is_mcap(self.cfg.record):
+                self._start_recorder(monitor)
+            if self.cfg.viewer or rrd:
                 args = ["zenswarm.cli.main", "viz", "--scenario", str(self.cfg.scenario_path), *self._args("viewer")]
-                if self.cfg.record:
-                    args += ["--record", str(self.cfg.record)]
+                if rrd:
+                    args += ["--record", str(rrd)]
                 if not self.cfg.viewer:
                     args += ["--headless"]
                 self.children["viz"] = self._child("viz", args)
@@ -316,6 +325,17 @@ class Launcher:
             if self.hub is not None:
                 self._terminate([self.hub])
         return self._summary(monitor, agents, sim_ok, time.monotonic() - t_wall)
+
+    def _start_recorder(self, monitor: Monitor) -> None:
+        """``--record RUN.mcap``: the recorder (cli/record.py) listens before anything else publishes."""
+        self.children["record"] = c = self._child("record", [
+            "zenswarm.cli.main", "record", str(self.cfg.record), "--scenario", str(self.cfg.scenario_path),
+            *self._args("viewer")])
+        deadline = time.monotonic() + 60
+        while "record" not in monitor.alive_kinds.get("viz", ()) and time.monotonic() < deadline and c.alive():
+            time.sleep(0.05)
+        if not c.alive():
+            raise ZenswarmError(f"the recorder did not start: {c.log_path.read_text()[-500:]}")
 
     def _start_hsi(self) -> None:
         """hsi: the operator's haptic feedback and the scripted device, ready before the first tick."""
@@ -429,12 +449,16 @@ class Launcher:
                 c.proc.wait()
 
     def _shutdown(self) -> dict[int, dict]:
-        workers = [c for n, c in self.children.items() if n != "sim"]
+        workers = [c for n, c in self.children.items() if n not in ("sim", "record")]
         self._terminate(workers)
-        self._terminate([self.children[n] for n in ("sim",) if n in self.children])
+        # the recorder last: it keeps what the others sent until they stopped
+        self._terminate([self.children[n] for n in ("sim", "record") if n in self.children])
         finals: dict[int, dict] = {}
         for name, c in self.children.items():
             out = c.output
+            if name == "record":
+                rows = [ln for ln in out.splitlines() if ln.startswith("{")]
+                self.record_result = json.loads(rows[-1]) if rows else {"record": str(self.cfg.record), "error": "no result"}
             if name.startswith("hsi-"):
                 rows = [ln for ln in out.splitlines() if ln.startswith("{")]
                 if rows:
@@ -513,5 +537,6 @@ class Launcher:
             "events": self.events, "hub_restarts": self.hub.restarts if self.hub else 0,
             "secure": not self.opts.insecure, "credentials": str(self.credentials) if self.credentials else None,
             **({"hsi": self.hsi} if self.hsi else {}),
+            **({"record": self.record_result} if self.record_result else {}),   # --record RUN.mcap's counts
             "logs": str(self.logs),
         }

@@ -162,6 +162,7 @@ class Recorder:
                          att.to_bytes() if att is not None else None))
 
     def start(self) -> None:
+        records.typestore()    # built before the first message (~0.2 s), not while they queue
         self._thread.start()
         self._subs = [self.session.declare_subscriber(k, self._on_sample) for k in self.key_exprs]
 

@@ -272,6 +272,23 @@ def _records(path: Path):
             return
 
 
+def span_ns(path: Path) -> tuple[int, int, int]:
+    """(first, last) receive time in ns and the message count: from the summary's statistics, or
+    by reading the whole file when a kill left it none."""
+    from mcap.reader import SeekingReader
+
+    with _open(path) as f:
+        try:
+            stats = SeekingReader(f).get_summary().statistics
+            return stats.message_start_time, stats.message_end_time, stats.message_count
+        except Exception:  # noqa: BLE001 - no footer or summary (a killed recorder), or not MCAP: read it all
+            pass
+    first = last = count = 0
+    for s in read_samples(path):
+        first, last, count = first or s.log_time_ns, s.log_time_ns, count + 1
+    return first, last, count
+
+
 def read_samples(path: Path, from_s: float | None = None, to_s: float | None = None) -> Iterator[Sample]:
     """Every recorded message in recorded order; ``from_s``/``to_s`` in seconds after the first one."""
     from mcap.records import Channel, Message, Schema
