@@ -1,5 +1,8 @@
 """``zenswarm report RUN.json --png out.png``: a launch summary in numbers, and as a figure.
 
+``RUN.mcap``, a recording (``launch --record RUN.mcap``), gives the same numbers and figure,
+computed from its frames and density states as the launcher's monitor computed them.
+
 Coverage runs: a map (trajectories, final cells, density contours at the end, each operator edit
 marked where and when it took effect), convergence, cost and message ages. Pursuit runs: a map of
 the pursuers' and target's paths with the active pursuer's segments drawn bold and the capture
@@ -144,11 +147,16 @@ def plot_summary(summary: dict, path: Path) -> None:
 @click.option("--png", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Write the figure here.")
 @json_option
 def report(run: Path, png, as_json) -> None:
-    """Summarise a launch summary JSON, coverage or pursuit (and draw it with --png)."""
+    """Summarise a launch summary JSON or an MCAP recording, coverage or pursuit (and draw it with --png)."""
     from zenswarm.core.errors import ZenswarmError
 
     try:
-        s = json.loads(run.read_text())
+        if run.suffix == ".mcap":   # a recording: the same figures, computed from its frames (runtime/record_summary.py)
+            from zenswarm.runtime.record_summary import summary_from_recording
+
+            s = summary_from_recording(run)
+        else:
+            s = json.loads(run.read_text())
         kind = kind_of(s)
         if kind == "coverage":
             err, cost = s["centroid_error"], s["cost"]
