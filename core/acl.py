@@ -125,6 +125,10 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("subscribe", one(keys.uav_setpoint)),
         ("token", one(lambda s: keys.alive(s, "bridge"))),
     ],
+    "replay": [                                                   # zenswarm replay: a recorded run, every key it held
+        ("publish", one(keys.swarm_all)),
+        ("token", one(lambda s: keys.alive(s, "replay"))),
+    ],
     "hub": [],
 }
 

@@ -2,11 +2,12 @@
 
 An identity is a folder ``DIR/<name>/{ca.pem, cert.pem, key.pem}`` whose certificate's common name
 is ``<name>``; the hub's access control (``core/acl.py``) gives each name its role's rights. Names:
-``hub`` (the router), ``operator``, ``sim``, ``bridge``, ``viewer``, ``coordinator``, ``agent-<id>``
+``hub`` (the router), ``operator``, ``sim``, ``bridge``, ``viewer``, ``coordinator``, ``replay``
+(``zenswarm replay`` onto a running hub), ``agent-<id>``
 for a process running one robot, and ``agents-<lo>-<hi>`` for one process hosting robots lo..hi.
 
     >>> [i.name for i in swarm_identities([[0], [1], [2, 3, 4]])]
-    ['hub', 'operator', 'sim', 'bridge', 'viewer', 'coordinator', 'agent-0', 'agent-1', 'agents-2-4']
+    ['hub', 'operator', 'sim', 'bridge', 'viewer', 'coordinator', 'replay', 'agent-0', 'agent-1', 'agents-2-4']
     >>> parse_identity("agents-2-4")
     Identity(name='agents-2-4', role='agent', ids=(2, 3, 4))
     >>> parse_identity("agent-7").chunk, parse_identity("agents-2-4").chunk
@@ -33,7 +34,7 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.keys import check_swarm
 
 #: identities every swarm has, whatever its robots (the hub is the router's own certificate)
-FIXED = ("hub", "operator", "sim", "bridge", "viewer", "coordinator")
+FIXED = ("hub", "operator", "sim", "bridge", "viewer", "coordinator", "replay")
 _AGENT = re.compile(r"^agent-(\d{1,6})$")
 _HOST = re.compile(r"^agents-(\d{1,6})-(\d{1,6})$")
 
