@@ -330,12 +330,18 @@ class Launcher:
         """``--record RUN.mcap``: the recorder (cli/record.py) listens before anything else publishes."""
         self.children["record"] = c = self._child("record", [
             "zenswarm.cli.main", "record", str(self.cfg.record), "--scenario", str(self.cfg.scenario_path),
-            *self._args("viewer")])
+            *self._ros2_domain_flag(), *self._args("viewer")])
         deadline = time.monotonic() + 60
         while "record" not in monitor.alive_kinds.get("viz", ()) and time.monotonic() < deadline and c.alive():
             time.sleep(0.05)
         if not c.alive():
             raise ZenswarmError(f"the recorder did not start: {c.log_path.read_text()[-500:]}")
+
+    def _ros2_domain_flag(self) -> list[str]:
+        """The ROS 2 domain the recorder also records when this run publishes in ROS 2 (also after launch --ros2)."""
+        from zenswarm.core.scenario_ros2 import domain_id
+
+        return ["--ros2-domain", str(domain_id(self.scn.ros2))] if self.scn.ros2.enabled else []
 
     def _start_hsi(self) -> None:
         """hsi: the operator's haptic feedback and the scripted device, ready before the first tick."""
