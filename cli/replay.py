@@ -32,7 +32,7 @@ def replay(ctx, recording: Path, speed: float, from_s, to_s, session: SessionOpt
     from zenswarm.core.session import open_session, port_in_use
     from zenswarm.core.signals import wait_for_signal
     from zenswarm.runtime import records
-    from zenswarm.runtime.replay import SETTLE_S
+    from zenswarm.runtime.replay import SETTLE_S, Publishers
     from zenswarm.runtime.replay import replay as run_replay
 
     if not speed > 0:
@@ -62,14 +62,16 @@ def replay(ctx, recording: Path, speed: float, from_s, to_s, session: SessionOpt
             raise ZenswarmError(f"swarm '{session.swarm}' is live (its simworld answers): replay onto a swarm "
                                 f"with no simworld, e.g. --swarm NAME of its own, or stop the run")
         token = s.liveliness().declare_token(keys.alive(session.swarm, "replay", "0"))
+        publishers = Publishers(s, records.channels(recording))     # ROS 2 topics' tokens before any sample
         where = f"hosting the hub on {session.endpoint}" if host else f"on {session.endpoint}"
         click.echo(f"replay: {count} messages, {(last_ns - first_ns) / 1e9:.1f} s of swarm '{session.swarm}' "
                    f"{where}, speed {speed:g}", err=True)
         stop.wait(SETTLE_S)
         total = (last_ns - first_ns) / 1e9 if to_s is None else min(to_s, (last_ns - first_ns) / 1e9)
         with Progress("replay", total, unit=" s") as progress:
-            result = run_replay(s, records.read_samples(recording, from_s, to_s), speed, stop, progress,
+            result = run_replay(publishers, records.read_samples(recording, from_s, to_s), speed, stop, progress,
                                 t_recording_start_ns=first_ns)
+        publishers.close()
         token.undeclare()
     finally:
         s.close()

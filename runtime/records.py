@@ -289,6 +289,28 @@ def span_ns(path: Path) -> tuple[int, int, int]:
     return first, last, count
 
 
+def channels(path: Path) -> list[tuple[str, str]]:
+    """(key, ROS 2 type) of every channel, from the summary (or by reading the file, after a kill)."""
+    from mcap.reader import SeekingReader
+    from mcap.records import Channel, Schema
+
+    with _open(path) as f:
+        try:
+            summary = SeekingReader(f).get_summary()
+            if summary is not None:
+                return [(c.metadata.get("key") or c.topic.lstrip("/"), summary.schemas[c.schema_id].name)
+                        for c in summary.channels.values()]
+        except Exception:  # noqa: BLE001 - no footer (a killed recorder): read it all below
+            pass
+    schemas, out = {}, []
+    for record in _records(path):
+        if isinstance(record, Schema):
+            schemas[record.id] = record.name
+        elif isinstance(record, Channel):
+            out.append((record.metadata.get("key") or record.topic.lstrip("/"), schemas.get(record.schema_id, "")))
+    return out
+
+
 def read_samples(path: Path, from_s: float | None = None, to_s: float | None = None) -> Iterator[Sample]:
     """Every recorded message in recorded order; ``from_s``/``to_s`` in seconds after the first one."""
     from mcap.records import Channel, Message, Schema

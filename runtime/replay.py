@@ -7,6 +7,11 @@ one goes at once.
 
     >>> [round(due_s(t, 1.0, speed=2.0), 3) for t in (1.0, 1.5, 3.0)]
     [0.0, 0.25, 1.0]
+
+ROS 2 topics are replayed as a ROS 2 node would publish them: a node ``replay`` with a publisher
+(liveliness token, GID) per topic, declared before the first sample so ``ros2 topic list`` and
+``ros2 topic echo`` find them, and every sample with a fresh rmw_zenoh attachment (its
+subscribers drop samples without one).
 """
 
 from __future__ import annotations
@@ -17,7 +22,8 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from zenswarm.core import ros2
-from zenswarm.runtime.records import Sample, wire_type
+from zenswarm.core.ros2_node import Ros2Participant, Ros2Settings
+from zenswarm.runtime.records import Sample, topic_of, wire_type
 
 #: how long a new client gives the router's subscriber declarations to reach it before it publishes
 #: (a publisher that knows of no subscriber drops its puts locally; declarations arrive within
@@ -39,15 +45,54 @@ class ReplayResult:
     late_max_s: float = 0.0   # the latest any sample went out after it was due
 
 
-def replay(session, samples: Iterable[Sample], speed: float, stop: threading.Event,
+class Publishers:
+    """One publisher per recorded key: plain for zenswarm's keys, a ROS 2 node's for ROS 2 topics."""
+
+    def __init__(self, session, channels: Iterable[tuple[str, str]]):
+        self.session = session
+        self._plain: dict[str, object] = {}
+        self._ros2: dict[str, object] = {}
+        self._participants: dict[tuple[int, str], Ros2Participant] = {}
+        self._nodes: dict[tuple[int, str], object] = {}
+        for key, ros_type in channels:
+            if wire_type(ros_type) is None and key not in self._ros2:
+                self._declare_ros2(key, ros_type)
+
+    def _declare_ros2(self, key: str, ros_type: str) -> None:
+        domain, type_hash = int(key.split("/", 1)[0]), key.rsplit("/", 1)[1]
+        distro = "humble" if type_hash == ros2.HUMBLE_TYPE_HASH else "jazzy"
+        where = (domain, distro)
+        if where not in self._nodes:
+            self._participants[where] = Ros2Participant(self.session, Ros2Settings(domain, "/", distro))
+            self._nodes[where] = self._participants[where].node("replay")
+        pub = self._nodes[where].publisher(topic_of(key)[0], ros_type)
+        if str(pub.publisher.key_expr) == key:
+            self._ros2[key] = pub
+        # else: a type hash this rosbags store does not give (another release's): published plainly below
+
+    def put(self, key: str, payload: bytes) -> None:
+        pub = self._ros2.get(key)
+        if pub is not None:
+            pub.sequence_number += 1
+            pub.publisher.put(payload, attachment=ros2.attachment(pub.sequence_number, time.time_ns(), pub.gid))
+            return
+        plain = self._plain.get(key)
+        if plain is None:
+            plain = self._plain[key] = self.session.declare_publisher(key)
+        plain.put(payload)
+
+    def close(self) -> None:
+        for pub in self._plain.values():
+            pub.undeclare()
+        for participant in self._participants.values():
+            participant.close()
+
+
+def replay(publishers: Publishers, samples: Iterable[Sample], speed: float, stop: threading.Event,
            progress: Callable[[float], None] = lambda t: None, t_recording_start_ns: int | None = None) -> ReplayResult:
-    """Publish every sample on its key at its pace; ROS 2 samples with a fresh rmw_zenoh attachment
-    (its subscribers drop samples without one) from one GID for this replay."""
-    gid = ros2.gid(f"zenswarm replay {time.time_ns()}")
-    pubs: dict[str, object] = {}
-    seq = 0
+    """Publish every sample on its key at its pace, until the samples end or ``stop`` is set."""
     out = ReplayResult()
-    start = first = None
+    start = first = origin = None
     for s in samples:
         if stop.is_set():
             break
@@ -60,19 +105,9 @@ def replay(session, samples: Iterable[Sample], speed: float, stop: threading.Eve
         if wait > 0 and stop.wait(wait):
             break
         out.late_max_s = max(out.late_max_s, -wait)
-        pub = pubs.get(s.key)
-        if pub is None:
-            pub = pubs[s.key] = session.declare_publisher(s.key)
-        if wire_type(s.ros_type) is None:      # a ROS 2 topic's sample
-            seq += 1
-            pub.put(s.payload, attachment=ros2.attachment(seq, time.time_ns(), gid))
-        else:
-            pub.put(s.payload)
+        publishers.put(s.key, s.payload)
         out.messages += 1
         out.last_s = t - origin
         progress(out.last_s)
     out.wall_s = time.monotonic() - start if start is not None else 0.0
-    for pub in pubs.values():
-        pub.undeclare()
     return out
-

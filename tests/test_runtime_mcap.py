@@ -7,6 +7,7 @@ import os
 import signal
 import time
 from collections import Counter
+from pathlib import Path
 
 import pytest
 from runtime_helpers import cli_session, hub, scenario, spawn, stop, wait_until, zenswarm
@@ -162,3 +163,50 @@ def test_a_sigkilled_recorder_leaves_a_file_read_up_to_its_last_flush(tmp_path):
     assert error is not None and len(ticks) > 10
     assert ticks == list(range(ticks[0], ticks[0] + len(ticks)))      # no frame missing up to the cut
     assert sum(1 for s in records.read_samples(out) if s.key == keys.sim_frame(opts.swarm)) == len(ticks)
+
+
+def test_ros2_topics_are_recorded_and_replayed_to_an_independent_ros2_participant(tmp_path):
+    """``launch --ros2``: each ROS 2 topic recorded as published (rmw_zenoh's CDR; the attachment's
+    sequence numbers 1, 2, 3 ... with none missing); replayed, a ROS 2 participant that shares no
+    code with zenswarm (tests/ros2_peer.py) finds the topic in the graph and receives the samples."""
+    import subprocess
+    import sys
+
+    from rosbags.highlevel import AnyReader
+
+    path, opts = scenario(tmp_path, duration=2.0, swarm="rosrec", insecure=True)
+    summary, mcap = tmp_path / "run.json", tmp_path / "run.mcap"
+    proc = zenswarm("launch", str(path), "--headless", "--quiet", "--lockstep", "--agents-per-process", "3", "--ros2",
+                    "--insecure", "--record", str(mcap), "--summary", str(summary))
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err[-3000:]
+    s = json.loads(summary.read_text())
+    sequences: dict[str, list[int]] = {}
+    for x in records.read_samples(mcap):
+        if not x.key.startswith("zenswarm/"):
+            sequences.setdefault(records.topic_of(x.key)[0], []).append(x.sequence)
+    for i in range(6):
+        assert sequences[f"/zenswarm/robot_{i}/pose"] == list(range(1, s["ticks"] + 1))       # one per tick
+        assert sequences[f"/zenswarm/robot_{i}/cmd_vel"] == list(range(1, s["agents"][i]["ticks"] + 1))
+    assert sequences["/tf"] == list(range(1, s["ticks"] + 1))
+    with AnyReader([mcap], default_typestore=records.typestore()) as bag:
+        poses = [bag.deserialize(raw, c.msgtype) for c, _, raw in bag.messages()
+                 if c.topic == "/zenswarm/robot_3/pose"]
+    assert len(poses) == s["ticks"] and {p.header.frame_id for p in poses} == {"map"}
+
+    live = opts.with_(endpoint=f"tcp/127.0.0.1:{free_port()}")
+    with hub(live):
+        rep = zenswarm("replay", str(mcap), "--speed", "0.25", *cli_session(live))
+        try:
+            assert "replay:" in rep.stderr.readline()       # its ROS 2 publishers are declared by then
+            peer = subprocess.run([sys.executable, str(Path(__file__).with_name("ros2_peer.py")), "--connect",
+                                   live.endpoint, "echo", "/zenswarm/robot_3/pose", "--count", "3"],
+                                  capture_output=True, text=True, timeout=120)
+        finally:
+            stop(rep)
+    assert peer.returncode == 0, peer.stderr[-2000:]
+    got = json.loads(peer.stdout.strip().splitlines()[-1])["samples"]
+    recorded = [(p.pose.position.x, p.pose.position.y) for p in poses]
+    assert len(got) == 3 and all(g["attachment_bytes"] == 33 and g["frame"] == "map" for g in got)
+    at = recorded.index((got[0]["x"], got[0]["y"]))                 # the recorded poses, in their order
+    assert [(g["x"], g["y"]) for g in got] == recorded[at:at + 3]
