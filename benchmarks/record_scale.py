@@ -11,7 +11,7 @@ then reads the file back. Reports, per case:
   scenario's rate, and the recording is then of that rate);
 - bytes per robot-second (file size over N x the recorded sim seconds) and messages per second;
 - the recorder's CPU (% of one core over the run, from /proc, and its own process time including
-  start and close), its largest backlog (messages queued between the callbacks and the writer);
+  start and close), its worst lag (router's timestamp to the file);
 - the machine's load average before and after (the machine is shared: figures are upper bounds).
 
     python benchmarks/record_scale.py                         # 1,000 robots at 20 Hz, 10 s
@@ -81,7 +81,7 @@ def run_case(n: int, rate: float, duration: float, workdir: Path) -> dict:
             "messages": rec.get("messages"), "messages_per_s": (rec.get("messages") or 0) / max(run_s, 1e-9),
             "bytes": os.path.getsize(mcap), "bytes_per_robot_s": os.path.getsize(mcap) / robot_s,
             "recorder_cpu_pct": 100 * sampler.cpu_s("record") / max(run_s, 1e-9),
-            "recorder_process_cpu_s": rec.get("cpu_s"), "recorder_max_backlog": rec.get("max_backlog"),
+            "recorder_process_cpu_s": rec.get("cpu_s"), "recorder_max_lag_s": rec.get("max_lag_s"),
             "skipped": rec.get("skipped"), "sim_cpu_pct": 100 * sampler.cpu_s("sim") / max(run_s, 1e-9),
             "run_wall_s": run_s, "completed": s["completed"], "load_before": load_before, "load_after": load()}
 

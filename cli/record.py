@@ -65,5 +65,5 @@ def record(out: Path, scenario: Path, ros2_domain, session: SessionOptions) -> N
         token.undeclare()
         s.close()
     click.echo(json.dumps({"record": str(out), "messages": writer.written, "bytes": os.path.getsize(out),
-                           "skipped": dict(writer.skipped), "max_backlog": rec.max_backlog,
+                           "skipped": dict(writer.skipped), "max_lag_s": round(rec.max_lag_s, 3),
                            "cpu_s": time.process_time() - cpu0}))

@@ -8,7 +8,7 @@ to its last flush (``records.read_samples``; mcap's own stream reader stops ther
 where the footer would be).
 
 ``Recorder`` is the process shell: subscriptions on the swarm's keys (and the ROS 2 domain's)
-whose callbacks only stamp and queue, and one thread that converts and writes. Nothing is dropped
+into Zenoh's FIFO channels, and one thread that takes, converts and writes. Nothing is dropped
 on the way: a payload that is no wire message (or a ROS 2 type rosbags does not know) is counted
 by reason and left out, since it has no schema.
 """
@@ -18,7 +18,6 @@ from __future__ import annotations
 import json
 import logging
 import os
-import queue
 import threading
 import time
 from collections import Counter
@@ -32,6 +31,8 @@ log = logging.getLogger(__name__)
 
 FLUSH_EVERY_S = 1.0            # what a kill may lose at most
 CHUNK_BYTES = 4 << 20
+FIFO_CAPACITY = 200_000        # samples held per subscription while the writer catches up (~10 s of 1,000 robots)
+IDLE_S = 0.002
 
 
 class _WholeWrites:
@@ -145,48 +146,64 @@ class RecordWriter:
 
 
 class Recorder:
-    """Subscribes to ``keys`` on ``session`` and writes what arrives through ``writer`` until stopped."""
+    """Subscribes to ``key_exprs`` on ``session`` and writes what arrives through ``writer`` until stopped.
+
+    Samples wait in Zenoh's own FIFO channels (``FIFO_CAPACITY`` each), not in Python callbacks:
+    Zenoh's receive threads then never wait for the GIL, so a writer busy converting a large
+    frame, or a recorder the machine schedules late, holds the samples back instead of the
+    router's queue to it filling up (where it drops). A sample's receive time is the router's
+    timestamp (the hub stamps every sample it routes), else the time it is taken from the channel.
+    """
 
     def __init__(self, session, writer: RecordWriter, key_exprs: list[str]):
         self.session, self.writer, self.key_exprs = session, writer, key_exprs
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._subs: list = []
         self._thread = threading.Thread(target=self._drain, name="recorder", daemon=True)
         self._done = threading.Event()
         self.received = 0
-        self.max_backlog = 0
-
-    def _on_sample(self, sample) -> None:
-        att = sample.attachment
-        self._queue.put((time.time_ns(), str(sample.key_expr), sample.payload.to_bytes(),
-                         att.to_bytes() if att is not None else None))
+        self.max_lag_s = 0.0          # the longest a sample waited between the router and the file
 
     def start(self) -> None:
+        import zenoh
+
         records.typestore()    # built before the first message (~0.2 s), not while they queue
+        self._subs = [self.session.declare_subscriber(k, zenoh.handlers.FifoChannel(FIFO_CAPACITY))
+                      for k in self.key_exprs]
         self._thread.start()
-        self._subs = [self.session.declare_subscriber(k, self._on_sample) for k in self.key_exprs]
+
+    def _pump(self) -> int:
+        """Write what the channels hold now; how many samples that was."""
+        n = 0
+        for sub in self._subs:
+            while (sample := sub.try_recv()) is not None:
+                now = time.time_ns()
+                ts = sample.timestamp
+                t_ns = int(ts.get_time().timestamp() * 1e9) if ts is not None else now
+                att = sample.attachment
+                self.writer.write(str(sample.key_expr), sample.payload.to_bytes(), t_ns,
+                                  att.to_bytes() if att is not None else None)
+                self.max_lag_s = max(self.max_lag_s, (now - t_ns) / 1e9)
+                n += 1
+        self.received += n
+        return n
 
     def _drain(self) -> None:
         next_flush = time.monotonic() + FLUSH_EVERY_S
-        while not (self._done.is_set() and self._queue.empty()):
-            try:
-                item = self._queue.get(timeout=0.1)
-            except queue.Empty:
-                item = None
-            if item is not None:
-                self.received += 1
-                self.writer.write(item[1], item[2], item[0], item[3])
-                self.max_backlog = max(self.max_backlog, self._queue.qsize())
+        while True:
+            if not self._pump():
+                if self._done.is_set():
+                    return
+                time.sleep(IDLE_S)
             if time.monotonic() >= next_flush:
                 next_flush = time.monotonic() + FLUSH_EVERY_S
                 self.writer.flush()
 
     def stop(self, drain_s: float = 0.3) -> None:
-        """Stop listening (after ``drain_s`` for what is still on its way), write what is queued, close."""
+        """Keep listening ``drain_s`` for what is still on its way, write what is queued, close."""
         time.sleep(drain_s)
+        self._done.set()
+        self._thread.join()
         for sub in self._subs:
             sub.undeclare()
         self._subs = []
-        self._done.set()
-        self._thread.join()
         self.writer.close()
