@@ -5,8 +5,9 @@ along a Hilbert curve, ``agents_per_process = "auto"``) with ``--record RUN.mcap
 then reads the file back. Reports, per case:
 
 - ticks: the summary's (simworld's frames) and the frames in the recording, and whether the
-  recorded ones are exactly 0 .. ticks-1 (no tick dropped); each host's batches recorded against
-  the batches it says it sent;
+  recorded ones are exactly 0 .. ticks-1 (no tick dropped), the missing ones beside those a
+  second frame subscriber on the same hub missed; each host's batches recorded against the
+  batches it says it sent;
 - the world's achieved rate (ticks over the run's wall time; under load it falls short of the
   scenario's rate, and the recording is then of that rate);
 - bytes per robot-second (file size over N x the recorded sim seconds) and messages per second;
@@ -44,6 +45,26 @@ from zenswarm.runtime import records  # noqa: E402
 from zenswarm.runtime.launcher import settings_from  # noqa: E402
 
 
+class ObservedLauncher(MonitoredLauncher):
+    """The launcher with a second frame subscriber on the hub, started before the world: the ticks it
+    hears tell a loss upstream (simworld's link to the hub: every subscriber misses it) from the
+    recorder's own."""
+
+    def _ensure_kernels(self) -> None:
+        from zenswarm.core import wire
+        from zenswarm.core.session import open_session
+
+        self.observed: set[int] = set()
+        self._observer = open_session(self._opts("viewer"), role="client")
+
+        def on_frame(sample) -> None:
+            f = wire.decode(sample.payload, wire.Frame)
+            if f is not None:
+                self.observed.add(f.tick)
+        self._observer_sub = self._observer.declare_subscriber(keys.sim_frame(self.opts.swarm), on_frame)
+        super()._ensure_kernels()
+
+
 def run_case(n: int, rate: float, duration: float, workdir: Path) -> dict:
     side = math.sqrt(n / 12)
     path = workdir / f"record_{n}.toml"
@@ -55,12 +76,13 @@ def run_case(n: int, rate: float, duration: float, workdir: Path) -> dict:
     mcap = workdir / f"record_{n}.mcap"
     opts = SessionOptions(swarm=f"rec{n}", endpoint=f"tcp/127.0.0.1:{free_port()}", insecure=True)
     cfg = replace(settings_from(scn, path, None, False, True, mcap, None, False), progress=False)
-    launcher = MonitoredLauncher(scn, opts, cfg, threading.Event())
+    launcher = ObservedLauncher(scn, opts, cfg, threading.Event())
     sampler = Sampler(launcher)
     sampler.start()
     load_before = load()
     s = launcher.run()
     sampler.done.set()
+    launcher._observer.close()
     sw = opts.swarm
     frames, by_key, t_first, t_last = [], Counter(), None, None
     for x in records.read_samples(mcap):
@@ -76,7 +98,9 @@ def run_case(n: int, rate: float, duration: float, workdir: Path) -> dict:
     robot_s = n * max((t_last or 0.0) - (t_first or 0.0), 1e-9)
     rec = s.get("record", {})
     return {"n": n, "rate": rate, "hosts": len(s["processes"]), "ticks": s["ticks"], "frames_recorded": len(frames),
-            "no_tick_dropped": frames == list(range(s["ticks"])), "host_batches_all_recorded": hosts_ok,
+            "no_tick_dropped": frames == list(range(s["ticks"])),
+            "ticks_missing": sorted(set(range(s["ticks"])) - set(frames))[:20],
+            "ticks_missing_at_a_second_subscriber": sorted(set(range(s["ticks"])) - launcher.observed)[:20], "host_batches_all_recorded": hosts_ok,
             "world_hz": (s["ticks"] - 1) / run_s if run_s > 0 else math.nan,
             "messages": rec.get("messages"), "messages_per_s": (rec.get("messages") or 0) / max(run_s, 1e-9),
             "bytes": os.path.getsize(mcap), "bytes_per_robot_s": os.path.getsize(mcap) / robot_s,
