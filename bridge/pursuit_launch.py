@@ -164,7 +164,10 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                         log_dir)
         _wait_ready(bridge, "bridge")
         view = None
-        if record is not None or viewer:
+        if record is not None and str(record).endswith(".mcap"):   # every bus message (cli/record.py)
+            view = _start(["zenswarm.cli.main", "record", str(record), "--scenario", str(scenario_path), *common],
+                          "record", procs, log_dir)
+        elif record is not None or viewer:
             view = _start(["zenswarm.bridge.pursuit_view", str(scenario_path), *common,
                            *(["--record", str(record)] if record is not None else []),
                            *(["--spawn"] if viewer else [])], "view", procs, log_dir)

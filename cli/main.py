@@ -29,10 +29,10 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "bridge": ("zenswarm.cli.bridge", "bridge", "MAVLink <-> Zenoh bridge, one link per UAV."),
     "operator": ("zenswarm.cli.operator", "operator", "Operator console and one-shot commands."),
     "console": ("zenswarm.cli.console", "console", "Web console: live map, density edits, leader stick."),
-    "viz": ("zenswarm.cli.viz", "viz", "Live Rerun view of a running swarm."),
     "record": ("zenswarm.cli.record", "record", "Record every bus message of a swarm to MCAP (ROS 2 schemas)."),
     "replay": ("zenswarm.cli.replay", "replay", "Publish an MCAP recording back onto a swarm's bus."),
-    "report": ("zenswarm.cli.report", "report", "Static figure from a run summary or an MCAP recording."),
+    "viz": ("zenswarm.cli.viz", "viz", "Live Rerun view of a running swarm."),
+    "report": ("zenswarm.cli.report", "report", "Static figure from a run summary."),
 }
 
 

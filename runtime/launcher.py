@@ -153,9 +153,14 @@ def host_chunks(n: int, k: int) -> list[tuple[int, int]]:
     return [(lo, min(lo + k, n) - 1) for lo in range(0, n, k)]
 
 
-def is_mcap(record: Path | None) -> bool:
-    """``--record`` picks its format by suffix: ``.mcap`` every bus message (cli/record.py), else Rerun's ``.rrd``."""
-    return record is not None and record.suffix == ".mcap"
+def split_record(cfg: LaunchSettings) -> tuple[LaunchSettings, Path | None]:
+    """``--record`` picks its format by suffix: ``RUN.mcap`` every bus message (the recorder,
+    cli/record.py: returned apart), anything else the viewer's Rerun recording (``.rrd``)."""
+    if cfg.record is None or cfg.record.suffix != ".mcap":
+        return cfg, None
+    from dataclasses import replace
+
+    return replace(cfg, record=None), cfg.record
 
 
 def settings_from(scenario, path: Path, duration, lockstep, headless: bool, record, summary, viewer_flag: bool,
@@ -176,6 +181,8 @@ def settings_from(scenario, path: Path, duration, lockstep, headless: bool, reco
 class Launcher:
     def __init__(self, scenario, opts: SessionOptions, cfg: LaunchSettings, stop: threading.Event,
                  checkpoint: Callable[[dict], None] | None = None):
+        cfg, self.mcap = split_record(cfg)
+        self.record_result: dict | None = None   # the MCAP recorder's final counts
         if scenario.leader_follower is not None and cfg.hsi_device is None:
             raise ZenswarmError("a [leader_follower] scenario needs LaunchSettings.hsi_device "
                                 "(the table's device, from zenswarm.hsi.settings.load_leader_follower)")
@@ -191,7 +198,6 @@ class Launcher:
         self.t_wall = time.monotonic()
         self.credentials: Path | None = None  # the folder of identities (secure runs)
         self.host_counts: dict[str, dict] = {}   # hosts: batches received and sent
-        self.record_result: dict | None = None   # the MCAP recorder's final counts
 
     @property
     def groups(self) -> list[list[int]]:
@@ -289,16 +295,15 @@ class Launcher:
 
             monitor.on_sample = MonitorRos2(session, self.scn).on_sample
         monitor.start()
+        if self.mcap is not None:
+            self._start_recorder(monitor)
         sim_ok = False
         try:
             self._ensure_kernels()   # with the hub up (clients may join), before any child needs them
-            rrd = None if is_mcap(self.cfg.record) else self.cfg.record
-            if is_mcap(self.cfg.record):
-                self._start_recorder(monitor)
-            if self.cfg.viewer or rrd:
+            if self.cfg.viewer or self.cfg.record:
                 args = ["zenswarm.cli.main", "viz", "--scenario", str(self.cfg.scenario_path), *self._args("viewer")]
-                if rrd:
-                    args += ["--record", str(rrd)]
+                if self.cfg.record:
+                    args += ["--record", str(self.cfg.record)]
                 if not self.cfg.viewer:
                     args += ["--headless"]
                 self.children["viz"] = self._child("viz", args)
@@ -334,23 +339,6 @@ class Launcher:
             if self.hub is not None:
                 self._terminate([self.hub])
         return self._summary(monitor, agents, sim_ok, time.monotonic() - t_wall)
-
-    def _start_recorder(self, monitor: Monitor) -> None:
-        """``--record RUN.mcap``: the recorder (cli/record.py) listens before anything else publishes."""
-        self.children["record"] = c = self._child("record", [
-            "zenswarm.cli.main", "record", str(self.cfg.record), "--scenario", str(self.cfg.scenario_path),
-            *self._ros2_domain_flag(), *self._args("viewer")])
-        deadline = time.monotonic() + 60
-        while "record" not in monitor.alive_kinds.get("viz", ()) and time.monotonic() < deadline and c.alive():
-            time.sleep(0.05)
-        if not c.alive():
-            raise ZenswarmError(f"the recorder did not start: {c.log_path.read_text()[-500:]}")
-
-    def _ros2_domain_flag(self) -> list[str]:
-        """The ROS 2 domain the recorder also records when this run publishes in ROS 2 (also after launch --ros2)."""
-        from zenswarm.core.scenario_ros2 import domain_id
-
-        return ["--ros2-domain", str(domain_id(self.scn.ros2))] if self.scn.ros2.enabled else []
 
     def _start_hsi(self) -> None:
         """hsi: the operator's haptic feedback and the scripted device, ready before the first tick."""
@@ -473,7 +461,7 @@ class Launcher:
             out = c.output
             if name == "record":
                 rows = [ln for ln in out.splitlines() if ln.startswith("{")]
-                self.record_result = json.loads(rows[-1]) if rows else {"record": str(self.cfg.record), "error": "no result"}
+                self.record_result = json.loads(rows[-1]) if rows else {"record": str(self.mcap), "error": "no result"}
             if name.startswith("hsi-"):
                 rows = [ln for ln in out.splitlines() if ln.startswith("{")]
                 if rows:
@@ -502,6 +490,23 @@ class Launcher:
         k = self.cfg.agents_per_process
         lo = i // k * k
         return self.children.get(f"host-{lo}-{min(lo + k, self.n) - 1}")
+
+    def _start_recorder(self, monitor: Monitor) -> None:
+        """``--record RUN.mcap``: the recorder (cli/record.py) listens before anything else publishes."""
+        self.children["record"] = c = self._child("record", [
+            "zenswarm.cli.main", "record", str(self.mcap), "--scenario", str(self.cfg.scenario_path),
+            *self._ros2_domain_flag(), *self._args("viewer")])
+        deadline = time.monotonic() + 60
+        while "record" not in monitor.alive_kinds.get("viz", ()) and time.monotonic() < deadline and c.alive():
+            time.sleep(0.05)
+        if not c.alive():
+            raise ZenswarmError(f"the recorder did not start: {c.log_path.read_text()[-500:]}")
+
+    def _ros2_domain_flag(self) -> list[str]:
+        """The ROS 2 domain the recorder also records when this run publishes in ROS 2 (also after launch --ros2)."""
+        from zenswarm.core.scenario_ros2 import domain_id
+
+        return ["--ros2-domain", str(domain_id(self.scn.ros2))] if self.scn.ros2.enabled else []
 
     def _summary(self, monitor: Monitor, finals: dict[int, dict], sim_ok: bool, wall: float,
                  final: bool = True) -> dict:
