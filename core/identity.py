@@ -2,8 +2,7 @@
 
 An identity is a folder ``DIR/<name>/{ca.pem, cert.pem, key.pem}`` whose certificate's common name
 is ``<name>``; the hub's access control (``core/acl.py``) gives each name its role's rights. Names:
-``hub`` (the router), ``operator``, ``sim``, ``bridge``, ``viewer``, ``coordinator``, ``replay``
-(``zenswarm replay`` onto a running hub), ``agent-<id>``
+``hub`` (the router), ``operator``, ``sim``, ``bridge``, ``viewer``, ``coordinator``, ``agent-<id>``
 for a process running one robot, and ``agents-<lo>-<hi>`` for one process hosting robots lo..hi.
 
     >>> [i.name for i in swarm_identities([[0], [1], [2, 3, 4]])]
@@ -34,7 +33,7 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.keys import check_swarm
 
 #: identities every swarm has, whatever its robots (the hub is the router's own certificate)
-FIXED = ("hub", "operator", "sim", "bridge", "viewer", "coordinator", "replay")
+FIXED = ("hub", "operator", "sim", "bridge", "viewer", "coordinator", "replay")   # replay: zenswarm replay
 _AGENT = re.compile(r"^agent-(\d{1,6})$")
 _HOST = re.compile(r"^agents-(\d{1,6})-(\d{1,6})$")
 
