@@ -162,6 +162,7 @@ class Recorder:
         self._done = threading.Event()
         self.received = 0
         self.max_lag_s = 0.0          # the longest a sample waited between the router and the file
+        self._last_arrival = time.monotonic()
 
     def start(self) -> None:
         import zenoh
@@ -185,6 +186,8 @@ class Recorder:
                 self.max_lag_s = max(self.max_lag_s, (now - t_ns) / 1e9)
                 n += 1
         self.received += n
+        if n:
+            self._last_arrival = time.monotonic()
         return n
 
     def _drain(self) -> None:
@@ -198,9 +201,12 @@ class Recorder:
                 next_flush = time.monotonic() + FLUSH_EVERY_S
                 self.writer.flush()
 
-    def stop(self, drain_s: float = 0.3) -> None:
-        """Keep listening ``drain_s`` for what is still on its way, write what is queued, close."""
-        time.sleep(drain_s)
+    def stop(self, quiet_s: float = 0.5, within_s: float = 2.0) -> None:
+        """Keep listening until nothing has arrived for ``quiet_s`` (at most ``within_s``): what the
+        others sent before they stopped may still be on its way. Then write what is queued, close."""
+        deadline = time.monotonic() + within_s
+        while time.monotonic() < min(deadline, self._last_arrival + quiet_s):
+            time.sleep(0.05)
         self._done.set()
         self._thread.join()
         for sub in self._subs:
