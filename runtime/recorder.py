@@ -117,7 +117,13 @@ class RecordWriter:
             except Exception:  # noqa: BLE001 - msgspec's errors: whatever was sent, it is no wire message
                 self.skipped["not a wire message"] += 1
                 return False
-            ros_type, data, publish_ns, seq = records.ros_type(type(msg)), records.to_cdr(msg), int(msg.stamp * 1e9), None
+            try:
+                data = records.to_cdr(msg)
+            except Exception:  # noqa: BLE001 - rosbags' struct.error, numpy's OverflowError: an int wider than int64
+                self.skipped["not representable in CDR"] += 1
+                return False
+            ros_type, seq = records.ros_type(type(msg)), None
+            publish_ns = int(msg.stamp * 1e9) if 0 <= msg.stamp < 1e11 else log_time_ns   # NaN fails both
         else:
             if ros_type not in records.typestore().types:
                 self.skipped[f"unknown ROS 2 type {ros_type}"] += 1

@@ -137,3 +137,20 @@ def test_not_a_recording_is_one_line_error(tmp_path):
     bad.write_text("{}")
     with pytest.raises(ZenswarmError, match="not an MCAP file"):
         list(records.read_samples(bad))
+
+
+def test_the_writer_skips_what_has_no_cdr_form_and_keeps_going(tmp_path):
+    path = tmp_path / "odd.mcap"
+    w = RecordWriter(path)
+    odd_stamp = msgspec.msgpack.encode({"type": "cmd", "v": 1, "stamp": float("nan"), "tick": 1, "id": 1,
+                                        "vx_m_s": 0.0, "vy_m_s": 0.0})
+    too_wide = msgspec.msgpack.encode({"type": "cmd", "v": 1, "stamp": 1.0, "tick": 2**64 - 1, "id": 1,
+                                       "vx_m_s": 0.0, "vy_m_s": 0.0})
+    ros_unknown = "0/x/some_msgs::msg::dds_::Thing_/RIHS01_00"
+    assert w.write("zenswarm/demo/agent/1/cmd", odd_stamp, 5)                  # recorded, its publish time the log time
+    assert not w.write("zenswarm/demo/agent/1/cmd", too_wide, 6)
+    assert not w.write(ros_unknown, b"\x00\x01\x00\x00", 7)
+    w.close()
+    assert dict(w.skipped) == {"not representable in CDR": 1, "unknown ROS 2 type some_msgs/msg/Thing": 1}
+    (only,) = records.read_samples(path)
+    assert only.publish_time_ns == 5 and math.isnan(only.message().stamp)
