@@ -154,3 +154,24 @@ def test_the_writer_skips_what_has_no_cdr_form_and_keeps_going(tmp_path):
     assert dict(w.skipped) == {"not representable in CDR": 1, "unknown ROS 2 type some_msgs/msg/Thing": 1}
     (only,) = records.read_samples(path)
     assert only.publish_time_ns == 5 and math.isnan(only.message().stamp)
+
+
+def _cli(*args: str) -> tuple[int, str]:
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "zenswarm.cli.main", *args], capture_output=True, text=True, timeout=120)
+    return done.returncode, done.stderr.strip()
+
+
+def test_bad_recordings_and_names_are_one_line_errors(tmp_path):
+    not_mcap = tmp_path / "run.mcap"
+    not_mcap.write_text("{}")
+    assert _cli("report", str(not_mcap)) == (2, f"error: {not_mcap} is not an MCAP file")
+    assert _cli("replay", str(not_mcap), "--insecure") == (2, f"error: {not_mcap} is not an MCAP file")
+    code, err = _cli("record", str(tmp_path / "run.rrd"), "--insecure")
+    assert code == 2 and err.startswith("error: zenswarm record writes MCAP") and len(err.splitlines()) == 1
+    empty = tmp_path / "empty.mcap"
+    RecordWriter(empty, {"swarm": "demo"}).close()
+    assert _cli("replay", str(empty), "--insecure") == (2, f"error: {empty} holds no messages")
+    assert _cli("report", str(empty)) == (2, f"error: {empty}: no zenswarm metadata (was it written by zenswarm record?)")
