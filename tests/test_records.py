@@ -175,3 +175,22 @@ def test_bad_recordings_and_names_are_one_line_errors(tmp_path):
     RecordWriter(empty, {"swarm": "demo"}).close()
     assert _cli("replay", str(empty), "--insecure") == (2, f"error: {empty} holds no messages")
     assert _cli("report", str(empty)) == (2, f"error: {empty}: no zenswarm metadata (was it written by zenswarm record?)")
+
+
+def test_the_replay_identity_may_publish_the_swarms_keys_and_nothing_more():
+    """What ``zenswarm replay`` needs on the secure default (core/acl.py), and no edit or serve right."""
+    from test_security import permits
+
+    from zenswarm.core import keys
+    from zenswarm.core.acl import acl_config
+    from zenswarm.core.identity import swarm_identities
+
+    acl = acl_config("demo", swarm_identities([[0], [1]]))
+    for key in (keys.sim_frame("demo"), keys.sim_pose("demo", 1), keys.agent_cmd("demo", 0), keys.cmd_batch("demo", 0, 1),
+                keys.density_state("demo"), keys.agent_stats("demo", 1)):
+        assert permits(acl, "replay", "ingress", "put", key)
+    assert not permits(acl, "replay", "ingress", "put", "zenswarm/other/sim/frame")            # another swarm
+    assert not permits(acl, "replay", "ingress", "query", keys.density_edit("demo"))
+    assert not permits(acl, "replay", "ingress", "declare_queryable", keys.density_state("demo"))
+    assert permits(acl, "replay", "ingress", "liveliness_token", keys.alive("demo", "replay", "0"))
+    assert not permits(acl, "replay", "ingress", "liveliness_token", keys.alive("demo", "agent", 1))
