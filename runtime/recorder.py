@@ -125,13 +125,19 @@ class RecordWriter:
             ros_type, seq = records.ros_type(type(msg)), None
             publish_ns = int(msg.stamp * 1e9) if 0 <= msg.stamp < 1e11 else log_time_ns   # NaN fails both
         else:
-            if ros_type not in records.typestore().types:
+            store = records.typestore()
+            if ros_type not in store.types:
                 self.skipped[f"unknown ROS 2 type {ros_type}"] += 1
+                return False
+            try:    # a reader deserialises every message of a recording: so must each one here
+                store.deserialize_cdr(payload, ros_type)
+            except Exception:  # noqa: BLE001 - rosbags raises several kinds on bad bytes
+                self.skipped[f"not a CDR {ros_type}"] += 1
                 return False
             meta = ros2.read_attachment(attachment)
             data, publish_ns = payload, meta.source_timestamp_ns if meta else log_time_ns
-            seq = meta.sequence_number if meta else None
-        # one clock for the file: receive times never go back (callbacks run on several threads)
+            seq = meta.sequence_number & 0xFFFF_FFFF if meta else None      # MCAP's sequence is 32 bits
+        # one clock for the file: receive times never go back (the channels are drained in turn)
         self._last_ns = log_time_ns = max(log_time_ns, self._last_ns)
         cid = self._channel(key, topic, ros_type)
         self._sequence[cid] += 1

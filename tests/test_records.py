@@ -150,8 +150,10 @@ def test_the_writer_skips_what_has_no_cdr_form_and_keeps_going(tmp_path):
     assert w.write("zenswarm/demo/agent/1/cmd", odd_stamp, 5)                  # recorded, its publish time the log time
     assert not w.write("zenswarm/demo/agent/1/cmd", too_wide, 6)
     assert not w.write(ros_unknown, b"\x00\x01\x00\x00", 7)
+    assert not w.write("0/zenswarm/robot_3/pose/geometry_msgs::msg::dds_::PoseStamped_/RIHS01_00", b"\x00\x01\x00\x00", 8)
     w.close()
-    assert dict(w.skipped) == {"not representable in CDR": 1, "unknown ROS 2 type some_msgs/msg/Thing": 1}
+    assert dict(w.skipped) == {"not representable in CDR": 1, "unknown ROS 2 type some_msgs/msg/Thing": 1,
+                               "not a CDR geometry_msgs/msg/PoseStamped": 1}
     (only,) = records.read_samples(path)
     assert only.publish_time_ns == 5 and math.isnan(only.message().stamp)
 
