@@ -54,7 +54,7 @@ def record(out: Path, scenario: Path, ros2_domain, session: SessionOptions) -> N
     except OSError as exc:
         raise ZenswarmError(f"cannot write {out}: {exc.strerror}") from None
     s = open_session(session.as_identity("viewer"), role="client")
-    rec = Recorder(s, writer, key_exprs)
+    rec = Recorder(s, writer, key_exprs, [keys.alive(session.swarm)])
     rec.start()
     token = s.liveliness().declare_token(keys.alive(session.swarm, "viz", "record"))  # the launcher waits for it
     cpu0 = time.process_time()

@@ -69,8 +69,7 @@ def replay(ctx, recording: Path, speed: float, from_s, to_s, session: SessionOpt
         stop.wait(SETTLE_S)
         total = (last_ns - first_ns) / 1e9 if to_s is None else min(to_s, (last_ns - first_ns) / 1e9)
         with Progress("replay", total, unit=" s") as progress:
-            result = run_replay(publishers, records.read_samples(recording, from_s, to_s), speed, stop, progress,
-                                t_recording_start_ns=first_ns)
+            result = run_replay(publishers, records.read_samples(recording), speed, stop, progress, from_s, to_s)
         publishers.close()
         token.undeclare()
     finally:

@@ -127,7 +127,7 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
     ],
     "replay": [                                                   # zenswarm replay: a recorded run, every key it held
         ("publish", one(keys.swarm_all)),
-        ("token", one(lambda s: keys.alive(s, "replay"))),
+        ("token", one(keys.alive)),                                # the recorded processes' presence
     ],
     "hub": [],
 }

@@ -5,8 +5,8 @@ The launcher's monitor (``runtime/monitor.py``) samples the mocap frames every
 density in force; the same rule on the recorded frames and density states gives the same samples
 (``sample_due``, ``coverage_metrics``). What the recording cannot know, and how it stands in:
 
-- liveliness is no bus message: every robot in a frame counts as alive (a launch's world starts
-  ticking only when every agent is alive, so they agree while nobody dies);
+- the agents alive at a sample are those whose tokens the recording shows alive then (a
+  recording without tokens: every robot in the frame);
 - an agent's final counters are printed at its exit, never published: the recording has the last
   ``AgentStats`` each agent published (about one a second), so the message ages are those.
 
@@ -51,13 +51,19 @@ def summary_from_recording(path: Path) -> dict:
     series = {k: [] for k in ("t", "centroid_error", "cost", "alive", "mean_position", "density_version")}
     tracks = {"t": [], "xy": []}
     due, last_frame, mode, first_ns, last_ns = 0.0, None, None, None, None
+    alive: set[int] | None = None     # None: no tokens recorded
     for s in records.read_samples(path):
         first_ns, last_ns = first_ns or s.log_time_ns, s.log_time_ns
         if s.key == frame_key:
             f = last_frame = s.message()
             take, due = sample_due(f.t_s, due, every)
             if take:
-                _sample(f, domain, states, densities, series, tracks)
+                _sample(f, set(f.ids) if alive is None else alive, domain, states, densities, series, tracks)
+        elif s.is_liveliness:
+            kind_name = keys.alive_of(s.key)
+            if kind_name and kind_name[0] == "agent" and kind_name[1].isdigit():
+                alive = set() if alive is None else alive
+                (alive.add if s.message().alive else alive.discard)(int(kind_name[1]))
         elif s.key == density_key:
             m = s.message()
             if m.version == max(densities) + 1:       # one version at a time, as the monitor takes them
@@ -88,19 +94,21 @@ def summary_from_recording(path: Path) -> dict:
     }
 
 
-def _sample(f: wire.Frame, domain, states, densities, series, tracks) -> None:
-    """One monitor sample of a frame: its metrics with the density in force, and the track row."""
+def _sample(f: wire.Frame, alive: set[int], domain, states, densities, series, tracks) -> None:
+    """One monitor sample of a frame: the alive robots' metrics with the density in force, and the
+    track row (every robot)."""
     index = {i: k for k, i in enumerate(f.ids)}
     tracks["t"].append(f.t_s)
     tracks["xy"].append([[round(f.x_m[index[i]], 4), round(f.y_m[index[i]], 4)] if i in index else None
                          for i in range(max(f.ids) + 1 if f.ids else 0)])
-    pos = np.column_stack([f.x_m, f.y_m]).reshape(-1, 2)
+    ids = [i for i in f.ids if i in alive]
+    pos = np.array([[f.x_m[index[i]], f.y_m[index[i]]] for i in ids]).reshape(-1, 2)
     state = pick(states, f.t_s)
     try:
         err, cost = coverage_metrics(domain, pos, densities[state.version], f.t_s)
     except ValueError:   # coincident robots: the monitor skips the sample too
         return
     mean = pos.mean(axis=0) if len(pos) else (float("nan"), float("nan"))
-    for key, value in (("t", f.t_s), ("centroid_error", err), ("cost", cost), ("alive", len(f.ids)),
+    for key, value in (("t", f.t_s), ("centroid_error", err), ("cost", cost), ("alive", len(ids)),
                        ("mean_position", [float(mean[0]), float(mean[1])]), ("density_version", state.version)):
         series[key].append(value)

@@ -147,6 +147,17 @@ class RecordWriter:
         self.bytes += len(data)
         return True
 
+    def write_liveliness(self, key: str, alive: bool, log_time_ns: int) -> None:
+        """Record a liveliness token appearing (``alive``) or going, on its own key."""
+        self._last_ns = log_time_ns = max(log_time_ns, self._last_ns)
+        cid = self._channel(key, "/" + key, records.LIVELINESS)
+        self._sequence[cid] += 1
+        data = records.liveliness_cdr(alive)
+        self._mcap.add_message(cid, log_time=log_time_ns, data=data, publish_time=log_time_ns,
+                               sequence=self._sequence[cid])
+        self.written += 1
+        self.bytes += len(data)
+
     def flush(self) -> None:
         """Finish the chunk in progress and put everything so far in the file."""
         self._mcap.flush()
@@ -167,9 +178,10 @@ class Recorder:
     timestamp (the hub stamps every sample it routes), else the time it is taken from the channel.
     """
 
-    def __init__(self, session, writer: RecordWriter, key_exprs: list[str]):
-        self.session, self.writer, self.key_exprs = session, writer, key_exprs
+    def __init__(self, session, writer: RecordWriter, key_exprs: list[str], liveliness_exprs: list[str] = ()):
+        self.session, self.writer, self.key_exprs, self.liveliness_exprs = session, writer, key_exprs, liveliness_exprs
         self._subs: list = []
+        self._tokens: list = []
         self._thread = threading.Thread(target=self._drain, name="recorder", daemon=True)
         self._done = threading.Event()
         self.received = 0
@@ -180,8 +192,12 @@ class Recorder:
         import zenoh
 
         records.typestore()    # built before the first message (~0.2 s), not while they queue
+        self._put = zenoh.SampleKind.PUT
         self._subs = [self.session.declare_subscriber(k, zenoh.handlers.FifoChannel(FIFO_CAPACITY))
                       for k in self.key_exprs]
+        # the tokens alive now (history), then every change
+        self._tokens = [self.session.liveliness().declare_subscriber(k, zenoh.handlers.FifoChannel(FIFO_CAPACITY),
+                                                                     history=True) for k in self.liveliness_exprs]
         self._thread.start()
 
     def _pump(self) -> int:
@@ -196,6 +212,10 @@ class Recorder:
                 self.writer.write(str(sample.key_expr), sample.payload.to_bytes(), t_ns,
                                   att.to_bytes() if att is not None else None)
                 self.max_lag_s = max(self.max_lag_s, (now - t_ns) / 1e9)
+                n += 1
+        for sub in self._tokens:
+            while (sample := sub.try_recv()) is not None:
+                self.writer.write_liveliness(str(sample.key_expr), sample.kind == self._put, time.time_ns())
                 n += 1
         self.received += n
         if n:
@@ -221,7 +241,7 @@ class Recorder:
             time.sleep(0.05)
         self._done.set()
         self._thread.join()
-        for sub in self._subs:
+        for sub in [*self._subs, *self._tokens]:
             sub.undeclare()
-        self._subs = []
+        self._subs = self._tokens = []
         self.writer.close()

@@ -43,6 +43,10 @@ The Struct's tag (``type`` on the wire) is the ROS type's name; ``v`` and ``stam
     >>> from_cdr(to_cdr(claim), wire.PursuerClaim) == claim
     True
 
+Presence: every change of a liveliness token under ``zenswarm/<swarm>/alive/`` is recorded on the
+token's key as ``zenswarm_msgs/msg/Liveliness`` (``bool alive``), so a replay declares and drops
+the tokens again and a report knows who was alive when.
+
 Topics: a zenswarm key is recorded on the topic ``/<key>`` (``/zenswarm/demo/sim/frame``), a ROS 2
 key on its ROS topic (``/zenswarm/robot_3/pose``); each channel's metadata keeps the exact key,
 which replay publishes on.
@@ -80,6 +84,10 @@ SCHEMA_ENCODING = "ros2msg"
 MESSAGE_ENCODING = "cdr"
 PACKAGE = "zenswarm_msgs"
 METADATA = "zenswarm"          # the MCAP metadata record the recorder writes (scenario, domain, ...)
+#: a liveliness token appearing (alive) or going, on the token's own key: presence is no bus
+#: message, but the console, the viewer and the report read it
+LIVELINESS = f"{PACKAGE}/msg/Liveliness"
+LIVELINESS_MSG = "bool alive\n"
 
 # ---- zenswarm's wire types as ROS 2 types ------------------------------------------------------
 
@@ -138,6 +146,7 @@ def typestore():
     store = get_typestore(Stores.ROS2_JAZZY)
     for kind in wire.MESSAGES:
         store.register(get_types_from_msg(msg_definition(kind), ros_type(kind)))
+    store.register(get_types_from_msg(LIVELINESS_MSG, LIVELINESS))
     return store
 
 
@@ -202,6 +211,12 @@ def wire_type(ros_type_name: str) -> type[wire.Message] | None:
 
 # ---- topics ---------------------------------------------------------------------------------------
 
+def liveliness_cdr(alive: bool) -> bytes:
+    """A token's change as CDR: ``liveliness_cdr(True)`` when it appears, False when it goes."""
+    store = typestore()
+    return bytes(store.serialize_cdr(store.types[LIVELINESS](alive=bool(alive)), LIVELINESS))
+
+
 def topic_of(key: str) -> tuple[str, str | None]:
     """(topic, ROS 2 type or None) of a bus key: a zenswarm key as ``/<key>``; a ROS 2 data key
     (``<domain>/<topic>/<dds type>/<hash>``, ``core/ros2.data_key``) as its ROS topic and type."""
@@ -223,6 +238,11 @@ class Sample:
     ros_type: str
     data: bytes             # the CDR recorded
     sequence: int
+
+    @property
+    def is_liveliness(self) -> bool:
+        """A token's change (``message().alive``), not a message that travelled as data."""
+        return self.ros_type == LIVELINESS
 
     @property
     def payload(self) -> bytes:

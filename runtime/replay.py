@@ -8,7 +8,8 @@ one goes at once.
     >>> [round(due_s(t, 1.0, speed=2.0), 3) for t in (1.0, 1.5, 3.0)]
     [0.0, 0.25, 1.0]
 
-ROS 2 topics are replayed as a ROS 2 node would publish them: a node ``replay`` with a publisher
+Liveliness tokens come and go as recorded (the console and the viewer see who was alive). ROS 2
+topics are replayed as a ROS 2 node would publish them: a node ``replay`` with a publisher
 (liveliness token, GID) per topic, declared before the first sample so ``ros2 topic list`` and
 ``ros2 topic echo`` find them, and every sample with a fresh rmw_zenoh attachment (its
 subscribers drop samples without one).
@@ -23,7 +24,7 @@ from dataclasses import dataclass
 
 from zenswarm.core import ros2
 from zenswarm.core.ros2_node import Ros2Participant, Ros2Settings
-from zenswarm.runtime.records import Sample, topic_of, wire_type
+from zenswarm.runtime.records import LIVELINESS, Sample, topic_of, wire_type
 
 #: how long a new client gives the router's subscriber declarations to reach it before it publishes
 #: (a publisher that knows of no subscriber drops its puts locally; declarations arrive within
@@ -54,8 +55,9 @@ class Publishers:
         self._ros2: dict[str, object] = {}
         self._participants: dict[tuple[int, str], Ros2Participant] = {}
         self._nodes: dict[tuple[int, str], object] = {}
+        self._tokens: dict[str, object] = {}
         for key, ros_type in channels:
-            if wire_type(ros_type) is None and key not in self._ros2:
+            if wire_type(ros_type) is None and ros_type != LIVELINESS and key not in self._ros2:
                 self._declare_ros2(key, ros_type)
 
     def _declare_ros2(self, key: str, ros_type: str) -> None:
@@ -70,7 +72,17 @@ class Publishers:
             self._ros2[key] = pub
         # else: a type hash this rosbags store does not give (another release's): published plainly below
 
-    def put(self, key: str, payload: bytes) -> None:
+    def put(self, sample: Sample) -> None:
+        """Publish one recorded sample; a liveliness change declares or drops that token."""
+        key = sample.key
+        if sample.is_liveliness:
+            token = self._tokens.pop(key, None)
+            if token is not None:
+                token.undeclare()
+            if sample.message().alive:
+                self._tokens[key] = self.session.liveliness().declare_token(key)
+            return
+        payload = sample.payload
         pub = self._ros2.get(key)
         if pub is not None:
             pub.sequence_number += 1
@@ -82,30 +94,41 @@ class Publishers:
         plain.put(payload)
 
     def close(self) -> None:
-        for pub in self._plain.values():
-            pub.undeclare()
+        for entity in [*self._tokens.values(), *self._plain.values()]:
+            entity.undeclare()
         for participant in self._participants.values():
             participant.close()
 
 
 def replay(publishers: Publishers, samples: Iterable[Sample], speed: float, stop: threading.Event,
-           progress: Callable[[float], None] = lambda t: None, t_recording_start_ns: int | None = None) -> ReplayResult:
-    """Publish every sample on its key at its pace, until the samples end or ``stop`` is set."""
+           progress: Callable[[float], None] = lambda t: None, from_s: float | None = None,
+           to_s: float | None = None) -> ReplayResult:
+    """Publish the samples (a whole recording, in order) on their keys at their pace, from ``from_s``
+    to ``to_s`` seconds after the first one, until they end or ``stop`` is set. The presence before
+    ``from_s`` is put in place at once (the tokens alive at that moment); data before it is skipped;
+    the pace starts at the first data sample."""
     out = ReplayResult()
     start = first = origin = None
     for s in samples:
         if stop.is_set():
             break
         t = s.log_time_ns / 1e9
-        if start is None:
-            start, first = time.monotonic(), t
-            origin = first if t_recording_start_ns is None else t_recording_start_ns / 1e9
-            out.first_s = t - origin
-        wait = start + due_s(t, first, speed) - time.monotonic()
-        if wait > 0 and stop.wait(wait):
+        origin = t if origin is None else origin
+        if to_s is not None and t - origin > to_s:
             break
-        out.late_max_s = max(out.late_max_s, -wait)
-        publishers.put(s.key, s.payload)
+        if from_s is not None and t - origin < from_s:
+            if s.is_liveliness:
+                publishers.put(s)
+            continue
+        if start is None and not s.is_liveliness:     # the clock starts at the first data sample:
+            start, first = time.monotonic(), t          # the tokens before it (a launch's start-up) go at once
+            out.first_s = t - origin
+        if start is not None:
+            wait = start + due_s(t, first, speed) - time.monotonic()
+            if wait > 0 and stop.wait(wait):
+                break
+            out.late_max_s = max(out.late_max_s, -wait)
+        publishers.put(s)
         out.messages += 1
         out.last_s = t - origin
         progress(out.last_s)

@@ -179,8 +179,9 @@ def test_bad_recordings_and_names_are_one_line_errors(tmp_path):
     assert _cli("report", str(empty)) == (2, f"error: {empty}: no zenswarm metadata (was it written by zenswarm record?)")
 
 
-def test_the_replay_identity_may_publish_the_swarms_keys_and_nothing_more():
-    """What ``zenswarm replay`` needs on the secure default (core/acl.py), and no edit or serve right."""
+def test_the_replay_identity_may_publish_the_swarms_keys_and_tokens_and_nothing_more():
+    """What ``zenswarm replay`` needs on the secure default (core/acl.py): its swarm's keys and the
+    recorded processes' tokens, and no edit or serve right."""
     from test_security import permits
 
     from zenswarm.core import keys
@@ -194,5 +195,5 @@ def test_the_replay_identity_may_publish_the_swarms_keys_and_nothing_more():
     assert not permits(acl, "replay", "ingress", "put", "zenswarm/other/sim/frame")            # another swarm
     assert not permits(acl, "replay", "ingress", "query", keys.density_edit("demo"))
     assert not permits(acl, "replay", "ingress", "declare_queryable", keys.density_state("demo"))
-    assert permits(acl, "replay", "ingress", "liveliness_token", keys.alive("demo", "replay", "0"))
-    assert not permits(acl, "replay", "ingress", "liveliness_token", keys.alive("demo", "agent", 1))
+    assert permits(acl, "replay", "ingress", "liveliness_token", keys.alive("demo", "agent", 1))   # as recorded
+    assert not permits(acl, "replay", "ingress", "liveliness_token", keys.alive("other", "agent", 1))

@@ -20,17 +20,25 @@ from zenswarm.runtime.credentials import ensure_swarm_credentials
 pytestmark = pytest.mark.processes
 
 #: a separate process that prints every sample of a swarm as "key payload-hex", sharing no code with replay
-LISTENER = """
+LISTENER = r"""
 import sys
+import threading
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.core.signals import wait_for_signal
 swarm, endpoint = sys.argv[1], sys.argv[2]
 stop = wait_for_signal()
 s = open_session(SessionOptions(swarm=swarm, endpoint=endpoint).as_identity("viewer"))
-sub = s.declare_subscriber(f"zenswarm/{swarm}/**", lambda x: print(x.key_expr, x.payload.to_bytes().hex(), flush=True))
+lock = threading.Lock()
+def out(line):                     # data and tokens arrive on different threads: one whole line at a time
+    with lock:
+        sys.stdout.write(line + "\n")
+        sys.stdout.flush()
+sub = s.declare_subscriber(f"zenswarm/{swarm}/**", lambda x: out(f"{x.key_expr} {x.payload.to_bytes().hex()}"))
+tokens = s.liveliness().declare_subscriber(f"zenswarm/{swarm}/alive/**", lambda x: out(f"token {x.key_expr} {x.kind}"))
 print("ready", flush=True)
 stop.wait()
 sub.undeclare()
+tokens.undeclare()
 s.close()
 """
 
@@ -83,7 +91,7 @@ def test_every_message_is_recorded_as_the_summary_counts_them(run):
 
 def test_report_of_the_recording_equals_the_report_of_the_summary(run):
     """Where they overlap: the sampled metrics are the monitor's, computed the same way from the same
-    frames. Ages are left out: the summary has each agent's final counters (printed at its exit),
+    frames, densities and tokens. Ages are left out: the summary has each agent's final counters (printed at its exit),
     the recording the last ones it published."""
     _, summary, mcap, _ = run
     got = {}
@@ -95,26 +103,43 @@ def test_report_of_the_recording_equals_the_report_of_the_summary(run):
     same = ("kind", "agents", "t_end_s", "centroid_error_first", "centroid_error_last", "cost_first", "cost_last")
     assert {k: got[".mcap"][k] for k in same} == {k: got[".json"][k] for k in same}
     assert got[".json"]["centroid_error_last"] < got[".json"]["centroid_error_first"]
+    from zenswarm.runtime.record_summary import summary_from_recording
+
+    s, r = json.loads(summary.read_text()), summary_from_recording(mcap)
+    for series in ("t", "alive", "centroid_error", "cost", "density_version", "mean_position"):
+        assert r[series] == s[series], series                       # every sample, not only the ends
+    assert r["tracks"] == s["tracks"] and r["ticks"] == s["ticks"]
 
 
 def test_replay_publishes_the_recorded_samples_in_order_into_a_live_subscriber(run, tmp_path):
     s, _, mcap, opts = run
     opts = opts.with_(endpoint=f"tls/127.0.0.1:{free_port()}", credentials=None)   # a fresh hub, no world
     ensure_swarm_credentials(opts.swarm, [[i] for i in range(6)])   # this test's state folder: hub, viewer, replay
+    samples = list(records.read_samples(mcap))
+    world = next(x.log_time_ns for x in samples if x.key == keys.sim_frame(opts.swarm))   # the first tick
+    start = (world - samples[0].log_time_ns) / 1e9          # --from/--to: seconds after the first message
+    span = (start + 0.5, start + 2.5)
     with hub(opts.as_identity("hub")):
         listener = spawn("-c", LISTENER, opts.swarm, opts.endpoint)
         try:
             assert listener.stdout.readline().strip() == "ready", listener.stderr.read()
-            rep = zenswarm("replay", str(mcap), "--speed", "4", "--from", "0.5", "--to", "2.5", *cli_session(opts))
+            rep = zenswarm("replay", str(mcap), "--speed", "4", "--from", f"{span[0]:.3f}", "--to", f"{span[1]:.3f}",
+                           *cli_session(opts))
             out, err = rep.communicate(timeout=300)
             assert rep.returncode == 0, err[-2000:]
             time.sleep(0.5)   # the last samples' way through the hub (no assertion on timing)
         finally:
             got, lerr = stop(listener)
-    received = [tuple(line.split(" ")) for line in got.splitlines() if line]
-    expected = [(x.key, x.payload.hex()) for x in records.read_samples(mcap, from_s=0.5, to_s=2.5)]
-    assert len(expected) > 100 and f"replay: {len(expected)} messages" in out
+    lines = [line.split(" ") for line in got.splitlines() if line]
+    received = [tuple(x) for x in lines if x[0] != "token"]
+    tokens = {x[1] for x in lines if x[0] == "token" and x[2] == "SampleKind.PUT"}
+    replayed = list(records.read_samples(mcap, from_s=round(span[0], 3), to_s=round(span[1], 3)))
+    expected = [(x.key, x.payload.hex()) for x in replayed if not x.is_liveliness]
+    assert len(expected) > 100 and f"replay: {len(replayed)} messages" in out
     assert received == expected, (len(received), len(expected), lerr[-1000:])
+    # the agents' tokens, recorded before the world started, are declared again from the whole
+    # recording's start (--from skips data, not presence): the console sees its robots alive
+    assert {keys.alive(opts.swarm, "agent", i) for i in range(6)} <= tokens
 
 
 def test_replay_refuses_bad_options_in_one_line(run):
