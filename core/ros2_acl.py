@@ -98,8 +98,11 @@ def rows(role: str, who, a: Ros2Access) -> list[tuple[str, list[str]]]:
         node = f"agent_{ids[0]}" if len(ids) == 1 else f"host_{ids[0]}_{ids[-1]}"
         return [("publish", [topic_key(a, _ns(a, f"robot_{i}", "cmd_vel")) for i in ids]),
                 ("token", [node_tokens(a, node)])]
-    if role == "viewer":    # the launcher's monitor runs on the viewer identity
-        return [("publish", [topic_key(a, _ns(a, "cells"))]), ("token", [node_tokens(a, "monitor")])]
+    if role == "viewer":    # the launcher's monitor runs on the viewer identity; the recorder too (every topic)
+        return [("publish", [topic_key(a, _ns(a, "cells"))]), ("token", [node_tokens(a, "monitor")]),
+                ("subscribe", [f"{a.domain_id}/**"])]
+    if role == "replay":    # zenswarm replay: a recording's topics, from its node "replay" (runtime/replay.py)
+        return [("publish", [f"{a.domain_id}/**"]), ("token", [f"{ros2.ADMIN_SPACE}/{a.domain_id}/**"])]
     if role == "ros2":
         may_publish = [*a.robot_poses, *([a.clicked_topic] if a.clicked_topic else [])]
         return [("subscribe", [f"{a.domain_id}/**"]), ("token", [f"{ros2.ADMIN_SPACE}/{a.domain_id}/**"]),

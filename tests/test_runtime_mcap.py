@@ -13,7 +13,7 @@ import pytest
 from runtime_helpers import cli_session, hub, scenario, spawn, stop, wait_until, zenswarm
 
 from zenswarm.core import keys
-from zenswarm.core.session import free_port, port_in_use
+from zenswarm.core.session import SessionOptions, free_port, port_in_use
 from zenswarm.runtime import records
 from zenswarm.runtime.credentials import ensure_swarm_credentials
 
@@ -192,17 +192,17 @@ def test_a_sigkilled_recorder_leaves_a_file_read_up_to_its_last_flush(tmp_path):
 
 def test_ros2_topics_are_recorded_and_replayed_to_an_independent_ros2_participant(tmp_path):
     """``launch --ros2``: each ROS 2 topic recorded as published (rmw_zenoh's CDR; the attachment's
-    sequence numbers 1, 2, 3 ... with none missing); replayed, a ROS 2 participant that shares no
+    sequence numbers 1, 2, 3 ... with none missing, one per k-th tick); replayed, a ROS 2 participant that shares no
     code with zenswarm (tests/ros2_peer.py) finds the topic in the graph and receives the samples."""
     import subprocess
     import sys
 
     from rosbags.highlevel import AnyReader
 
-    path, opts = scenario(tmp_path, duration=2.0, swarm="rosrec", insecure=True)
-    summary, mcap = tmp_path / "run.json", tmp_path / "run.mcap"
+    path, opts = scenario(tmp_path, duration=2.0, swarm="rosrec")       # the secure default: the recorder
+    summary, mcap = tmp_path / "run.json", tmp_path / "run.mcap"        # reads the domain as the viewer identity
     proc = zenswarm("launch", str(path), "--headless", "--quiet", "--lockstep", "--agents-per-process", "3", "--ros2",
-                    "--insecure", "--record", str(mcap), "--summary", str(summary))
+                    "--record", str(mcap), "--summary", str(summary))
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err[-3000:]
     s = json.loads(summary.read_text())
@@ -210,16 +210,22 @@ def test_ros2_topics_are_recorded_and_replayed_to_an_independent_ros2_participan
     for x in records.read_samples(mcap):
         if not x.key.startswith("zenswarm/"):
             sequences.setdefault(records.topic_of(x.key)[0], []).append(x.sequence)
+    from zenswarm.simworld.ros2_side import publish_every
+
+    every = publish_every(0.05)                 # ROS 2 gets every k-th tick (at most 10 Hz)
+
+    def published(ticks: int) -> list[int]:     # the sequence numbers of ticks 0, k, 2k, ... < ticks
+        return list(range(1, len(range(0, ticks, every)) + 1))
     for i in range(6):
-        assert sequences[f"/zenswarm/robot_{i}/pose"] == list(range(1, s["ticks"] + 1))       # one per tick
-        assert sequences[f"/zenswarm/robot_{i}/cmd_vel"] == list(range(1, s["agents"][i]["ticks"] + 1))
-    assert sequences["/tf"] == list(range(1, s["ticks"] + 1))
+        assert sequences[f"/zenswarm/robot_{i}/pose"] == published(s["ticks"])
+        assert sequences[f"/zenswarm/robot_{i}/cmd_vel"] == published(s["agents"][i]["ticks"])
+    assert sequences["/tf"] == published(s["ticks"])
     with AnyReader([mcap], default_typestore=records.typestore()) as bag:
         poses = [bag.deserialize(raw, c.msgtype) for c, _, raw in bag.messages()
                  if c.topic == "/zenswarm/robot_3/pose"]
-    assert len(poses) == s["ticks"] and {p.header.frame_id for p in poses} == {"map"}
+    assert len(poses) == len(published(s["ticks"])) and {p.header.frame_id for p in poses} == {"map"}
 
-    live = opts.with_(endpoint=f"tcp/127.0.0.1:{free_port()}")
+    live = SessionOptions(swarm=opts.swarm, endpoint=f"tcp/127.0.0.1:{free_port()}", insecure=True)   # the peer's plain tcp
     with hub(live):
         rep = zenswarm("replay", str(mcap), "--speed", "0.25", *cli_session(live))
         try:
