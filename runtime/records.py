@@ -59,7 +59,7 @@ which replay publishes on.
 Reading (the console's replay page, ``zenswarm replay``, ``zenswarm report run.mcap``):
 ``read_frames(path)`` yields ``(t, key, message)`` in recorded order, ``t`` the receive time in
 seconds since the epoch, ``message`` a ``wire`` Struct for zenswarm keys and a rosbags message for
-ROS 2 keys; ``read_samples`` yields the raw ``Sample`` (key, payload bytes as sent, times).
+ROS 2 keys and token changes (``.alive``); ``read_samples`` yields the raw ``Sample`` (key, payload bytes as sent, times).
 A recording cut by a kill is read up to its last flushed chunk.
 """
 
@@ -251,7 +251,7 @@ class Sample:
         return self.data if kind is None else wire.encode(from_cdr(self.data, kind))
 
     def message(self):
-        """A ``wire`` Struct for zenswarm keys, a rosbags message for ROS 2 keys."""
+        """A ``wire`` Struct for zenswarm keys, a rosbags message for ROS 2 keys and token changes."""
         kind = wire_type(self.ros_type)
         return from_cdr(self.data, kind) if kind is not None else typestore().deserialize_cdr(self.data, self.ros_type)
 
@@ -268,11 +268,13 @@ def _open(path: Path):
 def read_metadata(path: Path) -> dict[str, Any]:
     """The recorder's metadata (``scenario``, ``swarm``, ``domain``, ``density``, ...), values
     JSON-decoded; empty if there is none."""
-    from mcap.records import Metadata
+    from mcap.records import Message, Metadata
 
     for record in _records(path):
         if isinstance(record, Metadata) and record.name == METADATA:
             return {k: json.loads(v) for k, v in record.metadata.items()}
+        if isinstance(record, Message):     # the recorder writes it before any message
+            break
     return {}
 
 
