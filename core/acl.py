@@ -126,6 +126,10 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("subscribe", one(keys.uav_setpoint)),
         ("token", one(lambda s: keys.alive(s, "bridge"))),
     ],
+    "replay": [                                                   # zenswarm replay: a recorded run, every key it held
+        ("publish", one(keys.swarm_all)),
+        ("token", one(keys.alive)),                                # the recorded processes' presence
+    ],
     "hub": [],
     "ros2": [],       # ROS 2 machines and tools: rights only in a run with [ros2] on (core/ros2_acl.py)
 }

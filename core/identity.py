@@ -7,7 +7,7 @@ machines and tools, ``core/ros2_acl.py``), ``agent-<id>``
 for a process running one robot, and ``agents-<lo>-<hi>`` for one process hosting robots lo..hi.
 
     >>> [i.name for i in swarm_identities([[0], [1], [2, 3, 4]])]
-    ['hub', 'operator', 'sim', 'bridge', 'viewer', 'coordinator', 'ros2', 'agent-0', 'agent-1', 'agents-2-4']
+    ['hub', 'operator', 'sim', 'bridge', 'viewer', 'coordinator', 'ros2', 'replay', 'agent-0', 'agent-1', 'agents-2-4']
     >>> parse_identity("agents-2-4")
     Identity(name='agents-2-4', role='agent', ids=(2, 3, 4))
     >>> parse_identity("agent-7").chunk, parse_identity("agents-2-4").chunk
@@ -34,7 +34,8 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.keys import check_swarm
 
 #: identities every swarm has, whatever its robots (the hub is the router's own certificate)
-FIXED = ("hub", "operator", "sim", "bridge", "viewer", "coordinator", "ros2")   # ros2: ROS 2 machines and tools
+#: ros2: ROS 2 machines and tools; replay: zenswarm replay
+FIXED = ("hub", "operator", "sim", "bridge", "viewer", "coordinator", "ros2", "replay")
 #: UAV pursuit's own processes beside the bridge: the simulated vehicles (they move the target) and
 #: the evader (it commands the target and referees); a pursuer is its UAV's agent (``agent-<id>``)
 UAV_ROLES = ("fleet", "evader")

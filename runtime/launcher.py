@@ -160,6 +160,16 @@ def host_chunks(n: int, k: int) -> list[tuple[int, int]]:
     return [(lo, min(lo + k, n) - 1) for lo in range(0, n, k)]
 
 
+def split_record(cfg: LaunchSettings) -> tuple[LaunchSettings, Path | None]:
+    """``--record`` picks its format by suffix: ``RUN.mcap`` every bus message (the recorder,
+    cli/record.py: returned apart), anything else the viewer's Rerun recording (``.rrd``)."""
+    if cfg.record is None or cfg.record.suffix != ".mcap":
+        return cfg, None
+    from dataclasses import replace
+
+    return replace(cfg, record=None), cfg.record
+
+
 def settings_from(scenario, path: Path, duration, lockstep, headless: bool, record, summary, viewer_flag: bool,
                   verbose: int = 0, agents_per_process=None) -> LaunchSettings:
     ln = scenario.launch
@@ -178,6 +188,8 @@ def settings_from(scenario, path: Path, duration, lockstep, headless: bool, reco
 class Launcher:
     def __init__(self, scenario, opts: SessionOptions, cfg: LaunchSettings, stop: threading.Event,
                  checkpoint: Callable[[dict], None] | None = None):
+        cfg, self.mcap = split_record(cfg)
+        self.record_result: dict | None = None   # the MCAP recorder's final counts
         if scenario.leader_follower is not None and cfg.hsi_device is None:
             raise ZenswarmError("a [leader_follower] scenario needs LaunchSettings.hsi_device "
                                 "(the table's device, from zenswarm.hsi.settings.load_leader_follower)")
@@ -319,6 +331,8 @@ class Launcher:
 
             monitor.on_sample = MonitorRos2(session, self.scn).on_sample
         monitor.start()
+        if self.mcap is not None:
+            self._start_recorder(monitor)
         sim_ok = False
         try:
             self._compile_kernels()   # a cold cache: in a child, while the others start
@@ -481,12 +495,16 @@ class Launcher:
                 c.proc.wait()
 
     def _shutdown(self) -> dict[int, dict]:
-        workers = [c for n, c in self.children.items() if n != "sim"]
+        workers = [c for n, c in self.children.items() if n not in ("sim", "record")]
         self._terminate(workers)
-        self._terminate([self.children[n] for n in ("sim",) if n in self.children])
+        # the recorder last: it keeps what the others sent until they stopped
+        self._terminate([self.children[n] for n in ("sim", "record") if n in self.children])
         finals: dict[int, dict] = {}
         for name, c in self.children.items():
             out = c.output
+            if name == "record":
+                rows = [ln for ln in out.splitlines() if ln.startswith("{")]
+                self.record_result = json.loads(rows[-1]) if rows else {"record": str(self.mcap), "error": "no result"}
             if name.startswith("hsi-"):
                 rows = [ln for ln in out.splitlines() if ln.startswith("{")]
                 if rows:
@@ -515,6 +533,23 @@ class Launcher:
         k = self.cfg.agents_per_process
         lo = i // k * k
         return self.children.get(f"host-{lo}-{min(lo + k, self.n) - 1}")
+
+    def _start_recorder(self, monitor: Monitor) -> None:
+        """``--record RUN.mcap``: the recorder (cli/record.py) listens before anything else publishes."""
+        self.children["record"] = c = self._child("record", [
+            "zenswarm.cli.main", "record", str(self.mcap), "--scenario", str(self.cfg.scenario_path),
+            *self._ros2_domain_flag(), *self._args("viewer")])
+        deadline = time.monotonic() + 60
+        while "record" not in monitor.alive_kinds.get("viz", ()) and time.monotonic() < deadline and c.alive():
+            time.sleep(0.05)
+        if not c.alive():
+            raise ZenswarmError(f"the recorder did not start: {c.log_path.read_text()[-500:]}")
+
+    def _ros2_domain_flag(self) -> list[str]:
+        """The ROS 2 domain the recorder also records when this run publishes in ROS 2 (also after launch --ros2)."""
+        from zenswarm.core.scenario_ros2 import domain_id
+
+        return ["--ros2-domain", str(domain_id(self.scn.ros2))] if self.scn.ros2.enabled else []
 
     def _summary(self, monitor: Monitor, finals: dict[int, dict], sim_ok: bool, wall: float,
                  final: bool = True) -> dict:
@@ -565,5 +600,6 @@ class Launcher:
             "events": self.events, "hub_restarts": self.hub.restarts if self.hub else 0,
             "secure": not self.opts.insecure, "credentials": str(self.credentials) if self.credentials else None,
             **({"hsi": self.hsi} if self.hsi else {}),
+            **({"record": self.record_result} if self.record_result else {}),   # --record RUN.mcap's counts
             "logs": str(self.logs),
         }
