@@ -3,8 +3,9 @@
     zenswarm console [--port 8765] [--host 127.0.0.1] [--scenario FILE] [--rate 5] [session options]
 
 Serves the page on loopback by default and prints its URL with this run's token (every API call
-needs it). The scenario file gives the domain and what kind of run it is (coverage,
-leader-follower, pursuit); the swarm itself is joined as an operator client.
+needs it). The swarm says which scenario it runs (``core/running_scenario.py``): its domain and
+what kind of run it is (coverage, leader-follower, pursuit); the swarm itself is joined as an
+operator client.
 """
 
 from __future__ import annotations
@@ -21,9 +22,8 @@ from zenswarm.core.session import SessionOptions, session_options
               help="HTTP port (0: any free port).")
 @click.option("--host", default="127.0.0.1", show_default=True,
               help="Address to serve on (loopback by default; the token is required anyway).")
-@click.option("--scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              default=Path("scenarios/coverage.toml"), show_default=True,
-              help="The running scenario (domain, initial density, leader-follower or pursuit tables).")
+@click.option("--scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
+              help="The running scenario [default: the one the swarm says it runs; given, it must be that one].")
 @click.option("--rate", "rate_hz", type=click.FloatRange(0.5, 30), default=5.0, show_default=True,
               help="Scene updates per second (cells, heat map) sent to the page.")
 @session_options
@@ -37,14 +37,18 @@ def console(port, host, scenario, rate_hz, session: SessionOptions) -> None:
     from zenswarm.operator.web.live import Live, World
     from zenswarm.operator.web.server import ConsoleServer, new_token
 
-    world = World.from_scenario(scenario)
     stop = wait_for_signal()
     client = OperatorClient(session.as_identity("operator"))
-    live = Live(client, world, rate_hz=rate_hz)
     try:
+        world = World.from_scenario(client.scenario(scenario))
+        live = Live(client, world, rate_hz=rate_hz)
         server = ConsoleServer((host, port), live, new_token())
     except OSError as exc:
+        client.close()
         raise ZenswarmError(f"console: cannot serve on {host}:{port}: {exc.strerror}") from None
+    except BaseException:
+        client.close()
+        raise
     serving = None
     try:
         live.start()

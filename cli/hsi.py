@@ -337,9 +337,10 @@ def haptic_status(ctx, listen_s, as_json):
     import threading
     import time
 
+    from zenswarm.cli.operator import operator_client
     from zenswarm.core import keys, wire
 
-    client = ctx.find_root().obj["client"]
+    client = operator_client(ctx)
     got: list = []
     lock = threading.Lock()
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from zenswarm.core.session import SessionOptions, plain, session_options
+from zenswarm.core.session import SessionOptions, plain, session_given, session_options
 
 
 def result_line(summary: dict) -> str:
@@ -52,10 +52,14 @@ def write_summary(path: Path, summary: dict) -> None:
 @click.option("--agents-per-process", "agents_per_process", metavar="K|auto", default=None,
               help="Agents per process: 1 (one process per robot), K (hosts of K agents, one Zenoh session "
                    "each), or auto (one host per core). Default: the scenario's runtime.agents_per_process.")
+@click.option("--console", "console", is_flag=True,
+              help="Serve the web console too, and print its URL with its token (implies --realtime unless told).")
+@click.option("--console-port", type=click.IntRange(0, 65535), default=8765, show_default=True,
+              help="The console's HTTP port (0: any free port).")
 @session_options
 @click.pass_context
 def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, record, summary_path, quiet,
-           single_pursuer, agents_per_process, session: SessionOptions) -> None:
+           single_pursuer, agents_per_process, console, console_port, session: SessionOptions) -> None:
     """Start simworld, one agent per robot and the hub; supervise; stop everything at the end."""
     from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
 
@@ -78,18 +82,19 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
         from zenswarm.hsi.settings import load_leader_follower
 
         hsi_device = load_leader_follower(scenario).device
-    src = ctx.get_parameter_source
+    given = session_given(ctx)
     # the scenario's [network] table is the default; explicit flags win
-    if src("swarm").name == "DEFAULT":
+    if "swarm" not in given:
         session = session.with_(swarm=scn.network.swarm)
-    if src("endpoint").name == "DEFAULT":
+    if "endpoint" not in given:
         session = session.with_(endpoint=plain(scn.network.endpoint) if session.insecure else scn.network.endpoint)
     verbose = (ctx.find_root().obj or {}).get("verbose", 0)
     cfg = settings_from(scn, scenario, duration, lockstep, headless, record, summary_path, viewer_flag, verbose,
                         agents_per_process)
     from dataclasses import replace
 
-    cfg = replace(cfg, progress=not quiet, hsi_device=hsi_device)
+    cfg = replace(cfg, progress=not quiet, hsi_device=hsi_device, console_port=console_port if console else None,
+                  lockstep=cfg.lockstep if not console or lockstep is not None else False)
 
     def checkpoint(summary: dict) -> None:   # a failed checkpoint must not end the run: the next may work
         try:

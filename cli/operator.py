@@ -19,17 +19,26 @@ from pathlib import Path
 import click
 
 from zenswarm.cli.common import emit, json_option, to_jsonable
-from zenswarm.core.session import SessionOptions, session_options
+from zenswarm.core.session import SessionGroup, session_from, with_session_params
 
 
-def _client(ctx: click.Context):
-    return ctx.find_root().obj["client"]
+def operator_client(ctx: click.Context):
+    """The command line's one ``OperatorClient``, made at first use: the session options may follow
+    the subcommand, so they are all known only when the subcommand runs."""
+    from zenswarm.operator.client import OperatorClient
+
+    root = ctx.find_root()
+    obj = root.ensure_object(dict)
+    if "client" not in obj:
+        obj["client"] = OperatorClient(session_from(ctx).as_identity("operator"))
+        root.call_on_close(obj["client"].close)
+    return obj["client"]
 
 
 def _send(ctx, edit, as_json: bool) -> None:
     from zenswarm.core.errors import ZenswarmError
 
-    reply = _client(ctx).edit(edit)
+    reply = operator_client(ctx).edit(edit)
     if not reply.ok:
         raise ZenswarmError(f"refused: {reply.message}")
     emit({"ok": True, "version": reply.version, "t_effective_s": reply.t_effective_s, "message": reply.message},
@@ -100,7 +109,7 @@ def density_list(ctx, as_json) -> None:
     """Show the density in force now."""
     from zenswarm.operator.edits import describe
 
-    state, d, t = _client(ctx).density()
+    state, d, t = operator_client(ctx).density()
     emit({"version": state.version, "t_s": t, "density": state.density}, as_json,
          human="\n".join([f"density v{state.version} at t = {t:.2f} s", *describe(d, t)]))
 
@@ -111,7 +120,7 @@ def density_list(ctx, as_json) -> None:
 @click.pass_context
 def status(ctx, listen_s, as_json) -> None:
     """Live processes, each agent's control rate and message ages."""
-    s = _client(ctx).status(listen_s)
+    s = operator_client(ctx).status(listen_s)
     if as_json:
         click.echo(json.dumps(to_jsonable(s)))
         return
@@ -134,7 +143,7 @@ def play(ctx, timeline: Path) -> None:
 
     from zenswarm.operator.timeline import load_timeline
 
-    client = _client(ctx)
+    client = operator_client(ctx)
     for step in load_timeline(timeline):
         client.wait_until(step.at)
         click.echo(f"t = {client.t:.2f} s: {step.do}")
@@ -150,22 +159,18 @@ for _cmd in (density, status, play):
     repl_group.add_command(_cmd)
 
 
-@click.group("operator", invoke_without_command=True, context_settings={"help_option_names": ["-h", "--help"]})
-@session_options
+@click.group("operator", cls=SessionGroup, invoke_without_command=True,
+             context_settings={"help_option_names": ["-h", "--help"]})
+@with_session_params
 @click.pass_context
-def operator(ctx: click.Context, session: SessionOptions) -> None:
-    """Operator console (no subcommand) and one-shot commands."""
-    from zenswarm.operator.client import OperatorClient
-
-    root = ctx.find_root()
-    root.ensure_object(dict)
-    client = OperatorClient(session.as_identity("operator"))
-    root.obj["client"] = client
-    ctx.call_on_close(client.close)
+def operator(ctx: click.Context) -> None:
+    """Operator console (no subcommand) and one-shot commands; the session options go before or
+    after the subcommand."""
     if ctx.invoked_subcommand is None:
         from zenswarm.operator.console import Console
 
-        Console(repl_group, root.obj).cmdloop()
+        operator_client(ctx)
+        Console(repl_group, ctx.find_root().obj).cmdloop()
 
 
 for _cmd in (density, status, play):

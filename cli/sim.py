@@ -42,7 +42,7 @@ def sim(scenario: Path, lockstep, duration, client, no_wait, density_log, sessio
     explicit = client or session.connect or session.mode == "client"
     mode = None if lockstep is None else ("lockstep" if lockstep else "realtime")
     cfg = replace(settings_from(scn, mode, duration, "client" if explicit else "hub"), wait_for_agents=not no_wait,
-                  density_log=density_log)
+                  density_log=density_log, scenario_file=scenario)
     if cfg.role == "hub" and not session.insecure and session.credentials is None:
         from zenswarm.runtime.credentials import ensure_swarm_credentials
 

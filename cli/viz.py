@@ -12,8 +12,9 @@ from zenswarm.core.session import SessionOptions, session_options
 
 
 @click.command("viz")
-@click.option("--scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              default=Path("scenarios/coverage.toml"), show_default=True, help="Scenario (domain, initial density).")
+@click.option("--scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
+              help="Scenario (domain, initial density) [default: the one the swarm says it runs; given, it must "
+                   "be that one, or it is read alone while no simworld answers yet].")
 @click.option("--record", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Save a .rrd recording.")
 @click.option("--headless", is_flag=True, help="Do not spawn the viewer (use with --record).")
 @click.option("--every", type=float, default=0.1, show_default=True, help="Sim seconds between logged frames.")
@@ -21,7 +22,7 @@ from zenswarm.core.session import SessionOptions, session_options
 @session_options
 def viz(scenario: Path, record, headless, every, heat_every, session: SessionOptions) -> None:
     """Show robots, trails, Voronoi cells, the density heat map and contours, and the centroid error."""
-    from zenswarm.core import keys, wire
+    from zenswarm.core import keys, running_scenario, wire
     from zenswarm.core.density import Density
     from zenswarm.core.errors import ZenswarmError
     from zenswarm.core.scenario import load_scenario
@@ -33,7 +34,12 @@ def viz(scenario: Path, record, headless, every, heat_every, session: SessionOpt
 
     if headless and record is None:
         raise ZenswarmError("viz --headless needs --record RUN.rrd (nothing would be shown or saved)")
-    scn = load_scenario(scenario)
+    s = open_session(session.as_identity("viewer"), role="client")
+    try:
+        scn = load_scenario(running_scenario.resolve(running_scenario.fetch(s, session.swarm), scenario, session.swarm))
+    except BaseException:
+        s.close()
+        raise
     domain = scn.domain_polygon()
     stop = wait_for_signal()
     states = [wire.DensityState(version=0, t_effective_s=0.0, density=scn.density_field().to_dict())]
@@ -68,7 +74,6 @@ def viz(scenario: Path, record, headless, every, heat_every, session: SessionOpt
             (alive.add if sample.kind == zenoh.SampleKind.PUT else alive.discard)(int(kn[1]))
 
     view = RerunView(PixelFrame.for_domain(domain), record=record, spawn=not headless)
-    s = open_session(session.as_identity("viewer"), role="client")
     subs = [s.declare_subscriber(keys.sim_frame(session.swarm), on_frame),
             s.declare_subscriber(keys.density_state(session.swarm), on_density),
             s.liveliness().declare_subscriber(keys.alive(session.swarm, "agent"), on_alive, history=True)]

@@ -24,9 +24,9 @@ the swarm and the identity, so rows can be per robot id (``each_id``) or per ide
     >>> acl["default_permission"], [s["cert_common_names"] for s in acl["subjects"]]
     ('deny', [['agent-3'], ['operator']])
     >>> sorted(allowed(acl, "agent-3", "ingress", "put"))
-    ['zenswarm/demo/agent/3/**', 'zenswarm/demo/batch/*/3-3', 'zenswarm/demo/cmds/3-3']
-    >>> sorted(allowed(acl_config("demo", [parse_identity("agents-0-49")]), "agents-0-49", "ingress", "put"))[-2:]
-    ['zenswarm/demo/batch/*/0-49', 'zenswarm/demo/cmds/0-49']
+    ['zenswarm/demo/agent/3/**', 'zenswarm/demo/batch/*/3-3', 'zenswarm/demo/cmds/3-3', 'zenswarm/demo/health/agent-3/*']
+    >>> sorted(allowed(acl_config("demo", [parse_identity("agents-0-49")]), "agents-0-49", "ingress", "put"))[-3:]
+    ['zenswarm/demo/batch/*/0-49', 'zenswarm/demo/cmds/0-49', 'zenswarm/demo/health/agents-0-49/*']
     >>> "zenswarm/demo/density/edit" in allowed(acl, "operator", "ingress", "query")
     True
     >>> allowed(acl, "agent-3", "ingress", "query")
@@ -90,11 +90,14 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("publish", one(keys.density_state)),
         ("serve", one(keys.density_state)),
         ("serve", one(keys.density_edit)),
+        ("serve", one(keys.scenario)),                            # the swarm says what it runs
         ("subscribe", one(keys.agent_cmd)),
         ("subscribe", one(keys.cmd_batch)),                       # hosts' batched commands
         ("token", one(lambda s: keys.alive(s, "sim"))),
     ],
     "operator": [
+        ("query", one(keys.scenario)),
+        ("subscribe", one(keys.health)),                          # the fleet's health (console, status)
         ("query", one(keys.density_edit)),
         ("query", one(keys.density_state)),
         ("publish", one(keys.leader_input)),                      # hsi device
@@ -111,6 +114,7 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
     "viewer": [
         ("subscribe", one(keys.swarm_all)),
         ("query", one(keys.density_state)),
+        ("query", one(keys.scenario)),
         ("token", one(lambda s: keys.alive(s, "viz"))),
     ],
     "coordinator": [                                              # TVD-C: the centralised baseline
@@ -128,6 +132,9 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
     "hub": [],
 }
 
+#: every identity publishes its own processes' health (``keys.health``), keyed by its name
+OWN_HEALTH: tuple[str, Keys] = ("publish", lambda swarm, who: [keys.health(swarm, who.name)])
+
 #: granted to every identity: declarations flowing out to it (they carry no data) and watching liveliness
 COMMON = [
     ("egress", ("declare_subscriber", "declare_queryable"), keys.swarm_all),
@@ -142,7 +149,7 @@ def acl_config(swarm: str, identities: Iterable[Identity]) -> dict:
     rules, subjects, policies = [], [], []
     for who in identities:
         merged: dict[tuple[str, tuple[str, ...]], list[str]] = {}
-        for capability, build in TABLE[who.role]:
+        for capability, build in [*TABLE[who.role], OWN_HEALTH]:
             for flow, messages in CAPABILITIES[capability]:
                 bucket = merged.setdefault((flow, messages), [])
                 bucket += [k for k in build(swarm, who) if k not in bucket]

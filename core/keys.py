@@ -31,6 +31,10 @@ The examples below are the schema (they run as doctests). All keys start with
     ('zenswarm/demo/sim/clock', 'zenswarm/demo/sim/frame')
     >>> density_state("demo"), density_edit("demo")
     ('zenswarm/demo/density/state', 'zenswarm/demo/density/edit')
+    >>> scenario("demo")                         # answered by whoever holds the running scenario
+    'zenswarm/demo/scenario'
+    >>> health("demo", "agents-0-49", 4242), health("demo", "operator"), health("demo")
+    ('zenswarm/demo/health/agents-0-49/4242', 'zenswarm/demo/health/operator/*', 'zenswarm/demo/health/*/*')
     >>> alive("demo", "agent", 3), alive("demo", "agent"), alive("demo")
     ('zenswarm/demo/alive/agent/3', 'zenswarm/demo/alive/agent/*', 'zenswarm/demo/alive/**')
     >>> leader_input("demo"), haptic_force("demo")
@@ -256,6 +260,17 @@ def sim_frame(swarm: str) -> str:
 def density_state(swarm: str) -> str:
     """Published on every change and answered by the queryable that holds the current density."""
     return f"{_base(swarm)}/density/state"
+
+
+def scenario(swarm: str) -> str:
+    """Queried for the ``ScenarioFile`` the swarm runs; its holder (simworld) replies."""
+    return f"{_base(swarm)}/scenario"
+
+
+def health(swarm: str, identity: str | None = None, pid: int | None = None) -> str:
+    """One process's ``ProcessStats``: ``health/<identity>/<pid>`` (an identity may run several
+    processes, the operator's for one; access control ties the chunk to the certificate)."""
+    return f"{_base(swarm)}/health/{'*' if identity is None else identity}/{_id(pid)}"
 
 
 def density_edit(swarm: str) -> str:

@@ -272,35 +272,98 @@ def open_session(opts: SessionOptions, role: str = "client", wait_s: float = 30.
             conf = zenoh_config(opts, role)  # zenoh.open consumes its configuration
 
 
+#: where the session options given on one command line are kept: the root context's ``meta``
+_GIVEN = "zenswarm.session"
+
+
+def _record(ctx: click.Context, param: click.Parameter, value):
+    """Keep a session option the user typed, at whichever level of the command line (a later one
+    wins; repeatable ones add up)."""
+    from click.core import ParameterSource
+
+    if ctx.get_parameter_source(param.name) in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT):
+        given = ctx.find_root().meta.setdefault(_GIVEN, {})
+        given[param.name] = (*given.get(param.name, ()), *value) if param.multiple else value
+    return value
+
+
+#: the shared options: (flag, click.Option settings); every one is recorded by ``_record``
+_SESSION_SPECS: tuple[tuple[str, dict], ...] = (
+    ("--swarm", dict(metavar="NAME", help=f"Swarm name (key prefix) [default: {DEFAULT_SWARM}].")),
+    ("--endpoint", dict(help=f"The embedded hub's endpoint (hub listens, clients connect) [default: "
+                             f"{DEFAULT_ENDPOINT}, or {INSECURE_ENDPOINT} with --insecure].")),
+    ("--mode", dict(type=click.Choice(MODES), help="Zenoh session mode override.")),
+    ("--connect", dict(multiple=True, metavar="ENDPOINT", help="Endpoint to connect to (repeatable).")),
+    ("--listen", dict(multiple=True, metavar="ENDPOINT", help="Endpoint to listen on (repeatable).")),
+    ("--zenoh-config", dict(type=click.Path(exists=True, dir_okay=False, path_type=Path),
+                            help="A Zenoh JSON5 configuration file, read first.")),
+    ("--zenoh-cfg", dict(multiple=True, metavar="KEY:JSON5", help="One Zenoh config override.")),
+    ("--credentials", dict(type=click.Path(file_okay=False, path_type=Path),
+                           help="This process's identity folder DIR/<identity> (ca.pem, cert.pem, key.pem) [default: "
+                                "the swarm's folder in $XDG_STATE_HOME/zenswarm/<swarm>/credentials]; for launch: "
+                                "DIR itself.")),
+    ("--insecure", dict(is_flag=True, default=None, help="Plain tcp, no TLS and no access control (anyone who can "
+                                                         "reach the hub may publish anything).")),
+)
+
+
+def _session_option(flag: str, settings: dict) -> click.Option:
+    return click.Option([flag], expose_value=False, callback=_record, **settings)
+
+
+def session_given(ctx: click.Context) -> dict:
+    """The session options typed on this command line, by name (anywhere on it)."""
+    return dict(ctx.find_root().meta.get(_GIVEN, {}))
+
+
+def session_from(ctx: click.Context) -> SessionOptions:
+    """The ``SessionOptions`` of this command line: what was typed, at any level, over the defaults."""
+    given = session_given(ctx)
+    insecure = bool(given.get("insecure"))
+    if insecure and given.get("credentials") is not None:
+        raise ZenswarmError("--insecure and --credentials contradict each other: pick one")
+    endpoint = given.get("endpoint") or (INSECURE_ENDPOINT if insecure else DEFAULT_ENDPOINT)
+    return SessionOptions(check_swarm(given.get("swarm", DEFAULT_SWARM)), endpoint, given.get("mode"),
+                          tuple(given.get("connect", ())), tuple(given.get("listen", ())), given.get("zenoh_config"),
+                          tuple(given.get("zenoh_cfg", ())), given.get("credentials"), insecure)
+
+
+def with_session_params(command):
+    """Click decorator adding the shared options without handing them over (a group's level: the
+    command that opens the session reads them with ``session_from``)."""
+    for flag, settings in reversed(_SESSION_SPECS):
+        command = click.option(flag, expose_value=False, callback=_record, **settings)(command)
+    return command
+
+
 def session_options(command):
-    """Click decorator adding the shared options; the command receives ``session: SessionOptions``."""
+    """Click decorator adding the shared options; the command receives ``session: SessionOptions``,
+    built from the options given anywhere on the command line (before or after a subcommand)."""
 
-    @click.option("--swarm", default=DEFAULT_SWARM, show_default=True, help="Swarm name (key prefix).")
-    @click.option("--endpoint", default=None,
-                  help=f"The embedded hub's endpoint (hub listens, clients connect) [default: {DEFAULT_ENDPOINT}, "
-                       f"or {INSECURE_ENDPOINT} with --insecure].")
-    @click.option("--mode", type=click.Choice(MODES), default=None, help="Zenoh session mode override.")
-    @click.option("--connect", multiple=True, metavar="ENDPOINT", help="Endpoint to connect to (repeatable).")
-    @click.option("--listen", multiple=True, metavar="ENDPOINT", help="Endpoint to listen on (repeatable).")
-    @click.option("--zenoh-config", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
-                  help="A Zenoh JSON5 configuration file, read first.")
-    @click.option("--zenoh-cfg", multiple=True, metavar="KEY:JSON5", help="One Zenoh config override.")
-    @click.option("--credentials", type=click.Path(file_okay=False, path_type=Path), default=None,
-                  help="This process's identity folder DIR/<identity> (ca.pem, cert.pem, key.pem) [default: the "
-                       "swarm's folder in $XDG_STATE_HOME/zenswarm/<swarm>/credentials]; for launch: DIR itself.")
-    @click.option("--insecure", is_flag=True, help="Plain tcp, no TLS and no access control (anyone who can reach "
-                                                   "the hub may publish anything).")
     @functools.wraps(command)
-    def wrapper(*args, swarm, endpoint, mode, connect, listen, zenoh_config, zenoh_cfg, credentials, insecure,
-                **kwargs):
-        if insecure and credentials is not None:
-            raise ZenswarmError("--insecure and --credentials contradict each other: pick one")
-        endpoint = endpoint or (INSECURE_ENDPOINT if insecure else DEFAULT_ENDPOINT)
-        opts = SessionOptions(check_swarm(swarm), endpoint, mode, tuple(connect), tuple(listen),
-                              zenoh_config, tuple(zenoh_cfg), credentials, insecure)
-        return command(*args, session=opts, **kwargs)
+    def wrapper(*args, **kwargs):
+        return command(*args, session=session_from(click.get_current_context()), **kwargs)
 
-    return wrapper
+    return with_session_params(wrapper)
+
+
+class SessionGroup(click.Group):
+    """A group whose subcommands, at every depth, accept the session options too: a user types
+    them before or after the subcommand (``operator density add ... --credentials DIR``)."""
+
+    def add_command(self, cmd: click.Command, name: str | None = None) -> None:
+        _spread(cmd)
+        super().add_command(cmd, name)
+
+
+def _spread(cmd: click.Command) -> None:
+    """Add the session options a command lacks; a flag it defines itself keeps its own meaning there
+    (``operator status --listen SECONDS``: the endpoint option goes before the subcommand)."""
+    own = {flag for p in cmd.params for flag in p.opts}
+    if "--swarm" not in own:
+        cmd.params.extend(_session_option(flag, settings) for flag, settings in _SESSION_SPECS if flag not in own)
+    for sub in getattr(cmd, "commands", {}).values():
+        _spread(sub)
 
 
 def free_port() -> int:

@@ -163,6 +163,32 @@ class AgentStats(Message, tag="stats"):
     neighbors: Ids = []
     density_version: Annotated[int, msgspec.Meta(ge=0)] = 0   # the newest density version it holds
     density_updates: Annotated[int, msgspec.Meta(ge=0)] = 0   # versions it took since it started (each once)
+    cell_mass: float = 0.0                    # coverage: the mass of its Voronoi cell (the console's robot details)
+    cmd_vx_m_s: float = 0.0                   # its last velocity command
+    cmd_vy_m_s: float = 0.0
+
+
+class ProcessStats(Message, tag="process"):
+    """One process's health, a few times a second (``core/health.py``): who and where it is, and
+    its figures (agents' control rate and message age, drops, restarts by its launcher). The
+    console's fleet panel and ``operator status`` are built from these and from liveliness."""
+
+    role: Name                                   # agent, host, sim, hub, console, viewer, operator, ...
+    pid: int
+    machine: Annotated[str, msgspec.Meta(max_length=253)] = ""   # the host name, or the deployment's name
+    identity: Annotated[str, msgspec.Meta(max_length=64)] = ""   # the certificate's name ("" if insecure)
+    ids: Ids = []                                # the robots it runs
+    rate_hz: float = 0.0                         # its loop's rate (a host: its slowest agent's)
+    age_p99_ms: float = 0.0                      # the age of what it hears, p99 (a host: its worst agent's)
+    drops: Annotated[int, msgspec.Meta(ge=0)] = 0
+    restarts: Annotated[int, msgspec.Meta(ge=0)] = 0
+
+
+class ScenarioFile(Message, tag="scenario"):
+    """The scenario the swarm runs, as its holder (simworld) read it: the file's name and TOML text."""
+
+    name: Annotated[str, msgspec.Meta(max_length=255)]
+    toml: Annotated[str, msgspec.Meta(max_length=MAX_PAYLOAD // 2)]
 
 
 class DensityState(Message, tag="density"):
@@ -369,7 +395,7 @@ def unpack(batch: ExchangeBatch | CommandBatch, key_range: tuple[int, int], stat
 
 
 MESSAGES: tuple[type[Message], ...] = (
-    Pose, Frame, Clock, AgentState, LawMsg, Command, AgentStats, DensityState, DensityEdit, EditReply,
+    Pose, Frame, Clock, AgentState, LawMsg, Command, AgentStats, ProcessStats, ScenarioFile, DensityState, DensityEdit, EditReply,
     LeaderInput, HapticForce,
     VehicleState, VehicleSetpoint, PursuerClaim, TargetState, TargetCommand, PursuitEvent,
     ExchangeBatch, CommandBatch,

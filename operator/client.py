@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 
-from zenswarm.core import keys, wire
+from zenswarm.core import keys, running_scenario, wire
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, config_dict, open_session, port_in_use
@@ -116,6 +117,10 @@ class OperatorClient:
         if holder:
             return f"the density holder of swarm '{sw}' did not answer"
         return f"no density holder answered on swarm '{sw}' (is zenswarm sim running?)"
+
+    def scenario(self, given: Path | None = None) -> Path:
+        """The scenario file the swarm runs (``core/running_scenario.py``); ``given`` must match it."""
+        return running_scenario.resolve(running_scenario.fetch(self.session, self.opts.swarm), given, self.opts.swarm)
 
     def density(self) -> tuple[wire.DensityState, Density, float]:
         """(state in force now, its density, sim time) from the holder."""

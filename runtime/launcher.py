@@ -100,6 +100,7 @@ class LaunchSettings:
     hsi_device: str | None = None   # the validated [leader_follower] device (cli/launch.py reads the table)
     checkpoint_every_s: float = 2.0  # how often the summary so far goes to Launcher's ``checkpoint``
     agents_per_process: int = 1     # 1: one `zenswarm agent` per robot; K > 1: `zenswarm host` of K robots
+    console_port: int | None = None  # `launch --console`: serve the web console on this port (0: any free one)
 
 
 #: what "auto" assumes a hosted coverage agent costs per tick, all in (law, exchange, Zenoh's
@@ -301,6 +302,8 @@ class Launcher:
                     *self._args("coordinator")])
             else:
                 self._start_agents()
+            if self.cfg.console_port is not None:
+                self._start_console()
             mode_name = "lockstep" if self.cfg.lockstep else "real time"
             hosts = (f", {len(host_chunks(self.n, self.cfg.agents_per_process))} hosts of up to "
                      f"{self.cfg.agents_per_process} agents" if self.hosted else "")
@@ -316,6 +319,17 @@ class Launcher:
             if self.hub is not None:
                 self._terminate([self.hub])
         return self._summary(monitor, agents, sim_ok, time.monotonic() - t_wall)
+
+    def _start_console(self) -> None:
+        """The web console, as the operator; its URL (with the run's token) is printed even with
+        --quiet. It is given the scenario file, since simworld may not answer for it yet."""
+        c = self.children["console"] = self._child("console", [
+            "zenswarm.cli.main", "console", "--port", str(self.cfg.console_port), "--scenario",
+            str(self.cfg.scenario_path), *self._args("operator")])
+        line = c.proc.stdout.readline()
+        if "http://" not in line:
+            raise ZenswarmError(f"the console did not start: {(self.logs / 'console.log').read_text()[-500:]}")
+        print(f"launch: {line.strip().removeprefix('console: ')}", flush=True)
 
     def _start_hsi(self) -> None:
         """hsi: the operator's haptic feedback and the scripted device, ready before the first tick."""

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from zenswarm.core import keys, wire
+from zenswarm.core import keys, running_scenario, wire
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.simworld.density_keeper import DensityKeeper
 from zenswarm.simworld.lockstep import Gate, Watchdog
@@ -36,6 +36,7 @@ class SimSettings:
     role: str                 # hub | client
     wait_for_agents: bool = True
     density_log: Path | None = None  # the density edit log (restored at start, appended per accepted edit)
+    scenario_file: Path | None = None  # answered on keys.scenario: the swarm says what it runs
 
 
 def settings_from(scenario, mode: str | None, duration: float | None, role: str) -> SimSettings:
@@ -146,6 +147,8 @@ class Sim:
                 session.declare_queryable(keys.density_state(swarm), self._on_density_query),
                 session.declare_queryable(keys.density_edit(swarm), self._on_edit),
             ]
+            if self.cfg.scenario_file is not None:
+                subs.append(running_scenario.serve(session, swarm, self.cfg.scenario_file))
             pose_pubs = [session.declare_publisher(keys.sim_pose(swarm, i), congestion_control=zenoh.CongestionControl.DROP)
                          for i in range(self.n)]
             frame_pub = session.declare_publisher(keys.sim_frame(swarm))

@@ -1,0 +1,62 @@
+"""One command to a live console, and a swarm that says what it runs (issue 23, item 1), against
+real runs: ``zenswarm launch S --console`` prints the console's URL; ``zenswarm console`` with no
+``--scenario`` shows the view of what the swarm runs; a ``--scenario`` that differs is refused in
+one line naming the first difference."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tomllib
+
+from console_helpers import URL
+from launched_console import launched_console
+from runtime_helpers import stop, zenswarm
+
+from zenswarm.core import running_scenario
+from zenswarm.core.session import open_session
+
+
+def _cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "zenswarm.cli.main", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_launch_console_shows_the_leader_view_and_the_swarm_answers_for_its_scenario(tmp_path):
+    with launched_console(tmp_path, kind="leader_follower", swarm="lfweb") as (c, launch, lines, path, opts):
+        state = c.state()
+        assert state["kind"] == "leader_follower"
+        assert "leader" in c.scene()
+        # the swarm's own word, read as the viewer reads it: the very file the launch was given
+        with open_session(opts.as_identity("viewer")) as s:
+            running = running_scenario.fetch(s, opts.swarm)
+        assert running is not None and running.toml == path.read_text() and running.name == path.name
+
+        # a second console with no --scenario: it asks the swarm, and shows the leader too
+        second = zenswarm("console", "--port", "0", "--swarm", opts.swarm, "--endpoint", opts.endpoint)
+        try:
+            line = second.stdout.readline()
+            assert URL.search(line) and "leader_follower view" in line, (line, second.poll())
+        finally:
+            stop(second)
+
+        # the coverage scenario is not what runs: refused, naming where they first differ
+        other = tmp_path / "other.toml"
+        text = path.read_text()
+        other.write_text(text.replace("[leader_follower]", "[leader_follower]\nmass = 9.0", 1))
+        first = running_scenario.first_difference(tomllib.loads(other.read_text()), tomllib.loads(text))
+        done = _cli("console", "--port", "0", "--scenario", str(other), "--swarm", opts.swarm,
+                    "--endpoint", opts.endpoint)
+        assert done.returncode == 2, done
+        assert done.stderr.strip() == (f"error: --scenario {other} differs from the running swarm's scenario at "
+                                       f"{first}"), done.stderr
+        assert first.startswith("leader_follower.mass: 9.0 != (absent)")
+
+
+def test_console_with_no_swarm_keeps_the_start_hint(tmp_path):
+    from zenswarm.core.session import free_port
+
+    done = _cli("console", "--port", "0", "--swarm", "nobody", "--endpoint", f"tls/127.0.0.1:{free_port()}")
+    assert done.returncode == 2
+    assert "no swarm 'nobody' is running" in done.stderr and "zenswarm launch" in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1
