@@ -53,6 +53,7 @@ from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import project_points
+from zenswarm.core.health import HealthBeat
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.coverage.compiled import load_kernels
 from zenswarm.coverage.laws import saturate_rows
@@ -173,6 +174,7 @@ class Host:
         self._resubscribing = threading.Event()
         self._last_heard: tuple[np.ndarray, np.ndarray] | None = None   # ids, positions of last tick
         self._last_step = None                  # the last tick's HostStep (neighbours for the stats)
+        self.last_cmds: dict[int, tuple[float, float]] = {}   # each agent's last command (its stats)
         self.batches_sent = self.batches_received = self.late = 0
         self.law_cpu_s = 0.0          # thread CPU in the agents' law (cells, integrals, Horner steps)
         self.ticks = 0
@@ -263,6 +265,7 @@ class Host:
 
     def _send_commands(self, k: int, cmds: dict[int, tuple[float, float]]) -> None:
         now = time.time()
+        self.last_cmds.update(cmds)
         for lo, hi in self.chunks:
             ids = [i for i in range(lo, hi + 1) if i in cmds]
             if not ids:
@@ -317,6 +320,7 @@ class Host:
                 self._declare(a)
             log.info("host up (pid %d, %d agents %s, law %s)", os.getpid(), len(self.agents),
                      ",".join(f"{lo}-{hi}" for lo, hi in self.chunks), self.cfg.agent.law)
+            self._held.append(HealthBeat(session, self.opts, "host", self.cfg.ids, self._health).start())
             last_stats = 0.0
             # one stats message per agent per second at K <= 50; beyond, fewer (a put costs a host
             # 0.1-0.5 ms here, and 500 a second would be a quarter of its core)
@@ -534,6 +538,17 @@ class Host:
                 "errors": a.errors, "restarts_in_host": a.restarts,
                 "failed": a.failed.strip().splitlines()[-1] if a.failed else None}
 
+    def _health(self) -> dict:
+        """The host's row of the fleet's health: its slowest agent's rate, its ages, its drops."""
+        live = [a for a in list(self.agents.values()) if a.failed is None]
+        return {"rate_hz": min((a.rate_hz() for a in live), default=0.0), "age_p99_ms": self.ages.percentile_ms(99),
+                "drops": self.stats.malformed + self.stats.stale, "restarts": sum(a.restarts for a in live)}
+
+    def _cell_mass(self, a: HostedAgent) -> float:
+        st = self._last_step
+        row = int(np.searchsorted(st.ids, a.id)) if st is not None else -1
+        return float(st.s.mass[row]) if 0 <= row < len(st.ids) and st.ids[row] == a.id and st.ok[row] else 0.0
+
     def _neighbours(self, a: HostedAgent) -> list[int]:
         """Agent a's face neighbours in the last tick it ran (worked out here, for the stats, not every tick)."""
         st = self._last_step
@@ -560,5 +575,7 @@ class Host:
                                   received=s["received"], dropped_malformed=s["dropped_malformed"],
                                   dropped_stale=s["dropped_stale"], age_p50_ms=s["age_p50_ms"],
                                   age_p99_ms=s["age_p99_ms"], rate_hz=s["rate_hz"],
-                                  centroid_error_m=s["centroid_error_m"], neighbors=s["neighbors"][:64])
+                                  centroid_error_m=s["centroid_error_m"], neighbors=s["neighbors"][:64],
+                                  cell_mass=self._cell_mass(a), cmd_vx_m_s=float(self.last_cmds.get(a.id, (0, 0))[0]),
+                                  cmd_vy_m_s=float(self.last_cmds.get(a.id, (0, 0))[1]))
             a.stats_pub.put(wire.encode(msg))

@@ -22,6 +22,7 @@ import time
 from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.geometry import plausible_position
+from zenswarm.core.health import HealthBeat
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.hsi.followers import desired_lengths, neighbour_table
 from zenswarm.hsi.roles import follower_command, leader_command
@@ -150,6 +151,8 @@ class LeaderFollowerAgent:
             else:
                 subs.append(session.declare_subscriber(keys.leader_input(swarm), self._on_input))
             cmd_pub = session.declare_publisher(keys.agent_cmd(swarm, self.id))
+            if own:       # a process of its own: its row of the fleet's health (ticks: commands sent)
+                subs.append(HealthBeat(session, self.opts, "agent", [self.id], lambda: {"ticks": self.sent}).start())
             last_tick = -1
             while not self.stop.is_set():
                 with self.inbox.cond:

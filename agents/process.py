@@ -49,6 +49,7 @@ from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import plausible_position, project_into, project_points
+from zenswarm.core.health import HealthBeat
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.coverage.compiled import load_kernels
 from zenswarm.coverage.integrals import local_quantities
@@ -131,6 +132,7 @@ class Agent:
         self.ticks = 0
         self.tick_times: deque[float] = deque(maxlen=100)
         self.centroid_error = 0.0
+        self.cell_mass, self.last_cmd = 0.0, (0.0, 0.0)   # the console's robot details
         self.neighbors: tuple[int, ...] = ()
         self.errors = 0
 
@@ -273,6 +275,7 @@ class Agent:
             self.cmd_pub = session.declare_publisher(keys.agent_cmd(sw, me))
             self.stats_pub = session.declare_publisher(keys.agent_stats(sw, me))
             token = session.liveliness().declare_token(keys.alive(sw, "agent", me))
+            subs.append(HealthBeat(session, self.opts, "agent", [me], self._health).start())
             log.info("agent %d up (pid %d, law %s)", me, os.getpid(), self.cfg.law)
             last_stats = 0.0
             while not self.stop.is_set():
@@ -371,6 +374,7 @@ class Agent:
             return
         self.radius = cell_radius(q)
         self.centroid_error = float(np.hypot(*(q.centroid - p)))
+        self.cell_mass = float(q.mass)
         self.neighbors = tuple(sorted(q.dcdp))
         e = first_vector(cfg.law, q, p, cfg.kappa)
         z = e
@@ -388,6 +392,7 @@ class Agent:
         if not (math.isfinite(vx) and math.isfinite(vy)):
             vx = vy = 0.0
         self._put(keys.agent_cmd(sw, cfg.id), wire.Command(tick=k, id=cfg.id, vx_m_s=vx, vy_m_s=vy))
+        self.last_cmd = (vx, vy)
         self.box.prune(k)
         if cfg.exchange == "regions":
             # subscription churn costs router work: widen at once to 1.5x what is needed, shrink only
@@ -425,11 +430,16 @@ class Agent:
                 "neighbors": list(self.neighbors), "regions": len(self.regions), "errors": self.errors,
                 "density_version": max(self.density.densities), "density_updates": self.density.updates}
 
+    def _health(self) -> dict:
+        s = self.summary()
+        return {"rate_hz": s["rate_hz"], "age_p99_ms": s["age_p99_ms"], "drops": s["dropped_malformed"] + s["dropped_stale"]}
+
     def _publish_stats(self) -> None:
         s = self.summary()
         msg = wire.AgentStats(id=s["id"], pid=s["pid"], ticks=s["ticks"], sent=s["sent"], received=s["received"],
                               dropped_malformed=s["dropped_malformed"], dropped_stale=s["dropped_stale"],
                               age_p50_ms=s["age_p50_ms"], age_p99_ms=s["age_p99_ms"], rate_hz=s["rate_hz"],
                               centroid_error_m=s["centroid_error_m"], neighbors=s["neighbors"],
-                              density_version=s["density_version"], density_updates=s["density_updates"])
+                              density_version=s["density_version"], density_updates=s["density_updates"],
+                              cell_mass=self.cell_mass, cmd_vx_m_s=self.last_cmd[0], cmd_vy_m_s=self.last_cmd[1])
         self.stats_pub.put(wire.encode(wire.stamped(msg)))

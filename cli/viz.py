@@ -25,6 +25,7 @@ def viz(scenario: Path, record, headless, every, heat_every, session: SessionOpt
     from zenswarm.core import keys, running_scenario, wire
     from zenswarm.core.density import Density
     from zenswarm.core.errors import ZenswarmError
+    from zenswarm.core.health import HealthBeat
     from zenswarm.core.scenario import load_scenario
     from zenswarm.core.session import open_session
     from zenswarm.core.signals import wait_for_signal
@@ -78,6 +79,7 @@ def viz(scenario: Path, record, headless, every, heat_every, session: SessionOpt
             s.declare_subscriber(keys.density_state(session.swarm), on_density),
             s.liveliness().declare_subscriber(keys.alive(session.swarm, "agent"), on_alive, history=True)]
     token = s.liveliness().declare_token(keys.alive(session.swarm, "viz", "0"))  # the launcher waits for it
+    subs.append(HealthBeat(s, session.as_identity("viewer"), "viewer").start())
     logged, last_heat = 0, -1e9
     try:
         while not stop.is_set():

@@ -132,8 +132,9 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
     "hub": [],
 }
 
-#: every identity publishes its own processes' health (``keys.health``), keyed by its name
-OWN_HEALTH: tuple[str, Keys] = ("publish", lambda swarm, who: [keys.health(swarm, who.name)])
+#: every identity publishes its own processes' health and tokens (``core/health.py``), keyed by its name
+OWN_HEALTH: list[tuple[str, Keys]] = [("publish", lambda swarm, who: [keys.health(swarm, who.name)]),
+                                      ("token", lambda swarm, who: [keys.process_alive(swarm, who.name)])]
 
 #: granted to every identity: declarations flowing out to it (they carry no data) and watching liveliness
 COMMON = [
@@ -149,7 +150,7 @@ def acl_config(swarm: str, identities: Iterable[Identity]) -> dict:
     rules, subjects, policies = [], [], []
     for who in identities:
         merged: dict[tuple[str, tuple[str, ...]], list[str]] = {}
-        for capability, build in [*TABLE[who.role], OWN_HEALTH]:
+        for capability, build in [*TABLE[who.role], *OWN_HEALTH]:
             for flow, messages in CAPABILITIES[capability]:
                 bucket = merged.setdefault((flow, messages), [])
                 bucket += [k for k in build(swarm, who) if k not in bucket]

@@ -35,6 +35,10 @@ The examples below are the schema (they run as doctests). All keys start with
     'zenswarm/demo/scenario'
     >>> health("demo", "agents-0-49", 4242), health("demo", "operator"), health("demo")
     ('zenswarm/demo/health/agents-0-49/4242', 'zenswarm/demo/health/operator/*', 'zenswarm/demo/health/*/*')
+    >>> process_alive("demo", "sim", 4242), process_alive("demo")        # one token per process
+    ('zenswarm/demo/alive/process/sim/4242', 'zenswarm/demo/alive/process/*/*')
+    >>> process_of("zenswarm/demo/alive/process/sim/4242"), process_of("zenswarm/demo/health/sim/4242")
+    (('sim', 4242), ('sim', 4242))
     >>> alive("demo", "agent", 3), alive("demo", "agent"), alive("demo")
     ('zenswarm/demo/alive/agent/3', 'zenswarm/demo/alive/agent/*', 'zenswarm/demo/alive/**')
     >>> leader_input("demo"), haptic_force("demo")
@@ -271,6 +275,20 @@ def health(swarm: str, identity: str | None = None, pid: int | None = None) -> s
     """One process's ``ProcessStats``: ``health/<identity>/<pid>`` (an identity may run several
     processes, the operator's for one; access control ties the chunk to the certificate)."""
     return f"{_base(swarm)}/health/{'*' if identity is None else identity}/{_id(pid)}"
+
+
+def process_alive(swarm: str, identity: str | None = None, pid: int | None = None) -> str:
+    """A process's own liveliness token, named as its ``health`` key (``alive_of`` ignores it)."""
+    return f"{_base(swarm)}/alive/process/{'*' if identity is None else identity}/{_id(pid)}"
+
+
+_PROCESS = re.compile(r"^zenswarm/[^/]+/(?:alive/process|health)/([^/]+)/(\d+)$")
+
+
+def process_of(key: str) -> tuple[str, int] | None:
+    """``(identity, pid)`` of a process's token or health key, None if it is not one."""
+    m = _PROCESS.match(str(key))
+    return (m.group(1), int(m.group(2))) if m else None
 
 
 def density_edit(swarm: str) -> str:

@@ -153,7 +153,8 @@ class OperatorClient:
             time.sleep(0.02)
 
     def status(self, listen_s: float = 1.5) -> dict:
-        """Live processes (liveliness) and each agent's last published counters."""
+        """Live processes (liveliness), the fleet's health (one row per process, ``operator/health.py``)
+        and each agent's last published counters."""
         stats: dict[int, wire.AgentStats] = {}
         alive: dict[str, set[str]] = {}
 
@@ -162,6 +163,9 @@ class OperatorClient:
             if m is not None:
                 stats[m.id] = m
 
+        from zenswarm.operator.health import FleetWatch
+
+        fleet = FleetWatch(self.session, self.opts.swarm).start()
         sub = self.session.declare_subscriber(keys.agent_stats(self.opts.swarm), on_stats)
         for reply in self.session.liveliness().get(keys.alive(self.opts.swarm), timeout=TIMEOUT_S):
             if reply.ok is not None:
@@ -170,7 +174,9 @@ class OperatorClient:
                     alive.setdefault(kn[0], set()).add(kn[1])
         time.sleep(listen_s)
         sub.undeclare()
-        return {"t_s": self.t, "alive": {k: sorted(v, key=lambda s: (len(s), s)) for k, v in alive.items()},
+        processes = fleet.rows()
+        fleet.close()
+        return {"t_s": self.t, "processes": processes, "alive": {k: sorted(v, key=lambda s: (len(s), s)) for k, v in alive.items()},
                 "agents": {i: {"rate_hz": m.rate_hz, "age_p50_ms": m.age_p50_ms, "age_p99_ms": m.age_p99_ms,
                                "sent": m.sent, "received": m.received, "dropped_malformed": m.dropped_malformed,
                                "neighbors": list(m.neighbors)} for i, m in sorted(stats.items())}}

@@ -14,6 +14,7 @@ import threading
 import click
 
 from zenswarm.core import keys
+from zenswarm.core.health import HealthBeat
 from zenswarm.core.session import SessionOptions, open_session, session_options
 from zenswarm.core.signals import wait_for_signal
 
@@ -26,10 +27,12 @@ def run_hub(opts: SessionOptions, stop: threading.Event) -> None:
     session = open_session(opts, role="hub")
     try:
         token = session.liveliness().declare_token(keys.alive(opts.swarm, "hub", "0"))
+        beat = HealthBeat(session, opts, "hub").start()
         how = "plain tcp, no access control" if opts.insecure else "mutual TLS, default-deny access control"
         print(f"hub listening on {', '.join(opts.listen or (opts.endpoint,))} ({how})", flush=True)
         while not stop.wait(0.5):
             pass
+        beat.close()
         token.undeclare()
     finally:
         _close_or_exit(session)

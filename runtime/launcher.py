@@ -71,7 +71,7 @@ class Child:
         out = open(self.log_path, "a")
         self.proc = subprocess.Popen([sys.executable, "-m", *self.args], stdout=subprocess.PIPE, stderr=out,
                                      stdin=subprocess.DEVNULL, text=True, preexec_fn=_die_with_parent, process_group=0,
-                                     env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                                     env=dict(os.environ, PYTHONUNBUFFERED="1", ZENSWARM_RESTARTS=str(self.restarts)))
         out.close()
         self.reported = False
 

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from zenswarm.core import keys, running_scenario, wire
+from zenswarm.core.health import HealthBeat
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.simworld.density_keeper import DensityKeeper
 from zenswarm.simworld.lockstep import Gate, Watchdog
@@ -149,6 +150,8 @@ class Sim:
             ]
             if self.cfg.scenario_file is not None:
                 subs.append(running_scenario.serve(session, swarm, self.cfg.scenario_file))
+            subs.append(HealthBeat(session, self.opts, "sim", figures=lambda: {
+                "ticks": self.tick, "drops": sum(self.stats.by_reason.values())}).start())
             pose_pubs = [session.declare_publisher(keys.sim_pose(swarm, i), congestion_control=zenoh.CongestionControl.DROP)
                          for i in range(self.n)]
             frame_pub = session.declare_publisher(keys.sim_frame(swarm))

@@ -16,10 +16,12 @@ from runtime_helpers import wait_until, zenswarm
 
 @contextmanager
 def launched_console(tmp_path: Path, kind: str = "coverage", count: int = 6, duration: float = 60.0,
-                     swarm: str = "web", extra: tuple[str, ...] = ()):
-    """Yields (Console, the launch's process, its stdout lines so far); stops the launch on the way out."""
+                     swarm: str = "web", extra: tuple[str, ...] = (), launch_table: str = ""):
+    """Yields (Console, the launch's process, its stdout lines so far, the scenario, its session
+    options); stops the launch on the way out. ``launch_table``: lines added to a coverage run's [launch]."""
     if kind == "coverage":
         path, opts = coverage_scenario(tmp_path, count, duration, swarm)
+        path.write_text(path.read_text() + launch_table)
     else:
         path, opts = leader_follower_scenario(tmp_path, swarm)
     launch = zenswarm("launch", str(path), "--headless", "--console", "--console-port", "0",

@@ -24,13 +24,17 @@ import numpy as np
 from zenswarm.core import keys, wire
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.health import HealthBeat
 from zenswarm.hsi.haptics import resisted
 from zenswarm.operator.client import OperatorClient
+from zenswarm.operator.health import FleetWatch
 from zenswarm.operator.web import scene
 from zenswarm.simworld.density_keeper import pick
 
 log = logging.getLogger(__name__)
 
+#: World.kind as ``/api/state`` spells it (the page keeps World's spelling)
+API_KINDS = {"coverage": "coverage", "leader_follower": "leader-follower", "pursuit": "pursuit"}
 TRAIL_EVERY_S = 0.1     # sim seconds between trail points
 HISTORY = 600           # centroid-error (coverage) or M~ (leader-follower) samples kept
 
@@ -127,6 +131,8 @@ class Live:
         self._threads: list[threading.Thread] = []
         self._subs: list = []
         self._token = None
+        self.fleet: FleetWatch | None = None
+        self._beat: HealthBeat | None = None
 
     # ---- subscriptions ---------------------------------------------------------------------------
     def start(self) -> None:
@@ -140,6 +146,8 @@ class Live:
                       s.declare_subscriber(keys.target_state(sw), self._on_target),
                       s.declare_subscriber(keys.pursuit_event(sw), self._on_event)]
         self._token = s.liveliness().declare_token(keys.alive(sw, "operator", "console"))
+        self.fleet = FleetWatch(s, sw).start()                    # the health panel's rows
+        self._beat = HealthBeat(s, self.client.opts, "console").start()
         for reply in s.get(keys.density_state(sw), timeout=2.0):     # the versions already in force
             if reply.ok is not None:
                 self._on_density(reply.ok)
@@ -151,8 +159,8 @@ class Live:
         self.stop.set()
         for t in self._threads:
             t.join(timeout=5.0)
-        for sub in self._subs:
-            sub.undeclare()
+        for sub in [*self._subs, *(x for x in (self.fleet, self._beat) if x is not None)]:
+            sub.close() if hasattr(sub, "close") else sub.undeclare()
         if self._token is not None:     # start() may have failed before it declared the token
             self._token.undeclare()
 
@@ -250,11 +258,25 @@ class Live:
             t = self.sim_time()
             state, density = self._density_now(t or 0.0)
             latest = self.states[-1]
-            return {"t": t, "kind": self.world.kind, "robots": self._robots(),
+            return {"t": t, "robots": self._robots(),
                     "density": scene.components(density, t or 0.0), "density_floor": density.floor,
                     "density_version": state.version, "density_latest_version": latest.version,
                     "density_latest_from_t": latest.t_effective_s,
-                    "alive": {k: len(v) for k, v in sorted(self.alive.items()) if v}}
+                    "alive": {k: len(v) for k, v in sorted(self.alive.items()) if v}, **self._fleet_state()}
+
+    def _fleet_state(self) -> dict:
+        """``/api/state``'s additions: the kind as the API spells it, the domain and the fleet's health."""
+        return {"kind": API_KINDS[self.world.kind], "domain": np.round(self.world.domain, 4).tolist(),
+                "processes": self.fleet.rows() if self.fleet is not None else []}
+
+    def robot(self, i: int) -> dict | None:
+        """``GET /api/robot?id=I``: robot i's position and its agent's own figures (None: no such robot)."""
+        with self.lock:
+            where = {r["id"]: r for r in self._robots()}.get(i)
+        if where is None:
+            return None
+        figures = self.fleet.robot(i) if self.fleet is not None else None
+        return {"id": i, "x": where["x"], "y": where["y"], **(figures or {"figures": None})}
 
     # ---- the scene, a few times a second ---------------------------------------------------------
     def _compute_loop(self) -> None:

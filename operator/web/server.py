@@ -5,7 +5,9 @@ a wrong or missing token is 401, compared in constant time):
 
     GET  /                    the page (static/index.html; it reads the token from its own URL)
     GET  /static/NAME         its script and style
-    GET  /api/state           t, robots [{id, x, y}], density (components), density_version, alive
+    GET  /api/state           t, kind, domain, robots [{id, x, y}], density (components), density_version,
+                              alive, processes (the fleet's health, operator/health.py)
+    GET  /api/robot?id=I      robot I's position and its agent's own figures (rate, neighbours, cell mass, ...)
     GET  /api/events          server-sent events: one JSON scene per update (a few per second)
     POST /api/density         {"op", "name", "mean", "sigma", "weight"} -> {"accepted", "reason", "t"}
     POST /api/leader          {"x", "y"} stick in [-1, 1]: drives the leader (leader-follower)
@@ -118,6 +120,8 @@ class Handler(BaseHTTPRequestHandler):
             return self._json(HTTPStatus.OK, self.server.live.state())
         if path == "/api/events":
             return self._events()
+        if path == "/api/robot":
+            return self._robot()
         self._error(HTTPStatus.NOT_FOUND, f"no such API: GET {path}")
 
     def do_POST(self) -> None:
@@ -158,6 +162,15 @@ class Handler(BaseHTTPRequestHandler):
             except ZenswarmError as exc:           # nobody holds the density: no swarm running
                 return self._error(HTTPStatus.SERVICE_UNAVAILABLE, str(exc))
         self._json(HTTPStatus.OK, reply)
+
+    def _robot(self) -> None:
+        raw = parse_qs(urlsplit(self.path).query).get("id", [""])[0]
+        if not raw.isdigit():
+            return self._error(HTTPStatus.BAD_REQUEST, f"id must be a robot id (0, 1, ...), got {raw!r}")
+        figures = self.server.live.robot(int(raw))
+        if figures is None:
+            return self._error(HTTPStatus.NOT_FOUND, f"no robot {raw} in this swarm")
+        self._json(HTTPStatus.OK, figures)
 
     def _leader(self, body: bytes) -> None:
         try:

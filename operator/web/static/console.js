@@ -274,6 +274,7 @@ let lastKind = null;
 function update(sc) {
   scene = sc;
   const st = sc.state;
+  st.kind = st.kind.replace("-", "_");        // /api/state says leader-follower; the page's names say leader_follower
   if (st.kind !== lastKind) {
     lastKind = st.kind; legend(st.kind);
     $("kind").textContent = st.kind.replace("_", "-");
