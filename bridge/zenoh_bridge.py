@@ -21,7 +21,8 @@ import numpy as np
 
 from zenswarm.bridge.link import LinkSettings
 from zenswarm.bridge.runner import BridgeRunner
-from zenswarm.core import keys, wire
+from zenswarm.core import keys, running_scenario, wire
+from zenswarm.core.health import HealthBeat
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.core.signals import wait_for_signal
 from zenswarm.simworld.endpoint import ports_of
@@ -37,7 +38,7 @@ def percentiles(values, qs=(50, 90, 99)) -> dict:
 
 
 def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = "client",
-         stop: threading.Event | None = None) -> dict:
+         stop: threading.Event | None = None, scenario_file=None) -> dict:
     n = len(scenario.initial_positions())
     u = scenario.uav
     ports = ports_of(scenario)
@@ -48,6 +49,9 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = 
     wire_stats = wire.WireStats()
     with open_session(session_opts, role) as session:
         pubs = [session.declare_publisher(keys.uav_state(swarm, i)) for i in range(n)]
+        # the swarm says what it runs (core/running_scenario.py), and the bridge is in its fleet's health
+        held = [running_scenario.serve(session, swarm, scenario_file)] if scenario_file is not None else []
+        held.append(HealthBeat(session, session_opts, "bridge", range(n)).start())
         tokens: dict[int, object] = {}
         published = [0] * n
 

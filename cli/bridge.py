@@ -22,4 +22,5 @@ def bridge(scenario: Path, hub: bool, session: SessionOptions) -> None:
     from zenswarm.bridge.zenoh_bridge import main
     from zenswarm.core.scenario import load_scenario
 
-    main(load_scenario(scenario), session.as_identity("hub" if hub else "bridge"), "hub" if hub else "client")
+    main(load_scenario(scenario), session.as_identity("hub" if hub else "bridge"), "hub" if hub else "client",
+         scenario_file=scenario)

@@ -128,6 +128,7 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("publish", one(keys.uav_state)),
         ("subscribe", one(keys.uav_setpoint)),
         ("token", one(lambda s: keys.alive(s, "bridge"))),
+        ("serve", one(keys.scenario)),                            # pursuit runs: the bridge holds the scenario
     ],
     "hub": [],
 }

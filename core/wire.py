@@ -178,8 +178,8 @@ class ProcessStats(Message, tag="process"):
     machine: Annotated[str, msgspec.Meta(max_length=253)] = ""   # the host name, or the deployment's name
     identity: Annotated[str, msgspec.Meta(max_length=64)] = ""   # the certificate's name ("" if insecure)
     ids: Ids = []                                # the robots it runs
-    rate_hz: float = 0.0                         # its loop's rate (a host: its slowest agent's)
-    age_p99_ms: float = 0.0                      # the age of what it hears, p99 (a host: its worst agent's)
+    rate_hz: float | None = None                 # its loop's rate (a host: its slowest agent's); None: no loop
+    age_p99_ms: float | None = None              # the age of what it hears, p99 (a host: its worst agent's)
     drops: Annotated[int, msgspec.Meta(ge=0)] = 0
     restarts: Annotated[int, msgspec.Meta(ge=0)] = 0
 

@@ -72,7 +72,7 @@ def fleet_rows(heard: Mapping[Key, Heard], tokens: set[Key], now: float) -> list
         rows.append({
             "machine": m.machine if m else "", "role": m.role if m else "?", "ids": list(m.ids) if m else [],
             "identity": m.identity if m and m.identity else key[0], "pid": key[1],
-            "rate_hz": round(m.rate_hz, 2) if m else None, "age_p99_ms": round(m.age_p99_ms, 2) if m else None,
+            "rate_hz": _round(m.rate_hz if m else None, 2), "age_p99_ms": _round(m.age_p99_ms if m else None, 2),
             "drops": m.drops if m else None, "restarts": m.restarts if m else None,
             "alive": state == "ok", "state": state, "link": "up" if up else "down",
             "clock_offset_ms": round(h.offset_ms, 1) if h is not None else None,
@@ -102,6 +102,10 @@ def table_text(rows: list[dict]) -> str:
     lines = ["  ".join(c.rjust(w) if n in right else c.ljust(w) for n, (c, w) in enumerate(zip(row, widths)))
              for row in (head, *body)]
     return "\n".join(line.rstrip() for line in lines)
+
+
+def _round(value, digits: int):
+    return None if value is None else round(value, digits)
 
 
 def _num(value, digits: int) -> str:

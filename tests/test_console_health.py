@@ -57,6 +57,7 @@ def test_the_fleet_panel_rows_status_and_a_robots_figures(tmp_path):
         assert all(p["identity"] == f"agent-{p['ids'][0]}" and p["alive"] and p["restarts"] == 0 for p in agents)
         assert {p["machine"] for p in rows} == {socket.gethostname()}
         assert wait_until(lambda: all(p["rate_hz"] > 5 for p in _rows(c, "agent") + _rows(c, "sim")), 30), _rows(c)
+        assert next(p for p in rows if p["role"] == "hub")["rate_hz"] is None    # a router has no loop to time
         for p in rows:
             assert set(p) >= {"machine", "role", "ids", "identity", "rate_hz", "age_p99_ms", "drops", "restarts",
                               "alive"}
