@@ -64,6 +64,11 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
     from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
 
     if is_pursuit_scenario(scenario):  # UAV pursuit: vehicles, bridge, pursuers, evader (bridge/pursuit_launch.py)
+        if console:
+            from zenswarm.core.errors import ZenswarmError
+
+            raise ZenswarmError("launch --console does not start pursuit runs' console yet: run 'zenswarm console "
+                                "--insecure' beside the launch (their bridge answers for the scenario)")
         from zenswarm.bridge.pursuit_launch import launch_and_report
 
         launch_and_report(scenario, single_pursuer, session, summary_path, ctx.find_root().obj or {}, record,

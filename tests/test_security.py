@@ -253,7 +253,8 @@ def test_an_agent_identity_is_held_to_its_own_robot_by_the_hub(tmp_path):
             wait_until(lambda: len(heard) >= 2, 5)
         finally:
             viewer.close()
-    assert set(heard) == {(keys.agent_state(SW, 2, (0, 0)), True), (keys.agent_cmd(SW, 2), True)}, heard
+    beats = {k for k in heard if (keys.process_of(k[0]) or ("",))[0] == "hub"}     # the hub's own health beats
+    assert set(heard) - beats == {(keys.agent_state(SW, 2, (0, 0)), True), (keys.agent_cmd(SW, 2), True)}, heard
     assert keys.alive(SW, "agent", 3) not in tokens and keys.alive(SW, "hub", "0") in tokens
 
 
