@@ -25,7 +25,8 @@ def _cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
 def test_launch_console_shows_the_leader_view_and_the_swarm_answers_for_its_scenario(tmp_path):
     with launched_console(tmp_path, kind="leader_follower", swarm="lfweb") as (c, launch, lines, path, opts):
         state = c.state()
-        assert state["kind"] == "leader-follower" and state["domain"] == [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+        assert state["kind"] == "leader-follower"
+        assert state["domain"] == tomllib.loads(path.read_text())["domain"]["polygon"]
         assert "leader" in c.scene()
         # the swarm's own word, read as the viewer reads it: the very file the launch was given
         with open_session(opts.as_identity("viewer")) as s:
