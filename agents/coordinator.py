@@ -18,6 +18,7 @@ import numpy as np
 
 from zenswarm.core import keys, wire
 from zenswarm.core.density import Density
+from zenswarm.core.health import HealthBeat
 from zenswarm.core.session import SessionOptions, open_session, session_options
 from zenswarm.coverage.integrals import stacked_quantities
 from zenswarm.coverage.laws import stacked_velocities
@@ -65,7 +66,8 @@ def run_coordinator(scenario, opts: SessionOptions, stop) -> int:
     ticks = 0
     try:
         subs = [session.declare_subscriber(keys.sim_frame(sw), on_frame),
-                session.declare_subscriber(keys.density_state(sw), on_density)]
+                session.declare_subscriber(keys.density_state(sw), on_density),
+                HealthBeat(session, opts, "coordinator", range(n)).start()]
         tokens = [session.liveliness().declare_token(keys.alive(sw, "agent", i)) for i in range(n)]
         token = session.liveliness().declare_token(keys.alive(sw, "coordinator", "0"))
         while not stop.is_set():

@@ -21,6 +21,7 @@ import time
 import numpy as np
 
 from zenswarm.core import keys, wire
+from zenswarm.core.health import HealthBeat
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.hsi.haptics import device_velocity
 from zenswarm.hsi.loop import Trace, summarise
@@ -78,7 +79,8 @@ class DeviceProcess:
         try:
             token = session.liveliness().declare_token(keys.alive(swarm, "device", "0"))
             subs = [session.declare_subscriber(keys.sim_clock(swarm), self._on_clock),
-                    session.declare_subscriber(keys.haptic_force(swarm), self._on_force)]
+                    session.declare_subscriber(keys.haptic_force(swarm), self._on_force),
+                    HealthBeat(session, self.opts, "operator").start()]          # its row of the fleet's health
             pub = session.declare_publisher(keys.leader_input(swarm))
             print("hsi device: ready", flush=True)
             while not self.stop.is_set() and t_s < self.duration_s - 1e-9:
@@ -155,7 +157,8 @@ class FeedbackProcess:
         try:
             token = session.liveliness().declare_token(keys.alive(swarm, "operator", "hsi"))
             subs = [session.declare_subscriber(keys.sim_frame(swarm), self._on_frame),
-                    session.declare_subscriber(keys.leader_input(swarm), self._on_input)]
+                    session.declare_subscriber(keys.leader_input(swarm), self._on_input),
+                    HealthBeat(session, self.opts, "operator").start()]
             pub = session.declare_publisher(keys.haptic_force(swarm))
             print("hsi feedback: ready", flush=True)
             draining = False

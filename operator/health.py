@@ -42,7 +42,7 @@ from zenswarm.core.wire import ProcessStats
 
 STALE_S = 0.6     # three missed beats
 KEEP_S = 60.0     # how long a dead process's row stays on the panel
-ROLE_ORDER = ("hub", "sim", "bridge", "coordinator", "host", "agent", "operator", "console", "viewer")
+ROLE_ORDER = ("launcher", "hub", "sim", "bridge", "coordinator", "host", "agent", "operator", "console", "viewer")
 
 Key = tuple[str, int]      # (identity, pid), as in keys.health and keys.process_alive
 

@@ -38,6 +38,7 @@ import numpy as np
 
 from zenswarm.core import keys
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.health import HealthBeat
 from zenswarm.core.identity import agent_identity
 from zenswarm.core.session import SessionOptions, open_session, port_in_use
 from zenswarm.runtime.credentials import ensure_swarm_credentials
@@ -277,6 +278,7 @@ class Launcher:
         monitor = Monitor(session, self.opts.swarm, self.scn.domain_polygon(), self.scn.density_field(),
                           self.scn.launch.sample_every_s)
         monitor.start()
+        beat = HealthBeat(session, self._opts("viewer"), "launcher").start()    # its row of the fleet's health
         sim_ok = False
         try:
             self._ensure_kernels()   # with the hub up (clients may join), before any child needs them
@@ -319,6 +321,7 @@ class Launcher:
             agents = self._shutdown()
             monitor.process()
             monitor.stop()
+            beat.close()
             session.close()
             if self.hub is not None:
                 self._terminate([self.hub])

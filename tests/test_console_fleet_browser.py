@@ -35,10 +35,10 @@ def test_the_fleet_panel_marks_a_stalled_process_and_a_click_shows_a_robot(tmp_p
             browser.get(c.url)
             assert wait_until(lambda: browser.execute_script("return window.zenswarmConsole.ready()"), 30), \
                 browser.get_log("browser")
-            assert wait_until(lambda: len(_panel(browser)) == N + 3 and all(p["state"] == "ok" for p in _panel(browser)),
+            assert wait_until(lambda: len(_panel(browser)) == N + 4 and all(p["state"] == "ok" for p in _panel(browser)),
                               60), _panel(browser)
             roles = sorted(p["role"] for p in _panel(browser))
-            assert roles == sorted(["hub", "sim", "console", *["agent"] * N])
+            assert roles == sorted(["launcher", "hub", "sim", "console", *["agent"] * N])
             assert sorted(p["ids"] for p in _panel(browser) if p["role"] == "agent") == [str(i) for i in range(N)]
             text = browser.find_element(By.ID, "fleet").text
             assert "agent-3" in text and "Hz" in text and "link up" in text, text

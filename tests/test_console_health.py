@@ -51,13 +51,14 @@ def test_the_fleet_panel_rows_status_and_a_robots_figures(tmp_path):
         assert state["kind"] == "coverage" and state["domain"] == [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
         rows = state["processes"]
         roles = sorted(p["role"] for p in rows)
-        assert roles == sorted(["hub", "sim", "console", *["agent"] * N]), roles
+        assert roles == sorted(["launcher", "hub", "sim", "console", *["agent"] * N]), roles
         agents = _rows(c, "agent")
         assert sorted(i for p in agents for i in p["ids"]) == list(range(N))          # every robot, once
         assert all(p["identity"] == f"agent-{p['ids'][0]}" and p["alive"] and p["restarts"] == 0 for p in agents)
         assert {p["machine"] for p in rows} == {socket.gethostname()}
         assert wait_until(lambda: all(p["rate_hz"] > 5 for p in _rows(c, "agent") + _rows(c, "sim")), 30), _rows(c)
         assert next(p for p in rows if p["role"] == "hub")["rate_hz"] is None    # a router has no loop to time
+        assert next(p for p in rows if p["role"] == "launcher")["identity"] == "viewer"   # its observer's identity
         for p in rows:
             assert set(p) >= {"machine", "role", "ids", "identity", "rate_hz", "age_p99_ms", "drops", "restarts",
                               "alive"}
