@@ -5,13 +5,15 @@ one line naming the first difference."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
+import time
 import tomllib
 
 from console_helpers import URL
 from launched_console import launched_console
-from runtime_helpers import stop, zenswarm
+from runtime_helpers import stop, wait_until, zenswarm
 
 from zenswarm.core import running_scenario
 from zenswarm.core.session import open_session
@@ -52,6 +54,18 @@ def test_launch_console_shows_the_leader_view_and_the_swarm_answers_for_its_scen
         assert done.stderr.strip() == (f"error: --scenario {other} differs from the running swarm's scenario at "
                                        f"{first}"), done.stderr
         assert first.startswith("leader_follower.mass: 9.0 != (absent)")
+
+        # the viewer too: refused for the other file, and with none it records the running one
+        done = _cli("viz", "--headless", "--record", str(tmp_path / "no.rrd"), "--scenario", str(other),
+                    "--swarm", opts.swarm, "--endpoint", opts.endpoint)
+        assert done.returncode == 2 and done.stderr.strip().endswith(f"at {first}"), done.stderr
+        viz = zenswarm("viz", "--headless", "--record", str(tmp_path / "lf.rrd"), "--swarm", opts.swarm,
+                       "--endpoint", opts.endpoint)
+        assert wait_until(lambda: (tmp_path / "lf.rrd").exists() and (tmp_path / "lf.rrd").stat().st_size > 0
+                          or viz.poll() is not None, 60)
+        time.sleep(2.0)
+        out, err = stop(viz)
+        assert viz.returncode == 0 and re.search(r"viz: logged [1-9]\d* frames", out), (out, err)
 
 
 def test_console_with_no_swarm_keeps_the_start_hint(tmp_path):
