@@ -19,7 +19,7 @@ from pathlib import Path
 import click
 
 from zenswarm.cli.common import emit, json_option, to_jsonable
-from zenswarm.core.session import SessionGroup, session_from, with_session_params
+from zenswarm.core.session import SessionGroup, session_from, session_given, with_session_params
 
 
 def operator_client(ctx: click.Context):
@@ -32,6 +32,11 @@ def operator_client(ctx: click.Context):
     if "client" not in obj:
         obj["client"] = OperatorClient(session_from(ctx).as_identity("operator"))
         root.call_on_close(obj["client"].close)
+    elif session_given(ctx):    # a line of the interactive console, or of a timeline: its session is open
+        from zenswarm.core.errors import ZenswarmError
+
+        raise ZenswarmError("session options go on the 'zenswarm operator' command line; this console's session "
+                            "is open already")
     return obj["client"]
 
 

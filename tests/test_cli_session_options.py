@@ -87,3 +87,14 @@ def test_help_lists_each_session_option_once(path, capsys):
         assert sum(line.split()[0] == flag for line in out.splitlines() if line.strip()) == 1, (flag, out)
     # status and haptic keep their own --listen SECONDS; the endpoint option goes before them
     assert sum(line.split()[0] == "--listen" for line in out.splitlines() if line.strip()) == 1, out
+
+
+def test_inside_the_interactive_console_they_are_refused_not_ignored():
+    from zenswarm.cli.operator import repl_group
+    from zenswarm.core.errors import ZenswarmError
+    from zenswarm.core.session import SessionOptions
+    from zenswarm.operator.client import OperatorClient
+
+    obj = {"client": OperatorClient(SessionOptions(insecure=True))}     # lazy: opens nothing until used
+    with pytest.raises(ZenswarmError, match="session options go on the 'zenswarm operator' command line"):
+        repl_group.main(args=["density", "list", "--swarm", "other"], prog_name="", obj=obj, standalone_mode=False)
