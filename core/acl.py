@@ -24,9 +24,9 @@ the swarm and the identity, so rows can be per robot id (``each_id``) or per ide
     >>> acl["default_permission"], [s["cert_common_names"] for s in acl["subjects"]]
     ('deny', [['agent-3'], ['operator']])
     >>> sorted(allowed(acl, "agent-3", "ingress", "put"))     # as robot 3's agent, and as UAV 3's pursuer
-    ['zenswarm/demo/agent/3/**', 'zenswarm/demo/batch/*/3-3', 'zenswarm/demo/cmds/3-3', 'zenswarm/demo/pursuit/claim/3', 'zenswarm/demo/uav/3/setpoint']
+    ['zenswarm/demo/agent/3/**', 'zenswarm/demo/batch/*/3-3', 'zenswarm/demo/cmds/3-3', 'zenswarm/demo/health/agent-3/*', 'zenswarm/demo/pursuit/claim/3', 'zenswarm/demo/uav/3/setpoint']
     >>> [k for k in allowed(acl_config("demo", [parse_identity("agents-0-49")]), "agents-0-49", "ingress", "put") if "0-49" in k]
-    ['zenswarm/demo/batch/*/0-49', 'zenswarm/demo/cmds/0-49']
+    ['zenswarm/demo/batch/*/0-49', 'zenswarm/demo/cmds/0-49', 'zenswarm/demo/health/agents-0-49/*']
     >>> "zenswarm/demo/density/edit" in allowed(acl, "operator", "ingress", "query")
     True
     >>> allowed(acl, "agent-3", "ingress", "query")
@@ -91,11 +91,14 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("publish", one(keys.density_state)),
         ("serve", one(keys.density_state)),
         ("serve", one(keys.density_edit)),
+        ("serve", one(keys.scenario)),                            # the swarm says what it runs
         ("subscribe", one(keys.agent_cmd)),
         ("subscribe", one(keys.cmd_batch)),                       # hosts' batched commands
         ("token", one(lambda s: keys.alive(s, "sim"))),
     ],
     "operator": [
+        ("query", one(keys.scenario)),
+        ("subscribe", one(keys.health)),                          # the fleet's health (console, status)
         ("query", one(keys.density_edit)),
         ("query", one(keys.density_state)),
         ("publish", one(keys.leader_input)),                      # hsi device
@@ -112,6 +115,7 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
     "viewer": [
         ("subscribe", one(keys.swarm_all)),
         ("query", one(keys.density_state)),
+        ("query", one(keys.scenario)),
         ("token", one(lambda s: keys.alive(s, "viz"))),
     ],
     "coordinator": [                                              # TVD-C: the centralised baseline
@@ -125,6 +129,7 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("publish", one(keys.uav_state)),
         ("subscribe", one(keys.uav_setpoint)),
         ("token", one(lambda s: keys.alive(s, "bridge"))),
+        ("serve", one(keys.scenario)),                            # pursuit runs: the bridge holds the scenario
     ],
     "replay": [                                                   # zenswarm replay: a recorded run, every key it held
         ("publish", one(keys.swarm_all)),
@@ -164,6 +169,9 @@ UAV_TABLE: dict[str, list[tuple[str, Keys]]] = {
     ],
 }
 TABLE = {role: TABLE.get(role, []) + UAV_TABLE.get(role, []) for role in {**TABLE, **UAV_TABLE}}
+#: every identity publishes its own processes' health and tokens (``core/health.py``), keyed by its name
+OWN_HEALTH: list[tuple[str, Keys]] = [("publish", lambda swarm, who: [keys.health(swarm, who.name)]),
+                                      ("token", lambda swarm, who: [keys.process_alive(swarm, who.name)])]
 
 #: granted to every identity: declarations flowing out to it (they carry no data) and watching liveliness
 COMMON = [
@@ -180,7 +188,7 @@ def acl_config(swarm: str, identities: Iterable[Identity], ros2: Ros2Access | No
     rules, subjects, policies = [], [], []
     for who in identities:
         merged: dict[tuple[str, tuple[str, ...]], list[str]] = {}
-        granted = [(capability, build(swarm, who)) for capability, build in TABLE[who.role]]
+        granted = [(capability, build(swarm, who)) for capability, build in [*TABLE[who.role], *OWN_HEALTH]]
         granted += ros2_acl.rows(who.role, who, ros2) if ros2 else []
         for capability, key_exprs in granted:
             for flow, messages in CAPABILITIES[capability]:

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 
-from zenswarm.core import keys, wire
+from zenswarm.core import keys, running_scenario, wire
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, config_dict, open_session, port_in_use
@@ -117,6 +118,10 @@ class OperatorClient:
             return f"the density holder of swarm '{sw}' did not answer"
         return f"no density holder answered on swarm '{sw}' (is zenswarm sim running?)"
 
+    def scenario(self, given: Path | None = None) -> Path:
+        """The scenario file the swarm runs (``core/running_scenario.py``); ``given`` must match it."""
+        return running_scenario.resolve(running_scenario.fetch(self.session, self.opts.swarm), given, self.opts.swarm)
+
     def density(self) -> tuple[wire.DensityState, Density, float]:
         """(state in force now, its density, sim time) from the holder."""
         states = []
@@ -148,7 +153,8 @@ class OperatorClient:
             time.sleep(0.02)
 
     def status(self, listen_s: float = 1.5) -> dict:
-        """Live processes (liveliness) and each agent's last published counters."""
+        """Live processes (liveliness), the fleet's health (one row per process, ``operator/health.py``)
+        and each agent's last published counters."""
         stats: dict[int, wire.AgentStats] = {}
         alive: dict[str, set[str]] = {}
 
@@ -157,6 +163,9 @@ class OperatorClient:
             if m is not None:
                 stats[m.id] = m
 
+        from zenswarm.operator.health import FleetWatch
+
+        fleet = FleetWatch(self.session, self.opts.swarm).start()
         sub = self.session.declare_subscriber(keys.agent_stats(self.opts.swarm), on_stats)
         for reply in self.session.liveliness().get(keys.alive(self.opts.swarm), timeout=TIMEOUT_S):
             if reply.ok is not None:
@@ -165,7 +174,9 @@ class OperatorClient:
                     alive.setdefault(kn[0], set()).add(kn[1])
         time.sleep(listen_s)
         sub.undeclare()
-        return {"t_s": self.t, "alive": {k: sorted(v, key=lambda s: (len(s), s)) for k, v in alive.items()},
+        processes = fleet.rows()
+        fleet.close()
+        return {"t_s": self.t, "processes": processes, "alive": {k: sorted(v, key=lambda s: (len(s), s)) for k, v in alive.items()},
                 "agents": {i: {"rate_hz": m.rate_hz, "age_p50_ms": m.age_p50_ms, "age_p99_ms": m.age_p99_ms,
                                "sent": m.sent, "received": m.received, "dropped_malformed": m.dropped_malformed,
                                "neighbors": list(m.neighbors)} for i, m in sorted(stats.items())}}

@@ -39,6 +39,7 @@ import numpy as np
 
 from zenswarm.core import keys
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.health import HealthBeat
 from zenswarm.core.identity import agent_identity
 from zenswarm.core.ros2_acl import Ros2Access, write_access
 from zenswarm.core.scenario import LAWS
@@ -76,7 +77,7 @@ class Child:
         out = open(self.log_path, "a")
         self.proc = subprocess.Popen([sys.executable, "-m", *self.args], stdout=subprocess.PIPE, stderr=out,
                                      stdin=subprocess.DEVNULL, text=True, preexec_fn=_die_with_parent, process_group=0,
-                                     env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                                     env=dict(os.environ, PYTHONUNBUFFERED="1", ZENSWARM_RESTARTS=str(self.restarts)))
         out.close()
         self.reported = False
 
@@ -105,6 +106,7 @@ class LaunchSettings:
     hsi_device: str | None = None   # the validated [leader_follower] device (cli/launch.py reads the table)
     checkpoint_every_s: float = 2.0  # how often the summary so far goes to Launcher's ``checkpoint``
     agents_per_process: int = 1     # 1: one `zenswarm agent` per robot; K > 1: `zenswarm host` of K robots
+    console_port: int | None = None  # `launch --console`: serve the web console on this port (0: any free one)
 
 
 #: what "auto" assumes a hosted coverage agent costs per tick, all in (law, exchange, Zenoh's
@@ -333,6 +335,7 @@ class Launcher:
         monitor.start()
         if self.mcap is not None:
             self._start_recorder(monitor)
+        beat = HealthBeat(session, self._opts("viewer"), "launcher").start()    # its row of the fleet's health
         sim_ok = False
         try:
             self._compile_kernels()   # a cold cache: in a child, while the others start
@@ -360,6 +363,8 @@ class Launcher:
                                                        "--duration", str(self.cfg.duration_s), "--client",
                                                        "--density-log", str(self.logs / "density-log.jsonl"),
                                                        *self._ros2_flag(), *self._args("sim")])
+            if self.cfg.console_port is not None:
+                self._start_console()
             mode_name = "lockstep" if self.cfg.lockstep else "real time"
             hosts = (f", {len(host_chunks(self.n, self.cfg.agents_per_process))} hosts of up to "
                      f"{self.cfg.agents_per_process} agents" if self.hosted else "")
@@ -374,10 +379,22 @@ class Launcher:
             agents = self._shutdown()
             monitor.process()
             monitor.stop()
+            beat.close()
             session.close()
             if self.hub is not None:
                 self._terminate([self.hub])
         return self._summary(monitor, agents, sim_ok, time.monotonic() - t_wall)
+
+    def _start_console(self) -> None:
+        """The web console, as the operator; its URL (with the run's token) is printed even with
+        --quiet. It is given the scenario file, since simworld may not answer for it yet."""
+        c = self.children["console"] = self._child("console", [
+            "zenswarm.cli.main", "console", "--port", str(self.cfg.console_port), "--scenario",
+            str(self.cfg.scenario_path), *self._args("operator")])
+        line = c.proc.stdout.readline()
+        if "http://" not in line:
+            raise ZenswarmError(f"the console did not start: {(self.logs / 'console.log').read_text()[-500:]}")
+        print(f"launch: {line.strip().removeprefix('console: ')}", flush=True)
 
     def _start_hsi(self) -> None:
         """hsi: the operator's haptic feedback and the scripted device, ready before the first tick."""
