@@ -175,10 +175,19 @@ class DensityState(Message, tag="density"):
     version: Annotated[int, msgspec.Meta(ge=0)]
     t_effective_s: float
     density: dict[str, Any]
+    # the edit that made this version (empty for version 0 and for holders before authors existed)
+    op: str = ""
+    name: str = ""
+    author: str = ""
 
 
 class DensityEdit(Message, tag="edit"):
-    """An operator's request: op is add | move | remove | weight | set; fields used by the op only."""
+    """An operator's request: op is add | move | remove | weight | set; fields used by the op only.
+
+    ``author`` is who asks, ``IDENTITY:NAME`` (the session's identity, the console's ``--name``,
+    default user@host); the holder records it with the version it makes. Self-declared: the hub's
+    access control is what limits edits to the operator identity.
+    """
 
     op: str
     name: str = ""
@@ -189,6 +198,7 @@ class DensityEdit(Message, tag="edit"):
     to: Floats = []
     over_s: float = 0.0
     density: dict[str, Any] = {}
+    author: str = ""
 
 
 class EditReply(Message, tag="reply"):

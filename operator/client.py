@@ -14,6 +14,8 @@ from __future__ import annotations
 import threading
 import time
 
+import msgspec
+
 from zenswarm.core import keys, wire
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
@@ -62,9 +64,36 @@ def _probe_address(endpoint: str) -> str | None:
     return "tcp/" + rest.split("?")[0].split("#")[0]
 
 
+def default_name() -> str:
+    """user@host: who sits at this console or terminal, unless ``--name`` says otherwise."""
+    import getpass
+    import socket
+
+    try:
+        user = getpass.getuser()
+    except (KeyError, OSError):     # no login name (a container's bare uid)
+        user = "operator"
+    return f"{user}@{socket.gethostname()}"
+
+
+def author_of(opts: SessionOptions, name: str | None = None) -> str:
+    """``IDENTITY:NAME``, what a ``DensityEdit`` carries as its author: the session's identity
+    (``insecure`` without credentials) and the console's or terminal's name.
+
+        >>> from pathlib import Path
+        >>> author_of(SessionOptions(credentials=Path("/c/operator")), "ann@tablet")
+        'operator:ann@tablet'
+        >>> author_of(SessionOptions(insecure=True), "bo@hq")
+        'insecure:bo@hq'
+    """
+    identity = opts.credentials.name if opts.credentials is not None else "insecure"
+    return f"{identity}:{name or default_name()}"
+
+
 class OperatorClient:
-    def __init__(self, opts: SessionOptions):
+    def __init__(self, opts: SessionOptions, name: str | None = None):
         self.opts = opts
+        self.author = author_of(opts, name)
         self._session = None
         self.t = None
         self._clock = threading.Event()
@@ -95,6 +124,8 @@ class OperatorClient:
             self._session = None
 
     def edit(self, edit: wire.DensityEdit) -> wire.EditReply:
+        """Send one edit (signed with this client's author unless it names one) and wait for the holder's reply."""
+        edit = edit if edit.author else msgspec.structs.replace(edit, author=self.author)
         replies = self.session.get(keys.density_edit(self.opts.swarm), payload=wire.encode(wire.stamped(edit)),
                                    timeout=TIMEOUT_S)
         for reply in replies:

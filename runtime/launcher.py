@@ -508,8 +508,8 @@ class Launcher:
                        "how": "p50: median of the agents' p50; p99: worst agent's p99"},
             "domain": monitor.domain.tolist(),
             "tracks": monitor.tracks,
-            "density_states": [{"version": d.version, "t_effective_s": d.t_effective_s, "density": d.density}
-                               for d in monitor.density_states],
+            "density_states": [{"version": d.version, "t_effective_s": d.t_effective_s, "density": d.density,
+                                "op": d.op, "name": d.name, "author": d.author} for d in monitor.density_states],
             "events": self.events, "hub_restarts": self.hub.restarts if self.hub else 0,
             "secure": not self.opts.insecure, "credentials": str(self.credentials) if self.credentials else None,
             **({"hsi": self.hsi} if self.hsi else {}),

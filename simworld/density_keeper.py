@@ -14,7 +14,10 @@ changes nothing.
     >>> ok, msg, _ = k.apply(DensityEdit(op="add", name="b", mean=[0.5, 0.5], sigma=-0.1, weight=1.0), t_now=2.0)
     >>> ok, msg
     (False, 'density.gaussian[1].sigma must be > 0, got -0.1')
-    >>> ok, msg, state = k.apply(DensityEdit(op="move", name="a", to=[0.2, 0.2], over_s=2.0), t_now=3.0)
+    >>> ok, msg, state = k.apply(DensityEdit(op="move", name="a", to=[0.2, 0.2], over_s=2.0, author="operator:ann@hq"),
+    ...                          t_now=3.0)
+    >>> state.version, state.op, state.name, state.author          # who made each version, for every console
+    (2, 'move', 'a', 'operator:ann@hq')
     >>> [round(float(v), 6) for v in k.density_at(5.1).component("a").mean(5.1)]
     [0.2, 0.2]
     >>> k.apply(DensityEdit(op="remove", name="zz"), t_now=3.0)[:2]
@@ -112,8 +115,10 @@ class DensityKeeper:
             except (KeyError, TypeError, ValueError, ZenswarmError):
                 continue
             if version > self.states[-1].version:
-                self.states = [*self.states, DensityState(version=version, t_effective_s=0.0,
-                                                          density=density.to_dict())][-KEEP:]
+                edit = e.get("edit") if isinstance(e.get("edit"), dict) else {}
+                self.states = [*self.states, DensityState(
+                    version=version, t_effective_s=0.0, density=density.to_dict(), op=str(edit.get("op", "")),
+                    name=str(edit.get("name", "")), author=str(e.get("author", "")))][-KEEP:]
                 self._densities[version] = density
         self._densities = {s.version: self._densities[s.version] for s in self.states}
 
@@ -134,9 +139,9 @@ class DensityKeeper:
             except (ZenswarmError, ValueError, TypeError) as exc:
                 return False, str(exc), self.states[-1]
             state = stamped(DensityState(version=self.states[-1].version + 1, t_effective_s=t_eff,
-                                         density=new.to_dict()))
+                                         density=new.to_dict(), op=edit.op, name=edit.name, author=edit.author))
             if self.log is not None:   # on disk before anyone is told: an acknowledged edit is never lost
-                append_line(self.log, json.dumps({"version": state.version, "t_effective_s": t_eff,
+                append_line(self.log, json.dumps({"version": state.version, "t_effective_s": t_eff, "author": edit.author,
                                                   "edit": msgspec.to_builtins(edit), "density": state.density}))
             self.states = [*self.states, state][-KEEP:]
             self._densities = {s.version: self._densities.get(s.version, new) for s in self.states}
