@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from zenswarm.core.density import Density
-from zenswarm.coverage.integrals import global_quantities
+from zenswarm.coverage.integrals import stacked_quantities
 
 
 @dataclass(frozen=True)
@@ -54,10 +54,12 @@ class FrameModel:
 
 
 def frame_model(domain, positions: np.ndarray, density: Density, t: float, tol: float = 1e-6) -> FrameModel:
-    qs = global_quantities(domain, positions, density, t, tol)
-    c = np.stack([q.centroid for q in qs])
-    return FrameModel(positions, [q.cell.polygon for q in qs], c, float(np.sqrt(((positions - c) ** 2).sum())),
-                      float(sum(q.cost for q in qs)))
+    # the stacked arrays as they come from the compiled kernel: per-agent LocalQuantities objects
+    # (global_quantities) cost a third of a 1,000-robot scene and the view needs none of their blocks
+    s = stacked_quantities(domain, positions, density, t, tol)
+    cells = [s.verts[i, :k] for i, k in enumerate(s.nverts.tolist())]
+    return FrameModel(s.positions, cells, s.centroid, float(np.sqrt(((s.positions - s.centroid) ** 2).sum())),
+                      float(s.cost.sum()))
 
 
 def heat_map(frame: PixelFrame, density: Density, t: float, resolution: int = 96) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
