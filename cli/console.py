@@ -1,10 +1,13 @@
 """``zenswarm console``: the operator's web console for a running swarm.
 
-    zenswarm console [--port 8765] [--host 127.0.0.1] [--scenario FILE] [--rate 5] [session options]
+    zenswarm console [--port 8765] [--host 127.0.0.1] [--scenario FILE] [--rate 5] [--name NAME] [session options]
+    zenswarm console --replay RUN.json [--port 8765] [--host 127.0.0.1]
 
 Serves the page on loopback by default and prints its URL with this run's token (every API call
 needs it). The scenario file gives the domain and what kind of run it is (coverage,
-leader-follower, pursuit); the swarm itself is joined as an operator client.
+leader-follower, pursuit); the swarm itself is joined as an operator client. ``--name`` is how the
+other consoles' edit logs name this one's edits (with the session's identity); ``--replay`` opens a
+run's launch summary instead of a running swarm (``operator/web/replay.py``).
 """
 
 from __future__ import annotations
@@ -26,8 +29,11 @@ from zenswarm.core.session import SessionOptions, session_options
               help="The running scenario (domain, initial density, leader-follower or pursuit tables).")
 @click.option("--rate", "rate_hz", type=click.FloatRange(0.5, 30), default=5.0, show_default=True,
               help="Scene updates per second (cells, heat map) sent to the page.")
+@click.option("--name", default=None, help="This console's name on its edits, beside the identity [default: user@host].")
+@click.option("--replay", "recording", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
+              help="Open a recorded run (a launch --summary JSON) instead of a running swarm.")
 @session_options
-def console(port, host, scenario, rate_hz, session: SessionOptions) -> None:
+def console(port, host, scenario, rate_hz, name, recording, session: SessionOptions) -> None:
     """Web console: live map, click to add a density, drag to move it, drive a leader, watch a chase."""
     import threading
 
@@ -37,10 +43,16 @@ def console(port, host, scenario, rate_hz, session: SessionOptions) -> None:
     from zenswarm.operator.web.live import Live, World
     from zenswarm.operator.web.server import ConsoleServer, new_token
 
-    world = World.from_scenario(scenario)
     stop = wait_for_signal()
-    client = OperatorClient(session.as_identity("operator"))
-    live = Live(client, world, rate_hz=rate_hz)
+    if recording is not None:
+        from zenswarm.operator.web.replay import Replay
+
+        client, live = None, Replay.open(recording)
+        world = live.world
+    else:
+        world = World.from_scenario(scenario)
+        client = OperatorClient(session.as_identity("operator"), name)
+        live = Live(client, world, rate_hz=rate_hz)
     try:
         server = ConsoleServer((host, port), live, new_token())
     except OSError as exc:
@@ -50,11 +62,13 @@ def console(port, host, scenario, rate_hz, session: SessionOptions) -> None:
         live.start()
         serving = threading.Thread(target=server.serve_forever, name="console-http", daemon=True)
         serving.start()
-        click.echo(f"console: {world.kind} view of swarm '{session.swarm}' at {server.url()}", err=False)
+        what = f"replay of {recording}" if recording is not None else f"swarm '{session.swarm}'"
+        click.echo(f"console: {world.kind} view of {what} at {server.url()}", err=False)
         stop.wait()
     finally:
         if serving is not None:     # shutdown() waits for serve_forever: never call it if that never ran
             server.shutdown()
         server.server_close()
         live.close()
-        client.close()
+        if client is not None:
+            client.close()

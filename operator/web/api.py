@@ -65,6 +65,25 @@ def point(data: dict, key: str) -> tuple[float, float]:
     return float(value[0]), float(value[1])
 
 
+def moment(text: str) -> float:
+    """The sim time of ``GET /api/scene?t=``.
+
+        >>> moment("12.5"), moment("-1")
+        (12.5, -1.0)
+        >>> moment("soon")
+        Traceback (most recent call last):
+        ...
+        zenswarm.operator.web.api.BadRequest: t must be a finite number of sim seconds, got 'soon'
+    """
+    try:
+        t = float(text)
+    except ValueError:
+        t = math.nan
+    if not math.isfinite(t):
+        raise BadRequest(f"t must be a finite number of sim seconds, got {text!r}")
+    return t
+
+
 def density_edit(body: bytes) -> DensityEdit:
     """The edit a request asks for, checked as the CLI checks it."""
     data = parse_json(body)

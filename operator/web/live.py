@@ -27,12 +27,13 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.hsi.haptics import resisted
 from zenswarm.operator.client import OperatorClient
 from zenswarm.operator.web import scene
+from zenswarm.operator.web.history import EDITS_SHOWN, History, components_by, scene_at, timeline
 from zenswarm.simworld.density_keeper import pick
 
 log = logging.getLogger(__name__)
 
 TRAIL_EVERY_S = 0.1     # sim seconds between trail points
-HISTORY = 600           # centroid-error (coverage) or M~ (leader-follower) samples kept
+HISTORY = 600           # M~ (leader-follower) samples kept (coverage: the look back's centroid errors)
 
 
 @dataclass(frozen=True)
@@ -101,6 +102,8 @@ class BrowserDevice:
 
 
 class Live:
+    replay = False      # a recorded run (replay.Replay) answers True and takes no edits
+
     def __init__(self, client: OperatorClient, world: World, rate_hz: float = 5.0, trail: int = 150):
         self.client, self.world, self.rate_hz = client, world, rate_hz
         self.swarm = client.opts.swarm
@@ -114,7 +117,8 @@ class Live:
         self.states = [wire.DensityState(version=0, t_effective_s=0.0, density=world.density.to_dict())]
         self.densities: dict[int, Density] = {0: world.density}
         self.alive: dict[str, set[str]] = {}
-        self.history: deque = deque(maxlen=HISTORY)
+        self.history: deque = deque(maxlen=HISTORY)     # leader-follower's team response
+        self.past = History(world.density)               # the look back: robots, versions, errors
         self.haptic: wire.HapticForce | None = None
         self.uavs: dict[int, wire.VehicleState] = {}
         self.claims: dict[int, wire.PursuerClaim] = {}
@@ -162,6 +166,7 @@ class Live:
             return
         with self.lock:
             self.frame = f
+            self.past.record(f.t_s, f.ids, np.column_stack([f.x_m, f.y_m]) if f.ids else np.empty((0, 2)))
             for i, x, y in zip(f.ids, f.x_m, f.y_m):
                 if f.t_s - self.trail_t.get(i, -1e9) >= TRAIL_EVERY_S or f.t_s < self.trail_t[i]:
                     self.trail_t[i] = f.t_s
@@ -178,6 +183,7 @@ class Live:
         with self.lock:  # the holder's word replaces the scenario file's version 0 (or a repeat)
             self.states = sorted([*(s for s in self.states if s.version != m.version), m], key=lambda s: s.version)[-8:]
             self.densities = {s.version: d if s.version == m.version else self.densities[s.version] for s in self.states}
+            self.past.add_state(m, d)
 
     def _on_alive(self, sample) -> None:
         import zenoh
@@ -251,7 +257,8 @@ class Live:
             state, density = self._density_now(t or 0.0)
             latest = self.states[-1]
             return {"t": t, "kind": self.world.kind, "robots": self._robots(),
-                    "density": scene.components(density, t or 0.0), "density_floor": density.floor,
+                    "density": components_by(density, t or 0.0, self.past.last_authors(t or 0.0)),
+                    "density_floor": density.floor,
                     "density_version": state.version, "density_latest_version": latest.version,
                     "density_latest_from_t": latest.t_effective_s,
                     "alive": {k: len(v) for k, v in sorted(self.alive.items()) if v}}
@@ -282,7 +289,9 @@ class Live:
             claims = dict(self.claims)
             target_trail = list(self.target_trail)
             devices = sorted(self.alive.get("device", set()))
-        out = {"state": st, "trails": trails, "world": self.world_info()}
+        with self.lock:
+            edits, tl = self.past.edits()[:EDITS_SHOWN], timeline(self.past, replay=False)
+        out = {"state": st, "trails": trails, "world": self.world_info(), "edits": edits, "timeline": tl}
         ids = [r["id"] for r in st["robots"]]
         pos = [(r["x"], r["y"]) for r in st["robots"]]
         if self.world.kind == "pursuit":
@@ -310,8 +319,8 @@ class Live:
         cov = scene.coverage_scene(self.world.domain, ids, pos, density, t)
         with self.lock:
             if cov["centroid_error"] is not None and t != last_t:
-                self.history.append((round(t, 3), round(cov["centroid_error"], 5)))
-            cov["history"] = list(self.history)
+                self.past.record_error(t, cov["centroid_error"])
+            cov["history"] = self.past.error_series(t)
         out["coverage"] = cov
         return out
 
@@ -334,10 +343,16 @@ class Live:
                     "magnitude": haptic.magnitude, "force": [haptic.fx_dev, haptic.fz_dev],
                     "best": [haptic.best_x, haptic.best_y], "tick": haptic.tick}}
 
+    def scene_at(self, t: float) -> dict:
+        """``GET /api/scene?t=``: the scene as it was at sim time t (the look back)."""
+        with self.lock:   # the snapshots are immutable: copy the few references, compute outside the lock
+            past = self.past.frozen()
+        return scene_at(self.world, past, t, self.swarm, author=self.client.author)
+
     def world_info(self) -> dict:
         xmin, xmax, ymin, ymax = scene.window(self.world.domain)
         return {"kind": self.world.kind, "domain": np.round(self.world.domain, 4).tolist(),
-                "window": [xmin, xmax, ymin, ymax], "swarm": self.swarm}
+                "window": [xmin, xmax, ymin, ymax], "swarm": self.swarm, "author": self.client.author}
 
     # ---- the leader, from the page ---------------------------------------------------------------
     def drive(self, x: float, z: float) -> dict:

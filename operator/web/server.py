@@ -7,6 +7,7 @@ a wrong or missing token is 401, compared in constant time):
     GET  /static/NAME         its script and style
     GET  /api/state           t, robots [{id, x, y}], density (components), density_version, alive
     GET  /api/events          server-sent events: one JSON scene per update (a few per second)
+    GET  /api/scene?t=T       the scene as it was at sim time T (the look back; a replay's playhead)
     POST /api/density         {"op", "name", "mean", "sigma", "weight"} -> {"accepted", "reason", "t"}
     POST /api/leader          {"x", "y"} stick in [-1, 1]: drives the leader (leader-follower)
 
@@ -118,6 +119,8 @@ class Handler(BaseHTTPRequestHandler):
             return self._json(HTTPStatus.OK, self.server.live.state())
         if path == "/api/events":
             return self._events()
+        if path == "/api/scene":
+            return self._scene_at()
         self._error(HTTPStatus.NOT_FOUND, f"no such API: GET {path}")
 
     def do_POST(self) -> None:
@@ -144,8 +147,17 @@ class Handler(BaseHTTPRequestHandler):
             ctype += "; charset=utf-8"
         self._send(HTTPStatus.OK, target.read_bytes(), ctype)
 
+    def _scene_at(self) -> None:
+        try:
+            t = api.moment(parse_qs(urlsplit(self.path).query).get("t", [""])[0])
+        except api.BadRequest as exc:
+            return self._error(HTTPStatus.BAD_REQUEST, str(exc))
+        self._json(HTTPStatus.OK, self.server.live.scene_at(t))
+
     def _density(self, body: bytes) -> None:
         live = self.server.live
+        if live.replay:
+            return self._error(HTTPStatus.CONFLICT, "a replay takes no edits (edit a running swarm's console)")
         try:
             edit = api.density_edit(body)
         except api.BadRequest as exc:

@@ -1,5 +1,6 @@
 // zenswarm web console: paints the scene the server streams (server-sent events) and sends the
 // operator's edits as the CLI's acknowledged density edits (POST /api/density). No build step.
+// Looking back (and a replay) paints past scenes instead (GET /api/scene?t=), the page moving the playhead.
 
 const token = new URLSearchParams(location.search).get("token") || "";
 const $ = (id) => document.getElementById(id);
@@ -11,6 +12,12 @@ let scene = null;          // the last scene from the server
 let selected = null;       // name of the selected density component
 let drag = null;           // {name, x, y, moved}
 let view = null;           // world <-> pixel mapping of the last paint
+let zoom = {k: 1, tx: 0, ty: 0};   // the operator's zoom and pan on top of the fitted map (pixels)
+const pointers = new Map();        // touches (and the mouse) on the map: id -> [clientX, clientY]
+let gesture = null;                // two fingers: {b: base point under their centre, d0, k0}
+// live: paint the stream; past: paint the scene at playback.t (looking back, or a replay)
+const playback = {mode: "live", t: null, playing: false, speed: 1, from: 0, to: 0, replay: false,
+                  fetching: false, wanted: null, lastTick: null, at: null};
 const heatCanvas = document.createElement("canvas");
 
 // ---- the API ------------------------------------------------------------------------------------
@@ -44,12 +51,13 @@ function fit(world) {
   if (map.width !== Math.round(w * dpr) || map.height !== Math.round(h * dpr)) {
     map.width = Math.round(w * dpr); map.height = Math.round(h * dpr);
   }
-  const [x0, x1, y0, y1] = world.window, m = 24, hint = 30;      // room for the hint line below
-  const s = Math.min((w - 2 * m) / (x1 - x0), (h - 2 * m - hint) / (y1 - y0));
-  const ox = (w - s * (x1 - x0)) / 2, oy = (h - hint - s * (y1 - y0)) / 2;
-  return {dpr, s, x0, y1, ox, oy, w, h,
-          px: (x, y) => [ox + (x - x0) * s, oy + (y1 - y) * s],
-          world: (u, v) => [x0 + (u - ox) / s, y1 - (v - oy) / s]};
+  const [x0, x1, y0, y1] = world.window, m = 24;
+  const s0 = Math.min((w - 2 * m) / (x1 - x0), (h - 2 * m) / (y1 - y0));
+  const ox = (w - s0 * (x1 - x0)) / 2, oy = (h - s0 * (y1 - y0)) / 2;
+  const {k, tx, ty} = zoom, s = s0 * k;     // fitted, then the operator's zoom k and pan (tx, ty)
+  return {dpr, s, x0, y1, w, h,
+          px: (x, y) => [k * (ox + (x - x0) * s0) + tx, k * (oy + (y1 - y) * s0) + ty],
+          world: (u, v) => [x0 + ((u - tx) / k - ox) / s0, y1 - ((v - ty) / k - oy) / s0]};
 }
 
 function eventWorld(ev) {
@@ -64,6 +72,11 @@ window.zenswarmConsole = {
     return [r.left + u, r.top + v];
   },
   ready: () => scene !== null && view !== null,
+  zoom: () => ({...zoom}),
+  playback: () => ({mode: playback.mode, t: playback.t, playing: playback.playing, speed: playback.speed,
+                    from: playback.from, to: playback.to, replay: playback.replay}),
+  shown: () => scene && {t: scene.state.t, version: scene.state.density_version,
+                          robots: scene.state.robots, timeline: scene.timeline},
 };
 
 // ---- colours ------------------------------------------------------------------------------------
@@ -148,7 +161,8 @@ function paintComponents(comps) {
     ctx.beginPath(); ctx.arc(u, v, r, 0, 2 * Math.PI); ctx.stroke(); ctx.setLineDash([]);
     ctx.beginPath(); ctx.arc(u, v, 3, 0, 2 * Math.PI); ctx.fillStyle = "#fff"; ctx.fill();
     ctx.fillStyle = "rgba(255,255,255,0.95)"; ctx.shadowColor = "#000"; ctx.shadowBlur = 4;
-    ctx.fillText(`${c.name} ×${(+c.weight_now).toPrecision(3)}`, u + 6, v - 4); ctx.shadowBlur = 0;
+    const by = c.by ? ` · ${who(c.by)}` : "";
+    ctx.fillText(`${c.name} ×${(+c.weight_now).toPrecision(3)}${by}`, u + 6, v - 4); ctx.shadowBlur = 0;
   }
 }
 
@@ -289,6 +303,7 @@ function update(sc) {
   $("alive").textContent = Object.entries(st.alive).map(([k, n]) => `${n} ${k}${n > 1 ? "s" : ""}`).join(", ") || "-";
   $("dver").textContent = `v${st.density_version}` + (st.density_latest_version > st.density_version
     ? ` (v${st.density_latest_version} from ${st.density_latest_from_t.toFixed(2)} s)` : "");
+  editLog(sc.edits || [], sc.world.author);
   const sel = st.density.find((c) => c.name === selected);
   $("selected").classList.toggle("none", !sel);
   $("selname").textContent = sel ? sel.name : "no component selected";
@@ -328,6 +343,113 @@ function updateLeader(sc) {
   rumble(f);
 }
 
+// who made an edit: "operator:ann@tablet" -> "ann@tablet (operator)"
+function who(author) {
+  const k = author.indexOf(":");
+  return k < 0 ? author : `${author.slice(k + 1)} (${author.slice(0, k)})`;
+}
+
+let logShown = "";
+function editLog(edits, me) {      // every console's edits, as the density holder numbered them
+  $("whoami").textContent = me ? `you: ${who(me)}` : "";
+  const key = JSON.stringify(edits) + me;
+  if (key === logShown) return;
+  logShown = key;
+  $("log").replaceChildren(...edits.map((e) => {
+    const li = document.createElement("li");
+    li.className = !e.author ? "" : e.author === me ? "mine" : "other";
+    li.innerHTML = '<span class="what"></span> <span class="who"></span><br>';
+    li.querySelector(".what").textContent = `v${e.version} ${e.op} ${e.name}`.trim();
+    li.querySelector(".who").textContent = e.author ? who(e.author) : "(no author)";
+    li.append(`in force from t = ${e.t.toFixed(2)} s`);
+    return li;
+  }));
+}
+
+// ---- looking back and replay: the timeline ------------------------------------------------------
+const fmt = (t) => `${t.toFixed(1)} s`;
+
+function showTimeline() {
+  const p = playback, scrub = $("scrub");
+  scrub.min = p.from; scrub.max = p.to;
+  if (document.activeElement !== scrub || p.mode === "live") scrub.value = p.mode === "live" ? p.to : p.t;
+  $("play").innerHTML = p.mode === "past" && p.playing ? "&#9208;" : "&#9654;";
+  $("play").setAttribute("aria-pressed", String(p.mode === "past" && p.playing));
+  $("golive").classList.toggle("on", p.mode === "live");
+  $("golive").disabled = p.replay;
+  $("scrubt").textContent = p.mode === "live" ? `live · ${fmt(p.to - p.from)} kept`
+    : `${fmt(p.at ?? p.t)} of ${fmt(p.to)}` + (p.replay ? "" : ` (${fmt(p.to - (p.at ?? p.t))} back)`);
+  $("mode").classList.toggle("hidden", p.mode === "live");
+  $("mode").className = p.mode === "live" ? "tag hidden" : "tag past";
+  $("mode").textContent = p.replay ? "replay" : "looking back";
+  if (scene && scene.coverage) {
+    $("hint").textContent = p.mode === "live"
+      ? "click or tap: add a Gaussian · drag a ring: move it · click a ring: select · drag or two fingers: pan · wheel or pinch: zoom"
+      : p.replay ? "a recorded run: play, pause, speed and scrub below · pinch or wheel: zoom"
+      : "looking back: edits are off until you return to live";
+  }
+}
+
+function onLive(sc) {               // a scene from the stream
+  const tl = sc.timeline || {from: 0, to: sc.state.t || 0, replay: false};
+  playback.from = tl.from; playback.to = tl.to;
+  if (tl.replay && !playback.replay) {       // a replay opens at its start, playing
+    playback.replay = true; playback.mode = "past"; playback.t = tl.from; playback.playing = true;
+  }
+  if (playback.mode === "live") update(sc);
+  else if (!scene) update(sc);
+  showTimeline();
+}
+
+async function fetchPast(t) {       // one request at a time; the newest wish wins
+  playback.wanted = t;
+  if (playback.fetching) return;
+  playback.fetching = true;
+  try {
+    while (playback.wanted !== null) {
+      const want = playback.wanted; playback.wanted = null;
+      const r = await fetch(`/api/scene?t=${want}`, {headers: {"X-Zenswarm-Token": token}});
+      if (!r.ok) break;
+      const sc = await r.json();
+      if (playback.mode === "past") { playback.at = sc.state.t; update(sc); showTimeline(); }
+    }
+  } finally { playback.fetching = false; }
+}
+
+function lookBack(t, playing = false) {
+  playback.mode = "past"; playback.t = Math.min(Math.max(t, playback.from), playback.to);
+  playback.playing = playing; playback.lastTick = performance.now();
+  drag = null;
+  fetchPast(playback.t); showTimeline();
+}
+
+function goLive() {
+  if (playback.replay) return;
+  playback.mode = "live"; playback.playing = false; playback.at = null;
+  showTimeline();
+}
+
+$("scrub").addEventListener("input", () => lookBack(+$("scrub").value, false));
+$("play").addEventListener("click", () => {
+  if (playback.mode === "live") return lookBack(playback.to, false);       // pause the live view
+  if (!playback.playing && playback.t >= playback.to && playback.replay) playback.t = playback.from;  // again
+  lookBack(playback.t, !playback.playing);
+});
+$("speed").addEventListener("change", () => { playback.speed = +$("speed").value; });
+$("golive").addEventListener("click", goLive);
+$("fitview").addEventListener("click", () => { zoom = {k: 1, tx: 0, ty: 0}; paint(); });
+
+setInterval(() => {                 // the playhead: sim time advances at speed x wall time
+  const p = playback, now = performance.now();
+  if (p.mode !== "past" || !p.playing) { p.lastTick = now; return; }
+  p.t += p.speed * (now - (p.lastTick ?? now)) / 1000; p.lastTick = now;
+  if (p.t >= p.to) {
+    if (!p.replay) return goLive();          // caught up with the live run
+    p.t = p.to; p.playing = false;
+  }
+  fetchPast(p.t); showTimeline();
+}, 200);
+
 // ---- map interaction ----------------------------------------------------------------------------
 function hit(u, v) {
   if (!scene) return null;
@@ -347,35 +469,79 @@ function freshName() {
 
 const round3 = (v) => Math.round(v * 1000) / 1000;
 
+const editable = () => view && scene && scene.coverage && playback.mode === "live";
+
+function twoFingers() {             // centre and spread of the two touches
+  const [[ax, ay], [bx, by]] = [...pointers.values()], r = map.getBoundingClientRect();
+  return {c: [(ax + bx) / 2 - r.left, (ay + by) / 2 - r.top], d: Math.max(Math.hypot(bx - ax, by - ay), 1)};
+}
+
+function zoomAbout([u, v], k) {     // zoom to k keeping the point under (u, v) in place
+  const bu = (u - zoom.tx) / zoom.k, bv = (v - zoom.ty) / zoom.k;
+  k = Math.min(Math.max(k, 0.5), 40);
+  zoom = {k, tx: u - bu * k, ty: v - bv * k};
+}
+
 map.addEventListener("pointerdown", (ev) => {
-  if (!view || !scene || !scene.coverage) return;
+  if (!view || !scene) return;
   map.setPointerCapture(ev.pointerId);
-  const r = map.getBoundingClientRect(), c = hit(ev.clientX - r.left, ev.clientY - r.top);
+  pointers.set(ev.pointerId, [ev.clientX, ev.clientY]);
+  if (pointers.size === 2) {        // a second finger: pinch and pan, no edit
+    drag = null;
+    const {c, d} = twoFingers();
+    gesture = {b: [(c[0] - zoom.tx) / zoom.k, (c[1] - zoom.ty) / zoom.k], d0: d, k0: zoom.k};
+    return;
+  }
+  if (pointers.size > 2) return;
+  const r = map.getBoundingClientRect(), c = editable() ? hit(ev.clientX - r.left, ev.clientY - r.top) : null;
   const [x, y] = eventWorld(ev);
-  drag = c ? {name: c.name, x, y, moved: false, u: ev.clientX, v: ev.clientY} : {name: null, x, y, moved: false};
+  drag = {name: c ? c.name : null, x, y, moved: false, u: ev.clientX, v: ev.clientY, tx: zoom.tx, ty: zoom.ty};
   if (c) { selected = c.name; $("selweight").value = (+c.weight_now).toPrecision(3); }
 });
 
 map.addEventListener("pointermove", (ev) => {
-  if (!drag || !drag.name) return;
-  [drag.x, drag.y] = eventWorld(ev);
-  drag.moved = drag.moved || Math.hypot(ev.clientX - drag.u, ev.clientY - drag.v) > 4;
+  if (!pointers.has(ev.pointerId)) return;
+  pointers.set(ev.pointerId, [ev.clientX, ev.clientY]);
+  if (gesture && pointers.size === 2) {
+    const {c, d} = twoFingers(), k = Math.min(Math.max(gesture.k0 * d / gesture.d0, 0.5), 40);
+    zoom = {k, tx: c[0] - gesture.b[0] * k, ty: c[1] - gesture.b[1] * k};
+    return paint();
+  }
+  if (!drag) return;
+  drag.moved = drag.moved || Math.hypot(ev.clientX - drag.u, ev.clientY - drag.v) > 6;
+  if (drag.name) [drag.x, drag.y] = eventWorld(ev);
+  else if (drag.moved) zoom = {...zoom, tx: drag.tx + ev.clientX - drag.u, ty: drag.ty + ev.clientY - drag.v};  // pan
   paint();
 });
 
-map.addEventListener("pointerup", (ev) => {
+function pointerEnd(ev, cancelled) {
+  if (!pointers.delete(ev.pointerId)) return;
+  if (gesture) {                    // the gesture ends when its last finger lifts
+    if (!pointers.size) gesture = null;
+    return;
+  }
   if (!drag) return;
   const d = drag; drag = null;
+  if (cancelled || !editable()) return paint();
   const [x, y] = eventWorld(ev), mean = [round3(x), round3(y)];
   if (d.name && d.moved) densityEdit({op: "move", name: d.name, mean});
-  else if (!d.name) {
+  else if (!d.name && !d.moved) {   // a click or a tap on the map: a new Gaussian there
     const name = freshName();
     densityEdit({op: "add", name, mean, sigma: +$("sigma").value, weight: +$("weight").value}).then((r) => {
       if (r.accepted) { selected = name; $("selweight").value = $("weight").value; }
     });
   }
   paint();
-});
+}
+map.addEventListener("pointerup", (ev) => pointerEnd(ev, false));
+map.addEventListener("pointercancel", (ev) => pointerEnd(ev, true));
+map.addEventListener("wheel", (ev) => {
+  if (!view) return;
+  ev.preventDefault();
+  const r = map.getBoundingClientRect();
+  zoomAbout([ev.clientX - r.left, ev.clientY - r.top], zoom.k * Math.exp(-ev.deltaY * 0.0015));
+  paint();
+}, {passive: false});
 
 $("reweight").addEventListener("click", () => {
   if (selected) densityEdit({op: "weight", name: selected, weight: +$("selweight").value});
@@ -492,7 +658,7 @@ async function connect() {
   }
   const es = new EventSource(`/api/events?token=${encodeURIComponent(token)}`);
   es.onopen = () => { $("link").textContent = "live"; $("link").className = "link on"; };
-  es.onmessage = (ev) => update(JSON.parse(ev.data));
+  es.onmessage = (ev) => onLive(JSON.parse(ev.data));
   es.onerror = () => { $("link").textContent = "reconnecting"; $("link").className = "link off"; };
 }
 connect();
