@@ -18,13 +18,14 @@ ROOT = Path(__file__).resolve().parents[1]
 URL = re.compile(r"at (http://127\.0\.0\.1:\d+/\?token=(\S+))")
 
 
-def coverage_scenario(tmp_path: Path, count: int, duration: float, swarm: str) -> tuple[Path, SessionOptions]:
+def coverage_scenario(tmp_path: Path, count: int, duration: float, swarm: str,
+                      sample_every_s: float = 0.1) -> tuple[Path, SessionOptions]:
     """scenarios/coverage.toml with ``count`` robots, in real time, on a free hub port."""
     opts = SessionOptions(swarm=swarm, endpoint=f"tls/127.0.0.1:{free_port()}")  # secure, as by default
     text = (ROOT / "scenarios" / "coverage.toml").read_text()
     text = text.replace("count = 12", f"count = {count}").replace("duration = 10.0", f"duration = {duration}")
     text += (f'\n[sim]\nmode = "realtime"\n[network]\nswarm = "{opts.swarm}"\nendpoint = "{opts.endpoint}"\n'
-             "[launch]\nsample_every_s = 0.1\n")
+             f"[launch]\nsample_every_s = {sample_every_s}\n")
     path = tmp_path / "coverage_rt.toml"
     path.write_text(text)
     return path, opts
@@ -44,9 +45,10 @@ def leader_follower_scenario(tmp_path: Path, swarm: str) -> tuple[Path, SessionO
 
 
 class Console:
-    def __init__(self, url: str, token: str, opts: SessionOptions):
+    def __init__(self, url: str, token: str, opts: SessionOptions, scenario: Path | None = None):
         self.url, self.token = url, token
         self.swarm, self.endpoint = opts.swarm, opts.endpoint
+        self.opts, self.scenario = opts, scenario
         self.base = url.split("/?")[0]
 
     def call(self, method: str, path: str, body: bytes | None = None, token: bool = True) -> tuple[int, dict]:
@@ -77,27 +79,42 @@ class Console:
 
 
 @contextmanager
-def running_console(tmp_path: Path, count: int = 6, duration: float = 60.0, swarm: str = "web", kind: str = "coverage"):
+def console_process(*args: str, opts: SessionOptions | None = None, scenario: Path | None = None):
+    """``zenswarm console --port 0 ARGS``; yields its Console once it printed its URL, stops it on the way out."""
+    console = zenswarm("console", "--port", "0", *args)
+    try:
+        line = console.stdout.readline()
+        m = URL.search(line)
+        assert m, (line, console.stderr.read() if console.poll() is not None else "")
+        yield Console(m.group(1), m.group(2), opts or SessionOptions(), scenario)
+    finally:
+        _, err = stop(console)
+        if "Traceback" in err:      # a scene that failed: say why beside the test's own failure
+            print(f"console stderr:\n{err[-4000:]}")
+
+
+def another_console(c: Console, name: str):
+    """A second console on the same run as ``c``, named ``name``."""
+    return console_process("--scenario", str(c.scenario), "--swarm", c.swarm, "--endpoint", c.endpoint,
+                           "--name", name, opts=c.opts, scenario=c.scenario)
+
+
+@contextmanager
+def running_console(tmp_path: Path, count: int = 6, duration: float = 60.0, swarm: str = "web", kind: str = "coverage",
+                    name: str | None = None, sample_every_s: float = 0.1):
     """Yields (Console, summary path); stops the console and the launch on the way out."""
     if kind == "coverage":
-        path, opts = coverage_scenario(tmp_path, count, duration, swarm)
+        path, opts = coverage_scenario(tmp_path, count, duration, swarm, sample_every_s)
     else:
         path, opts = leader_follower_scenario(tmp_path, swarm)
     summary = tmp_path / "run.json"
     launch = zenswarm("launch", str(path), "--headless", "--summary", str(summary))
-    console = None
     try:
         assert wait_until(lambda: port_in_use(opts.endpoint), 60), "the launcher's hub never listened"
-        console = zenswarm("console", "--port", "0", "--scenario", str(path), "--swarm", opts.swarm,
-                           "--endpoint", opts.endpoint)
-        line = console.stdout.readline()
-        m = URL.search(line)
-        assert m, (line, console.stderr.read() if console.poll() is not None else "")
-        c = Console(m.group(1), m.group(2), opts)
-        assert wait_until(lambda: (lambda s: s["t"] is not None and len(s["robots"]) == count)(c.state()), 90), \
-            "the console never saw the robots"
-        yield c, summary
+        with console_process("--scenario", str(path), "--swarm", opts.swarm, "--endpoint", opts.endpoint,
+                             *(("--name", name) if name else ()), opts=opts, scenario=path) as c:
+            assert wait_until(lambda: (lambda s: s["t"] is not None and len(s["robots"]) == count)(c.state()), 90), \
+                "the console never saw the robots"
+            yield c, summary
     finally:
-        if console is not None:
-            stop(console)
         stop(launch, timeout=30)

@@ -189,7 +189,7 @@ class Handler(BaseHTTPRequestHandler):
         self.send_header("Cache-Control", "no-store")
         self.end_headers()
         self.close_connection = True
-        seq = -1
+        seq = 0         # scene 0 is the empty one before the first is computed: wait for scene 1
         try:
             while not closing.is_set():
                 with live.changed:
