@@ -71,6 +71,10 @@ window.zenswarmConsole = {
     const r = map.getBoundingClientRect(), [u, v] = view.px(x, y);
     return [r.left + u, r.top + v];
   },
+  worldPoint(u, v) {
+    const r = map.getBoundingClientRect();
+    return view.world(u - r.left, v - r.top);
+  },
   ready: () => scene !== null && view !== null,
   zoom: () => ({...zoom}),
   playback: () => ({mode: playback.mode, t: playback.t, playing: playback.playing, speed: playback.speed,
@@ -357,7 +361,7 @@ function editLog(edits, me) {      // every console's edits, as the density hold
   logShown = key;
   $("log").replaceChildren(...edits.map((e) => {
     const li = document.createElement("li");
-    li.className = !e.author ? "" : e.author === me ? "mine" : "other";
+    li.className = !e.author || !me ? "" : e.author === me ? "mine" : "other";   // a replay has no "me"
     li.innerHTML = '<span class="what"></span> <span class="who"></span><br>';
     li.querySelector(".what").textContent = `v${e.version} ${e.op} ${e.name}`.trim();
     li.querySelector(".who").textContent = e.author ? who(e.author) : "(no author)";
@@ -395,6 +399,7 @@ function onLive(sc) {               // a scene from the stream
   playback.from = tl.from; playback.to = tl.to;
   if (tl.replay && !playback.replay) {       // a replay opens at its start, playing
     playback.replay = true; playback.mode = "past"; playback.t = tl.from; playback.playing = true;
+    $("link").textContent = "open";
   }
   if (playback.mode === "live") update(sc);
   else if (!scene) update(sc);
@@ -657,7 +662,7 @@ async function connect() {
     return;
   }
   const es = new EventSource(`/api/events?token=${encodeURIComponent(token)}`);
-  es.onopen = () => { $("link").textContent = "live"; $("link").className = "link on"; };
+  es.onopen = () => { $("link").textContent = playback.replay ? "open" : "live"; $("link").className = "link on"; };
   es.onmessage = (ev) => onLive(JSON.parse(ev.data));
   es.onerror = () => { $("link").textContent = "reconnecting"; $("link").className = "link off"; };
 }
