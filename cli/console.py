@@ -1,13 +1,13 @@
 """``zenswarm console``: the operator's web console for a running swarm.
 
     zenswarm console [--port 8765] [--host 127.0.0.1] [--scenario FILE] [--rate 5] [--name NAME] [session options]
-    zenswarm console --replay RUN.json [--port 8765] [--host 127.0.0.1]
+    zenswarm console --replay RUN.json|RUN.mcap [--port 8765] [--host 127.0.0.1]
 
 Serves the page on loopback by default and prints its URL with this run's token (every API call
 needs it). The scenario file gives the domain and what kind of run it is (coverage,
 leader-follower, pursuit); the swarm itself is joined as an operator client. ``--name`` is how the
 other consoles' edit logs name this one's edits (with the session's identity); ``--replay`` opens a
-run's launch summary instead of a running swarm (``operator/web/replay.py``).
+run's launch summary or MCAP recording instead of a running swarm (``operator/web/replay.py``).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from zenswarm.core.session import SessionOptions, session_options
               help="Scene updates per second (cells, heat map) sent to the page.")
 @click.option("--name", default=None, help="This console's name on its edits, beside the identity [default: user@host].")
 @click.option("--replay", "recording", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
-              help="Open a recorded run (a launch --summary JSON) instead of a running swarm.")
+              help="Open a recorded run (launch --summary RUN.json or --record RUN.mcap) instead of a running swarm.")
 @session_options
 def console(port, host, scenario, rate_hz, name, recording, session: SessionOptions) -> None:
     """Web console: live map, click to add a density, drag to move it, drive a leader, watch a chase."""

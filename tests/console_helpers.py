@@ -101,14 +101,16 @@ def another_console(c: Console, name: str):
 
 @contextmanager
 def running_console(tmp_path: Path, count: int = 6, duration: float = 60.0, swarm: str = "web", kind: str = "coverage",
-                    name: str | None = None, sample_every_s: float = 0.1):
-    """Yields (Console, summary path); stops the console and the launch on the way out."""
+                    name: str | None = None, sample_every_s: float = 0.1, record: Path | None = None):
+    """Yields (Console, summary path); stops the console and the launch on the way out (``record``:
+    the launch records the run there too, MCAP)."""
     if kind == "coverage":
         path, opts = coverage_scenario(tmp_path, count, duration, swarm, sample_every_s)
     else:
         path, opts = leader_follower_scenario(tmp_path, swarm)
     summary = tmp_path / "run.json"
-    launch = zenswarm("launch", str(path), "--headless", "--summary", str(summary))
+    launch = zenswarm("launch", str(path), "--headless", "--summary", str(summary),
+                      *(("--record", str(record)) if record else ()))
     try:
         assert wait_until(lambda: port_in_use(opts.endpoint), 60), "the launcher's hub never listened"
         with console_process("--scenario", str(path), "--swarm", opts.swarm, "--endpoint", opts.endpoint,

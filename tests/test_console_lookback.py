@@ -23,7 +23,9 @@ ME = f"operator:{getpass.getuser()}@{socket.gethostname()}"   # the console's de
 @pytest.mark.processes
 def test_past_scenes_hold_the_robots_and_the_density_as_the_run_had_them(tmp_path):
     past = {}
-    with running_console(tmp_path, count=6, duration=40.0, swarm="lookback", sample_every_s=0.05) as (c, summary):
+    mcap = tmp_path / "run.mcap"
+    with running_console(tmp_path, count=6, duration=40.0, swarm="lookback", sample_every_s=0.05,
+                         record=mcap) as (c, summary):
         code, r = c.density(op="add", name="hot", mean=[0.8, 0.2], sigma=0.1, weight=5)
         assert r["accepted"], r
         t_edit = r["t"]
@@ -68,6 +70,24 @@ def test_past_scenes_hold_the_robots_and_the_density_as_the_run_had_them(tmp_pat
     log = [json.loads(line) for line in (Path(run["logs"]) / "density-log.jsonl").read_text().splitlines()]
     assert [(e["version"], e["author"], e["edit"]["name"]) for e in log] == [(1, ME, "hot")]
 
+    # the same run replayed from its summary and from its MCAP recording: the same moments
+    from zenswarm.operator.web.replay import Replay
+
+    for source in (summary, mcap):
+        replay = Replay.open(source)
+        assert replay.replay and replay.past.span()[0] == 0.0
+        matched = 0
+        for t in sorted(past)[::3]:
+            sc = replay.scene_at(t)
+            assert sc["timeline"]["replay"] and sc["state"]["density_version"] == past[t]["state"]["density_version"]
+            assert sc["edits"] == past[t]["edits"], (source, t)
+            row = tracks.get(round(sc["state"]["t"], 6))
+            if row is not None:
+                matched += 1
+                assert all(math.hypot(r["x"] - row[r["id"]][0], r["y"] - row[r["id"]][1]) < 2e-4
+                           for r in sc["state"]["robots"]), (source, t)
+        assert matched >= 0.9 * len(sorted(past)[::3]), (source, matched)
+
 
 @pytest.mark.processes
 def test_two_consoles_see_each_others_edits_and_agree_on_simultaneous_ones(tmp_path):
@@ -111,3 +131,4 @@ def test_two_consoles_see_each_others_edits_and_agree_on_simultaneous_ones(tmp_p
     lines = (Path(run["logs"]) / "density-log.jsonl").read_text().splitlines()
     assert [json.loads(line)["author"] for line in lines][0] == bo
     assert sorted(json.loads(line)["author"] for line in lines[1:]) == [ann, bo]
+

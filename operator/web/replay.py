@@ -1,4 +1,4 @@
-"""``zenswarm console --replay RUN.json``: a recorded run on the console's page.
+"""``zenswarm console --replay RUN.json|RUN.mcap``: a recorded run on the console's page.
 
 A run's summary (``zenswarm launch ... --summary RUN.json``) holds every robot's position at each
 sample (``tracks``, every ``[launch] sample_every_s`` of sim time, 0.25 s by default), the domain,
@@ -7,6 +7,11 @@ That is what a replay shows: robots, trails, cells and heat map recomputed for t
 density and the edit log as they were, the error chart. A summary holds no headings, no haptic
 forces and no UAV telemetry (pursuit summaries have no tracks), so leader-follower runs replay as
 robots and density only, and pursuit runs not at all.
+
+A recording (``zenswarm launch ... --record RUN.mcap``, ``runtime/records.py``) holds every bus
+message: every frame (the replay keeps each one), every density version as the holder published it
+(with its author), and in its metadata the domain and the initial density. The centroid error is
+not on the bus: a recording's chart fills as scenes are computed (each scene has its own error).
 
 ``Replay`` answers the server as ``Live`` does (``state``, ``scene_at``, the event stream's one
 scene); the page moves the playhead (play, pause, speed, scrub) and asks ``GET /api/scene?t=``.
@@ -35,10 +40,43 @@ from pathlib import Path
 
 import numpy as np
 
-from zenswarm.core import wire
+from zenswarm.core import keys, wire
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.operator.web.history import History, scene_at
+
+
+def load_recording(path: str | Path):
+    """(World, History) of an MCAP recording."""
+    from zenswarm.operator.web.live import World
+    from zenswarm.runtime import records
+
+    try:
+        meta = records.read_metadata(Path(path))
+        density = Density.from_dict(meta["density"])
+        domain = np.asarray(meta["domain"], dtype=float)
+    except OSError as exc:
+        raise ZenswarmError(f"--replay: cannot read {path}: {exc.strerror}") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ZenswarmError(f"--replay: {path} holds no run metadata (domain, density): {exc}") from None
+    history = History(density, span_s=float("inf"), every_s=0.0)
+    kind = "coverage"
+    swarm = str(meta.get("swarm", ""))
+    wanted = {keys.sim_frame(swarm), keys.density_state(swarm), keys.haptic_force(swarm)}
+    # only these keys' messages are decoded: the agents' states and commands are most of a recording
+    for m in (s.message() for s in records.read_samples(Path(path)) if s.key in wanted):
+        if isinstance(m, wire.Frame):
+            history.record(m.t_s, m.ids, np.column_stack([m.x_m, m.y_m]) if m.ids else np.empty((0, 2)))
+        elif isinstance(m, wire.DensityState):
+            try:
+                history.add_state(m, Density.from_dict(m.density))
+            except (ZenswarmError, ValueError):
+                continue
+        elif isinstance(m, wire.HapticForce):
+            kind = "leader_follower"
+    if history.span() is None:
+        raise ZenswarmError(f"--replay: {path} holds no robot frames (a pursuit run's recording?)")
+    return World(kind, domain, density), history
 
 
 def load_summary(path: str | Path):
@@ -90,7 +128,7 @@ class Replay:
 
     @staticmethod
     def open(path: str | Path) -> Replay:
-        world, history = load_summary(path)
+        world, history = (load_recording if Path(path).suffix == ".mcap" else load_summary)(path)
         return Replay(world, history, Path(path).stem)
 
     def sim_time(self) -> float | None:
