@@ -62,6 +62,7 @@ def test_scrub_back_return_to_live_and_replay_the_run(tmp_path):
     try:
         with running_console(tmp_path, count=6, duration=40.0, swarm="scrub", sample_every_s=0.05) as (c, summary):
             _ready(browser, c.url)
+            assert wait_until(lambda: c.state()["t"] > 3.0, 30)     # a past worth scrubbing back to
             code, r = c.density(op="add", name="hot", mean=list(TARGET), sigma=0.1, weight=20)
             assert r["accepted"], r
             t_edit = r["t"]
@@ -71,7 +72,8 @@ def test_scrub_back_return_to_live_and_replay_the_run(tmp_path):
             # back to a moment before the edit: that moment's robots and density, and no edits from the map
             browser.execute_script(SCRUB, t_edit - 1.5)
             shown = lambda: _js(browser, "window.zenswarmConsole.shown()")  # noqa: E731
-            assert wait_until(lambda: shown()["t"] <= t_edit - 1.5 and shown()["version"] == 0, 20), shown()
+            # (the slider's step is 0.1 s: the moment asked is within 0.05 s of t_edit - 1.5)
+            assert wait_until(lambda: shown()["t"] <= t_edit - 1.4 and shown()["version"] == 0, 20), shown()
             back = shown()
             assert browser.find_element(By.ID, "mode").text == "looking back"
             assert "edits are off" in browser.find_element(By.ID, "hint").text

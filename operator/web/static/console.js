@@ -29,6 +29,11 @@ async function post(path, body) {
 }
 
 function densityEdit(body) {
+  if (playback.mode !== "live") {   // the panel's buttons and the Delete key, while looking back
+    const reply = {accepted: false, reason: playback.replay ? "a replay takes no edits" : "looking back: return to live to edit"};
+    logEdit(body, reply);
+    return Promise.resolve(reply);
+  }
   return post("/api/density", body).then((reply) => { logEdit(body, reply); return reply; });
 }
 
