@@ -161,7 +161,7 @@ def scene_at(world, history: History, t: float, swarm: str, replay: bool = False
     state, density = history.density_at(t)
     ids = snap.ids.tolist() if snap is not None else []
     xy = np.round(snap.xy.astype(float), 4).tolist() if snap is not None else []
-    st = {"t": t, "kind": world.kind, "robots": [{"id": i, "x": x, "y": y} for i, (x, y) in zip(ids, xy)],
+    st = {"t": t, "kind": world.kind.replace("_", "-"), "robots": [{"id": i, "x": x, "y": y} for i, (x, y) in zip(ids, xy)],
           "density": components_by(density, t, history.last_authors(t)), "density_floor": density.floor,
           "density_version": state.version, "density_latest_version": state.version,   # nothing pending then
           "density_latest_from_t": state.t_effective_s, "alive": {}}

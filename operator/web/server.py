@@ -5,7 +5,9 @@ a wrong or missing token is 401, compared in constant time):
 
     GET  /                    the page (static/index.html; it reads the token from its own URL)
     GET  /static/NAME         its script and style
-    GET  /api/state           t, robots [{id, x, y}], density (components), density_version, alive
+    GET  /api/state           t, kind, domain, robots [{id, x, y}], density (components), density_version,
+                              alive, processes (the fleet's health, operator/health.py)
+    GET  /api/robot?id=I      robot I's position and its agent's own figures (rate, neighbours, cell mass, ...)
     GET  /api/events          server-sent events: one JSON scene per update (a few per second)
     GET  /api/scene?t=T       the scene as it was at sim time T (the look back; a replay's playhead)
     POST /api/density         {"op", "name", "mean", "sigma", "weight"} -> {"accepted", "reason", "t"}
@@ -121,6 +123,8 @@ class Handler(BaseHTTPRequestHandler):
             return self._events()
         if path == "/api/scene":
             return self._scene_at()
+        if path == "/api/robot":
+            return self._robot()
         self._error(HTTPStatus.NOT_FOUND, f"no such API: GET {path}")
 
     def do_POST(self) -> None:
@@ -170,6 +174,15 @@ class Handler(BaseHTTPRequestHandler):
             except ZenswarmError as exc:           # nobody holds the density: no swarm running
                 return self._error(HTTPStatus.SERVICE_UNAVAILABLE, str(exc))
         self._json(HTTPStatus.OK, reply)
+
+    def _robot(self) -> None:
+        raw = parse_qs(urlsplit(self.path).query).get("id", [""])[0]
+        if not raw.isdigit():
+            return self._error(HTTPStatus.BAD_REQUEST, f"id must be a robot id (0, 1, ...), got {raw!r}")
+        figures = self.server.live.robot(int(raw))
+        if figures is None:
+            return self._error(HTTPStatus.NOT_FOUND, f"no robot {raw} in this swarm")
+        self._json(HTTPStatus.OK, figures)
 
     def _leader(self, body: bytes) -> None:
         try:
