@@ -1,7 +1,8 @@
 """The console's look back, replay, tablet and two operators in headless Chromium, on real runs.
 
 Set ``ZENSWARM_CONSOLE_SHOTS=docs/img`` to refresh docs/console.md's screenshots (console_back.png,
-console_replay.png, console_tablet.png); otherwise they go to the test's temporary folder.
+console_replay.png, console_tablet.png, and console_fleet.png: the live page with the fleet card);
+otherwise they go to the test's temporary folder.
 Skipped, saying which is missing, without Chromium, chromedriver or selenium (as the other
 browser tests).
 """
@@ -90,6 +91,9 @@ def test_scrub_back_return_to_live_and_replay_the_run(tmp_path):
             assert wait_until(lambda: _js(browser, "window.zenswarmConsole.playback().mode") == "live", 30)
             assert wait_until(lambda: shown()["version"] == 1 and shown()["t"] > t_edit + 5.0, 20)
             assert "hidden" in browser.find_element(By.ID, "mode").get_attribute("class")
+            browser.execute_script("document.getElementById('fleet-card').scrollIntoView()")   # console-a's card
+            time.sleep(0.5)
+            _shot(browser, tmp_path, "console_fleet.png")
             _no_errors(browser)
         tracks = _tracks(summary)
         assert _where_the_run_had_them(back, tracks), back

@@ -149,6 +149,20 @@ def components_by(density: Density, t: float, authors: dict[str, str]) -> list[d
     return [{**c, "by": authors.get(c["name"], "")} for c in scene.components(density, t)]
 
 
+def state_at(world, history: History, t: float) -> dict:
+    """``GET /api/state`` as it was at sim time t (the last snapshot at or before t)."""
+    snap = history.at(t)
+    t = snap.t if snap is not None else t
+    state, density = history.density_at(t)
+    ids = snap.ids.tolist() if snap is not None else []
+    xy = np.round(snap.xy.astype(float), 4).tolist() if snap is not None else []
+    return {"t": t, "kind": world.kind.replace("_", "-"),       # /api/state's spelling
+            "robots": [{"id": i, "x": x, "y": y} for i, (x, y) in zip(ids, xy)],
+            "density": components_by(density, t, history.last_authors(t)), "density_floor": density.floor,
+            "density_version": state.version, "density_latest_version": state.version,   # nothing pending then
+            "density_latest_from_t": state.t_effective_s, "alive": {}}
+
+
 def scene_at(world, history: History, t: float, swarm: str, replay: bool = False, author: str | None = None) -> dict:
     """The scene as it was at sim time t: the robots of the last snapshot at or before t, the
     density version then in force, trails, the edits made until then, and the cells and heat map
@@ -156,15 +170,10 @@ def scene_at(world, history: History, t: float, swarm: str, replay: bool = False
     snapshot's time. ``author`` is the asking console's own (its edits are marked as its own)."""
     from zenswarm.operator.web import scene
 
-    snap = history.at(t)
-    t = snap.t if snap is not None else t
-    state, density = history.density_at(t)
-    ids = snap.ids.tolist() if snap is not None else []
-    xy = np.round(snap.xy.astype(float), 4).tolist() if snap is not None else []
-    st = {"t": t, "kind": world.kind.replace("_", "-"), "robots": [{"id": i, "x": x, "y": y} for i, (x, y) in zip(ids, xy)],
-          "density": components_by(density, t, history.last_authors(t)), "density_floor": density.floor,
-          "density_version": state.version, "density_latest_version": state.version,   # nothing pending then
-          "density_latest_from_t": state.t_effective_s, "alive": {}}
+    st = state_at(world, history, t)
+    t = st["t"]
+    ids, xy = [r["id"] for r in st["robots"]], [(r["x"], r["y"]) for r in st["robots"]]
+    _, density = history.density_at(t)
     xmin, xmax, ymin, ymax = scene.window(world.domain)
     out = {"state": st, "trails": history.trails(t), "edits": history.edits(t)[:EDITS_SHOWN],
            "world": {"kind": world.kind, "domain": np.round(world.domain, 4).tolist(),

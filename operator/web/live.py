@@ -311,7 +311,6 @@ class Live:
             claims = dict(self.claims)
             target_trail = list(self.target_trail)
             devices = sorted(self.alive.get("device", set()))
-        with self.lock:
             edits, tl = self.past.edits()[:EDITS_SHOWN], timeline(self.past, replay=False)
         out = {"state": st, "trails": trails, "world": self.world_info(), "edits": edits, "timeline": tl}
         ids = [r["id"] for r in st["robots"]]

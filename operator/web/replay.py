@@ -43,7 +43,7 @@ import numpy as np
 from zenswarm.core import keys, wire
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.operator.web.history import History, scene_at
+from zenswarm.operator.web.history import History, scene_at, state_at
 
 
 def load_recording(path: str | Path):
@@ -136,7 +136,7 @@ class Replay:
         return span[1] if span else None
 
     def state(self) -> dict:
-        return self.scene_at(self.sim_time() or 0.0)["state"]
+        return state_at(self.world, self.past, self.sim_time() or 0.0)
 
     def scene_at(self, t: float) -> dict:
         return scene_at(self.world, self.past, t, self.swarm, replay=True)
