@@ -119,4 +119,6 @@ def running_console(tmp_path: Path, count: int = 6, duration: float = 60.0, swar
                 "the console never saw the robots"
             yield c, summary
     finally:
-        stop(launch, timeout=30)
+        out, err = stop(launch, timeout=60)
+        if summary.exists() and not json.loads(summary.read_text()).get("final"):   # killed before its last word
+            print(f"launch did not finish its summary:\n{out[-2000:]}\n{err[-3000:]}")
