@@ -25,6 +25,8 @@ COMMAND_LINES: dict[tuple[str, ...], list[str]] = {
     ("bridge",): ["scenarios/pursuit_wind.toml"],
     ("console",): [],
     ("viz",): [],
+    ("record",): ["run.mcap"],
+    ("replay",): ["README.md"],          # any existing file: the session options are refused before it is read
     ("hsi", "feedback"): ["scenarios/leader_follower.toml"],
     ("hsi", "device"): ["scenarios/leader_follower.toml"],
     ("operator",): [],
