@@ -53,7 +53,7 @@ def test_a_click_on_the_map_moves_the_swarm(tmp_path):
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
     try:
-        with running_console(tmp_path, count=6, duration=60.0, swarm="browser") as (c, summary):
+        with running_console(tmp_path, count=6, duration=180.0, swarm="browser") as (c, summary):
             browser.get(c.url)
             assert wait_until(lambda: browser.execute_script("return window.zenswarmConsole.ready()"), 30), \
                 browser.get_log("browser")
