@@ -9,6 +9,7 @@ a wrong or missing token is 401, compared in constant time):
                               alive, processes (the fleet's health, operator/health.py)
     GET  /api/robot?id=I      robot I's position and its agent's own figures (rate, neighbours, cell mass, ...)
     GET  /api/events          server-sent events: one JSON scene per update (a few per second)
+    GET  /api/scene?t=T       the scene as it was at sim time T (the look back; a replay's playhead)
     POST /api/density         {"op", "name", "mean", "sigma", "weight"} -> {"accepted", "reason", "t"}
     POST /api/leader          {"x", "y"} stick in [-1, 1]: drives the leader (leader-follower)
 
@@ -120,6 +121,8 @@ class Handler(BaseHTTPRequestHandler):
             return self._json(HTTPStatus.OK, self.server.live.state())
         if path == "/api/events":
             return self._events()
+        if path == "/api/scene":
+            return self._scene_at()
         if path == "/api/robot":
             return self._robot()
         self._error(HTTPStatus.NOT_FOUND, f"no such API: GET {path}")
@@ -148,8 +151,17 @@ class Handler(BaseHTTPRequestHandler):
             ctype += "; charset=utf-8"
         self._send(HTTPStatus.OK, target.read_bytes(), ctype)
 
+    def _scene_at(self) -> None:
+        try:
+            t = api.moment(parse_qs(urlsplit(self.path).query).get("t", [""])[0])
+        except api.BadRequest as exc:
+            return self._error(HTTPStatus.BAD_REQUEST, str(exc))
+        self._json(HTTPStatus.OK, self.server.live.scene_at(t))
+
     def _density(self, body: bytes) -> None:
         live = self.server.live
+        if live.replay:
+            return self._error(HTTPStatus.CONFLICT, "a replay takes no edits (edit a running swarm's console)")
         try:
             edit = api.density_edit(body)
         except api.BadRequest as exc:
@@ -190,7 +202,7 @@ class Handler(BaseHTTPRequestHandler):
         self.send_header("Cache-Control", "no-store")
         self.end_headers()
         self.close_connection = True
-        seq = -1
+        seq = 0         # scene 0 is the empty one before the first is computed: wait for scene 1
         try:
             while not closing.is_set():
                 with live.changed:
