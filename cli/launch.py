@@ -7,6 +7,8 @@ from pathlib import Path
 
 import click
 
+from zenswarm.cli.common import json_option
+from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, plain, session_options
 
 
@@ -27,6 +29,26 @@ def result_line(summary: dict) -> str:
             f"{summary['wall_s'] - run:.1f} s of start-up ({ticks_hz:.1f} ticks/s); {coverage}message age p50 "
             f"{summary['age_ms']['p50']:.1f} ms, p99 {summary['age_ms']['p99']:.1f} ms; {dropped} malformed dropped; "
             f"{len(summary['events'])} process exits")
+
+
+def _machine_part(scn, deployment_path: Path, machine, dry_run: bool, as_json: bool, session: SessionOptions):
+    """The deployment, checked against the scenario and this machine; a dry run prints the plan
+    and returns None."""
+    from zenswarm.runtime.deploy import describe, load_deployment, plan
+
+    dep = load_deployment(deployment_path)
+    if machine is None:
+        raise ZenswarmError(f"--deployment needs --machine NAME (one of {', '.join(m.name for m in dep.machine)})")
+    p = plan(dep, machine, len(scn.initial_positions()))
+    if dry_run:
+        click.echo(json.dumps(p.to_json()) if as_json else "\n".join(describe(p)))
+        return None
+    if session.insecure:
+        raise ZenswarmError("a deployment is secure: drop --insecure (zenswarm credentials init makes the bundles)")
+    if session.credentials is None:
+        raise ZenswarmError(f"--deployment needs --credentials BUNDLE (machine {machine!r}'s bundle, made by "
+                            f"zenswarm credentials init: DIR/bundles/{machine})")
+    return dep
 
 
 def write_summary(path: Path, summary: dict) -> None:
@@ -52,12 +74,24 @@ def write_summary(path: Path, summary: dict) -> None:
 @click.option("--agents-per-process", "agents_per_process", metavar="K|auto", default=None,
               help="Agents per process: 1 (one process per robot), K (hosts of K agents, one Zenoh session "
                    "each), or auto (one host per core). Default: the scenario's runtime.agents_per_process.")
+@click.option("--deployment", "deployment_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              default=None, help="A deployment file (docs/deploy.md): start only --machine's part of the swarm; "
+                                 "--credentials is then that machine's bundle.")
+@click.option("--machine", default=None, help="With --deployment: this machine's name in the file.")
+@click.option("--dry-run", is_flag=True, help="With --deployment: print what this machine would start, start nothing.")
+@click.option("--wait-robots", "wait_robots_s", type=float, default=120.0, show_default=True,
+              help="With --deployment, on the sim's machine: seconds to wait for every robot before giving up.")
+@json_option
 @session_options
 @click.pass_context
 def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, record, summary_path, quiet,
-           single_pursuer, agents_per_process, session: SessionOptions) -> None:
+           single_pursuer, agents_per_process, deployment_path, machine, dry_run, wait_robots_s, as_json,
+           session: SessionOptions) -> None:
     """Start simworld, one agent per robot and the hub; supervise; stop everything at the end."""
     from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
+
+    if deployment_path is None and (machine or dry_run):
+        raise ZenswarmError("--machine and --dry-run go with --deployment FILE")
 
     if is_pursuit_scenario(scenario):  # UAV pursuit: vehicles, bridge, pursuers, evader (bridge/pursuit_launch.py)
         from zenswarm.bridge.pursuit_launch import launch_and_report
@@ -90,6 +124,10 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
     from dataclasses import replace
 
     cfg = replace(cfg, progress=not quiet, hsi_device=hsi_device)
+    if deployment_path is not None:
+        deployment = _machine_part(scn, deployment_path, machine, dry_run, as_json, session)
+        if deployment is None:
+            return
 
     def checkpoint(summary: dict) -> None:   # a failed checkpoint must not end the run: the next may work
         try:
@@ -97,8 +135,15 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
         except OSError as exc:
             click.echo(f"launch: could not checkpoint the summary to {summary_path}: {exc}", err=True)
 
-    summary = Launcher(scn, session, cfg, wait_for_signal(exit_within_s=None),
-                       checkpoint=checkpoint if summary_path else None).run()
+    if deployment_path is not None:
+        from zenswarm.runtime.deploy_run import MachineLauncher
+
+        summary = MachineLauncher(scn, session, cfg, wait_for_signal(exit_within_s=None), deployment, machine,
+                                  session.credentials, wait_robots_s,
+                                  checkpoint=checkpoint if summary_path else None).run()
+    else:
+        summary = Launcher(scn, session, cfg, wait_for_signal(exit_within_s=None),
+                           checkpoint=checkpoint if summary_path else None).run()
     if summary_path:
         write_summary(summary_path, summary)
     click.echo(result_line(summary))

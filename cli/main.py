@@ -31,6 +31,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "console": ("zenswarm.cli.console", "console", "Web console: live map, density edits, leader stick."),
     "viz": ("zenswarm.cli.viz", "viz", "Live Rerun view of a running swarm."),
     "report": ("zenswarm.cli.report", "report", "Static figure from a run summary."),
+    "credentials": ("zenswarm.cli.credentials", "credentials", "A deployment's CA, identities and per-machine bundles."),
 }
 
 

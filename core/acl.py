@@ -13,7 +13,11 @@ directions that one kind of use needs under default deny (measured):
 - ``subscribe``: its ``declare_subscriber`` in, matching ``put`` out;
 - ``query``: its ``query`` in, the ``reply`` out;
 - ``serve`` (a queryable): its ``declare_queryable`` and ``reply`` in, ``query`` out;
-- ``token`` (liveliness): its ``liveliness_token`` in. Every identity may watch liveliness.
+- ``token`` (liveliness): its ``liveliness_token`` in. Every identity may watch liveliness;
+- ``relay``: everything but ``delete``, both ways: what one router forwards to another. On a
+  router-to-router link the subject is the neighbouring router's certificate, not the robot behind
+  it (zenoh issue 2137), so routers are trusted infrastructure and each router enforces the rights
+  of the clients attached to it (``runtime/deploy.py: enforced_by``).
 
 No identity may ``delete``. Key builders come from ``core/keys.py``; a row's keys are a function of
 the swarm and the identity, so rows can be per robot id (``each_id``) or per identity (a host's
@@ -47,6 +51,8 @@ CAPABILITIES: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
     "query": (("ingress", ("query",)), ("egress", ("reply",))),
     "serve": (("ingress", ("declare_queryable", "reply")), ("egress", ("query",))),
     "token": (("ingress", ("liveliness_token",)),),
+    "relay": tuple((flow, ("put", "declare_subscriber", "query", "declare_queryable", "reply", "liveliness_token",
+                           "declare_liveliness_subscriber", "liveliness_query")) for flow in ("ingress", "egress")),
 }
 
 Keys = Callable[[str, Identity], list[str]]
@@ -126,6 +132,7 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("token", one(lambda s: keys.alive(s, "bridge"))),
     ],
     "hub": [],
+    "router": [("relay", one(keys.swarm_all))],                  # another machine's router (deployments)
 }
 
 #: granted to every identity: declarations flowing out to it (they carry no data) and watching liveliness

@@ -3,7 +3,8 @@
 An identity is a folder ``DIR/<name>/{ca.pem, cert.pem, key.pem}`` whose certificate's common name
 is ``<name>``; the hub's access control (``core/acl.py``) gives each name its role's rights. Names:
 ``hub`` (the router), ``operator``, ``sim``, ``bridge``, ``viewer``, ``coordinator``, ``agent-<id>``
-for a process running one robot, and ``agents-<lo>-<hi>`` for one process hosting robots lo..hi.
+for a process running one robot, ``agents-<lo>-<hi>`` for one process hosting robots lo..hi, and
+``router-<machine>`` for the router of one machine of a deployment (``runtime/deploy.py``).
 
     >>> [i.name for i in swarm_identities([[0], [1], [2, 3, 4]])]
     ['hub', 'operator', 'sim', 'bridge', 'viewer', 'coordinator', 'agent-0', 'agent-1', 'agents-2-4']
@@ -11,8 +12,8 @@ for a process running one robot, and ``agents-<lo>-<hi>`` for one process hostin
     Identity(name='agents-2-4', role='agent', ids=(2, 3, 4))
     >>> parse_identity("agent-7").chunk, parse_identity("agents-2-4").chunk
     ('7', '2-4')
-    >>> parse_identity("viewer").ids
-    ()
+    >>> parse_identity("viewer").ids, parse_identity("router-rack-a").role
+    ((), 'router')
     >>> agent_identity([4, 6])
     Traceback (most recent call last):
     ...
@@ -36,12 +37,13 @@ from zenswarm.core.keys import check_swarm
 FIXED = ("hub", "operator", "sim", "bridge", "viewer", "coordinator")
 _AGENT = re.compile(r"^agent-(\d{1,6})$")
 _HOST = re.compile(r"^agents-(\d{1,6})-(\d{1,6})$")
+_ROUTER = re.compile(r"^router-[a-z0-9](?:[a-z0-9-]{0,30}[a-z0-9])?$")   # deploy.py's machine names
 
 
 @dataclass(frozen=True)
 class Identity:
     name: str
-    role: str                   # one of FIXED, or 'agent'
+    role: str                   # one of FIXED, 'agent' or 'router'
     ids: tuple[int, ...] = ()   # the robots an agent identity speaks for
 
     @property
@@ -71,8 +73,10 @@ def parse_identity(name: str) -> Identity:
         return agent_identity([int(m.group(1))])
     if (m := _HOST.match(name)) and int(m.group(1)) < int(m.group(2)):
         return agent_identity(range(int(m.group(1)), int(m.group(2)) + 1))
+    if _ROUTER.match(name):
+        return Identity(name, "router")
     raise ZenswarmError(f"not a zenswarm identity name: {name!r} (expected one of {', '.join(FIXED)}, "
-                        f"agent-<id> or agents-<lo>-<hi>)")
+                        f"agent-<id>, agents-<lo>-<hi> or router-<machine>)")
 
 
 def swarm_identities(groups: Iterable[Iterable[int]]) -> list[Identity]:

@@ -176,13 +176,15 @@ def _endpoints(conf, key: str) -> list[str]:
 
 
 def hub_acl(opts: SessionOptions) -> dict:
-    """The hub's access control for the identities in the folder beside its own (``DIR/*``)."""
+    """The hub's access control for the identities in the folder beside its own (``DIR/*``), less
+    those its ``revoked.json`` lists (``zenswarm credentials revoke``)."""
     from zenswarm.core.acl import acl_config
+    from zenswarm.runtime.credentials import read_revoked
 
     folder = Path(opts.credentials).parent
-    identities = []
+    identities, revoked = [], read_revoked(folder)
     for p in sorted(folder.iterdir()):
-        if p.is_dir() and not p.name.startswith("."):
+        if p.is_dir() and not p.name.startswith(".") and p.name not in revoked:
             try:
                 identities.append(parse_identity(p.name))
             except ZenswarmError:  # a stray folder gets no rights, and must not take the hub down
@@ -201,13 +203,15 @@ def check_identity(opts: SessionOptions) -> None:
                             f"zenswarm launch creates it there, or pass --credentials DIR/<identity>, or --insecure")
 
 
-def zenoh_config(opts: SessionOptions, role: str):
+def zenoh_config(opts: SessionOptions, role: str, acl: dict | None = None):
+    """The finished configuration; a secure hub enforces ``acl`` if given (a deployment's router:
+    ``runtime/deploy.py``), else ``hub_acl``."""
     import zenoh
 
     overrides = config_dict(opts, role)  # refuses plain endpoints before asking for an identity
     check_identity(opts)
     if role == "hub" and not opts.insecure:
-        overrides["access_control"] = hub_acl(opts)
+        overrides["access_control"] = acl if acl is not None else hub_acl(opts)
     conf = zenoh.Config.from_file(str(opts.zenoh_config)) if opts.zenoh_config else zenoh.Config()
     for key, value in overrides.items():
         conf.insert_json5(key, json.dumps(value))
@@ -235,13 +239,53 @@ def _refused_message(opts: SessionOptions, where: str) -> str:
         return (f"cannot open Zenoh session (client) on {where}: something listens there but refused a plain "
                 f"connection; if it is a secure hub, drop --insecure and use tls/")
     ident = Path(opts.credentials)
+    named = certificate_problem(opts.endpoint, ident)
+    if named:
+        return f"cannot open Zenoh session (client) on {where} as identity {ident.name!r}: {named}"
     return (f"cannot open Zenoh session (client) on {where} as identity {ident.name!r} ({ident}): the hub refused "
             f"the TLS handshake. Check that it is this swarm's secure hub (tls/, not --insecure) and that the "
             f"identity comes from the same credentials folder as the hub's (one CA per folder); zenoh's reason "
             f"is in its log (RUST_LOG=zenoh=warn)")
 
 
-def open_session(opts: SessionOptions, role: str = "client", wait_s: float = 30.0):
+def certificate_problem(endpoint: str, identity: Path) -> str | None:
+    """What is wrong with the certificate the router at ``endpoint`` presents, seen from ``identity``
+    (its CA, the name dialled), or None: zenoh says only "Unable to connect" (the reason is in its
+    log), and the client, not the hub, is the side that rejects a name the certificate lacks."""
+    import socket
+    import ssl
+
+    from cryptography import x509
+
+    from zenswarm.runtime.credentials import endpoint_host, san_of
+
+    host, port = endpoint_host(endpoint), int(endpoint.rpartition(":")[2])
+    ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
+    ctx.check_hostname, ctx.verify_mode = False, ssl.CERT_NONE   # read it whatever it is, then judge it
+    try:
+        ctx.load_cert_chain(identity / "cert.pem", identity / "key.pem")
+        with socket.create_connection((host, port), timeout=2) as raw, ctx.wrap_socket(raw) as tls:
+            der = tls.getpeercert(binary_form=True)
+        cert = x509.load_der_x509_certificate(der)
+        ca = x509.load_pem_x509_certificate((identity / "ca.pem").read_bytes())
+    except (OSError, ValueError, ssl.SSLError):
+        return None
+    cn = cert.subject.get_attributes_for_oid(x509.oid.NameOID.COMMON_NAME)
+    who = f"the router's certificate ({cn[0].value if cn else 'no name'})"
+    try:
+        cert.verify_directly_issued_by(ca)
+    except (ValueError, TypeError, Exception):  # noqa: BLE001 - InvalidSignature and friends: another CA
+        return (f"{who} is not issued by this identity's CA ({identity / 'ca.pem'}): the identity must come from "
+                f"the same credentials folder or deployment bundle as the router's")
+    names = [n for n in san_of(cert) if n.lower() != (cn[0].value.lower() if cn else "")]
+    if host.lower() not in {n.lower() for n in san_of(cert)}:
+        return (f"{who} does not name {host}, the address dialled (it names {', '.join(names) or 'nothing'}); "
+                f"dial one of those, or reissue it with this address (zenswarm credentials init, or a launch "
+                f"with --endpoint tls/{host}:PORT)")
+    return None
+
+
+def open_session(opts: SessionOptions, role: str = "client", wait_s: float = 30.0, acl: dict | None = None):
     """Open a Zenoh session; a client retries until the hub answers or ``wait_s`` passes.
 
     Clients reconnect by themselves if the hub restarts (measured: about 1 s gap). A client whose
@@ -254,7 +298,7 @@ def open_session(opts: SessionOptions, role: str = "client", wait_s: float = 30.
     # (under load an ERROR line "Received Data for unknown expr_id" landed inside `operator --json`):
     # its log is opt-in, with RUST_LOG=error (or warn, debug) set
     zenoh.try_init_log_from_env()
-    conf = zenoh_config(opts, role)
+    conf = zenoh_config(opts, role, acl)
     deadline = time.monotonic() + wait_s
     delay, refused = 0.05, 0
     where = opts.endpoint if role == "hub" else ", ".join(opts.connect or (opts.endpoint,))
@@ -269,7 +313,7 @@ def open_session(opts: SessionOptions, role: str = "client", wait_s: float = 30.
                 raise ZenswarmError(_refused_message(opts, where)) from None
             time.sleep(delay)
             delay = min(delay * 2, 0.5)
-            conf = zenoh_config(opts, role)  # zenoh.open consumes its configuration
+            conf = zenoh_config(opts, role, acl)  # zenoh.open consumes its configuration
 
 
 def session_options(command):

@@ -40,7 +40,7 @@ from zenswarm.core import keys
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.identity import agent_identity
 from zenswarm.core.session import SessionOptions, open_session, port_in_use
-from zenswarm.runtime.credentials import ensure_swarm_credentials
+from zenswarm.runtime.credentials import endpoint_host, ensure_swarm_credentials
 from zenswarm.runtime.monitor import Monitor
 
 log = logging.getLogger(__name__)
@@ -199,7 +199,8 @@ class Launcher:
         swarm's default folder); every child then gets its own identity."""
         if self.opts.insecure:
             return
-        self.credentials, issued = ensure_swarm_credentials(self.opts.swarm, self.groups, self.opts.credentials)
+        self.credentials, issued = ensure_swarm_credentials(self.opts.swarm, self.groups, self.opts.credentials,
+                                                            hub_addresses=[endpoint_host(self.opts.endpoint)])
         new = f" ({len(issued)} identities issued)" if issued else ""
         print(f"launch: credentials in {self.credentials}{new}", flush=True)
 
