@@ -270,10 +270,11 @@ def machine_identities(dep: Deployment, machine: str) -> list[Identity]:
 
 def enforced_by(dep: Deployment, machine: str) -> list[Identity]:
     """The identities machine's router enforces: those placed on it and on every machine that
-    lists it in ``connect`` (their clients fail over to it), then every other router."""
+    lists it in ``connect`` (their clients fail over to it), then every router (the others relay;
+    its own identity is the launcher's, which supervises and watches the machine's part)."""
     clients = [m.name for m in dep.machine if m.name == machine or machine in m.connect]
     out = [i for name in clients for i in machine_identities(dep, name) if i.role != "router"]
-    return out + [router_identity(m.name) for m in dep.machine if m.name != machine]
+    return out + [router_identity(m.name) for m in dep.machine]
 
 
 def san_names(machine: Machine) -> list[str]:

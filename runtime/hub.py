@@ -7,9 +7,11 @@ so that a crashing simulator does not take the network down with it.
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import threading
+from pathlib import Path
 
 import click
 
@@ -22,8 +24,8 @@ log = logging.getLogger(__name__)
 CLOSE_TIMEOUT_S = 3.0
 
 
-def run_hub(opts: SessionOptions, stop: threading.Event) -> None:
-    session = open_session(opts, role="hub")
+def run_hub(opts: SessionOptions, stop: threading.Event, acl: dict | None = None) -> None:
+    session = open_session(opts, role="hub", acl=acl)
     try:
         token = session.liveliness().declare_token(keys.alive(opts.swarm, "hub", "0"))
         how = "plain tcp, no access control" if opts.insecure else "mutual TLS, default-deny access control"
@@ -48,10 +50,14 @@ def _close_or_exit(session) -> None:
 
 
 @click.command()
+@click.option("--acl", "acl_path", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
+              help="The access control to enforce (JSON; a deployment's router) instead of the one built from "
+                   "the identities beside its own.")
 @session_options
-def main(session: SessionOptions) -> None:
+def main(acl_path: Path | None, session: SessionOptions) -> None:
     """Host a router-mode Zenoh session until SIGTERM/SIGINT."""
-    run_hub(session.as_identity("hub"), wait_for_signal())
+    acl = json.loads(acl_path.read_text()) if acl_path else None
+    run_hub(session.as_identity("hub"), wait_for_signal(), acl)
 
 
 if __name__ == "__main__":

@@ -101,11 +101,11 @@ def test_host_groups_split_a_machine_evenly_and_never_across_a_gap():
 def test_each_router_enforces_its_own_clients_and_those_that_fail_over_to_it():
     dep = parse_deployment(LAB)
     names = {m.name: [i.name for i in enforced_by(dep, m.name)] for m in dep.machine}
-    # base: its sim and operator, every machine's hosts (all connect to it), and the other routers
-    assert names["base"] == ["sim", "operator", "agents-0-4", "agents-5-9", "agents-10-11", "router-rack-a",
-                             "router-rack-b"]
-    assert names["rack-a"] == ["agents-0-4", "agents-5-9", "agents-10-11", "router-base", "router-rack-b"]
-    assert names["rack-b"] == ["agents-10-11", "router-base", "router-rack-a"]
+    # base: its sim and operator, every machine's hosts (all connect to it), and the routers
+    routers = ["router-base", "router-rack-a", "router-rack-b"]
+    assert names["base"] == ["sim", "operator", "agents-0-4", "agents-5-9", "agents-10-11", *routers]
+    assert names["rack-a"] == ["agents-0-4", "agents-5-9", "agents-10-11", *routers]
+    assert names["rack-b"] == ["agents-10-11", *routers]
     acl = acl_config("lab", [parse_identity(n) for n in names["rack-b"]])
     relay = allowed(acl, "router-base", "ingress", "put")
     assert relay == ["zenswarm/lab/**"] and "zenswarm/lab/**" in allowed(acl, "router-base", "egress", "liveliness_token")

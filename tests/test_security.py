@@ -198,7 +198,7 @@ def test_no_certificate_another_cas_certificate_and_plain_tcp_are_refused(tmp_pa
     p, out, err = results["operator"]
     assert p.returncode == 0 and json.loads(out)["alive"]["hub"] == ["0"], err    # the right identity gets in
     p, out, err = results["other CA"]
-    assert p.returncode == 2 and "refused the TLS handshake" in err and "same credentials folder" in err, err
+    assert p.returncode == 2 and "is not issued by this identity's CA" in err and "same credentials folder" in err, err
     p, out, err = results["plain tcp"]
     assert p.returncode == 2 and "refused a plain connection" in err and "drop --insecure" in err, err
     p, out, err = results["no certificate"]

@@ -1,0 +1,103 @@
+"""A deployment run with real processes on this machine's loopback: two "machines" (127.0.0.1 and
+127.0.0.2, one router each, mutual TLS) each started by its own ``zenswarm launch --deployment``;
+and the hub's certificate naming every address it is dialled by, with the one-line error when a
+client dials a name it lacks. tests/test_netns_deploy.py runs the same over network namespaces."""
+
+import json
+
+import pytest
+from runtime_helpers import hub, stop, zenswarm
+
+from zenswarm.core.identity import swarm_identities
+from zenswarm.core.session import SessionOptions, free_port
+from zenswarm.runtime.credentials import ensure_credentials, ensure_swarm_credentials
+
+SCENARIO = """
+[agents]
+count = 6
+seed = 3
+[control]
+law = "tvd-d1"
+dt = 0.05
+[sim]
+mode = "lockstep"
+[network]
+swarm = "dep"
+"""
+
+DEPLOYMENT = """
+[[machine]]
+name = "base"
+addresses = ["127.0.0.1"]
+roles = ["hub", "sim", "operator"]
+ids = "0-2"
+port = {p0}
+[[machine]]
+name = "rack-a"
+addresses = ["127.0.0.2"]
+ids = "3-5"
+connect = ["base"]
+port = {p1}
+"""
+
+
+@pytest.mark.processes
+def test_two_machines_run_one_swarm_and_the_sims_machine_writes_the_whole_summary(tmp_path):
+    (tmp_path / "s.toml").write_text(SCENARIO)
+    (tmp_path / "lab.toml").write_text(DEPLOYMENT.format(p0=free_port(), p1=free_port()))
+    p = zenswarm("credentials", "init", "--deployment", str(tmp_path / "lab.toml"), "--dir", str(tmp_path / "c"))
+    assert p.wait(60) == 0, p.stderr.read()
+
+    def machine(name, *extra):
+        return zenswarm("launch", str(tmp_path / "s.toml"), "--deployment", str(tmp_path / "lab.toml"), "--machine",
+                        name, "--credentials", str(tmp_path / "c" / "bundles" / name), "--duration", "3",
+                        "--headless", "--quiet", *extra)
+
+    rack = machine("rack-a")
+    base = machine("base", "--summary", str(tmp_path / "run.json"))
+    try:
+        out, err = base.communicate(timeout=150)
+        assert base.returncode == 0, err[-2000:]
+        rack_out, rack_err = rack.communicate(timeout=60)        # it ends by itself when the run ends
+        assert rack.returncode == 0, rack_err[-2000:]
+    finally:
+        stop(rack)
+        stop(base)
+    summary = json.loads((tmp_path / "run.json").read_text())
+    assert summary["completed"] and summary["secure"] and summary["t_end_s"] == pytest.approx(3.0)
+    assert [(a["id"], a["machine"]) for a in summary["agents"]] == [(i, "base" if i < 3 else "rack-a") for i in range(6)]
+    assert all(a["ticks"] > 0 for a in summary["agents"])       # the far robots ran, as their stats say
+    assert [(r["machine"], r["identity"], r["ids"]) for r in summary["processes"]] == [
+        ("base", "agents-0-2", [0, 1, 2]), ("rack-a", "agents-3-5", [3, 4, 5])]
+    assert all(r["pid"] for r in summary["processes"])
+    err = summary["centroid_error"]
+    assert err[-1] < 0.5 * err[0], err                            # the swarm converged across the routers
+    assert "result: 6 agents" in rack_out
+
+
+@pytest.mark.processes
+def test_the_hub_answers_at_every_address_in_its_certificate_and_a_name_it_lacks_is_said_in_one_line(tmp_path):
+    port = free_port()
+    folder, _ = ensure_swarm_credentials("san", [[0]], tmp_path / "creds", hub_addresses=["127.0.0.2"])
+    opts = SessionOptions(swarm="san", endpoint=f"tls/0.0.0.0:{port}", credentials=folder / "hub")
+    other = tmp_path / "other"
+    ensure_credentials(other, swarm_identities([[0]]))
+
+    def status(address, identity=folder / "operator"):
+        return zenswarm("operator", "--swarm", "san", "--endpoint", f"tls/{address}:{port}", "--credentials",
+                        str(identity), "status", "--json")
+
+    with hub(opts):
+        runs = {a: status(a) for a in ("127.0.0.1", "127.0.0.2", "127.0.0.3")}
+        runs["other CA"] = status("127.0.0.1", other / "operator")
+        results = {a: (p, *p.communicate(timeout=90)) for a, p in runs.items()}
+    for address in ("127.0.0.1", "127.0.0.2"):                  # both are in the hub's SAN
+        p, out, err = results[address]
+        assert p.returncode == 0 and json.loads(out)["alive"]["hub"] == ["0"], err
+    p, out, err = results["127.0.0.3"]
+    assert p.returncode == 2 and err.count("\n") == 1, err
+    assert "the router's certificate (hub) does not name 127.0.0.3, the address dialled (it names 127.0.0.1, " \
+           "127.0.0.2)" in err
+    assert "refused the TLS handshake" not in err
+    p, out, err = results["other CA"]
+    assert p.returncode == 2 and "is not issued by this identity's CA" in err, err
