@@ -111,8 +111,14 @@ class MachineLauncher(Launcher):
 
     def _watch_router(self, monitor_t: float) -> None:
         if not self.hub.alive():
-            self._event("router", self.hub, self.hub.proc.returncode, monitor_t)
-            self._restart_router(f"the router died (code {self.hub.proc.returncode})")
+            if not self.hub.reported:
+                self._event("router", self.hub, self.hub.proc.returncode, monitor_t)
+                self.hub.reported = True
+                if not self.cfg.restart_hub:   # [launch] restart_hub = false: its clients fail over
+                    self._say(f"launch: the router of {self.plan.machine} died (code {self.hub.proc.returncode}); "
+                              f"its clients move to the next router in their list")
+            if self.cfg.restart_hub:
+                self._restart_router(f"the router died (code {self.hub.proc.returncode})")
             return
         now = self.enforced_now()
         if now != self.enforced:

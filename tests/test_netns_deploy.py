@@ -1,0 +1,254 @@
+"""A swarm deployed over four machines, as a lab runs one: four network namespaces on one bridge
+(``netns_helpers.Lab``): ``base`` (router, simworld, the observer) and three robot computers
+``m1``-``m3``, each started by its own ``zenswarm launch --deployment lab.toml --machine NAME
+--credentials BUNDLE`` (mutual TLS, default-deny access control, one router per machine, meshed).
+
+Every figure a test measures is printed (``pytest -s``); docs/deploy.md has the table. Deadlines
+are set from the lease and the clients' retry (they bound a hang, they do not time a figure), so
+the tests hold on a machine busy with other work.
+"""
+
+import json
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import time
+
+import pytest
+from netns_helpers import OBSERVER, Lab, Lines, unavailable
+from runtime_helpers import wait_until
+
+pytestmark = [pytest.mark.netns, pytest.mark.processes,
+              pytest.mark.skipif(unavailable() is not None, reason=unavailable() or "")]
+
+PORT = 7447                      # inside fresh namespaces: no other process has it
+LEASE_MS = 3000                  # the deployment's link lease: a silent link is dropped after 3 s
+MACHINES = ("base", "m1", "m2", "m3")
+
+
+@pytest.fixture(scope="module")
+def lab():
+    try:
+        lab = Lab(len(MACHINES))
+    except RuntimeError as exc:         # root, but no right to make namespaces (a container, say)
+        pytest.skip(f"cannot create network namespaces here: {exc}")
+    try:
+        yield lab
+    finally:
+        lab.close()
+
+
+@pytest.fixture
+def clean(lab):
+    yield lab
+    lab.stop_all()
+    lab.heal_all()
+
+
+SCENARIO = """
+[domain]
+polygon = [[0, 0], [{side}, 0], [{side}, {side}], [0, {side}]]
+[agents]
+count = {n}
+seed = 7
+[density]
+floor = 0.2
+[[density.gaussian]]
+name = "blob"
+weight = 1.0
+sigma = {sigma}
+orbit = {{ center = [{mid}, {mid}], radius = {radius}, omega = 0.4, phase = 0.0 }}
+[control]
+law = "tvd-d1"
+kappa = 2.0
+dt = 0.05
+[sim]
+mode = "{mode}"
+[network]
+swarm = "{swarm}"
+max_age_s = 5.0
+[launch]
+sample_every_s = 0.1
+restart_hub = {restart}
+"""
+
+
+def deployment(lab, per_machine: int, hosts: int = 1, solo: bool = False) -> str:
+    """base holds the sim; m1-m3 hold the robots in thirds (``solo``: base holds them all, in the
+    same hosts, as the one-machine reference). m2 and m3 fail over to m1 as well as base."""
+    lines = [f"lease_ms = {LEASE_MS}"]
+    for k, name in enumerate(MACHINES):
+        ids = (f"0-{3 * per_machine - 1}" if k == 0 else "") if solo else \
+            ("" if k == 0 else f"{(k - 1) * per_machine}-{k * per_machine - 1}")
+        lines += ["[[machine]]", f'name = "{name}"', f'addresses = ["{lab.addresses[k]}"]', f"port = {PORT}"]
+        if k == 0:
+            lines.append('roles = ["hub", "sim", "operator"]')
+        else:
+            lines.append('connect = ["base"]' if k == 1 else 'connect = ["base", "m1"]')
+        if ids:
+            lines += [f'ids = "{ids}"', f"hosts = {3 * hosts if solo else hosts}"]
+    return "\n".join(lines) + "\n"
+
+
+class Swarm:
+    """One deployment over the lab: credentials made, every machine's launcher started (robot
+    machines first), an observer on base as the operator identity."""
+
+    def __init__(self, lab: Lab, tmp_path, name: str, n: int, mode="realtime", duration=None, solo=False,
+                 restart_router=True, machines=MACHINES):
+        self.lab, self.name = lab, name
+        side = 1.0 if n <= 30 else 2.0
+        self.path = tmp_path / f"{name}.toml"
+        self.path.write_text(SCENARIO.format(n=n, side=side, mid=side / 2, sigma=0.15 * side, radius=0.2 * side,
+                                             mode=mode, swarm=name, restart="true" if restart_router else "false"))
+        self.dep = tmp_path / f"{name}-lab.toml"
+        self.dep.write_text(deployment(lab, n // 3, solo=solo))
+        self.creds = tmp_path / f"{name}-creds"
+        done = subprocess.run([sys.executable, "-m", "zenswarm.cli.main", "credentials", "init", "--deployment", str(self.dep), "--dir",
+                               str(self.creds)], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+        self.summary = tmp_path / f"{name}.json"
+        self.duration = duration
+        self.launchers = {}
+        for m in reversed([m for m in machines if m != "base" and not solo]):
+            self.launchers[m] = self.launch(m)
+        self.observer = Lines(lab.start(0, OBSERVER, "--endpoint", f"tls/127.0.0.1:{PORT}", "--swarm", name,
+                                        "--scenario", str(self.path), "--credentials",
+                                        str(self.bundle("base") / "operator"), "--cmd", "5"))
+        self.launchers["base"] = self.launch("base", "--summary", str(self.summary))
+
+    def bundle(self, machine):
+        return self.creds / "bundles" / machine
+
+    def launch(self, machine, *extra, prefix=()):
+        k = MACHINES.index(machine)
+        dur = ["--duration", str(self.duration)] if self.duration else []
+        return self.lab.start(k, "-m", "zenswarm.cli.main", "launch", str(self.path), "--deployment", str(self.dep),
+                              "--machine", machine, "--credentials", str(self.bundle(machine)), "--headless",
+                              *dur, *extra, prefix=prefix)
+
+    def samples(self, since=0.0):
+        return self.observer.where("sample", since)
+
+    def alive(self, since=0.0):
+        return [(r["w"], (r["alive"], r["put"])) for r in list(self.observer.rows) if "alive" in r and r["w"] >= since]
+
+    def stats(self, since=0.0):
+        return self.observer.where("stats", since)
+
+    def ticking(self, t=1.0):
+        rows = self.samples()
+        return bool(rows) and rows[-1][1]["t"] >= t
+
+    def exits(self):
+        return {m: p.returncode for m, p in self.launchers.items() if p.poll() is not None}
+
+    def why(self):
+        return {m: p.stderr.read()[-1500:] + p.stdout.read()[-1500:] for m, p in self.launchers.items()
+                if p.poll() is not None}
+
+    def finish(self, timeout):
+        """Wait for every launcher to end by itself; their outputs."""
+        outs = {}
+        for m, p in self.launchers.items():
+            out, err = p.communicate(timeout=timeout)
+            outs[m] = (p.returncode, out, err)
+        return outs
+
+
+def _load():
+    return f"load {os.getloadavg()[0]:.1f}"
+
+
+def _router_pid(lab, k):
+    """The pid of the router machine k's launcher started (its child ``zenswarm.runtime.hub``)."""
+    out = subprocess.run(["ip", "netns", "pids", lab.names[k]], capture_output=True, text=True).stdout.split()
+    for pid in out:
+        try:
+            cmd = open(f"/proc/{pid}/cmdline").read().split("\0")
+        except OSError:
+            continue
+        if "zenswarm.runtime.hub" in cmd:
+            return int(pid)
+    return None
+
+
+def _first(rows, predicate, since):
+    return next((w for w, r in rows if w >= since and predicate(r)), None)
+
+
+def _final_positions(path):
+    s = json.loads(path.read_text())
+    return s, s["final_positions"]
+
+
+# --- (a) -------------------------------------------------------------------------------------------------
+
+def test_robots_over_three_machines_converge_as_they_do_on_one(clean, tmp_path):
+    n = 150
+    runs = {}
+    for name, solo in (("one", True), ("three", False)):
+        swarm = Swarm(clean, tmp_path, name, n, mode="lockstep", duration=3.0, solo=solo)
+        outs = swarm.finish(timeout=300)
+        assert all(code == 0 for code, _, _ in outs.values()), {m: err[-1500:] for m, (_, _, err) in outs.items()}
+        runs[name] = _final_positions(swarm.summary)
+        clean.stop_all()
+    (one, p1), (three, p3) = runs["one"], runs["three"]
+    gap = max(abs(a - b) for u, v in zip(p1, p3) for a, b in zip(u, v))
+    e1, e3 = one["centroid_error"], three["centroid_error"]
+    machines = {a["machine"] for a in three["agents"]}
+    print(f"\n{n} robots, lockstep 3 s: one machine {e1[0]:.4f} -> {e1[-1]:.4f} in {one['run_wall_s']:.1f} s wall, "
+          f"three machines {e3[0]:.4f} -> {e3[-1]:.4f} in {three['run_wall_s']:.1f} s wall, start-up "
+          f"{three['wall_s'] - three['run_wall_s']:.1f} s; largest position difference {gap:.2e} m; {_load()}")
+    assert machines == {"m1", "m2", "m3"} and len(three["agents"]) == n
+    assert {r["machine"] for r in three["processes"]} == {"m1", "m2", "m3"}
+    assert three["completed"] and three["t_end_s"] == pytest.approx(3.0)
+    assert e3[-1] < 0.5 * e3[0]                                  # it converged
+    assert e3[-1] <= 1.2 * e1[-1] + 1e-3, (e1[-1], e3[-1])       # as on one machine
+    assert gap < 0.02, gap
+
+
+def _gone_and_back(swarm, ids, since):
+    """For each robot: (wall when its token went, wall when it came back), from ``since``."""
+    alive = swarm.alive(since)
+    out = {}
+    for i in ids:
+        gone = _first(alive, lambda a, i=i: a == (f"agent/{i}", False), since)
+        back = _first(alive, lambda a, i=i: a == (f"agent/{i}", True), gone) if gone else None
+        out[i] = (gone, back)
+    return out
+
+
+def _all_alive_since(swarm, since, n):
+    return [w for w, s in swarm.samples(since) if s["alive"] == n]
+
+
+# --- (d) -------------------------------------------------------------------------------------------------
+
+def test_a_killed_router_sends_its_machines_agents_to_the_next_router_in_their_list(clean, tmp_path):
+    n = 30
+    swarm = Swarm(clean, tmp_path, "fail", n, duration=600, restart_router=False)
+    assert wait_until(lambda: swarm.ticking(3.0), 240), swarm.why()
+    m1 = set(range(0, 10))
+    router = _router_pid(clean, 1)
+    t_kill = time.time()
+    os.kill(router, signal.SIGKILL)
+    # the link's TCP connections close at once (no lease to wait for); the clients retry their list
+    # every 0.1-0.5 s: 60 s only bounds a hang
+    assert wait_until(lambda: all(b for _, b in _gone_and_back(swarm, m1, t_kill).values()), 60), swarm.alive(t_kill)
+    marks = _gone_and_back(swarm, m1, t_kill)
+    t_back = max(b for _, b in marks.values())
+    assert wait_until(lambda: swarm.stats(t_back) and {r["id"] for _, r in swarm.stats(t_back)} >= m1, 60)
+    assert wait_until(lambda: len(_all_alive_since(swarm, t_back, n)) >= 20, 60), swarm.samples(t_back)[-5:]
+    others = _gone_and_back(swarm, set(range(10, n)), t_kill)
+    before = statistics.median(s["err"] for w, s in swarm.samples() if t_kill - 2 <= w < t_kill)
+    after = statistics.median(s["err"] for w, s in swarm.samples(t_back + 1))
+    print(f"\nrouter of m1 SIGKILLed (not restarted): its 10 robots gone at base after "
+          f"{max(g for g, _ in marks.values()) - t_kill:.2f} s, alive again through base's router "
+          f"{t_back - t_kill:.2f} s after the kill; centroid error {before:.4f} before, {after:.4f} after; "
+          f"robots of m2, m3 that blinked: {sum(1 for g, _ in others.values() if g)}; {_load()}")
+    assert swarm.exits() == {}, swarm.why()                       # every launcher kept running
+    assert not any(g for g, _ in others.values()), others         # m2 and m3 never lost a robot
+    assert after < 2 * before + 0.02, (before, after)             # and the swarm kept converging
