@@ -24,7 +24,7 @@ pytestmark = [pytest.mark.netns, pytest.mark.processes,
               pytest.mark.skipif(unavailable() is not None, reason=unavailable() or "")]
 
 PORT = 7447                      # inside fresh namespaces: no other process has it
-LEASE_MS = 3000                  # the deployment's link lease: a silent link is dropped after 3 s
+LEASE_MS = 2000                  # the deployment's link lease: a silent link is dropped after 2 s
 MACHINES = ("base", "m1", "m2", "m3")
 
 
@@ -77,7 +77,10 @@ restart_hub = {restart}
 
 def deployment(lab, per_machine: int, hosts: int = 1, solo: bool = False) -> str:
     """base holds the sim; m1-m3 hold the robots in thirds (``solo``: base holds them all, in the
-    same hosts, as the one-machine reference). m2 and m3 fail over to m1 as well as base."""
+    same hosts, as the one-machine reference). A star around base, as a lab's switch: with m2 and
+    m3 also connected to m1, m1 kept its link to a partitioned m3 open for over 10 s (its send
+    queue full, 66 KB; base dropped its own at the 3 s lease), so base still routed m3's
+    liveliness through m1 and never saw m3's robots go (zenoh 1.x; docs/deploy.md)."""
     lines = [f"lease_ms = {LEASE_MS}"]
     for k, name in enumerate(MACHINES):
         ids = (f"0-{3 * per_machine - 1}" if k == 0 else "") if solo else \
@@ -86,7 +89,7 @@ def deployment(lab, per_machine: int, hosts: int = 1, solo: bool = False) -> str
         if k == 0:
             lines.append('roles = ["hub", "sim", "operator"]')
         else:
-            lines.append('connect = ["base"]' if k == 1 else 'connect = ["base", "m1"]')
+            lines.append('connect = ["base"]')
         if ids:
             lines += [f'ids = "{ids}"', f"hosts = {3 * hosts if solo else hosts}"]
     return "\n".join(lines) + "\n"
@@ -252,3 +255,40 @@ def test_a_killed_router_sends_its_machines_agents_to_the_next_router_in_their_l
     assert swarm.exits() == {}, swarm.why()                       # every launcher kept running
     assert not any(g for g, _ in others.values()), others         # m2 and m3 never lost a robot
     assert after < 2 * before + 0.02, (before, after)             # and the swarm kept converging
+
+
+# --- (e) -------------------------------------------------------------------------------------------------
+
+def _longest_gap(rows, since, until):
+    walls = [w for w, _ in rows if since <= w <= until]
+    return max((b - a for a, b in zip(walls, walls[1:])), default=0.0)
+
+
+def test_a_machine_partitioned_for_five_seconds_drops_out_and_comes_back(clean, tmp_path):
+    n = 30
+    swarm = Swarm(clean, tmp_path, "part", n, duration=600)
+    assert wait_until(lambda: swarm.ticking(4.0), 240), swarm.why()
+    m3 = set(range(20, 30))
+    before = statistics.median(s["err"] for _, s in swarm.samples()[-10:])
+    t_cut = time.time()
+    clean.partition(3)
+    time.sleep(5.0)
+    t_heal = time.time()
+    clean.heal(3)
+    # m3's robots drop out at base when base prunes the silent link (lease 2 s, then zenoh's ~10 s
+    # stall of a lease-expiry teardown, zenoh issue 2718), or at the latest when m3's router
+    # redials after healing; 90 s bounds a hang on a loaded machine
+    assert wait_until(lambda: all(b for _, b in _gone_and_back(swarm, m3, t_cut).values()), 90), swarm.alive(t_cut)
+    marks = _gone_and_back(swarm, m3, t_cut)
+    t_gone, t_back = max(g for g, _ in marks.values()), max(b for _, b in marks.values())
+    assert wait_until(lambda: len(_all_alive_since(swarm, t_back, n)) >= 20, 60), swarm.samples(t_back)[-5:]
+    after = statistics.median(s["err"] for w, s in swarm.samples(t_back + 2))
+    others = _gone_and_back(swarm, set(range(0, 20)), t_cut)
+    stall = _longest_gap(swarm.samples(), t_cut, t_back)
+    print(f"\nm3 partitioned 5 s (lease {LEASE_MS / 1000:g} s): its robots gone at base {t_gone - t_cut:.2f} s "
+          f"after the cut ({'during the partition' if t_gone < t_heal else 'after healing'}), back "
+          f"{t_back - t_heal:.2f} s after healing; longest gap between base's samples meanwhile {stall:.2f} s; "
+          f"centroid error {before:.4f} before, {after:.4f} after; {_load()}")
+    assert swarm.exits() == {}, swarm.why()                       # every machine kept running
+    assert not any(g for g, _ in others.values()), others         # the rest never lost a robot
+    assert after < 2 * before + 0.02, (before, after)             # and all re-tiled after healing
