@@ -99,14 +99,24 @@ class MachineLauncher(Launcher):
         self.hub = self._child("router", args)
         line = self.hub.proc.stdout.readline()
         if "hub listening" not in line:
-            raise ZenswarmError(f"the router of {self.plan.machine} did not start: "
-                                f"{(self.logs / 'router.log').read_text()[-500:]}")
+            self._terminate([self.hub])
+            tail = (self.logs / "router.log").read_text().strip().splitlines()[-1:] or [line.strip()]
+            raise ZenswarmError(f"the router of {self.plan.machine} did not start: {tail[0]}")
 
     def _restart_router(self, why: str) -> None:
+        """Restart the router; one that does not come up is tried again on the next round (the
+        launcher, and every other process of the machine, keep running meanwhile)."""
         restarts = self.hub.restarts + 1
+        if self.hub.alive():     # no graceful close: its links reset at once and every client redials
+            self.hub.proc.kill()
         self._terminate([self.hub])
         self._say(f"launch: {why}; restarting the router of {self.plan.machine}")
-        self._start_hub()
+        try:
+            self._start_hub()
+        except ZenswarmError as exc:
+            self._say(f"launch: {exc}; trying again")
+            self.hub.reported = True
+            time.sleep(0.5)
         self.hub.restarts = restarts
 
     def _watch_router(self, monitor_t: float) -> None:

@@ -292,3 +292,50 @@ def test_a_machine_partitioned_for_five_seconds_drops_out_and_comes_back(clean, 
     assert swarm.exits() == {}, swarm.why()                       # every machine kept running
     assert not any(g for g, _ in others.values()), others         # the rest never lost a robot
     assert after < 2 * before + 0.02, (before, after)             # and all re-tiled after healing
+
+
+# --- (c) -------------------------------------------------------------------------------------------------
+
+def _last(rows, robot):
+    """The last liveliness change of a robot: True (alive), False (gone) or None (no change)."""
+    changes = [put for _, (name, put) in rows if name == f"agent/{robot}"]
+    return changes[-1] if changes else None
+
+
+def test_a_host_revoked_mid_run_drops_out_and_cannot_rejoin(clean, tmp_path):
+    n = 30
+    swarm = Swarm(clean, tmp_path, "rev", n, duration=600)
+    assert wait_until(lambda: swarm.ticking(3.0), 240), swarm.why()
+    revoked, rest = set(range(10, 20)), set(range(0, 10)) | set(range(20, 30))
+    rate = statistics.median(r["rate_hz"] for _, r in swarm.stats() if r["id"] in rest and r["ticks"] > 20)
+    t_rev = time.time()
+    done = subprocess.run([sys.executable, "-m", "zenswarm.cli.main", "credentials", "revoke", "agents-10-19", "--dir",
+                           str(swarm.creds)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    # the routers of m2 and base (the two that enforce it) see their bundles' lists change within
+    # 0.1 s and restart; the other clients redial within 0.5 s: 60 s bounds a hang
+    assert wait_until(lambda: all(_last(swarm.alive(t_rev), i) is False for i in revoked), 60), swarm.alive(t_rev)
+    t_gone = max(_first(swarm.alive(t_rev), lambda a, i=i: a == (f"agent/{i}", False), t_rev) for i in revoked)
+    assert wait_until(lambda: all(_last(swarm.alive(t_rev), i) in (True, None) for i in rest), 60), swarm.alive(t_rev)
+    t_rest = max([_first(swarm.alive(t_rev), lambda a, i=i: a == (f"agent/{i}", True), t_rev) or t_rev for i in rest])
+    # a restart of its own router rebuilds the same access control: still refused
+    os.kill(_router_pid(clean, 2), signal.SIGKILL)
+    time.sleep(1.0)
+    assert wait_until(lambda: _router_pid(clean, 2) is not None, 30), (swarm.why(), subprocess.run(
+        ["ip", "netns", "pids", clean.names[2]], capture_output=True, text=True).stdout)
+    t_restart = time.time()
+    assert wait_until(lambda: len(_all_alive_since(swarm, t_restart, 20)) >= 40, 60), swarm.samples()[-5:]
+    later = swarm.alive(t_gone)
+    back = [i for i in revoked if _last(later, i)]
+    heard = {r["id"] for _, r in swarm.stats(t_gone + 1)}
+    rate_after = statistics.median(r["rate_hz"] for _, r in swarm.stats(t_rest + 3) if r["id"] in rest)
+    tail = [s["alive"] for _, s in swarm.samples(time.time() - 2)]
+    print(f"\nagents-10-19 revoked mid-run: its 10 robots gone at base {t_gone - t_rev:.2f} s after the revoke "
+          f"(the routers of m2 and base rebuilt their access control and restarted), the other 20 alive again "
+          f"{t_rest - t_rev:.2f} s after it; rate of the others {rate:.1f} Hz before, {rate_after:.1f} Hz after; "
+          f"the revoked host still refused after another restart of its router; {_load()}")
+    assert not back, back                                         # it cannot rejoin
+    assert not heard & revoked, heard & revoked                   # nor be heard
+    assert set(tail) == {20}, tail                                # the rest run on, 20 robots
+    assert swarm.exits() == {}, swarm.why()                       # every launcher kept running
+    assert rate_after > 0.5 * rate, (rate, rate_after)
