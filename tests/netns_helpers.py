@@ -165,3 +165,77 @@ class Lines:
 OBSERVER = str(Path(__file__).with_name("netns_observer.py"))
 
 
+
+
+LAB_NET = "10.231.0"
+
+
+class Lab:
+    """``machines`` network namespaces on one bridge, as a lab's computers on one switch: machine k
+    has ``10.231.0.<k+1>`` on its link (each namespace its own loopback), the bridge lives in a
+    namespace of its own. ``partition(k)`` drops everything machine k sends or receives on its
+    link (nftables in its namespace), ``heal(k)`` lifts it. ``close`` removes every namespace, and
+    with them the links."""
+
+    def __init__(self, machines: int = 4, rto_min_ms: int | None = 5):
+        tag = secrets.token_hex(3)
+        self.switch = f"zsl{tag}s"
+        self.names = tuple(f"zsl{tag}{k}" for k in range(machines))
+        self.links = tuple(f"zsl{tag}{k}a" for k in range(machines))
+        self.addresses = tuple(f"{LAB_NET}.{k + 1}" for k in range(machines))
+        self.procs: list[subprocess.Popen] = []
+        self._made: list[str] = []
+        try:
+            for ns in (self.switch, *self.names):
+                _run("ip", "netns", "add", ns)
+                self._made.append(ns)
+                _run("ip", "-n", ns, "link", "set", "lo", "up")
+            _run("ip", "-n", self.switch, "link", "add", "br0", "type", "bridge")
+            _run("ip", "-n", self.switch, "link", "set", "br0", "up")
+            for k, (ns, dev, addr) in enumerate(zip(self.names, self.links, self.addresses)):
+                port = f"zsl{tag}{k}b"
+                _run("ip", "link", "add", dev, "netns", ns, "type", "veth", "peer", "name", port, "netns", self.switch)
+                _run("ip", "-n", self.switch, "link", "set", port, "master", "br0")
+                _run("ip", "-n", self.switch, "link", "set", port, "up")
+                _run("ip", "-n", ns, "addr", "add", f"{addr}/24", "dev", dev)
+                _run("ip", "-n", ns, "link", "set", dev, "up")
+                if rto_min_ms is not None:   # as Hosts: a LAN tuned for latency resends a lost segment in 5 ms
+                    _run("ip", "-n", ns, "route", "replace", f"{LAB_NET}.0/24", "dev", dev, "rto_min", f"{rto_min_ms}ms")
+                self.nft(ns, f"add table inet {TABLE}")
+                for hook in ("input", "output"):
+                    self.nft(ns, f"add chain inet {TABLE} {hook} {{ type filter hook {hook} priority 0 ; }}")
+        except BaseException:
+            self.close()
+            raise
+
+    def nft(self, ns: str, rule: str) -> None:
+        _run("ip", "netns", "exec", ns, "nft", rule)
+
+    def partition(self, k: int) -> None:
+        self.nft(self.names[k], f'add rule inet {TABLE} input iifname "{self.links[k]}" drop')
+        self.nft(self.names[k], f'add rule inet {TABLE} output oifname "{self.links[k]}" drop')
+
+    def heal(self, k: int) -> None:
+        for hook in ("input", "output"):
+            self.nft(self.names[k], f"flush chain inet {TABLE} {hook}")
+
+    def heal_all(self) -> None:
+        for k in range(len(self.names)):
+            self.heal(k)
+
+    def start(self, k: int, *args: str, env: dict | None = None, prefix: tuple[str, ...] = ()) -> subprocess.Popen:
+        """``[PREFIX] python ARGS`` inside machine k (``prefix``: faketime, say); stopped by ``close``."""
+        proc = subprocess.Popen(["ip", "netns", "exec", self.names[k], *prefix, sys.executable, *args],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}, start_new_session=True)
+        self.procs.append(proc)
+        return proc
+
+    stop = Hosts.stop
+    stop_all = Hosts.stop_all
+
+    def close(self) -> None:
+        self.stop_all()
+        for ns in self._made:
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+        self._made = []

@@ -10,6 +10,8 @@ stdout. Every line carries ``w``, the wall clock (one clock: the namespaces shar
     {"w": ..., "uav": {"id": 0, "ready": true, ...}}       a VehicleState (at most 10 a second each)
 
 ``--setpoint ID,VX,VY`` also publishes that UAV velocity setpoint at 10 Hz, as an agent would.
+``--credentials DIR/<identity>`` opens a secure session (a deployment's lab), else plain tcp.
+``--cmd ID`` (repeatable) also prints every command robot ID is sent: ``{"w": ..., "cmd": {"id": 5, "vx_m_s": ...}}``.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import argparse
 import json
 import threading
 import time
+from pathlib import Path
 
 from zenswarm.core import keys, wire
 from zenswarm.core.scenario import load_scenario
@@ -39,9 +42,12 @@ def main() -> None:
     ap.add_argument("--swarm", default="default")
     ap.add_argument("--scenario", default=None)
     ap.add_argument("--setpoint", default=None)
+    ap.add_argument("--credentials", default=None)
+    ap.add_argument("--cmd", type=int, action="append", default=[])
     args = ap.parse_args()
     stop = wait_for_signal()
-    opts = SessionOptions(swarm=args.swarm, endpoint=args.endpoint, insecure=True)
+    opts = (SessionOptions(swarm=args.swarm, endpoint=args.endpoint, credentials=Path(args.credentials))
+            if args.credentials else SessionOptions(swarm=args.swarm, endpoint=args.endpoint, insecure=True))
     session = open_session(opts, wait_s=120)
     sw, put = args.swarm, None
     last_uav: dict[int, float] = {}
@@ -56,7 +62,8 @@ def main() -> None:
     def on_stats(sample):
         m = wire.decode(sample.payload, wire.AgentStats)
         if m is not None:
-            emit(stats={f: getattr(m, f) for f in ("id", "pid", "ticks", "density_version", "density_updates")})
+            emit(stats={f: getattr(m, f) for f in ("id", "pid", "ticks", "density_version", "density_updates",
+                                                   "rate_hz")})
 
     def on_uav(sample):
         m = wire.decode(sample.payload, wire.VehicleState)
@@ -67,6 +74,13 @@ def main() -> None:
     subs = [session.liveliness().declare_subscriber(keys.alive(sw), on_alive, history=True),
             session.declare_subscriber(keys.agent_stats(sw), on_stats),
             session.declare_subscriber(keys.uav_state(sw), on_uav)]
+    for robot in args.cmd:
+        def on_cmd(sample):
+            m = wire.decode(sample.payload, wire.Command)
+            if m is not None:
+                emit(cmd={"id": m.id, "tick": m.tick, "vx_m_s": m.vx_m_s, "vy_m_s": m.vy_m_s})
+
+        subs.append(session.declare_subscriber(keys.agent_cmd(sw, robot), on_cmd))
     monitor = None
     if args.scenario:
         scn = load_scenario(args.scenario)

@@ -97,7 +97,8 @@ def deployment(lab, per_machine: int, hosts: int = 1, solo: bool = False) -> str
 
 class Swarm:
     """One deployment over the lab: credentials made, every machine's launcher started (robot
-    machines first), an observer on base as the operator identity."""
+    machines first), an observer on base as base's router identity (it hears every key, as the
+    launcher's own monitor does)."""
 
     def __init__(self, lab: Lab, tmp_path, name: str, n: int, mode="realtime", duration=None, solo=False,
                  restart_router=True, machines=MACHINES):
@@ -119,7 +120,8 @@ class Swarm:
             self.launchers[m] = self.launch(m)
         self.observer = Lines(lab.start(0, OBSERVER, "--endpoint", f"tls/127.0.0.1:{PORT}", "--swarm", name,
                                         "--scenario", str(self.path), "--credentials",
-                                        str(self.bundle("base") / "operator"), "--cmd", "5"))
+                                        str(self.bundle("base") / "router-base"),
+                                        *[a for i in (5, 10, 25) for a in ("--cmd", str(i))]))
         self.launchers["base"] = self.launch("base", "--summary", str(self.summary))
 
     def bundle(self, machine):
@@ -339,3 +341,68 @@ def test_a_host_revoked_mid_run_drops_out_and_cannot_rejoin(clean, tmp_path):
     assert set(tail) == {20}, tail                                # the rest run on, 20 robots
     assert swarm.exits() == {}, swarm.why()                       # every launcher kept running
     assert rate_after > 0.5 * rate, (rate, rate_after)
+
+
+# --- (b) -------------------------------------------------------------------------------------------------
+
+ROGUE = """
+import sys, time
+from pathlib import Path
+from zenswarm.core import keys, wire
+from zenswarm.core.session import SessionOptions, open_session
+sw, endpoint, identity, marker = sys.argv[1], sys.argv[2], Path(sys.argv[3]), float(sys.argv[4])
+robots = [int(i) for i in sys.argv[5].split(",")]
+s = open_session(SessionOptions(swarm=sw, endpoint=endpoint, credentials=identity), wait_s=60)
+time.sleep(1.0)
+cmd = lambda i: wire.encode(wire.stamped(wire.Command(tick=1, id=i, vx_m_s=marker, vy_m_s=marker)))
+for _ in range(100):
+    for i in robots:
+        s.put(keys.agent_cmd(sw, i), cmd(i))
+    time.sleep(0.02)
+print("done", flush=True)
+s.close()
+"""
+
+
+def _marked(swarm, robot, marker):
+    return [r for _, r in swarm.observer.where("cmd") if r["id"] == robot and r["vx_m_s"] == marker]
+
+
+def test_another_machines_identity_cannot_command_a_robot_and_another_ca_is_refused(clean, tmp_path):
+    n = 30
+    swarm = Swarm(clean, tmp_path, "imp", n, duration=600)
+    assert wait_until(lambda: swarm.ticking(2.0), 240), swarm.why()
+    host_m2 = str(swarm.bundle("m2") / "agents-10-19")
+    # m2's host identity, through m2's router and straight to base's: robot 10 is its own, 5 is m1's
+    rogues = {where: clean.start(2, "-c", ROGUE, "imp", endpoint, host_m2, str(marker), "5,10")
+              for where, endpoint, marker in (("own router", f"tls/127.0.0.1:{PORT}", 0.321),
+                                               ("base's router", f"tls/{clean.addresses[0]}:{PORT}", 0.123))}
+    # another CA's bundle (the same file, initialised elsewhere): its router on m3 and a client of it
+    foreign = tmp_path / "foreign"
+    done = subprocess.run([sys.executable, "-m", "zenswarm.cli.main", "credentials", "init", "--deployment",
+                           str(swarm.dep), "--dir", str(foreign)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    router = clean.start(3, "-m", "zenswarm.runtime.hub", "--swarm", "imp", "--endpoint", "tls/127.0.0.1:7448",
+                         "--connect", f"tls/{clean.addresses[0]}:{PORT}", "--credentials",
+                         str(foreign / "bundles" / "m3" / "router-m3"))
+    assert "hub listening" in router.stdout.readline()
+    behind = clean.start(3, "-c", ROGUE, "imp", "tls/127.0.0.1:7448", str(foreign / "bundles" / "m3" / "agents-20-29"),
+                         "0.777", "25")
+    status = clean.start(0, "-m", "zenswarm.cli.main", "operator", "--swarm", "imp", "--endpoint",
+                         f"tls/{clean.addresses[0]}:{PORT}", "--credentials",
+                         str(foreign / "bundles" / "base" / "operator"), "status")
+    for name, p in {**rogues, "behind a foreign router": behind}.items():
+        out, err = p.communicate(timeout=120)
+        assert "done" in out, (name, err[-1500:])
+    out, err = status.communicate(timeout=120)
+    time.sleep(1.0)
+    own, via_base = _marked(swarm, 10, 0.321), _marked(swarm, 10, 0.123)
+    print(f"\nm2's host identity sent robot 5 (on m1) and robot 10 (its own) 100 commands each, through its "
+          f"router and through base's: robot 10 heard {len(own)} and {len(via_base)}, robot 5 heard "
+          f"{len(_marked(swarm, 5, 0.321)) + len(_marked(swarm, 5, 0.123))}; robot 25 heard "
+          f"{len(_marked(swarm, 25, 0.777))} of 100 from behind another CA's router; {_load()}")
+    assert own and via_base                                      # the rogue was connected and heard
+    assert not _marked(swarm, 5, 0.321) and not _marked(swarm, 5, 0.123)   # but never commanded robot 5
+    assert not _marked(swarm, 25, 0.777)                         # another CA's router is not let in
+    assert status.returncode == 2 and "is not issued by this identity's CA" in err, err
+    assert swarm.exits() == {}, swarm.why()
