@@ -1,0 +1,156 @@
+"""The same robots on one machine and over several, in one run: a deployment over network namespaces.
+
+``--machines M`` namespaces on one bridge (``tests/netns_helpers.Lab``, needs root): ``base`` runs
+its router and simworld; the robots go to the other M - 1 machines in contiguous thirds (numbered
+along a Hilbert curve, so a machine's robots are neighbours in space), one host per machine, each
+machine started by its own ``zenswarm launch --deployment --machine`` (mutual TLS, default-deny
+access control). The one-machine reference runs the same hosts, all on ``base``. Per case: the
+achieved rate (ticks per wall second over the run), message age p99 (the hosts' batch ages:
+within one machine for the reference, across machines for the deployment, where every batch a
+host hears comes from another machine), each router's CPU (% of a core over the run), start-up
+(first launcher started -> the sim's clock), and the final centroid error.
+
+    sudo python benchmarks/multihost_scale.py --machines 4 --n 1000 --rate 20 --duration 10 --json
+
+The load average is printed beside every row: on a shared machine the figures are upper bounds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path[:0] = [str(HERE), str(HERE.parent / "tests")]
+
+from netns_helpers import Lab, unavailable  # noqa: E402
+from runtime_scale import TEMPLATE, TICKS, positions  # noqa: E402
+
+PORT = 7447
+
+
+def scenario_text(n: int, rate: float, duration: float, hosts: int) -> str:
+    side = (n / 12) ** 0.5
+    pos = positions(n, side)
+    return TEMPLATE.format(L=side, positions=json.dumps([[round(float(x), 4), round(float(y), 4)] for x, y in pos]),
+                           sigma=0.25 * side, c=side / 2, r=0.2 * side, dt=1.0 / rate, duration=duration,
+                           watchdog=5.0, k=-(-n // hosts), region=1e9, sample=0.5)
+
+
+def deployment_text(lab: Lab, n: int, machines: int, solo: bool) -> str:
+    robots = machines - 1
+    size = -(-n // robots)
+    out = []
+    for k in range(machines):
+        out += ["[[machine]]", f'name = "{"base" if k == 0 else f"m{k}"}"', f'addresses = ["{lab.addresses[k]}"]',
+                f"port = {PORT}"]
+        if k == 0:
+            out.append('roles = ["hub", "sim", "operator"]')
+            if solo:
+                out += [f'ids = "0-{n - 1}"', f"hosts = {robots}"]
+        else:
+            out.append('connect = ["base"]')
+            if not solo:
+                out.append(f'ids = "{(k - 1) * size}-{min(k * size, n) - 1}"')
+    return "\n".join(out) + "\n"
+
+
+def cpu_s(pid: int) -> float:
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / TICKS
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+def routers(lab: Lab) -> dict[str, int]:
+    """machine -> pid of its router (the launcher's ``zenswarm.runtime.hub`` child)."""
+    out = {}
+    for k, ns in enumerate(lab.names):
+        pids = os.popen(f"ip netns pids {ns}").read().split()
+        for pid in pids:
+            try:
+                if "zenswarm.runtime.hub" in Path(f"/proc/{pid}/cmdline").read_text():
+                    out["base" if k == 0 else f"m{k}"] = int(pid)
+            except OSError:
+                pass
+    return out
+
+
+def run_case(lab: Lab, tmp: Path, n: int, machines: int, rate: float, duration: float, solo: bool) -> dict:
+    name = "solo" if solo else "spread"
+    path, dep, creds, summary = (tmp / f"{name}.toml", tmp / f"{name}-lab.toml", tmp / f"{name}-creds",
+                                 tmp / f"{name}.json")
+    path.write_text(scenario_text(n, rate, duration, machines - 1))
+    dep.write_text(deployment_text(lab, n, machines, solo))
+    os.system(f"{sys.executable} -m zenswarm.cli.main credentials init --deployment {dep} --dir {creds} > /dev/null")
+    t0 = time.monotonic()
+    procs = {}
+    order = ["base"] if solo else [f"m{k}" for k in range(machines - 1, 0, -1)] + ["base"]
+    for m in order:
+        k = 0 if m == "base" else int(m[1:])
+        extra = ["--summary", str(summary)] if m == "base" else []
+        procs[m] = lab.start(k, "-m", "zenswarm.cli.main", "launch", str(path), "--deployment", str(dep), "--machine",
+                             m, "--credentials", str(creds / "bundles" / m), "--headless", "--quiet",
+                             "--wait-robots", "300", *extra)
+    t_base = time.monotonic() - t0
+    time.sleep(3.0)
+    pids = routers(lab)
+    cpu0 = {m: cpu_s(p) for m, p in pids.items()}
+    w0 = time.monotonic()
+    outs = {m: p.communicate(timeout=duration * 20 + 600) for m, p in procs.items()}
+    wall = time.monotonic() - w0
+    bad = {m: err[-800:] for m, (_, err) in outs.items() if procs[m].returncode != 0}
+    if bad:
+        raise SystemExit(f"a launcher failed: {bad}")
+    s = json.loads(summary.read_text())
+    ages = [a["age_p99_ms"] for a in s["agents"] if "age_p99_ms" in a]
+    p99 = max(ages) if ages else None
+    startup = t_base + (s["wall_s"] - s["run_wall_s"])
+    cpu = {m: round(100 * (cpu_s(p) - cpu0.get(m, 0.0)) / wall, 1) for m, p in pids.items()}
+    lab.stop_all()
+    return {"machines": 1 if solo else machines, "n": n, "rate_hz": round((s["ticks"] - 1) / s["run_wall_s"], 2),
+            "target_hz": rate, "age_p99_ms_within": p99 if solo else None,
+            "age_p99_ms_across": None if solo else p99, "centroid_error": round(s["centroid_error"][-1], 4),
+            "centroid_error_start": round(s["centroid_error"][0], 4), "startup_s": round(startup, 1),
+            "router_cpu_pct": cpu, "load": [round(x, 1) for x in os.getloadavg()]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--machines", type=int, default=4)
+    ap.add_argument("--n", type=int, default=1000)
+    ap.add_argument("--rate", type=float, default=20.0)
+    ap.add_argument("--duration", type=float, default=10.0)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    why = unavailable()
+    if why:
+        raise SystemExit(why)
+    if args.machines < 2:
+        raise SystemExit("--machines must be >= 2 (base and at least one robot machine)")
+    lab = Lab(args.machines)
+    rows = []
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            for solo in (True, False):
+                rows.append(run_case(lab, Path(tmp), args.n, args.machines, args.rate, args.duration, solo))
+                if not args.json:
+                    print(rows[-1], flush=True)
+    finally:
+        lab.close()
+    if args.json:
+        print(json.dumps(rows))
+    else:
+        one, many = rows
+        ratio = many["centroid_error"] / one["centroid_error"] if one["centroid_error"] else float("nan")
+        print(f"centroid error over {args.machines} machines / on one: {ratio:.2f}")
+
+
+if __name__ == "__main__":
+    main()
