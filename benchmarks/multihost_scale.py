@@ -22,6 +22,7 @@ import json
 import os
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -99,12 +100,19 @@ def run_case(lab: Lab, tmp: Path, n: int, machines: int, rate: float, duration: 
                              m, "--credentials", str(creds / "bundles" / m), "--headless", "--quiet",
                              "--wait-robots", "300", *extra)
     t_base = time.monotonic() - t0
-    time.sleep(3.0)
-    pids = routers(lab)
-    cpu0 = {m: cpu_s(p) for m, p in pids.items()}
-    w0 = time.monotonic()
+    seen: dict[tuple[str, int], list[tuple[float, float]]] = {}   # (machine, pid) -> (wall, router CPU s)
+    done = threading.Event()
+
+    def sample() -> None:
+        while not done.wait(1.0):
+            for m, pid in routers(lab).items():
+                seen.setdefault((m, pid), []).append((time.monotonic(), cpu_s(pid)))
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
     outs = {m: p.communicate(timeout=duration * 20 + 600) for m, p in procs.items()}
-    wall = time.monotonic() - w0
+    done.set()
+    sampler.join()
     bad = {m: err[-800:] for m, (_, err) in outs.items() if procs[m].returncode != 0}
     if bad:
         raise SystemExit(f"a launcher failed: {bad}")
@@ -112,13 +120,18 @@ def run_case(lab: Lab, tmp: Path, n: int, machines: int, rate: float, duration: 
     ages = [a["age_p99_ms"] for a in s["agents"] if "age_p99_ms" in a]
     p99 = max(ages) if ages else None
     startup = t_base + (s["wall_s"] - s["run_wall_s"])
-    cpu = {m: round(100 * (cpu_s(p) - cpu0.get(m, 0.0)) / wall, 1) for m, p in pids.items()}
+    # over the run's second half (start-up parses the access control): % of one core
+    cpu = {}
+    for (m, _), rows in sorted(seen.items(), key=lambda kv: len(kv[1])):   # a restarted router: its longest-lived
+        half = [r for r in rows if r[0] >= rows[0][0] + (rows[-1][0] - rows[0][0]) / 2]
+        if len(half) >= 2 and half[-1][0] > half[0][0]:
+            cpu[m] = round(100 * (half[-1][1] - half[0][1]) / (half[-1][0] - half[0][0]), 1)
     lab.stop_all()
     return {"machines": 1 if solo else machines, "n": n, "rate_hz": round((s["ticks"] - 1) / s["run_wall_s"], 2),
             "target_hz": rate, "age_p99_ms_within": p99 if solo else None,
             "age_p99_ms_across": None if solo else p99, "centroid_error": round(s["centroid_error"][-1], 4),
             "centroid_error_start": round(s["centroid_error"][0], 4), "startup_s": round(startup, 1),
-            "router_cpu_pct": cpu, "load": [round(x, 1) for x in os.getloadavg()]}
+            "router_cpu_pct": cpu, "router_restarts": s.get("router_restarts", 0), "load": [round(x, 1) for x in os.getloadavg()]}
 
 
 def main() -> None:
