@@ -63,7 +63,7 @@ def main() -> None:
         m = wire.decode(sample.payload, wire.AgentStats)
         if m is not None:
             emit(stats={f: getattr(m, f) for f in ("id", "pid", "ticks", "density_version", "density_updates",
-                                                   "rate_hz")})
+                                                   "rate_hz", "stamp", "dropped_stale")})
 
     def on_uav(sample):
         m = wire.decode(sample.payload, wire.VehicleState)

@@ -190,3 +190,25 @@ def test_credentials_and_the_dry_run_from_the_command_line(tmp_path):
     p = zenswarm("credentials", "revoke", "agents-0-4", "--dir", str(tmp_path / "c"))
     out, err = p.communicate(timeout=60)
     assert p.returncode == 0 and read_revoked(tmp_path / "c" / "bundles" / "rack-b") == {"agents-0-4"}, err
+
+
+def test_a_clock_offset_is_recovered_to_within_the_smallest_transit_and_never_overestimated():
+    import numpy as np
+
+    from zenswarm.runtime.clock_offset import ClockOffsets
+
+    rng = np.random.default_rng(4)
+    truth = {"m1": 0.0, "m2": -0.35, "m3": 2.0}
+    c = ClockOffsets(window=100)
+    smallest = {}
+    for machine, offset in truth.items():
+        transits = rng.exponential(0.003, 300) + 0.0002
+        transits[rng.integers(0, 300, 10)] += 1.5                # a few badly delayed messages
+        for k, transit in enumerate(transits):
+            received = 1000.0 + 0.05 * k
+            c.add(machine, stamp=received - transit + offset, received=received)
+        smallest[machine] = transits[-100:].min()
+    for machine, estimate in c.offsets().items():
+        assert estimate <= truth[machine] + 1e-12                # a delay only ever lowers it
+        assert truth[machine] - estimate == pytest.approx(smallest[machine], abs=1e-9)
+    assert c.flagged() == ["m2", "m3"] and c.flagged(limit_s=1.0) == ["m3"]

@@ -101,7 +101,7 @@ class Swarm:
     launcher's own monitor does)."""
 
     def __init__(self, lab: Lab, tmp_path, name: str, n: int, mode="realtime", duration=None, solo=False,
-                 restart_router=True, machines=MACHINES):
+                 restart_router=True, machines=MACHINES, prefixes=None):
         self.lab, self.name = lab, name
         side = 1.0 if n <= 30 else 2.0
         self.path = tmp_path / f"{name}.toml"
@@ -117,7 +117,7 @@ class Swarm:
         self.duration = duration
         self.launchers = {}
         for m in reversed([m for m in machines if m != "base" and not solo]):
-            self.launchers[m] = self.launch(m)
+            self.launchers[m] = self.launch(m, prefix=(prefixes or {}).get(m, ()))
         self.observer = Lines(lab.start(0, OBSERVER, "--endpoint", f"tls/127.0.0.1:{PORT}", "--swarm", name,
                                         "--scenario", str(self.path), "--credentials",
                                         str(self.bundle("base") / "router-base"),
@@ -405,4 +405,37 @@ def test_another_machines_identity_cannot_command_a_robot_and_another_ca_is_refu
     assert not _marked(swarm, 5, 0.321) and not _marked(swarm, 5, 0.123)   # but never commanded robot 5
     assert not _marked(swarm, 25, 0.777)                         # another CA's router is not let in
     assert status.returncode == 2 and "is not issued by this identity's CA" in err, err
+    assert swarm.exits() == {}, swarm.why()
+
+
+# --- (f) -------------------------------------------------------------------------------------------------
+
+def test_a_machine_whose_clock_runs_two_seconds_ahead_is_measured_and_flagged(clean, tmp_path):
+    import shutil
+
+    from zenswarm.runtime.clock_offset import ClockOffsets
+
+    if shutil.which("faketime") is None:
+        pytest.skip("needs Debian's faketime (.ci/run installs it)")
+    n = 30
+    # m3's launcher and every process it starts see a wall clock 2 s ahead (libfaketime, LD_PRELOAD)
+    swarm = Swarm(clean, tmp_path, "skew", n, duration=600, prefixes={"m3": ("faketime", "-f", "+2s")})
+    assert wait_until(lambda: swarm.ticking(4.0), 240), swarm.why()
+    t0 = time.time()
+    assert wait_until(lambda: {r["id"] for _, r in swarm.stats(t0)} == set(range(n)), 60)
+    time.sleep(4.0)
+    machine = {i: MACHINES[1 + i // 10] for i in range(n)}
+    clocks = ClockOffsets()
+    for w, r in swarm.stats(t0):
+        clocks.add(machine[r["id"]], r["stamp"], w)
+    offsets = clocks.offsets()
+    alive = [s["alive"] for _, s in swarm.samples(t0)]
+    rates = {m: statistics.median(r["rate_hz"] for _, r in swarm.stats(t0) if machine[r["id"]] == m) for m in offsets}
+    stale = {m: max(r["dropped_stale"] for _, r in swarm.stats(t0) if machine[r["id"]] == m) for m in offsets}
+    print(f"\nm3 2 s ahead (faketime): clock offsets measured at base {({m: round(o, 3) for m, o in offsets.items()})}, "
+          f"flagged {clocks.flagged()}; robots alive in the frame {min(alive)}-{max(alive)}; rates "
+          f"{({m: round(r, 1) for m, r in rates.items()})} Hz; stale batches dropped {stale}; {_load()}")
+    assert clocks.flagged() == ["m3"], offsets
+    assert offsets["m3"] == pytest.approx(2.0, abs=0.2) and all(abs(offsets[m]) < 0.2 for m in ("m1", "m2"))
+    assert min(alive) == n                                       # its robots stay in the swarm (liveliness)
     assert swarm.exits() == {}, swarm.why()
