@@ -40,7 +40,7 @@ def check_bundle(bundle: Path, p: MachinePlan) -> None:
     needed = [p.router.identity, *(q.identity for q in p.processes)]
     missing = [n for n in needed if not all((bundle / n / f).is_file() for f in IDENTITY_FILES)]
     if missing:
-        raise ZenswarmError(f"{bundle}: this is not machine {p.machine!r}'s bundle (missing {', '.join(missing)}): "
+        raise ZenswarmError(f"{bundle}: not the bundle of machine {p.machine!r} (missing {', '.join(missing)}): "
                             f"zenswarm credentials init --deployment FILE makes DIR/bundles/{p.machine}")
 
 

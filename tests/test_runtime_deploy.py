@@ -101,3 +101,25 @@ def test_the_hub_answers_at_every_address_in_its_certificate_and_a_name_it_lacks
     assert "refused the TLS handshake" not in err
     p, out, err = results["other CA"]
     assert p.returncode == 2 and "is not issued by this identity's CA" in err, err
+
+
+@pytest.mark.processes
+def test_the_sims_machine_names_the_robots_still_missing_and_their_machine(tmp_path):
+    (tmp_path / "s.toml").write_text(SCENARIO)
+    (tmp_path / "lab.toml").write_text(DEPLOYMENT.format(p0=free_port(), p1=free_port()))
+    p = zenswarm("credentials", "init", "--deployment", str(tmp_path / "lab.toml"), "--dir", str(tmp_path / "c"))
+    assert p.wait(60) == 0, p.stderr.read()
+    base = zenswarm("launch", str(tmp_path / "s.toml"), "--deployment", str(tmp_path / "lab.toml"), "--machine",
+                    "base", "--credentials", str(tmp_path / "c" / "bundles" / "base"), "--wait-robots", "5",
+                    "--headless")                                  # rack-a never starts
+    try:
+        out, err = base.communicate(timeout=120)
+    finally:
+        stop(base)
+    assert base.returncode == 1, err[-2000:]
+    assert [ln for ln in out.splitlines() if "missing" in ln] == [
+        "launch: robots still missing after 5 s: 3-5 (rack-a)"], out
+    wrong = zenswarm("launch", str(tmp_path / "s.toml"), "--deployment", str(tmp_path / "lab.toml"), "--machine",
+                     "base", "--credentials", str(tmp_path / "c" / "bundles" / "rack-a"))
+    out, err = wrong.communicate(timeout=60)
+    assert wrong.returncode == 2 and err.count("\n") == 1 and "not the bundle of machine 'base' (missing" in err, err
