@@ -44,7 +44,8 @@ def sim(scenario: Path, lockstep, duration, client, no_wait, density_log, sessio
     cfg = replace(settings_from(scn, mode, duration, "client" if explicit else "hub"), wait_for_agents=not no_wait,
                   density_log=density_log)
     if cfg.role == "hub" and not session.insecure and session.credentials is None:
-        from zenswarm.runtime.credentials import endpoint_host, ensure_swarm_credentials
+        from zenswarm.core.session import endpoint_host
+        from zenswarm.runtime.credentials import ensure_swarm_credentials
 
         folder, _ = ensure_swarm_credentials(session.swarm, [[i] for i in range(len(scn.initial_positions()))],
                                              hub_addresses=[endpoint_host(session.endpoint)])

@@ -24,6 +24,7 @@ for a process running one robot, ``agents-<lo>-<hi>`` for one process hosting ro
 
 from __future__ import annotations
 
+import json
 import os
 import re
 from collections.abc import Iterable, Mapping
@@ -82,6 +83,24 @@ def parse_identity(name: str) -> Identity:
 def swarm_identities(groups: Iterable[Iterable[int]]) -> list[Identity]:
     """Every identity a swarm needs: the fixed roles, then one per agent process (its ids)."""
     return [Identity(n, n) for n in FIXED] + [agent_identity(g) for g in groups]
+
+
+#: a credentials folder's or bundle's revocation list (``zenswarm credentials revoke``): a JSON list of names
+REVOKED = "revoked.json"
+
+
+def read_revoked(folder: Path) -> set[str]:
+    """The identity names revoked in a credentials folder or bundle (none if it has no list)."""
+    path = Path(folder) / REVOKED
+    try:
+        names = json.loads(path.read_text())
+    except FileNotFoundError:
+        return set()
+    except (OSError, ValueError) as exc:
+        raise ZenswarmError(f"{path}: unreadable revocation list ({exc}); every router reads it") from None
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise ZenswarmError(f"{path}: a revocation list is a JSON list of identity names")
+    return set(names)
 
 
 def default_credentials_dir(swarm: str, env: Mapping[str, str] = os.environ) -> Path:

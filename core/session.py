@@ -179,7 +179,7 @@ def hub_acl(opts: SessionOptions) -> dict:
     """The hub's access control for the identities in the folder beside its own (``DIR/*``), less
     those its ``revoked.json`` lists (``zenswarm credentials revoke``)."""
     from zenswarm.core.acl import acl_config
-    from zenswarm.runtime.credentials import read_revoked
+    from zenswarm.core.identity import read_revoked
 
     folder = Path(opts.credentials).parent
     identities, revoked = [], read_revoked(folder)
@@ -248,6 +248,26 @@ def _refused_message(opts: SessionOptions, where: str) -> str:
             f"is in its log (RUST_LOG=zenoh=warn)")
 
 
+def endpoint_host(endpoint: str) -> str:
+    """``tls/10.0.0.1:7447`` -> ``10.0.0.1`` (``[::1]`` -> ``::1``).
+
+    >>> endpoint_host("tls/10.0.0.1:7447"), endpoint_host("tls/[::1]:7447"), endpoint_host("tls/base.lab:7447")
+    ('10.0.0.1', '::1', 'base.lab')
+    """
+    return endpoint.partition("/")[2].rpartition(":")[0].strip("[]")
+
+
+def san_of(cert) -> list[str]:
+    """The names and addresses in a certificate's subject alternative names, as text."""
+    from cryptography import x509
+
+    try:
+        san = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    except x509.ExtensionNotFound:
+        return []
+    return [*san.get_values_for_type(x509.DNSName), *(str(a) for a in san.get_values_for_type(x509.IPAddress))]
+
+
 def certificate_problem(endpoint: str, identity: Path) -> str | None:
     """What is wrong with the certificate the router at ``endpoint`` presents, seen from ``identity``
     (its CA, the name dialled), or None: zenoh says only "Unable to connect" (the reason is in its
@@ -256,8 +276,6 @@ def certificate_problem(endpoint: str, identity: Path) -> str | None:
     import ssl
 
     from cryptography import x509
-
-    from zenswarm.runtime.credentials import endpoint_host, san_of
 
     host, port = endpoint_host(endpoint), int(endpoint.rpartition(":")[2])
     ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)

@@ -32,7 +32,8 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.identity import Identity, default_credentials_dir, swarm_identities
+from zenswarm.core.identity import REVOKED, Identity, default_credentials_dir, read_revoked, swarm_identities
+from zenswarm.core.session import san_of
 
 CA_FOLDER = ".ca"
 VALID_DAYS = 825           # the longest lifetime common TLS stacks accept for a leaf certificate
@@ -91,15 +92,6 @@ def _general_name(text: str) -> x509.GeneralName:
         return x509.IPAddress(ipaddress.ip_address(text))
     except ValueError:
         return x509.DNSName(text)
-
-
-def san_of(cert) -> list[str]:
-    """The names and addresses in a certificate's subject alternative names, as text."""
-    try:
-        san = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
-    except x509.ExtensionNotFound:
-        return []
-    return [*san.get_values_for_type(x509.DNSName), *(str(a) for a in san.get_values_for_type(x509.IPAddress))]
 
 
 def _issue(identity: Identity, ca_cert, ca_key, addresses=()) -> tuple[bytes, bytes]:
@@ -173,19 +165,9 @@ def ensure_swarm_credentials(swarm: str, groups, folder: Path | None = None,
     return folder, ensure_credentials(folder, swarm_identities(groups), swarm, {"hub": list(hub_addresses)})
 
 
-def endpoint_host(endpoint: str) -> str:
-    """``tls/10.0.0.1:7447`` -> ``10.0.0.1`` (``[::1]`` -> ``::1``).
-
-    >>> endpoint_host("tls/10.0.0.1:7447"), endpoint_host("tls/[::1]:7447"), endpoint_host("tls/base.lab:7447")
-    ('10.0.0.1', '::1', 'base.lab')
-    """
-    return endpoint.partition("/")[2].rpartition(":")[0].strip("[]")
-
-
 # --- deployments: bundles, the list, revocation --------------------------------------------------------
 
 BUNDLES = "bundles"
-REVOKED = "revoked.json"
 
 
 def init_deployment(dep, folder: Path, swarm_label: str = "") -> tuple[list[str], dict[str, Path]]:
@@ -213,20 +195,6 @@ def init_deployment(dep, folder: Path, swarm_label: str = "") -> tuple[list[str]
         _write(bundle / REVOKED, json.dumps(sorted(revoked)).encode())
         bundles[machine] = bundle
     return issued, bundles
-
-
-def read_revoked(folder: Path) -> set[str]:
-    """The identity names revoked in a credentials folder or bundle (none if it has no list)."""
-    path = Path(folder) / REVOKED
-    try:
-        names = json.loads(path.read_text())
-    except FileNotFoundError:
-        return set()
-    except (OSError, ValueError) as exc:
-        raise ZenswarmError(f"{path}: unreadable revocation list ({exc}); every router reads it") from None
-    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
-        raise ZenswarmError(f"{path}: a revocation list is a JSON list of identity names")
-    return set(names)
 
 
 def revoke(folder: Path, name: str) -> list[Path]:

@@ -23,8 +23,8 @@ from pathlib import Path
 from zenswarm.core import keys, wire
 from zenswarm.core.acl import acl_config
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.identity import read_revoked
 from zenswarm.core.session import IDENTITY_FILES, SessionOptions, open_session
-from zenswarm.runtime.credentials import read_revoked
 from zenswarm.runtime.deploy import Deployment, MachinePlan, plan, ranges_text
 from zenswarm.runtime.launcher import Child, Launcher
 from zenswarm.runtime.monitor import Monitor

@@ -39,8 +39,8 @@ import numpy as np
 from zenswarm.core import keys
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.identity import agent_identity
-from zenswarm.core.session import SessionOptions, open_session, port_in_use
-from zenswarm.runtime.credentials import endpoint_host, ensure_swarm_credentials
+from zenswarm.core.session import SessionOptions, endpoint_host, open_session, port_in_use
+from zenswarm.runtime.credentials import ensure_swarm_credentials
 from zenswarm.runtime.monitor import Monitor
 
 log = logging.getLogger(__name__)

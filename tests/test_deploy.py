@@ -12,8 +12,9 @@ from runtime_helpers import zenswarm
 from zenswarm.core import keys
 from zenswarm.core.acl import acl_config, allowed
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.identity import parse_identity
-from zenswarm.runtime.credentials import init_deployment, list_credentials, read_revoked, revoke, san_of
+from zenswarm.core.identity import parse_identity, read_revoked
+from zenswarm.core.session import san_of
+from zenswarm.runtime.credentials import init_deployment, list_credentials, revoke
 from zenswarm.runtime.deploy import enforced_by, host_groups, machine_identities, parse_deployment, plan
 
 LAB = """
