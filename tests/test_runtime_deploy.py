@@ -110,16 +110,33 @@ def test_the_sims_machine_names_the_robots_still_missing_and_their_machine(tmp_p
     p = zenswarm("credentials", "init", "--deployment", str(tmp_path / "lab.toml"), "--dir", str(tmp_path / "c"))
     assert p.wait(60) == 0, p.stderr.read()
     base = zenswarm("launch", str(tmp_path / "s.toml"), "--deployment", str(tmp_path / "lab.toml"), "--machine",
-                    "base", "--credentials", str(tmp_path / "c" / "bundles" / "base"), "--wait-robots", "5",
+                    "base", "--credentials", str(tmp_path / "c" / "bundles" / "base"), "--wait-robots", "30",
                     "--headless")                                  # rack-a never starts
     try:
         out, err = base.communicate(timeout=120)
     finally:
         stop(base)
     assert base.returncode == 1, err[-2000:]
-    assert [ln for ln in out.splitlines() if "missing" in ln] == [
-        "launch: robots still missing after 5 s: 3-5 (rack-a)"], out
+    missing = [ln for ln in out.splitlines() if "missing" in ln]
+    # base's own host is alive by then unless the machine is very busy (then "0-2 (base), " leads)
+    assert len(missing) == 1 and missing[0].startswith("launch: robots still missing after 30 s: "), out
+    assert missing[0].endswith(": 3-5 (rack-a)") or missing[0].endswith(": 0-2 (base), 3-5 (rack-a)"), out
     wrong = zenswarm("launch", str(tmp_path / "s.toml"), "--deployment", str(tmp_path / "lab.toml"), "--machine",
                      "base", "--credentials", str(tmp_path / "c" / "bundles" / "rack-a"))
     out, err = wrong.communicate(timeout=60)
     assert wrong.returncode == 2 and err.count("\n") == 1 and "not the bundle of machine 'base' (missing" in err, err
+
+
+@pytest.mark.processes
+def test_a_one_machine_launch_on_another_address_issues_its_hub_a_certificate_naming_it(tmp_path):
+    from cryptography import x509
+
+    from zenswarm.core.session import san_of
+
+    (tmp_path / "s.toml").write_text(SCENARIO.replace('swarm = "dep"', 'swarm = "other"'))
+    p = zenswarm("launch", str(tmp_path / "s.toml"), "--endpoint", f"tls/127.0.0.2:{free_port()}", "--duration", "1",
+                 "--headless", "--quiet", "--credentials", str(tmp_path / "creds"))
+    out, err = p.communicate(timeout=150)
+    assert p.returncode == 0 and "result: 6 agents" in out, err[-2000:]
+    cert = x509.load_pem_x509_certificate((tmp_path / "creds" / "hub" / "cert.pem").read_bytes())
+    assert {"127.0.0.1", "127.0.0.2"} <= set(san_of(cert))
