@@ -111,9 +111,6 @@ class Deployment(msgspec.Struct, **_STRUCT):
     def holder(self, role: str) -> Machine | None:
         return next((m for m in self.machine if role in m.roles), None)
 
-    def machine_of(self, robot: int) -> str:
-        return next(m.name for m in self.machine if robot in set(m.robot_ids))
-
 
 def _is_ip(text: str) -> bool:
     try:

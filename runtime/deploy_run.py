@@ -55,7 +55,6 @@ class MachineLauncher(Launcher):
         check_bundle(self.bundle, self.plan)
         self.credentials = self.bundle
         self.enforced: tuple[str, ...] = ()
-        self.router_restarts = 0
         self.revocations: list[dict] = []
 
     # --- what the plan says ---------------------------------------------------------------------------
