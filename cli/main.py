@@ -33,6 +33,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "replay": ("zenswarm.cli.replay", "replay", "Publish an MCAP recording back onto a swarm's bus."),
     "viz": ("zenswarm.cli.viz", "viz", "Live Rerun view of a running swarm."),
     "report": ("zenswarm.cli.report", "report", "Static figure from a run summary."),
+    "credentials": ("zenswarm.cli.credentials", "credentials", "A deployment's CA, identities and per-machine bundles."),
 }
 
 

@@ -43,7 +43,7 @@ from zenswarm.core.health import HealthBeat
 from zenswarm.core.identity import agent_identity
 from zenswarm.core.ros2_acl import Ros2Access, write_access
 from zenswarm.core.scenario import LAWS
-from zenswarm.core.session import SessionOptions, open_session, port_in_use
+from zenswarm.core.session import SessionOptions, endpoint_host, open_session, port_in_use
 from zenswarm.runtime.credentials import ensure_swarm_credentials
 from zenswarm.runtime.monitor import Monitor
 
@@ -221,7 +221,8 @@ class Launcher:
         swarm's default folder); every child then gets its own identity."""
         if self.opts.insecure:
             return
-        self.credentials, issued = ensure_swarm_credentials(self.opts.swarm, self.groups, self.opts.credentials)
+        self.credentials, issued = ensure_swarm_credentials(self.opts.swarm, self.groups, self.opts.credentials,
+                                                            hub_addresses=[endpoint_host(self.opts.endpoint)])
         write_access(self.credentials, Ros2Access.of(self.scn.ros2))   # the hub grants this run's ROS 2 side
         if self.scn.ros2.enabled:
             print(f"launch: ROS 2 nodes join as identity 'ros2' ({self.credentials / 'ros2'}; docs/ros2.md)", flush=True)
