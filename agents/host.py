@@ -43,11 +43,13 @@ import numpy as np
 
 from zenswarm.agents.batchbox import BatchBox
 from zenswarm.agents.densities import DensityFollower
+from zenswarm.agents.ros2_commands import HostRos2, frame_headings
 from zenswarm.agents.stepper import HostedAgent, Step, Stepper, Tick
 from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import REPORTED_POSITION_TOL_M, project_points
+from zenswarm.core.health import HealthBeat
 from zenswarm.core.session import SessionOptions, open_session
 
 log = logging.getLogger(__name__)
@@ -253,6 +255,7 @@ class Host:
         self.law_cpu_s = 0.0          # thread CPU in the steppers' laws, not the exchange (sampled: LAW_CPU_EVERY)
         self._exchange_cpu_s = 0.0
         self.ticks = 0
+        self.last_cmds: dict[int, tuple[float, float]] = {}   # each agent's last command (its stats)
 
     def live_remote(self) -> np.ndarray:
         """(n,) the live agents of other hosts (whom an exchange round can wait for)."""
@@ -368,6 +371,7 @@ class Host:
     def _send_commands(self, k: int, ids: np.ndarray, v: np.ndarray) -> None:
         v = np.where(np.isfinite(v).all(axis=1, keepdims=True), v, 0.0)
         now = time.time()
+        self.last_cmds.update(zip(ids.tolist(), map(tuple, v.tolist())))
         for lo, hi in self.chunks:
             pick = (ids >= lo) & (ids <= hi)
             if pick.any():
@@ -377,7 +381,7 @@ class Host:
 
     # agents' lives ---------------------------------------------------------------------------------
     def _declare(self, a: HostedAgent) -> None:
-        a.token = self.session.liveliness().declare_token(keys.alive(self.swarm, "agent", a.id))
+        a.token = self.session.liveliness().declare_token(keys.alive(self.swarm, self.stepper.alive_kind, a.id))
 
     def _fail(self, a: HostedAgent, k: int, tb: str) -> None:
         a.failed, a.failed_tick, a.errors = tb, k, a.errors + 1
@@ -424,9 +428,12 @@ class Host:
                                                            congestion_control=zenoh.CongestionControl.DROP)
                               for c in self.chunks}
             self._held += self.stepper.start(self) or []
+            role = "agent" if len(self.agents) == 1 else "host"          # the fleet's health: one robot's agent, or a host
+            self._held.append(HealthBeat(session, self.opts, role, self.cfg.ids, self._health).start())
             for a in self.agents.values():
                 a.stats_pub = session.declare_publisher(keys.agent_stats(sw, a.id))
                 self._declare(a)
+            self.ros2 = HostRos2(session, self.scn, self.cfg.ids, self.cfg.agent.dt_s) if self.scn.ros2.enabled else None
             log.info("host up (pid %d, %d %s agents %s, law %s)", os.getpid(), len(self.agents), self.stepper.role,
                      ",".join(f"{lo}-{hi}" for lo, hi in self.chunks), self.cfg.agent.law)
             last_stats = 0.0
@@ -476,7 +483,10 @@ class Host:
         t0 = time.monotonic()
         self._pump()
         self._revive(k)
-        running = self._inject_faults(k, [a for a in self.agents.values() if a.failed is None])
+        # a ROS 2 robot without a recent pose is out of the frame: its agent sits out (docs/ros2.md)
+        present = set(frame.ids) if frame is not None and len(frame.ids) < self.n else None
+        running = self._inject_faults(k, [a for a in self.agents.values()
+                                          if a.failed is None and (present is None or a.id in present)])
         if not running:
             return
         ids = np.array([a.id for a in running])
@@ -500,6 +510,9 @@ class Host:
                 self._fail(a, k, st.failed[a.id])
         if st.v is not None:
             self._send_commands(k, ids, np.asarray(st.v, dtype=float).reshape(-1, 2))
+            if self.ros2 is not None and frame is not None:
+                self.ros2.publish(k, ids.tolist(), np.asarray(st.v, dtype=float).reshape(-1, 2),
+                                  frame_headings(frame, ids.tolist()))
         if frame is not None:
             self.loop.add(wire.age_s(frame))
         self.box.prune(k)
@@ -556,6 +569,12 @@ class Host:
                 "density_version": max(self.density.densities), "density_updates": self.density.updates,
                 "failed": a.failed.strip().splitlines()[-1] if a.failed else None, **self.stepper.row(a)}
 
+    def _health(self) -> dict:
+        """The host's row of the fleet's health: its slowest agent's rate, its ages, its drops."""
+        live = [a for a in list(self.agents.values()) if a.failed is None]
+        return {"rate_hz": min((a.rate_hz() for a in live), default=0.0), "age_p99_ms": self.ages.percentile_ms(99),
+                "drops": self.stats.malformed + self.stats.stale, "restarts": sum(a.restarts for a in live)}
+
     def _regions_heard(self) -> int:
         return len(self._regions) if None in self._subs else len(self._subs)
 
@@ -578,7 +597,9 @@ class Host:
                                   dropped_stale=s["dropped_stale"], age_p50_ms=s["age_p50_ms"],
                                   age_p99_ms=s["age_p99_ms"], rate_hz=s["rate_hz"],
                                   centroid_error_m=s["centroid_error_m"], neighbors=s["neighbors"][:64],
-                                  density_version=s["density_version"], density_updates=s["density_updates"])
+                                  density_version=s["density_version"], density_updates=s["density_updates"],
+                                  cell_mass=s.get("cell_mass", 0.0), cmd_vx_m_s=self.last_cmds.get(a.id, (0.0, 0.0))[0],
+                                  cmd_vy_m_s=self.last_cmds.get(a.id, (0.0, 0.0))[1])
             a.stats_pub.put(wire.encode(msg))
 
 

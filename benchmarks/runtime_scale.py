@@ -26,6 +26,7 @@ gives each mode's median over the repeats.
     python benchmarks/runtime_scale.py --n 50 200 --modes process auto 25
     python benchmarks/runtime_scale.py --n 1000 --modes auto --rate 5 --duration 10
     python benchmarks/runtime_scale.py --n 200 --modes 50 --region-size 1e9   # batching without localisation
+    python benchmarks/runtime_scale.py --n 200 --modes auto --ros2    # CPU with and without ROS 2 publishing
     git worktree add --detach /tmp/old OLD && python3 -m venv /tmp/old/.venv && /tmp/old/.venv/bin/pip install -e /tmp/old
     python benchmarks/runtime_scale.py --n 12 25 --modes legacy process --repeat 3 --legacy-python /tmp/old/.venv/bin/python
 
@@ -85,6 +86,10 @@ batch_region_m = {region}
 [launch]
 sample_every_s = {sample}
 """
+
+#: --ros2: every process also publishes in ROS 2 (docs/ros2.md): poses, /tf, cmd_vel, markers; a
+#: subscriber on every ROS 2 topic in this process makes each publisher publish (they skip unheard topics)
+ROS2_TABLE = "[ros2]\nenabled = true\n"
 
 TICKS = os.sysconf("SC_CLK_TCK")
 
@@ -180,6 +185,7 @@ class MonitoredLauncher(Launcher):
 
     hosts_of_one = False
     legacy_python: str | None = None
+    ros2_heard = 0      # --ros2: samples a ROS 2 viewer on every topic received (so every publisher has a subscriber)
 
     @property
     def hosted(self) -> bool:
@@ -195,7 +201,20 @@ class MonitoredLauncher(Launcher):
 
     def _supervise(self, monitor):
         self.monitor = monitor
-        return super()._supervise(monitor)
+        if not self.scn.ros2.enabled:
+            return super()._supervise(monitor)
+        from zenswarm.core.scenario_ros2 import domain_id
+        from zenswarm.core.session import open_session
+
+        viewer = open_session(self._opts("ros2"), role="client")   # like RViz2 on every topic, as identity ros2
+
+        def heard(_sample) -> None:
+            self.ros2_heard += 1
+        viewer.declare_subscriber(f"{domain_id(self.scn.ros2)}/**", heard)
+        try:
+            return super()._supervise(monitor)
+        finally:
+            viewer.close()
 
 
 def offline_error(path: Path) -> float:
@@ -235,12 +254,12 @@ ONE_PER_ROBOT = ("process", "host1", "legacy")
 
 
 def run_case(n: int, mode: str, rate: float, duration: float, region: float, workdir: Path,
-             offline: dict, secure: bool = False, legacy_python: str | None = None) -> dict:
+             offline: dict, secure: bool = False, legacy_python: str | None = None, ros2: bool = False) -> dict:
     side = math.sqrt(n / 12)
     dt = 1.0 / rate
     k = 1 if mode in ONE_PER_ROBOT else mode
-    path = workdir / f"scale_{n}_{mode}.toml"
-    path.write_text(TEMPLATE.format(
+    path = workdir / f"scale_{n}_{mode}{'_ros2' if ros2 else ''}.toml"
+    path.write_text(ROS2_TABLE * ros2 + TEMPLATE.format(
         L=round(side, 4), positions=json.dumps(np.round(positions(n, side), 5).tolist()), sigma=round(0.15 * side, 4),
         c=round(side / 2, 4), r=round(side / 4, 4), dt=dt, duration=duration, watchdog=max(0.5, 3 * dt),
         k=f'"{k}"' if k == "auto" else k, region='"auto"' if region == "auto" else float(region),
@@ -277,7 +296,7 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
         big = n > offline.get("max_n", 200)
         offline[n] = (math.nan, math.nan) if big else (offline_error(path), offline_robots_error(path))
     run_s = s["run_wall_s"]
-    return {"n": n, "mode": str(mode), "k": cfg.agents_per_process, "rate": rate, "hosts": len(s["processes"]),
+    return {"n": n, "mode": str(mode) + ("+ros2" if ros2 else ""), "ros2": ros2, "k": cfg.agents_per_process, "rate": rate, "hosts": len(s["processes"]),
             "rate_hz_mean": float(np.mean(rates)), "rate_hz_min": float(np.min(rates)),
             "age_p50_ms": s["age_ms"]["p50"], "age_p99_ms": s["age_ms"]["p99"],
             # hosts: frame stamp -> that tick's commands sent (median of the hosts' p50, worst p99)
@@ -295,6 +314,7 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
             "centroid_error_first": s["centroid_error"][0] if s["centroid_error"] else math.nan,
             "centroid_error_last": s["centroid_error"][-1] if s["centroid_error"] else math.nan,
             "offline_error_last": offline[n][0], "offline_robots_error_last": offline[n][1], "completed": s["completed"], "exits": len(s["events"]),
+            "ros2_samples_heard": launcher.ros2_heard,
             "wall_s": time.monotonic() - t0, "load_before": load_before, "load_after": load()}
 
 
@@ -312,19 +332,22 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
     ap.add_argument("--security", choices=["insecure", "secure"], default="insecure",
                     help="plain tcp (default, as the docs' figures) or mutual TLS + access control")
+    ap.add_argument("--ros2", action="store_true",
+                    help="run every case without and then with ROS 2 publishing ([ros2] enabled), and compare CPU")
     args = ap.parse_args()
     print(f"zenswarm runtime_scale: python {sys.version.split()[0]}, numpy {np.__version__}, "
           f"{os.cpu_count()} cores, {args.rate:g} Hz real time, {args.duration:g} s per case; {load()}")
     rows, offline = [], {"max_n": args.offline_max_n}
     with tempfile.TemporaryDirectory() as tmp:
-        for n, mode in [(n, mode) for _ in range(args.repeat) for n in args.n for mode in args.modes]:
+        for n, mode, ros2 in [(n, mode, ros2) for _ in range(args.repeat) for n in args.n for mode in args.modes
+                              for ros2 in ((False, True) if args.ros2 else (False,))]:
             if mode in ONE_PER_ROBOT and n > 50:
                 continue
             m = mode if mode in (*ONE_PER_ROBOT, "auto") else int(mode)
             row = run_case(n, m, args.rate, args.duration, args.region_size, Path(tmp), offline,
-                           secure=args.security == "secure", legacy_python=args.legacy_python)
+                           secure=args.security == "secure", legacy_python=args.legacy_python, ros2=ros2)
             rows.append(row)
-            print(f"N={n:4d} {str(mode):7s} K={row['k']:4d} hosts={row['hosts']:4d} rate {row['rate_hz_mean']:5.1f} "
+            print(f"N={n:4d} {row['mode']:7s} K={row['k']:4d} hosts={row['hosts']:4d} rate {row['rate_hz_mean']:5.1f} "
                   f"(min {row['rate_hz_min']:5.1f}) Hz  age p50 {row['age_p50_ms']:6.1f} p99 {row['age_p99_ms']:7.1f} ms  "
                   f"loop p50 {row['loop_p50_ms']:6.1f} p99 {row['loop_p99_ms']:6.1f} ms  "
                   f"CPU {row['cpu_us_per_agent_tick']:6.0f} (not law {row['nonlaw_us_per_agent_tick']:5.0f}) us/agent-tick  RSS {row['rss_mb_per_robot']:5.1f} (PSS {row['pss_mb_per_robot']:4.1f}) MB/robot  "
@@ -332,6 +355,13 @@ def main() -> None:
                   f"err {row['centroid_error_first']:.3f} -> {row['centroid_error_last']:.3f} "
                   f"(offline {row['offline_error_last']:.3f}, same robots {row['offline_robots_error_last']:.3f})  hub {row['hub_cpu_pct']:4.1f} % sim "
                   f"{row['sim_cpu_pct']:4.1f} %  [{row['load_before']} -> {row['load_after']}]", flush=True)
+    for off, on in zip(rows, rows[1:]):   # --ros2: the target is at most 10 % more CPU per agent-tick
+        if on["ros2"] and not off["ros2"]:
+            print(f"ROS 2: N={off['n']} {off['mode']}: CPU {off['cpu_us_per_agent_tick']:.0f} -> "
+                  f"{on['cpu_us_per_agent_tick']:.0f} us/agent-tick "
+                  f"({100 * (on['cpu_us_per_agent_tick'] / off['cpu_us_per_agent_tick'] - 1):+.1f} %), sim "
+                  f"{off['sim_cpu_pct']:.1f} -> {on['sim_cpu_pct']:.1f} % of a core; a viewer on every ROS 2 topic "
+                  f"heard {on['ros2_samples_heard']} samples  [{off['load_before']} -> {on['load_after']}]")
     print("| N | mode | K | rate Hz mean (min) | age p50 ms | age p99 ms | loop p50 / p99 ms | CPU us / agent-tick (not law) | RSS (PSS) MB / robot "
           "| start-up s | msgs / agent-tick | centroid error (offline; same robots offline) | load |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")

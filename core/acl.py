@@ -13,7 +13,11 @@ directions that one kind of use needs under default deny (measured):
 - ``subscribe``: its ``declare_subscriber`` in, matching ``put`` out;
 - ``query``: its ``query`` in, the ``reply`` out;
 - ``serve`` (a queryable): its ``declare_queryable`` and ``reply`` in, ``query`` out;
-- ``token`` (liveliness): its ``liveliness_token`` in. Every identity may watch liveliness.
+- ``token`` (liveliness): its ``liveliness_token`` in. Every identity may watch liveliness;
+- ``relay``: everything but ``delete``, both ways: what one router forwards to another. On a
+  router-to-router link the subject is the neighbouring router's certificate, not the robot behind
+  it (zenoh issue 2137), so routers are trusted infrastructure and each router enforces the rights
+  of the clients attached to it (``runtime/deploy.py: enforced_by``).
 
 No identity may ``delete``. Key builders come from ``core/keys.py``; a row's keys are a function of
 the swarm and the identity, so rows can be per robot id (``each_id``) or per identity (a host's
@@ -24,9 +28,9 @@ the swarm and the identity, so rows can be per robot id (``each_id``) or per ide
     >>> acl["default_permission"], [s["cert_common_names"] for s in acl["subjects"]]
     ('deny', [['agent-3'], ['operator']])
     >>> sorted(allowed(acl, "agent-3", "ingress", "put"))     # as robot 3's agent, and as UAV 3's pursuer
-    ['zenswarm/demo/agent/3/**', 'zenswarm/demo/batch/*/3-3', 'zenswarm/demo/cmds/3-3', 'zenswarm/demo/pursuit/claim/3', 'zenswarm/demo/uav/3/setpoint']
+    ['zenswarm/demo/agent/3/**', 'zenswarm/demo/batch/*/3-3', 'zenswarm/demo/cmds/3-3', 'zenswarm/demo/health/agent-3/*', 'zenswarm/demo/pursuit/claim/3', 'zenswarm/demo/uav/3/setpoint']
     >>> [k for k in allowed(acl_config("demo", [parse_identity("agents-0-49")]), "agents-0-49", "ingress", "put") if "0-49" in k]
-    ['zenswarm/demo/batch/*/0-49', 'zenswarm/demo/cmds/0-49']
+    ['zenswarm/demo/batch/*/0-49', 'zenswarm/demo/cmds/0-49', 'zenswarm/demo/health/agents-0-49/*']
     >>> "zenswarm/demo/density/edit" in allowed(acl, "operator", "ingress", "query")
     True
     >>> allowed(acl, "agent-3", "ingress", "query")
@@ -37,8 +41,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 
-from zenswarm.core import keys
+from zenswarm.core import keys, ros2_acl
 from zenswarm.core.identity import Identity
+from zenswarm.core.ros2_acl import Ros2Access
 
 #: capability -> ((flow, messages), ...)
 CAPABILITIES: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
@@ -47,6 +52,8 @@ CAPABILITIES: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
     "query": (("ingress", ("query",)), ("egress", ("reply",))),
     "serve": (("ingress", ("declare_queryable", "reply")), ("egress", ("query",))),
     "token": (("ingress", ("liveliness_token",)),),
+    "relay": tuple((flow, ("put", "declare_subscriber", "query", "declare_queryable", "reply", "liveliness_token",
+                           "declare_liveliness_subscriber", "liveliness_query")) for flow in ("ingress", "egress")),
 }
 
 Keys = Callable[[str, Identity], list[str]]
@@ -90,11 +97,14 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("publish", one(keys.density_state)),
         ("serve", one(keys.density_state)),
         ("serve", one(keys.density_edit)),
+        ("serve", one(keys.scenario)),                            # the swarm says what it runs
         ("subscribe", one(keys.agent_cmd)),
         ("subscribe", one(keys.cmd_batch)),                       # hosts' batched commands
         ("token", one(lambda s: keys.alive(s, "sim"))),
     ],
     "operator": [
+        ("query", one(keys.scenario)),
+        ("subscribe", one(keys.health)),                          # the fleet's health (console, status)
         ("query", one(keys.density_edit)),
         ("query", one(keys.density_state)),
         ("publish", one(keys.leader_input)),                      # hsi device
@@ -111,6 +121,7 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
     "viewer": [
         ("subscribe", one(keys.swarm_all)),
         ("query", one(keys.density_state)),
+        ("query", one(keys.scenario)),
         ("token", one(lambda s: keys.alive(s, "viz"))),
     ],
     "coordinator": [                                              # TVD-C: the centralised baseline
@@ -124,8 +135,15 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("publish", one(keys.uav_state)),
         ("subscribe", one(keys.uav_setpoint)),
         ("token", one(lambda s: keys.alive(s, "bridge"))),
+        ("serve", one(keys.scenario)),                            # pursuit runs: the bridge holds the scenario
+    ],
+    "replay": [                                                   # zenswarm replay: a recorded run, every key it held
+        ("publish", one(keys.swarm_all)),
+        ("token", one(keys.alive)),                                # the recorded processes' presence
     ],
     "hub": [],
+    "ros2": [],       # ROS 2 machines and tools: rights only in a run with [ros2] on (core/ros2_acl.py)
+    "router": [("relay", one(keys.swarm_all))],                  # another machine's router (deployments)
 }
 
 #: UAV pursuit (issue 20). A pursuer is the agent of its UAV (``agent-<id>``, a host's
@@ -158,6 +176,9 @@ UAV_TABLE: dict[str, list[tuple[str, Keys]]] = {
     ],
 }
 TABLE = {role: TABLE.get(role, []) + UAV_TABLE.get(role, []) for role in {**TABLE, **UAV_TABLE}}
+#: every identity publishes its own processes' health and tokens (``core/health.py``), keyed by its name
+OWN_HEALTH: list[tuple[str, Keys]] = [("publish", lambda swarm, who: [keys.health(swarm, who.name)]),
+                                      ("token", lambda swarm, who: [keys.process_alive(swarm, who.name)])]
 
 #: granted to every identity: declarations flowing out to it (they carry no data) and watching liveliness
 COMMON = [
@@ -167,16 +188,19 @@ COMMON = [
 ]
 
 
-def acl_config(swarm: str, identities: Iterable[Identity]) -> dict:
-    """The ``access_control`` section of the hub's configuration (pure: same input, same output)."""
+def acl_config(swarm: str, identities: Iterable[Identity], ros2: Ros2Access | None = None) -> dict:
+    """The ``access_control`` section of the hub's configuration (pure: same input, same output);
+    ``ros2``: this run's ROS 2 side, whose rows ``core/ros2_acl.py`` adds (none when it is off)."""
     identities = list(identities)
     rules, subjects, policies = [], [], []
     for who in identities:
         merged: dict[tuple[str, tuple[str, ...]], list[str]] = {}
-        for capability, build in TABLE[who.role]:
+        granted = [(capability, build(swarm, who)) for capability, build in [*TABLE[who.role], *OWN_HEALTH]]
+        granted += ros2_acl.rows(who.role, who, ros2) if ros2 else []
+        for capability, key_exprs in granted:
             for flow, messages in CAPABILITIES[capability]:
                 bucket = merged.setdefault((flow, messages), [])
-                bucket += [k for k in build(swarm, who) if k not in bucket]
+                bucket += [k for k in key_exprs if k not in bucket]
         ids = []
         for n, ((flow, messages), key_exprs) in enumerate(merged.items()):
             ids.append(f"{who.name}/{n}")
@@ -190,6 +214,10 @@ def acl_config(swarm: str, identities: Iterable[Identity]) -> dict:
         common.append(f"common/{n}")
         rules.append({"id": common[-1], "permission": "allow", "flows": [flow], "messages": list(messages),
                       "key_exprs": [build(swarm)]})
+    for n, (flow, messages, key) in enumerate(ros2_acl.common(ros2) if ros2 else []):
+        common.append(f"common/ros2/{n}")
+        rules.append({"id": common[-1], "permission": "allow", "flows": [flow], "messages": list(messages),
+                      "key_exprs": [key]})
     if identities:
         policies.append({"id": "common", "rules": common, "subjects": [w.name for w in identities]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,

@@ -39,15 +39,19 @@ import numpy as np
 
 from zenswarm.core import keys
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.health import HealthBeat
 from zenswarm.core.identity import agent_identity
+from zenswarm.core.ros2_acl import Ros2Access, write_access
 from zenswarm.core.scenario import LAWS
-from zenswarm.core.session import SessionOptions, open_session, port_in_use
+from zenswarm.core.session import SessionOptions, endpoint_host, open_session, port_in_use
 from zenswarm.runtime.credentials import ensure_swarm_credentials
 from zenswarm.runtime.monitor import Monitor
 
 log = logging.getLogger(__name__)
 
 GRACE_S = 5.0
+#: after the hub restarts, agents' tokens come back as their sessions reconnect: not a stop
+HUB_GRACE_S = 10.0
 LEADER_FOLLOWER = "leader-follower"   # the law named in a [leader_follower] run's lines and summary
 
 
@@ -73,7 +77,7 @@ class Child:
         out = open(self.log_path, "a")
         self.proc = subprocess.Popen([sys.executable, "-m", *self.args], stdout=subprocess.PIPE, stderr=out,
                                      stdin=subprocess.DEVNULL, text=True, preexec_fn=_die_with_parent, process_group=0,
-                                     env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                                     env=dict(os.environ, PYTHONUNBUFFERED="1", ZENSWARM_RESTARTS=str(self.restarts)))
         out.close()
         self.reported = False
 
@@ -102,6 +106,7 @@ class LaunchSettings:
     hsi_device: str | None = None   # the validated [leader_follower] device (cli/launch.py reads the table)
     checkpoint_every_s: float = 2.0  # how often the summary so far goes to Launcher's ``checkpoint``
     agents_per_process: int = 1     # 1: one `zenswarm agent` per robot; K > 1: `zenswarm host` of K robots
+    console_port: int | None = None  # `launch --console`: serve the web console on this port (0: any free one)
 
 
 #: what "auto" assumes a hosted coverage agent costs per tick, all in (law, exchange, Zenoh's
@@ -112,14 +117,16 @@ AGENT_TICK_CPU_S = 200e-6
 HOST_CORE_SHARE = 0.5
 
 
-def resolve_agents_per_process(setting, n: int, cpus: int | None = None, rate_hz: float | None = None) -> int:
+def resolve_agents_per_process(setting, n: int, cpus: int | None = None, rate_hz: float | None = None,
+                               tick_cpu_s: float = AGENT_TICK_CPU_S) -> int:
     """K from ``[runtime] agents_per_process`` or ``--agents-per-process``: an int >= 1, or "auto".
 
     "auto" adds hosts only as the work needs them: as many as N robots at ``rate_hz`` take at
-    ``AGENT_TICK_CPU_S`` each and ``HOST_CORE_SHARE`` of a core per host, at most one per core (the
-    GIL serialises a host's agents, so a second host on one core buys nothing). Each host costs
-    its own Python, numba and Zenoh (about 190 MB of RSS, 70 MB of it shared library pages), so
-    50 robots at 20 Hz run in one host, 200 in two. Without a rate: one host per core.
+    ``tick_cpu_s`` each (``AGENT_TICK_CPU_S`` for coverage; pursuers pass their own) and
+    ``HOST_CORE_SHARE`` of a core per host, at most one per core (the GIL serialises a host's
+    agents, so a second host on one core buys nothing). Each host costs its own Python, numba and
+    Zenoh (about 190 MB of RSS, 70 MB of it shared library pages), so 50 robots at 20 Hz run in
+    one host, 200 in two. Without a rate: one host per core.
 
     >>> resolve_agents_per_process("auto", 50, cpus=2, rate_hz=20), resolve_agents_per_process("auto", 200, cpus=2, rate_hz=20)
     (50, 100)
@@ -135,7 +142,7 @@ def resolve_agents_per_process(setting, n: int, cpus: int | None = None, rate_hz
     if setting == "auto":
         hosts = max(1, cpus or os.cpu_count() or 1)
         if rate_hz is not None:
-            hosts = min(hosts, max(1, math.ceil(n * rate_hz * AGENT_TICK_CPU_S / HOST_CORE_SHARE - 1e-9)))
+            hosts = min(hosts, max(1, math.ceil(n * rate_hz * tick_cpu_s / HOST_CORE_SHARE - 1e-9)))
         return max(1, -(-n // hosts))
     try:
         k = int(setting)
@@ -153,6 +160,16 @@ def host_chunks(n: int, k: int) -> list[tuple[int, int]]:
     [(0, 3), (4, 7), (8, 9)]
     """
     return [(lo, min(lo + k, n) - 1) for lo in range(0, n, k)]
+
+
+def split_record(cfg: LaunchSettings) -> tuple[LaunchSettings, Path | None]:
+    """``--record`` picks its format by suffix: ``RUN.mcap`` every bus message (the recorder,
+    cli/record.py: returned apart), anything else the viewer's Rerun recording (``.rrd``)."""
+    if cfg.record is None or cfg.record.suffix != ".mcap":
+        return cfg, None
+    from dataclasses import replace
+
+    return replace(cfg, record=None), cfg.record
 
 
 def settings_from(scenario, path: Path, duration, lockstep, headless: bool, record, summary, viewer_flag: bool,
@@ -173,6 +190,8 @@ def settings_from(scenario, path: Path, duration, lockstep, headless: bool, reco
 class Launcher:
     def __init__(self, scenario, opts: SessionOptions, cfg: LaunchSettings, stop: threading.Event,
                  checkpoint: Callable[[dict], None] | None = None):
+        cfg, self.mcap = split_record(cfg)
+        self.record_result: dict | None = None   # the MCAP recorder's final counts
         if scenario.leader_follower is not None and cfg.hsi_device is None:
             raise ZenswarmError("a [leader_follower] scenario needs LaunchSettings.hsi_device "
                                 "(the table's device, from zenswarm.hsi.settings.load_leader_follower)")
@@ -188,6 +207,7 @@ class Launcher:
         self.t_wall = time.monotonic()
         self.credentials: Path | None = None  # the folder of identities (secure runs)
         self.host_counts: dict[str, dict] = {}   # hosts: batches received and sent
+        self._hub_restarted = -math.inf
 
     @property
     def groups(self) -> list[list[int]]:
@@ -201,7 +221,11 @@ class Launcher:
         swarm's default folder); every child then gets its own identity."""
         if self.opts.insecure:
             return
-        self.credentials, issued = ensure_swarm_credentials(self.opts.swarm, self.groups, self.opts.credentials)
+        self.credentials, issued = ensure_swarm_credentials(self.opts.swarm, self.groups, self.opts.credentials,
+                                                            hub_addresses=[endpoint_host(self.opts.endpoint)])
+        write_access(self.credentials, Ros2Access.of(self.scn.ros2))   # the hub grants this run's ROS 2 side
+        if self.scn.ros2.enabled:
+            print(f"launch: ROS 2 nodes join as identity 'ros2' ({self.credentials / 'ros2'}; docs/ros2.md)", flush=True)
         new = f" ({len(issued)} identities issued)" if issued else ""
         print(f"launch: credentials in {self.credentials}{new}", flush=True)
 
@@ -264,14 +288,19 @@ class Launcher:
         v = ["-v"] * self.cfg.verbose
         return ["zenswarm.cli.main", *v, "agent", "--id", str(i), "--scenario", str(self.cfg.scenario_path),
                 "--lockstep" if self.cfg.lockstep else "--realtime",
-                *(["--restart-agents"] if self.cfg.restart_agents else []), *self._args(agent_identity([i]).name)]
+                *(["--restart-agents"] if self.cfg.restart_agents else []), *self._ros2_flag(),
+                *self._args(agent_identity([i]).name)]
 
     def _host_args(self, lo: int, hi: int) -> list[str]:
         v = ["-v"] * self.cfg.verbose
         return ["zenswarm.cli.main", *v, "host", "--ids", f"{lo}-{hi}", "--scenario", str(self.cfg.scenario_path),
                 "--lockstep" if self.cfg.lockstep else "--realtime",
-                *(["--restart-agents"] if self.cfg.restart_agents else []),
+                *(["--restart-agents"] if self.cfg.restart_agents else []), *self._ros2_flag(),
                 *self._args(agent_identity(range(lo, hi + 1)).name)]
+
+    def _ros2_flag(self) -> list[str]:
+        """``--ros2`` for the children that publish in ROS 2 when this run does (launch --ros2)."""
+        return ["--ros2"] if self.scn.ros2.enabled else []
 
     @property
     def hosted(self) -> bool:
@@ -300,7 +329,14 @@ class Launcher:
                                 f"pass --swarm NAME (or stop the other run)")
         monitor = Monitor(session, self.opts.swarm, self.scn.domain_polygon(), self.scn.density_field(),
                           self.scn.launch.sample_every_s)
+        if self.scn.ros2.enabled:
+            from zenswarm.runtime.ros2_monitor import MonitorRos2
+
+            monitor.on_sample = MonitorRos2(session, self.scn).on_sample
         monitor.start()
+        if self.mcap is not None:
+            self._start_recorder(monitor)
+        beat = HealthBeat(session, self._opts("viewer"), "launcher").start()    # its row of the fleet's health
         sim_ok = False
         try:
             self._compile_kernels()   # a cold cache: in a child, while the others start
@@ -327,7 +363,9 @@ class Launcher:
             self.children["sim"] = self._child("sim", ["zenswarm.cli.main", "sim", str(self.cfg.scenario_path), mode,
                                                        "--duration", str(self.cfg.duration_s), "--client",
                                                        "--density-log", str(self.logs / "density-log.jsonl"),
-                                                       *self._args("sim")])
+                                                       *self._ros2_flag(), *self._args("sim")])
+            if self.cfg.console_port is not None:
+                self._start_console()
             mode_name = "lockstep" if self.cfg.lockstep else "real time"
             hosts = (f", {len(host_chunks(self.n, self.cfg.agents_per_process))} hosts of up to "
                      f"{self.cfg.agents_per_process} agents" if self.hosted else "")
@@ -342,10 +380,22 @@ class Launcher:
             agents = self._shutdown()
             monitor.process()
             monitor.stop()
+            beat.close()
             session.close()
             if self.hub is not None:
                 self._terminate([self.hub])
         return self._summary(monitor, agents, sim_ok, time.monotonic() - t_wall)
+
+    def _start_console(self) -> None:
+        """The web console, as the operator; its URL (with the run's token) is printed even with
+        --quiet. It is given the scenario file, since simworld may not answer for it yet."""
+        c = self.children["console"] = self._child("console", [
+            "zenswarm.cli.main", "console", "--port", str(self.cfg.console_port), "--scenario",
+            str(self.cfg.scenario_path), *self._args("operator")])
+        line = c.proc.stdout.readline()
+        if "http://" not in line:
+            raise ZenswarmError(f"the console did not start: {(self.logs / 'console.log').read_text()[-500:]}")
+        print(f"launch: {line.strip().removeprefix('console: ')}", flush=True)
 
     def _start_hsi(self) -> None:
         """hsi: the operator's haptic feedback and the scripted device, ready before the first tick."""
@@ -386,6 +436,7 @@ class Launcher:
                 if self.cfg.restart_hub:
                     self._say(f"launch: the Zenoh hub died (code {self.hub.proc.returncode}); restarting it")
                     restarts = self.hub.restarts + 1
+                    self._hub_restarted = time.monotonic()
                     self._start_hub()
                     self.hub.restarts = restarts
             self._watch_hosted_agents(monitor)
@@ -409,6 +460,10 @@ class Launcher:
         its own (its law raised: the traceback is in the host's log); report it once per stop."""
         t, _, _, alive = monitor.snapshot()
         seen = getattr(self, "_seen_alive", set())
+        self._seen_alive = set(alive)
+        hub_down = self.hub is not None and (not self.hub.alive() or time.monotonic() - self._hub_restarted < HUB_GRACE_S)
+        if hub_down or not alive:     # every token goes with the router: no agent stopped on its own
+            return
         for name, c in self.children.items():
             if not name.startswith(("host-", "agent-")) or not c.alive():
                 continue
@@ -419,7 +474,6 @@ class Launcher:
                     self.events.append({"process": f"agent-{i}", "pid": c.pid, "exit_code": None, "t_s": t,
                                         "reason": f"agent stopped inside its host (see {c.log_path})"})
                     self._say(f"launch: agent {i} (host pid {c.pid}) stopped at t = {t:.2f} s; see {c.log_path}")
-        self._seen_alive = set(alive)
 
     def _event(self, name: str, c: Child, code, t: float | None = None) -> None:
         c.exits.append(code)
@@ -459,12 +513,16 @@ class Launcher:
                 c.proc.wait()
 
     def _shutdown(self) -> dict[int, dict]:
-        workers = [c for n, c in self.children.items() if n != "sim"]
+        workers = [c for n, c in self.children.items() if n not in ("sim", "record")]
         self._terminate(workers)
-        self._terminate([self.children[n] for n in ("sim",) if n in self.children])
+        # the recorder last: it keeps what the others sent until they stopped
+        self._terminate([self.children[n] for n in ("sim", "record") if n in self.children])
         finals: dict[int, dict] = {}
         for name, c in self.children.items():
             out = c.output
+            if name == "record":
+                rows = [ln for ln in out.splitlines() if ln.startswith("{")]
+                self.record_result = json.loads(rows[-1]) if rows else {"record": str(self.mcap), "error": "no result"}
             if name.startswith("hsi-"):
                 rows = [ln for ln in out.splitlines() if ln.startswith("{")]
                 if rows:
@@ -493,6 +551,23 @@ class Launcher:
         k = self.cfg.agents_per_process
         lo = i // k * k
         return self.children.get(f"host-{lo}-{min(lo + k, self.n) - 1}")
+
+    def _start_recorder(self, monitor: Monitor) -> None:
+        """``--record RUN.mcap``: the recorder (cli/record.py) listens before anything else publishes."""
+        self.children["record"] = c = self._child("record", [
+            "zenswarm.cli.main", "record", str(self.mcap), "--scenario", str(self.cfg.scenario_path),
+            *self._ros2_domain_flag(), *self._args("viewer")])
+        deadline = time.monotonic() + 60
+        while "record" not in monitor.alive_kinds.get("viz", ()) and time.monotonic() < deadline and c.alive():
+            time.sleep(0.05)
+        if not c.alive():
+            raise ZenswarmError(f"the recorder did not start: {c.log_path.read_text()[-500:]}")
+
+    def _ros2_domain_flag(self) -> list[str]:
+        """The ROS 2 domain the recorder also records when this run publishes in ROS 2 (also after launch --ros2)."""
+        from zenswarm.core.scenario_ros2 import domain_id
+
+        return ["--ros2-domain", str(domain_id(self.scn.ros2))] if self.scn.ros2.enabled else []
 
     def _summary(self, monitor: Monitor, finals: dict[int, dict], sim_ok: bool, wall: float,
                  final: bool = True) -> dict:
@@ -538,10 +613,11 @@ class Launcher:
                        "how": "p50: median of the agents' p50; p99: worst agent's p99"},
             "domain": monitor.domain.tolist(),
             "tracks": monitor.tracks,
-            "density_states": [{"version": d.version, "t_effective_s": d.t_effective_s, "density": d.density}
-                               for d in monitor.density_states],
+            "density_states": [{"version": d.version, "t_effective_s": d.t_effective_s, "density": d.density,
+                                "op": d.op, "name": d.name, "author": d.author} for d in monitor.density_states],
             "events": self.events, "hub_restarts": self.hub.restarts if self.hub else 0,
             "secure": not self.opts.insecure, "credentials": str(self.credentials) if self.credentials else None,
             **({"hsi": self.hsi} if self.hsi else {}),
+            **({"record": self.record_result} if self.record_result else {}),   # --record RUN.mcap's counts
             "logs": str(self.logs),
         }
