@@ -177,6 +177,8 @@ UAV_TABLE: dict[str, list[tuple[str, Keys]]] = {
 }
 TABLE = {role: TABLE.get(role, []) + UAV_TABLE.get(role, []) for role in {**TABLE, **UAV_TABLE}}
 #: every identity publishes its own processes' health and tokens (``core/health.py``), keyed by its name
+#: except ROS 2 machines and tools: they are no zenswarm process, and may publish nothing unasked (issue 21)
+NO_HEALTH = ("ros2",)
 OWN_HEALTH: list[tuple[str, Keys]] = [("publish", lambda swarm, who: [keys.health(swarm, who.name)]),
                                       ("token", lambda swarm, who: [keys.process_alive(swarm, who.name)])]
 
@@ -195,7 +197,8 @@ def acl_config(swarm: str, identities: Iterable[Identity], ros2: Ros2Access | No
     rules, subjects, policies = [], [], []
     for who in identities:
         merged: dict[tuple[str, tuple[str, ...]], list[str]] = {}
-        granted = [(capability, build(swarm, who)) for capability, build in [*TABLE[who.role], *OWN_HEALTH]]
+        beats = OWN_HEALTH if who.role not in NO_HEALTH else []
+        granted = [(capability, build(swarm, who)) for capability, build in [*TABLE[who.role], *beats]]
         granted += ros2_acl.rows(who.role, who, ros2) if ros2 else []
         for capability, key_exprs in granted:
             for flow, messages in CAPABILITIES[capability]:

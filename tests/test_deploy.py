@@ -109,7 +109,9 @@ def test_each_router_enforces_its_own_clients_and_those_that_fail_over_to_it():
     assert names["rack-b"] == ["agents-10-11", *routers]
     acl = acl_config("lab", [parse_identity(n) for n in names["rack-b"]])
     relay = allowed(acl, "router-base", "ingress", "put")
-    assert relay == ["zenswarm/lab/**"] and "zenswarm/lab/**" in allowed(acl, "router-base", "egress", "liveliness_token")
+    # the relay of the whole swarm, beside its own health beat (which that relay covers already)
+    assert relay == ["zenswarm/lab/**", "zenswarm/lab/health/router-base/*"]
+    assert "zenswarm/lab/**" in allowed(acl, "router-base", "egress", "liveliness_token")
     assert not any("delete" in r["messages"] for r in acl["rules"])
     # a host is held to its robots by the router it attaches to
     assert zenoh.KeyExpr(allowed(acl, "agents-10-11", "ingress", "put")[0]).includes(
