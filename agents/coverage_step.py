@@ -164,7 +164,13 @@ class CoverageStepper(Stepper):
         return np.concatenate([got, extra])
 
     def row(self, agent: HostedAgent) -> dict:
-        return {"centroid_error_m": agent.law.centroid_error, "neighbors": self._neighbours(agent)}
+        return {"centroid_error_m": agent.law.centroid_error, "neighbors": self._neighbours(agent),
+                "cell_mass": self._cell_mass(agent)}
+
+    def _cell_mass(self, a: HostedAgent) -> float:
+        st = self.last_step
+        row = int(np.searchsorted(st.ids, a.id)) if st is not None and a.failed is None else -1
+        return float(st.s.mass[row]) if 0 <= row < len(st.ids) and st.ids[row] == a.id and st.ok[row] else 0.0
 
     def _neighbours(self, a: HostedAgent) -> list[int]:
         """Agent a's face neighbours in the last tick it ran (worked out here, for the stats, not every tick)."""

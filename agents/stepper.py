@@ -11,6 +11,8 @@ agents and gets their commands back. Each role's stepper lives in its own file (
 What a stepper declares (class attributes, read once):
 
 - ``role``: its name in the host's summary;
+- ``alive_kind``: the kind of its agents' liveliness tokens, ``alive/<alive_kind>/<id>``
+  ("agent"; pursuers: "pursuer", which the relay and the referee watch);
 - ``period_s``: None to be ticked by the sim's frame (every robot's pose, ``Tick.xy`` holds the
   hosted agents'); a number to be ticked by the host's clock at that period (``Tick.frame`` and
   ``Tick.xy`` are then None: e.g. pursuers, which hear their vehicles' own states);
@@ -119,6 +121,7 @@ class Stepper:
     """Base of every role's stepper: the defaults of the interface (module docstring)."""
 
     role = "agent"
+    alive_kind = "agent"
     period_s: float | None = None
     rounds = 0
     kernels = False

@@ -30,13 +30,16 @@ def run_role(role: str, scenario_path, pursuer_id: int | None = None, session: S
     if role == "pursuer":
         if pursuer_id is None:
             raise ZenswarmError("--role pursuer needs --id")
-        from zenswarm.agents.pursuer import main
+        from zenswarm.cli.host import serve
 
-        return main(scenario, pursuer_id, session)
+        summary = serve(scenario_path, (pursuer_id,), "pursuer", None, None, False, None, single_pursuer, (),
+                        session.as_identity(f"agent-{pursuer_id}"))   # its UAV's agent
+        # a host of one: its pursuer's row, with the host's counters beside it (as zenswarm agent prints)
+        return {**{k: v for k, v in summary.items() if k != "agents"}, **summary["agents"][0]}
     if role == "evader":
         from zenswarm.agents.evader import main
 
-        return main(scenario, session)
+        return main(scenario, session.as_identity("evader"))
     raise ZenswarmError(f"unknown role {role!r} (expected one of: {', '.join(ROLES)})")
 
 
@@ -46,7 +49,7 @@ def main(argv=None) -> int:
     ap.add_argument("--role", required=True, choices=ROLES)
     ap.add_argument("--id", type=int, default=None)
     ap.add_argument("--swarm", default="default")
-    ap.add_argument("--endpoint", default=INSECURE_ENDPOINT, help="the hub's endpoint (plain tcp: pursuit has no identities yet)")
+    ap.add_argument("--endpoint", default=INSECURE_ENDPOINT, help="the hub's endpoint (plain tcp here; `zenswarm agent --role` runs secure)")
     ap.add_argument("--single-pursuer", type=int, default=None)
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s: %(message)s")

@@ -1,10 +1,13 @@
 """Start, supervise and stop a whole UAV pursuit scenario; print one summary.
 
-    python -m zenswarm.bridge.pursuit_launch scenarios/pursuit_wind.toml [--single-pursuer 11] [--json]
+    python -m zenswarm.bridge.pursuit_launch scenarios/pursuit_wind.toml [--single-pursuer 11] [--json] [--insecure]
 
-Processes (all on loopback): the simulated vehicles (``zenswarm sim``, simworld/uav_fleet.py), the bridge (router
-of the Zenoh session, listening on ``tcp/127.0.0.1:<zenoh-port>``), one pursuer agent per UAV and
-the evader (also the referee), all clients. The run ends when the evader reports capture or
+Processes (all on loopback): the Zenoh hub on ``tls/127.0.0.1:<zenoh-port>`` with the swarm's
+access control (``core/acl.py``), the simulated vehicles (``zenswarm sim``, simworld/uav_fleet.py,
+identity ``fleet``), the bridge (``bridge``), one pursuer agent per UAV (``agent-<id>``, or a host's
+``agents-<lo>-<hi>``) and the evader (``evader``, also the referee), all clients, each with its own
+identity: a pursuer may command only its own UAV and claim only as itself. With ``--insecure``:
+plain tcp, and the bridge is the hub. The run ends when the evader reports capture or
 timeout; the others are then stopped with SIGTERM and their summaries merged. ``zenswarm launch``
 uses ``launch_pursuit`` for scenarios with a [pursuit] table.
 """
@@ -23,14 +26,17 @@ from pathlib import Path
 
 from zenswarm.agents.evader import START_WAIT_S
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.identity import agent_identity
 
 PY = [sys.executable, "-m"]
 
 
-#: "auto" hosting of pursuers: at most this many per host. Each pursuer runs its own loop on a
-#: thread; with 25 a host (n = 50, two hosts) the threads' GIL turns held setpoints to 2.4-5.1 Hz
-#: with failsafes, with 10 a host they held 10.0 Hz with no link loss (docs/runtime.md)
-PURSUER_THREADS_PER_HOST = 10
+#: CPU of one pursuer's round in a host (its share of the batched step, decoding its vehicle's
+#: state and the claims it hears, publishing its setpoint and claim): "auto" sizes pursuer hosts by
+#: it as it does coverage hosts by AGENT_TICK_CPU_S. Measured as the hosts' process CPU per pursuer
+#: and round (summary "pursuer_hosts"): 182 us at 50 a host, 71-78 us at 100 (docs/uav.md); the
+#: upper end, so 200 pursuers at 10 Hz make one host (0.4 of a core)
+PURSUER_ROUND_CPU_S = 200e-6
 
 
 class _Child(subprocess.Popen):
@@ -44,11 +50,14 @@ class _Child(subprocess.Popen):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self.lines: queue.Queue = queue.Queue()
+        self.first_line_at: float | None = None   # when it said it was up (the fleet: its clock starts about then)
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
     def _read(self) -> None:
         for line in self.stdout:
+            if self.first_line_at is None:
+                self.first_line_at = time.monotonic()
             self.lines.put(line)
         self.lines.put(None)
 
@@ -93,6 +102,30 @@ def cpu_seconds(pid: int) -> float | None:
         return None
 
 
+class _Identities:
+    """The run's session options, and each process's own identity from one folder (None: insecure)."""
+
+    def __init__(self, opts, folder: Path | None):
+        self.opts, self.folder = opts, folder
+
+    def of(self, name: str):
+        return self.opts if self.folder is None else self.opts.with_(credentials=self.folder / name)
+
+
+def pursuit_session(swarm: str, port: int, groups, insecure: bool, credentials: Path | None = None) -> _Identities:
+    """The run's sessions on loopback ``port``: plain tcp, or TLS with every identity of a pursuit
+    swarm whose pursuer processes run ``groups`` of ids (created once per folder, kept after)."""
+    from zenswarm.core.identity import default_credentials_dir, pursuit_identities
+    from zenswarm.core.session import SessionOptions
+    from zenswarm.runtime.credentials import ensure_credentials
+
+    if insecure:
+        return _Identities(SessionOptions(swarm, f"tcp/127.0.0.1:{port}", insecure=True), None)
+    folder = Path(credentials) if credentials is not None else default_credentials_dir(swarm)
+    ensure_credentials(folder, pursuit_identities(groups), swarm)
+    return _Identities(SessionOptions(swarm, f"tls/127.0.0.1:{port}"), folder)
+
+
 def _stop(proc: _Child, timeout=10.0, name: str = "process") -> dict | None:
     """SIGTERM, then the last summary line it printed (None if none); SIGKILL after ``timeout`` s."""
     if proc.poll() is None:
@@ -113,12 +146,13 @@ def _stop(proc: _Child, timeout=10.0, name: str = "process") -> dict | None:
 class _sim_clock:
     """The simulation clock as the target's TargetState carries it (for timed fault injection)."""
 
-    def __init__(self, endpoint: str, swarm: str):
+    def __init__(self, opts):
         from zenswarm.core import keys, wire
-        from zenswarm.core.session import SessionOptions, open_session
+        from zenswarm.core.session import open_session
 
+        swarm = opts.swarm
         self.t = self.t0 = None
-        self.session = open_session(SessionOptions(swarm, endpoint, insecure=True), "client")
+        self.session = open_session(opts, "client")
 
         def on_target(sample):
             msg = wire.decode(sample.payload, wire.TargetState)
@@ -139,56 +173,66 @@ class _sim_clock:
 
 def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port: int = 7447, swarm: str = "default",
                    log_dir=None, kill: dict[int, float] | None = None, record=None, viewer: bool = False,
-                   agent_nice: int = 0, agents_per_process=None) -> dict:
+                   agent_nice: int = 0, agents_per_process=None, insecure: bool = False,
+                   credentials: Path | None = None) -> dict:
     """Run the scenario; ``kill`` = {pursuer id: chase time} SIGKILLs pursuer agents mid-chase (tests);
     ``agents_per_process`` (K or "auto"; default the scenario's ``runtime.agents_per_process``) > 1
     runs the pursuers in hosts of K over one Zenoh session each (``zenswarm host --role pursuer``);
     ``agent_nice`` > 0 runs the agents at a lower CPU priority than the simulated world and the
-    bridge (benchmarks: on real hardware the autopilots do not share the agents' processors)."""
+    bridge (benchmarks: on real hardware the autopilots do not share the agents' processors).
+
+    Secure by default (``pursuit_session``): a hub with the swarm's access control, every process a
+    client with its own identity from ``credentials`` (default: the swarm's folder); ``insecure``
+    runs plain tcp with the bridge as the hub."""
     from zenswarm.agents.pursuit_offline import library_reference, offline_for_scenario
     from zenswarm.core.scenario import load_scenario
 
     scenario = load_scenario(scenario_path)
     n = len(scenario.initial_positions())
-    endpoint = f"tcp/127.0.0.1:{zenoh_port}"
-    # pursuit runs on plain tcp: its processes have no identities or access-control rows yet (docs/runtime.md)
-    common = ["--swarm", swarm, "--endpoint", endpoint, "--insecure"]
+    from zenswarm.runtime.launcher import host_chunks, resolve_agents_per_process
+
+    setting = agents_per_process or scenario.runtime.agents_per_process
+    k = resolve_agents_per_process(setting, n, rate_hz=scenario.pursuit.round_hz, tick_cpu_s=PURSUER_ROUND_CPU_S)
+    chunks = host_chunks(n, k)
+    ids = pursuit_session(swarm, zenoh_port, [range(lo, hi + 1) for lo, hi in chunks], insecure, credentials)
+    common = lambda identity: ids.of(identity).to_args()   # noqa: E731 - each process its own identity
     single = ["--single-pursuer", str(single_pursuer)] if single_pursuer is not None else []
     procs: list = []
     started = time.monotonic()
     load_before = os.getloadavg()
     try:
-        fleet = _start(["zenswarm.cli.main", "sim", str(scenario_path), *common], "fleet", procs, log_dir)
+        if not insecure:    # the hub enforces every identity's rows; the bridge is a client like the rest
+            hub = _start(["zenswarm.runtime.hub", *common("hub")], "hub", procs, log_dir)
+            if "hub listening" not in (hub.next_line(30.0) or ""):
+                raise ZenswarmError(f"the Zenoh hub did not start (exit code {hub.poll()}; see its log)")
+        fleet = _start(["zenswarm.cli.main", "sim", str(scenario_path), *common("fleet")], "fleet", procs, log_dir)
         _wait_ready(fleet, "fleet")
-        bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), "--hub", *common], "bridge", procs,
-                        log_dir)
+        bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), *(["--hub"] if insecure else []),
+                         *common("bridge")], "bridge", procs, log_dir)
         _wait_ready(bridge, "bridge")
         view = None
-        if record is not None or viewer:
-            view = _start(["zenswarm.bridge.pursuit_view", str(scenario_path), *common,
+        if record is not None and str(record).endswith(".mcap"):   # every bus message (cli/record.py)
+            view = _start(["zenswarm.cli.main", "record", str(record), "--scenario", str(scenario_path), *common("viewer")],
+                          "record", procs, log_dir)
+        elif record is not None or viewer:
+            view = _start(["zenswarm.bridge.pursuit_view", str(scenario_path), *common("viewer"),
                            *(["--record", str(record)] if record is not None else []),
                            *(["--spawn"] if viewer else [])], "view", procs, log_dir)
-        from zenswarm.runtime.launcher import host_chunks, resolve_agents_per_process
-
         agent = ["zenswarm.cli.main", "agent", "--scenario", str(scenario_path)]
-        setting = agents_per_process or scenario.runtime.agents_per_process
-        k = resolve_agents_per_process(setting, n)
-        if setting == "auto":   # pursuers are threads: measured at n = 50, 25 a host fell to 4 Hz, 10 held 10 Hz
-            k = min(k, PURSUER_THREADS_PER_HOST)
         if k > 1:
             if kill:
                 raise ZenswarmError("killing single pursuers needs one process per pursuer (agents_per_process = 1)")
             host = ["zenswarm.cli.main", "host", "--role", "pursuer", "--scenario", str(scenario_path)]
-            pursuers = [_start([*host, "--ids", f"{lo}-{hi}", *common, *single], f"pursuers{lo}-{hi}", procs,
-                               log_dir, agent_nice) for lo, hi in host_chunks(n, k)]
+            pursuers = [_start([*host, "--ids", f"{lo}-{hi}", *common(agent_identity(range(lo, hi + 1)).name), *single],
+                               f"pursuers{lo}-{hi}", procs, log_dir, agent_nice) for lo, hi in chunks]
         else:
-            pursuers = [_start([*agent, "--role", "pursuer", "--id", str(i), *common, *single], f"pursuer{i}",
-                               procs, log_dir, agent_nice) for i in range(n)]
-        evader = _start([*agent, "--role", "evader", *common, *single], "evader", procs, log_dir, agent_nice)
+            pursuers = [_start([*agent, "--role", "pursuer", "--id", str(i), *common(f"agent-{i}"), *single],
+                               f"pursuer{i}", procs, log_dir, agent_nice) for i in range(n)]
+        evader = _start([*agent, "--role", "evader", *common("evader"), *single], "evader", procs, log_dir, agent_nice)
         # the referee may hold the chase up to START_WAIT_S for late vehicles, then it runs its course
         deadline = time.monotonic() + scenario.pursuit.start_s + START_WAIT_S + scenario.pursuit.max_duration_s + 30.0
         kills = dict(kill or {})
-        clock = _sim_clock(endpoint, swarm) if kills else None
+        clock = _sim_clock(ids.of("viewer")) if kills else None
         while evader.poll() is None and time.monotonic() < deadline:
             time.sleep(0.02)
             tau = clock.tau() if clock else None
@@ -203,31 +247,36 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         referee = _stop(evader, timeout=10.0, name="evader/referee")
         if referee is None:
             raise ZenswarmError("the evader/referee ended without a summary (see its log)")
-        pursuer_summaries = [row for p in pursuers for row in (lambda s: s.get("agents", [s]))(_stop(p, timeout=5.0) or {})]
+        hosts = [_stop(p, timeout=5.0) or {} for p in pursuers]
+        pursuer_procs = [(name, proc) for name, proc in procs if name.startswith("pursuer")]
+        pursuer_summaries = [row for h in hosts for row in h.get("agents", [h])]
         if view is not None:
             _stop(view)
-        bridge_summary = _stop(bridge) or {}
-        fleet_summary = _stop(fleet) or {}
+        bridge_summary = _stop(bridge, timeout=30.0) or {}  # 200 links: a large summary, on a loaded machine
+        fleet_summary = _stop(fleet, timeout=30.0) or {}
     finally:
         for _, proc in procs:
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
     vehicles = []
-    for b, f in zip(bridge_summary.get("vehicles", []), fleet_summary.get("vehicles", [])):
+    # a fleet stopped without its summary (starved past its exit deadline) leaves the bridge's side
+    fleet_rows = fleet_summary.get("vehicles") or [{}] * len(bridge_summary.get("vehicles", []))
+    for b, f in zip(bridge_summary.get("vehicles", []), fleet_rows):
         vehicles.append({"id": b["system_id"] - 1, "bridge_received": b["received"],
-                         "bridge_setpoints_sent": b["setpoints_sent"], "vehicle_sent": f["sent"],
-                         "vehicle_received": f["received"], "vehicle_setpoints": f["setpoints"],
-                         "bad_datagrams": b["bad_datagrams"] + f["bad_datagrams"], "failsafes": f["failsafes"],
+                         "bridge_setpoints_sent": b["setpoints_sent"], "vehicle_sent": f.get("sent"),
+                         "vehicle_received": f.get("received"), "vehicle_setpoints": f.get("setpoints"),
+                         "bad_datagrams": b["bad_datagrams"] + f.get("bad_datagrams", 0), "failsafes": f.get("failsafes"),
                          "failsafe_chase_times_s": [round(t - (referee.get("chase_start_s") or 0.0), 2)
                                                     for t in f.get("failsafe_times_s", [])],
                          "link_losses": b["link_losses"],
                          "link_loss_chase_times_s": [round(t - (referee.get("chase_start_s") or 0.0), 2)
                                                      for t in b.get("loss_vehicle_times_s", [])],
-                         "setpoint_rate_hz": f["setpoint_rate_hz"],
-                         "setpoint_loss": round(1 - f["setpoints"] / b["setpoints_sent"], 4) if b["setpoints_sent"] else None,
+                         "setpoint_rate_hz": f.get("setpoint_rate_hz"),
+                         "setpoint_loss": round(1 - f["setpoints"] / b["setpoints_sent"], 4)
+                         if f and b["setpoints_sent"] else None,
                          "telemetry_loss": round(max(0.0, 1 - b["received"] / f["sent_to_peer"]), 4)
-                         if f["sent_to_peer"] else None,
+                         if f.get("sent_to_peer") else None,
                          "latency": b["latency"]})
     pursuer_cpu = [c for name, c in cpu.items() if name.startswith("pursuer") and c is not None]
     sent = [q.get("claims_sent", 0) for q in pursuer_summaries]
@@ -248,13 +297,31 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         "claims": {"sent": sum(sent), "per_s": round(claim_rate, 1), "every_round_per_s": n * scenario.pursuit.round_hz,
                    "deliveries_per_s": round(claim_rate * (n - 1), 0)},  # each claim reaches the other pursuers
         "mavlink": vehicles,
+        "pursuer_hosts": [host_cost(h, cpu.get(name)) for (name, _), h in zip(pursuer_procs, hosts) if "agents" in h],
         "cpu_s": {"fleet": cpu.get("fleet"), "bridge": cpu.get("bridge"),
                   "evader": cpu.get("evader") if cpu.get("evader") is not None else referee.get("cpu_s"),
                   "pursuer_mean": round(sum(pursuer_cpu) / len(pursuer_cpu), 2) if pursuer_cpu else None,
                   "pursuer_max": max(pursuer_cpu) if pursuer_cpu else None, "over_wall_s": round(chase_wall, 1)},
-        "conditions": {"wall_s": round(time.monotonic() - started, 1), "agent_nice": agent_nice, "load_before": [round(x, 2) for x in load_before],
+        "conditions": {"wall_s": round(time.monotonic() - started, 1),
+                       "fleet_up_s": round(fleet.first_line_at - started, 2),
+                       "agents_per_process": k, "agent_nice": agent_nice, "load_before": [round(x, 2) for x in load_before],
                        "load_after": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count()},
     }
+
+
+def host_cost(host: dict, process_cpu_s: float | None = None) -> dict:
+    """A pursuer host's ids and rounds, and per pursuer and round: the CPU of its step (law and
+    publishing) and of its whole process (with decoding what it hears; what
+    ``PURSUER_ROUND_CPU_S`` is set from).
+
+    >>> host_cost({"ids": [0, 1, 2, 3], "ticks": 100, "law_cpu_s": 0.08, "agents": []}, 0.2)
+    {'ids': '0-3', 'rounds': 100, 'step_cpu_us': 200.0, 'process_cpu_us': 500.0}
+    """
+    ids, ticks = host["ids"], host.get("ticks") or 0
+    per = 1e6 / ticks / len(ids) if ticks else None
+    return {"ids": f"{min(ids)}-{max(ids)}", "rounds": ticks,
+            "step_cpu_us": round(host.get("law_cpu_s", 0.0) * per, 1) if per else None,
+            "process_cpu_us": round(process_cpu_s * per, 1) if per and process_cpu_s is not None else None}
 
 
 def is_pursuit_scenario(path) -> bool:
@@ -289,12 +356,11 @@ def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj,
 
     if port_in_use(session.endpoint):
         raise ZenswarmError(f"{session.endpoint} is in use: the pursuit launcher hosts its own hub "
-                            f"(pass --endpoint tcp/127.0.0.1:PORT)")
+                            f"(pass --endpoint {'tcp' if session.insecure else 'tls'}/127.0.0.1:PORT)")
     port = int(session.endpoint.rpartition(":")[2])
-    if not session.insecure:
-        print("launch: pursuit scenarios run on plain tcp for now (no TLS or access control for UAV pursuit yet)")
     summary = launch_pursuit(scenario_path, single_pursuer, port, session.swarm, record=record, viewer=viewer,
-                             agents_per_process=agents_per_process)
+                             agents_per_process=agents_per_process, insecure=session.insecure,
+                             credentials=session.credentials)
     if summary_path:
         Path(summary_path).write_text(json.dumps(summary, indent=1))
     print(result_line(summary))
@@ -310,9 +376,10 @@ def main(argv=None) -> int:
     ap.add_argument("--log-dir", default=None)
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--record", default=None, help="save a Rerun recording of the chase (.rrd)")
+    ap.add_argument("--insecure", action="store_true", help="plain tcp, no identities or access control")
     args = ap.parse_args(argv)
     summary = launch_pursuit(args.scenario, args.single_pursuer, args.zenoh_port, log_dir=args.log_dir,
-                             record=args.record)
+                             record=args.record, insecure=args.insecure)
     if args.json:
         print(json.dumps(summary))
     else:

@@ -14,7 +14,7 @@ from zenswarm.core.session import SessionOptions, session_options
 @click.command("agent")
 @click.option("--id", "agent_id", type=int, default=None, help="Robot id (0-based index in the scenario).")
 @click.option("--role", type=click.Choice(["coverage", "pursuer", "evader"]), default="coverage", show_default=True,
-              help="coverage robot, UAV pursuer (Zermelo law + relay, agents/pursuer.py) or the evader/referee.")
+              help="coverage robot, UAV pursuer (Zermelo law + relay, agents/pursuer_step.py) or the evader/referee.")
 @click.option("--single-pursuer", type=int, default=None, help="Pursuit baseline: only this pursuer chases.")
 @click.option("--scenario", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               default=Path("scenarios/coverage.toml"), show_default=True, help="Scenario file (domain, law, density).")
@@ -25,8 +25,9 @@ from zenswarm.core.session import SessionOptions, session_options
               help="Ignored: every agent runs the batched exchange (docs/runtime.md); kept so old commands still run.")
 @click.option("--lockstep/--realtime", "lockstep", default=None, help="Round timeouts for lockstep or real time.")
 @click.option("--restart-agents", is_flag=True, help="Restart the agent in its process if its law raised (else it stops).")
+@click.option("--ros2", is_flag=True, help="Publish the agent's cmd_vel in ROS 2 (as [ros2] enabled = true).")
 @session_options
-def agent(agent_id, role, single_pursuer, scenario: Path, law, exchange, lockstep, restart_agents,
+def agent(agent_id, role, single_pursuer, scenario: Path, law, exchange, lockstep, restart_agents, ros2,
           session: SessionOptions) -> None:
     """Run one robot's agent until SIGTERM/SIGINT; prints its counters as JSON on exit."""
     if role != "coverage":
@@ -47,6 +48,6 @@ def agent(agent_id, role, single_pursuer, scenario: Path, law, exchange, lockste
         raise ZenswarmError(f"--id must be in 0..{len(scn.initial_positions()) - 1} for this scenario, got {agent_id}")
     lf = law == "leader-follower" or (law is None and scn.leader_follower is not None)
     summary = serve(scenario, (agent_id,), "leader-follower" if lf else "coverage", None if lf else law, lockstep,
-                    restart_agents, None, single_pursuer, (), session)
+                    restart_agents, None, single_pursuer, (), session, ros2)
     # one robot's row, as before, with its host's counters beside it (batches, law CPU, loop latency)
     click.echo(json.dumps({**{k: v for k, v in summary.items() if k != "agents"}, **summary["agents"][0]}))

@@ -1,9 +1,8 @@
 """``zenswarm host --ids 0-49``: K agents in one process over one Zenoh session (agents/host.py).
 
-Coverage (the scenario's law or a user-written one) and the leader-follower team run as steppers
-in the one host loop (``agents/host.py``); pursuers still run each agent's own loop on a thread of
-the host, over the shared session (``agents/thread_host.py``). ``zenswarm agent --id 3`` is a host
-of one (``serve``). Prints the host's summary (its agents' counters) as JSON on exit.
+Coverage (the scenario's law or a user-written one), the leader-follower team and the pursuers
+(``agents/pursuer.py``) run as steppers in the one host loop (``agents/host.py``).
+``zenswarm agent --id 3`` is a host of one (``serve``). Prints the host's summary (its agents' counters) as JSON on exit.
 """
 
 from __future__ import annotations
@@ -25,14 +24,15 @@ def _fault(text: str) -> tuple[int, int]:
 
 
 def serve(scenario: Path, ids, role, law, lockstep, restart_agents, region_size, single_pursuer, faults,
-          session: SessionOptions) -> dict:
+          session: SessionOptions, ros2: bool = False) -> dict:
     """Run the agents of robots ``ids`` (a text like 0-9,12, or a tuple) until SIGTERM/SIGINT; their host's summary."""
     from zenswarm.agents.host import parse_ids
     from zenswarm.core.identity import agent_identity
     from zenswarm.core.scenario import load_scenario
+    from zenswarm.core.scenario_ros2 import with_ros2
     from zenswarm.core.signals import wait_for_signal
 
-    scn = load_scenario(scenario)
+    scn = with_ros2(load_scenario(scenario), ros2)   # --ros2: each agent's cmd_vel in ROS 2 (docs/ros2.md)
     if single_pursuer is not None:
         import msgspec
 
@@ -46,17 +46,19 @@ def serve(scenario: Path, ids, role, law, lockstep, restart_agents, region_size,
 
         role = ("pursuer" if is_pursuit_scenario(scenario) else
                 "leader-follower" if scn.leader_follower is not None else "coverage")
-    if role == "pursuer":
-        from zenswarm.agents.thread_host import run_threads
-
-        return run_threads(role, scn, scenario, ids, session, wait_for_signal(), restart_agents, faults, lockstep)
     from zenswarm.agents.host import Host, HostSettings, batch_region_side, settings_from, stepper_for
 
     cfg = settings_from(scn, "leader-follower" if role == "leader-follower" else law, lockstep, scenario_path=scenario)
     side = batch_region_side(float(region_size) if region_size else scn.runtime.batch_region_m, scn.domain_polygon(),
                              n, len(ids))
     host_cfg = HostSettings(ids, cfg, side, restart_agents, tuple(faults))
-    return Host(scn, session, host_cfg, stepper_for(role, scn, cfg, scenario), wait_for_signal()).run()
+    if role == "pursuer":
+        from zenswarm.agents.pursuer import PursuerStepper
+
+        stepper = PursuerStepper(scn, ids)
+    else:
+        stepper = stepper_for(role, scn, cfg, scenario)
+    return Host(scn, session, host_cfg, stepper, wait_for_signal()).run()
 
 
 @click.command("host")
@@ -73,12 +75,13 @@ def serve(scenario: Path, ids, role, law, lockstep, restart_agents, region_size,
 @click.option("--region-size", default=None,
               help="Side (m) of the batch keys' regions (default: the scenario's runtime.batch_region_m; auto: sqrt(area K / N)).")
 @click.option("--single-pursuer", type=int, default=None, help="Pursuit baseline: only this pursuer chases.")
+@click.option("--ros2", is_flag=True, help="Publish each agent's cmd_vel in ROS 2 (as the scenario's [ros2] enabled = true).")
 @click.option("--fault", "faults", multiple=True, hidden=True,
               help="Fault injection for tests: ID@TICK makes that agent's law raise once at that tick.")
 @session_options
-def host(scenario: Path, ids_text, role, law, lockstep, restart_agents, region_size, single_pursuer, faults,
+def host(scenario: Path, ids_text, role, law, lockstep, restart_agents, region_size, single_pursuer, ros2, faults,
          session: SessionOptions) -> None:
     """Run the agents of several robots in one process until SIGTERM/SIGINT."""
     summary = serve(scenario, ids_text, role, law, lockstep, restart_agents, region_size, single_pursuer,
-                    [_fault(f) for f in faults], session)
+                    [_fault(f) for f in faults], session, ros2)
     click.echo(json.dumps(summary))

@@ -2,17 +2,19 @@
 
 An identity is a folder ``DIR/<name>/{ca.pem, cert.pem, key.pem}`` whose certificate's common name
 is ``<name>``; the hub's access control (``core/acl.py``) gives each name its role's rights. Names:
-``hub`` (the router), ``operator``, ``sim``, ``bridge``, ``viewer``, ``coordinator``, ``agent-<id>``
-for a process running one robot, and ``agents-<lo>-<hi>`` for one process hosting robots lo..hi.
+``hub`` (the router), ``operator``, ``sim``, ``bridge``, ``viewer``, ``coordinator``, ``ros2`` (ROS 2
+machines and tools, ``core/ros2_acl.py``), ``replay``, ``fleet`` and ``evader`` (UAV pursuit), ``agent-<id>``
+for a process running one robot, ``agents-<lo>-<hi>`` for one process hosting robots lo..hi, and
+``router-<machine>`` for the router of one machine of a deployment (``runtime/deploy.py``).
 
     >>> [i.name for i in swarm_identities([[0], [1], [2, 3, 4]])]
-    ['hub', 'operator', 'sim', 'bridge', 'viewer', 'coordinator', 'agent-0', 'agent-1', 'agents-2-4']
+    ['hub', 'operator', 'sim', 'bridge', 'viewer', 'coordinator', 'ros2', 'replay', 'agent-0', 'agent-1', 'agents-2-4']
     >>> parse_identity("agents-2-4")
     Identity(name='agents-2-4', role='agent', ids=(2, 3, 4))
     >>> parse_identity("agent-7").chunk, parse_identity("agents-2-4").chunk
     ('7', '2-4')
-    >>> parse_identity("viewer").ids
-    ()
+    >>> parse_identity("viewer").ids, parse_identity("router-rack-a").role
+    ((), 'router')
     >>> agent_identity([4, 6])
     Traceback (most recent call last):
     ...
@@ -23,6 +25,7 @@ for a process running one robot, and ``agents-<lo>-<hi>`` for one process hostin
 
 from __future__ import annotations
 
+import json
 import os
 import re
 from collections.abc import Iterable, Mapping
@@ -33,15 +36,20 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.keys import check_swarm
 
 #: identities every swarm has, whatever its robots (the hub is the router's own certificate)
-FIXED = ("hub", "operator", "sim", "bridge", "viewer", "coordinator")
+#: ros2: ROS 2 machines and tools; replay: zenswarm replay
+FIXED = ("hub", "operator", "sim", "bridge", "viewer", "coordinator", "ros2", "replay")
+#: UAV pursuit's own processes beside the bridge: the simulated vehicles (they move the target) and
+#: the evader (it commands the target and referees); a pursuer is its UAV's agent (``agent-<id>``)
+UAV_ROLES = ("fleet", "evader")
 _AGENT = re.compile(r"^agent-(\d{1,6})$")
 _HOST = re.compile(r"^agents-(\d{1,6})-(\d{1,6})$")
+_ROUTER = re.compile(r"^router-[a-z0-9](?:[a-z0-9-]{0,30}[a-z0-9])?$")   # deploy.py's machine names
 
 
 @dataclass(frozen=True)
 class Identity:
     name: str
-    role: str                   # one of FIXED, or 'agent'
+    role: str                   # one of FIXED or UAV_ROLES, 'agent' or 'router'
     ids: tuple[int, ...] = ()   # the robots an agent identity speaks for
 
     @property
@@ -65,19 +73,48 @@ def agent_identity(ids: Iterable[int]) -> Identity:
 
 def parse_identity(name: str) -> Identity:
     """The identity a folder or certificate name stands for; ZenswarmError for any other name."""
-    if name in FIXED:
+    if name in FIXED or name in UAV_ROLES:
         return Identity(name, name)
     if m := _AGENT.match(name):
         return agent_identity([int(m.group(1))])
     if (m := _HOST.match(name)) and int(m.group(1)) < int(m.group(2)):
         return agent_identity(range(int(m.group(1)), int(m.group(2)) + 1))
-    raise ZenswarmError(f"not a zenswarm identity name: {name!r} (expected one of {', '.join(FIXED)}, "
-                        f"agent-<id> or agents-<lo>-<hi>)")
+    if _ROUTER.match(name):
+        return Identity(name, "router")
+    raise ZenswarmError(f"not a zenswarm identity name: {name!r} (expected one of {', '.join(FIXED + UAV_ROLES)}, "
+                        f"agent-<id>, agents-<lo>-<hi> or router-<machine>)")
 
 
 def swarm_identities(groups: Iterable[Iterable[int]]) -> list[Identity]:
     """Every identity a swarm needs: the fixed roles, then one per agent process (its ids)."""
     return [Identity(n, n) for n in FIXED] + [agent_identity(g) for g in groups]
+
+
+def pursuit_identities(groups: Iterable[Iterable[int]]) -> list[Identity]:
+    """A UAV pursuit swarm's identities: a swarm's, then the fleet's and the evader's.
+
+    >>> [i.name for i in pursuit_identities([[0], [1]])][-4:]
+    ['agent-0', 'agent-1', 'fleet', 'evader']
+    """
+    return swarm_identities(groups) + [Identity(n, n) for n in UAV_ROLES]
+
+
+#: a credentials folder's or bundle's revocation list (``zenswarm credentials revoke``): a JSON list of names
+REVOKED = "revoked.json"
+
+
+def read_revoked(folder: Path) -> set[str]:
+    """The identity names revoked in a credentials folder or bundle (none if it has no list)."""
+    path = Path(folder) / REVOKED
+    try:
+        names = json.loads(path.read_text())
+    except FileNotFoundError:
+        return set()
+    except (OSError, ValueError) as exc:
+        raise ZenswarmError(f"{path}: unreadable revocation list ({exc}); every router reads it") from None
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise ZenswarmError(f"{path}: a revocation list is a JSON list of identity names")
+    return set(names)
 
 
 def default_credentials_dir(swarm: str, env: Mapping[str, str] = os.environ) -> Path:

@@ -176,18 +176,22 @@ def _endpoints(conf, key: str) -> list[str]:
 
 
 def hub_acl(opts: SessionOptions) -> dict:
-    """The hub's access control for the identities in the folder beside its own (``DIR/*``)."""
+    """The hub's access control for the identities in the folder beside its own (``DIR/*``), less
+    those its ``revoked.json`` lists (``zenswarm credentials revoke``)."""
     from zenswarm.core.acl import acl_config
+    from zenswarm.core.identity import read_revoked
 
     folder = Path(opts.credentials).parent
-    identities = []
+    identities, revoked = [], read_revoked(folder)
     for p in sorted(folder.iterdir()):
-        if p.is_dir() and not p.name.startswith("."):
+        if p.is_dir() and not p.name.startswith(".") and p.name not in revoked:
             try:
                 identities.append(parse_identity(p.name))
             except ZenswarmError:  # a stray folder gets no rights, and must not take the hub down
                 log.warning("hub: %s is not an identity folder; ignored", p)
-    return acl_config(opts.swarm, identities)
+    from zenswarm.core.ros2_acl import read_access
+
+    return acl_config(opts.swarm, identities, read_access(folder))
 
 
 def check_identity(opts: SessionOptions) -> None:
@@ -201,13 +205,15 @@ def check_identity(opts: SessionOptions) -> None:
                             f"zenswarm launch creates it there, or pass --credentials DIR/<identity>, or --insecure")
 
 
-def zenoh_config(opts: SessionOptions, role: str):
+def zenoh_config(opts: SessionOptions, role: str, acl: dict | None = None):
+    """The finished configuration; a secure hub enforces ``acl`` if given (a deployment's router:
+    ``runtime/deploy.py``), else ``hub_acl``."""
     import zenoh
 
     overrides = config_dict(opts, role)  # refuses plain endpoints before asking for an identity
     check_identity(opts)
     if role == "hub" and not opts.insecure:
-        overrides["access_control"] = hub_acl(opts)
+        overrides["access_control"] = acl if acl is not None else hub_acl(opts)
     conf = zenoh.Config.from_file(str(opts.zenoh_config)) if opts.zenoh_config else zenoh.Config()
     for key, value in overrides.items():
         conf.insert_json5(key, json.dumps(value))
@@ -235,13 +241,71 @@ def _refused_message(opts: SessionOptions, where: str) -> str:
         return (f"cannot open Zenoh session (client) on {where}: something listens there but refused a plain "
                 f"connection; if it is a secure hub, drop --insecure and use tls/")
     ident = Path(opts.credentials)
+    named = certificate_problem(opts.endpoint, ident)
+    if named:
+        return f"cannot open Zenoh session (client) on {where} as identity {ident.name!r}: {named}"
     return (f"cannot open Zenoh session (client) on {where} as identity {ident.name!r} ({ident}): the hub refused "
             f"the TLS handshake. Check that it is this swarm's secure hub (tls/, not --insecure) and that the "
             f"identity comes from the same credentials folder as the hub's (one CA per folder); zenoh's reason "
             f"is in its log (RUST_LOG=zenoh=warn)")
 
 
-def open_session(opts: SessionOptions, role: str = "client", wait_s: float = 30.0):
+def endpoint_host(endpoint: str) -> str:
+    """``tls/10.0.0.1:7447`` -> ``10.0.0.1`` (``[::1]`` -> ``::1``).
+
+    >>> endpoint_host("tls/10.0.0.1:7447"), endpoint_host("tls/[::1]:7447"), endpoint_host("tls/base.lab:7447")
+    ('10.0.0.1', '::1', 'base.lab')
+    """
+    return endpoint.partition("/")[2].rpartition(":")[0].strip("[]")
+
+
+def san_of(cert) -> list[str]:
+    """The names and addresses in a certificate's subject alternative names, as text."""
+    from cryptography import x509
+
+    try:
+        san = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    except x509.ExtensionNotFound:
+        return []
+    return [*san.get_values_for_type(x509.DNSName), *(str(a) for a in san.get_values_for_type(x509.IPAddress))]
+
+
+def certificate_problem(endpoint: str, identity: Path) -> str | None:
+    """What is wrong with the certificate the router at ``endpoint`` presents, seen from ``identity``
+    (its CA, the name dialled), or None: zenoh says only "Unable to connect" (the reason is in its
+    log), and the client, not the hub, is the side that rejects a name the certificate lacks."""
+    import socket
+    import ssl
+
+    from cryptography import x509
+
+    host, port = endpoint_host(endpoint), int(endpoint.rpartition(":")[2])
+    ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
+    ctx.check_hostname, ctx.verify_mode = False, ssl.CERT_NONE   # read it whatever it is, then judge it
+    try:
+        ctx.load_cert_chain(identity / "cert.pem", identity / "key.pem")
+        with socket.create_connection((host, port), timeout=2) as raw, ctx.wrap_socket(raw) as tls:
+            der = tls.getpeercert(binary_form=True)
+        cert = x509.load_der_x509_certificate(der)
+        ca = x509.load_pem_x509_certificate((identity / "ca.pem").read_bytes())
+    except (OSError, ValueError, ssl.SSLError):
+        return None
+    cn = cert.subject.get_attributes_for_oid(x509.oid.NameOID.COMMON_NAME)
+    who = f"the router's certificate ({cn[0].value if cn else 'no name'})"
+    try:
+        cert.verify_directly_issued_by(ca)
+    except (ValueError, TypeError, Exception):  # noqa: BLE001 - InvalidSignature and friends: another CA
+        return (f"{who} is not issued by this identity's CA ({identity / 'ca.pem'}): the identity must come from "
+                f"the same credentials folder or deployment bundle as the router's")
+    names = [n for n in san_of(cert) if n.lower() != (cn[0].value.lower() if cn else "")]
+    if host.lower() not in {n.lower() for n in san_of(cert)}:
+        return (f"{who} does not name {host}, the address dialled (it names {', '.join(names) or 'nothing'}); "
+                f"dial one of those, or reissue it with this address (zenswarm credentials init, or a launch "
+                f"with --endpoint tls/{host}:PORT)")
+    return None
+
+
+def open_session(opts: SessionOptions, role: str = "client", wait_s: float = 30.0, acl: dict | None = None):
     """Open a Zenoh session; a client retries until the hub answers or ``wait_s`` passes.
 
     Clients reconnect by themselves if the hub restarts (measured: about 1 s gap). A client whose
@@ -254,7 +318,7 @@ def open_session(opts: SessionOptions, role: str = "client", wait_s: float = 30.
     # (under load an ERROR line "Received Data for unknown expr_id" landed inside `operator --json`):
     # its log is opt-in, with RUST_LOG=error (or warn, debug) set
     zenoh.try_init_log_from_env()
-    conf = zenoh_config(opts, role)
+    conf = zenoh_config(opts, role, acl)
     deadline = time.monotonic() + wait_s
     delay, refused = 0.05, 0
     where = opts.endpoint if role == "hub" else ", ".join(opts.connect or (opts.endpoint,))
@@ -269,38 +333,101 @@ def open_session(opts: SessionOptions, role: str = "client", wait_s: float = 30.
                 raise ZenswarmError(_refused_message(opts, where)) from None
             time.sleep(delay)
             delay = min(delay * 2, 0.5)
-            conf = zenoh_config(opts, role)  # zenoh.open consumes its configuration
+            conf = zenoh_config(opts, role, acl)  # zenoh.open consumes its configuration
+
+
+#: where the session options given on one command line are kept: the root context's ``meta``
+_GIVEN = "zenswarm.session"
+
+
+def _record(ctx: click.Context, param: click.Parameter, value):
+    """Keep a session option the user typed, at whichever level of the command line (a later one
+    wins; repeatable ones add up)."""
+    from click.core import ParameterSource
+
+    if ctx.get_parameter_source(param.name) in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT):
+        given = ctx.find_root().meta.setdefault(_GIVEN, {})
+        given[param.name] = (*given.get(param.name, ()), *value) if param.multiple else value
+    return value
+
+
+#: the shared options: (flag, click.Option settings); every one is recorded by ``_record``
+_SESSION_SPECS: tuple[tuple[str, dict], ...] = (
+    ("--swarm", dict(metavar="NAME", help=f"Swarm name (key prefix) [default: {DEFAULT_SWARM}].")),
+    ("--endpoint", dict(help=f"The embedded hub's endpoint (hub listens, clients connect) [default: "
+                             f"{DEFAULT_ENDPOINT}, or {INSECURE_ENDPOINT} with --insecure].")),
+    ("--mode", dict(type=click.Choice(MODES), help="Zenoh session mode override.")),
+    ("--connect", dict(multiple=True, metavar="ENDPOINT", help="Endpoint to connect to (repeatable).")),
+    ("--listen", dict(multiple=True, metavar="ENDPOINT", help="Endpoint to listen on (repeatable).")),
+    ("--zenoh-config", dict(type=click.Path(exists=True, dir_okay=False, path_type=Path),
+                            help="A Zenoh JSON5 configuration file, read first.")),
+    ("--zenoh-cfg", dict(multiple=True, metavar="KEY:JSON5", help="One Zenoh config override.")),
+    ("--credentials", dict(type=click.Path(file_okay=False, path_type=Path),
+                           help="This process's identity folder DIR/<identity> (ca.pem, cert.pem, key.pem) [default: "
+                                "the swarm's folder in $XDG_STATE_HOME/zenswarm/<swarm>/credentials]; for launch: "
+                                "DIR itself.")),
+    ("--insecure", dict(is_flag=True, default=None, help="Plain tcp, no TLS and no access control (anyone who can "
+                                                         "reach the hub may publish anything).")),
+)
+
+
+def _session_option(flag: str, settings: dict) -> click.Option:
+    return click.Option([flag], expose_value=False, callback=_record, **settings)
+
+
+def session_given(ctx: click.Context) -> dict:
+    """The session options typed on this command line, by name (anywhere on it)."""
+    return dict(ctx.find_root().meta.get(_GIVEN, {}))
+
+
+def session_from(ctx: click.Context) -> SessionOptions:
+    """The ``SessionOptions`` of this command line: what was typed, at any level, over the defaults."""
+    given = session_given(ctx)
+    insecure = bool(given.get("insecure"))
+    if insecure and given.get("credentials") is not None:
+        raise ZenswarmError("--insecure and --credentials contradict each other: pick one")
+    endpoint = given.get("endpoint") or (INSECURE_ENDPOINT if insecure else DEFAULT_ENDPOINT)
+    return SessionOptions(check_swarm(given.get("swarm", DEFAULT_SWARM)), endpoint, given.get("mode"),
+                          tuple(given.get("connect", ())), tuple(given.get("listen", ())), given.get("zenoh_config"),
+                          tuple(given.get("zenoh_cfg", ())), given.get("credentials"), insecure)
+
+
+def with_session_params(command):
+    """Click decorator adding the shared options without handing them over (a group's level: the
+    command that opens the session reads them with ``session_from``)."""
+    for flag, settings in reversed(_SESSION_SPECS):
+        command = click.option(flag, expose_value=False, callback=_record, **settings)(command)
+    return command
 
 
 def session_options(command):
-    """Click decorator adding the shared options; the command receives ``session: SessionOptions``."""
+    """Click decorator adding the shared options; the command receives ``session: SessionOptions``,
+    built from the options given anywhere on the command line (before or after a subcommand)."""
 
-    @click.option("--swarm", default=DEFAULT_SWARM, show_default=True, help="Swarm name (key prefix).")
-    @click.option("--endpoint", default=None,
-                  help=f"The embedded hub's endpoint (hub listens, clients connect) [default: {DEFAULT_ENDPOINT}, "
-                       f"or {INSECURE_ENDPOINT} with --insecure].")
-    @click.option("--mode", type=click.Choice(MODES), default=None, help="Zenoh session mode override.")
-    @click.option("--connect", multiple=True, metavar="ENDPOINT", help="Endpoint to connect to (repeatable).")
-    @click.option("--listen", multiple=True, metavar="ENDPOINT", help="Endpoint to listen on (repeatable).")
-    @click.option("--zenoh-config", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
-                  help="A Zenoh JSON5 configuration file, read first.")
-    @click.option("--zenoh-cfg", multiple=True, metavar="KEY:JSON5", help="One Zenoh config override.")
-    @click.option("--credentials", type=click.Path(file_okay=False, path_type=Path), default=None,
-                  help="This process's identity folder DIR/<identity> (ca.pem, cert.pem, key.pem) [default: the "
-                       "swarm's folder in $XDG_STATE_HOME/zenswarm/<swarm>/credentials]; for launch: DIR itself.")
-    @click.option("--insecure", is_flag=True, help="Plain tcp, no TLS and no access control (anyone who can reach "
-                                                   "the hub may publish anything).")
     @functools.wraps(command)
-    def wrapper(*args, swarm, endpoint, mode, connect, listen, zenoh_config, zenoh_cfg, credentials, insecure,
-                **kwargs):
-        if insecure and credentials is not None:
-            raise ZenswarmError("--insecure and --credentials contradict each other: pick one")
-        endpoint = endpoint or (INSECURE_ENDPOINT if insecure else DEFAULT_ENDPOINT)
-        opts = SessionOptions(check_swarm(swarm), endpoint, mode, tuple(connect), tuple(listen),
-                              zenoh_config, tuple(zenoh_cfg), credentials, insecure)
-        return command(*args, session=opts, **kwargs)
+    def wrapper(*args, **kwargs):
+        return command(*args, session=session_from(click.get_current_context()), **kwargs)
 
-    return wrapper
+    return with_session_params(wrapper)
+
+
+class SessionGroup(click.Group):
+    """A group whose subcommands, at every depth, accept the session options too: a user types
+    them before or after the subcommand (``operator density add ... --credentials DIR``)."""
+
+    def add_command(self, cmd: click.Command, name: str | None = None) -> None:
+        _spread(cmd)
+        super().add_command(cmd, name)
+
+
+def _spread(cmd: click.Command) -> None:
+    """Add the session options a command lacks; a flag it defines itself keeps its own meaning there
+    (``operator status --listen SECONDS``: the endpoint option goes before the subcommand)."""
+    own = {flag for p in cmd.params for flag in p.opts}
+    if "--swarm" not in own:
+        cmd.params.extend(_session_option(flag, settings) for flag, settings in _SESSION_SPECS if flag not in own)
+    for sub in getattr(cmd, "commands", {}).values():
+        _spread(sub)
 
 
 def free_port() -> int:

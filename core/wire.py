@@ -163,6 +163,32 @@ class AgentStats(Message, tag="stats"):
     neighbors: Ids = []
     density_version: Annotated[int, msgspec.Meta(ge=0)] = 0   # the newest density version it holds
     density_updates: Annotated[int, msgspec.Meta(ge=0)] = 0   # versions it took since it started (each once)
+    cell_mass: float = 0.0                    # coverage: the mass of its Voronoi cell (the console's robot details)
+    cmd_vx_m_s: float = 0.0                   # its last velocity command
+    cmd_vy_m_s: float = 0.0
+
+
+class ProcessStats(Message, tag="process"):
+    """One process's health, a few times a second (``core/health.py``): who and where it is, and
+    its figures (agents' control rate and message age, drops, restarts by its launcher). The
+    console's fleet panel and ``operator status`` are built from these and from liveliness."""
+
+    role: Name                                   # agent, host, sim, hub, console, viewer, operator, ...
+    pid: int
+    machine: Annotated[str, msgspec.Meta(max_length=253)] = ""   # the host name, or the deployment's name
+    identity: Annotated[str, msgspec.Meta(max_length=64)] = ""   # the certificate's name ("" if insecure)
+    ids: Ids = []                                # the robots it runs
+    rate_hz: float | None = None                 # its loop's rate (a host: its slowest agent's); None: no loop
+    age_p99_ms: float | None = None              # the age of what it hears, p99 (a host: its worst agent's)
+    drops: Annotated[int, msgspec.Meta(ge=0)] = 0
+    restarts: Annotated[int, msgspec.Meta(ge=0)] = 0
+
+
+class ScenarioFile(Message, tag="scenario"):
+    """The scenario the swarm runs, as its holder (simworld) read it: the file's name and TOML text."""
+
+    name: Annotated[str, msgspec.Meta(max_length=255)]
+    toml: Annotated[str, msgspec.Meta(max_length=MAX_PAYLOAD // 2)]
 
 
 class DensityState(Message, tag="density"):
@@ -175,10 +201,19 @@ class DensityState(Message, tag="density"):
     version: Annotated[int, msgspec.Meta(ge=0)]
     t_effective_s: float
     density: dict[str, Any]
+    # the edit that made this version (empty for version 0 and for holders before authors existed)
+    op: str = ""
+    name: str = ""
+    author: str = ""
 
 
 class DensityEdit(Message, tag="edit"):
-    """An operator's request: op is add | move | remove | weight | set; fields used by the op only."""
+    """An operator's request: op is add | move | remove | weight | set; fields used by the op only.
+
+    ``author`` is who asks, ``IDENTITY:NAME`` (the session's identity, the console's ``--name``,
+    default user@host); the holder records it with the version it makes. Self-declared: the hub's
+    access control is what limits edits to the operator identity.
+    """
 
     op: str
     name: str = ""
@@ -189,6 +224,7 @@ class DensityEdit(Message, tag="edit"):
     to: Floats = []
     over_s: float = 0.0
     density: dict[str, Any] = {}
+    author: str = ""
 
 
 class EditReply(Message, tag="reply"):
@@ -369,7 +405,7 @@ def unpack(batch: ExchangeBatch | CommandBatch, key_range: tuple[int, int], stat
 
 
 MESSAGES: tuple[type[Message], ...] = (
-    Pose, Frame, Clock, AgentState, LawMsg, Command, AgentStats, DensityState, DensityEdit, EditReply,
+    Pose, Frame, Clock, AgentState, LawMsg, Command, AgentStats, ProcessStats, ScenarioFile, DensityState, DensityEdit, EditReply,
     LeaderInput, HapticForce,
     VehicleState, VehicleSetpoint, PursuerClaim, TargetState, TargetCommand, PursuitEvent,
     ExchangeBatch, CommandBatch,

@@ -3,11 +3,12 @@
 Order: the swarm's identities (secure runs: a local CA and one certificate per process, created
 once per credentials folder; each child gets its own), the embedded hub (router on the scenario's
 endpoint; joined instead if a router already listens there, so a second swarm can share it when
-insecure), the monitor (a client session in this process), simworld, one agent process per robot
-or hosts of K agents each (``agents_per_process``; or the TVD-C coordinator), the viewer if wanted. The world
-starts ticking when every agent is alive. The run ends when simworld reaches the duration, on
-Ctrl-C/SIGTERM, or if simworld dies; then agents, simworld and hub stop in that order (SIGTERM,
-then SIGKILL after a grace period). Children get PR_SET_PDEATHSIG, so even a SIGKILLed launcher
+insecure), the monitor (a client session in this process), on a cold numba cache a child that
+compiles the kernels this run uses, the viewer if wanted, one agent process per robot or hosts of K
+agents each (``agents_per_process``; or the TVD-C coordinator), which import while the kernels
+compile, then simworld once they are compiled. The world starts ticking when every agent is alive.
+The run ends when simworld reaches the duration, on Ctrl-C/SIGTERM, or if simworld dies; then
+agents, simworld and hub stop in that order (SIGTERM, then SIGKILL after a grace period). Children get PR_SET_PDEATHSIG, so even a SIGKILLed launcher
 leaves no orphans. A dead agent is reported (and restarted if ``launch.restart_agents``); a dead
 hub is restarted (clients reconnect). While the run goes, the summary so far is handed to
 ``checkpoint`` every ``LaunchSettings.checkpoint_every_s`` (the CLI writes it atomically to
@@ -38,8 +39,11 @@ import numpy as np
 
 from zenswarm.core import keys
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.health import HealthBeat
 from zenswarm.core.identity import agent_identity
-from zenswarm.core.session import SessionOptions, open_session, port_in_use
+from zenswarm.core.ros2_acl import Ros2Access, write_access
+from zenswarm.core.scenario import LAWS
+from zenswarm.core.session import SessionOptions, endpoint_host, open_session, port_in_use
 from zenswarm.runtime.credentials import ensure_swarm_credentials
 from zenswarm.runtime.monitor import Monitor
 
@@ -73,7 +77,7 @@ class Child:
         out = open(self.log_path, "a")
         self.proc = subprocess.Popen([sys.executable, "-m", *self.args], stdout=subprocess.PIPE, stderr=out,
                                      stdin=subprocess.DEVNULL, text=True, preexec_fn=_die_with_parent, process_group=0,
-                                     env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                                     env=dict(os.environ, PYTHONUNBUFFERED="1", ZENSWARM_RESTARTS=str(self.restarts)))
         out.close()
         self.reported = False
 
@@ -102,6 +106,7 @@ class LaunchSettings:
     hsi_device: str | None = None   # the validated [leader_follower] device (cli/launch.py reads the table)
     checkpoint_every_s: float = 2.0  # how often the summary so far goes to Launcher's ``checkpoint``
     agents_per_process: int = 1     # 1: one `zenswarm agent` per robot; K > 1: `zenswarm host` of K robots
+    console_port: int | None = None  # `launch --console`: serve the web console on this port (0: any free one)
 
 
 #: what "auto" assumes a hosted coverage agent costs per tick, all in (law, exchange, Zenoh's
@@ -112,14 +117,16 @@ AGENT_TICK_CPU_S = 200e-6
 HOST_CORE_SHARE = 0.5
 
 
-def resolve_agents_per_process(setting, n: int, cpus: int | None = None, rate_hz: float | None = None) -> int:
+def resolve_agents_per_process(setting, n: int, cpus: int | None = None, rate_hz: float | None = None,
+                               tick_cpu_s: float = AGENT_TICK_CPU_S) -> int:
     """K from ``[runtime] agents_per_process`` or ``--agents-per-process``: an int >= 1, or "auto".
 
     "auto" adds hosts only as the work needs them: as many as N robots at ``rate_hz`` take at
-    ``AGENT_TICK_CPU_S`` each and ``HOST_CORE_SHARE`` of a core per host, at most one per core (the
-    GIL serialises a host's agents, so a second host on one core buys nothing). Each host costs
-    its own Python, numba and Zenoh (about 190 MB of RSS, 70 MB of it shared library pages), so
-    50 robots at 20 Hz run in one host, 200 in two. Without a rate: one host per core.
+    ``tick_cpu_s`` each (``AGENT_TICK_CPU_S`` for coverage; pursuers pass their own) and
+    ``HOST_CORE_SHARE`` of a core per host, at most one per core (the GIL serialises a host's
+    agents, so a second host on one core buys nothing). Each host costs its own Python, numba and
+    Zenoh (about 190 MB of RSS, 70 MB of it shared library pages), so 50 robots at 20 Hz run in
+    one host, 200 in two. Without a rate: one host per core.
 
     >>> resolve_agents_per_process("auto", 50, cpus=2, rate_hz=20), resolve_agents_per_process("auto", 200, cpus=2, rate_hz=20)
     (50, 100)
@@ -135,7 +142,7 @@ def resolve_agents_per_process(setting, n: int, cpus: int | None = None, rate_hz
     if setting == "auto":
         hosts = max(1, cpus or os.cpu_count() or 1)
         if rate_hz is not None:
-            hosts = min(hosts, max(1, math.ceil(n * rate_hz * AGENT_TICK_CPU_S / HOST_CORE_SHARE - 1e-9)))
+            hosts = min(hosts, max(1, math.ceil(n * rate_hz * tick_cpu_s / HOST_CORE_SHARE - 1e-9)))
         return max(1, -(-n // hosts))
     try:
         k = int(setting)
@@ -153,6 +160,16 @@ def host_chunks(n: int, k: int) -> list[tuple[int, int]]:
     [(0, 3), (4, 7), (8, 9)]
     """
     return [(lo, min(lo + k, n) - 1) for lo in range(0, n, k)]
+
+
+def split_record(cfg: LaunchSettings) -> tuple[LaunchSettings, Path | None]:
+    """``--record`` picks its format by suffix: ``RUN.mcap`` every bus message (the recorder,
+    cli/record.py: returned apart), anything else the viewer's Rerun recording (``.rrd``)."""
+    if cfg.record is None or cfg.record.suffix != ".mcap":
+        return cfg, None
+    from dataclasses import replace
+
+    return replace(cfg, record=None), cfg.record
 
 
 def settings_from(scenario, path: Path, duration, lockstep, headless: bool, record, summary, viewer_flag: bool,
@@ -173,6 +190,8 @@ def settings_from(scenario, path: Path, duration, lockstep, headless: bool, reco
 class Launcher:
     def __init__(self, scenario, opts: SessionOptions, cfg: LaunchSettings, stop: threading.Event,
                  checkpoint: Callable[[dict], None] | None = None):
+        cfg, self.mcap = split_record(cfg)
+        self.record_result: dict | None = None   # the MCAP recorder's final counts
         if scenario.leader_follower is not None and cfg.hsi_device is None:
             raise ZenswarmError("a [leader_follower] scenario needs LaunchSettings.hsi_device "
                                 "(the table's device, from zenswarm.hsi.settings.load_leader_follower)")
@@ -202,17 +221,44 @@ class Launcher:
         swarm's default folder); every child then gets its own identity."""
         if self.opts.insecure:
             return
-        self.credentials, issued = ensure_swarm_credentials(self.opts.swarm, self.groups, self.opts.credentials)
+        self.credentials, issued = ensure_swarm_credentials(self.opts.swarm, self.groups, self.opts.credentials,
+                                                            hub_addresses=[endpoint_host(self.opts.endpoint)])
+        write_access(self.credentials, Ros2Access.of(self.scn.ros2))   # the hub grants this run's ROS 2 side
+        if self.scn.ros2.enabled:
+            print(f"launch: ROS 2 nodes join as identity 'ros2' ({self.credentials / 'ros2'}; docs/ros2.md)", flush=True)
         new = f" ({len(issued)} identities issued)" if issued else ""
         print(f"launch: credentials in {self.credentials}{new}", flush=True)
 
-    def _ensure_kernels(self) -> None:
-        """Compile the coverage kernels here, once per machine, before dozens of agents want them."""
-        from zenswarm.coverage.compiled import ensure_compiled, is_warm
+    def _kernel_uses(self) -> tuple[str, ...]:
+        """What this run's processes call (``coverage.compiled.USES``): the agents' kernels first (the
+        clock waits for them), then the monitor's (it computes every sample's centroid error)."""
+        agents = ("host",) if self.cfg.law in LAWS and self.cfg.law != "tvd-c" else ()
+        return (*agents, "monitor")
 
-        if not is_warm():
+    def _compile_kernels(self) -> None:
+        """A cold cache: compile the kernels this run uses, once for this machine, in a child while the
+        other processes start; they wait for each kernel on its lock in the cache (``coverage.compiled``)."""
+        from zenswarm.coverage.compiled import is_warm, kernels_of
+
+        uses = self._kernel_uses()
+        if not is_warm(*kernels_of(*uses)):
             self._say("launch: compiling the coverage kernels once for this machine (numba, cached)")
-            ensure_compiled()
+            self.children["kernels"] = self._child("kernels", ["zenswarm.cli.main", "coverage", "warm",
+                                                               *(f"--use={u}" for u in uses)])
+
+    def _await_kernels(self) -> None:
+        """Until the kernels are compiled (the sim's deadline for every agent to go live starts after),
+        then the monitor's into this process while the agents start: loaded at its first sample, they
+        held up the supervision loop (0.3-0.4 s of CPU, seconds under load)."""
+        from zenswarm.coverage.compiled import load_kernels
+
+        c = self.children.get("kernels")
+        while c is not None and c.alive() and not self.stop.wait(0.1):
+            pass
+        if c is not None and c.proc.poll() not in (None, 0):
+            self._say(f"launch: compiling the kernels failed (code {c.proc.returncode}; see {c.log_path}); "
+                      f"the agents compile them")
+        load_kernels("monitor")
 
     def _opts(self, identity: str) -> SessionOptions:
         """The session options of a child (or this process) running as ``identity``."""
@@ -242,14 +288,19 @@ class Launcher:
         v = ["-v"] * self.cfg.verbose
         return ["zenswarm.cli.main", *v, "agent", "--id", str(i), "--scenario", str(self.cfg.scenario_path),
                 "--lockstep" if self.cfg.lockstep else "--realtime",
-                *(["--restart-agents"] if self.cfg.restart_agents else []), *self._args(agent_identity([i]).name)]
+                *(["--restart-agents"] if self.cfg.restart_agents else []), *self._ros2_flag(),
+                *self._args(agent_identity([i]).name)]
 
     def _host_args(self, lo: int, hi: int) -> list[str]:
         v = ["-v"] * self.cfg.verbose
         return ["zenswarm.cli.main", *v, "host", "--ids", f"{lo}-{hi}", "--scenario", str(self.cfg.scenario_path),
                 "--lockstep" if self.cfg.lockstep else "--realtime",
-                *(["--restart-agents"] if self.cfg.restart_agents else []),
+                *(["--restart-agents"] if self.cfg.restart_agents else []), *self._ros2_flag(),
                 *self._args(agent_identity(range(lo, hi + 1)).name)]
+
+    def _ros2_flag(self) -> list[str]:
+        """``--ros2`` for the children that publish in ROS 2 when this run does (launch --ros2)."""
+        return ["--ros2"] if self.scn.ros2.enabled else []
 
     @property
     def hosted(self) -> bool:
@@ -278,10 +329,17 @@ class Launcher:
                                 f"pass --swarm NAME (or stop the other run)")
         monitor = Monitor(session, self.opts.swarm, self.scn.domain_polygon(), self.scn.density_field(),
                           self.scn.launch.sample_every_s)
+        if self.scn.ros2.enabled:
+            from zenswarm.runtime.ros2_monitor import MonitorRos2
+
+            monitor.on_sample = MonitorRos2(session, self.scn).on_sample
         monitor.start()
+        if self.mcap is not None:
+            self._start_recorder(monitor)
+        beat = HealthBeat(session, self._opts("viewer"), "launcher").start()    # its row of the fleet's health
         sim_ok = False
         try:
-            self._ensure_kernels()   # with the hub up (clients may join), before any child needs them
+            self._compile_kernels()   # a cold cache: in a child, while the others start
             if self.cfg.viewer or self.cfg.record:
                 args = ["zenswarm.cli.main", "viz", "--scenario", str(self.cfg.scenario_path), *self._args("viewer")]
                 if self.cfg.record:
@@ -294,17 +352,20 @@ class Launcher:
                     time.sleep(0.05)  # the world must not start before the recorder listens
             if self.scn.leader_follower is not None:
                 self._start_hsi()
-            mode = "--lockstep" if self.cfg.lockstep else "--realtime"
-            self.children["sim"] = self._child("sim", ["zenswarm.cli.main", "sim", str(self.cfg.scenario_path), mode,
-                                                       "--duration", str(self.cfg.duration_s), "--client",
-                                                       "--density-log", str(self.logs / "density-log.jsonl"),
-                                                       *self._args("sim")])
             if self.cfg.law == "tvd-c":
                 self.children["coordinator"] = self._child("coordinator", [
                     "zenswarm.agents.coordinator", "--scenario", str(self.cfg.scenario_path),
                     *self._args("coordinator")])
             else:
                 self._start_agents()
+            self._await_kernels()
+            mode = "--lockstep" if self.cfg.lockstep else "--realtime"
+            self.children["sim"] = self._child("sim", ["zenswarm.cli.main", "sim", str(self.cfg.scenario_path), mode,
+                                                       "--duration", str(self.cfg.duration_s), "--client",
+                                                       "--density-log", str(self.logs / "density-log.jsonl"),
+                                                       *self._ros2_flag(), *self._args("sim")])
+            if self.cfg.console_port is not None:
+                self._start_console()
             mode_name = "lockstep" if self.cfg.lockstep else "real time"
             hosts = (f", {len(host_chunks(self.n, self.cfg.agents_per_process))} hosts of up to "
                      f"{self.cfg.agents_per_process} agents" if self.hosted else "")
@@ -319,10 +380,22 @@ class Launcher:
             agents = self._shutdown()
             monitor.process()
             monitor.stop()
+            beat.close()
             session.close()
             if self.hub is not None:
                 self._terminate([self.hub])
         return self._summary(monitor, agents, sim_ok, time.monotonic() - t_wall)
+
+    def _start_console(self) -> None:
+        """The web console, as the operator; its URL (with the run's token) is printed even with
+        --quiet. It is given the scenario file, since simworld may not answer for it yet."""
+        c = self.children["console"] = self._child("console", [
+            "zenswarm.cli.main", "console", "--port", str(self.cfg.console_port), "--scenario",
+            str(self.cfg.scenario_path), *self._args("operator")])
+        line = c.proc.stdout.readline()
+        if "http://" not in line:
+            raise ZenswarmError(f"the console did not start: {(self.logs / 'console.log').read_text()[-500:]}")
+        print(f"launch: {line.strip().removeprefix('console: ')}", flush=True)
 
     def _start_hsi(self) -> None:
         """hsi: the operator's haptic feedback and the scripted device, ready before the first tick."""
@@ -440,12 +513,16 @@ class Launcher:
                 c.proc.wait()
 
     def _shutdown(self) -> dict[int, dict]:
-        workers = [c for n, c in self.children.items() if n != "sim"]
+        workers = [c for n, c in self.children.items() if n not in ("sim", "record")]
         self._terminate(workers)
-        self._terminate([self.children[n] for n in ("sim",) if n in self.children])
+        # the recorder last: it keeps what the others sent until they stopped
+        self._terminate([self.children[n] for n in ("sim", "record") if n in self.children])
         finals: dict[int, dict] = {}
         for name, c in self.children.items():
             out = c.output
+            if name == "record":
+                rows = [ln for ln in out.splitlines() if ln.startswith("{")]
+                self.record_result = json.loads(rows[-1]) if rows else {"record": str(self.mcap), "error": "no result"}
             if name.startswith("hsi-"):
                 rows = [ln for ln in out.splitlines() if ln.startswith("{")]
                 if rows:
@@ -474,6 +551,23 @@ class Launcher:
         k = self.cfg.agents_per_process
         lo = i // k * k
         return self.children.get(f"host-{lo}-{min(lo + k, self.n) - 1}")
+
+    def _start_recorder(self, monitor: Monitor) -> None:
+        """``--record RUN.mcap``: the recorder (cli/record.py) listens before anything else publishes."""
+        self.children["record"] = c = self._child("record", [
+            "zenswarm.cli.main", "record", str(self.mcap), "--scenario", str(self.cfg.scenario_path),
+            *self._ros2_domain_flag(), *self._args("viewer")])
+        deadline = time.monotonic() + 60
+        while "record" not in monitor.alive_kinds.get("viz", ()) and time.monotonic() < deadline and c.alive():
+            time.sleep(0.05)
+        if not c.alive():
+            raise ZenswarmError(f"the recorder did not start: {c.log_path.read_text()[-500:]}")
+
+    def _ros2_domain_flag(self) -> list[str]:
+        """The ROS 2 domain the recorder also records when this run publishes in ROS 2 (also after launch --ros2)."""
+        from zenswarm.core.scenario_ros2 import domain_id
+
+        return ["--ros2-domain", str(domain_id(self.scn.ros2))] if self.scn.ros2.enabled else []
 
     def _summary(self, monitor: Monitor, finals: dict[int, dict], sim_ok: bool, wall: float,
                  final: bool = True) -> dict:
@@ -519,10 +613,11 @@ class Launcher:
                        "how": "p50: median of the agents' p50; p99: worst agent's p99"},
             "domain": monitor.domain.tolist(),
             "tracks": monitor.tracks,
-            "density_states": [{"version": d.version, "t_effective_s": d.t_effective_s, "density": d.density}
-                               for d in monitor.density_states],
+            "density_states": [{"version": d.version, "t_effective_s": d.t_effective_s, "density": d.density,
+                                "op": d.op, "name": d.name, "author": d.author} for d in monitor.density_states],
             "events": self.events, "hub_restarts": self.hub.restarts if self.hub else 0,
             "secure": not self.opts.insecure, "credentials": str(self.credentials) if self.credentials else None,
             **({"hsi": self.hsi} if self.hsi else {}),
+            **({"record": self.record_result} if self.record_result else {}),   # --record RUN.mcap's counts
             "logs": str(self.logs),
         }

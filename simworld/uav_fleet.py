@@ -22,6 +22,8 @@ import threading
 import time
 from dataclasses import replace
 
+import numpy as np
+
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.signals import wait_for_signal
 from zenswarm.core.wind import wind_from_dict
@@ -46,9 +48,17 @@ class ChaseClockWind:
     def __init__(self, wind):
         self.wind = wind
         self.t0: float | None = None
+        self._uniform_at: tuple[float, np.ndarray] | None = None   # (tau, w): one tick, every vehicle
 
     def velocity(self, x, t: float):
-        return self.wind.velocity(x, 0.0 if self.t0 is None else max(t - self.t0, 0.0))
+        tau = 0.0 if self.t0 is None else max(t - self.t0, 0.0)
+        if not getattr(self.wind, "is_uniform", False) or np.shape(x) != (2,):
+            return self.wind.velocity(x, tau)
+        # a uniform wind is the same at every vehicle: evaluate it once per tick, not once per
+        # vehicle (at 200 vehicles the per-vehicle evaluation was 40 % of the fleet's CPU)
+        if self._uniform_at is None or self._uniform_at[0] != tau:
+            self._uniform_at = (tau, self.wind.at(tau))
+        return self._uniform_at[1].copy()
 
 
 class ChaseLink:
@@ -66,6 +76,8 @@ class ChaseLink:
         self.pub = None
         self.published = 0
         self._keep = ()
+        self.ros2_scenario = None   # set for a run with [ros2] on: the vehicles' and target's poses in ROS 2
+        self.ros2 = None
 
     def on_command(self, msg) -> None:
         if msg.chase_start_s is not None and self.wind.t0 is None:
@@ -74,6 +86,8 @@ class ChaseLink:
             self.target.command(msg.vx_m_s, msg.vy_m_s, self.clock(), msg.moving, msg.captured, msg.chase_start_s)
 
     def on_tick(self, now: float, fleet=None) -> None:
+        if self.ros2 is not None:
+            self.ros2.on_tick(now, fleet, self.target)
         if self.target is None:
             return
         self.target.step(now)
@@ -87,14 +101,19 @@ class ChaseLink:
                                                   vy_m_s=float(v[1]), stamp=time.time(), **flags)))
         self.published += 1
 
-    def join(self, endpoint: str, swarm: str) -> None:
+    def join(self, opts) -> None:
+        """Join the hub of ``opts`` (``core.session.SessionOptions``: the fleet's identity, or insecure)."""
         from zenswarm.core import keys, wire
-        from zenswarm.core.session import SessionOptions, open_session
+        from zenswarm.core.session import check_identity, config_dict, open_session
+
+        config_dict(opts, "client")     # a plain endpoint or a missing identity: one line now, not retries
+        check_identity(opts)
+        swarm = opts.swarm
 
         def run():
             while True:  # the hub may come up much later (or never, for a fleet run alone)
                 try:
-                    session = open_session(SessionOptions(swarm, endpoint, insecure=True), "client", wait_s=60.0)
+                    session = open_session(opts, "client", wait_s=60.0)
                     break
                 except ZenswarmError:
                     continue
@@ -112,14 +131,19 @@ class ChaseLink:
             self._keep = (session.declare_subscriber(keys.pursuit_event(swarm), on_event),
                           session.declare_subscriber(keys.target_command(swarm), on_command), session)
             self.pub = session.declare_publisher(keys.target_state(swarm))
+            if self.ros2_scenario is not None:
+                from zenswarm.simworld.ros2_uav import UavRos2
+
+                self.ros2 = UavRos2(session, self.ros2_scenario, len(self.ros2_scenario.initial_positions()))
 
         threading.Thread(target=run, name="chase-link", daemon=True).start()
 
 
 def world_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = None,
-                        swarm: str = "default") -> tuple[Fleet, ChaseLink]:
+                        swarm: str = "default", session=None) -> tuple[Fleet, ChaseLink]:
     """All pursuers of a scenario as simulated vehicles (ids 0..n-1 at their initial positions),
-    and the chase link owning the target at ``evader.start`` (joined to the hub if ``endpoint``)."""
+    and the chase link owning the target at ``evader.start`` (joined to the hub of ``session``, a
+    ``SessionOptions``, or insecurely to ``endpoint``)."""
     u, e = scenario.uav, scenario.evader
     params = VehicleParams(airspeed_max_m_s=u.airspeed_max_m_s, climb_max_m_s=u.climb_max_m_s,
                            accel_max_m_s2=u.accel_max_m_s2, tau_s=u.tau_s)
@@ -131,8 +155,13 @@ def world_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = 
     top_speed = max(e.speed_m_s, math.hypot(*e.velocity))  # what the target can drive: faster commands are clamped
     link = ChaseLink(wind, GroundTarget(e.start, noise_m=e.sensor_noise_m, seed=e.sensor_seed, max_speed_m_s=top_speed),
                      e.rate_hz, fleet.now)
-    if endpoint is not None:
-        link.join(endpoint, swarm)
+    link.ros2_scenario = scenario if scenario.ros2.enabled else None
+    if session is None and endpoint is not None:
+        from zenswarm.core.session import SessionOptions
+
+        session = SessionOptions(swarm, endpoint, insecure=True)
+    if session is not None:
+        link.join(session)
     return fleet, link
 
 
