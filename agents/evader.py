@@ -16,7 +16,8 @@ the world's ``TargetState`` (a motion-capture-like fix, ``evader.sensor_noise_m`
 The laws are in agents/evader_laws.py.
 
 The chase starts at sim time t0 >= pursuit.start_s, once every vehicle reports ready and every
-pursuer has been heard (or ``START_WAIT_S`` after start_s at the latest): a loaded machine then
+pursuer has been heard for one claim timeout, its listening time (or ``START_WAIT_S`` after
+start_s at the latest): a loaded machine then
 delays the chase instead of spoiling it. t0 travels in every TargetState (``chase_start_s``) and
 in a PursuitEvent; the simulated world and the pursuers run the wind on the chase clock
 max(t - t0, 0), so the report's w(t) has its t = 0 at the chase start whatever the delay.
@@ -72,7 +73,8 @@ class EvaderStep:
     when the chase starts, what the target is commanded, when the chase ends.
 
     The chase starts at the first tick with t >= ``pursuit.start_s`` at which every vehicle is
-    ready and every pursuer has claimed, or ``START_WAIT_S`` after start_s at the latest. Before
+    ready and every pursuer has claimed for at least one claim timeout (the shell counts them: a
+    pursuer that just joined only listens that long), or ``START_WAIT_S`` after start_s at the latest. Before
     it and after capture the command is zero; then ``evader.velocity`` (straight) or the law's
     reaction to the referee's view. It ends at capture (the referee's) or past ``max_duration_s``.
 
@@ -202,7 +204,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
     clock = {"t": None, "at": None}
     referee = Referee(p.capture_radius_m, n)
     ready: set[int] = set()
-    claimed: set[int] = set()
+    first_claim: dict[int, float] = {}   # pursuer -> sim time of its first claim
     target_now = {"xy": np.asarray(e.start, dtype=float)}
     chase = {"t0": None}
 
@@ -231,7 +233,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
         msg = wire.decode(sample.payload, wire.PursuerClaim, stats)
         if msg is not None:
             with lock:
-                claimed.add(msg.id)
+                first_claim.setdefault(msg.id, msg.t_s)
                 t0 = chase["t0"] if chase["t0"] is not None else math.inf
                 referee.on_claim(msg.id, msg.active, msg.t_s - t0)
 
@@ -264,7 +266,10 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
                 t = sim_time()
                 if t is None:
                     continue
-                cmd = chase_step.step(t, target_now["xy"], len(ready), len(claimed))
+                # a pursuer counts once it has listened one claim timeout (agents/relay.py): one that
+                # just joined claims nothing yet, and a chase started then begins with the wrong holder
+                settled = sum(1 for at in first_claim.values() if t - at >= p.claim_timeout_s)
+                cmd = chase_step.step(t, target_now["xy"], len(ready), settled)
                 chase["t0"] = chase_step.t0
             pub.put(wire.encode(wire.TargetCommand(vx_m_s=float(cmd.v[0]), vy_m_s=float(cmd.v[1]), moving=cmd.moving,
                                                    captured=cmd.captured, chase_start_s=chase_step.t0,
