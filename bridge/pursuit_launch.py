@@ -30,9 +30,9 @@ PY = [sys.executable, "-m"]
 #: CPU of one pursuer's round in a host (its share of the batched step, decoding its vehicle's
 #: state and the claims it hears, publishing its setpoint and claim): "auto" sizes pursuer hosts by
 #: it as it does coverage hosts by AGENT_TICK_CPU_S. Measured as the hosts' process CPU per pursuer
-#: and round (summary "pursuer_hosts"): 182 us at 50 a host, 71-78 us at 100 (docs/uav.md); the
-#: upper end, so 200 pursuers at 10 Hz make one host (0.4 of a core)
-PURSUER_ROUND_CPU_S = 200e-6
+#: and round (summary "pursuer_hosts"): 159-296 us at 50 a host, 71-78 us at 100, 61 us at 200
+#: (docs/uav.md, load 20-80); the upper end, so 200 pursuers at 10 Hz make two hosts of 100
+PURSUER_ROUND_CPU_S = 300e-6
 
 
 class _Child(subprocess.Popen):
