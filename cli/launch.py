@@ -7,7 +7,9 @@ from pathlib import Path
 
 import click
 
-from zenswarm.core.session import SessionOptions, plain, session_options
+from zenswarm.cli.common import json_option
+from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.session import SessionOptions, plain, session_given, session_options
 
 
 def result_line(summary: dict) -> str:
@@ -29,6 +31,26 @@ def result_line(summary: dict) -> str:
             f"{len(summary['events'])} process exits")
 
 
+def _machine_part(scn, deployment_path: Path, machine, dry_run: bool, as_json: bool, session: SessionOptions):
+    """The deployment, checked against the scenario and this machine; a dry run prints the plan
+    and returns None."""
+    from zenswarm.runtime.deploy import describe, load_deployment, plan
+
+    dep = load_deployment(deployment_path)
+    if machine is None:
+        raise ZenswarmError(f"--deployment needs --machine NAME (one of {', '.join(m.name for m in dep.machine)})")
+    p = plan(dep, machine, len(scn.initial_positions()))
+    if dry_run:
+        click.echo(json.dumps(p.to_json()) if as_json else "\n".join(describe(p)))
+        return None
+    if session.insecure:
+        raise ZenswarmError("a deployment is secure: drop --insecure (zenswarm credentials init makes the bundles)")
+    if session.credentials is None:
+        raise ZenswarmError(f"--deployment needs --credentials BUNDLE (machine {machine!r}'s bundle, made by "
+                            f"zenswarm credentials init: DIR/bundles/{machine})")
+    return dep
+
+
 def write_summary(path: Path, summary: dict) -> None:
     """The summary JSON, replaced atomically: a crash leaves the previous checkpoint, never half a file."""
     from zenswarm.cli.common import to_jsonable
@@ -43,7 +65,8 @@ def write_summary(path: Path, summary: dict) -> None:
 @click.option("--viewer", "viewer_flag", is_flag=True, help="Open the Rerun viewer (default only if a display exists and [launch] viewer = 'auto').")
 @click.option("--duration", type=float, default=None, help="Sim seconds to run (default: launch.duration_s or control.duration).")
 @click.option("--lockstep/--realtime", "lockstep", default=None, help="Clock mode (default: the scenario's sim.mode).")
-@click.option("--record", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Save a Rerun recording (.rrd).")
+@click.option("--record", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Save a recording: RUN.mcap every bus message (ROS 2 schemas; zenswarm replay, report), "
+                   "else a Rerun view (.rrd).")
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the run summary JSON here.")
 @click.option("--quiet", is_flag=True, help="No progress lines.")
@@ -52,14 +75,36 @@ def write_summary(path: Path, summary: dict) -> None:
 @click.option("--agents-per-process", "agents_per_process", metavar="K|auto", default=None,
               help="Agents per process: 1 (one process per robot), K (hosts of K agents, one Zenoh session "
                    "each), or auto (one host per core). Default: the scenario's runtime.agents_per_process.")
+@click.option("--ros2", is_flag=True, help="The swarm in ROS 2 over rmw_zenoh (as [ros2] enabled = true; docs/ros2.md).")
+@click.option("--console", "console", is_flag=True,
+              help="Serve the web console too, and print its URL with its token (implies --realtime unless told).")
+@click.option("--console-port", type=click.IntRange(0, 65535), default=8765, show_default=True,
+              help="The console's HTTP port (0: any free port).")
+@click.option("--deployment", "deployment_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              default=None, help="A deployment file (docs/deploy.md): start only --machine's part of the swarm; "
+                                 "--credentials is then that machine's bundle.")
+@click.option("--machine", default=None, help="With --deployment: this machine's name in the file.")
+@click.option("--dry-run", is_flag=True, help="With --deployment: print what this machine would start, start nothing.")
+@click.option("--wait-robots", "wait_robots_s", type=float, default=120.0, show_default=True,
+              help="With --deployment, on the sim's machine: seconds to wait for every robot before giving up.")
+@json_option
 @session_options
 @click.pass_context
 def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, record, summary_path, quiet,
-           single_pursuer, agents_per_process, session: SessionOptions) -> None:
+           single_pursuer, agents_per_process, ros2, console, console_port, deployment_path, machine, dry_run,
+           wait_robots_s, as_json, session: SessionOptions) -> None:
     """Start simworld, one agent per robot and the hub; supervise; stop everything at the end."""
     from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
 
+    if deployment_path is None and (machine or dry_run):
+        raise ZenswarmError("--machine and --dry-run go with --deployment FILE")
+
     if is_pursuit_scenario(scenario):  # UAV pursuit: vehicles, bridge, pursuers, evader (bridge/pursuit_launch.py)
+        if ros2:   # its fleet reads [ros2] from the file it is given (docs/ros2.md)
+            raise click.UsageError("a pursuit run publishes in ROS 2 from its scenario: set [ros2] enabled = true there")
+        if console:
+            raise ZenswarmError("launch --console does not start pursuit runs' console yet: run 'zenswarm console' "
+                                "beside the launch (their bridge answers for the scenario)")
         from zenswarm.bridge.pursuit_launch import launch_and_report
 
         launch_and_report(scenario, single_pursuer, session, summary_path, ctx.find_root().obj or {}, record,
@@ -67,10 +112,11 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
         return
     from zenswarm.agents.user_law import check_scenario_law, is_user_law
     from zenswarm.core.scenario import load_scenario
+    from zenswarm.core.scenario_ros2 import with_ros2
     from zenswarm.core.signals import wait_for_signal
     from zenswarm.runtime.launcher import Launcher, settings_from
 
-    scn = load_scenario(scenario)
+    scn = with_ros2(load_scenario(scenario), ros2)
     if is_user_law(scn.control.law):   # import it and call it once as robot 0: a bad law fails here, in one line
         check_scenario_law(scn, scenario)
     hsi_device = None
@@ -78,18 +124,23 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
         from zenswarm.hsi.settings import load_leader_follower
 
         hsi_device = load_leader_follower(scenario).device
-    src = ctx.get_parameter_source
+    given = session_given(ctx)
     # the scenario's [network] table is the default; explicit flags win
-    if src("swarm").name == "DEFAULT":
+    if "swarm" not in given:
         session = session.with_(swarm=scn.network.swarm)
-    if src("endpoint").name == "DEFAULT":
+    if "endpoint" not in given:
         session = session.with_(endpoint=plain(scn.network.endpoint) if session.insecure else scn.network.endpoint)
     verbose = (ctx.find_root().obj or {}).get("verbose", 0)
     cfg = settings_from(scn, scenario, duration, lockstep, headless, record, summary_path, viewer_flag, verbose,
                         agents_per_process)
     from dataclasses import replace
 
-    cfg = replace(cfg, progress=not quiet, hsi_device=hsi_device)
+    cfg = replace(cfg, progress=not quiet, hsi_device=hsi_device, console_port=console_port if console else None,
+                  lockstep=cfg.lockstep if not console or lockstep is not None else False)
+    if deployment_path is not None:
+        deployment = _machine_part(scn, deployment_path, machine, dry_run, as_json, session)
+        if deployment is None:
+            return
 
     def checkpoint(summary: dict) -> None:   # a failed checkpoint must not end the run: the next may work
         try:
@@ -97,8 +148,15 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
         except OSError as exc:
             click.echo(f"launch: could not checkpoint the summary to {summary_path}: {exc}", err=True)
 
-    summary = Launcher(scn, session, cfg, wait_for_signal(exit_within_s=None),
-                       checkpoint=checkpoint if summary_path else None).run()
+    if deployment_path is not None:
+        from zenswarm.runtime.deploy_run import MachineLauncher
+
+        summary = MachineLauncher(scn, session, cfg, wait_for_signal(exit_within_s=None), deployment, machine,
+                                  session.credentials, wait_robots_s,
+                                  checkpoint=checkpoint if summary_path else None).run()
+    else:
+        summary = Launcher(scn, session, cfg, wait_for_signal(exit_within_s=None),
+                           checkpoint=checkpoint if summary_path else None).run()
     if summary_path:
         write_summary(summary_path, summary)
     click.echo(result_line(summary))

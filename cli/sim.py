@@ -17,8 +17,9 @@ from zenswarm.core.session import SessionOptions, session_options
 @click.option("--no-wait", is_flag=True, help="Start ticking without waiting for the agents.")
 @click.option("--density-log", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Keep the density edit log here; a restart on the same log restores the latest version.")
+@click.option("--ros2", is_flag=True, help="Publish poses, /tf and the density in ROS 2 (as [ros2] enabled = true).")
 @session_options
-def sim(scenario: Path, lockstep, duration, client, no_wait, density_log, session: SessionOptions) -> None:
+def sim(scenario: Path, lockstep, duration, client, no_wait, density_log, ros2, session: SessionOptions) -> None:
     """Run the simulated world of SCENARIO.
 
     Ground robots: the pymunk world, motion capture, clock and density holder; alone it hosts the
@@ -33,20 +34,23 @@ def sim(scenario: Path, lockstep, duration, client, no_wait, density_log, sessio
     from dataclasses import replace
 
     from zenswarm.core.scenario import load_scenario, tables_of
+    from zenswarm.core.scenario_ros2 import with_ros2
     from zenswarm.core.signals import wait_for_signal
     from zenswarm.simworld.process import Sim, settings_from
 
-    scn = load_scenario(scenario)
+    scn = with_ros2(load_scenario(scenario), ros2)
     if "uav" in tables_of(scenario):
         return _uav_world(scn, duration, session, wait_for_signal())
     explicit = client or session.connect or session.mode == "client"
     mode = None if lockstep is None else ("lockstep" if lockstep else "realtime")
     cfg = replace(settings_from(scn, mode, duration, "client" if explicit else "hub"), wait_for_agents=not no_wait,
-                  density_log=density_log)
+                  density_log=density_log, scenario_file=scenario)
     if cfg.role == "hub" and not session.insecure and session.credentials is None:
+        from zenswarm.core.session import endpoint_host
         from zenswarm.runtime.credentials import ensure_swarm_credentials
 
-        folder, _ = ensure_swarm_credentials(session.swarm, [[i] for i in range(len(scn.initial_positions()))])
+        folder, _ = ensure_swarm_credentials(session.swarm, [[i] for i in range(len(scn.initial_positions()))],
+                                             hub_addresses=[endpoint_host(session.endpoint)])
         click.echo(f"sim: credentials in {folder}")
         session = session.with_(credentials=folder / "hub")
     session = session.as_identity("hub" if cfg.role == "hub" else "sim")
@@ -60,9 +64,7 @@ def _uav_world(scn, duration, session: SessionOptions, stop) -> None:
 
     from zenswarm.simworld.uav_fleet import describe, serve, world_from_scenario
 
-    # the pursuit runtime has no identities yet (docs/uav.md): its hub is plain tcp on loopback
-    endpoint = session.endpoint.replace("tls/", "tcp/", 1)
-    fleet, link = world_from_scenario(scn, endpoint=endpoint, swarm=session.swarm)
+    fleet, link = world_from_scenario(scn, session=session.as_identity("fleet"))
     click.echo(f"sim: {describe(fleet)}", err=True)
     click.echo(json.dumps({"ready": True, "count": len(fleet.links)}))
     click.echo(json.dumps(serve(fleet, link, stop, duration)))

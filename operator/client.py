@@ -13,8 +13,11 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 
-from zenswarm.core import keys, wire
+import msgspec
+
+from zenswarm.core import keys, running_scenario, wire
 from zenswarm.core.density import Density
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, config_dict, open_session, port_in_use
@@ -62,9 +65,36 @@ def _probe_address(endpoint: str) -> str | None:
     return "tcp/" + rest.split("?")[0].split("#")[0]
 
 
+def default_name() -> str:
+    """user@host: who sits at this console or terminal, unless ``--name`` says otherwise."""
+    import getpass
+    import socket
+
+    try:
+        user = getpass.getuser()
+    except (KeyError, OSError):     # no login name (a container's bare uid)
+        user = "operator"
+    return f"{user}@{socket.gethostname()}"
+
+
+def author_of(opts: SessionOptions, name: str | None = None) -> str:
+    """``IDENTITY:NAME``, what a ``DensityEdit`` carries as its author: the session's identity
+    (``insecure`` without credentials) and the console's or terminal's name.
+
+        >>> from pathlib import Path
+        >>> author_of(SessionOptions(credentials=Path("/c/operator")), "ann@tablet")
+        'operator:ann@tablet'
+        >>> author_of(SessionOptions(insecure=True), "bo@hq")
+        'insecure:bo@hq'
+    """
+    identity = opts.credentials.name if opts.credentials is not None else "insecure"
+    return f"{identity}:{name or default_name()}"
+
+
 class OperatorClient:
-    def __init__(self, opts: SessionOptions):
+    def __init__(self, opts: SessionOptions, name: str | None = None):
         self.opts = opts
+        self.author = author_of(opts, name)
         self._session = None
         self.t = None
         self._clock = threading.Event()
@@ -95,6 +125,8 @@ class OperatorClient:
             self._session = None
 
     def edit(self, edit: wire.DensityEdit) -> wire.EditReply:
+        """Send one edit (signed with this client's author unless it names one) and wait for the holder's reply."""
+        edit = edit if edit.author else msgspec.structs.replace(edit, author=self.author)
         replies = self.session.get(keys.density_edit(self.opts.swarm), payload=wire.encode(wire.stamped(edit)),
                                    timeout=TIMEOUT_S)
         for reply in replies:
@@ -116,6 +148,10 @@ class OperatorClient:
         if holder:
             return f"the density holder of swarm '{sw}' did not answer"
         return f"no density holder answered on swarm '{sw}' (is zenswarm sim running?)"
+
+    def scenario(self, given: Path | None = None) -> Path:
+        """The scenario file the swarm runs (``core/running_scenario.py``); ``given`` must match it."""
+        return running_scenario.resolve(running_scenario.fetch(self.session, self.opts.swarm), given, self.opts.swarm)
 
     def density(self) -> tuple[wire.DensityState, Density, float]:
         """(state in force now, its density, sim time) from the holder."""
@@ -148,7 +184,8 @@ class OperatorClient:
             time.sleep(0.02)
 
     def status(self, listen_s: float = 1.5) -> dict:
-        """Live processes (liveliness) and each agent's last published counters."""
+        """Live processes (liveliness), the fleet's health (one row per process, ``operator/health.py``)
+        and each agent's last published counters."""
         stats: dict[int, wire.AgentStats] = {}
         alive: dict[str, set[str]] = {}
 
@@ -157,6 +194,9 @@ class OperatorClient:
             if m is not None:
                 stats[m.id] = m
 
+        from zenswarm.operator.health import FleetWatch
+
+        fleet = FleetWatch(self.session, self.opts.swarm).start()
         sub = self.session.declare_subscriber(keys.agent_stats(self.opts.swarm), on_stats)
         for reply in self.session.liveliness().get(keys.alive(self.opts.swarm), timeout=TIMEOUT_S):
             if reply.ok is not None:
@@ -165,7 +205,9 @@ class OperatorClient:
                     alive.setdefault(kn[0], set()).add(kn[1])
         time.sleep(listen_s)
         sub.undeclare()
-        return {"t_s": self.t, "alive": {k: sorted(v, key=lambda s: (len(s), s)) for k, v in alive.items()},
+        processes = fleet.rows()
+        fleet.close()
+        return {"t_s": self.t, "processes": processes, "alive": {k: sorted(v, key=lambda s: (len(s), s)) for k, v in alive.items()},
                 "agents": {i: {"rate_hz": m.rate_hz, "age_p50_ms": m.age_p50_ms, "age_p99_ms": m.age_p99_ms,
                                "sent": m.sent, "received": m.received, "dropped_malformed": m.dropped_malformed,
                                "neighbors": list(m.neighbors)} for i, m in sorted(stats.items())}}
