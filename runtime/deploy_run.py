@@ -170,10 +170,11 @@ class MachineLauncher(Launcher):
         clock = _ClockWatch(session, self.opts.swarm)
         sim_ok = False
         try:
-            self._ensure_kernels()
+            self._compile_kernels()   # a cold cache: in a child, while the hosts start
             self._start_agents()
             self._say(f"launch: {self.plan.machine}: router and {len(self.children)} hosts up "
                       f"(robots {ranges_text(i for g in self.groups for i in g) or 'none'}); logs in {self.logs}")
+            self._await_kernels()
             if self.plan.runs_sim:
                 if not self._wait_for_robots(monitor):
                     return self._summary_all(monitor, self._shutdown(), False, time.monotonic() - t_wall)
