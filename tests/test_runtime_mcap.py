@@ -118,7 +118,9 @@ def test_replay_publishes_the_recorded_samples_in_order_into_a_live_subscriber(r
     samples = list(records.read_samples(mcap))
     world = next(x.log_time_ns for x in samples if x.key == keys.sim_frame(opts.swarm))   # the first tick
     start = (world - samples[0].log_time_ns) / 1e9          # --from/--to: seconds after the first message
-    span = (start + 0.5, start + 2.5)
+    frames = [x.log_time_ns for x in samples if x.key == keys.sim_frame(opts.swarm)]
+    ran = (frames[-1] - world) / 1e9                        # a lockstep run's wall time: <1 s idle, many s loaded
+    span = (start + 0.2 * ran, start + 0.8 * ran)           # the middle of the run, whatever the machine's load
     with hub(opts.as_identity("hub")):
         listener = spawn("-c", LISTENER, opts.swarm, opts.endpoint)
         try:
@@ -131,7 +133,8 @@ def test_replay_publishes_the_recorded_samples_in_order_into_a_live_subscriber(r
         finally:
             got, lerr = stop(listener)
     lines = [line.split(" ") for line in got.splitlines() if line]
-    received = [tuple(x) for x in lines if x[0] != "token"]
+    recorded_keys = {x.key for x in samples}                 # not the live hub's own health beats
+    received = [tuple(x) for x in lines if x[0] != "token" and x[0] in recorded_keys]
     tokens = {x[1] for x in lines if x[0] == "token" and x[2] == "SampleKind.PUT"}
     replayed = list(records.read_samples(mcap, from_s=round(span[0], 3), to_s=round(span[1], 3)))
     expected = [(x.key, x.payload.hex()) for x in replayed if not x.is_liveliness]
