@@ -39,6 +39,7 @@ import numpy as np
 
 from zenswarm.agents.evader_laws import opponent, strategy_function
 from zenswarm.core import keys, wire
+from zenswarm.core.health import HealthBeat
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.core.signals import wait_for_signal
 
@@ -251,7 +252,8 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: thread
         subs = [session.declare_subscriber(keys.uav_state(swarm), on_state),
                 session.declare_subscriber(keys.pursuit_claim(swarm), on_claim),
                 session.declare_subscriber(keys.target_state(swarm), on_target),
-                session.liveliness().declare_subscriber(keys.alive(swarm, "pursuer"), on_alive)]
+                session.liveliness().declare_subscriber(keys.alive(swarm, "pursuer"), on_alive),
+                HealthBeat(session, session_opts, "evader").start()]      # its row of the fleet's health
         pub = session.declare_publisher(keys.target_command(swarm))
         events = session.declare_publisher(keys.pursuit_event(swarm))
         chase_step = EvaderStep(e, p, n, law, referee)

@@ -171,10 +171,20 @@ class _sim_clock:
         self.session.close()
 
 
+def _start_console(scenario_path, port: int, session_args: list[str], procs, log_dir) -> None:
+    """The web console of a pursuit run (UAVs, active pursuer, target, ZVD cells, wind); prints its URL."""
+    console = _start(["zenswarm.cli.main", "console", "--port", str(port), "--scenario", str(scenario_path),
+                      *session_args], "console", procs, log_dir)
+    line = console.next_line(60.0) or ""
+    if "http://" not in line:
+        raise ZenswarmError(f"the console did not start (exit code {console.poll()}; see its log)")
+    print(f"launch: {line.strip().removeprefix('console: ')}", flush=True)
+
+
 def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port: int = 7447, swarm: str = "default",
                    log_dir=None, kill: dict[int, float] | None = None, record=None, viewer: bool = False,
                    agent_nice: int = 0, agents_per_process=None, insecure: bool = False,
-                   credentials: Path | None = None) -> dict:
+                   credentials: Path | None = None, console_port: int | None = None) -> dict:
     """Run the scenario; ``kill`` = {pursuer id: chase time} SIGKILLs pursuer agents mid-chase (tests);
     ``agents_per_process`` (K or "auto"; default the scenario's ``runtime.agents_per_process``) > 1
     runs the pursuers in hosts of K over one Zenoh session each (``zenswarm host --role pursuer``);
@@ -183,7 +193,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
 
     Secure by default (``pursuit_session``): a hub with the swarm's access control, every process a
     client with its own identity from ``credentials`` (default: the swarm's folder); ``insecure``
-    runs plain tcp with the bridge as the hub."""
+    runs plain tcp with the bridge as the hub. ``console_port`` (``launch --console``): the web console
+    too, as the operator, once the bridge (which answers for the scenario) is up; its URL is printed."""
     from zenswarm.agents.pursuit_offline import library_reference, offline_for_scenario
     from zenswarm.core.scenario import load_scenario
 
@@ -210,6 +221,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), *(["--hub"] if insecure else []),
                          *common("bridge")], "bridge", procs, log_dir)
         _wait_ready(bridge, "bridge")
+        if console_port is not None:
+            _start_console(scenario_path, console_port, common("operator"), procs, log_dir)
         view = None
         if record is not None and str(record).endswith(".mcap"):   # every bus message (cli/record.py)
             view = _start(["zenswarm.cli.main", "record", str(record), "--scenario", str(scenario_path), *common("viewer")],
@@ -350,7 +363,7 @@ def result_line(s: dict) -> str:
 
 
 def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj, record=None, viewer=False,
-                      agents_per_process=None) -> None:
+                      agents_per_process=None, console_port: int | None = None) -> None:
     """``zenswarm launch`` for pursuit scenarios: run, print the result line, write the summary."""
     from zenswarm.core.session import port_in_use
 
@@ -360,7 +373,7 @@ def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj,
     port = int(session.endpoint.rpartition(":")[2])
     summary = launch_pursuit(scenario_path, single_pursuer, port, session.swarm, record=record, viewer=viewer,
                              agents_per_process=agents_per_process, insecure=session.insecure,
-                             credentials=session.credentials)
+                             credentials=session.credentials, console_port=console_port)
     if summary_path:
         Path(summary_path).write_text(json.dumps(summary, indent=1))
     print(result_line(summary))

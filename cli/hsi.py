@@ -19,6 +19,7 @@ import numpy as np
 
 from zenswarm.cli.common import emit, json_option
 from zenswarm.core.errors import ZenswarmError
+from zenswarm.core.session import with_session_params
 
 
 def _json_arg(text: str, name: str):
@@ -69,6 +70,7 @@ def _clean(a: np.ndarray) -> np.ndarray:
 
 
 @click.group("hsi")
+@with_session_params   # `zenswarm hsi --credentials DIR/operator device ...`, as after the subcommand
 def hsi() -> None:
     """Human-swarm interaction: manipulability, haptic force, achievability."""
 

@@ -12,6 +12,7 @@ import importlib
 import click
 
 from zenswarm.cli.common import run_cli
+from zenswarm.core.session import with_session_params
 
 #: subcommand -> (module, attribute, one-line help). Keep in alphabetical order within each part.
 COMMANDS: dict[str, tuple[str, str, str]] = {
@@ -70,6 +71,7 @@ def _unavailable(name: str) -> click.Command:
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("-v", "--verbose", count=True, help="More logging; -v also shows tracebacks on errors.")
+@with_session_params   # `zenswarm --swarm lab console`: read by the command that opens the session
 @click.version_option(package_name="zenswarm")
 @click.pass_context
 def cli(ctx: click.Context, verbose: int) -> None:

@@ -167,6 +167,12 @@ UAV_TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("subscribe", one(keys.target_command)),
         ("subscribe", one(keys.pursuit_event)),                   # the chase start sets the wind's clock
     ],
+    "operator": [                                                 # the web console's pursuit view
+        ("subscribe", one(keys.uav_state)),
+        ("subscribe", one(keys.pursuit_claim)),
+        ("subscribe", one(keys.target_state)),
+        ("subscribe", one(keys.pursuit_event)),
+    ],
     "evader": [
         ("publish", one(keys.target_command)),
         ("publish", one(keys.pursuit_event)),                     # start, capture, timeout

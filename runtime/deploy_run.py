@@ -16,6 +16,7 @@ rebuilds the access control and restarts the router (its clients reconnect by th
 from __future__ import annotations
 
 import json
+import os
 import threading
 import time
 from pathlib import Path
@@ -53,6 +54,8 @@ class MachineLauncher(Launcher):
         self.dep, self.bundle, self.wait_s = dep, Path(bundle), wait_s
         self.plan = plan(dep, machine, self.n)
         check_bundle(self.bundle, self.plan)
+        # the fleet's health names the machine of the deployment file, in this launcher and every child
+        os.environ["ZENSWARM_MACHINE"] = self.plan.machine
         self.credentials = self.bundle
         self.enforced: tuple[str, ...] = ()
         self.revocations: list[dict] = []

@@ -128,8 +128,11 @@ class ChaseLink:
                 if msg is not None:
                     self.on_command(msg)
 
+            from zenswarm.core.health import HealthBeat
+
             self._keep = (session.declare_subscriber(keys.pursuit_event(swarm), on_event),
-                          session.declare_subscriber(keys.target_command(swarm), on_command), session)
+                          session.declare_subscriber(keys.target_command(swarm), on_command),
+                          HealthBeat(session, opts, "fleet").start(), session)    # its row of the fleet's health
             self.pub = session.declare_publisher(keys.target_state(swarm))
             if self.ros2_scenario is not None:
                 from zenswarm.simworld.ros2_uav import UavRos2

@@ -27,6 +27,7 @@ COMMAND_LINES: dict[tuple[str, ...], list[str]] = {
     ("viz",): [],
     ("record",): ["run.mcap"],
     ("replay",): ["README.md"],          # any existing file: the session options are refused before it is read
+    ("hsi",): [],
     ("hsi", "feedback"): ["scenarios/leader_follower.toml"],
     ("hsi", "device"): ["scenarios/leader_follower.toml"],
     ("operator",): [],
@@ -40,7 +41,7 @@ COMMAND_LINES: dict[tuple[str, ...], list[str]] = {
     ("operator", "play"): ["examples/spread.toml"],
     ("operator", "haptic"): [],
 }
-GROUPS = {("operator",), ("operator", "density")}
+GROUPS = {("operator",), ("operator", "density"), ("hsi",)}
 
 
 def _walk(command, path=()):
@@ -55,7 +56,7 @@ def _walk(command, path=()):
 
 
 def test_every_command_with_a_session_is_listed_here():
-    found = {p for p in _walk(cli) if p[0] in COMMANDS}
+    found = {p for p in _walk(cli) if p and p[0] in COMMANDS}
     assert found == set(COMMAND_LINES)
 
 
@@ -69,6 +70,15 @@ def test_after_the_subcommand(path, capsys):
 def test_before_the_subcommand_at_each_level(path, capsys):
     for cut in (1, 2):
         assert main([*path[:cut], "--swarm", BAD, *path[cut:], *COMMAND_LINES[path]]) == 2
+        assert capsys.readouterr().err.strip() == REFUSAL
+
+
+@pytest.mark.parametrize("path", [p for p in COMMAND_LINES if p not in GROUPS], ids=" ".join)
+def test_before_every_command_and_between_hsi_and_its_subcommand(path, capsys):
+    assert main(["--swarm", BAD, *path, *COMMAND_LINES[path]]) == 2
+    assert capsys.readouterr().err.strip() == REFUSAL
+    if path[0] == "hsi":
+        assert main(["hsi", "--swarm", BAD, *path[1:], *COMMAND_LINES[path]]) == 2
         assert capsys.readouterr().err.strip() == REFUSAL
 
 

@@ -6,17 +6,22 @@ one line naming the first difference."""
 from __future__ import annotations
 
 import re
+import signal
 import subprocess
 import sys
+import threading
 import time
 import tomllib
 
-from console_helpers import URL
+import pytest
+from console_helpers import URL, Console
 from launched_console import launched_console
 from runtime_helpers import stop, wait_until, zenswarm
 
 from zenswarm.core import running_scenario
-from zenswarm.core.session import open_session
+from zenswarm.core.session import SessionOptions, free_port, open_session
+
+pytestmark = pytest.mark.processes
 
 
 def _cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
@@ -75,3 +80,43 @@ def test_console_with_no_swarm_keeps_the_start_hint(tmp_path):
     assert done.returncode == 2
     assert "no swarm 'nobody' is running" in done.stderr and "zenswarm launch" in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.timeout(600)
+def test_launch_console_serves_a_secure_pursuit_run_and_every_uav_process_has_a_health_row(tmp_path):
+    """``zenswarm launch pursuit.toml --console`` on the secure default: the console (as the operator,
+    whose rows now cover the pursuit view) shows the twelve UAVs and the target, and the fleet's
+    health lists the vehicles' world, the bridge, the evader and the pursuers, each alive."""
+    from test_pursuit_scenario import copy_scenario
+
+    path = copy_scenario(tmp_path)
+    endpoint = f"tls/127.0.0.1:{free_port()}"
+    launch = zenswarm("launch", str(path), "--console", "--console-port", "0", "--endpoint", endpoint)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(launch.stdout.readline, "")), daemon=True)
+    reader.start()
+    try:
+        assert wait_until(lambda: any(URL.search(ln) for ln in lines) or launch.poll() is not None, 180), lines
+        m = next((URL.search(ln) for ln in lines if URL.search(ln)), None)
+        assert m, (lines, launch.stderr.read() if launch.poll() is not None else "")
+        c = Console(m.group(1), m.group(2), SessionOptions(endpoint=endpoint))
+        assert c.state()["kind"] == "pursuit"
+
+        def roles_alive() -> set[str]:
+            return {r["role"] for r in c.state()["processes"] if r["alive"]}
+
+        needed = {"hub", "fleet", "bridge", "evader", "console"}
+        assert wait_until(lambda: needed <= roles_alive(), 120), c.state()["processes"]
+        assert wait_until(lambda: len(c.state()["robots"]) == 12, 120), c.state()["robots"]
+        assert wait_until(lambda: c.scene()["pursuit"]["target"] is not None, 60)
+        # the pursuers beat too (they are hosts of the one runtime), one row per process, all twelve ids
+        def pursuer_ids() -> set[int]:
+            return {i for r in c.state()["processes"] if r["alive"] and r["role"] in ("agent", "host") for i in r["ids"]}
+
+        assert wait_until(lambda: pursuer_ids() == set(range(12)), 120), c.state()["processes"]
+        assert launch.wait(timeout=300) == 0, launch.stderr.read()[-2000:]
+    finally:
+        if launch.poll() is None:
+            launch.send_signal(signal.SIGTERM)
+            launch.wait(timeout=60)
+        reader.join(timeout=5)
