@@ -219,13 +219,8 @@ class MachineLauncher(Launcher):
             t = monitor.snapshot()[0]
             self._watch_router(t)
             if self.plan.runs_sim:
-                sim = self.children["sim"]
-                if not sim.alive():
-                    code = sim.proc.returncode
-                    if code != 0:
-                        self._event("sim", sim, code)
-                        self._say(f"launch: simworld exited with code {code}; see {sim.log_path}")
-                    return code == 0
+                if (ended := self._sim_ended()) is not None:
+                    return ended
                 if self.checkpoint is not None and time.monotonic() >= next_checkpoint:
                     next_checkpoint = time.monotonic() + self.cfg.checkpoint_every_s
                     self.checkpoint(self._summary_all(monitor, {}, False, time.monotonic() - self.t_wall, final=False))

@@ -386,6 +386,17 @@ class Launcher:
                 self._terminate([self.hub])
         return self._summary(monitor, agents, sim_ok, time.monotonic() - t_wall)
 
+    def _sim_ended(self) -> bool | None:
+        """None while simworld runs; once it has exited, whether it ended the run well (the run's end)."""
+        sim = self.children["sim"]
+        if sim.alive():
+            return None
+        code = sim.proc.returncode
+        if code != 0:
+            self._event("sim", sim, code)
+            self._say(f"launch: simworld exited with code {code}; see {sim.log_path}")
+        return code == 0
+
     def _start_console(self) -> None:
         """The web console, as the operator; its URL (with the run's token) is printed even with
         --quiet. It is given the scenario file, since simworld may not answer for it yet."""
@@ -424,13 +435,8 @@ class Launcher:
             if self.checkpoint is not None and time.monotonic() >= next_checkpoint:
                 next_checkpoint = time.monotonic() + self.cfg.checkpoint_every_s
                 self.checkpoint(self._summary(monitor, {}, False, time.monotonic() - self.t_wall, final=False))
-            sim = self.children["sim"]
-            if not sim.alive():
-                code = sim.proc.returncode
-                if code != 0:
-                    self._event("sim", sim, code)
-                    self._say(f"launch: simworld exited with code {code}; see {sim.log_path}")
-                return code == 0
+            if (ended := self._sim_ended()) is not None:
+                return ended
             if self.hub is not None and not self.hub.alive():
                 self._event("hub", self.hub, self.hub.proc.returncode)
                 if self.cfg.restart_hub:
