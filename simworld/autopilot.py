@@ -1,9 +1,20 @@
-"""A simulated autopilot as a pure state machine: MAVLink messages in, MAVLink messages out.
+"""Simulated autopilots as pure state machines: MAVLink messages in, MAVLink messages out.
 
-``Autopilot.handle(msg, now)`` answers one received message; ``Autopilot.tick(now)`` advances the
-flight dynamics (simworld/vehicle.py) to ``now`` and returns the telemetry that has fallen due.
-There is no socket and no clock here (simworld/endpoint.py adds those), so every rule below is
-tested with plain function calls in tests/test_mavlink_autopilot.py.
+Two halves, one state:
+
+- ``Autopilot`` is one vehicle's message side. ``Autopilot.handle(msg, now)`` answers one received
+  message (commands, modes, arming, setpoints, parameters) and ``encoder`` writes its telemetry.
+- ``AutopilotArrays`` holds every vehicle's flight state as arrays, one row per vehicle, and
+  ``advance(now)`` steps them all at once: the offboard-loss rule, each mode's guidance, the
+  flight dynamics (simworld/vehicle.py) and the end of take-offs and landings. ``due(now)`` says
+  which telemetry has fallen due, vehicle by vehicle. (A fleet of 200 vehicles stepped one Python
+  object at a time never idled: 62-79 % of its samples were in the per-vehicle tick.)
+
+Each ``Autopilot`` reads and writes its own row (``state``, ``row``); one made on its own is a
+fleet of one, and its ``tick(now)`` advances it and returns its telemetry due. There is no
+socket and no clock here (simworld/endpoint.py adds those), so every rule below is tested with
+plain function calls in tests/test_mavlink_autopilot.py, and the array step against the
+per-vehicle one (tests/autopilot_reference.py) in tests/test_autopilot_arrays.py.
 
 Behaviour follows PX4 (default) or ArduPilot Copter (``flavour="ardupilot"``), as documented by
 each project:
@@ -32,7 +43,7 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.simworld import modes
 from zenswarm.simworld.params import ParamTable
 from zenswarm.simworld.telemetry import TelemetryEncoder
-from zenswarm.simworld.vehicle import VehicleParams, VehicleState, ned_to_world, step
+from zenswarm.simworld.vehicle import VehicleParams, VehicleState, ned_to_world, step_many
 
 #: Default telemetry rates in Hz (roughly PX4's "onboard" link profile, reduced for 50 vehicles).
 DEFAULT_RATES_HZ = {
@@ -44,12 +55,13 @@ DEFAULT_RATES_HZ = {
     mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     mav.MAVLINK_MSG_ID_HOME_POSITION: 0.2,
 }
+MSG_IDS = tuple(DEFAULT_RATES_HZ)  # the columns of the telemetry schedule
 R = mav  # short alias for result codes below
 HOLD_GAIN = 1.0  # 1/s, position-hold and position-setpoint P gain
 LAND_SPEED_M_S = 0.7
 AUTO_DISARM_S = 2.0  # COM_DISARM_LAND
 GUIDED_TIMEOUT_S = 3.0
-
+SUBSTEP_S = 0.02  # a slow caller's interval is cut into steps this long: the lag stays stable
 
 @dataclass(frozen=True)
 class AutopilotConfig:
@@ -91,34 +103,287 @@ class Setpoint:
     yaw_rad: float | None
 
 
-class Autopilot:
-    """One vehicle's autopilot. Not thread-safe; the endpoint calls it from one loop."""
+#: Every mode a simulated vehicle can be in; the arrays hold its index (string comparisons over an
+#: object array cost more than the whole step).
+MODES = tuple(dict.fromkeys(("STABILIZE", *modes.PX4_SUPPORTED, *modes.ARDUPILOT_SUPPORTED)))
+CODE = {name: i for i, name in enumerate(MODES)}
+OFFBOARD, GUIDED, TAKEOFF = CODE["OFFBOARD"], CODE["GUIDED"], CODE["AUTO.TAKEOFF"]
 
-    def __init__(self, config: AutopilotConfig, wind, now: float = 0.0, encoder=None):
+
+def _is(mode: np.ndarray, *names: str) -> np.ndarray:
+    out = mode == CODE[names[0]]
+    for name in names[1:]:
+        out |= mode == CODE[name]
+    return out
+
+
+class AutopilotArrays:
+    """Every vehicle's flight state, one row per vehicle, world frame: what ``advance`` steps.
+
+    Rows of ``position``, ``air_velocity``, ``ground_velocity``, ``home``, ``hold`` (N, 3); per
+    vehicle ``armed``, ``mode`` (an index into MODES), ``yaw``, ``failsafe_active``,
+    ``landed_at`` (NaN: not landed); the last setpoint as ``sp_on``, ``sp_time``,
+    ``sp_velocity``/``sp_has_velocity``, ``sp_position``/``sp_has_position``, ``sp_yaw`` (NaN:
+    none); the telemetry schedule ``interval``/``next_due`` (N, len(MSG_IDS)), NaN: stream off.
+    The rare transitions (a failsafe, a take-off's end, a landing's disarm) are found here on
+    arrays and applied by the vehicle's ``Autopilot``, which also keeps its events and counters.
+    """
+
+    def __init__(self, configs: list[AutopilotConfig], wind, now: float = 0.0):
+        n = len(configs)
+        self.wind, self.time = wind, now
+        self.position = np.zeros((n, 3))
+        for i, c in enumerate(configs):
+            self.position[i] = VehicleState.at_rest(c.start_m).position_m
+        self.air_velocity, self.ground_velocity = np.zeros((n, 3)), np.zeros((n, 3))
+        self.home, self.hold = self.position.copy(), self.position.copy()
+        self.armed = np.zeros(n, bool)
+        self.mode = np.array([CODE["AUTO.LOITER" if c.flavour == "px4" else "STABILIZE"] for c in configs], dtype=np.int8)
+        self.yaw = np.zeros(n)
+        self.failsafe_active = np.zeros(n, bool)
+        self.landed_at = np.full(n, np.nan)
+        self.sp_on, self.sp_time = np.zeros(n, bool), np.zeros(n)
+        self.sp_velocity, self.sp_has_velocity = np.zeros((n, 3)), np.zeros(n, bool)
+        self.sp_position, self.sp_has_position = np.zeros((n, 3)), np.zeros(n, bool)
+        self.sp_yaw = np.full(n, np.nan)
+        self.px4 = np.array([c.flavour == "px4" for c in configs])
+        self.offboard_loss_s = np.array([c.offboard_loss_s for c in configs], dtype=float)  # COM_OF_LOSS_T
+        self.limits = tuple(np.array([getattr(c.params, name) for c in configs], dtype=float)
+                            for name in ("airspeed_max_m_s", "climb_max_m_s", "accel_max_m_s2", "tau_s"))
+        self.interval = np.tile([1.0 / DEFAULT_RATES_HZ[mid] for mid in MSG_IDS], (n, 1))
+        self.next_due = np.full((n, len(MSG_IDS)), float(now))
+        self.members: list[Autopilot | None] = [None] * n
+
+    def __len__(self) -> int:
+        return len(self.mode)
+
+    @property
+    def on_ground(self) -> np.ndarray:
+        return self.position[:, 2] <= 1e-6
+
+    # ----------------------------------------------------------------- time
+    def advance(self, now: float) -> None:
+        """Advance every vehicle's rules and dynamics to ``now``."""
+        dt = now - self.time
+        if dt <= 0:
+            return
+        self._offboard_loss(now)
+        n = max(1, int(math.ceil(dt / SUBSTEP_S)))
+        for k in range(n):
+            t = self.time + k * dt / n
+            setpoint, motors = self._guidance(t)
+            w = np.asarray(self.wind.velocity(self.position[:, :2], t), dtype=float).reshape(-1, 2)
+            self.position, self.air_velocity, self.ground_velocity = step_many(
+                self.position, self.air_velocity, setpoint, motors, w, dt / n, *self.limits)
+        self.time = now
+        self._after_motion(now)
+
+    def due(self, now: float, rows=None) -> list[tuple[int, list[int]]]:
+        """The telemetry due at ``now`` as (row, message ids), for ``rows`` (default: all); each
+        stream keeps its phase but never queues a burst after a stall."""
+        view = slice(None) if rows is None else np.asarray(rows)
+        base = np.arange(len(self))[view]
+        hit = now >= self.next_due[view]  # NaN (stream off) is never due
+        r, c = np.nonzero(hit)
+        if not len(r):
+            return []
+        r = base[r]
+        interval = self.interval[r, c]
+        self.next_due[r, c] = np.maximum(self.next_due[r, c] + interval, now + 0.5 * interval)
+        out: list[tuple[int, list[int]]] = []
+        for row, col in zip(r.tolist(), c.tolist()):
+            if not out or out[-1][0] != row:
+                out.append((row, []))
+            out[-1][1].append(MSG_IDS[col])
+        return out
+
+    def _offboard_loss(self, now: float) -> None:
+        lost = (self.px4 & self.armed & (self.mode == OFFBOARD)
+                & (~self.sp_on | (now - self.sp_time > self.offboard_loss_s)))
+        for i in np.flatnonzero(lost):
+            self.members[i]._failsafe(now)
+
+    def _guidance(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Every vehicle's world-frame ground-velocity setpoint (N, 3) for its mode, and whether
+        its motors run (disarmed: off). The rarer branches are skipped when no vehicle takes them."""
+        p, mode, armed = self.position, self.mode, self.armed
+        on_ground = self.on_ground
+        offboard = mode == OFFBOARD
+        following = armed & (offboard | (mode == GUIDED)) & self.sp_on
+        fresh = following & (offboard | (t - self.sp_time <= GUIDED_TIMEOUT_S) | ~self.sp_has_velocity)
+        turn = fresh & ~np.isnan(self.sp_yaw)
+        if turn.any():
+            self.yaw[turn] = self.sp_yaw[turn]
+        v = np.where(self.sp_has_velocity[:, None], self.sp_velocity, 0.0)
+        v = v + np.where(self.sp_has_position[:, None], HOLD_GAIN * (self.sp_position - p), 0.0)
+        v[fresh & ~self.sp_has_position & on_ground & (v[:, 2] <= 0)] = 0.0  # a velocity alone never digs in
+        rest = armed & ~fresh
+        if not rest.any():
+            return v, armed.copy()
+        expired = following & ~fresh  # ArduPilot: velocity timeout -> stop and hold here
+        if expired.any():
+            self.hold[expired] = p[expired]
+            self.sp_on[expired] = False
+        land, rtl = rest & _is(mode, "AUTO.LAND", "LAND"), rest & _is(mode, "AUTO.RTL", "RTL")
+        hover = rest & ~land & ~rtl
+        still = hover & on_ground & (mode != TAKEOFF)
+        hover &= ~still
+        if land.any():
+            v[land, :2] = HOLD_GAIN * (self.hold[land, :2] - p[land, :2])
+            v[land, 2] = -LAND_SPEED_M_S
+        if rtl.any():
+            d = self.home[:, :2] - p[:, :2]
+            v[rtl, :2] = HOLD_GAIN * d[rtl] * 3.0
+            v[rtl, 2] = 0.0
+            home = rtl & (np.hypot(d[:, 0], d[:, 1]) < 0.3)  # back over home: land there
+            self.hold[home, :2], self.hold[home, 2] = self.home[home, :2], 0.0
+            mode[home & (mode == CODE["AUTO.RTL"])] = CODE["AUTO.LAND"]
+            mode[home & (mode == CODE["RTL"])] = CODE["LAND"]
+        v[still] = 0.0
+        v[hover] = HOLD_GAIN * (self.hold[hover] - p[hover]) * np.array([1.0, 1.0, 1.5])
+        return v, armed.copy()
+
+    def _after_motion(self, now: float) -> None:
+        took_off = (self.mode == TAKEOFF) & (np.abs(self.position[:, 2] - self.hold[:, 2]) < 0.1)
+        for i in np.flatnonzero(took_off):
+            self.members[i]._takeoff_done(now)
+        landing = self.armed & self.on_ground & _is(self.mode, "AUTO.LAND", "LAND")
+        if not landing.any():
+            return
+        touched = landing & np.isnan(self.landed_at)
+        self.landed_at[touched] = now
+        for i in np.flatnonzero(landing & ~touched & (now - self.landed_at >= AUTO_DISARM_S)):
+            self.members[i]._disarm(now)
+
+
+def fleet_autopilots(configs: list[AutopilotConfig], wind, now: float = 0.0) -> list["Autopilot"]:
+    """One ``Autopilot`` per config over one shared ``AutopilotArrays`` (row i: configs[i])."""
+    state = AutopilotArrays(configs, wind, now)
+    return [Autopilot(c, wind, now, state=state, row=i) for i, c in enumerate(configs)]
+
+
+class Autopilot:
+    """One vehicle's autopilot: its messages, over its row of an ``AutopilotArrays``. Not
+    thread-safe; the endpoint calls it from one loop."""
+
+    def __init__(self, config: AutopilotConfig, wind, now: float = 0.0, encoder=None,
+                 state: AutopilotArrays | None = None, row: int = 0):
         self.config = config
         self.wind = wind
         self.flavour = config.flavour
         self.boot = now
-        self.time = now
-        self.vehicle = VehicleState.at_rest(config.start_m)
-        self.home_m = self.vehicle.position_m.copy()
-        self.armed = False
-        self.mode = "AUTO.LOITER" if self.flavour == "px4" else "STABILIZE"
-        self.hold_m = self.home_m.copy()
-        self.yaw_rad = 0.0
-        self.setpoint: Setpoint | None = None
+        self.state = state if state is not None else AutopilotArrays([config], wind, now)
+        self.row = row
+        self.state.members[row] = self
         self.setpoint_times: deque[float] = deque(maxlen=64)
         self.first_setpoint_s: float | None = None
         self.last_setpoint_s: float | None = None
-        self.failsafe_active = False
-        self.landed_at: float | None = None
         self.counters = {"received": 0, "setpoints": 0, "ignored_setpoints": 0, "unexpected": 0,
                          "commands": 0, "failsafes": 0}
-        self.intervals_s = {mid: 1.0 / hz for mid, hz in DEFAULT_RATES_HZ.items()}
-        self.next_due = {mid: now for mid in self.intervals_s}
         self.encoder = encoder or TelemetryEncoder(config)
         self.events: list[tuple[float, str]] = []  # (time, description): mode changes, failsafes
         self.params = ParamTable.for_flavour(self.flavour, config.takeoff_alt_m, config.offboard_loss_s)
+
+    # ----------------------------------------------------------------- its row
+    @property
+    def time(self) -> float:
+        return self.state.time
+
+    @time.setter
+    def time(self, value: float) -> None:
+        self.state.time = value
+
+    @property
+    def vehicle(self) -> VehicleState:
+        s, i = self.state, self.row
+        return VehicleState(s.position[i].copy(), s.air_velocity[i].copy(), s.ground_velocity[i].copy())
+
+    @vehicle.setter
+    def vehicle(self, value: VehicleState) -> None:
+        s, i = self.state, self.row
+        s.position[i], s.air_velocity[i], s.ground_velocity[i] = (value.position_m, value.air_velocity_m_s,
+                                                                  value.ground_velocity_m_s)
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.state.armed[self.row])
+
+    @armed.setter
+    def armed(self, value: bool) -> None:
+        self.state.armed[self.row] = value
+
+    @property
+    def mode(self) -> str:
+        return MODES[self.state.mode[self.row]]
+
+    @mode.setter
+    def mode(self, value: str) -> None:
+        self.state.mode[self.row] = CODE[value]
+
+    @property
+    def home_m(self) -> np.ndarray:
+        return self.state.home[self.row].copy()
+
+    @property
+    def hold_m(self) -> np.ndarray:
+        return self.state.hold[self.row].copy()
+
+    @hold_m.setter
+    def hold_m(self, value) -> None:
+        self.state.hold[self.row] = value
+
+    @property
+    def yaw_rad(self) -> float:
+        return float(self.state.yaw[self.row])
+
+    @yaw_rad.setter
+    def yaw_rad(self, value: float) -> None:
+        self.state.yaw[self.row] = value
+
+    @property
+    def failsafe_active(self) -> bool:
+        return bool(self.state.failsafe_active[self.row])
+
+    @failsafe_active.setter
+    def failsafe_active(self, value: bool) -> None:
+        self.state.failsafe_active[self.row] = value
+
+    @property
+    def landed_at(self) -> float | None:
+        t = float(self.state.landed_at[self.row])
+        return None if math.isnan(t) else t
+
+    @landed_at.setter
+    def landed_at(self, value: float | None) -> None:
+        self.state.landed_at[self.row] = np.nan if value is None else value
+
+    @property
+    def setpoint(self) -> Setpoint | None:
+        s, i = self.state, self.row
+        if not s.sp_on[i]:
+            return None
+        yaw = float(s.sp_yaw[i])
+        return Setpoint(float(s.sp_time[i]), s.sp_velocity[i].copy() if s.sp_has_velocity[i] else None,
+                        s.sp_position[i].copy() if s.sp_has_position[i] else None, None if math.isnan(yaw) else yaw)
+
+    @setpoint.setter
+    def setpoint(self, sp: Setpoint | None) -> None:
+        s, i = self.state, self.row
+        s.sp_on[i] = sp is not None
+        if sp is None:
+            return
+        s.sp_time[i] = sp.received_at
+        s.sp_has_velocity[i], s.sp_velocity[i] = sp.velocity_m_s is not None, \
+            (0.0 if sp.velocity_m_s is None else sp.velocity_m_s)
+        s.sp_has_position[i], s.sp_position[i] = sp.position_m is not None, \
+            (0.0 if sp.position_m is None else sp.position_m)
+        s.sp_yaw[i] = np.nan if sp.yaw_rad is None else sp.yaw_rad
+
+    @property
+    def intervals_s(self) -> dict[int, float]:
+        """The telemetry streams on, message id -> interval in s."""
+        row = self.state.interval[self.row]
+        return {mid: float(x) for mid, x in zip(MSG_IDS, row) if not math.isnan(x)}
 
     # ----------------------------------------------------------------- queries
     @property
@@ -176,7 +441,10 @@ class Autopilot:
             return []
         if kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
             if msg.target_system in (0, self.config.system_id):
-                return self.params.handle(msg, self.encoder)
+                replies = self.params.handle(msg, self.encoder)
+                if self.flavour == "px4":
+                    self.state.offboard_loss_s[self.row] = self.params.get("COM_OF_LOSS_T")
+                return replies
             return []
         self.counters["unexpected"] += 1
         return []
@@ -292,16 +560,14 @@ class Autopilot:
         mid = int(msg_id)
         if mid not in self.encoder.streamable:
             return R.MAV_RESULT_UNSUPPORTED
+        col, s = MSG_IDS.index(mid), self.state
         if interval_us is None or interval_us == 0:
-            self.intervals_s[mid] = 1.0 / DEFAULT_RATES_HZ[mid] if mid in DEFAULT_RATES_HZ else None
+            s.interval[self.row, col] = 1.0 / DEFAULT_RATES_HZ[mid]
         elif interval_us < 0:
-            self.intervals_s[mid] = None  # -1: stop the stream
+            s.interval[self.row, col] = np.nan  # -1: stop the stream
         else:
-            self.intervals_s[mid] = max(interval_us * 1e-6, 0.005)  # at most 200 Hz
-        if self.intervals_s.get(mid) is None:
-            self.intervals_s.pop(mid, None)
-        else:
-            self.next_due[mid] = now
+            s.interval[self.row, col] = max(interval_us * 1e-6, 0.005)  # at most 200 Hz
+        s.next_due[self.row, col] = np.nan if math.isnan(s.interval[self.row, col]) else now
         return R.MAV_RESULT_ACCEPTED
 
     def _one_shot(self, msg_id: int, now: float):
@@ -343,77 +609,26 @@ class Autopilot:
 
     # ----------------------------------------------------------------- time
     def tick(self, now: float) -> list:
-        """Advance dynamics and rules to ``now``; return the telemetry due."""
-        dt = now - self.time
-        if dt > 0:
-            self._rules(now)
-            # sub-step so a slow caller does not make the first-order lag unstable
-            n = max(1, int(math.ceil(dt / 0.02)))
-            for k in range(n):
-                t = self.time + k * dt / n
-                self.vehicle = step(self.vehicle, self._guidance(t), self.wind, t, dt / n, self.config.params)
-            self.time = now
-            self._after_motion(now)
-        out = []
-        for mid, interval in self.intervals_s.items():
-            if now >= self.next_due.get(mid, now):
-                out.append(self.encoder.encode(mid, self, now))
-                # keep the phase, but never queue a burst after a stall
-                self.next_due[mid] = max(self.next_due.get(mid, now) + interval, now + 0.5 * interval)
-        return out
+        """Advance the fleet this autopilot flies in (alone: itself) to ``now``; return its telemetry due."""
+        self.state.advance(now)
+        due = self.state.due(now, [self.row])
+        return self.telemetry(due[0][1], now) if due else []
 
-    def _rules(self, now: float) -> None:
-        if (self.flavour == "px4" and self.armed and self.mode == "OFFBOARD"
-                and (self.setpoint is None or now - self.setpoint.received_at > self.params.get("COM_OF_LOSS_T"))):
-            target = "AUTO.LAND" if self.config.failsafe == "land" else "AUTO.LOITER"
-            self._enter(target, now)
-            self.failsafe_active = True
-            self.counters["failsafes"] += 1
-            self._event(now, f"failsafe: offboard signal lost -> {target}")
+    def telemetry(self, msg_ids, now: float) -> list:
+        return [self.encoder.encode(mid, self, now) for mid in msg_ids]
 
-    def _guidance(self, t: float):
-        """World-frame ground-velocity setpoint for the current mode (None: motors off)."""
-        if not self.armed:
-            return None
-        p = self.vehicle.position_m
-        if self.mode in ("OFFBOARD", "GUIDED") and self.setpoint is not None:
-            sp = self.setpoint
-            fresh = self.mode == "OFFBOARD" or t - sp.received_at <= GUIDED_TIMEOUT_S or sp.velocity_m_s is None
-            if fresh:
-                if sp.yaw_rad is not None:
-                    self.yaw_rad = sp.yaw_rad
-                v = np.zeros(3) if sp.velocity_m_s is None else sp.velocity_m_s.copy()
-                if sp.position_m is not None:
-                    v = v + HOLD_GAIN * (sp.position_m - p)
-                if sp.position_m is None and self.vehicle.on_ground and v[2] <= 0:
-                    return np.zeros(3)
-                return v
-            if self.mode == "GUIDED":
-                self.hold_m = p.copy()  # ArduPilot: velocity timeout -> stop and hold here
-                self.setpoint = None
-        if self.mode in ("AUTO.LAND", "LAND"):
-            return np.array([*(HOLD_GAIN * (self.hold_m[:2] - p[:2])), -LAND_SPEED_M_S])
-        if self.mode in ("AUTO.RTL", "RTL"):
-            d = self.home_m[:2] - p[:2]
-            if np.hypot(*d) < 0.3:
-                self.hold_m = np.array([*self.home_m[:2], 0.0])
-                self.mode = "AUTO.LAND" if self.flavour == "px4" else "LAND"
-            return np.array([*(HOLD_GAIN * d * 3.0), 0.0])
-        if self.vehicle.on_ground and self.mode != "AUTO.TAKEOFF":
-            return np.zeros(3)
-        return HOLD_GAIN * (self.hold_m - p) * np.array([1.0, 1.0, 1.5])
+    # the rare transitions AutopilotArrays finds on arrays, applied one vehicle at a time
+    def _failsafe(self, now: float) -> None:
+        target = "AUTO.LAND" if self.config.failsafe == "land" else "AUTO.LOITER"
+        self._enter(target, now)
+        self.failsafe_active = True
+        self.counters["failsafes"] += 1
+        self._event(now, f"failsafe: offboard signal lost -> {target}")
 
-    def _after_motion(self, now: float) -> None:
-        p = self.vehicle.position_m
-        if self.mode == "AUTO.TAKEOFF" and abs(p[2] - self.hold_m[2]) < 0.1:
-            target = self.hold_m.copy()
-            self._enter("AUTO.LOITER", now)  # PX4 switches to Hold when the takeoff is done
-            self.hold_m = target
-        if self.armed and self.vehicle.on_ground and self.mode in ("AUTO.LAND", "LAND"):
-            if self.landed_at is None:
-                self.landed_at = now
-            elif now - self.landed_at >= AUTO_DISARM_S:
-                self._disarm(now)
+    def _takeoff_done(self, now: float) -> None:
+        target = self.hold_m
+        self._enter("AUTO.LOITER", now)  # PX4 switches to Hold when the takeoff is done
+        self.hold_m = target
 
     def _event(self, now: float, text: str) -> None:
         self.events.append((now, text))

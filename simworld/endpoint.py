@@ -14,7 +14,9 @@ a reply goes out on the link its request came in on. With more than 40 vehicles 
 onboard bases overlap (14540 + 40 = 14580): pass other bases.
 
 ``Fleet.run(stop)`` is the imperative shell: it waits on the sockets until the next tick, hands
-every datagram to the vehicle's pure ``Autopilot`` and sends what it returns. Malformed datagrams
+every datagram to the vehicle's pure ``Autopilot`` and sends what it returns; each tick steps every
+vehicle at once (``AutopilotArrays.advance``) and sends each vehicle's telemetry due as one
+datagram per link, as PX4's MAVLink module sends a transmit cycle's messages. Malformed datagrams
 are counted (``bad_datagrams``), never fatal.
 """
 
@@ -31,7 +33,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.mavlink_udp import HOST, parse_datagram
-from zenswarm.simworld.autopilot import Autopilot, AutopilotConfig
+from zenswarm.simworld.autopilot import Autopilot, AutopilotConfig, fleet_autopilots
 
 log = logging.getLogger(__name__)
 
@@ -106,15 +108,16 @@ class _Channel:
         self.sent_to_peer = 0  # sent since a client first wrote to this link (loss figures)
         self.send_errors = 0
 
-    def send(self, data: bytes) -> None:
+    def send(self, data: bytes, frames: int = 1) -> None:
+        """One datagram of ``frames`` MAVLink frames (the counters count frames)."""
         for addr in (self.remote, self.peer):
             if addr is None or (addr is self.peer and addr == self.remote):
                 continue
             try:
                 self.sock.sendto(data, addr)
-                self.sent += 1
+                self.sent += frames
                 if self.peer is not None:
-                    self.sent_to_peer += 1
+                    self.sent_to_peer += frames
             except OSError:
                 self.send_errors += 1  # e.g. ECONNREFUSED on loopback: nobody listening yet
 
@@ -151,11 +154,13 @@ class _Link:
         return data
 
     def send(self, messages, channels=None) -> None:
-        """Telemetry goes out on every link; a reply only on the link its request came in on."""
-        for msg in messages:
-            data = self._pack(msg)
-            for channel in channels or self.channels:
-                channel.send(data)
+        """All of ``messages`` in one datagram: telemetry on every link, a reply only on the link
+        its request came in on."""
+        if not messages:
+            return
+        data = b"".join(self._pack(msg) for msg in messages)
+        for channel in channels or self.channels:
+            channel.send(data, len(messages))
 
     def receive(self, channel: _Channel, now: float) -> None:
         while True:
@@ -186,9 +191,11 @@ class Fleet:
         self.t0 = clock()
         self.tick_s = 1.0 / tick_hz
         self.links: list[_Link] = []
+        members = fleet_autopilots(configs, wind, now=0.0)
+        self.state = members[0].state if members else None
         try:
-            for config in configs:
-                self.links.append(_Link(Autopilot(config, wind, now=0.0), config.index, ports))
+            for config, autopilot in zip(configs, members):
+                self.links.append(_Link(autopilot, config.index, ports))
         except Exception:
             self.close()
             raise
@@ -217,8 +224,11 @@ class Fleet:
             now = self.now()
             if now >= next_tick:
                 with self.lock:
-                    for link in self.links:
-                        link.send(link.autopilot.tick(now))
+                    if self.state is not None:
+                        self.state.advance(now)
+                        for row, msg_ids in self.state.due(now):
+                            link = self.links[row]
+                            link.send(link.autopilot.telemetry(msg_ids, now))
                 if on_tick is not None:
                     on_tick(now, self)
                 next_tick = max(next_tick + self.tick_s, now)

@@ -25,7 +25,6 @@ climbing) the vehicle sits still: wind does not move a landed aircraft.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,52 +81,41 @@ class VehicleState:
         return bool(self.position_m[2] <= 1e-6)
 
 
-def saturate_air_velocity(v_air, params: VehicleParams) -> np.ndarray:
-    """Horizontal part clipped to the airspeed limit (direction kept), vertical to the climb limit."""
-    vx, vy, vz = (float(c) for c in v_air)
-    return np.array(_saturated(vx, vy, vz, params))
+def step_many(position, air_velocity, ground_velocity_setpoint, motors, wind, dt: float,
+              airspeed_max, climb_max, accel_max, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Advance N vehicles by ``dt`` (> 0) towards their world-frame ground-velocity setpoints (N, 3).
 
-
-def _saturated(vx: float, vy: float, vz: float, params: VehicleParams) -> tuple[float, float, float]:
-    speed = math.hypot(vx, vy)
-    if speed > params.airspeed_max_m_s:
-        vx, vy = vx * params.airspeed_max_m_s / speed, vy * params.airspeed_max_m_s / speed
-    return vx, vy, min(max(vz, -params.climb_max_m_s), params.climb_max_m_s)
-
-
-def step(state: VehicleState, ground_velocity_setpoint, wind, t: float, dt: float,
-         params: VehicleParams) -> VehicleState:
-    """Advance by ``dt`` towards a world-frame ground-velocity setpoint (3,) in ``wind`` at time t.
-
-    ``ground_velocity_setpoint`` None means "motors idle" (disarmed): the vehicle stays on the
-    ground, or falls back to it at the climb limit if it was flying. (Plain floats inside: a fleet
-    steps every vehicle 50 times a second, and numpy's per-call cost on 3-vectors was most of it.)
+    ``position`` and ``air_velocity`` are (N, 3), ``wind`` (N, 2) the wind at each vehicle; the
+    limits are per vehicle (N,) (VehicleParams' fields). ``motors`` (N,) False means "motors
+    idle" (disarmed): the vehicle stays on the ground, or falls back to it at the climb limit if it
+    was flying. Returns the new (position, air velocity, ground velocity).
     """
-    if dt <= 0:
-        return state
-    w = wind.velocity(state.position_m[:2], t)
-    wx, wy = float(w[0]), float(w[1])
-    if ground_velocity_setpoint is None:
-        if state.on_ground:
-            return VehicleState(state.position_m.copy(), np.zeros(3), np.zeros(3))
-        tx, ty, tz = 0.0, 0.0, -params.climb_max_m_s
-    else:
-        sx, sy, sz = (float(c) for c in ground_velocity_setpoint)
-        tx, ty, tz = _saturated(sx - wx, sy - wy, sz, params)
+    p, va = np.asarray(position, dtype=float), np.asarray(air_velocity, dtype=float)
+    on_ground = p[:, 2] <= 1e-6
+    target = np.array(ground_velocity_setpoint, dtype=float)
+    target[:, :2] -= wind
+    # the airspeed limit clips the horizontal air velocity (direction kept), the climb limit the vertical
+    speed = np.hypot(target[:, 0], target[:, 1])
+    fast = speed > airspeed_max
+    target[fast, :2] = target[fast, :2] * airspeed_max[fast, None] / speed[fast, None]
+    target[:, 2] = np.minimum(np.maximum(target[:, 2], -climb_max), climb_max)
+    idle = ~np.asarray(motors, dtype=bool)
+    target[idle, :2], target[idle, 2] = 0.0, -climb_max[idle]
     # first-order lag, exact over dt, then the acceleration limit on the change
-    alpha = 1.0 - math.exp(-dt / params.tau_s)
-    ox, oy, oz = (float(c) for c in state.air_velocity_m_s)
-    dx, dy, dz = alpha * (tx - ox), alpha * (ty - oy), alpha * (tz - oz)
-    norm, dv_max = math.sqrt(dx * dx + dy * dy + dz * dz), params.accel_max_m_s2 * dt
-    if norm > dv_max:
-        dx, dy, dz = dx * dv_max / norm, dy * dv_max / norm, dz * dv_max / norm
-    ax, ay, az = ox + dx, oy + dy, oz + dz
-    gx, gy, gz = ax + wx, ay + wy, az
-    px, py, pz = (float(c) for c in state.position_m)
-    if pz + gz * dt <= 0.0 and gz <= 0.0:
-        # touched down (or never left): stop on the ground, wind cannot move a landed aircraft
-        if not state.on_ground:
-            px, py = px + gx * dt, py + gy * dt
-        return VehicleState(np.array([px, py, 0.0]), np.zeros(3), np.zeros(3))
-    return VehicleState(np.array([px + gx * dt, py + gy * dt, pz + gz * dt]), np.array([ax, ay, az]),
-                        np.array([gx, gy, gz]))
+    d = (1.0 - np.exp(-dt / tau))[:, None] * (target - va)
+    norm, dv_max = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]), accel_max * dt
+    hard = norm > dv_max
+    d[hard] = d[hard] * dv_max[hard, None] / norm[hard, None]
+    a = va + d
+    g = a.copy()
+    g[:, :2] += wind
+    new_p = p + g * dt
+    # touched down (or never left): stop on the ground, wind cannot move a landed aircraft
+    down = (p[:, 2] + g[:, 2] * dt <= 0.0) & (g[:, 2] <= 0.0)
+    new_p[down & on_ground, :2] = p[down & on_ground, :2]
+    new_p[down, 2] = 0.0
+    parked = idle & on_ground  # motors off on the ground: nothing moves
+    new_p[parked] = p[parked]
+    a[down | parked] = 0.0
+    g[down | parked] = 0.0
+    return new_p, a, g
