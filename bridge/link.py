@@ -17,8 +17,10 @@ the climb, once setpoints already stream.) A TEMPORARILY_REJECTED answer is retr
 UNSUPPORTED or FAILED stop the bring-up with a ``LinkError`` naming command, result and what to
 check (pattern 7: a typed error carrying result and origin).
 
-Setpoints: zero velocity (hold) until the agent's first setpoint; then the agent's last one is
-re-sent at ``stream_hz`` (>= 10 Hz) until it is older than ``setpoint_timeout_s``; then the bridge
+Setpoints: zero velocity (hold) until the agent's first setpoint; then each new one goes out at
+the next poll (as MAVROS forwards a setpoint: waiting for the stream's next slot added up to
+100 ms to the setpoint-to-motion latency), and the last one is re-sent at ``stream_hz`` (>= 10 Hz)
+until it is older than ``setpoint_timeout_s``; then the bridge
 stops streaming on purpose, so that a dead agent
 makes the vehicle fail safe (PX4 Hold after COM_OF_LOSS_T) instead of flying its last command on.
 
@@ -99,6 +101,7 @@ class VehicleLink:
         self._pending: tuple[int, tuple, float, int] | None = None  # command, params, sent_at, tries
         self._next_gcs_heartbeat = -math.inf
         self._next_setpoint = -math.inf
+        self._new_setpoint = False  # a changed agent setpoint waits for no stream slot
         self._stream_started = math.inf
         self._rates_left: list[tuple[int, float]] = []
         self.home_world: np.ndarray | None = None
@@ -117,6 +120,7 @@ class VehicleLink:
         given = np.asarray(velocity_world_m_s, dtype=float).reshape(-1)
         v[: len(given)] = given
         if np.all(np.isfinite(v)) and np.max(np.abs(v)) <= self.settings.max_setpoint_m_s:
+            self._new_setpoint |= self.setpoint_world is None or not np.array_equal(v, self.setpoint_world)
             self.setpoint_world, self.setpoint_stamp = v, now
         else:
             self.counters["refused_setpoints"] += 1
@@ -291,7 +295,7 @@ class VehicleLink:
                 out.append(self.mav.command_long_encode(self.system_id, 1, command, min(tries, 255), *params))
                 self._pending = (command, params, now, tries + 1)
         streaming = self.step in ("stream", "offboard", "ready")
-        if streaming and now >= self._next_setpoint:
+        if streaming and (now >= self._next_setpoint or self._new_setpoint):
             v = self.setpoint_world if self._fresh_setpoint(now) else None
             if v is None and (self.step in ("stream", "offboard") or self.setpoint_world is None):
                 v = np.zeros(3)  # hold while entering offboard and until the agent's first setpoint
@@ -301,5 +305,7 @@ class VehicleLink:
                     0, 0, 0, float(v[1]), float(v[0]), float(-v[2]), 0, 0, 0, 0, 0))
                 self.counters["setpoints_sent"] += 1
             period = 1.0 / self.settings.stream_hz
-            self._next_setpoint = max(self._next_setpoint, now - period) + period
+            # the stream keeps its phase, or starts a new one from a forwarded new setpoint
+            self._next_setpoint = now + period if self._new_setpoint else max(self._next_setpoint, now - period) + period
+            self._new_setpoint = False
         return out

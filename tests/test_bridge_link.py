@@ -97,3 +97,22 @@ def test_messages_from_other_systems_are_ignored():
     hb = PARSER.parse_buffer(other.heartbeat_encode(2, 12, 0, 0, 3, 3).pack(other))[0]
     link.on_message(hb, 0.0)
     assert not link.alive and link.counters["received"] == 0
+
+
+def test_a_new_setpoint_goes_out_at_the_next_poll_and_a_repeated_one_waits_for_its_slot():
+    ap = Autopilot(AutopilotConfig(), UniformWind())
+    link = VehicleLink(1)
+    t = run(link, ap, 0.0, 15.0)
+    assert link.ready
+
+    def setpoints(now):
+        return [m for m in link.poll(now) if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"]
+
+    while not setpoints(t):  # a stream slot just went out
+        t = round(t + 0.001, 6)
+    link.set_velocity([0.4, 0.0], t + 0.001)
+    (sent,) = setpoints(t + 0.002)  # 2 ms later, not at the next 100 ms slot
+    assert (sent.vx, sent.vy) == pytest.approx((0.0, 0.4))  # NED: east is world x
+    link.set_velocity([0.4, 0.0], t + 0.003)  # the same again: the stream's 10 Hz carries it
+    assert not setpoints(t + 0.004) and not setpoints(t + 0.1)
+    assert setpoints(t + 0.102)
