@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
 from zenswarm.simworld import modes
@@ -90,28 +89,29 @@ class TelemetryEncoder:
     def sys_status(self, ap, now: float):
         return self.mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 150, 16_000, 500, 100, 0, 0, 0, 0, 0, 0)
 
+    # The streams at 5-50 Hz read the vehicle's row of its fleet's arrays as plain floats (world
+    # x, y, z -> NED y, x, -z written out): at 200 vehicles they are most of the fleet's work.
     def attitude(self, ap, now: float):
         # tilt that a multicopter needs to produce its acceleration: small-angle, from air velocity lag
-        v = ap.vehicle.air_velocity_m_s
-        pitch = -math.atan2(float(v[1]) * 0.1, 9.81)
-        roll = math.atan2(float(v[0]) * 0.1, 9.81)
+        vx, vy, _ = ap.state.air_velocity[ap.row].tolist()
+        pitch = -math.atan2(vy * 0.1, 9.81)
+        roll = math.atan2(vx * 0.1, 9.81)
         return self.mav.attitude_encode(self._boot_ms(ap, now), roll, pitch, ap.yaw_rad, 0.0, 0.0, 0.0)
 
     def local_position(self, ap, now: float):
-        p = world_to_ned(ap.vehicle.position_m - np.array([*ap.home_m[:2], 0.0]))
-        v = world_to_ned(ap.vehicle.ground_velocity_m_s)
-        return self.mav.local_position_ned_encode(self._boot_ms(ap, now), *map(float, p), *map(float, v))
+        s, i = ap.state, ap.row
+        (x, y, z), (hx, hy, _), (vx, vy, vz) = s.position[i].tolist(), s.home[i].tolist(), s.ground_velocity[i].tolist()
+        return self.mav.local_position_ned_encode(self._boot_ms(ap, now), y - hy, x - hx, -z, vy, vx, -vz)
 
     def global_position(self, ap, now: float):
-        c = self.config
-        n, e, d = world_to_ned(ap.vehicle.position_m)
-        lat, lon = local_to_global(n, e, c.home_lat_deg, c.home_lon_deg)
-        v = world_to_ned(ap.vehicle.ground_velocity_m_s)
+        c, s, i = self.config, ap.state, ap.row
+        (x, y, z), (vx, vy, vz) = s.position[i].tolist(), s.ground_velocity[i].tolist()
+        lat, lon = local_to_global(y, x, c.home_lat_deg, c.home_lon_deg)
         hdg = int(math.degrees(ap.yaw_rad) % 360 * 100)
         return self.mav.global_position_int_encode(
             self._boot_ms(ap, now), int(round(lat * 1e7)), int(round(lon * 1e7)),
-            int(round((c.home_alt_m - d) * 1000)), int(round(-d * 1000)),
-            *(int(round(x * 100)) for x in v), hdg)
+            int(round((c.home_alt_m + z) * 1000)), int(round(z * 1000)),
+            int(round(vy * 100)), int(round(vx * 100)), int(round(-vz * 100)), hdg)
 
     def extended_sys_state(self, ap, now: float):
         return self.mav.extended_sys_state_encode(mav.MAV_VTOL_STATE_UNDEFINED, ap.landed_state())
