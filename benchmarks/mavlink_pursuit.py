@@ -23,7 +23,8 @@ max), setpoint and telemetry loss (MAVLink over loopback UDP), link losses (in a
 chase) and failsafes in the chase (``failsafes``; ``failsafes_total`` adds those at teardown,
 where every vehicle fails safe to Hold once its agent has stopped), setpoint-to-motion latency (agent stamp to the first telemetry showing 10 % of
 the commanded change; includes the vehicle's 0.3 s first-order lag, about 30 ms, and up to 50 ms
-of 20 Hz telemetry) over ``activations`` probes, start-up (launch to the chase start: every
+of 20 Hz telemetry; ``--telemetry-hz``) over ``activations`` probes, of which ``latency_agent_to_bridge``
+is the first leg (agent stamp to the bridge), start-up (launch to the chase start: every
 vehicle ready and every pursuer heard), CPU seconds per process, the pursuer hosts' round cost,
 and the load average before and after (the machine may be shared). The vehicles' ground-station
 link is off (uav.gcs_port = 0): nobody listens there, and at 200 vehicles it doubled the fleet's sends.
@@ -75,7 +76,8 @@ def ring(n: int, radius: float, seed: int = 0) -> str:
     return ", ".join(f"[{x:.2f}, {y:.2f}]" for x, y in zip(r * np.cos(angles), r * np.sin(angles)))
 
 
-def scenario_text(n: int, chase_s: float, kind: str = "circuit", slow_claim_hz: float = 1.0) -> str:
+def scenario_text(n: int, chase_s: float, kind: str = "circuit", slow_claim_hz: float = 1.0,
+                  telemetry_hz: float = 20.0) -> str:
     offset, listen = free_ports(n)
     if kind == "circuit":
         radius = max(6.0, 0.6 * n / (2 * np.pi))
@@ -100,6 +102,7 @@ velocity = {wind}
 port_offset = {offset}
 listen_base = {listen}
 gcs_port = 0
+telemetry_hz = {telemetry_hz}
 [pursuit]
 start_s = {start_s}
 max_duration_s = {chase_s}
@@ -111,12 +114,12 @@ slow_claim_hz = {slow_claim_hz}
 
 
 def run(n: int, chase_s: float, port: int, kind: str = "circuit", slow_claim_hz: float = 1.0, agent_nice: int = 0,
-        agents_per_process="auto") -> dict:
+        agents_per_process="auto", telemetry_hz: float = 20.0) -> dict:
     from zenswarm.bridge.pursuit_launch import launch_pursuit
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"bench_{n}.toml"
-        path.write_text(scenario_text(n, chase_s, kind, slow_claim_hz))
+        path.write_text(scenario_text(n, chase_s, kind, slow_claim_hz, telemetry_hz))
         s = launch_pursuit(path, zenoh_port=port, log_dir=os.environ.get("BENCH_LOG_DIR") or tmp,
                            agent_nice=agent_nice, agents_per_process=agents_per_process)
     if os.environ.get("BENCH_LOG_DIR"):
@@ -146,7 +149,8 @@ def run(n: int, chase_s: float, port: int, kind: str = "circuit", slow_claim_hz:
         "setpoint_loss": {"mean": float(np.mean(sp_loss)), "max": max(sp_loss)} if sp_loss else None,
         "telemetry_loss": {"mean": float(np.mean(tl_loss)), "max": max(tl_loss)} if tl_loss else None,
         "link_losses_in_chase": sum(1 for x in v for t in x["link_loss_chase_times_s"] if 0.0 <= t <= end),
-        "latency_setpoint_to_motion": lat, "slow_claim_hz": slow_claim_hz, "claims": s["claims"],
+        "latency_setpoint_to_motion": lat, "latency_agent_to_bridge": s.get("latency_agent_to_bridge"),
+        "telemetry_hz": telemetry_hz, "slow_claim_hz": slow_claim_hz, "claims": s["claims"],
         "pursuer_hosts": s["pursuer_hosts"], "cpu_s": s["cpu_s"], "conditions": s["conditions"],
     }
 
@@ -163,6 +167,8 @@ def main() -> int:
     ap.add_argument("--slow-claim-hz", type=float, default=1.0, help="relay rule 6 (0: every pursuer claims every round)")
     ap.add_argument("--agents-per-process", default="auto", metavar="K|auto",
                     help="pursuers per host process (default: auto, by the measured round cost)")
+    ap.add_argument("--telemetry-hz", type=float, default=20.0,
+                    help="LOCAL_POSITION_NED rate the bridge asks for (uav.telemetry_hz; its period is part of the latency)")
     ap.add_argument("--json", action="store_true", help="one JSON object per N, nothing else")
     args = ap.parse_args()
     chase = args.chase or (40.0 if args.scenario == "circuit" else 15.0)
@@ -171,7 +177,7 @@ def main() -> int:
     say(f"# python {platform.python_version()}, numpy {np.__version__}, {os.cpu_count()} CPUs; uptime: {uptime}")
     for n in args.n or [12, 50]:
         result = run(n, chase, args.port or free_port(), args.scenario, args.slow_claim_hz, args.agent_nice,
-                     args.agents_per_process)
+                     args.agents_per_process, args.telemetry_hz)
         result["agents_per_process"] = args.agents_per_process
         print(json.dumps(result))
         sys.stdout.flush()

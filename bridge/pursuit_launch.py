@@ -305,6 +305,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         "library": library_reference(scenario, single_pursuer if single_pursuer is not None
                                      else scenario.pursuit.single_pursuer),
         "latency_setpoint_to_motion": bridge_summary.get("latency_setpoint_to_motion"),
+        "latency_agent_to_bridge": bridge_summary.get("latency_agent_to_bridge"),  # its first leg
         "failsafes_in_chase": in_chase,
         "target_world": fleet_summary.get("target"),  # the target as simworld integrated it
         "claims": {"sent": sum(sent), "per_s": round(claim_rate, 1), "every_round_per_s": n * scenario.pursuit.round_hz,

@@ -14,7 +14,9 @@ Latency probe (setpoint-to-motion): when an agent's command changes by more than
 ``probe_min_m_s``, the runner remembers the agent's wall-clock stamp and the vehicle's velocity;
 the first LOCAL_POSITION_NED whose velocity has moved 10 % of the way towards the change closes
 the probe. This is what the summary reports as setpoint-to-motion latency: agent -> Zenoh ->
-bridge -> MAVLink -> vehicle dynamics (tau = 0.3 s lag included) -> telemetry.
+bridge -> MAVLink -> vehicle dynamics (tau = 0.3 s lag included) -> telemetry. Its first leg,
+agent stamp to the bridge's receipt, is kept beside it (``to_bridge_s``): what the rest leaves
+is the MAVLink side's share.
 """
 
 from __future__ import annotations
@@ -73,6 +75,7 @@ class BridgeRunner:
         self._last_cmd = [np.zeros(3) for _ in range(count)]
         self._probes: list[_Probe | None] = [None] * count
         self.latencies_s: list[list[float]] = [[] for _ in range(count)]
+        self.to_bridge_s: list[float] = []  # agent stamp -> bridge, of every probe opened
         self._alive = [False] * count
         self._reported_errors: set[int] = set()
 
@@ -89,6 +92,7 @@ class BridgeRunner:
             if (self._probes[index] is None and link.ready and stamp_wall is not None
                     and float(np.linalg.norm(dv)) > self.probe_min):
                 self._probes[index] = _Probe(stamp_wall, link.telemetry.velocity_m_s.copy(), dv)
+                self.to_bridge_s.append(time.time() - stamp_wall)
             self._last_cmd[index] = v
 
     # --------------------------------------------------------------- loop

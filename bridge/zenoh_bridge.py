@@ -94,6 +94,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = 
                 "vehicles": [s | {"states_published": published[i],
                                   "latency": percentiles(runner.latencies_s[i])} for i, s in enumerate(stats)],
                 "latency_setpoint_to_motion": percentiles(all_lat),
+                "latency_agent_to_bridge": percentiles(runner.to_bridge_s),
                 "rejected_setpoints": rejected[0],
                 "dropped_messages": dict(wire_stats.by_reason),
             }
