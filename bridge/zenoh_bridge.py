@@ -87,7 +87,6 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = 
         try:
             runner.run(stop)
         finally:
-            sub.undeclare()
             stats = runner.stats()
             all_lat = [x for lat in runner.latencies_s for x in lat]
             summary = {
@@ -98,8 +97,10 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = 
                 "rejected_setpoints": rejected[0],
                 "dropped_messages": dict(wire_stats.by_reason),
             }
-            runner.close()
-            # the summary first: closing the session then drops every token at once (undeclaring
-            # 200 one by one, then printing, outlasted the launcher's grace on a loaded machine)
+            # the summary first: undeclaring the setpoint subscriber waits for its callbacks in
+            # flight, and closing the session drops every token (both, before printing, outlasted
+            # the 10 s exit deadline at 200 vehicles on a loaded machine)
             print(json.dumps(summary), flush=True)
+            sub.undeclare()
+            runner.close()
     return summary
