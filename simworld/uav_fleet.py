@@ -22,8 +22,6 @@ import threading
 import time
 from dataclasses import replace
 
-import numpy as np
-
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.signals import wait_for_signal
 from zenswarm.core.wind import wind_from_dict
@@ -48,17 +46,10 @@ class ChaseClockWind:
     def __init__(self, wind):
         self.wind = wind
         self.t0: float | None = None
-        self._uniform_at: tuple[float, np.ndarray] | None = None   # (tau, w): one tick, every vehicle
 
     def velocity(self, x, t: float):
-        tau = 0.0 if self.t0 is None else max(t - self.t0, 0.0)
-        if not getattr(self.wind, "is_uniform", False) or np.shape(x) != (2,):
-            return self.wind.velocity(x, tau)
-        # a uniform wind is the same at every vehicle: evaluate it once per tick, not once per
-        # vehicle (at 200 vehicles the per-vehicle evaluation was 40 % of the fleet's CPU)
-        if self._uniform_at is None or self._uniform_at[0] != tau:
-            self._uniform_at = (tau, self.wind.at(tau))
-        return self._uniform_at[1].copy()
+        """The wind at the points ``x`` (every vehicle's at once: AutopilotArrays.advance)."""
+        return self.wind.velocity(x, 0.0 if self.t0 is None else max(t - self.t0, 0.0))
 
 
 class ChaseLink:
