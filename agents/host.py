@@ -12,16 +12,10 @@ differs, behaviour does not.
 
 Per tick (the sim's frame, which carries every robot's pose; or the host's clock, for a stepper
 with ``period_s``): drain the exchange's ring buffers, restart failed agents if asked, then one
-``stepper.step`` for all running agents. Inside it, each ``tick.exchange`` round is one
-``ExchangeBatch`` per (region, contiguous id chunk) the host's agents occupy, on
-``batch/<region>/<lo>-<hi>`` (round 0 carries positions: entries outside the domain are dropped), and a wait (``0.6 dt / (rounds + 1)`` in real time, at most
-``network.round_timeout_s`` in lockstep) for the live remote robots the stepper expects. Then one
-``CommandBatch`` per id chunk on ``cmds/<lo>-<hi>``.
-
-The host subscribes to the batch regions that meet its agents' listen disks (``Step.listen``,
-widened to 1.5x at once, shrunk only when the need falls to half; at first and while any agent
-listens everywhere: all), so at a thousand robots a host hears only its neighbourhood. Entries are
-decoded as arrays (``wire.unpack``: out-of-range and non-finite entries dropped and counted).
+``stepper.step`` for all running agents, whose ``tick.exchange`` rounds are the batched exchange
+(``agents/host_exchange.py``: what is sent, heard and subscribed to) with a wait of at most
+``0.6 dt / (rounds + 1)`` in real time (``network.round_timeout_s`` in lockstep) for the live
+remote robots the stepper expects. Then one ``CommandBatch`` per id chunk on ``cmds/<lo>-<hi>``.
 
 An exception in one agent's law is contained (``Step.failed``): its traceback goes to the host's
 log, its token is undeclared (the neighbours re-tile around it, as if its process had died) and it
@@ -31,7 +25,6 @@ stops; with ``restart_agents`` it starts again, fresh, on the next tick.
 from __future__ import annotations
 
 import logging
-import math
 import os
 import threading
 import time
@@ -41,26 +34,22 @@ from functools import partial
 
 import numpy as np
 
-from zenswarm.agents.batchbox import BatchBox
 from zenswarm.agents.densities import DensityFollower
+from zenswarm.agents.host_exchange import Exchange
 from zenswarm.agents.ros2_commands import HostRos2, frame_headings
 from zenswarm.agents.stepper import HostedAgent, Step, Stepper, Tick
 from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.geometry import REPORTED_POSITION_TOL_M, project_points
+from zenswarm.core.geometry import project_points
 from zenswarm.core.health import HealthBeat
 from zenswarm.core.session import SessionOptions, open_session
 
 log = logging.getLogger(__name__)
 
-#: exchange samples held per region subscription between drains (a tick brings a few per host)
-RING_CAPACITY = 4096
 #: the law's CPU (``law_cpu_s``) is timed on one tick in this many and scaled: a ``thread_time()``
 #: call costs 10-30 us on this machine (a system call, no vDSO), and a tick would need six
 LAW_CPU_EVERY = 16
-#: "auto" batch regions: up to this many hosts hear each other whole (``batch_region_side``)
-LOCALISE_ABOVE_HOSTS = 50
 
 
 def parse_ids(text: str, n: int) -> tuple[int, ...]:
@@ -86,97 +75,6 @@ def parse_ids(text: str, n: int) -> tuple[int, ...]:
     if not out or min(out) < 0 or max(out) >= n:
         raise ZenswarmError(f"--ids {text}: ids must be in 0..{n - 1} for this scenario")
     return tuple(sorted(out))
-
-
-def batch_region_side(setting, domain, n: int, k: int) -> float:
-    """The batch keys' region side: a number as given, or "auto".
-
-    "auto" is one region (no localisation) while there are at most ``LOCALISE_ABOVE_HOSTS`` hosts,
-    else about one host's share of the domain, sqrt(area K / N). Localising pays only when hosts
-    are many: each region change declares and undeclares subscriptions that every session hears
-    of, and hosts of one robot localised at N = 12 and 25 ran at a quarter to an eighth of the
-    rate of hearing everyone (docs/runtime.md); at N = 200, K = 25 (8 hosts) 1 m regions gave 3.1
-    messages per agent-tick, one region 0.56.
-
-    >>> batch_region_side("auto", [[0, 0], [10, 0], [10, 10], [0, 10]], 1000, 10)   # 100 hosts: sqrt(100 * 10 / 1000)
-    1.0
-    >>> batch_region_side("auto", [[0, 0], [10, 0], [10, 10], [0, 10]], 25, 1), batch_region_side(2.0, None, 1000, 100)
-    (inf, 2.0)
-    """
-    if setting != "auto":
-        return float(setting)
-    if -(-n // max(k, 1)) <= LOCALISE_ABOVE_HOSTS:
-        return math.inf
-    poly = np.asarray(domain, dtype=float)
-    x, y = poly[:, 0], poly[:, 1]
-    area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
-    return math.sqrt(area * k / max(n, 1))
-
-
-@dataclass(frozen=True)
-class RegionGrid:
-    """Square regions of side ``size`` over the domain's bounding box (the batch keys' ``<r>``).
-
-    >>> g = RegionGrid.for_domain([[0, 0], [1, 0], [1, 1], [0, 1]], 0.3)
-    >>> g.shape, g.of(np.array([[0.1, 0.95], [1.0, 0.0]])).tolist(), g.boxes()[-1].round(6).tolist()
-    ((4, 4), [[0, 3], [3, 0]], [0.9, 0.9, 1.0, 1.0])
-    """
-
-    lo: tuple[float, float]
-    hi: tuple[float, float]
-    size: float
-
-    @staticmethod
-    def for_domain(polygon, size: float) -> RegionGrid:
-        poly = np.asarray(polygon, dtype=float)
-        lo, hi = poly.min(axis=0), poly.max(axis=0)
-        return RegionGrid((float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1])), float(size))
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return (max(1, math.ceil((self.hi[0] - self.lo[0]) / self.size - 1e-9)),
-                max(1, math.ceil((self.hi[1] - self.lo[1]) / self.size - 1e-9)))
-
-    def regions(self) -> list[tuple[int, int]]:
-        nx, ny = self.shape
-        return [(i, j) for i in range(nx) for j in range(ny)]
-
-    def of(self, xy: np.ndarray) -> np.ndarray:
-        """(M, 2) region indices of the points ``xy`` (clipped to the grid)."""
-        g = np.floor((np.asarray(xy, float).reshape(-1, 2) - self.lo) / self.size).astype(int)
-        return np.clip(g, 0, np.array(self.shape) - 1)
-
-    def boxes(self) -> np.ndarray:
-        """(M, 4) x0, y0, x1, y1 of each region, in ``regions()`` order (the last row and column end at ``hi``)."""
-        r = np.array(self.regions(), dtype=float)
-        nx, ny = self.shape
-        size = min(self.size, np.finfo(float).max)      # one infinite region: 0 * inf is nan
-        x0, y0 = self.lo[0] + r[:, 0] * size, self.lo[1] + r[:, 1] * size
-        x1 = np.where(r[:, 0] == nx - 1, self.hi[0], x0 + size)
-        y1 = np.where(r[:, 1] == ny - 1, self.hi[1], y0 + size)
-        return np.stack([x0, y0, x1, y1], axis=1)
-
-
-def half_planes(poly: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """(m, 2) inward unit normals and (m,) offsets of a CCW convex polygon's edges, moved out by
-    ``tol``: q lies inside (within tol) iff ``normal @ q >= offset`` for every edge, as
-    ``core.geometry.inside_convex`` says, in one product for a whole batch.
-
-    >>> normal, offset = half_planes(np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float), 1e-3)
-    >>> (np.array([[0.5, 1.0005], [0.5, 1.1]]) @ normal.T >= offset).all(axis=1).tolist()
-    [True, False]
-    """
-    e = np.roll(poly, -1, axis=0) - poly
-    normal = np.stack([-e[:, 1], e[:, 0]], axis=1) / np.hypot(e[:, 0], e[:, 1])[:, None]
-    return normal, (normal * poly).sum(axis=1) - tol
-
-
-def regions_meeting(boxes: np.ndarray, xy: np.ndarray, radius: np.ndarray) -> np.ndarray:
-    """(M,) mask of the region boxes (x0, y0, x1, y1) that meet some disk (centre ``xy[k]``, radius
-    ``radius[k]``): the nearest-point test, region by region (tests/test_runtime_simworld.py)."""
-    dx = np.maximum(np.maximum(boxes[None, :, 0] - xy[:, None, 0], 0.0), xy[:, None, 0] - boxes[None, :, 2])
-    dy = np.maximum(np.maximum(boxes[None, :, 1] - xy[:, None, 1], 0.0), xy[:, None, 1] - boxes[None, :, 3])
-    return (dx * dx + dy * dy <= (radius * radius)[:, None]).any(axis=0)
 
 
 @dataclass(frozen=True)
@@ -225,33 +123,18 @@ class Host:
         self.swarm = opts.swarm
         self.domain = scenario.domain_polygon()
         self.n = len(scenario.initial_positions())
-        self.grid = RegionGrid.for_domain(self.domain, cfg.region_size_m)
-        self._regions = self.grid.regions()
-        self._boxes = self.grid.boxes()
-        self._half_planes = half_planes(self.domain, REPORTED_POSITION_TOL_M)
         self.agents = {i: HostedAgent(i, law=stepper.fresh(i)) for i in cfg.ids}
-        self.chunks = keys.id_chunks(cfg.ids)
-        self._chunk_lo = np.array([c[0] for c in self.chunks])
-        self.hosted = np.zeros(self.n, dtype=bool)
-        self.hosted[list(cfg.ids)] = True
         self.faults = dict(cfg.faults)
         self.stats = wire.WireStats()
         self.ages = AgeHistogram()
         self.loop = AgeHistogram()      # frame stamp -> the tick's commands sent: the control loop's latency
         self.density = DensityFollower(scenario.density_field(), self.stats, f"host {os.getpid()}")
-        self.box = BatchBox(self.n, self._pump)
-        self.alive = np.zeros(self.n, dtype=bool)     # remote agents' liveliness
-        self._lock = threading.Lock()
+        self.exchange = Exchange(self.swarm, self.domain, self.n, cfg.ids, cfg.region_size_m, cfg.agent.max_age_s,
+                                 self.stats, self.ages)
+        self.chunks = self.exchange.chunks
         self._frame_cv = threading.Condition()
         self._frame: wire.Frame | None = None
         self._last_tick = -1
-        self._tick_now = -1
-        self._routes: dict[str, tuple | None] = {}
-        self._pubs: dict[tuple, object] = {}
-        self._rings: list = []
-        self._subs: dict[object, object] = {}          # region (None: all) -> subscriber
-        self._resubscribing = threading.Event()
-        self.batches_sent = self.batches_received = self.late = 0
         self.law_cpu_s = 0.0          # thread CPU in the steppers' laws, not the exchange (sampled: LAW_CPU_EVERY)
         self._exchange_cpu_s = 0.0
         self.ticks = 0
@@ -259,10 +142,8 @@ class Host:
 
     def live_remote(self) -> np.ndarray:
         """(n,) the live agents of other hosts (whom an exchange round can wait for)."""
-        with self._lock:
-            return self.alive & ~self.hosted
+        return self.exchange.live_remote()
 
-    # callbacks and the ring drain ------------------------------------------------------------------
     def _on_frame(self, sample) -> None:
         f = wire.decode(sample.payload, wire.Frame, self.stats)
         if f is None or len(f.ids) != len(f.x_m) or len(f.ids) != len(f.y_m):
@@ -272,101 +153,17 @@ class Host:
                 self._frame = f
                 self._frame_cv.notify_all()
 
-    def _on_alive(self, sample) -> None:
-        import zenoh
-
-        kn = keys.alive_of(str(sample.key_expr))
-        if kn is None or not kn[1].isdigit() or int(kn[1]) >= self.n:
-            return
-        with self._lock:
-            self.alive[int(kn[1])] = sample.kind == zenoh.SampleKind.PUT
-
-    def _pump(self) -> None:
-        for sub in self._rings:
-            try:
-                while (sample := sub.try_recv()) is not None:
-                    self._on_batch(sample)
-            except Exception as exc:  # noqa: BLE001 - a region subscription undeclared under us
-                log.debug("batch drain: %s", exc)
-
-    def _on_batch(self, sample) -> None:
-        key = str(sample.key_expr)
-        if key not in self._routes:
-            if len(self._routes) > 65536:
-                self._routes.clear()
-            self._routes[key] = keys.batch_of(key)
-        route = self._routes[key]
-        if route is None:
-            self.stats.drop("unexpected-key", key)
-            return
-        msg = wire.decode(sample.payload, wire.ExchangeBatch, self.stats)
-        if msg is None:
-            return
-        self.batches_received += 1
-        age = wire.age_s(msg)
-        if age > self.cfg.agent.max_age_s:
-            self.stats.drop("stale", f"batch {route[1]}-{route[2]} aged {age:.3f} s")
-            return
-        if msg.tick < self._tick_now:
-            self.late += 1
-            return
-        arr = wire.unpack(msg, route[1:], self.stats)
-        if arr is None or not len(arr):
-            return
-        ids = arr["id"]
-        own = (ids >= self.n) | self.hosted[np.minimum(ids, self.n - 1)]
-        if own.any():   # not a robot of this scenario, or one this host runs itself: an impostor
-            self.stats.drop("unknown-id", f"batch {route[1]}-{route[2]} carries ids of this host or beyond {self.n - 1}")
-            arr = arr[~own]
-        if msg.round == 0:    # positions: one outside the domain would be a phantom neighbour (or chased at vmax)
-            normal, offset = self._half_planes
-            inside = (np.outer(arr["a"], normal[:, 0]) + np.outer(arr["b"], normal[:, 1]) >= offset).all(axis=1)
-            if not inside.all():
-                self.stats.drop("out-of-domain", f"batch {route[1]}-{route[2]}: {int((~inside).sum())} positions")
-                arr = arr[inside]
-        self.ages.add(age)
-        self.box.put(msg.tick, msg.round, arr)
-
-    # the exchange ----------------------------------------------------------------------------------
     def _exchange(self, k: int, running: list[HostedAgent], ids: np.ndarray, xy: np.ndarray | None, budget: float,
                   rnd: int, a, b, c, expected: np.ndarray) -> np.ndarray:
-        """One round (``Tick.exchange``): send the agents' entries, wait for ``expected``, the round's live entries."""
+        """One round (``Tick.exchange``, ``agents/host_exchange.py``), its CPU kept out of the law's."""
         timed = self.ticks % LAW_CPU_EVERY == 0
         cpu0 = time.thread_time() if timed else 0.0
-        self._send(k, rnd, ids, np.zeros((len(ids), 2)) if xy is None else xy, a, b, c)
+        got = self.exchange.round(k, rnd, ids, np.zeros((len(ids), 2)) if xy is None else xy, a, b, c, expected, budget)
         for ag in running:
             ag.sent += 1
-        self.box.wait_for(k, rnd, expected & self.live_remote(), budget)
-        got = self.box.entries(k, rnd)
-        with self._lock:
-            live = self.alive | self.hosted
         if timed:
             self._exchange_cpu_s += time.thread_time() - cpu0
-        return got[live[got["id"]]]
-
-    def _send(self, k: int, rnd: int, ids: np.ndarray, xy: np.ndarray, a, b, c) -> None:
-        """One batch per (region, id chunk) of the agents at ``xy``; also filed for the host's own agents."""
-        local = np.empty(len(ids), dtype=wire.ENTRY)
-        local["id"], local["a"], local["b"], local["c"] = ids, a, b, c
-        self.box.put(k, rnd, local)
-        now = time.time()
-        if len(self._regions) == 1 and len(self.chunks) == 1:   # one message: no grouping to do
-            self._put_batch(k, rnd, (0, 0), *self.chunks[0], local, now)
-            return
-        g = self.grid.of(xy)
-        ny = self.grid.shape[1]
-        chunk = np.searchsorted(self._chunk_lo, ids, side="right") - 1
-        group = (g[:, 0] * ny + g[:, 1]) * len(self.chunks) + chunk
-        for grp in np.unique(group):
-            pick = group == grp
-            self._put_batch(k, rnd, tuple(g[pick][0].tolist()), *self.chunks[int(grp % len(self.chunks))], local[pick], now)
-
-    def _put_batch(self, k: int, rnd: int, region: tuple, lo: int, hi: int, entries: np.ndarray, now: float) -> None:
-        pub = self._pubs.get((region, lo, hi))
-        if pub is None:
-            pub = self._pubs[(region, lo, hi)] = self.session.declare_publisher(keys.batch(self.swarm, region, lo, hi))
-        pub.put(wire.encode(wire.ExchangeBatch(stamp=now, tick=k, round=rnd, lo=lo, hi=hi, entries=entries.tobytes())))
-        self.batches_sent += 1
+        return got
 
     def _send_commands(self, k: int, ids: np.ndarray, v: np.ndarray) -> None:
         v = np.where(np.isfinite(v).all(axis=1, keepdims=True), v, 0.0)
@@ -421,9 +218,7 @@ class Host:
         self.session = session = open_session(self.opts, role="client")
         try:
             self._held = [session.declare_subscriber(keys.sim_frame(sw), self._on_frame),   # closed with the session
-                          session.liveliness().declare_subscriber(keys.alive(sw, "agent"), self._on_alive, history=True)]
-            self._set_regions(None)
-            self._held.append(self.density.follow(session, sw))
+                          *self.exchange.open(session), self.density.follow(session, sw)]
             self._cmd_pubs = {c: session.declare_publisher(keys.cmd_batch(sw, *c),
                                                            congestion_control=zenoh.CongestionControl.DROP)
                               for c in self.chunks}
@@ -479,9 +274,9 @@ class Host:
 
     def _tick(self, k: int, t: float, frame: wire.Frame | None) -> None:
         cfg = self.cfg.agent
-        self._tick_now = k
+        self.exchange.tick_now = k
         t0 = time.monotonic()
-        self._pump()
+        self.exchange.pump()
         self._revive(k)
         # a ROS 2 robot without a recent pose is out of the frame: its agent sits out (docs/ros2.md)
         present = set(frame.ids) if frame is not None and len(frame.ids) < self.n else None
@@ -515,57 +310,22 @@ class Host:
                                   frame_headings(frame, ids.tolist()))
         if frame is not None:
             self.loop.add(wire.age_s(frame))
-        self.box.prune(k)
+        self.exchange.box.prune(k)
         for a in running:
             if a.failed is None:
                 a.ticks += 1
                 a.tick_times.append(t0)
         self.ticks += 1
         if st.listen is not None and xy is not None:
-            self._maybe_resubscribe(xy, np.asarray(st.listen, dtype=float))
-
-    # localisation: which batch regions to hear --------------------------------------------------------
-    def _wanted_regions(self, xy: np.ndarray, radius: np.ndarray) -> set:
-        return {self._regions[m] for m in np.flatnonzero(regions_meeting(self._boxes, xy, radius))}
-
-    def _maybe_resubscribe(self, xy: np.ndarray, listen: np.ndarray) -> None:
-        if len(self._boxes) == 1 or self._resubscribing.is_set():
-            return
-        held = set(self._regions) if None in self._subs else set(self._subs)
-        wanted = self._wanted_regions(xy, listen)
-        if wanted <= held and 2 * len(wanted) > len(held):
-            return
-        self._resubscribing.set()   # declaring subscribers blocks: off the tick's path
-        threading.Thread(target=self._resubscribe, args=(self._wanted_regions(xy, 1.5 * listen),), daemon=True).start()
-
-    def _resubscribe(self, wanted: set) -> None:
-        try:
-            self._set_regions(None if wanted >= set(self._regions) else wanted)
-        except Exception as exc:  # noqa: BLE001 - the session may be closing under us
-            log.debug("resubscribe failed: %s", exc)
-        finally:
-            self._resubscribing.clear()
-
-    def _set_regions(self, wanted: set | None) -> None:
-        """One ring-buffered subscription per wanted region, or one wildcard (None: every region)."""
-        import zenoh
-
-        want = {None} if wanted is None else set(wanted)
-        for r in [r for r in self._subs if r not in want]:
-            self._subs.pop(r).undeclare()
-        for r in want - set(self._subs):
-            self._subs[r] = self.session.declare_subscriber(keys.batch_sub(self.swarm, r),
-                                                            zenoh.handlers.RingChannel(RING_CAPACITY),
-                                                            allowed_origin=zenoh.Locality.REMOTE)
-        self._rings = list(self._subs.values())    # one assignment: the pump sees old or new
+            self.exchange.maybe_resubscribe(xy, np.asarray(st.listen, dtype=float))
 
     # stats -----------------------------------------------------------------------------------------
     def agent_row(self, a: HostedAgent) -> dict:
         return {"id": a.id, "pid": os.getpid(), "ticks": a.ticks, "sent": a.sent, "received": a.received,
-                "dropped_malformed": self.stats.malformed, "dropped_stale": self.stats.stale, "late": self.late,
+                "dropped_malformed": self.stats.malformed, "dropped_stale": self.stats.stale, "late": self.exchange.late,
                 "age_p50_ms": self.ages.percentile_ms(50), "age_p99_ms": self.ages.percentile_ms(99),
                 "rate_hz": a.rate_hz(), "centroid_error_m": 0.0, "neighbors": [],
-                "regions": self._regions_heard(), "errors": a.errors, "restarts_in_host": a.restarts,
+                "regions": self.exchange.regions_heard(), "errors": a.errors, "restarts_in_host": a.restarts,
                 "density_version": max(self.density.densities), "density_updates": self.density.updates,
                 "failed": a.failed.strip().splitlines()[-1] if a.failed else None, **self.stepper.row(a)}
 
@@ -575,15 +335,12 @@ class Host:
         return {"rate_hz": min((a.rate_hz() for a in live), default=0.0), "age_p99_ms": self.ages.percentile_ms(99),
                 "drops": self.stats.malformed + self.stats.stale, "restarts": sum(a.restarts for a in live)}
 
-    def _regions_heard(self) -> int:
-        return len(self._regions) if None in self._subs else len(self._subs)
-
     def summary(self) -> dict:
         return {"pid": os.getpid(), "ids": list(self.cfg.ids), "role": self.stepper.role, "ticks": self.ticks,
-                "batches_sent": self.batches_sent, "batches_received": self.batches_received, "late": self.late,
+                "batches_sent": self.exchange.batches_sent, "batches_received": self.exchange.batches_received, "late": self.exchange.late,
                 "law_cpu_s": self.law_cpu_s,
                 "loop_p50_ms": self.loop.percentile_ms(50), "loop_p99_ms": self.loop.percentile_ms(99),
-                "regions_heard": self._regions_heard(),
+                "regions_heard": self.exchange.regions_heard(),
                 "dropped": dict(self.stats.by_reason), "agents": [self.agent_row(a) for a in self.agents.values()]}
 
     def _publish_stats(self) -> None:

@@ -385,6 +385,16 @@ def unpack(batch: ExchangeBatch | CommandBatch, key_range: tuple[int, int], stat
 
     A batch whose own range differs from its key's, or whose bytes are not whole entries, is
     dropped whole (None, counted); single bad entries are dropped and counted by reason."""
+    arr = entries_of(batch, key_range, stats)
+    if arr is None:
+        return None
+    ok = valid_entries(arr, *key_range, stats)
+    return arr if ok.all() else arr[ok]
+
+
+def entries_of(batch: ExchangeBatch | CommandBatch, key_range: tuple[int, int], stats: WireStats) -> np.ndarray | None:
+    """The batch's entries, not yet checked one by one (``valid_entries``); None (counted) if the
+    batch's own range differs from its key's or its bytes are not whole entries."""
     lo, hi = key_range
     if (batch.lo, batch.hi) != (lo, hi):
         stats.drop("key-mismatch", f"key names {lo}-{hi}, the batch {batch.lo}-{batch.hi}")
@@ -392,16 +402,21 @@ def unpack(batch: ExchangeBatch | CommandBatch, key_range: tuple[int, int], stat
     if len(batch.entries) % ENTRY.itemsize:
         stats.drop("malformed", f"{len(batch.entries)} bytes are not whole {ENTRY.itemsize}-byte entries")
         return None
-    arr = np.frombuffer(batch.entries, dtype=ENTRY)
+    return np.frombuffer(batch.entries, dtype=ENTRY)
+
+
+def valid_entries(arr: np.ndarray, lo, hi, stats: WireStats) -> np.ndarray:
+    """Mask of the entries whose id lies in lo..hi (numbers, or one pair per entry: several batches
+    checked at once) and whose numbers are finite; the others are counted by reason."""
     ok = (arr["id"] >= lo) & (arr["id"] <= hi)
     if not ok.all():
-        stats.drop("out-of-range", f"{int((~ok).sum())} entries outside {lo}-{hi}")
+        stats.drop("out-of-range", f"{int((~ok).sum())} entries outside their batch's range")
         stats.by_reason["out-of-range"] += int((~ok).sum()) - 1
     fin = np.isfinite(arr["a"]) & np.isfinite(arr["b"]) & np.isfinite(arr["c"])
     if not fin.all():
-        stats.drop("non-finite", f"{int((~fin).sum())} entries of {lo}-{hi}")
+        stats.drop("non-finite", f"{int((~fin).sum())} entries")
         stats.by_reason["non-finite"] += int((~fin).sum()) - 1
-    return arr if (ok & fin).all() else arr[ok & fin]
+    return ok & fin
 
 
 MESSAGES: tuple[type[Message], ...] = (

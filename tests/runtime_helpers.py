@@ -128,7 +128,8 @@ def host_for(path, ids=(0,), role="coverage", opts: SessionOptions | None = None
     that feed its callbacks or open its session by hand."""
     import threading
 
-    from zenswarm.agents.host import Host, HostSettings, batch_region_side, settings_from, stepper_for
+    from zenswarm.agents.host import Host, HostSettings, settings_from, stepper_for
+    from zenswarm.agents.host_exchange import batch_region_side
     from zenswarm.core.scenario import load_scenario
 
     scn = load_scenario(path)

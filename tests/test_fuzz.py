@@ -105,8 +105,8 @@ def test_a_neighbour_state_outside_the_domain_is_refused_not_projected():
         host = host_for(path, ids=(2,), role=role)
         batch = wire.ExchangeBatch(tick=1, round=0, lo=3, hi=4, stamp=time.time(),
                                    entries=wire.pack([3, 4], [1e6, 0.5], [0.5, 0.0], [0.0, 0.0]))
-        host._on_batch(SimpleNamespace(key_expr=keys.batch("default", (0, 0), 3, 4), payload=wire.encode(batch)))
-        assert host.box.values(1, 0, {3, 4}) == {4: (0.5, 0.0, 0.0)}, role
+        host.exchange.file([SimpleNamespace(key_expr=keys.batch("default", (0, 0), 3, 4), payload=wire.encode(batch))])
+        assert host.exchange.box.values(1, 0, {3, 4}) == {4: (0.5, 0.0, 0.0)}, role
         assert host.stats.by_reason["out-of-domain"] == 1, role
 
 

@@ -45,22 +45,22 @@ def test_the_batch_box_drains_the_ring_buffers_and_counts_late_and_bad_messages(
     with hub(opts):
         host.session = open_session(opts)
         try:
-            host._set_regions(None)                      # every region, ring-buffered
-            host._tick_now = 7                           # as if tick 7 were in progress
+            host.exchange.open(host.session)              # every region, ring-buffered
+            host.exchange.tick_now = 7                    # as if tick 7 were in progress
             pub = spawn("-c", PUBLISHER, opts.swarm, opts.endpoint)
             try:
-                assert wait_until(lambda: host.box.wait_for(7, 1, three, 0.05), 15.0), stop(pub)
+                assert wait_until(lambda: host.exchange.box.wait_for(7, 1, three, 0.05), 15.0), stop(pub)
                 assert wait_until(lambda: pub.poll() is not None or "sent" in pub.stdout.readline(), 15.0)
                 five = three.copy()
                 five[5] = True                                   # 5 never speaks: returns at the deadline
-                assert not host.box.wait_for(7, 0, five, 0.5)
+                assert not host.exchange.box.wait_for(7, 0, five, 0.5)
             finally:
                 stop(pub)
         finally:
             host.session.close()
-    assert host.box.values(7, 0, {3, 4}) == {3: (0.25, 0.3, 0.1)}      # the phantom 4 was refused
-    assert host.box.values(7, 1, {3}) == {3: (0.5, -0.5, 0.1)}
-    assert host.late == 3                             # the three tick-4 batches: read after their tick
+    assert host.exchange.box.values(7, 0, {3, 4}) == {3: (0.25, 0.3, 0.1)}   # the phantom 4 was refused
+    assert host.exchange.box.values(7, 1, {3}) == {3: (0.5, -0.5, 0.1)}
+    assert host.exchange.late == 3                    # the three tick-4 batches: read after their tick
     assert host.stats.by_reason["key-mismatch"] == 3  # a range the key does not name
     assert host.stats.by_reason["out-of-domain"] == 3
     assert host.stats.malformed == 9                  # those six and three payloads that are not msgpack maps

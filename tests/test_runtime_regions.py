@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from zenswarm.agents.coverage_step import listen_radius
-from zenswarm.agents.host import RegionGrid, regions_meeting
+from zenswarm.agents.host_exchange import RegionGrid, regions_meeting
 from zenswarm.core.density import Density
 from zenswarm.core.keys import agent_exchange_to, agent_exchange_to_sub, exchange_kind
 from zenswarm.coverage.cells import voronoi_cell

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from zenswarm.agents.coverage_step import expected_senders, listen_radius
-from zenswarm.agents.host import RegionGrid, regions_meeting
+from zenswarm.agents.host_exchange import RegionGrid, regions_meeting
 from zenswarm.simworld.drive import unicycle_from_velocity
 from zenswarm.simworld.world import World
 

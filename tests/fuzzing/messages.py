@@ -210,13 +210,13 @@ def check_neighbours(messages) -> None:
 
     host = host_for(ROOT / "scenarios/coverage.toml", ids=(0,))
     for (lo, hi), payload in messages:
-        host._on_batch(SimpleNamespace(key_expr=keys.batch("default", (0, 0), lo, hi), payload=payload))
+        host.exchange.file([SimpleNamespace(key_expr=keys.batch("default", (0, 0), lo, hi), payload=payload)])
     for tick in range(4):
-        for j, (x, y, _) in host.box.values(tick, 0, set(range(host.n))).items():
+        for j, (x, y, _) in host.exchange.box.values(tick, 0, set(range(host.n))).items():
             assert 1 <= j <= 11 and inside_convex(host.domain, np.array([x, y]), 1e-3), (j, x, y)
         for rnd in range(1, 17):
-            assert all(1 <= j <= 11 for j in host.box.values(tick, rnd, set(range(host.n))))
-    taken = host.batches_received
+            assert all(1 <= j <= 11 for j in host.exchange.box.values(tick, rnd, set(range(host.n))))
+    taken = host.exchange.batches_received
     assert taken <= len(messages) and sum(host.stats.by_reason.values()) + host.stats.received >= len(messages)
 
 
