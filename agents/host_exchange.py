@@ -35,6 +35,10 @@ log = logging.getLogger(__name__)
 RING_CAPACITY = 4096
 #: "auto" batch regions: up to this many hosts hear each other whole (``batch_region_side``)
 LOCALISE_ABOVE_HOSTS = 50
+#: a drain of at most this many entries is checked entry by entry in Python, a larger one in numpy:
+#: measured on this machine, a drain of one-robot batches cost a host of one more in numpy calls
+#: than the old per-agent loop spent on the same messages (docs/runtime.md, "Hosting")
+FEW_ENTRIES = 64
 
 
 def batch_region_side(setting, domain, n: int, k: int) -> float:
@@ -138,11 +142,13 @@ class Exchange:
         self.grid = RegionGrid.for_domain(domain, region_size_m)
         self._regions = self.grid.regions()
         self._boxes = self.grid.boxes()
-        self._half_planes = half_planes(domain, REPORTED_POSITION_TOL_M)
+        self._half_planes = normal, offset = half_planes(domain, REPORTED_POSITION_TOL_M)
+        self._planes = list(zip(normal[:, 0].tolist(), normal[:, 1].tolist(), offset.tolist()))
         self.chunks = keys.id_chunks(ids)
         self._chunk_lo = np.array([c[0] for c in self.chunks])
         self.hosted = np.zeros(n, dtype=bool)
         self.hosted[list(ids)] = True
+        self._hosted_set = frozenset(int(i) for i in ids)
         self.box = BatchBox(n, self.pump)
         self.alive = np.zeros(n, dtype=bool)     # remote agents' liveliness
         self._lock = threading.Lock()
@@ -213,8 +219,39 @@ class Exchange:
             elif (arr := wire.entries_of(msg, route[1:], self.stats)) is not None and len(arr):
                 parts.append(arr)
                 heads.append((msg.tick, msg.round, route[1], route[2], age, len(arr)))
-        if parts:
+        if sum(h[5] for h in heads) > FEW_ENTRIES:
             self._file_entries(np.concatenate(parts), np.array(heads))
+        elif parts:
+            self._file_few(parts, heads)
+
+    def _file_few(self, parts: list[np.ndarray], heads: list[tuple]) -> None:
+        """``_file_entries``'s checks and counts, entry by entry (tests/test_host_exchange.py: the same result)."""
+        kept: dict[tuple[int, int], list] = {}
+        bad = dict.fromkeys(("out-of-range", "non-finite", "unknown-id", "out-of-domain"), 0)
+        for arr, (tick, rnd, lo, hi, age, _) in zip(parts, heads):
+            used = False
+            for entry in arr.tolist():
+                i, a, b, c = entry
+                out, nonfinite = not lo <= i <= hi, not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c))
+                bad["out-of-range"] += out
+                bad["non-finite"] += nonfinite
+                if out or nonfinite:
+                    continue
+                if i >= self.n or i in self._hosted_set:
+                    bad["unknown-id"] += 1
+                elif rnd == 0 and any(nx * a + ny * b < off for nx, ny, off in self._planes):
+                    bad["out-of-domain"] += 1
+                else:
+                    kept.setdefault((tick, rnd), []).append(entry)
+                    used = True
+            if used:
+                self.ages.add(age)
+        for reason, count in bad.items():
+            if count:
+                self.stats.drop(reason, f"{count} entries")
+                self.stats.by_reason[reason] += count - 1
+        for (tick, rnd), rows in kept.items():
+            self.box.put(tick, rnd, np.array(rows, dtype=wire.ENTRY))
 
     def _file_entries(self, arr: np.ndarray, heads: np.ndarray) -> None:
         """``arr``: the entries of the messages ``heads`` (tick, round, lo, hi, age, count), in order."""
@@ -224,6 +261,7 @@ class Exchange:
         own = ok & ((ids >= self.n) | self.hosted[np.minimum(ids, self.n - 1)])
         if own.any():   # not a robot of this scenario, or one this host runs itself: an impostor
             self.stats.drop("unknown-id", f"{int(own.sum())} entries name ids of this host or beyond {self.n - 1}")
+            self.stats.by_reason["unknown-id"] += int(own.sum()) - 1
             ok &= ~own
         first = heads[msg, 1] == 0
         if first.any():   # positions: one outside the domain would be a phantom neighbour (or chased at vmax)
