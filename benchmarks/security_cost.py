@@ -3,8 +3,8 @@ plus the generated access control for a small swarm and for 1,000 robots.
 
 Three processes per case on loopback, opened with ``core/session.py`` exactly as zenswarm opens
 them: the hub (router), robot 0's agent and robot 1's agent (their own identities). Robot 0 puts a
-100-byte payload on ``agent/0/state/to/1`` (an addressed exchange key), robot 1 answers on
-``agent/1/state/to/0``; after a warm-up, ``--round-trips`` round trips are timed one at a time
+100-byte payload on ``batch/0_0/0-0`` (its exchange batch key), robot 1 answers on
+``batch/0_0/1-1``; after a warm-up, ``--round-trips`` round trips are timed one at a time
 (perf_counter in robot 0). Cases, interleaved ``--rounds`` times so that a change of machine load
 hits them all:
 
@@ -64,15 +64,15 @@ def _child(role: str, case: str, endpoint: str, folder: str, trips: int) -> None
         return
     me, other = (0, 1) if role == "ping" else (1, 0)
     s = open_session(_opts(case, endpoint, folder_p, f"agent-{me}"))
-    pub = s.declare_publisher(keys.agent_exchange_to(SWARM, me, "state", other))
+    pub = s.declare_publisher(keys.batch(SWARM, (0, 0), me, me))
     got = threading.Event()
     if role == "pong":
-        s.declare_subscriber(keys.agent_exchange_to_sub(SWARM, me), lambda sample: pub.put(PAYLOAD))
+        s.declare_subscriber(keys.batch(SWARM, (0, 0), other, other), lambda sample: pub.put(PAYLOAD))
         print("ready", flush=True)
         sys.stdin.read()   # until the driver closes stdin
         s.close()
         return
-    s.declare_subscriber(keys.agent_exchange_to_sub(SWARM, me), lambda sample: got.set())
+    s.declare_subscriber(keys.batch(SWARM, (0, 0), other, other), lambda sample: got.set())
     deadline = time.monotonic() + 30
     while not got.is_set():  # routes take a moment to settle after the subscribers are declared
         pub.put(PAYLOAD)

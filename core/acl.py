@@ -77,11 +77,9 @@ def one(build: Callable[[str], str]) -> Keys:
 #: role -> rows (capability, keys). The hub is the router itself: the rules filter the others.
 TABLE: dict[str, list[tuple[str, Keys]]] = {
     "agent": [
-        ("publish", each_id(keys.agent_all)),                     # state, law, cmd, stats, addressed
+        ("publish", each_id(keys.agent_all)),                     # its stats (and its cmd)
         ("token", each_id(lambda s, i: keys.alive(s, "agent", i))),
         ("subscribe", each_id(keys.sim_pose)),                    # its own robot's mocap pose
-        ("subscribe", one(keys.agent_exchange_sub)),              # neighbours' state and law, any region
-        ("subscribe", each_id(keys.agent_exchange_to_sub)),       # exchange messages addressed to it
         ("subscribe", one(keys.density_state)),
         ("query", one(keys.density_state)),                       # late joiners
         ("subscribe", one(keys.leader_input)),                    # hsi: the leader follows the operator

@@ -3,22 +3,6 @@
 The examples below are the schema (they run as doctests). All keys start with
 ``zenswarm/<swarm>/`` so two swarms on one Zenoh network never hear each other.
 
-    >>> agent_state("demo", 3, (1, 2))
-    'zenswarm/demo/agent/3/state/1_2'
-    >>> agent_state_sub("demo")                  # everyone, any region
-    'zenswarm/demo/agent/*/state/*'
-    >>> agent_state_sub("demo", (1, 2))          # everyone in region (1, 2)
-    'zenswarm/demo/agent/*/state/1_2'
-    >>> agent_law("demo", 3, (1, 2))
-    'zenswarm/demo/agent/3/law/1_2'
-    >>> agent_exchange_sub("demo", (1, 2)), agent_exchange_sub("demo")   # state and law, one subscription
-    ('zenswarm/demo/agent/*/*/1_2', 'zenswarm/demo/agent/*/*/*')
-    >>> exchange_kind("zenswarm/demo/agent/3/law/1_2")
-    'law'
-    >>> agent_exchange_to("demo", 3, "law", 12)                   # from agent 3, addressed to 12
-    'zenswarm/demo/agent/3/law/to/12'
-    >>> agent_exchange_to_sub("demo", 12), exchange_kind("zenswarm/demo/agent/3/law/to/12")
-    ('zenswarm/demo/agent/*/*/to/12', 'law')
     >>> agent_cmd("demo", 3), agent_cmd("demo")
     ('zenswarm/demo/agent/3/cmd', 'zenswarm/demo/agent/*/cmd')
     >>> agent_stats("demo", 3), agent_stats("demo")
@@ -53,9 +37,9 @@ The examples below are the schema (they run as doctests). All keys start with
     ('zenswarm/demo/alive/uav/3', 'zenswarm/demo/alive/pursuer/*')
     >>> swarm_all("demo")
     'zenswarm/demo/**'
-    >>> agent_id_of("zenswarm/demo/agent/12/state/0_1"), agent_id_of("zenswarm/demo/sim/pose/4")
+    >>> agent_id_of("zenswarm/demo/agent/12/stats"), agent_id_of("zenswarm/demo/sim/pose/4")
     (12, 4)
-    >>> agent_id_of("zenswarm/demo/agent/x/state/0_1") is None
+    >>> agent_id_of("zenswarm/demo/agent/x/stats") is None
     True
     >>> alive_of("zenswarm/demo/alive/agent/7")
     ('agent', '7')
@@ -79,11 +63,6 @@ any entry whose id lies outside the range its key names.
     ((0, 49), None, None)
     >>> id_chunks([0, 1, 2, 3, 7, 8, 12])                       # a host's ids as contiguous ranges
     [(0, 3), (7, 8), (12, 12)]
-
-Region keys (the last chunk ``<ix>_<iy>`` of state and law keys) let an agent subscribe only to the
-grid regions near it, so the router drops far agents' traffic before it reaches the agent.
-Addressed keys (``.../to/<recipient>``) let a sender reach exactly the agents that need its
-message; each agent holds one subscription, ``agent/*/*/to/<own id>``, for life.
 """
 
 from __future__ import annotations
@@ -126,55 +105,6 @@ def region_chunk(region: Region) -> str:
 
 def _agent(swarm: str, agent_id: int | None) -> str:
     return f"{_base(swarm)}/agent/{_id(agent_id)}"
-
-
-def agent_state(swarm: str, agent_id: int, region: Region) -> str:
-    return f"{_agent(swarm, agent_id)}/state/{region_chunk(region)}"
-
-
-def agent_state_sub(swarm: str, region: Region | None = None) -> str:
-    return f"{_agent(swarm, None)}/state/{_region(region)}"
-
-
-def agent_law(swarm: str, agent_id: int, region: Region) -> str:
-    return f"{_agent(swarm, agent_id)}/law/{region_chunk(region)}"
-
-
-def agent_law_sub(swarm: str, region: Region | None = None) -> str:
-    return f"{_agent(swarm, None)}/law/{_region(region)}"
-
-
-def agent_exchange_sub(swarm: str, region: Region | None = None) -> str:
-    """State and law messages of a region (or all regions): ``agent/*/*/<region>``.
-
-    Commands (``agent/<id>/cmd``) and stats have one chunk fewer, so they never match.
-    """
-    return f"{_agent(swarm, None)}/*/{_region(region)}"
-
-
-def agent_exchange_to(swarm: str, agent_id: int, kind: str, recipient: int) -> str:
-    """A state or law message from ``agent_id`` addressed to ``recipient``.
-
-    One key per recipient rather than one listing them all: a wildcard in mid-key
-    (``to/**/<id>/**``) made every put cost a pattern match in the client and the hub (measured:
-    twice the hub's CPU at N = 50), while a fixed key gets a declared publisher and a cached route.
-    """
-    if kind not in ("state", "law"):
-        raise ZenswarmError(f"an exchange message is 'state' or 'law', got {kind!r}")
-    return f"{_agent(swarm, agent_id)}/{kind}/to/{int(recipient)}"
-
-
-def agent_exchange_to_sub(swarm: str, agent_id: int) -> str:
-    """Every state or law message addressed to ``agent_id`` alone."""
-    return f"{_agent(swarm, None)}/*/to/{int(agent_id)}"
-
-
-def exchange_kind(key: str) -> str | None:
-    """'state' or 'law' for an exchange key (region-keyed or addressed), None otherwise."""
-    parts = str(key).split("/")
-    if len(parts) < 6 or parts[2] != "agent" or parts[4] not in ("state", "law"):
-        return None
-    return parts[4] if len(parts) == 6 or (parts[5] == "to" and len(parts) > 6) else None
 
 
 def id_range_chunk(lo: int, hi: int) -> str:

@@ -122,8 +122,8 @@ def test_flood_of_malformed_messages_on_every_key_is_counted_and_survived(tmp_pa
         sw = opts.swarm
         targets = [keys.sim_clock(sw), keys.sim_frame(sw), keys.density_state(sw)]
         for i in range(6):
-            targets += [keys.agent_state(sw, i, (r, c)) for r in range(4) for c in range(4)]
-            targets += [keys.agent_law(sw, i, (1, 1)), keys.agent_cmd(sw, i), keys.sim_pose(sw, i),
+            targets += [keys.batch(sw, (r, c), i, i) for r in range(4) for c in range(4)]
+            targets += [keys.cmd_batch(sw, i, i), keys.agent_cmd(sw, i), keys.sim_pose(sw, i),
                         keys.agent_stats(sw, i)]
         while not done.is_set():
             for key in targets:

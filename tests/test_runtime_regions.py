@@ -14,7 +14,6 @@ import pytest
 from zenswarm.agents.coverage_step import listen_radius
 from zenswarm.agents.host_exchange import RegionGrid, regions_meeting
 from zenswarm.core.density import Density
-from zenswarm.core.keys import agent_exchange_to, agent_exchange_to_sub, exchange_kind
 from zenswarm.coverage.cells import voronoi_cell
 from zenswarm.coverage.integrals import local_quantities
 
@@ -74,16 +73,3 @@ def test_the_cell_from_the_regions_heard_is_the_cell_from_everyone():
         assert len(heard) < len(grid.regions())
         assert set(full.dcdp) == set(part.dcdp)
         np.testing.assert_allclose(part.centroid, full.centroid, rtol=0, atol=1e-12)
-
-
-def test_addressed_keys_reach_only_their_recipients():
-    import zenoh
-
-    sub = zenoh.KeyExpr(agent_exchange_to_sub("t", 7))
-    assert sub.intersects(zenoh.KeyExpr(agent_exchange_to("t", 3, "law", 7)))
-    assert sub.intersects(zenoh.KeyExpr(agent_exchange_to("t", 3, "state", 7)))
-    for other in (17, 70, 1):
-        assert not sub.intersects(zenoh.KeyExpr(agent_exchange_to("t", 3, "state", other)))
-    assert exchange_kind(agent_exchange_to("t", 3, "state", 4)) == "state"
-    with pytest.raises(ValueError, match="'state' or 'law'"):
-        agent_exchange_to("t", 3, "cmd", 4)

@@ -82,7 +82,7 @@ def test_keys_reject_bad_swarm_names_and_parse_ids():
     for bad in ["", "a/b", "a*", "x" * 65, "$*"]:
         with pytest.raises(ZenswarmError, match="swarm name"):
             keys.agent_cmd(bad, 1)
-    assert keys.agent_id_of(keys.agent_state("s", 42, (0, 3))) == 42
+    assert keys.agent_id_of(keys.agent_stats("s", 42)) == 42
     assert keys.agent_id_of(keys.sim_clock("s")) is None
 
 

@@ -43,12 +43,10 @@ def test_the_access_control_is_a_pure_function_of_the_swarm_and_its_identities()
 
 
 @pytest.mark.parametrize("name, key, ok", [
-    ("agent-2", keys.agent_state(SW, 2, (0, 1)), True),
-    ("agent-2", keys.agent_law(SW, 2, (0, 1)), True),
-    ("agent-2", keys.agent_exchange_to(SW, 2, "law", 5), True),
+    ("agent-2", keys.batch(SW, (0, 1), 2, 2), True),
     ("agent-2", keys.agent_cmd(SW, 2), True),
     ("agent-2", keys.agent_stats(SW, 2), True),
-    ("agent-2", keys.agent_state(SW, 3, (0, 1)), False),      # another robot's state
+    ("agent-2", keys.batch(SW, (0, 1), 3, 3), False),         # another robot's exchange entries
     ("agent-2", keys.agent_cmd(SW, 3), False),                # commanding another robot
     ("agent-2", keys.agent_cmd(SW), False),                   # every robot at once (a wildcard put)
     ("agent-2", keys.swarm_all(SW), False),
@@ -214,21 +212,20 @@ sw, endpoint, identity = sys.argv[1:4]
 s = open_session(SessionOptions(swarm=sw, endpoint=endpoint, credentials=Path(identity)))
 time.sleep(1.0)   # let the listener's subscription reach this client's routes
 enc = lambda m: wire.encode(wire.stamped(m))
-state = lambda i: enc(wire.AgentState(tick=1, id=i, x_m=0.9, y_m=0.9, cell_radius_m=0.1))
+state = lambda i: enc(wire.ExchangeBatch(tick=1, round=0, lo=i, hi=i, entries=wire.pack([i], [0.9], [0.9], [0.1])))
 cmd = lambda i: enc(wire.Command(tick=1, id=i, vx_m_s=0.4, vy_m_s=0.4))
 token = s.liveliness().declare_token(keys.alive(sw, "agent", 3))           # pretending robot 3 is alive
 for _ in range(20):
-    s.put(keys.agent_state(sw, 2, (0, 0)), state(2))                      # its own: allowed
+    s.put(keys.batch(sw, (0, 0), 2, 2), state(2))                         # its own: allowed
     s.put(keys.agent_cmd(sw, 2), cmd(2))
-    s.put(keys.agent_state(sw, 3, (0, 0)), state(3))                      # robot 3's: dropped by the hub
-    s.put(keys.agent_exchange_to(sw, 3, "law", 0), state(3))
+    s.put(keys.batch(sw, (0, 0), 3, 3), state(3))                         # robot 3's: dropped by the hub
     s.put(keys.agent_cmd(sw, 3), cmd(3))
     s.put(keys.agent_cmd(sw), cmd(3))                                     # wildcard keys
     s.put(keys.swarm_all(sw), cmd(3))
     s.put(keys.sim_pose(sw, 2), b"forged pose")
     s.put(keys.density_state(sw), b"forged density")
     s.put(keys.leader_input(sw), b"forged leader input")
-    s.delete(keys.agent_state(sw, 2, (0, 0)))                             # no identity may delete
+    s.delete(keys.batch(sw, (0, 0), 2, 2))                                # no identity may delete
     time.sleep(0.05)
 print("done", flush=True)
 time.sleep(1.0)
@@ -254,7 +251,7 @@ def test_an_agent_identity_is_held_to_its_own_robot_by_the_hub(tmp_path):
         finally:
             viewer.close()
     beats = {k for k in heard if (keys.process_of(k[0]) or ("",))[0] == "hub"}     # the hub's own health beats
-    assert set(heard) - beats == {(keys.agent_state(SW, 2, (0, 0)), True), (keys.agent_cmd(SW, 2), True)}, heard
+    assert set(heard) - beats == {(keys.batch(SW, (0, 0), 2, 2), True), (keys.agent_cmd(SW, 2), True)}, heard
     assert keys.alive(SW, "agent", 3) not in tokens and keys.alive(SW, "hub", "0") in tokens
 
 
@@ -281,8 +278,8 @@ while time.monotonic() < end:
     k = tick[0]
     if k >= 0:                                                            # robot 3: drive into the corner
         cmd_pub.put(wire.encode(wire.stamped(wire.Command(tick=k, id=3, vx_m_s=0.4, vy_m_s=-0.4))))
-        s.put(keys.agent_state(sw, 3, (0, 0)), wire.encode(wire.stamped(
-            wire.AgentState(tick=k, id=3, x_m=0.95, y_m=0.05, cell_radius_m=0.05))))
+        s.put(keys.batch(sw, (0, 0), 3, 3), wire.encode(wire.stamped(wire.ExchangeBatch(
+            tick=k, round=0, lo=3, hi=3, entries=wire.pack([3], [0.95], [0.05], [0.05])))))
     time.sleep(0.002)
 """
 
