@@ -3,7 +3,7 @@
 The host files each received batch as one array (no per-entry Python work), and a boolean mask
 over robot ids says who has been heard, so "has every expected sender answered" is one array
 test however many robots there are. ``entries`` gives the round's entries, the last one heard
-for each id; ``values`` only those of the ids asked for (the entries the host's agents wait for).
+for each id; ``values`` those of the ids asked for, as Python numbers.
 
     >>> import numpy as np
     >>> from zenswarm.core.wire import ENTRY
@@ -48,10 +48,6 @@ class BatchBox:
             heard = self._heard[key] = np.zeros(self.n, dtype=bool)
         heard[entries["id"][entries["id"] < self.n]] = True
 
-    def heard(self, tick: int, rnd: int) -> np.ndarray:
-        got = self._heard.get((tick, rnd))
-        return got if got is not None else np.zeros(self.n, dtype=bool)
-
     def wait_for(self, tick: int, rnd: int, expected: np.ndarray, timeout: float) -> bool:
         """Until every id set in the mask ``expected`` is heard for (tick, round), or ``timeout``."""
         deadline = time.monotonic() + timeout
@@ -77,14 +73,8 @@ class BatchBox:
         return arr[len(arr) - 1 - first]
 
     def values(self, tick: int, rnd: int, ids) -> dict[int, tuple[float, float, float]]:
-        """(a, b, c) of the asked ids that were heard: only those entries are turned into Python."""
-        arr = self.entries(tick, rnd)
-        if not len(arr) or not ids:
-            return {}
-        want = np.zeros(self.n, dtype=bool)
-        want[[i for i in ids if 0 <= i < self.n]] = True
-        sel = arr[want[np.minimum(arr["id"], self.n - 1)] & (arr["id"] < self.n)]
-        return {int(i): (float(a), float(b), float(c)) for i, a, b, c in sel.tolist()}
+        """(a, b, c) of the asked ids that were heard."""
+        return {i: (a, b, c) for i, a, b, c in self.entries(tick, rnd).tolist() if i in ids}
 
     def prune(self, tick: int) -> None:
         """Forget everything older than ``tick``."""

@@ -40,7 +40,6 @@ from zenswarm.agents.ros2_commands import HostRos2, frame_headings
 from zenswarm.agents.stepper import HostedAgent, Step, Stepper, Tick
 from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
-from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import project_points
 from zenswarm.core.health import HealthBeat
 from zenswarm.core.session import SessionOptions, open_session
@@ -50,31 +49,6 @@ log = logging.getLogger(__name__)
 #: the law's CPU (``law_cpu_s``) is timed on one tick in this many and scaled: a ``thread_time()``
 #: call costs 10-30 us on this machine (a system call, no vDSO), and a tick would need six
 LAW_CPU_EVERY = 16
-
-
-def parse_ids(text: str, n: int) -> tuple[int, ...]:
-    """``"0-3,7"`` -> (0, 1, 2, 3, 7); every id must be a robot of the scenario (0..n-1).
-
-    >>> parse_ids("0-3,7", 10), parse_ids("5", 10)
-    ((0, 1, 2, 3, 7), (5,))
-    >>> parse_ids("3-12", 10)
-    Traceback (most recent call last):
-    ...
-    zenswarm.core.errors.ZenswarmError: --ids 3-12: ids must be in 0..9 for this scenario
-    """
-    out: set[int] = set()
-    try:
-        for part in str(text).split(","):
-            lo, _, hi = part.strip().partition("-")
-            a, b = int(lo), int(hi or lo)
-            if a > b:
-                raise ValueError
-            out.update(range(a, b + 1))
-    except ValueError:
-        raise ZenswarmError(f"--ids takes ranges and lists like 0-9,12, got {text!r}") from None
-    if not out or min(out) < 0 or max(out) >= n:
-        raise ZenswarmError(f"--ids {text}: ids must be in 0..{n - 1} for this scenario")
-    return tuple(sorted(out))
 
 
 @dataclass(frozen=True)
@@ -131,7 +105,7 @@ class Host:
         self.density = DensityFollower(scenario.density_field(), self.stats, f"host {os.getpid()}")
         self.exchange = Exchange(self.swarm, self.domain, self.n, cfg.ids, cfg.region_size_m, cfg.agent.max_age_s,
                                  self.stats, self.ages)
-        self.chunks = self.exchange.chunks
+        self.chunks, self.live_remote = self.exchange.chunks, self.exchange.live_remote   # (n,) live on other hosts
         self._frame_cv = threading.Condition()
         self._frame: wire.Frame | None = None
         self._last_tick = -1
@@ -139,10 +113,6 @@ class Host:
         self._exchange_cpu_s = 0.0
         self.ticks = 0
         self.last_cmds: dict[int, tuple[float, float]] = {}   # each agent's last command (its stats)
-
-    def live_remote(self) -> np.ndarray:
-        """(n,) the live agents of other hosts (whom an exchange round can wait for)."""
-        return self.exchange.live_remote()
 
     def _on_frame(self, sample) -> None:
         f = wire.decode(sample.payload, wire.Frame, self.stats)

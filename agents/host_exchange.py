@@ -1,17 +1,13 @@
-"""A host's side of the batched exchange: what it sends, what it hears, and which regions it hears.
+"""A host's side of the batched exchange: what it sends, what it hears, which regions it hears.
 
-Each ``Tick.exchange`` round (``agents/stepper.py``) is one ``ExchangeBatch`` per (region, contiguous
-id chunk) the host's agents occupy, on ``batch/<region>/<lo>-<hi>`` (round 0 carries positions),
-then a wait (the host's budget) for the live remote robots the stepper expects. What arrives waits
-in Zenoh ring buffers until the host drains them on its own thread (``pump``): per message only its
-header is looked at (type, key, age, tick); the entries of the whole drain are then checked in one
-array pass (range, finite, not the host's own ids, round 0 inside the domain) and filed in the
-``BatchBox``. A drain usually holds a few one-robot batches: checked one by one, their numpy calls
-cost a host of one about ten times the message's decoding (docs/runtime.md, "Hosting").
-
-The host subscribes to the batch regions that meet its agents' listen disks (``Step.listen``,
-widened to 1.5x at once, shrunk only when the need falls to half; at first and while any agent
-listens everywhere: all), so at a thousand robots a host hears only its neighbourhood.
+A round (``Tick.exchange``, ``agents/stepper.py``) is one ``ExchangeBatch`` per (region, contiguous id
+chunk) of the host's agents on ``batch/<region>/<lo>-<hi>``, then a wait for the live remote robots
+the stepper expects. Batches wait in Zenoh ring buffers until the host drains them on its own
+thread (``pump``): per message only its header is read (type, key, age, tick), then the drain's
+entries are checked together (range, finite, not the host's own ids, round 0 inside the domain)
+and filed in the ``BatchBox``. The host subscribes to the regions that meet its agents' listen
+disks (``Step.listen``, widened to 1.5x at once, shrunk only when the need falls to half; all at
+first and while an agent listens everywhere), so at a thousand robots it hears only its neighbourhood.
 """
 
 from __future__ import annotations
@@ -247,9 +243,7 @@ class Exchange:
             if used:
                 self.ages.add(age)
         for reason, count in bad.items():
-            if count:
-                self.stats.drop(reason, f"{count} entries")
-                self.stats.by_reason[reason] += count - 1
+            self._drop(reason, count)
         for (tick, rnd), rows in kept.items():
             self.box.put(tick, rnd, np.array(rows, dtype=wire.ENTRY))
 
@@ -258,26 +252,25 @@ class Exchange:
         msg = np.repeat(np.arange(len(heads)), heads[:, 5].astype(int))
         ok = wire.valid_entries(arr, heads[msg, 2], heads[msg, 3], self.stats)
         ids = arr["id"]
-        own = ok & ((ids >= self.n) | self.hosted[np.minimum(ids, self.n - 1)])
-        if own.any():   # not a robot of this scenario, or one this host runs itself: an impostor
-            self.stats.drop("unknown-id", f"{int(own.sum())} entries name ids of this host or beyond {self.n - 1}")
-            self.stats.by_reason["unknown-id"] += int(own.sum()) - 1
-            ok &= ~own
-        first = heads[msg, 1] == 0
-        if first.any():   # positions: one outside the domain would be a phantom neighbour (or chased at vmax)
+        own = ok & ((ids >= self.n) | self.hosted[np.minimum(ids, self.n - 1)])   # beyond the scenario, or ours
+        self._drop("unknown-id", int(own.sum()))
+        ok &= ~own
+        if (first := heads[msg, 1] == 0).any():   # positions: one outside would be a phantom neighbour
             normal, offset = self._half_planes
-            outside = ok & first & ~(np.outer(arr["a"], normal[:, 0]) + np.outer(arr["b"], normal[:, 1])
-                                     >= offset).all(axis=1)
-            if outside.any():
-                self.stats.drop("out-of-domain", f"{int(outside.sum())} positions outside the domain")
-                self.stats.by_reason["out-of-domain"] += int(outside.sum()) - 1
-                ok &= ~outside
+            inside = (np.outer(arr["a"], normal[:, 0]) + np.outer(arr["b"], normal[:, 1]) >= offset).all(axis=1)
+            self._drop("out-of-domain", int((ok & first & ~inside).sum()))
+            ok &= inside | ~first
         used = np.bincount(msg[ok], minlength=len(heads)) > 0
         for age in heads[used, 4].tolist():
             self.ages.add(age)
         tick_round = heads[msg, 0] * 1024 + heads[msg, 1]
         for key in np.unique(tick_round[ok]).tolist():
             self.box.put(int(key // 1024), int(key % 1024), arr[ok & (tick_round == key)])
+
+    def _drop(self, reason: str, count: int) -> None:
+        if count:
+            self.stats.drop(reason, f"{count} entries")
+            self.stats.by_reason[reason] += count - 1
 
     # what is sent ----------------------------------------------------------------------------------
     def round(self, k: int, rnd: int, ids: np.ndarray, xy: np.ndarray, a, b, c, expected: np.ndarray,

@@ -12,7 +12,33 @@ from pathlib import Path
 
 import click
 
+from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, session_options
+
+
+def parse_ids(text: str, n: int) -> tuple[int, ...]:
+    """``"0-3,7"`` -> (0, 1, 2, 3, 7); every id must be a robot of the scenario (0..n-1).
+
+    >>> parse_ids("0-3,7", 10), parse_ids("5", 10)
+    ((0, 1, 2, 3, 7), (5,))
+    >>> parse_ids("3-12", 10)
+    Traceback (most recent call last):
+    ...
+    zenswarm.core.errors.ZenswarmError: --ids 3-12: ids must be in 0..9 for this scenario
+    """
+    out: set[int] = set()
+    try:
+        for part in str(text).split(","):
+            lo, _, hi = part.strip().partition("-")
+            a, b = int(lo), int(hi or lo)
+            if a > b:
+                raise ValueError
+            out.update(range(a, b + 1))
+    except ValueError:
+        raise ZenswarmError(f"--ids takes ranges and lists like 0-9,12, got {text!r}") from None
+    if not out or min(out) < 0 or max(out) >= n:
+        raise ZenswarmError(f"--ids {text}: ids must be in 0..{n - 1} for this scenario")
+    return tuple(sorted(out))
 
 
 def _fault(text: str) -> tuple[int, int]:
@@ -26,7 +52,6 @@ def _fault(text: str) -> tuple[int, int]:
 def serve(scenario: Path, ids, role, law, lockstep, restart_agents, region_size, single_pursuer, faults,
           session: SessionOptions, ros2: bool = False) -> dict:
     """Run the agents of robots ``ids`` (a text like 0-9,12, or a tuple) until SIGTERM/SIGINT; their host's summary."""
-    from zenswarm.agents.host import parse_ids
     from zenswarm.core.identity import agent_identity
     from zenswarm.core.scenario import load_scenario
     from zenswarm.core.scenario_ros2 import with_ros2
