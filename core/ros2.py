@@ -28,14 +28,16 @@ Every sample carries the publisher's attachment (rmw_zenoh's subscribers drop sa
 
 from __future__ import annotations
 
+import re
 import struct
 from dataclasses import dataclass
 
 import xxhash
 
-__all__ = ["ADMIN_SPACE", "HUMBLE_TYPE_HASH", "Qos", "Node", "Attachment", "mangle", "demangle", "dds_type_name",
-           "ros_type_name", "data_key", "data_key_sub", "qos_string", "parse_qos", "node_token", "endpoint_token",
-           "graph_sub", "gid", "attachment", "read_attachment"]
+__all__ = ["ADMIN_SPACE", "HUMBLE_TYPE_HASH", "TOPIC_MAX_LENGTH", "Qos", "Node", "Attachment", "mangle", "demangle",
+           "dds_type_name", "ros_type_name", "data_key", "data_key_sub", "qos_string", "parse_qos", "node_token",
+           "endpoint_token", "graph_sub", "gid", "attachment", "read_attachment", "topic_name_problem", "key_topic",
+           "topic_key"]
 
 #: The liveliness admin space (liveliness_utils.cpp ``ADMIN_SPACE``).
 ADMIN_SPACE = "@ros2_lv"
@@ -286,3 +288,108 @@ def read_attachment(data: bytes | None) -> Attachment | None:
         seq, stamp, n, g = _ATTACHMENT.unpack(data)
         return Attachment(seq, stamp, g) if n == 16 else None
     return _old_attachment(data)
+
+
+# ---- ROS 2 names for zenswarm's keys ---------------------------------------------------------------
+
+#: rmw/validate_full_topic_name.h ``RMW_TOPIC_MAX_NAME_LENGTH``: 255 less 8 kept for DDS prefixes
+TOPIC_MAX_LENGTH = 255 - 8
+
+
+def topic_name_problem(name: str) -> str | None:
+    """Why ``name`` is no valid fully qualified ROS 2 topic name, or None if it is one: the checks of
+    rmw's ``rmw_validate_full_topic_name`` (rmw/src/validate_full_topic_name.c), in its order and
+    with its messages, which rcl runs on every name a publisher or subscription is created with.
+
+    >>> topic_name_problem("/zenswarm/robot_3/pose") is None
+    True
+    >>> [topic_name_problem(n) for n in ("zenswarm/x", "/a/", "/a-b", "/a//b", "/zenswarm/demo/batch/1_2")]
+    ["topic name must be absolute, it must lead with a '/'", "topic name must not end with a '/'", \
+"topic name must not contain characters other than alphanumerics, '_', or '/'", \
+"topic name must not contain repeated '/'", 'topic name must not have a token that starts with a number']
+    """
+    if not name:
+        return "topic name must not be empty"
+    if name[0] != "/":
+        return "topic name must be absolute, it must lead with a '/'"
+    if name[-1] == "/":
+        return "topic name must not end with a '/'"
+    if not re.fullmatch(r"[A-Za-z0-9_/]*", name):
+        return "topic name must not contain characters other than alphanumerics, '_', or '/'"
+    if "//" in name:
+        return "topic name must not contain repeated '/'"
+    if re.search(r"/[0-9]", name):
+        return "topic name must not have a token that starts with a number"
+    if len(name) > TOPIC_MAX_LENGTH:
+        return f"topic length should not exceed '{TOPIC_MAX_LENGTH}'"
+    return None
+
+
+#: a chunk kept as it is: a name token by the ROS 2 names design (ros2/design, articles/
+#: 140_topic_and_service_name_mapping.md, "Name Tokens": letters, digits and *single* underscores,
+#: not starting with a digit), and stricter: starting with a letter (a leading '_' hides a topic
+#: from ``ros2 topic list`` and ``ros2 bag record``), no '_' at its end, and not starting with the
+#: escape letter
+_PLAIN_TOKEN = re.compile(r"[A-Za-wyzA-Z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)*")
+_ESCAPE = "x"
+_HEX = "0123456789abcdef"
+_ALNUM = frozenset(b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789")
+#: the last token of a name shortened to TOPIC_MAX_LENGTH: an escape no chunk encodes to
+#: ('_' then 'h', not two hex digits), then the key's 64-bit hash
+_HASHED = "x_h"
+
+
+def _token(chunk: str) -> str:
+    if _PLAIN_TOKEN.fullmatch(chunk):
+        return chunk
+    return _ESCAPE + "".join(chr(b) if b in _ALNUM else f"_{b:02x}" for b in chunk.encode())
+
+
+def _chunk(token: str) -> str | None:
+    if not token.startswith(_ESCAPE):
+        return token if _PLAIN_TOKEN.fullmatch(token) else None
+    out, at, body = bytearray(), 0, token[1:].encode()
+    while at < len(body):
+        if body[at] in _ALNUM:
+            out.append(body[at])
+            at += 1
+        elif body[at:at + 1] == b"_" and len(body) >= at + 3 and all(c in _HEX.encode() for c in body[at + 1:at + 3]):
+            out.append(int(body[at + 1:at + 3], 16))
+            at += 3
+        else:
+            return None
+    try:
+        return out.decode()
+    except UnicodeDecodeError:
+        return None
+
+
+def key_topic(key: str) -> str:
+    """The ROS 2 topic a zenswarm key is recorded on (MCAP channels, ``runtime/recorder.py``):
+    ``/<key>``, each chunk that is no safe name token (``topic_name_problem``; region chunks
+    ``1_2``, id ranges ``0-49``, ids ``3``) written as ``x`` and its UTF-8 bytes, letters and digits
+    as they are and every other byte as ``_`` and two hex digits. A chunk starting with ``x`` is
+    escaped too, so ``topic_key`` reads every name back. A name longer than ROS 2 allows keeps its
+    first tokens and ends in ``x_h`` and the key's XXH3-64 (read back from the channel's metadata).
+
+    >>> key_topic("zenswarm/demo/sim/frame"), key_topic("zenswarm/demo/batch/1_2/0-49")
+    ('/zenswarm/demo/sim/frame', '/zenswarm/demo/batch/x1_5f2/x0_2d49')
+    >>> key_topic("zenswarm/demo/agent/3/state/1_2"), key_topic("zenswarm/my-swarm/alive/agent/x7")
+    ('/zenswarm/demo/agent/x3/state/x1_5f2', '/zenswarm/xmy_2dswarm/alive/agent/xx7')
+    >>> topic_key('/zenswarm/demo/batch/x1_5f2/x0_2d49'), topic_key("/zenswarm/robot_3/pose")
+    ('zenswarm/demo/batch/1_2/0-49', 'zenswarm/robot_3/pose')
+    """
+    name = "/" + "/".join(_token(c) for c in key.split("/"))
+    if len(name) <= TOPIC_MAX_LENGTH:
+        return name
+    tail = f"/{_HASHED}{xxhash.xxh3_64_hexdigest(key.encode())}"
+    head = name[:TOPIC_MAX_LENGTH - len(tail)].rstrip("_/")
+    return head + tail
+
+
+def topic_key(topic: str) -> str | None:
+    """The key ``key_topic`` wrote as ``topic``; None for a name it does not write (or a shortened one)."""
+    if not topic.startswith("/"):
+        return None
+    chunks = [_chunk(t) for t in topic[1:].split("/")]
+    return None if any(c is None for c in chunks) else "/".join(chunks)

@@ -23,6 +23,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from zenswarm.core import ros2
+from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.ros2_types import Ros2Types
 
 log = logging.getLogger(__name__)
@@ -69,6 +70,13 @@ class Ros2Participant:
         self._held.clear()
 
 
+def _check_topic(topic: str) -> None:
+    """rcl refuses an endpoint on an invalid name: no ROS 2 tool could use one, so neither do we."""
+    problem = ros2.topic_name_problem(topic)
+    if problem is not None:
+        raise ZenswarmError(f"ROS 2 topic {topic!r}: {problem}")
+
+
 class Ros2Node:
     def __init__(self, participant: Ros2Participant, node: ros2.Node):
         self.participant, self.node = participant, node
@@ -82,6 +90,7 @@ class Ros2Node:
     def publisher(self, topic: str, ros_type: str, qos: ros2.Qos = ros2.Qos()) -> Ros2Publisher:
         import zenoh
 
+        _check_topic(topic)
         p = self.participant
         key = ros2.data_key(self.node.domain_id, topic, ros2.dds_type_name(ros_type), p.types.type_hash(ros_type))
         # DROP: a ROS 2 viewer that falls behind must never slow the swarm's own loop down
@@ -97,6 +106,7 @@ class Ros2Node:
         """Call ``callback(ros_type, message)`` for every sample of ``topic`` in one of ``ros_types``
         (a pose topic may be Odometry or PoseStamped: the data key names the type). A sample that is
         not CDR of its type, or comes without an attachment, is dropped and logged, never raised."""
+        _check_topic(topic)
         p = self.participant
         by_dds = {ros2.dds_type_name(t): t for t in ros_types}
 

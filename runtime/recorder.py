@@ -150,7 +150,7 @@ class RecordWriter:
     def write_liveliness(self, key: str, alive: bool, log_time_ns: int) -> None:
         """Record a liveliness token appearing (``alive``) or going, on its own key."""
         self._last_ns = log_time_ns = max(log_time_ns, self._last_ns)
-        cid = self._channel(key, "/" + key, records.LIVELINESS)
+        cid = self._channel(key, records.topic_of(key)[0], records.LIVELINESS)
         self._sequence[cid] += 1
         data = records.liveliness_cdr(alive)
         self._mcap.add_message(cid, log_time=log_time_ns, data=data, publish_time=log_time_ns,

@@ -47,12 +47,14 @@ Presence: every change of a liveliness token under ``zenswarm/<swarm>/alive/`` i
 token's key as ``zenswarm_msgs/msg/Liveliness`` (``bool alive``), so a replay declares and drops
 the tokens again and a report knows who was alive when.
 
-Topics: a zenswarm key is recorded on the topic ``/<key>`` (``/zenswarm/demo/sim/frame``), a ROS 2
-key on its ROS topic (``/zenswarm/robot_3/pose``); each channel's metadata keeps the exact key,
-which replay publishes on.
+Topics: a zenswarm key is recorded on the topic ``/<key>`` made a valid ROS 2 name
+(``core/ros2.key_topic``: a region ``1_2``, an id range ``0-49`` or an id ``3`` starts no ROS 2 name
+token, so ``ros2 bag play`` refused them as they are), a ROS 2 key on its ROS topic
+(``/zenswarm/robot_3/pose``); each channel's metadata keeps the exact key, which replay publishes
+on (a channel without it, after a tool rewrote the file: the key read back from its topic).
 
-    >>> topic_of("zenswarm/demo/sim/frame")
-    ('/zenswarm/demo/sim/frame', None)
+    >>> topic_of("zenswarm/demo/sim/frame"), topic_of("zenswarm/demo/batch/1_2/0-49")
+    (('/zenswarm/demo/sim/frame', None), ('/zenswarm/demo/batch/x1_5f2/x0_2d49', None))
     >>> topic_of("0/zenswarm/robot_3/pose/geometry_msgs::msg::dds_::PoseStamped_/RIHS01_10f3")
     ('/zenswarm/robot_3/pose', 'geometry_msgs/msg/PoseStamped')
 
@@ -223,7 +225,12 @@ def topic_of(key: str) -> tuple[str, str | None]:
     parts = key.split("/")
     if len(parts) >= 4 and parts[0].isdigit() and "::dds_::" in parts[-2]:
         return "/" + "/".join(parts[1:-2]), ros2.ros_type_name(parts[-2])
-    return "/" + key, None
+    return ros2.key_topic(key), None
+
+
+def key_of(channel) -> str:
+    """The bus key of an MCAP channel: its metadata's, else read back from its topic."""
+    return channel.metadata.get("key") or ros2.topic_key(channel.topic) or channel.topic.lstrip("/")
 
 
 # ---- reading --------------------------------------------------------------------------------------
@@ -320,7 +327,7 @@ def channels(path: Path) -> list[tuple[str, str]]:
         try:
             summary = SeekingReader(f).get_summary()
             if summary is not None:
-                return [(c.metadata.get("key") or c.topic.lstrip("/"), summary.schemas[c.schema_id].name)
+                return [(key_of(c), summary.schemas[c.schema_id].name)
                         for c in summary.channels.values()]
         except Exception:  # noqa: BLE001 - no footer (a killed recorder): read it all below
             pass
@@ -329,7 +336,7 @@ def channels(path: Path) -> list[tuple[str, str]]:
         if isinstance(record, Schema):
             schemas[record.id] = record.name
         elif isinstance(record, Channel):
-            out.append((record.metadata.get("key") or record.topic.lstrip("/"), schemas.get(record.schema_id, "")))
+            out.append((key_of(record), schemas.get(record.schema_id, "")))
     return out
 
 
@@ -344,7 +351,7 @@ def read_samples(path: Path, from_s: float | None = None, to_s: float | None = N
         if isinstance(record, Schema):
             schemas[record.id] = record.name
         elif isinstance(record, Channel):
-            channels[record.id] = (record.metadata.get("key") or record.topic.lstrip("/"), schemas.get(record.schema_id, ""))
+            channels[record.id] = (key_of(record), schemas.get(record.schema_id, ""))
         elif isinstance(record, Message):
             t0 = record.log_time if t0 is None else t0
             rel = (record.log_time - t0) / 1e9

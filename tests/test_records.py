@@ -96,8 +96,13 @@ def test_a_recording_reads_back_as_sent_through_ours_mcap_and_rosbags(tmp_path):
         assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
         assert summary.statistics.message_count == len(sent) and summary.chunk_indexes
         topics = [c.topic for _, c, _ in reader.iter_messages(log_time_order=False)]
-    assert topics[:2] == ["/zenswarm/demo/sim/frame", "/zenswarm/demo/agent/1/cmd"]
+    assert topics[:2] == ["/zenswarm/demo/sim/frame", "/zenswarm/demo/agent/x1/cmd"]
     assert "/zenswarm/robot_3/pose" in topics
+    # every channel a valid ROS 2 name (rcl's rules: ros2 bag play creates a publisher on each), whose
+    # key also reads back from the name alone (a tool that rewrites the file may drop the metadata)
+    assert all(ros2.topic_name_problem(t) is None for t in topics)
+    assert {ros2.topic_key(t) for t in topics if not t.startswith("/zenswarm/robot_")} == \
+        {k for k, _ in sent if not k[0].isdigit()}
     with AnyReader([path], default_typestore=records.typestore()) as bag:
         got = [(c.topic, bag.deserialize(raw, c.msgtype)) for c, _, raw in bag.messages()]
     assert len(got) == len(sent)
@@ -105,7 +110,7 @@ def test_a_recording_reads_back_as_sent_through_ours_mcap_and_rosbags(tmp_path):
     assert frame.ids.tolist() == [0, 1] and frame.theta_rad[1] == math.pi
     pose = next(m for topic, m in got if topic == "/zenswarm/robot_3/pose")
     assert (pose.header.frame_id, pose.pose.position.x) == ("map", 0.3)
-    batch = next(m for topic, m in got if topic == "/zenswarm/demo/batch/0_0/0-1")
+    batch = next(m for topic, m in got if topic == "/zenswarm/demo/batch/x0_5f0/x0_2d1")
     assert np.frombuffer(batch.entries.tobytes(), dtype=wire.ENTRY)["a"].tolist() == [0.1, 0.2]
 
 

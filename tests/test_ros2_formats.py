@@ -5,6 +5,8 @@ carries them."""
 
 import pytest
 import zenoh.ext as ze
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from zenswarm.core import ros2
 from zenswarm.core.ros2_types import USED_TYPES, Ros2Types
@@ -115,3 +117,70 @@ def test_schemas_exist_for_every_type_used():
         t = Ros2Types.of(distro)
         for ros_type in USED_TYPES:
             assert t.schema(ros_type).strip(), (distro, ros_type)
+
+
+# ---- ROS 2 names of zenswarm's keys (core/ros2.key_topic) -------------------------------------------
+
+def rmw_accepts(name: str) -> bool:
+    """rmw's ``rmw_validate_full_topic_name`` (rmw/src/validate_full_topic_name.c) written again, one
+    character at a time as the C code walks it, to check ``ros2.topic_name_problem`` against."""
+    if not name or name[0] != "/" or name[-1] == "/":
+        return False
+    if any(not (c.isascii() and (c.isalnum() or c in "_/")) for c in name):
+        return False
+    for a, b in zip(name, name[1:]):
+        if a == "/" and (b == "/" or b in "0123456789"):
+            return False
+    return len(name) <= 247
+
+
+def design_tokens(name: str) -> bool:
+    """The ROS 2 names design's token rules (ros2/design 140_topic_and_service_name_mapping.md),
+    which rcl does not all check: not empty, letters, digits and single underscores, not starting
+    with a digit, not ending with '_' (its invalid example ``foo_/bar``); and not hidden (a leading '_')."""
+    for token in name[1:].split("/"):
+        if not token or not token[0].isalpha() or "__" in token or token.endswith("_"):
+            return False
+        if not all(c.isascii() and (c.isalnum() or c == "_") for c in token):
+            return False
+    return True
+
+
+NAMES = st.text(alphabet="/_a0-~Zx", max_size=12)
+CHUNKS = st.text(alphabet=st.characters(blacklist_characters="/", blacklist_categories=("Cs",)), max_size=24)
+KEYS = st.lists(CHUNKS, min_size=1, max_size=14).map("/".join)
+
+
+@given(NAMES)
+@settings(max_examples=500, deadline=None)
+def test_topic_name_problem_is_rmws_validation(name):
+    assert (ros2.topic_name_problem(name) is None) == rmw_accepts(name)
+
+
+@given(KEYS)
+@settings(max_examples=300, deadline=None)
+def test_every_key_becomes_a_valid_ros2_name_that_reads_back(key):
+    topic = ros2.key_topic(key)
+    assert ros2.topic_name_problem(topic) is None and rmw_accepts(topic) and design_tokens(topic), topic
+    shortened = topic.rsplit("/", 1)[1].startswith("x_h")     # too long for ROS 2: its key is in the metadata
+    assert ros2.topic_key(topic) == (None if shortened else key)
+    assert not shortened or len(topic) > 200
+
+
+@given(KEYS, KEYS)
+@settings(max_examples=200, deadline=None)
+def test_different_keys_get_different_names(a, b):
+    if a != b:
+        assert ros2.key_topic(a) != ros2.key_topic(b)
+
+
+def test_the_swarms_keys_keep_readable_names():
+    from zenswarm.core import keys
+
+    assert ros2.key_topic(keys.sim_frame("demo")) == "/zenswarm/demo/sim/frame"
+    assert ros2.key_topic(keys.batch("demo", (1, 2), 0, 49)) == "/zenswarm/demo/batch/x1_5f2/x0_2d49"
+    assert ros2.key_topic(keys.health("demo", "agents-0-49", 4242)) == "/zenswarm/demo/health/xagents_2d0_2d49/x4242"
+    assert ros2.key_topic(keys.alive("demo", "agent", 3)) == "/zenswarm/demo/alive/agent/x3"
+    # a key whose name is too long keeps its start and ends in its hash
+    long = keys.sim_frame("s" * 64) + "/-" * 40
+    assert len(ros2.key_topic(long)) <= 247 and ros2.key_topic(long).startswith("/zenswarm/" + "s" * 64 + "/sim/frame/")

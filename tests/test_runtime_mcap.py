@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from runtime_helpers import cli_session, hub, scenario, spawn, stop, wait_until, zenswarm
 
-from zenswarm.core import keys
+from zenswarm.core import keys, ros2
 from zenswarm.core.session import SessionOptions, free_port, port_in_use
 from zenswarm.runtime import records
 from zenswarm.runtime.credentials import ensure_swarm_credentials
@@ -78,15 +78,17 @@ def test_every_message_is_recorded_as_the_summary_counts_them(run):
             bag.deserialize(raw, conn.msgtype)          # every message, through rosbags' CDR
             decoded[conn.topic] += 1
     assert decoded == by_topic
-    assert by_topic[f"/{keys.sim_frame(sw)}"] == s["ticks"] > 30
-    assert by_topic[f"/{keys.sim_clock(sw)}"] == s["ticks"]
-    assert sum(n for t, n in by_topic.items() if t.startswith(f"/zenswarm/{sw}/sim/pose/")) == s["ticks"] * 6
+    assert all(ros2.topic_name_problem(t) is None for t in by_topic), sorted(by_topic)   # ros2 bag play takes them
+    by_key = Counter({ros2.topic_key(t): n for t, n in by_topic.items()})       # the keys, from the names alone
+    assert by_key[keys.sim_frame(sw)] == s["ticks"] > 30
+    assert by_key[keys.sim_clock(sw)] == s["ticks"]
+    assert sum(n for k, n in by_key.items() if k.startswith(f"zenswarm/{sw}/sim/pose/")) == s["ticks"] * 6
     for p in s["processes"]:
         lo, hi = min(p["ids"]), max(p["ids"])
-        batches = sum(n for t, n in by_topic.items() if t.startswith(f"/zenswarm/{sw}/batch/")
-                      and t.endswith(f"/{lo}-{hi}"))
+        batches = sum(n for k, n in by_key.items() if k.startswith(f"zenswarm/{sw}/batch/")
+                      and k.endswith(f"/{lo}-{hi}"))
         assert batches == p["sent"] > 0
-        assert by_topic[f"/{keys.cmd_batch(sw, lo, hi)}"] == s["agents"][lo]["ticks"]
+        assert by_key[keys.cmd_batch(sw, lo, hi)] == s["agents"][lo]["ticks"]
 
 
 def test_report_of_the_recording_equals_the_report_of_the_summary(run):
@@ -184,7 +186,7 @@ def test_a_sigkilled_recorder_leaves_a_file_read_up_to_its_last_flush(tmp_path):
     with out.open("rb") as f:
         try:
             for _, channel, message in NonSeekingReader(f, validate_crcs=True).iter_messages(log_time_order=False):
-                if channel.topic == f"/{keys.sim_frame(opts.swarm)}":
+                if channel.topic == ros2.key_topic(keys.sim_frame(opts.swarm)):
                     ticks.append(records.from_cdr(message.data, records.wire_type("zenswarm_msgs/msg/Frame")).tick)
         except EndOfFile as exc:    # where the footer would be: every record before it whole (CRCs checked)
             error = exc
