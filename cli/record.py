@@ -18,10 +18,12 @@ from zenswarm.core.session import SessionOptions, session_options
 
 def record_metadata(scn, scenario: Path, swarm: str) -> dict:
     """What a report or a replay needs beside the messages: the scenario's domain, its initial density
-    (version 0 is never published: simworld starts with it), the monitor's sampling, the law."""
+    (version 0 is never published: simworld starts with it), the monitor's sampling, the law; and
+    for a pursuit the referee's capture radius."""
     return {"scenario": str(scenario), "swarm": swarm, "domain": scn.domain_polygon().tolist(),
             "density": scn.density_field().to_dict(), "sample_every_s": scn.launch.sample_every_s,
-            "law": scn.control.law, "robots": len(scn.initial_positions()), "started_wall_s": time.time()}
+            "law": scn.control.law, "robots": len(scn.initial_positions()), "started_wall_s": time.time(),
+            "capture_radius_m": scn.pursuit.capture_radius_m}
 
 
 @click.command("record")

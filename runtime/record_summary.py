@@ -38,10 +38,15 @@ def sample_due(t_s: float, next_s: float, every_s: float) -> tuple[bool, float]:
 
 
 def summary_from_recording(path: Path) -> dict:
-    """The keys of a launch summary that ``cli/report.py`` reads, from a coverage run's recording."""
+    """The keys of a launch summary that ``cli/report.py`` reads, from a coverage run's recording
+    (or a pursuit run's: ``runtime/record_pursuit.py``)."""
+    from zenswarm.runtime.record_pursuit import is_pursuit, pursuit_summary
+
     meta = records.read_metadata(path)
     if "domain" not in meta or "swarm" not in meta:
         raise ZenswarmError(f"{path}: no zenswarm metadata (was it written by zenswarm record?)")
+    if is_pursuit(records.channels(path), meta["swarm"]):
+        return pursuit_summary(path, meta)
     swarm, every = meta["swarm"], float(meta.get("sample_every_s", 0.5))
     frame_key, density_key, clock_key = keys.sim_frame(swarm), keys.density_state(swarm), keys.sim_clock(swarm)
     domain = np.asarray(meta["domain"], dtype=float)
