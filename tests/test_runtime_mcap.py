@@ -230,9 +230,13 @@ def test_ros2_topics_are_recorded_and_replayed_to_an_independent_ros2_participan
                  if c.topic == "/zenswarm/robot_3/pose"]
     assert len(poses) == len(published(s["ticks"])) and {p.header.frame_id for p in poses} == {"map"}
 
+    # from the first pose on: a loaded machine's bring-up (health beats, tokens) takes tens of seconds,
+    # four times as long at speed 0.25, and the peer gives up after 20 s
+    first, _, _ = records.span_ns(mcap)
+    at = next(x.log_time_ns for x in records.read_samples(mcap) if records.topic_of(x.key)[0] == "/zenswarm/robot_3/pose")
     live = SessionOptions(swarm=opts.swarm, endpoint=f"tcp/127.0.0.1:{free_port()}", insecure=True)   # the peer's plain tcp
     with hub(live):
-        rep = zenswarm("replay", str(mcap), "--speed", "0.25", *cli_session(live))
+        rep = zenswarm("replay", str(mcap), "--speed", "0.25", "--from", f"{(at - first) / 1e9:.3f}", *cli_session(live))
         try:
             assert "replay:" in rep.stderr.readline()       # its ROS 2 publishers are declared by then
             peer = subprocess.run([sys.executable, str(Path(__file__).with_name("ros2_peer.py")), "--connect",
