@@ -206,8 +206,8 @@ class Recorder:
         for sub in self._subs:
             while (sample := sub.try_recv()) is not None:
                 now = time.time_ns()
-                ts = sample.timestamp
-                t_ns = int(ts.get_time().timestamp() * 1e9) if ts is not None else now
+                ts = sample.timestamp       # NTP64 since the Unix epoch; as_nanos is a tenth of get_time's datetime
+                t_ns = ts.get_time_as_ntp64().as_nanos() if ts is not None else now
                 att = sample.attachment
                 self.writer.write(str(sample.key_expr), sample.payload.to_bytes(), t_ns,
                                   att.to_bytes() if att is not None else None)
