@@ -26,7 +26,7 @@ gives each mode's median over the repeats.
     python benchmarks/runtime_scale.py --n 50 200 --modes process auto 25
     python benchmarks/runtime_scale.py --n 1000 --modes auto --rate 5 --duration 10
     python benchmarks/runtime_scale.py --n 200 --modes 50 --region-size 1e9   # batching without localisation
-    python benchmarks/runtime_scale.py --n 200 --modes auto --ros2    # CPU with and without ROS 2 publishing
+    python benchmarks/runtime_scale.py --n 200 --modes auto --ros2 --repeat 5   # CPU with / without ROS 2 publishing
     git worktree add --detach /tmp/old OLD && python3 -m venv /tmp/old/.venv && /tmp/old/.venv/bin/pip install -e /tmp/old
     python benchmarks/runtime_scale.py --n 12 25 --modes legacy process --repeat 3 --legacy-python /tmp/old/.venv/bin/python
 
@@ -339,8 +339,10 @@ def main() -> None:
           f"{os.cpu_count()} cores, {args.rate:g} Hz real time, {args.duration:g} s per case; {load()}")
     rows, offline = [], {"max_n": args.offline_max_n}
     with tempfile.TemporaryDirectory() as tmp:
-        for n, mode, ros2 in [(n, mode, ros2) for _ in range(args.repeat) for n in args.n for mode in args.modes
-                              for ros2 in ((False, True) if args.ros2 else (False,))]:
+        # --ros2: without and with back to back, the order swapped every other repeat (a trend in the load then
+        # favours neither)
+        for n, mode, ros2 in [(n, mode, ros2) for r in range(args.repeat) for n in args.n for mode in args.modes
+                              for ros2 in (((False, True) if r % 2 == 0 else (True, False)) if args.ros2 else (False,))]:
             if mode in ONE_PER_ROBOT and n > 50:
                 continue
             m = mode if mode in (*ONE_PER_ROBOT, "auto") else int(mode)
@@ -355,13 +357,19 @@ def main() -> None:
                   f"err {row['centroid_error_first']:.3f} -> {row['centroid_error_last']:.3f} "
                   f"(offline {row['offline_error_last']:.3f}, same robots {row['offline_robots_error_last']:.3f})  hub {row['hub_cpu_pct']:4.1f} % sim "
                   f"{row['sim_cpu_pct']:4.1f} %  [{row['load_before']} -> {row['load_after']}]", flush=True)
-    for off, on in zip(rows, rows[1:]):   # --ros2: the target is at most 10 % more CPU per agent-tick
-        if on["ros2"] and not off["ros2"]:
+    ratios: dict[tuple, list[float]] = {}
+    for off, on in (sorted(pair, key=lambda r: r["ros2"]) for pair in zip(rows[0::2], rows[1::2]) if args.ros2):
+        if on["ros2"] and not off["ros2"]:   # --ros2: the target is at most 10 % more CPU per agent-tick
+            ratios.setdefault((off["n"], off["mode"]), []).append(on["cpu_us_per_agent_tick"] / off["cpu_us_per_agent_tick"])
             print(f"ROS 2: N={off['n']} {off['mode']}: CPU {off['cpu_us_per_agent_tick']:.0f} -> "
                   f"{on['cpu_us_per_agent_tick']:.0f} us/agent-tick "
                   f"({100 * (on['cpu_us_per_agent_tick'] / off['cpu_us_per_agent_tick'] - 1):+.1f} %), sim "
                   f"{off['sim_cpu_pct']:.1f} -> {on['sim_cpu_pct']:.1f} % of a core; a viewer on every ROS 2 topic "
                   f"heard {on['ros2_samples_heard']} samples  [{off['load_before']} -> {on['load_after']}]")
+    for (n, mode), r in ratios.items():
+        print(f"ROS 2: N={n} {mode}: CPU per agent-tick with / without, median of {len(r)} interleaved pairs "
+              f"{100 * (np.median(r) - 1):+.1f} % (pairs {', '.join(f'{100 * (x - 1):+.1f}' for x in r)} %; "
+              f"spread {100 * (max(r) - min(r)):.1f} points)  [{load()}]")
     print("| N | mode | K | rate Hz mean (min) | age p50 ms | age p99 ms | loop p50 / p99 ms | CPU us / agent-tick (not law) | RSS (PSS) MB / robot "
           "| start-up s | msgs / agent-tick | centroid error (offline; same robots offline) | load |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
