@@ -59,9 +59,9 @@ from zenswarm.runtime.launcher import settings_from  # noqa: E402
 class ObservedLauncher(MonitoredLauncher):
     """The launcher with a second frame subscriber on the hub, started before the world: the ticks it
     hears tell a loss upstream (simworld's link to the hub: every subscriber misses it) from the
-    recorder's own."""
+    recorder's own. It subscribes just before the recorder starts, which is before the world does."""
 
-    def _ensure_kernels(self) -> None:
+    def _start_recorder(self, monitor) -> None:
         from zenswarm.core import wire
         from zenswarm.core.session import open_session
 
@@ -73,7 +73,7 @@ class ObservedLauncher(MonitoredLauncher):
             if f is not None:
                 self.observed.add(f.tick)
         self._observer_sub = self._observer.declare_subscriber(keys.sim_frame(self.opts.swarm), on_frame)
-        super()._ensure_kernels()
+        super()._start_recorder(monitor)
 
 
 def run_case(n: int, rate: float, duration: float, workdir: Path) -> dict:

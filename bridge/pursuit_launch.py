@@ -184,7 +184,7 @@ def _start_console(scenario_path, port: int, session_args: list[str], procs, log
 def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port: int = 7447, swarm: str = "default",
                    log_dir=None, kill: dict[int, float] | None = None, record=None, viewer: bool = False,
                    agent_nice: int = 0, agents_per_process=None, insecure: bool = False,
-                   credentials: Path | None = None, console_port: int | None = None) -> dict:
+                   credentials: Path | None = None, console_port: int | None = None, ros2: bool = False) -> dict:
     """Run the scenario; ``kill`` = {pursuer id: chase time} SIGKILLs pursuer agents mid-chase (tests);
     ``agents_per_process`` (K or "auto"; default the scenario's ``runtime.agents_per_process``) > 1
     runs the pursuers in hosts of K over one Zenoh session each (``zenswarm host --role pursuer``);
@@ -194,11 +194,14 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     Secure by default (``pursuit_session``): a hub with the swarm's access control, every process a
     client with its own identity from ``credentials`` (default: the swarm's folder); ``insecure``
     runs plain tcp with the bridge as the hub. ``console_port`` (``launch --console``): the web console
-    too, as the operator, once the bridge (which answers for the scenario) is up; its URL is printed."""
+    too, as the operator, once the bridge (which answers for the scenario) is up; its URL is printed.
+    ``ros2`` (``launch --ros2``): the fleet publishes the UAVs' and target's poses in ROS 2, as with
+    ``[ros2] enabled = true`` in the file; the hub grants the run's ROS 2 side either way."""
     from zenswarm.agents.pursuit_offline import library_reference, offline_for_scenario
     from zenswarm.core.scenario import load_scenario
+    from zenswarm.core.scenario_ros2 import domain_id, with_ros2
 
-    scenario = load_scenario(scenario_path)
+    scenario = with_ros2(load_scenario(scenario_path), ros2)
     n = len(scenario.initial_positions())
     from zenswarm.runtime.launcher import host_chunks, resolve_agents_per_process
 
@@ -206,6 +209,11 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     k = resolve_agents_per_process(setting, n, rate_hz=scenario.pursuit.round_hz, tick_cpu_s=PURSUER_ROUND_CPU_S)
     chunks = host_chunks(n, k)
     ids = pursuit_session(swarm, zenoh_port, [range(lo, hi + 1) for lo, hi in chunks], insecure, credentials)
+    if ids.folder is not None:      # the hub grants this run's ROS 2 side (none when it is off), as launcher.py's
+        from zenswarm.core.ros2_acl import Ros2Access, write_access
+
+        write_access(ids.folder, Ros2Access.of(scenario.ros2))
+    ros2_args = ["--ros2"] if ros2 else []
     common = lambda identity: ids.of(identity).to_args()   # noqa: E731 - each process its own identity
     single = ["--single-pursuer", str(single_pursuer)] if single_pursuer is not None else []
     procs: list = []
@@ -216,7 +224,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
             hub = _start(["zenswarm.runtime.hub", *common("hub")], "hub", procs, log_dir)
             if "hub listening" not in (hub.next_line(30.0) or ""):
                 raise ZenswarmError(f"the Zenoh hub did not start (exit code {hub.poll()}; see its log)")
-        fleet = _start(["zenswarm.cli.main", "sim", str(scenario_path), *common("fleet")], "fleet", procs, log_dir)
+        fleet = _start(["zenswarm.cli.main", "sim", str(scenario_path), *ros2_args, *common("fleet")], "fleet", procs, log_dir)
         _wait_ready(fleet, "fleet")
         bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), *(["--hub"] if insecure else []),
                          *common("bridge")], "bridge", procs, log_dir)
@@ -225,7 +233,9 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
             _start_console(scenario_path, console_port, common("operator"), procs, log_dir)
         view = None
         if record is not None and str(record).endswith(".mcap"):   # every bus message (cli/record.py)
-            view = _start(["zenswarm.cli.main", "record", str(record), "--scenario", str(scenario_path), *common("viewer")],
+            domain = ["--ros2-domain", str(domain_id(scenario.ros2))] if scenario.ros2.enabled else []
+            view = _start(["zenswarm.cli.main", "record", str(record), "--scenario", str(scenario_path), *domain,
+                           *common("viewer")],
                           "record", procs, log_dir)
         elif record is not None or viewer:
             view = _start(["zenswarm.bridge.pursuit_view", str(scenario_path), *common("viewer"),
@@ -363,7 +373,7 @@ def result_line(s: dict) -> str:
 
 
 def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj, record=None, viewer=False,
-                      agents_per_process=None, console_port: int | None = None) -> None:
+                      agents_per_process=None, console_port: int | None = None, ros2: bool = False) -> None:
     """``zenswarm launch`` for pursuit scenarios: run, print the result line, write the summary."""
     from zenswarm.core.session import port_in_use
 
@@ -373,7 +383,7 @@ def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj,
     port = int(session.endpoint.rpartition(":")[2])
     summary = launch_pursuit(scenario_path, single_pursuer, port, session.swarm, record=record, viewer=viewer,
                              agents_per_process=agents_per_process, insecure=session.insecure,
-                             credentials=session.credentials, console_port=console_port)
+                             credentials=session.credentials, console_port=console_port, ros2=ros2)
     if summary_path:
         Path(summary_path).write_text(json.dumps(summary, indent=1))
     print(result_line(summary))

@@ -100,12 +100,10 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
         raise ZenswarmError("--machine and --dry-run go with --deployment FILE")
 
     if is_pursuit_scenario(scenario):  # UAV pursuit: vehicles, bridge, pursuers, evader (bridge/pursuit_launch.py)
-        if ros2:   # its fleet reads [ros2] from the file it is given (docs/ros2.md)
-            raise click.UsageError("a pursuit run publishes in ROS 2 from its scenario: set [ros2] enabled = true there")
         from zenswarm.bridge.pursuit_launch import launch_and_report
 
         launch_and_report(scenario, single_pursuer, session, summary_path, ctx.find_root().obj or {}, record,
-                          viewer_flag and not headless, agents_per_process, console_port if console else None)
+                          viewer_flag and not headless, agents_per_process, console_port if console else None, ros2)
         return
     from zenswarm.agents.user_law import check_scenario_law, is_user_law
     from zenswarm.core.scenario import load_scenario

@@ -2,8 +2,8 @@
 
 The swarm's own processes may publish, in ROS 2 form, exactly what they own (the sim its robots'
 poses, /tf, the density markers and the real robots' cmd_vel; each agent identity its robots'
-cmd_vel; the viewer, whose session the monitor uses, the cells) and declare the tokens of their
-own nodes. The ``ros2`` identity, for ROS 2 machines and tools, may read every ROS 2 topic of the
+cmd_vel; the viewer, whose session the monitor uses, the cells; the UAV pursuit's fleet its
+vehicles' and the target's poses) and declare the tokens of their own nodes. The ``ros2`` identity, for ROS 2 machines and tools, may read every ROS 2 topic of the
 domain and declare any node and subscription, and publish no data unless the scenario lets it:
 the clicked-point topic with ``[ros2] edit_density = true``, and each ``[[ros2.robot]]``'s pose
 topic. A run without [ros2] gives no ROS 2 rights at all.
@@ -17,6 +17,8 @@ Data keys are ``<domain>/<topic>/<type>/<hash>`` (``core/ros2.py``), so one topi
     ('0/zenswarm/robot_3/cmd_vel/*/*', '@ros2_lv/0/*/*/*/*/*/%zenswarm/sim/**')
     >>> Ros2Access.from_json(a.to_json()) == a
     True
+    >>> rows("fleet", None, a)
+    [('publish', ['0/zenswarm/*/pose/*/*']), ('token', ['@ros2_lv/0/*/*/*/*/*/%zenswarm/sim/**'])]
 """
 
 from __future__ import annotations
@@ -93,6 +95,8 @@ def rows(role: str, who, a: Ros2Access) -> list[tuple[str, list[str]]]:
                              topic_key(a, _ns(a, "density")), *(topic_key(a, t) for t in a.robot_cmd_vels)]),
                 ("subscribe", [topic_key(a, t) for t in (*a.robot_poses, *([a.clicked_topic] if a.clicked_topic else []))]),
                 ("token", [node_tokens(a, "sim"), node_tokens(a, "density")])]
+    if role == "fleet":     # the UAV world (simworld/ros2_uav.py): the vehicles' and the target's poses
+        return [("publish", [topic_key(a, _ns(a, "*", "pose"))]), ("token", [node_tokens(a, "sim")])]
     if role == "agent":
         ids = sorted(who.ids)
         node = f"agent_{ids[0]}" if len(ids) == 1 else f"host_{ids[0]}_{ids[-1]}"

@@ -1,5 +1,6 @@
 """``report run.mcap`` of a pursuit run against ``report run.json`` of the same run (real processes:
-vehicles, bridge, pursuers, evader/referee and the recorder, on the secure default).
+vehicles, bridge, pursuers, evader/referee and the recorder, on the secure default, with ``--ros2``:
+the fleet's UAV and target poses are recorded as ROS 2 topics).
 
 The recording is fed through the referee again (runtime/record_pursuit.py). Who caught the target,
 the chase start and the active sequence with its switch times (from the claims' own times) are the
@@ -34,7 +35,7 @@ def run(tmp_path_factory):
     path = copy_scenario(tmp)
     summary, mcap = tmp / "run.json", tmp / "run.mcap"
     proc = zenswarm("--endpoint", f"tls/127.0.0.1:{free_port()}", "--swarm", SWARM, "--credentials", str(tmp / "creds"),
-                    "launch", str(path), "--record", str(mcap), "--summary", str(summary))
+                    "launch", str(path), "--ros2", "--record", str(mcap), "--summary", str(summary))
     out, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, (out, err[-3000:])
     reports = {}
@@ -94,3 +95,20 @@ def test_the_recordings_referee_follows_the_runs_series_by_series(run):
         for i, track in enumerate(theirs["pursuers"]):
             if track[k] is not None:
                 assert _at(ours["t"], ours["pursuers"][i], t) == pytest.approx(track[k], abs=near), (k, i, near)
+
+
+def test_launch_ros2_publishes_the_pursuits_poses_which_the_recording_holds(run):
+    """``launch --ros2`` on a pursuit: the fleet publishes every UAV's and the target's pose in ROS 2
+    (its ``fleet`` identity granted them by the hub), and the recorder, as the viewer, records them."""
+    from rosbags.highlevel import AnyReader
+
+    s, mcap, _ = run
+    with AnyReader([mcap], default_typestore=records.typestore()) as bag:
+        poses = defaultdict(list)
+        for c, _, raw in bag.messages():
+            if c.msgtype == "geometry_msgs/msg/PoseStamped":
+                poses[c.topic].append(bag.deserialize(raw, c.msgtype))
+    assert set(poses) == {f"/zenswarm/uav_{i}/pose" for i in range(s["pursuers"])} | {"/zenswarm/target/pose"}
+    assert all(len(p) > 10 and {m.header.frame_id for m in p} == {"map"} for p in poses.values())
+    end = poses["/zenswarm/target/pose"][-1].pose.position
+    assert [end.x, end.y] == pytest.approx(s["target_world"]["position_m"], abs=0.2)   # where the world left it

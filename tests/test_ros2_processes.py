@@ -149,14 +149,16 @@ def test_the_ros2_identity_publishes_only_what_the_scenario_lists(swarm):
     assert peer(swarm, "relay", "/zenswarm/robot_3/pose")["received"] == 0
 
 
-def test_the_uav_world_publishes_the_vehicles_and_the_target(tmp_path):
-    """A pursuit scenario's simulated fleet with [ros2] on: each UAV's pose and the target's."""
+@pytest.mark.parametrize("distro", ["jazzy", "humble"])
+def test_the_uav_world_publishes_the_vehicles_and_the_target(tmp_path, distro):
+    """A pursuit scenario's simulated fleet with [ros2] on: each UAV's pose and the target's; for
+    Humble with its placeholder hash in the keys and tokens, which the peer takes from the graph."""
     from mavlink_helpers import free_port_offset
     from runtime_helpers import hub, options
 
     text = (ROOT / "scenarios" / "pursuit_wind.toml").read_text()
     text = text.replace("port_offset = 0", f"port_offset = {free_port_offset(12)}\ngcs_port = 0")
-    (tmp_path / "uav.toml").write_text(text + "\n[ros2]\nenabled = true\n")
+    (tmp_path / "uav.toml").write_text(text + f'\n[ros2]\nenabled = true\ndistro = "{distro}"\n')
     opts = options("ros2uav")
     with hub(opts):
         fleet = zenswarm("sim", str(tmp_path / "uav.toml"), "--swarm", opts.swarm, "--endpoint", opts.endpoint,
@@ -165,6 +167,9 @@ def test_the_uav_world_publishes_the_vehicles_and_the_target(tmp_path):
             assert '"ready": true' in fleet.stdout.readline()      # its one line before it stops
             plain = Swarm(opts.endpoint, "")
             assert wait_until(lambda: "/zenswarm/uav_11/pose" in {t[0] for t in peer(plain, "discover")["topics"]}, 30)
+            hashes = {h for name, _, h in peer(plain, "discover")["topics"] if name.startswith("/zenswarm/")}
+            assert hashes == ({"TypeHashNotSupported"} if distro == "humble" else
+                              {"RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8"})
             uav = peer(plain, "echo", "/zenswarm/uav_0/pose", "--count", "1")["samples"][0]
             target = peer(plain, "echo", "/zenswarm/target/pose", "--count", "1")["samples"][0]
             assert uav["frame"] == "map" and uav["attachment_bytes"] == 33
