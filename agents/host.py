@@ -581,7 +581,7 @@ class Host:
     def summary(self) -> dict:
         return {"pid": os.getpid(), "ids": list(self.cfg.ids), "role": self.stepper.role, "ticks": self.ticks,
                 "batches_sent": self.batches_sent, "batches_received": self.batches_received, "late": self.late,
-                "law_cpu_s": self.law_cpu_s,
+                "law_cpu_s": self.law_cpu_s, "ros2_cpu_s": getattr(self.ros2, "cpu_s", 0.0),
                 "loop_p50_ms": self.loop.percentile_ms(50), "loop_p99_ms": self.loop.percentile_ms(99),
                 "regions_heard": self._regions_heard(),
                 "dropped": dict(self.stats.by_reason), "agents": [self.agent_row(a) for a in self.agents.values()]}

@@ -12,6 +12,7 @@ robot's own Twist comes from the sim, which holds its freshest pose (``simworld/
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterable
 
 import numpy as np
@@ -36,12 +37,22 @@ class HostRos2:
         node = self.p.node(node_name(ids))
         real = {r.id for r in scenario.ros2.robot}
         self.pubs = {i: node.publisher(s.topic(f"robot_{i}", "cmd_vel"), TWIST) for i in ids if i not in real}
+        #: the host thread's CPU in publishing (the host's summary ``ros2_cpu_s``): what ROS 2 costs
+        #: its loop, measured within one run (benchmarks/runtime_scale.py --ros2)
+        self.cpu_s = 0.0
 
     def publish(self, tick: int, ids, v_xy: np.ndarray, theta: np.ndarray) -> None:
         """The tick's commands (planar velocities ``v_xy`` (n, 2) of robots ``ids`` at headings
         ``theta``) as Twist, on every k-th tick."""
         if tick % self.every:
             return
+        cpu0 = time.thread_time()
+        try:
+            self._publish(ids, v_xy, theta)
+        finally:
+            self.cpu_s += time.thread_time() - cpu0
+
+    def _publish(self, ids, v_xy: np.ndarray, theta: np.ndarray) -> None:
         pubs = [self.pubs.get(i) for i in ids]
         wanted = [n for n, pub in enumerate(pubs) if pub is not None and pub.wanted]   # someone listens
         if not wanted:

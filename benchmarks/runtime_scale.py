@@ -315,6 +315,8 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
             "centroid_error_last": s["centroid_error"][-1] if s["centroid_error"] else math.nan,
             "offline_error_last": offline[n][0], "offline_robots_error_last": offline[n][1], "completed": s["completed"], "exits": len(s["events"]),
             "ros2_samples_heard": launcher.ros2_heard,
+            # --ros2: the hosts' own thread CPU in ROS 2 publishing (within this run, so the load cancels)
+            "ros2_us_per_agent_tick": 1e6 * sum(p.get("ros2_cpu_s", 0.0) for p in s["processes"]) / max(ticks, 1),
             "wall_s": time.monotonic() - t0, "load_before": load_before, "load_after": load()}
 
 
@@ -363,7 +365,10 @@ def main() -> None:
             ratios.setdefault((off["n"], off["mode"]), []).append(on["cpu_us_per_agent_tick"] / off["cpu_us_per_agent_tick"])
             print(f"ROS 2: N={off['n']} {off['mode']}: CPU {off['cpu_us_per_agent_tick']:.0f} -> "
                   f"{on['cpu_us_per_agent_tick']:.0f} us/agent-tick "
-                  f"({100 * (on['cpu_us_per_agent_tick'] / off['cpu_us_per_agent_tick'] - 1):+.1f} %), sim "
+                  f"({100 * (on['cpu_us_per_agent_tick'] / off['cpu_us_per_agent_tick'] - 1):+.1f} %; the hosts' own "
+                  f"ROS 2 publishing {on['ros2_us_per_agent_tick']:.1f} us/agent-tick, "
+                  f"{100 * on['ros2_us_per_agent_tick'] / (on['cpu_us_per_agent_tick'] - on['ros2_us_per_agent_tick']):.1f} % "
+                  f"of the rest in the same run), sim "
                   f"{off['sim_cpu_pct']:.1f} -> {on['sim_cpu_pct']:.1f} % of a core; a viewer on every ROS 2 topic "
                   f"heard {on['ros2_samples_heard']} samples  [{off['load_before']} -> {on['load_after']}]")
     for (n, mode), r in ratios.items():

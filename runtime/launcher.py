@@ -544,7 +544,7 @@ class Launcher:
                             finals[int(r["id"])] = r
                         if "batches_received" in row:
                             self.host_counts[name] = {"received": row["batches_received"], "sent": row["batches_sent"],
-                                                      "law_cpu_s": row["law_cpu_s"],
+                                                      "law_cpu_s": row["law_cpu_s"], "ros2_cpu_s": row.get("ros2_cpu_s", 0.0),
                                                       "loop_p50_ms": row.get("loop_p50_ms"),
                                                       "loop_p99_ms": row.get("loop_p99_ms")}
                         break
