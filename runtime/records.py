@@ -47,12 +47,14 @@ Presence: every change of a liveliness token under ``zenswarm/<swarm>/alive/`` i
 token's key as ``zenswarm_msgs/msg/Liveliness`` (``bool alive``), so a replay declares and drops
 the tokens again and a report knows who was alive when.
 
-Topics: a zenswarm key is recorded on the topic ``/<key>`` (``/zenswarm/demo/sim/frame``), a ROS 2
-key on its ROS topic (``/zenswarm/robot_3/pose``); each channel's metadata keeps the exact key,
-which replay publishes on.
+Topics: a zenswarm key is recorded on the topic ``/<key>`` made a valid ROS 2 name
+(``core/ros2.key_topic``: a region ``1_2``, an id range ``0-49`` or an id ``3`` starts no ROS 2 name
+token, so ``ros2 bag play`` refused them as they are), a ROS 2 key on its ROS topic
+(``/zenswarm/robot_3/pose``); each channel's metadata keeps the exact key, which replay publishes
+on (a channel without it, after a tool rewrote the file: the key read back from its topic).
 
-    >>> topic_of("zenswarm/demo/sim/frame")
-    ('/zenswarm/demo/sim/frame', None)
+    >>> topic_of("zenswarm/demo/sim/frame"), topic_of("zenswarm/demo/batch/1_2/0-49")
+    (('/zenswarm/demo/sim/frame', None), ('/zenswarm/demo/batch/x1_5f2/x0_2d49', None))
     >>> topic_of("0/zenswarm/robot_3/pose/geometry_msgs::msg::dds_::PoseStamped_/RIHS01_10f3")
     ('/zenswarm/robot_3/pose', 'geometry_msgs/msg/PoseStamped')
 
@@ -69,7 +71,7 @@ import json
 import types
 from collections.abc import Iterator
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 from pathlib import Path
 from typing import Annotated, Any, Union, get_args, get_origin
 
@@ -155,9 +157,19 @@ def schema(ros_type_name: str) -> str:
     return typestore().generate_msgdef(ros_type_name, ros_version=2)[0]
 
 
+@cache
+def _direct(kind: type[wire.Message]) -> bool:
+    """Can rosbags serialise the Struct itself? Its generated serialisers only read each field as an
+    attribute, so a type of plain fields (numbers, bools, strings: a pose, a clock, a command) needs
+    no rosbags message built first: a third of the recorder's time per message at 1,000 robots."""
+    return all(how == "plain" for _, _, how, _ in _fields(kind))
+
+
 def to_cdr(msg: wire.Message) -> bytes:
     """A wire message as CDR (little-endian, with its encapsulation header), by rosbags."""
     kind = type(msg)
+    if _direct(kind):
+        return bytes(typestore().serialize_cdr(msg, ros_type(kind)))
     values = {}
     for name, _, how, dtype in _fields(kind):
         v = getattr(msg, name)
@@ -217,13 +229,19 @@ def liveliness_cdr(alive: bool) -> bytes:
     return bytes(store.serialize_cdr(store.types[LIVELINESS](alive=bool(alive)), LIVELINESS))
 
 
+@lru_cache(maxsize=1 << 16)     # the recorder asks for every message; a swarm has a few thousand keys
 def topic_of(key: str) -> tuple[str, str | None]:
     """(topic, ROS 2 type or None) of a bus key: a zenswarm key as ``/<key>``; a ROS 2 data key
     (``<domain>/<topic>/<dds type>/<hash>``, ``core/ros2.data_key``) as its ROS topic and type."""
     parts = key.split("/")
     if len(parts) >= 4 and parts[0].isdigit() and "::dds_::" in parts[-2]:
         return "/" + "/".join(parts[1:-2]), ros2.ros_type_name(parts[-2])
-    return "/" + key, None
+    return ros2.key_topic(key), None
+
+
+def key_of(channel) -> str:
+    """The bus key of an MCAP channel: its metadata's, else read back from its topic."""
+    return channel.metadata.get("key") or ros2.topic_key(channel.topic) or channel.topic.lstrip("/")
 
 
 # ---- reading --------------------------------------------------------------------------------------
@@ -320,7 +338,7 @@ def channels(path: Path) -> list[tuple[str, str]]:
         try:
             summary = SeekingReader(f).get_summary()
             if summary is not None:
-                return [(c.metadata.get("key") or c.topic.lstrip("/"), summary.schemas[c.schema_id].name)
+                return [(key_of(c), summary.schemas[c.schema_id].name)
                         for c in summary.channels.values()]
         except Exception:  # noqa: BLE001 - no footer (a killed recorder): read it all below
             pass
@@ -329,7 +347,7 @@ def channels(path: Path) -> list[tuple[str, str]]:
         if isinstance(record, Schema):
             schemas[record.id] = record.name
         elif isinstance(record, Channel):
-            out.append((record.metadata.get("key") or record.topic.lstrip("/"), schemas.get(record.schema_id, "")))
+            out.append((key_of(record), schemas.get(record.schema_id, "")))
     return out
 
 
@@ -344,7 +362,7 @@ def read_samples(path: Path, from_s: float | None = None, to_s: float | None = N
         if isinstance(record, Schema):
             schemas[record.id] = record.name
         elif isinstance(record, Channel):
-            channels[record.id] = (record.metadata.get("key") or record.topic.lstrip("/"), schemas.get(record.schema_id, ""))
+            channels[record.id] = (key_of(record), schemas.get(record.schema_id, ""))
         elif isinstance(record, Message):
             t0 = record.log_time if t0 is None else t0
             rel = (record.log_time - t0) / 1e9
