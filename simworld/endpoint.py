@@ -15,9 +15,11 @@ onboard bases overlap (14540 + 40 = 14580): pass other bases.
 
 ``Fleet.run(stop)`` is the imperative shell: it waits on the sockets until the next tick, hands
 every datagram to the vehicle's pure ``Autopilot`` and sends what it returns; each tick steps every
-vehicle at once (``AutopilotArrays.advance``) and sends each vehicle's telemetry due as one
-datagram per link, as PX4's MAVLink module sends a transmit cycle's messages. Malformed datagrams
-are counted (``bad_datagrams``), never fatal.
+vehicle at once (``AutopilotArrays.advance``) and sends each vehicle's telemetry due, one datagram
+per message. (One datagram per vehicle and tick, as PX4 sends a transmit cycle, was tried: at 200
+vehicles with Zenoh and the pursuers beside it, 36-53 % of the frames went missing and no vehicle
+finished its bring-up; one per message, 1.8 %.) Malformed datagrams are counted
+(``bad_datagrams``), never fatal.
 """
 
 from __future__ import annotations
@@ -108,16 +110,15 @@ class _Channel:
         self.sent_to_peer = 0  # sent since a client first wrote to this link (loss figures)
         self.send_errors = 0
 
-    def send(self, data: bytes, frames: int = 1) -> None:
-        """One datagram of ``frames`` MAVLink frames (the counters count frames)."""
+    def send(self, data: bytes) -> None:
         for addr in (self.remote, self.peer):
             if addr is None or (addr is self.peer and addr == self.remote):
                 continue
             try:
                 self.sock.sendto(data, addr)
-                self.sent += frames
+                self.sent += 1
                 if self.peer is not None:
-                    self.sent_to_peer += frames
+                    self.sent_to_peer += 1
             except OSError:
                 self.send_errors += 1  # e.g. ECONNREFUSED on loopback: nobody listening yet
 
@@ -154,13 +155,11 @@ class _Link:
         return data
 
     def send(self, messages, channels=None) -> None:
-        """All of ``messages`` in one datagram: telemetry on every link, a reply only on the link
-        its request came in on."""
-        if not messages:
-            return
-        data = b"".join(self._pack(msg) for msg in messages)
-        for channel in channels or self.channels:
-            channel.send(data, len(messages))
+        """Telemetry goes out on every link; a reply only on the link its request came in on."""
+        for msg in messages:
+            data = self._pack(msg)
+            for channel in channels or self.channels:
+                channel.send(data)
 
     def receive(self, channel: _Channel, now: float) -> None:
         while True:
