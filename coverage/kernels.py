@@ -74,6 +74,56 @@ def _phi(x, y, dens, floor):
 
 
 @njit(cache=True)
+def stable_argsort(keys):
+    """``np.argsort(keys, kind="stable")`` written out (bottom-up merge sort; NaN last, as numpy): numba's
+    own argsort costs 1-2 s of compile in every kernel that clips a cell, this a fraction of that."""
+    n = keys.shape[0]
+    order = np.empty(n, np.int64)
+    spare = np.empty(n, np.int64)
+    for i in range(n):
+        order[i] = i
+    width = 1
+    while width < n:
+        for lo in range(0, n, 2 * width):
+            mid, hi = min(lo + width, n), min(lo + 2 * width, n)
+            i, j = lo, mid
+            for k in range(lo, hi):     # the left run's entry unless the right one's key comes strictly first
+                if i < mid and (j >= hi or not _before(keys[order[j]], keys[order[i]])):
+                    spare[k] = order[i]
+                    i += 1
+                else:
+                    spare[k] = order[j]
+                    j += 1
+        order, spare = spare, order
+        width *= 2
+    return order
+
+
+@njit(cache=True)
+def _before(a, b):
+    """Whether key a sorts strictly before key b (numpy's order: NaN after every number)."""
+    return a < b or (b != b and a == a)
+
+
+@njit(cache=True)
+def _extent(pts, n):
+    """The larger side of the bounding box of pts[:n] (n >= 1 finite points)."""
+    x0 = x1 = pts[0, 0]
+    y0 = y1 = pts[0, 1]
+    for k in range(1, n):
+        x0, x1 = min(x0, pts[k, 0]), max(x1, pts[k, 0])
+        y0, y1 = min(y0, pts[k, 1]), max(y1, pts[k, 1])
+    return max(x1 - x0, y1 - y0)
+
+
+@njit(cache=True)
+def _add(total, part):
+    """total += part, in place (numba's array += compiles a ufunc loop for it)."""
+    for c in range(total.shape[0]):
+        total[c] += part[c]
+
+
+@njit(cache=True)
 def clip_cell(domain, p, nbrs, verts, labels):
     """Cell of p in the CCW convex ``domain`` clipped by the bisectors with ``nbrs`` (n, 2).
 
@@ -82,9 +132,7 @@ def clip_cell(domain, p, nbrs, verts, labels):
     """
     m = domain.shape[0]
     n = nbrs.shape[0]
-    scale = 0.0
-    for a in range(2):
-        scale = max(scale, domain[:, a].max() - domain[:, a].min())
+    scale = _extent(domain, m)
     px, py = p[0], p[1]
     for k in range(m):   # inside test within 1e-9 of the domain's size (as core.geometry.inside_convex)
         ex = domain[(k + 1) % m, 0] - domain[k, 0]
@@ -106,7 +154,7 @@ def clip_cell(domain, p, nbrs, verts, labels):
     for k in range(m):
         vx[k], vy[k], lab[k] = domain[k, 0], domain[k, 1], -1
         radius = max(radius, math.hypot(vx[k] - px, vy[k] - py))
-    for k in np.argsort(dist, kind="mergesort"):
+    for k in stable_argsort(dist):
         if dist[k] > 2.0 * radius + eps:
             break
         dx, dy = nbrs[k, 0] - px, nbrs[k, 1] - py
@@ -184,7 +232,7 @@ def area_integrals(verts, nv, px, py, dens, floor, rule, n_hi, rule2, n_hi2, tol
     only if that fails too (small cells pass with the cheap pair; cells wide against the Gaussians
     need the high one, and splitting them instead costs more points).
     """
-    size = max(verts[:nv, 0].max() - verts[:nv, 0].min(), verts[:nv, 1].max() - verts[:nv, 1].min())
+    size = _extent(verts, nv)
     # a cell wide against the narrowest Gaussian starts with the high pair (the cheap one would fail)
     wide = size * size * _max_precision(dens) > WIDE * WIDE
     first_rule, first_n = (rule2, n_hi2) if wide else (rule, n_hi)
@@ -196,10 +244,16 @@ def area_integrals(verts, nv, px, py, dens, floor, rule, n_hi, rule2, n_hi2, tol
     for t in range(nfan):
         areas[t] = _triangle(verts[0, 0], verts[0, 1], verts[t + 1, 0], verts[t + 1, 1], verts[t + 2, 0],
                              verts[t + 2, 1], px, py, dens, floor, first_rule, first_hi[t], first_lo[t], first_n)
-        est += first_hi[t]
-    area_total = areas.sum()
+        _add(est, first_hi[t])
+    area_total = 0.0
+    for t in range(nfan):
+        area_total += areas[t]
     m = abs(est[0])
-    scales = np.maximum(np.array([m, m * size, m * size, m * size * size, m, m * size, m * size]), 1e-300)
+    scales = np.empty(7)
+    scales[0], scales[1], scales[2], scales[3] = m, m * size, m * size, m * size * size
+    scales[4], scales[5], scales[6] = m, m * size, m * size
+    for c in range(7):
+        scales[c] = max(scales[c], 1e-300)
     total[:] = 0.0
     forced = 0
     cap = 3 * MAX_LEVEL + 4
@@ -209,7 +263,7 @@ def area_integrals(verts, nv, px, py, dens, floor, rule, n_hi, rule2, n_hi2, tol
     lo = np.empty(7)
     for t in range(nfan):
         if _error(first_hi[t], first_lo[t], scales) <= max(tol * areas[t] / area_total, ROUNDOFF):
-            total += first_hi[t]
+            _add(total, first_hi[t])
             continue
         stack[0, 0], stack[0, 1], stack[0, 2] = verts[0, 0], verts[0, 1], verts[t + 1, 0]
         stack[0, 3], stack[0, 4], stack[0, 5] = verts[t + 1, 1], verts[t + 2, 0], verts[t + 2, 1]
@@ -226,7 +280,7 @@ def area_integrals(verts, nv, px, py, dens, floor, rule, n_hi, rule2, n_hi2, tol
             if level >= 0:
                 area = _triangle(ax, ay, bx, by, cx, cy, px, py, dens, floor, rule, hi, lo, n_hi)
                 if _error(hi, lo, scales) <= max(tol * area / area_total, ROUNDOFF):
-                    total += hi
+                    _add(total, hi)
                     continue
             level = max(level, 0)
             area = _triangle(ax, ay, bx, by, cx, cy, px, py, dens, floor, rule2, hi, lo, n_hi2)
@@ -234,7 +288,7 @@ def area_integrals(verts, nv, px, py, dens, floor, rule, n_hi, rule2, n_hi2, tol
             err = _error(hi, lo, scales)
             if err <= bound or level >= MAX_LEVEL:
                 forced += err > bound
-                total += hi
+                _add(total, hi)
             else:
                 top = _push_children(stack, depth, top, ax, ay, bx, by, cx, cy, level + 1)
     return forced
@@ -319,7 +373,7 @@ def face_integrals(ax, ay, bx, by, cx, cy, px, py, dens, floor, rule, n_hi, tol,
         err = _error(hi, lo, scales)
         if err <= bound or level >= MAX_LEVEL:
             forced += err > bound
-            total += hi
+            _add(total, hi)
             continue
         mx, my = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
         stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = mx, my, x1, y1
@@ -356,7 +410,7 @@ def agent_step(domain, p, nbrs, dens, floor, tri_rule, tri_hi, tri_rule2, tri_hi
     scalars[DCDT_X] = (tot[5] - (cx - px) * tot[4]) / m
     scalars[DCDT_Y] = (tot[6] - (cy - py) * tot[4]) / m
     scalars[COST], scalars[MASS_RATE] = tot[3], tot[4]
-    scale = max(domain[:, 0].max() - domain[:, 0].min(), domain[:, 1].max() - domain[:, 1].min())
+    scale = _extent(domain, domain.shape[0])
     g = np.empty(6)
     scales = np.empty(6)
     for e in range(nv):
