@@ -117,14 +117,14 @@ def warm(uses: tuple[str, ...], as_json: bool) -> None:
     from zenswarm.coverage.compiled import KERNELS, cache_dir, ensure_compiled, kernels_of
 
     names = kernels_of(*uses) if uses else KERNELS
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     compiled = False
     for name in names:      # one at a time: a process waiting for one kernel gets it as soon as it is there
         compiled |= ensure_compiled(name)
-    seconds = time.perf_counter() - t0
-    result = {"compiled": compiled, "seconds": seconds, "cache_dir": str(cache_dir()), "kernels": list(names)}
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+    result = {"compiled": compiled, "seconds": seconds, "cpu_s": cpu, "cache_dir": str(cache_dir()), "kernels": list(names)}
     emit(result, as_json, f"coverage kernels {'compiled' if compiled else 'already cached'} in {seconds:.2f} s "
-                          f"({result['cache_dir']})")
+                          f"({cpu:.2f} s of CPU; {result['cache_dir']})")
 
 
 def _xy(v, digits: int = 4) -> str:
