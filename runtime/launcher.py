@@ -255,7 +255,10 @@ class Launcher:
         c = self.children.get("kernels")
         while c is not None and c.alive() and not self.stop.wait(0.1):
             pass
-        if c is not None and c.proc.poll() not in (None, 0):
+        if c is not None and c.proc.poll() == 0:      # its one line: wall and CPU seconds of the compile
+            c.output += c.proc.stdout.read() or ""
+            self._say(f"launch: {c.output.strip()}")
+        elif c is not None and c.proc.poll() is not None:
             self._say(f"launch: compiling the kernels failed (code {c.proc.returncode}; see {c.log_path}); "
                       f"the agents compile them")
         load_kernels("monitor")
@@ -316,6 +319,7 @@ class Launcher:
 
     def run(self) -> dict:
         self.t_wall = t_wall = time.monotonic()
+        self._compile_kernels()   # a cold cache: in a child, while credentials, the hub and the agents start
         self._ensure_credentials()
         joined = port_in_use(self.opts.endpoint) and not (self.opts.connect or self.opts.zenoh_config)
         if joined:
@@ -339,7 +343,6 @@ class Launcher:
         beat = HealthBeat(session, self._opts("viewer"), "launcher").start()    # its row of the fleet's health
         sim_ok = False
         try:
-            self._compile_kernels()   # a cold cache: in a child, while the others start
             if self.cfg.viewer or self.cfg.record:
                 args = ["zenswarm.cli.main", "viz", "--scenario", str(self.cfg.scenario_path), *self._args("viewer")]
                 if self.cfg.record:
