@@ -9,8 +9,12 @@ finds both. Each launch runs headless on a free port, with ``--summary``.
 ``.venv`` (e.g. ``main`` before a change); trees are interleaved within each round, so a change of
 the machine's load hits them all. Figures: wall seconds of the whole command, its start-up (wall
 less the summary's ``run_wall_s``, first frame to last), the CPU seconds of the launcher and
-every process it started, and the load average before each launch. The machine's load changes
-wall times a lot; compare trees within a round.
+every process it started, the CPU seconds of the compile (the launch's ``coverage warm`` child, as the launch
+prints it; cold launches only), the CPU seconds a fresh process then takes to load the kernels of
+a host and the monitor from that cache (``kernel load``, on the cached row), and the load average
+before each launch. The machine's load changes
+wall times a lot, CPU seconds much less; compare trees within a round. With ``--tree``, the last
+lines give each tree's medians and their ratio to this checkout's.
 
     python benchmarks/first_run.py                          # this checkout, 1 round
     python benchmarks/first_run.py --tree /work/wt/base --rounds 2 --json
@@ -21,12 +25,14 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import resource
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from statistics import median
 
 from zenswarm.core.session import free_port
 
@@ -50,11 +56,31 @@ def launch(tree: Path, scratch: Path, case: str) -> dict:
     if proc.returncode != 0:
         raise SystemExit(f"{tree}: launch failed ({proc.returncode}): {proc.stderr[-800:]}")
     s = json.loads(summary.read_text())
+    compile_cpu = re.search(r"launch: coverage kernels compiled in [0-9.]+ s \(([0-9.]+) s of CPU", proc.stdout)
     return {"tree": str(tree), "case": case, "wall_s": round(wall, 2), "startup_s": round(wall - s["run_wall_s"], 2),
             "run_wall_s": round(s["run_wall_s"], 2),
             "cpu_s": round(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime, 2),
+            "compile_cpu_s": float(compile_cpu.group(1)) if compile_cpu else None,
             "completed": s["completed"], "final_centroid_error": s["centroid_error"][-1],
             "compiling_line": "compiling the coverage kernels once" in proc.stdout, "load_1min": round(load, 2)}
+
+
+KERNEL_LOAD = """
+import time
+from zenswarm.coverage.compiled import load_kernels
+t0 = time.process_time()
+load_kernels("host")
+load_kernels("monitor")
+print(time.process_time() - t0)
+"""
+
+
+def kernel_load(tree: Path, scratch: Path) -> float:
+    """CPU seconds a fresh process of ``tree`` takes to load a host's and the monitor's kernels from ``scratch``'s cache."""
+    exe = tree / ".venv" / "bin" / "python"
+    proc = subprocess.run([str(exe if exe.exists() else sys.executable), "-c", KERNEL_LOAD], cwd=tree, capture_output=True,
+                          text=True, env=dict(os.environ, NUMBA_CACHE_DIR=str(scratch / "numba")), check=True)
+    return round(float(proc.stdout.split()[-1]), 2)
 
 
 def main(argv=None) -> None:
@@ -70,14 +96,42 @@ def main(argv=None) -> None:
             with tempfile.TemporaryDirectory(prefix="zenswarm-first-run-") as scratch:
                 for case in ("cold", "cached"):
                     rows.append(launch(tree, Path(scratch), case))
+                    rows[-1]["kernel_load_cpu_s"] = kernel_load(tree, Path(scratch)) if case == "cached" else None
                     if not args.json:
                         r = rows[-1]
+                        compile_cpu = "" if r["compile_cpu_s"] is None else f"  compile cpu {r['compile_cpu_s']:5.1f} s"
+                        if r["kernel_load_cpu_s"] is not None:
+                            compile_cpu += f"  kernel load cpu {r['kernel_load_cpu_s']:4.2f} s"
                         print(f"{r['tree']:28s} {case:6s} wall {r['wall_s']:6.1f} s  start-up {r['startup_s']:6.1f} s  "
-                              f"run {r['run_wall_s']:5.1f} s  cpu {r['cpu_s']:6.1f} s  load {r['load_1min']:5.2f}  "
+                              f"run {r['run_wall_s']:5.1f} s  cpu {r['cpu_s']:6.1f} s{compile_cpu}  load {r['load_1min']:5.2f}  "
                               f"error {r['final_centroid_error']:.4f}{'  (compiled)' if r['compiling_line'] else ''}",
                               flush=True)
+    ratios = compare(rows, trees) if len(trees) > 1 else []
     if args.json:
-        print(json.dumps({"rows": rows, "cpu_count": os.cpu_count()}))
+        print(json.dumps({"rows": rows, "ratios": ratios, "cpu_count": os.cpu_count()}))
+    else:
+        for r in ratios:
+            print(f"{r['tree']:28s} {r['case']:6s} median {r['figure']:13s} {r['median']:6.2f}  x{r['vs_this']:.2f} of this checkout's")
+
+
+FIGURES = ("wall_s", "startup_s", "cpu_s", "compile_cpu_s", "kernel_load_cpu_s")
+
+
+def compare(rows: list[dict], trees: list[Path]) -> list[dict]:
+    """Each tree's median of every figure and case, and its ratio to this checkout's (the first tree)."""
+    def med(tree, case, figure):
+        values = [r[figure] for r in rows if r["tree"] == str(tree) and r["case"] == case and r[figure] is not None]
+        return median(values) if values else None
+
+    out = []
+    for tree in trees:
+        for case in ("cold", "cached"):
+            for figure in FIGURES:
+                here, there = med(trees[0], case, figure), med(tree, case, figure)
+                if here and there is not None:
+                    out.append({"tree": str(tree), "case": case, "figure": figure, "median": there,
+                                "vs_this": round(there / here, 3)})
+    return out
 
 
 if __name__ == "__main__":
