@@ -44,6 +44,8 @@ WIDE = 3.5
 #: scalar outputs of ``agent_step`` (indices into its ``scalars`` array)
 MASS, CX, CY, DCDT_X, DCDT_Y, COST, MASS_RATE, FORCED, NVERTS, STATUS, BAD_NEIGHBOR = range(11)
 N_SCALARS = 11
+#: ``stable_argsort`` insertion-sorts runs this long before merging them
+RUN = 8
 
 
 @njit(cache=True)
@@ -75,14 +77,20 @@ def _phi(x, y, dens, floor):
 
 @njit(cache=True)
 def stable_argsort(keys):
-    """``np.argsort(keys, kind="stable")`` written out (bottom-up merge sort; NaN last, as numpy): numba's
-    own argsort costs 1-2 s of compile in every kernel that clips a cell, this a fraction of that."""
+    """``np.argsort(keys, kind="stable")`` written out (insertion sort of runs of ``RUN``, then bottom-up
+    merges; NaN last, as numpy): numba's own argsort costs 1-2 s of compile in every kernel that clips
+    a cell, this a fraction of that."""
     n = keys.shape[0]
     order = np.empty(n, np.int64)
     spare = np.empty(n, np.int64)
-    for i in range(n):
-        order[i] = i
-    width = 1
+    for lo in range(0, n, RUN):
+        for k in range(lo, min(lo + RUN, n)):   # entry k moves left past the keys it comes strictly before
+            j = k
+            while j > lo and _before(keys[k], keys[order[j - 1]]):
+                order[j] = order[j - 1]
+                j -= 1
+            order[j] = k
+    width = RUN
     while width < n:
         for lo in range(0, n, 2 * width):
             mid, hi = min(lo + width, n), min(lo + 2 * width, n)
@@ -240,7 +248,8 @@ def area_integrals(verts, nv, px, py, dens, floor, rule, n_hi, rule2, n_hi2, tol
     first_hi = np.empty((nfan, 7))
     first_lo = np.empty((nfan, 7))
     areas = np.empty(nfan)
-    est = np.zeros(7)
+    est = np.empty(7)       # not np.zeros: one more allocator to compile
+    est[:] = 0.0
     for t in range(nfan):
         areas[t] = _triangle(verts[0, 0], verts[0, 1], verts[t + 1, 0], verts[t + 1, 1], verts[t + 2, 0],
                              verts[t + 2, 1], px, py, dens, floor, first_rule, first_hi[t], first_lo[t], first_n)
@@ -267,9 +276,9 @@ def area_integrals(verts, nv, px, py, dens, floor, rule, n_hi, rule2, n_hi2, tol
             continue
         stack[0, 0], stack[0, 1], stack[0, 2] = verts[0, 0], verts[0, 1], verts[t + 1, 0]
         stack[0, 3], stack[0, 4], stack[0, 5] = verts[t + 1, 1], verts[t + 2, 0], verts[t + 2, 1]
-        if wide:            # the high pair has failed already: split
-            top = _push_children(stack, depth, 0, stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3],
-                                 stack[0, 4], stack[0, 5], 1)
+        if wide:            # the high pair has failed already: split (int64, not literal 0 and 1: one signature)
+            top = _push_children(stack, depth, np.int64(0), stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3],
+                                 stack[0, 4], stack[0, 5], np.int64(1))
         else:
             depth[0] = -1   # the cheap pair has failed on this one already: try the high pair
             top = 1
@@ -498,7 +507,7 @@ def khop_all(e, dcdp_self, indptr, indices, blocks, face_edge, rounds):
 def khop_among(e, dcdp_self, z_self, indptr, nbr_ids, blocks, face_edge, z_by_id, heard_by_id):
     """One exchange round for each of a host's agents: e_i + dc_i/dp_i z_i + sum_j dc_i/dp_j z_j over
     its face neighbours j heard this round (``z_by_id``/``heard_by_id`` are indexed by robot id)."""
-    out = np.empty_like(e)
+    out = np.empty((e.shape[0], 2))     # e is (K, 2) float; np.empty_like is one more allocator to compile
     for i in range(e.shape[0]):
         for a in range(2):
             v = e[i, a] + dcdp_self[i, a, 0] * z_self[i, 0] + dcdp_self[i, a, 1] * z_self[i, 1]
