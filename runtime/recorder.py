@@ -150,7 +150,7 @@ class RecordWriter:
     def write_liveliness(self, key: str, alive: bool, log_time_ns: int) -> None:
         """Record a liveliness token appearing (``alive``) or going, on its own key."""
         self._last_ns = log_time_ns = max(log_time_ns, self._last_ns)
-        cid = self._channel(key, "/" + key, records.LIVELINESS)
+        cid = self._channel(key, records.topic_of(key)[0], records.LIVELINESS)
         self._sequence[cid] += 1
         data = records.liveliness_cdr(alive)
         self._mcap.add_message(cid, log_time=log_time_ns, data=data, publish_time=log_time_ns,
@@ -206,8 +206,8 @@ class Recorder:
         for sub in self._subs:
             while (sample := sub.try_recv()) is not None:
                 now = time.time_ns()
-                ts = sample.timestamp
-                t_ns = int(ts.get_time().timestamp() * 1e9) if ts is not None else now
+                ts = sample.timestamp       # NTP64 since the Unix epoch; as_nanos is a tenth of get_time's datetime
+                t_ns = ts.get_time_as_ntp64().as_nanos() if ts is not None else now
                 att = sample.attachment
                 self.writer.write(str(sample.key_expr), sample.payload.to_bytes(), t_ns,
                                   att.to_bytes() if att is not None else None)
