@@ -10,6 +10,11 @@ identity: a pursuer may command only its own UAV and claim only as itself. With 
 plain tcp, and the bridge is the hub. The run ends when the evader reports capture or
 timeout; the others are then stopped with SIGTERM and their summaries merged. ``zenswarm launch``
 uses ``launch_pursuit`` for scenarios with a [pursuit] table.
+
+SIGTERM or SIGINT (``core/signals``) end the chase the same way, with ``"interrupted": true`` in the
+summary; during start-up they stop what has started and raise. Each child runs in its own process
+group (Ctrl-C reaches only the launcher, which stops them in order) and gets SIGTERM if the launcher
+dies (PR_SET_PDEATHSIG), so not even a SIGKILLed launcher leaves its hub behind.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from pathlib import Path
 from zenswarm.agents.evader import START_WAIT_S
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.identity import agent_identity
+from zenswarm.core.signals import die_with_parent, stopped_by_signals
 
 PY = [sys.executable, "-m"]
 
@@ -37,6 +43,10 @@ PY = [sys.executable, "-m"]
 #: and round (summary "pursuer_hosts"): 159-296 us at 50 a host, 71-78 us at 100, 61 us at 200
 #: (docs/uav.md, load 20-80); the upper end, so 200 pursuers at 10 Hz make two hosts of 100
 PURSUER_ROUND_CPU_S = 300e-6
+
+
+class Interrupted(ZenswarmError):
+    """SIGTERM or SIGINT came before the chase started (what had started is stopped): no summary."""
 
 
 class _Child(subprocess.Popen):
@@ -61,11 +71,17 @@ class _Child(subprocess.Popen):
             self.lines.put(line)
         self.lines.put(None)
 
-    def next_line(self, timeout: float) -> str | None:
-        try:
-            return self.lines.get(timeout=timeout)
-        except queue.Empty:
-            return None
+    def next_line(self, timeout: float, stop: threading.Event | None = None) -> str | None:
+        """Its next line, or None after ``timeout``; raises ``Interrupted`` once ``stop`` is set."""
+        deadline = time.monotonic() + timeout
+        while True:
+            if stop is not None and stop.is_set():
+                raise Interrupted("stopped by a signal while starting")
+            try:
+                return self.lines.get(timeout=min(0.1, max(0.0, deadline - time.monotonic())))
+            except queue.Empty:
+                if time.monotonic() >= deadline:
+                    return None
 
     def rest(self, timeout: float = 5.0) -> list[str]:
         """Every line not taken yet, once stdout has closed (or ``timeout``)."""
@@ -79,15 +95,34 @@ class _Child(subprocess.Popen):
 
 
 def _start(args, name, procs, log_dir, nice: int = 0) -> _Child:
+    def preexec() -> None:     # in the child, between fork and exec
+        die_with_parent()
+        if nice:
+            os.nice(nice)
+
     err = open(Path(log_dir) / f"{name}.log", "w") if log_dir else subprocess.DEVNULL
-    proc = _Child(PY + args, stdout=subprocess.PIPE, stderr=err, text=True,
-                  preexec_fn=(lambda: os.nice(nice)) if nice else None)
+    proc = _Child(PY + args, stdout=subprocess.PIPE, stderr=err, text=True, stdin=subprocess.DEVNULL,
+                  preexec_fn=preexec, process_group=0)
     procs.append((name, proc))
     return proc
 
 
-def _wait_ready(proc: _Child, name, timeout=30.0):
-    line = proc.next_line(timeout) or ""
+def _end_all(procs, grace_s: float = 5.0) -> None:
+    """SIGTERM every child still running, then SIGKILL those still there after ``grace_s``."""
+    running = [proc for _, proc in procs if proc.poll() is None]
+    for proc in running:
+        proc.terminate()
+    deadline = time.monotonic() + grace_s
+    for proc in running:
+        try:
+            proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _wait_ready(proc: _Child, name, timeout=30.0, stop: threading.Event | None = None):
+    line = proc.next_line(timeout, stop) or ""
     if not line.startswith("{"):
         raise ZenswarmError(f"{name} did not start within {timeout:g} s (exit code {proc.poll()}): {line.strip()!r}")
     return json.loads(line)
@@ -171,20 +206,22 @@ class _sim_clock:
         self.session.close()
 
 
-def _start_console(scenario_path, port: int, session_args: list[str], procs, log_dir) -> None:
+def _start_console(scenario_path, port: int, session_args: list[str], procs, log_dir, stop=None) -> None:
     """The web console of a pursuit run (UAVs, active pursuer, target, ZVD cells, wind); prints its URL."""
     console = _start(["zenswarm.cli.main", "console", "--port", str(port), "--scenario", str(scenario_path),
                       *session_args], "console", procs, log_dir)
-    line = console.next_line(60.0) or ""
+    line = console.next_line(60.0, stop) or ""
     if "http://" not in line:
         raise ZenswarmError(f"the console did not start (exit code {console.poll()}; see its log)")
     print(f"launch: {line.strip().removeprefix('console: ')}", flush=True)
 
 
+@stopped_by_signals
 def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port: int = 7447, swarm: str = "default",
                    log_dir=None, kill: dict[int, float] | None = None, record=None, viewer: bool = False,
                    agent_nice: int = 0, agents_per_process=None, insecure: bool = False,
-                   credentials: Path | None = None, console_port: int | None = None) -> dict:
+                   credentials: Path | None = None, console_port: int | None = None,
+                   stop: threading.Event | None = None) -> dict:
     """Run the scenario; ``kill`` = {pursuer id: chase time} SIGKILLs pursuer agents mid-chase (tests);
     ``agents_per_process`` (K or "auto"; default the scenario's ``runtime.agents_per_process``) > 1
     runs the pursuers in hosts of K over one Zenoh session each (``zenswarm host --role pursuer``);
@@ -194,7 +231,8 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     Secure by default (``pursuit_session``): a hub with the swarm's access control, every process a
     client with its own identity from ``credentials`` (default: the swarm's folder); ``insecure``
     runs plain tcp with the bridge as the hub. ``console_port`` (``launch --console``): the web console
-    too, as the operator, once the bridge (which answers for the scenario) is up; its URL is printed."""
+    too, as the operator, once the bridge (which answers for the scenario) is up; its URL is printed.
+    ``stop`` (set by SIGTERM and SIGINT while it runs: ``stopped_by_signals``) ends the chase early."""
     from zenswarm.agents.pursuit_offline import library_reference, offline_for_scenario
     from zenswarm.core.scenario import load_scenario
 
@@ -214,15 +252,15 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     try:
         if not insecure:    # the hub enforces every identity's rows; the bridge is a client like the rest
             hub = _start(["zenswarm.runtime.hub", *common("hub")], "hub", procs, log_dir)
-            if "hub listening" not in (hub.next_line(30.0) or ""):
+            if "hub listening" not in (hub.next_line(30.0, stop) or ""):
                 raise ZenswarmError(f"the Zenoh hub did not start (exit code {hub.poll()}; see its log)")
         fleet = _start(["zenswarm.cli.main", "sim", str(scenario_path), *common("fleet")], "fleet", procs, log_dir)
-        _wait_ready(fleet, "fleet")
+        _wait_ready(fleet, "fleet", stop=stop)
         bridge = _start(["zenswarm.cli.main", "bridge", str(scenario_path), *(["--hub"] if insecure else []),
                          *common("bridge")], "bridge", procs, log_dir)
-        _wait_ready(bridge, "bridge")
+        _wait_ready(bridge, "bridge", stop=stop)
         if console_port is not None:
-            _start_console(scenario_path, console_port, common("operator"), procs, log_dir)
+            _start_console(scenario_path, console_port, common("operator"), procs, log_dir, stop)
         view = None
         if record is not None and str(record).endswith(".mcap"):   # every bus message (cli/record.py)
             view = _start(["zenswarm.cli.main", "record", str(record), "--scenario", str(scenario_path), *common("viewer")],
@@ -246,8 +284,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         deadline = time.monotonic() + scenario.pursuit.start_s + START_WAIT_S + scenario.pursuit.max_duration_s + 30.0
         kills = dict(kill or {})
         clock = _sim_clock(ids.of("viewer")) if kills else None
-        while evader.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.02)
+        while evader.poll() is None and time.monotonic() < deadline and not stop.wait(0.02):
             tau = clock.tau() if clock else None
             for pid, at in list(kills.items()):
                 if tau is not None and tau >= at:
@@ -258,8 +295,13 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         cpu = {name: cpu_seconds(proc.pid) for name, proc in procs}
         chase_wall = time.monotonic() - started
         referee = _stop(evader, timeout=10.0, name="evader/referee")
+        if referee is None and stop.is_set():    # stopped before it had set up its own handlers
+            raise Interrupted("stopped by a signal before the chase started")
         if referee is None:
             raise ZenswarmError("the evader/referee ended without a summary (see its log)")
+        for p in pursuers:      # all at once: one by one, their session closes added up (12 x 2-5 s at load)
+            if p.poll() is None:
+                p.terminate()
         hosts = [_stop(p, timeout=5.0) or {} for p in pursuers]
         pursuer_procs = [(name, proc) for name, proc in procs if name.startswith("pursuer")]
         pursuer_summaries = [row for h in hosts for row in h.get("agents", [h])]
@@ -268,10 +310,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
         bridge_summary = _stop(bridge, timeout=30.0) or {}  # 200 links: a large summary, on a loaded machine
         fleet_summary = _stop(fleet, timeout=30.0) or {}
     finally:
-        for _, proc in procs:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+        _end_all(procs)
     vehicles = []
     # a fleet stopped without its summary (starved past its exit deadline) leaves the bridge's side
     fleet_rows = fleet_summary.get("vehicles") or [{}] * len(bridge_summary.get("vehicles", []))
@@ -299,6 +338,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     # vehicles fail safe to Hold at teardown (agents stop first): only failsafes in the chase count
     in_chase = sum(1 for v in vehicles for t in v["failsafe_chase_times_s"] if 0.0 <= t <= end)
     return referee | {
+        "interrupted": stop.is_set(),   # SIGTERM or SIGINT ended the chase
         "evader_strategy": scenario.evader.strategy,
         "offline": offline_for_scenario(scenario, single_pursuer if single_pursuer is not None
                                         else scenario.pursuit.single_pursuer),
@@ -371,14 +411,20 @@ def launch_and_report(scenario_path, single_pursuer, session, summary_path, obj,
         raise ZenswarmError(f"{session.endpoint} is in use: the pursuit launcher hosts its own hub "
                             f"(pass --endpoint {'tcp' if session.insecure else 'tls'}/127.0.0.1:PORT)")
     port = int(session.endpoint.rpartition(":")[2])
-    summary = launch_pursuit(scenario_path, single_pursuer, port, session.swarm, record=record, viewer=viewer,
-                             agents_per_process=agents_per_process, insecure=session.insecure,
-                             credentials=session.credentials, console_port=console_port)
+    try:
+        summary = launch_pursuit(scenario_path, single_pursuer, port, session.swarm, record=record, viewer=viewer,
+                                 agents_per_process=agents_per_process, insecure=session.insecure,
+                                 credentials=session.credentials, console_port=console_port)
+    except Interrupted as exc:
+        print(f"launch: {exc}", file=sys.stderr, flush=True)
+        raise SystemExit(130) from None
     if summary_path:
         Path(summary_path).write_text(json.dumps(summary, indent=1))
     print(result_line(summary))
     if summary_path:
         print(f"summary: {summary_path}")
+    if summary["interrupted"]:    # as the one-machine launch: 130 after SIGTERM or Ctrl-C
+        raise SystemExit(130)
 
 
 def main(argv=None) -> int:

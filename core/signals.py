@@ -1,7 +1,9 @@
 """How every zenswarm process learns that it should stop: SIGTERM or SIGINT set an Event.
 
-The launcher stops its children with SIGTERM (and children get it too when the launcher dies, by
-PR_SET_PDEATHSIG); Ctrl-C in a terminal is SIGINT. A process loop waits on the Event and then
+The launchers stop their children with SIGTERM (and children get it too when their launcher dies,
+by PR_SET_PDEATHSIG: ``die_with_parent``); Ctrl-C in a terminal is SIGINT. A launcher starts each
+child in a process group of its own, so Ctrl-C reaches only the launcher, which stops its children
+in order (agents before the world, the recorder last). A process loop waits on the Event and then
 leaves cleanly, closing its Zenoh session and writing its summary.
 
 If leaving takes longer than ``exit_within_s`` the process exits anyway: when the launcher was
@@ -12,10 +14,14 @@ launcher by more than 15 s).
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import os
 import signal
 import sys
 import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 EXIT_WITHIN_S = 10.0
 
@@ -47,3 +53,43 @@ def wait_for_signal(stop: threading.Event | None = None, exit_within_s: float | 
     signal.signal(signal.SIGTERM, handler)
     signal.signal(signal.SIGINT, handler)
     return stop
+
+
+@contextmanager
+def stop_on_signal(stop: threading.Event | None = None) -> Iterator[threading.Event]:
+    """``wait_for_signal`` (for a supervisor: no forced exit) for the length of the block, then the
+    handlers from before it again: for a launcher that is also called as a function (tests,
+    benchmarks). Off the main thread, where Python installs no handlers, just the Event."""
+    stop = stop or threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    before = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
+    wait_for_signal(stop, exit_within_s=None)
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGTERM, before[0])
+        signal.signal(signal.SIGINT, before[1])
+
+
+def stopped_by_signals(run: Callable) -> Callable:
+    """Call ``run`` with ``stop=`` an Event that SIGTERM and SIGINT set while it runs
+    (``stop_on_signal``); a ``stop`` the caller gives is the one set."""
+
+    @functools.wraps(run)
+    def wrapper(*args, stop: threading.Event | None = None, **kwargs):
+        with stop_on_signal(stop) as stop:
+            return run(*args, stop=stop, **kwargs)
+
+    return wrapper
+
+
+def die_with_parent() -> None:
+    """SIGTERM this process when its parent dies (PR_SET_PDEATHSIG), even by SIGKILL: a child's
+    ``preexec_fn``, run between fork and exec. Linux ties it to the thread that forked, so a
+    launcher starts its children from its main thread."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass

@@ -20,7 +20,6 @@ same policy.
 
 from __future__ import annotations
 
-import ctypes
 import json
 import logging
 import math
@@ -44,6 +43,7 @@ from zenswarm.core.identity import agent_identity
 from zenswarm.core.ros2_acl import Ros2Access, write_access
 from zenswarm.core.scenario import LAWS
 from zenswarm.core.session import SessionOptions, endpoint_host, open_session, port_in_use
+from zenswarm.core.signals import die_with_parent
 from zenswarm.runtime.credentials import ensure_swarm_credentials
 from zenswarm.runtime.monitor import Monitor
 
@@ -53,13 +53,6 @@ GRACE_S = 5.0
 #: after the hub restarts, agents' tokens come back as their sessions reconnect: not a stop
 HUB_GRACE_S = 10.0
 LEADER_FOLLOWER = "leader-follower"   # the law named in a [leader_follower] run's lines and summary
-
-
-def _die_with_parent() -> None:  # runs in the child between fork and exec
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
 
 
 @dataclass
@@ -76,7 +69,7 @@ class Child:
     def start(self) -> None:
         out = open(self.log_path, "a")
         self.proc = subprocess.Popen([sys.executable, "-m", *self.args], stdout=subprocess.PIPE, stderr=out,
-                                     stdin=subprocess.DEVNULL, text=True, preexec_fn=_die_with_parent, process_group=0,
+                                     stdin=subprocess.DEVNULL, text=True, preexec_fn=die_with_parent, process_group=0,
                                      env=dict(os.environ, PYTHONUNBUFFERED="1", ZENSWARM_RESTARTS=str(self.restarts)))
         out.close()
         self.reported = False
