@@ -42,7 +42,7 @@ from zenswarm.core import keys  # noqa: E402
 from zenswarm.core.scenario import load_scenario  # noqa: E402
 from zenswarm.core.session import SessionOptions, free_port  # noqa: E402
 from zenswarm.runtime import records  # noqa: E402
-from zenswarm.runtime.launcher import settings_from  # noqa: E402
+from zenswarm.runtime.launch_children import settings_from  # noqa: E402
 
 
 class ObservedLauncher(MonitoredLauncher):

@@ -52,7 +52,8 @@ import numpy as np
 
 from zenswarm.core.scenario import load_scenario
 from zenswarm.core.session import SessionOptions, free_port
-from zenswarm.runtime.launcher import Child, Launcher, settings_from
+from zenswarm.runtime.launch_children import Child, settings_from
+from zenswarm.runtime.launch_supervisor import Launcher
 
 TEMPLATE = """
 [domain]

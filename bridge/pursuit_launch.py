@@ -238,7 +238,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
 
     scenario = load_scenario(scenario_path)
     n = len(scenario.initial_positions())
-    from zenswarm.runtime.launcher import host_chunks, resolve_agents_per_process
+    from zenswarm.runtime.launch_children import host_chunks, resolve_agents_per_process
 
     setting = agents_per_process or scenario.runtime.agents_per_process
     k = resolve_agents_per_process(setting, n, rate_hz=scenario.pursuit.round_hz, tick_cpu_s=PURSUER_ROUND_CPU_S)

@@ -1,4 +1,4 @@
-"""``zenswarm launch SCENARIO``: the whole scenario on one machine (see runtime/launcher.py)."""
+"""``zenswarm launch SCENARIO``: the whole scenario on one machine (see runtime/launch_children.py and launch_supervisor.py)."""
 
 from __future__ import annotations
 
@@ -111,7 +111,8 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
     from zenswarm.core.scenario import load_scenario
     from zenswarm.core.scenario_ros2 import with_ros2
     from zenswarm.core.signals import wait_for_signal
-    from zenswarm.runtime.launcher import Launcher, settings_from
+    from zenswarm.runtime.launch_children import settings_from
+    from zenswarm.runtime.launch_supervisor import Launcher
 
     scn = with_ros2(load_scenario(scenario), ros2)
     if is_user_law(scn.control.law):   # import it and call it once as robot 0: a bad law fails here, in one line

@@ -2,7 +2,7 @@
 
 The plan (``runtime/deploy.py: plan``) says what this machine starts; this module starts it and
 supervises it, reusing the one-machine launcher's children, shutdown and summary
-(``runtime/launcher.py``). Order: this machine's router (identity ``router-<machine>``, the access
+(``runtime/launch_children.py``, ``runtime/launch_supervisor.py``). Order: this machine's router (identity ``router-<machine>``, the access
 control of the identities it enforces, less the revoked ones, connected to the routers in
 ``connect``), then its hosts; the machine with ``sim`` watches every robot of the swarm come alive
 (at most ``wait_s``, else one line naming the ids still missing and their machine, and exit), then
@@ -27,7 +27,8 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.identity import read_revoked
 from zenswarm.core.session import IDENTITY_FILES, SessionOptions, open_session
 from zenswarm.runtime.deploy import Deployment, MachinePlan, plan, ranges_text
-from zenswarm.runtime.launcher import Child, Launcher
+from zenswarm.runtime.launch_children import Child
+from zenswarm.runtime.launch_supervisor import Launcher
 from zenswarm.runtime.monitor import Monitor
 
 #: a non-sim machine ends its run when it has not heard the sim for this long (a partition is shorter)
