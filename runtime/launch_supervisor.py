@@ -33,6 +33,25 @@ GRACE_S = 5.0
 HUB_GRACE_S = 10.0
 
 
+def stopped_inside(seen: dict[int, int | None], alive: set[int], carriers: dict[int, int]) -> list[int]:
+    """The robots whose agent stopped while its process runs on: its token was alive at the last
+    look (``seen``: robot -> the pid its last stats gave, None before any) and is gone now, and the
+    process carrying it (``carriers``: robot -> pid of its live process) is the one that held it.
+
+    A SIGKILLed agent's token can go a moment after the supervisor saw its process exit and
+    restarted it (the router has yet to notice the closed link; more so under load): that token
+    was the old process's, whose exit is already reported, so it is not a stop of the new one.
+
+    >>> stopped_inside({2: 41, 3: 50}, {3}, {2: 41, 3: 50})        # agent 2's law raised in process 41
+    [2]
+    >>> stopped_inside({2: 41, 3: 50}, {3}, {2: 77, 3: 50})        # 41 was killed, 77 restarted it
+    []
+    >>> stopped_inside({2: None}, set(), {2: 41}), stopped_inside({2: 41}, set(), {})   # no stats yet; no live process
+    ([2], [])
+    """
+    return [i for i, pid in seen.items() if i not in alive and i in carriers and pid in (carriers[i], None)]
+
+
 class Launcher(LaunchChildren):
     """``zenswarm launch`` of one machine: start the children, supervise them, stop them, summarise."""
 
@@ -156,22 +175,22 @@ class Launcher(LaunchChildren):
     def _watch_hosted_agents(self, monitor: Monitor) -> None:
         """An agent whose token went while its host (or its own process, a host of one) lives stopped on
         its own (its law raised: the traceback is in the host's log); report it once per stop."""
-        t, _, _, alive = monitor.snapshot()
-        seen = getattr(self, "_seen_alive", set())
-        self._seen_alive = set(alive)
+        t, _, stats, alive = monitor.snapshot()
+        seen = getattr(self, "_seen_alive", {})
+        self._seen_alive = {i: stats[i].pid if i in stats else None for i in alive}   # robot -> its process
         hub_down = self.hub is not None and (not self.hub.alive() or time.monotonic() - self._hub_restarted < HUB_GRACE_S)
         if hub_down or not alive:     # every token goes with the router: no agent stopped on its own
             return
+        carriers = {}
         for name, c in self.children.items():
-            if not name.startswith(("host-", "agent-")) or not c.alive():
-                continue
-            lo, _, hi = name.partition("-")[2].partition("-")
-            lo, hi = int(lo), int(hi or lo)
-            for i in range(lo, hi + 1):
-                if i in seen and i not in alive:
-                    self.events.append({"process": f"agent-{i}", "pid": c.pid, "exit_code": None, "t_s": t,
-                                        "reason": f"agent stopped inside its host (see {c.log_path})"})
-                    self._say(f"launch: agent {i} (host pid {c.pid}) stopped at t = {t:.2f} s; see {c.log_path}")
+            if name.startswith(("host-", "agent-")) and c.alive():
+                lo, _, hi = name.partition("-")[2].partition("-")
+                carriers.update({i: c for i in range(int(lo), int(hi or lo) + 1)})
+        for i in stopped_inside(seen, alive, {i: c.pid for i, c in carriers.items()}):
+            c = carriers[i]
+            self.events.append({"process": f"agent-{i}", "pid": c.pid, "exit_code": None, "t_s": t,
+                                "reason": f"agent stopped inside its host (see {c.log_path})"})
+            self._say(f"launch: agent {i} (host pid {c.pid}) stopped at t = {t:.2f} s; see {c.log_path}")
 
     def _event(self, name: str, c: Child, code, t: float | None = None) -> None:
         c.exits.append(code)

@@ -7,6 +7,7 @@ import threading
 import time
 
 import msgspec
+import psutil
 import pytest
 from runtime_helpers import scenario, stop, wait_until, zenswarm
 
@@ -38,14 +39,41 @@ def _watch(opts):
     return session, subs, state
 
 
-def _kill_agent_during_run(proc, opts, agent_id, after_t_s):
-    """SIGKILL agent ``agent_id`` once sim time passes ``after_t_s``; return the launcher's output."""
+def _restarted(launcher: psutil.Process, agent_id: int, old_pid: int) -> bool:
+    """A new ``zenswarm agent --id agent_id`` runs under the launcher."""
+    for c in launcher.children():
+        try:
+            args = c.cmdline()
+        except psutil.NoSuchProcess:
+            continue
+        if c.pid != old_pid and "agent" in args and "--id" in args and args[args.index("--id") + 1:][:1] == [str(agent_id)]:
+            return True
+    return False
+
+
+def _kill_agent_during_run(proc, opts, agent_id, after_t_s, hold_hub=False):
+    """SIGKILL agent ``agent_id`` once sim time passes ``after_t_s``; return the launcher's output.
+
+    ``hold_hub``: the hub is stopped (SIGSTOP) from just before the kill until the launcher has
+    started the agent again, so the killed process's token goes only after its restart: the order
+    a loaded machine gives by chance, here every time."""
     session = None
     try:
         assert wait_until(lambda: proc.poll() is None and _port_open(opts.endpoint), 60)
         session, subs, state = _watch(opts)
         assert wait_until(lambda: state["t"] >= after_t_s and agent_id in state["pids"], 90), state
-        os.kill(state["pids"][agent_id], signal.SIGKILL)
+        pid = state["pids"][agent_id]
+        launcher = psutil.Process(proc.pid)
+        hub = next(c for c in launcher.children() if "zenswarm.runtime.hub" in c.cmdline()) if hold_hub else None
+        if hub is not None:
+            hub.suspend()
+        try:
+            os.kill(pid, signal.SIGKILL)
+            if hub is not None:
+                assert wait_until(lambda: _restarted(launcher, agent_id, pid), 60)
+        finally:
+            if hub is not None:
+                hub.resume()
         return proc.communicate(timeout=150)
     finally:
         if session is not None:
@@ -157,14 +185,14 @@ def test_a_crashed_agent_is_restarted_when_asked_and_rejoins(tmp_path):
     path, opts = scenario(tmp_path, duration=8.0, swarm="restart", extra="")
     path.write_text(path.read_text().replace("[launch]\n", "[launch]\nrestart_agents = true\n"))
     proc = zenswarm("launch", str(path), "--headless", "--realtime", "--summary", str(tmp_path / "r.json"))
-    out, err = _kill_agent_during_run(proc, opts, agent_id=2, after_t_s=1.0)
+    out, err = _kill_agent_during_run(proc, opts, agent_id=2, after_t_s=1.0, hold_hub=True)
     import json
 
     assert proc.returncode == 0, err[-2000:]
     s = json.loads((tmp_path / "r.json").read_text())
-    # only agent 2 ever stops (seen once on a full run: agent-2 twice, its restarted process too; see the
-    # session note of 2026-12-23, not yet explained)
-    assert {e["process"] for e in s["events"]} == {"agent-2"} and "restarted agent-2" in out
+    # agent 2 stops once: the killed process's token going after its restart is not a second stop
+    # (runtime/launch_supervisor.py: stopped_inside; a full run under load once counted it twice)
+    assert [e["process"] for e in s["events"]] == ["agent-2"] and "restarted agent-2" in out
     agent2 = s["agents"][2]
     assert agent2["restarts"] == 1 and agent2["exit_codes"] == [-9]
     assert min(s["alive"]) == 5 and s["alive"][-1] == 6          # it left, and came back
