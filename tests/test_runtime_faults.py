@@ -2,6 +2,7 @@
 
 import os
 import random
+import re
 import signal
 import threading
 import time
@@ -51,12 +52,14 @@ def _restarted(launcher: psutil.Process, agent_id: int, old_pid: int) -> bool:
     return False
 
 
-def _kill_agent_during_run(proc, opts, agent_id, after_t_s, hold_hub=False):
+def _kill_agent_during_run(proc, opts, agent_id, after_t_s, hold_hub=False, until_back_s=None):
     """SIGKILL agent ``agent_id`` once sim time passes ``after_t_s``; return the launcher's output.
 
     ``hold_hub``: the hub is stopped (SIGSTOP) from just before the kill until the launcher has
     started the agent again, so the killed process's token goes only after its restart: the order
-    a loaded machine gives by chance, here every time."""
+    a loaded machine gives by chance, here every time. ``until_back_s``: once the restarted agent's
+    stats come (a new pid), let the run go ``until_back_s`` more of sim time, then stop it (SIGINT):
+    how long a restart takes depends on the load, so the run is not given a fixed length."""
     session = None
     try:
         assert wait_until(lambda: proc.poll() is None and _port_open(opts.endpoint), 60)
@@ -74,6 +77,11 @@ def _kill_agent_during_run(proc, opts, agent_id, after_t_s, hold_hub=False):
         finally:
             if hub is not None:
                 hub.resume()
+        if until_back_s is not None:
+            assert wait_until(lambda: state["pids"][agent_id] != pid, 120), state
+            back = state["t"]
+            assert wait_until(lambda: state["t"] >= back + until_back_s, 60), state
+            proc.send_signal(signal.SIGINT)
         return proc.communicate(timeout=150)
     finally:
         if session is not None:
@@ -182,17 +190,19 @@ def test_flood_of_malformed_messages_on_every_key_is_counted_and_survived(tmp_pa
 
 @pytest.mark.processes
 def test_a_crashed_agent_is_restarted_when_asked_and_rejoins(tmp_path):
-    path, opts = scenario(tmp_path, duration=8.0, swarm="restart", extra="")
+    path, opts = scenario(tmp_path, duration=600.0, swarm="restart", extra="")     # stopped once agent 2 is back
     path.write_text(path.read_text().replace("[launch]\n", "[launch]\nrestart_agents = true\n"))
     proc = zenswarm("launch", str(path), "--headless", "--realtime", "--summary", str(tmp_path / "r.json"))
-    out, err = _kill_agent_during_run(proc, opts, agent_id=2, after_t_s=1.0, hold_hub=True)
+    out, err = _kill_agent_during_run(proc, opts, agent_id=2, after_t_s=1.0, hold_hub=True, until_back_s=1.0)
     import json
 
-    assert proc.returncode == 0, err[-2000:]
+    assert proc.returncode == 130, err[-2000:]    # the test's SIGINT
     s = json.loads((tmp_path / "r.json").read_text())
+    assert s["interrupted"]
     # agent 2 stops once: the killed process's token going after its restart is not a second stop
     # (runtime/launch_supervisor.py: stopped_inside; a full run under load once counted it twice)
     assert [e["process"] for e in s["events"]] == ["agent-2"] and "restarted agent-2" in out
     agent2 = s["agents"][2]
     assert agent2["restarts"] == 1 and agent2["exit_codes"] == [-9]
-    assert min(s["alive"]) == 5 and s["alive"][-1] == 6          # it left, and came back
+    alive = "".join(map(str, s["alive"]))      # e.g. 666655556666 (then fewer as the run stops)
+    assert re.fullmatch(r"6+5+6+.*", alive) and "4" not in alive[:alive.rindex("6")], alive   # it left, came back
