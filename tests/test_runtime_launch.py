@@ -10,9 +10,10 @@ from zenswarm.core.session import free_port, port_in_use
 
 
 @pytest.mark.processes
-@pytest.mark.parametrize("exchange", ["addressed", "regions"])
-def test_six_agent_lockstep_run_converges_and_summary_has_the_contract_keys(tmp_path, exchange):
-    path, _ = scenario(tmp_path, duration=3.0, exchange=exchange)
+def test_six_agent_lockstep_run_converges_and_summary_has_the_contract_keys(tmp_path):
+    # one run: every agent runs the batched exchange whatever [network] exchange says (it was run once
+    # per old exchange, "addressed" and "regions", which are now the same run twice)
+    path, _ = scenario(tmp_path, duration=3.0, exchange="regions")
     proc, out, err, s = launch(path, tmp_path / "run.json", "--record", str(tmp_path / "run.rrd"))
     assert proc.returncode == 0, err[-2000:]
     assert (tmp_path / "run.rrd").stat().st_size > 10_000           # the headless viewer recorded frames
@@ -20,7 +21,7 @@ def test_six_agent_lockstep_run_converges_and_summary_has_the_contract_keys(tmp_
     rep_out, rep_err = rep.communicate(timeout=60)
     assert rep.returncode == 0, rep_err
     assert (tmp_path / "run.png").stat().st_size > 10_000 and '"agents": 6' in rep_out
-    assert "result:" in out and "t = " in out
+    assert "result:" in out and "t = " in out and '[network] exchange = "regions" is ignored' in out
     err_series = s["centroid_error"]
     assert err_series[-1] < err_series[0] / 10, err_series
     assert s["cost"][-1] < s["cost"][0]
