@@ -99,6 +99,9 @@ def _pursuit(tmp_path) -> tuple[subprocess.Popen, str]:
     """A chase that would run for 10 min, launched as `zenswarm launch` (secure: its own hub)."""
     text = open("scenarios/pursuit_wind.toml").read().replace("port_offset = 0", f"port_offset = {free_port_offset(12)}")
     text = re.sub(r"(?m)^max_duration_s = .*$", "max_duration_s = 600.0", text)   # still chasing when stopped
+    text = re.sub(r"(?m)^start_s = .*$", "start_s = 2.0", text)     # the referee still waits for every vehicle
+    text = re.sub(r"(?ms)^positions = \[.*?^\]\n", "positions = [[-0.8, -0.1], [1.8, 0.9], [2.6, 7.3], [6.5, 4.9]]\n",
+                  text)                                             # 4 pursuers, as tests/test_pursuit_scenario.py's small runs
     (tmp_path / "chase.toml").write_text(text)
     endpoint = f"tls/127.0.0.1:{free_port()}"
     proc = zenswarm("launch", str(tmp_path / "chase.toml"), "--swarm", "sigpur", "--endpoint", endpoint,

@@ -120,18 +120,19 @@ def test_a_pursuer_identity_cannot_command_another_uav_nor_claim_as_another_purs
     assert keys.alive(SW, "pursuer", 0) not in tokens
 
 
+@pytest.mark.processes   # it was not marked, so it ran beside the other process tests, against conftest's rule
 @pytest.mark.timeout(900)
-def test_a_secure_chase_captures_as_an_insecure_one_does(tmp_path):
+def test_a_secure_chase_captures_as_an_insecure_one_does(tmp_path, section_34_chase):
     """The section-3.4 chase, secure (the default) and ``insecure``: both bring every vehicle up and
     capture, by a pursuer the relay made active. The run is real time, not lockstep: which pursuer
     leads and when it captures follow the processes' scheduling (tests/test_pursuit_scenario.py
     checks them against the offline reference)."""
     path = copy_scenario(tmp_path)
-    secure = launch_pursuit(path, zenoh_port=free_port(), credentials=tmp_path / "creds")
+    secure, creds = section_34_chase      # the same run as test_pursuit_scenario.py's relay
     plain = launch_pursuit(path, zenoh_port=free_port(), insecure=True)
     for name, run in (("secure", secure), ("insecure", plain)):
         assert run["captured"] and run["vehicles_ready_at_start"] == 12, (name, run["active_sequence"])
         assert run["captured_by"] in run["active_sequence"], name
         assert all(v["vehicle_setpoints"] > 0 and v["bad_datagrams"] == 0 for v in run["mavlink"]), name
-    names = {p.name for p in (tmp_path / "creds").iterdir()}
+    names = {p.name for p in creds.iterdir()}
     assert {"hub", "bridge", "fleet", "evader", *(f"agent-{i}" for i in range(12))} <= names
