@@ -89,7 +89,7 @@ def test_launch_console_serves_a_secure_pursuit_run_and_every_uav_process_has_a_
     health lists the vehicles' world, the bridge, the evader and the pursuers, each alive."""
     from test_pursuit_scenario import copy_scenario
 
-    path = copy_scenario(tmp_path, start_s="12.0")   # the file's: the console is read while the run goes
+    path = copy_scenario(tmp_path)
     endpoint = f"tls/127.0.0.1:{free_port()}"
     launch = zenswarm("launch", str(path), "--console", "--console-port", "0", "--endpoint", endpoint)
     lines: list[str] = []

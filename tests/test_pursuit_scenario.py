@@ -23,12 +23,7 @@ ROUND_S = 0.1
 
 
 def copy_scenario(tmp_path, **replace):
-    """The section-3.4 scenario on MAVLink ports free now (fixed ones collide between test runs).
-
-    Its chase starts at sim time 2 s at the earliest, not 12 s: the referee holds it until every
-    vehicle is ready and every pursuer has listened anyway (agents/evader.py), before which the
-    pursuers do not fly and the wind runs on the chase's clock, so only idle seconds go."""
-    replace.setdefault("start_s", "2.0")
+    """The section-3.4 scenario on MAVLink ports free now (fixed ones collide between test runs)."""
     text = open("scenarios/pursuit_wind.toml").read()
     text = text.replace("port_offset = 0", f"port_offset = {free_port_offset(12)}")
     for key, value in replace.items():
@@ -73,7 +68,7 @@ positions = [[-0.8, -0.1], [1.8, 0.9], [2.6, 7.3], [6.5, 4.9]]
 
 
 def test_killed_active_pursuer_is_replaced(tmp_path):
-    path = copy_scenario(tmp_path)
+    path = copy_scenario(tmp_path, start_s="10.0")
     text = path.read_text()
     text = re.sub(r"(?ms)^positions = \[.*?^\]\n", "positions = [[-0.8, -0.1], [1.8, 0.9], [2.6, 7.3], [6.5, 4.9]]\n",
                   text)
@@ -104,7 +99,7 @@ def test_spdg_evader_turns_away_and_is_still_captured(tmp_path):
     """The suicidal-pedestrian target (evader.strategy = "spdg") end to end with 4 pursuers: the
     world integrates its turning path (far from the straight line), the relay still captures.
     (The relay's overlap bound is asserted by the two tests above and the pure relay tests.)"""
-    path = copy_scenario(tmp_path, strategy='"spdg"')
+    path = copy_scenario(tmp_path, start_s="10.0", strategy='"spdg"')
     text = re.sub(r"(?ms)^positions = \[.*?^\]\n", "positions = [[-0.8, -0.1], [1.8, 0.9], [2.6, 7.3], [6.5, 4.9]]\n",
                   path.read_text())
     path.write_text(text)
