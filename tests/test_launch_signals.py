@@ -1,6 +1,7 @@
-"""Every launch path ends all its children when it is stopped: ``zenswarm launch`` of a coverage
-team, a leader-follower team, a UAV pursuit and one machine of a deployment, each stopped by SIGTERM
-or SIGINT while its whole tree runs; and a SIGKILLed launcher's children end too (PR_SET_PDEATHSIG).
+"""Every launch path ends all its children when it is stopped: ``zenswarm launch`` of a
+leader-follower team, a UAV pursuit and one machine of a deployment, each stopped by SIGTERM or
+SIGINT while its whole tree runs; and a SIGKILLed launcher's children end too (PR_SET_PDEATHSIG).
+A coverage team's launch is stopped so by tests/test_runtime_supervision.py (SIGINT, SIGKILL).
 The tree is read from /proc (psutil) just before the signal; afterwards not one of those pids may
 live, no process may still name the run's folder or port, and the run's Zenoh port is free."""
 
@@ -78,13 +79,6 @@ def _signal_and_check(proc, last: str, endpoint: str, marks: list[str], signum=s
     assert wait_until(lambda: not _survivors(tree, marks), 30, interval=0.2), _survivors(tree, marks)
     assert not port_in_use(endpoint)
     return out, err
-
-
-def test_sigterm_ends_a_coverage_launch_and_every_child(tmp_path):
-    path, opts = scenario(tmp_path, duration=600.0, swarm="sigcov")
-    proc = zenswarm("launch", str(path), "--headless", "--realtime", "--summary", str(tmp_path / "s.json"))
-    _signal_and_check(proc, "--density-log", opts.endpoint, [str(tmp_path), opts.endpoint])
-    assert (tmp_path / "s.json").exists()       # it stopped in order: the summary was written
 
 
 def test_sigint_ends_a_leader_follower_launch_and_every_child(tmp_path):
