@@ -50,6 +50,7 @@ from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import REPORTED_POSITION_TOL_M, project_points
 from zenswarm.core.health import HealthBeat
+from zenswarm.core.presence import Presence, link_lease_s
 from zenswarm.core.session import SessionOptions, open_session
 
 log = logging.getLogger(__name__)
@@ -240,7 +241,8 @@ class Host:
         self.loop = AgeHistogram()      # frame stamp -> the tick's commands sent: the control loop's latency
         self.density = DensityFollower(scenario.density_field(), self.stats, f"host {os.getpid()}")
         self.box = BatchBox(self.n, self._pump)
-        self.alive = np.zeros(self.n, dtype=bool)     # remote agents' liveliness
+        # remote agents: a token and beats not silent for the link's lease (core/presence.py)
+        self.presence = Presence(self.n, link_lease_s(opts.zenoh_cfg))
         self._lock = threading.Lock()
         self._frame_cv = threading.Condition()
         self._frame: wire.Frame | None = None
@@ -260,7 +262,7 @@ class Host:
     def live_remote(self) -> np.ndarray:
         """(n,) the live agents of other hosts (whom an exchange round can wait for)."""
         with self._lock:
-            return self.alive & ~self.hosted
+            return self.presence.present(time.monotonic()) & ~self.hosted
 
     # callbacks and the ring drain ------------------------------------------------------------------
     def _on_frame(self, sample) -> None:
@@ -273,13 +275,12 @@ class Host:
                 self._frame_cv.notify_all()
 
     def _on_alive(self, sample) -> None:
-        import zenoh
-
-        kn = keys.alive_of(str(sample.key_expr))
-        if kn is None or not kn[1].isdigit() or int(kn[1]) >= self.n:
-            return
         with self._lock:
-            self.alive[int(kn[1])] = sample.kind == zenoh.SampleKind.PUT
+            self.presence.on_token(sample)
+
+    def _on_beat(self, sample) -> None:
+        with self._lock:
+            self.presence.on_beat(sample, time.monotonic(), self.stats)
 
     def _pump(self) -> None:
         for sub in self._rings:
@@ -339,7 +340,7 @@ class Host:
         self.box.wait_for(k, rnd, expected & self.live_remote(), budget)
         got = self.box.entries(k, rnd)
         with self._lock:
-            live = self.alive | self.hosted
+            live = self.presence.present(time.monotonic()) | self.hosted
         if timed:
             self._exchange_cpu_s += time.thread_time() - cpu0
         return got[live[got["id"]]]
@@ -421,7 +422,8 @@ class Host:
         self.session = session = open_session(self.opts, role="client")
         try:
             self._held = [session.declare_subscriber(keys.sim_frame(sw), self._on_frame),   # closed with the session
-                          session.liveliness().declare_subscriber(keys.alive(sw, "agent"), self._on_alive, history=True)]
+                          session.liveliness().declare_subscriber(keys.alive(sw, "agent"), self._on_alive, history=True),
+                          session.declare_subscriber(keys.health(sw), self._on_beat)]
             self._set_regions(None)
             self._held.append(self.density.follow(session, sw))
             self._cmd_pubs = {c: session.declare_publisher(keys.cmd_batch(sw, *c),

@@ -89,6 +89,7 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("publish", id_range(keys.cmd_batch)),                    # a host's commands for its robots
         ("subscribe", one(keys.batch_sub)),                       # other hosts' batches
         ("subscribe", one(keys.sim_frame)),                       # a host reads its robots' poses from the frame
+        ("subscribe", one(keys.health)),                          # the other hosts' beats: who is still heard
     ],
     "sim": [
         ("publish", one(keys.sim_pose)),
@@ -101,6 +102,7 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("subscribe", one(keys.agent_cmd)),
         ("subscribe", one(keys.cmd_batch)),                       # hosts' batched commands
         ("token", one(lambda s: keys.alive(s, "sim"))),
+        ("subscribe", one(keys.health)),                          # the hosts' beats: who is still heard
     ],
     "operator": [
         ("query", one(keys.scenario)),

@@ -17,6 +17,7 @@ import numpy as np
 
 from zenswarm.core import keys, wire
 from zenswarm.core.density import Density
+from zenswarm.core.presence import ZENOH_LEASE_S, Presence
 from zenswarm.coverage.integrals import global_quantities
 from zenswarm.simworld.density_keeper import pick
 
@@ -37,12 +38,14 @@ def coverage_metrics(domain, positions: np.ndarray, density: Density, t: float, 
 
 
 class Monitor:
-    def __init__(self, session, swarm: str, domain, density: Density, sample_every_s: float):
+    def __init__(self, session, swarm: str, domain, density: Density, sample_every_s: float, n: int = 0,
+                 silence_s: float = ZENOH_LEASE_S):
         self.session, self.swarm, self.domain = session, swarm, domain
         self.sample_every_s = sample_every_s
         self.stats = wire.WireStats()
         self.agent_stats: dict[int, wire.AgentStats] = {}
-        self.alive: set[int] = set()
+        self.alive: set[int] = set()          # the robots in the swarm: tokens, and beats not silent (presence)
+        self.presence = Presence(n, silence_s)
         self.alive_kinds: dict[str, set[str]] = {}
         self.density_states = [wire.DensityState(version=0, t_effective_s=0.0, density=density.to_dict())]
         self.densities = {0: density}
@@ -70,6 +73,7 @@ class Monitor:
             s.declare_subscriber(keys.agent_stats(sw), self._on_stats),
             s.declare_subscriber(keys.density_state(sw), self._on_density),
             s.liveliness().declare_subscriber(keys.alive(sw), self._on_alive, history=True),
+            s.declare_subscriber(keys.health(sw), self._on_beat),
         ]
 
     def stop(self) -> None:
@@ -88,7 +92,8 @@ class Monitor:
             self.last_frame, self.t, self.tick = f, f.t_s, f.tick
             if f.t_s + 1e-9 >= self._next_sample:
                 self._next_sample = f.t_s + self.sample_every_s
-                self._frames.put((f, set(self.alive)))
+                self.presence.grow(max(f.ids, default=-1) + 1)
+                self._frames.put((f, self._present(now)))
 
     def _on_stats(self, sample) -> None:
         m = wire.decode(sample.payload, wire.AgentStats, self.stats)
@@ -121,7 +126,16 @@ class Monitor:
             names = self.alive_kinds.setdefault(kind, set())
             (names.add if put else names.discard)(name)
             if kind == "agent" and name.isdigit():
-                (self.alive.add if put else self.alive.discard)(int(name))
+                self.presence.grow(int(name) + 1)
+                self.presence.token(int(name), put)
+
+    def _on_beat(self, sample) -> None:
+        with self._lock:
+            self.presence.on_beat(sample, time.monotonic(), self.stats)
+
+    def _present(self, now: float) -> set[int]:
+        self.alive = set(np.flatnonzero(self.presence.present(now)).tolist())
+        return set(self.alive)
 
     def process(self) -> int:
         """Compute metrics for the frames sampled since the last call; returns how many."""
@@ -156,4 +170,4 @@ class Monitor:
 
     def snapshot(self) -> tuple[float, int, dict[int, wire.AgentStats], set[int]]:
         with self._lock:
-            return self.t, self.tick, dict(self.agent_stats), set(self.alive)
+            return self.t, self.tick, dict(self.agent_stats), self._present(time.monotonic())

@@ -22,6 +22,7 @@ import numpy as np
 from zenswarm.core import keys, running_scenario, wire
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.health import HealthBeat
+from zenswarm.core.presence import Presence, link_lease_s
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.simworld.density_keeper import DensityKeeper
 from zenswarm.simworld.lockstep import Gate, Watchdog
@@ -60,6 +61,7 @@ class Sim:
                                     else max(0.2, 2 * settings.dt_s), log=settings.density_log)
         self.stats = wire.WireStats()
         self.live: set[int] = set()
+        self.presence = Presence(self.n, link_lease_s(opts.zenoh_cfg))
         self.tick, self.t = 0, 0.0
         self._lock = threading.Lock()
         self.ros2: SimRos2 | None = None
@@ -103,24 +105,26 @@ class Sim:
             self.watchdog.command(i, v, now)
 
     def _on_alive(self, sample) -> None:
-        import zenoh
-
-        kind_name = keys.alive_of(str(sample.key_expr))
-        if kind_name is None or not kind_name[1].isdigit():
-            return
-        agent = int(kind_name[1])
         with self._lock:
-            joined = sample.kind == zenoh.SampleKind.PUT and agent not in self.live
-            if sample.kind == zenoh.SampleKind.PUT:
-                self.live.add(agent)
-            else:
-                self.live.discard(agent)
-            live = set(self.live)
-        self.gate.set_live({i for i in live if i < self.n})
+            known = self.presence.on_token(sample) is not None
+        if known:
+            self._refresh_live()
+
+    def _on_beat(self, sample) -> None:
+        with self._lock:
+            self.presence.on_beat(sample, time.monotonic(), self.stats)
+
+    def _refresh_live(self) -> set[int]:
+        """The robots in the swarm now: a token, and beats not silent for the lease (core/presence.py)."""
+        with self._lock:
+            live = set(np.flatnonzero(self.presence.present(time.monotonic())).tolist())
+            joined, self.live = live - self.live, live
+        self.gate.set_live(live)
         if joined and self.keeper.current.version > 0:
             # an agent back from a partition (or a restart) missed the edits published meanwhile:
             # repeat the current state; agents take each version once, so the others ignore it
             self.session.put(keys.density_state(self.opts.swarm), wire.encode(self.keeper.current))
+        return live
 
     def _on_density_query(self, query) -> None:
         for state in self.keeper.states:
@@ -155,6 +159,7 @@ class Sim:
                 session.declare_subscriber(keys.agent_cmd(swarm), self._on_cmd),
                 session.declare_subscriber(keys.cmd_batch(swarm), self._on_cmd_batch),
                 session.liveliness().declare_subscriber(keys.alive(swarm, "agent"), self._on_alive, history=True),
+                session.declare_subscriber(keys.health(swarm), self._on_beat),
                 session.declare_queryable(keys.density_state(swarm), self._on_density_query),
                 session.declare_queryable(keys.density_edit(swarm), self._on_edit),
             ]
@@ -185,9 +190,8 @@ class Sim:
             return
         deadline = time.monotonic() + self.scn.sim.start_timeout_s
         while not self.stop.is_set() and time.monotonic() < deadline:
-            with self._lock:
-                if len({i for i in self.live if i < self.n}) >= self.n:
-                    break
+            if len(self._refresh_live()) >= self.n:
+                break
             time.sleep(0.05)
         with self._lock:
             print(f"sim: {len(self.live)}/{self.n} agents alive, starting", flush=True)
@@ -221,8 +225,7 @@ class Sim:
         timeouts, started = 0, time.monotonic()
         next_wall = time.monotonic()
         while not self.stop.is_set():
-            with self._lock:
-                live = {i for i in self.live if i < self.n}
+            live = self._refresh_live()
             self.gate.begin(self.tick, live)
             self._publish(pose_pubs, frame_pub, clock_pub)
             if self.cfg.duration_s is not None and self.t >= self.cfg.duration_s - 1e-9:

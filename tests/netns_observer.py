@@ -6,7 +6,8 @@ stdout. Every line carries ``w``, the wall clock (one clock: the namespaces shar
 
     {"w": ..., "alive": "agent/3", "put": false}          a liveliness token came or went
     {"w": ..., "stats": {"id": 3, "ticks": ..., ...}}      an agent's AgentStats
-    {"w": ..., "sample": {"t": ..., "err": ..., ...}}      a monitor sample (with --scenario)
+    {"w": ..., "sample": {"t": ..., "err": ..., ...}}      a monitor sample (with --scenario; ``alive``: the
+                                                           robots in the swarm, tokens and beats, core/presence.py)
     {"w": ..., "uav": {"id": 0, "ready": true, ...}}       a VehicleState (at most 10 a second each)
 
 ``--setpoint ID,VX,VY`` also publishes that UAV velocity setpoint at 10 Hz, as an agent would.
@@ -44,6 +45,7 @@ def main() -> None:
     ap.add_argument("--setpoint", default=None)
     ap.add_argument("--credentials", default=None)
     ap.add_argument("--cmd", type=int, action="append", default=[])
+    ap.add_argument("--lease-ms", type=int, default=10000)   # the deployment's: its monitor's silence (core/presence.py)
     args = ap.parse_args()
     stop = wait_for_signal()
     opts = (SessionOptions(swarm=args.swarm, endpoint=args.endpoint, credentials=Path(args.credentials))
@@ -84,7 +86,8 @@ def main() -> None:
     monitor = None
     if args.scenario:
         scn = load_scenario(args.scenario)
-        monitor = Monitor(session, sw, scn.domain_polygon(), scn.density_field(), scn.launch.sample_every_s)
+        monitor = Monitor(session, sw, scn.domain_polygon(), scn.density_field(), scn.launch.sample_every_s,
+                          silence_s=args.lease_ms / 1000)
         monitor.start()
     if args.setpoint:
         uav, vx, vy = args.setpoint.split(",")

@@ -119,7 +119,7 @@ class Swarm:
         for m in reversed([m for m in machines if m != "base" and not solo]):
             self.launchers[m] = self.launch(m, prefix=(prefixes or {}).get(m, ()))
         self.observer = Lines(lab.start(0, OBSERVER, "--endpoint", f"tls/127.0.0.1:{PORT}", "--swarm", name,
-                                        "--scenario", str(self.path), "--credentials",
+                                        "--scenario", str(self.path), "--lease-ms", str(LEASE_MS), "--credentials",
                                         str(self.bundle("base") / "router-base"),
                                         *[a for i in (5, 10, 25) for a in ("--cmd", str(i))]))
         self.launchers["base"] = self.launch("base", "--summary", str(self.summary))
@@ -274,23 +274,33 @@ def test_a_machine_partitioned_for_five_seconds_drops_out_and_comes_back(clean, 
     before = statistics.median(s["err"] for _, s in swarm.samples()[-10:])
     t_cut = time.time()
     clean.partition(3)
-    time.sleep(5.0)
+    # base counts a robot in the swarm while its token holds and the beats naming it are not
+    # silent for the lease (core/presence.py): zenoh 1.10 keeps m3's tokens at base until m3's
+    # router redials (zenoh issues 2602, 2718), its beats stop with the link; 60 s bounds a hang
+    assert wait_until(lambda: any(s["alive"] == n - len(m3) for _, s in swarm.samples(t_cut)), 60), \
+        swarm.samples(t_cut)[-5:]
+    t_gone = next(w for w, s in swarm.samples(t_cut) if s["alive"] == n - len(m3))
+    time.sleep(max(0.0, t_cut + 5.0 - time.time()))
     t_heal = time.time()
+    during = [s for w, s in swarm.samples(t_gone) if w < t_heal]
     clean.heal(3)
-    # m3's robots drop out at base when base prunes the silent link (lease 2 s, then zenoh's ~10 s
-    # stall of a lease-expiry teardown, zenoh issue 2718), or at the latest when m3's router
-    # redials after healing; 90 s bounds a hang on a loaded machine
-    assert wait_until(lambda: all(b for _, b in _gone_and_back(swarm, m3, t_cut).values()), 90), swarm.alive(t_cut)
-    marks = _gone_and_back(swarm, m3, t_cut)
-    t_gone, t_back = max(g for g, _ in marks.values()), max(b for _, b in marks.values())
+    assert wait_until(lambda: any(s["alive"] == n for _, s in swarm.samples(t_heal)), 90), swarm.samples(t_heal)[-5:]
+    t_back = next(w for w, s in swarm.samples(t_heal) if s["alive"] == n)
     assert wait_until(lambda: len(_all_alive_since(swarm, t_back, n)) >= 20, 60), swarm.samples(t_back)[-5:]
     after = statistics.median(s["err"] for w, s in swarm.samples(t_back + 2))
     others = _gone_and_back(swarm, set(range(0, 20)), t_cut)
+    tokens = _gone_and_back(swarm, m3, t_cut)
+    token_gone = [g - t_cut for g, _ in tokens.values() if g]
+    nan = float("nan")
     stall = _longest_gap(swarm.samples(), t_cut, t_back)
-    print(f"\nm3 partitioned 5 s (lease {LEASE_MS / 1000:g} s): its robots gone at base {t_gone - t_cut:.2f} s "
-          f"after the cut ({'during the partition' if t_gone < t_heal else 'after healing'}), back "
-          f"{t_back - t_heal:.2f} s after healing; longest gap between base's samples meanwhile {stall:.2f} s; "
+    print(f"\nm3 partitioned 5 s (lease {LEASE_MS / 1000:g} s): its robots out of base's swarm {t_gone - t_cut:.2f} s "
+          f"after the cut (their tokens went {min(token_gone, default=nan):.2f} s after it), "
+          f"centroid error of the other 20 {during[0]['err'] if during else nan:.4f} -> "
+          f"{during[-1]['err'] if during else nan:.4f} meanwhile; back "
+          f"{t_back - t_heal:.2f} s after healing; longest gap between base's samples {stall:.2f} s; "
           f"centroid error {before:.4f} before, {after:.4f} after; {_load()}")
+    assert t_gone - t_cut <= LEASE_MS / 1000 + 1.0, t_gone - t_cut     # the rest re-tile within the lease + 1 s
+    assert {s["alive"] for s in during} == {n - len(m3)}, during        # and stay 20 while m3 is away
     assert swarm.exits() == {}, swarm.why()                       # every machine kept running
     assert not any(g for g, _ in others.values()), others         # the rest never lost a robot
     assert after < 2 * before + 0.02, (before, after)             # and all re-tiled after healing
