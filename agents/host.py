@@ -47,6 +47,7 @@ from zenswarm.agents.ros2_commands import HostRos2, frame_headings
 from zenswarm.agents.stepper import HostedAgent, Step, Stepper, Tick
 from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
+from zenswarm.core.clock_offset import ClockOffsets
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.geometry import REPORTED_POSITION_TOL_M, project_points
 from zenswarm.core.health import HealthBeat
@@ -243,6 +244,7 @@ class Host:
         self.box = BatchBox(self.n, self._pump)
         # remote agents: a token and beats not silent for the link's lease (core/presence.py)
         self.presence = Presence(self.n, link_lease_s(opts.zenoh_cfg))
+        self.clocks = ClockOffsets()                  # each sending chunk's clock, for the ages (core/clock_offset.py)
         self._lock = threading.Lock()
         self._frame_cv = threading.Condition()
         self._frame: wire.Frame | None = None
@@ -304,9 +306,10 @@ class Host:
         if msg is None:
             return
         self.batches_received += 1
-        age = wire.age_s(msg)
-        if age > self.cfg.agent.max_age_s:
-            self.stats.drop("stale", f"batch {route[1]}-{route[2]} aged {age:.3f} s")
+        now = time.time()
+        age, late_s = now - msg.stamp, self.clocks.age_s(route[1:], msg.stamp, now)   # a skewed clock cancels in late_s
+        if late_s > self.cfg.agent.max_age_s:
+            self.stats.drop("stale", f"batch {route[1]}-{route[2]} late by {late_s:.3f} s")
             return
         if msg.tick < self._tick_now:
             self.late += 1

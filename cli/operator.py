@@ -131,11 +131,11 @@ def status(ctx, listen_s, as_json) -> None:
         click.echo(json.dumps(to_jsonable(s)))
         return
     t = s["t_s"]
-    from zenswarm.operator.health import table_text
+    from zenswarm.operator.health import clock_notes, table_text
 
     lines = [f"t = {t:.2f} s" if t is not None else "no sim clock heard",
              "alive: " + ", ".join(f"{k} {len(v)}" for k, v in sorted(s["alive"].items())), "",
-             table_text(s["processes"]), ""]
+             table_text(s["processes"]), *clock_notes(s["processes"]), ""]
     lines.append(f"{'id':>4} {'rate Hz':>8} {'age p50 ms':>11} {'age p99 ms':>11} {'dropped':>8}  neighbours")
     for i, a in s["agents"].items():
         lines.append(f"{i:>4} {a['rate_hz']:8.1f} {a['age_p50_ms']:11.2f} {a['age_p99_ms']:11.2f} "

@@ -56,7 +56,7 @@ class NetworkSpec(msgspec.Struct, **_STRUCT):
     exchange: Literal["all", "addressed", "regions"] | None = None
     broadcast_every: int = 5               # ignored too (was: the addressed exchange's discovery period)
     region_size_m: float = 0.25
-    max_age_s: float = 1.0                 # messages older than this (wall) are dropped as stale
+    max_age_s: float = 1.0                 # messages later than this are dropped as stale (core/clock_offset.py: skew cancels)
     round_timeout_s: float = 1.0           # lockstep: wait at most this per exchange round
 
 

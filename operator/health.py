@@ -10,16 +10,23 @@ at time ``now``:
 - ``silent``: a token but no beat heard yet (starting, or a process that does not beat).
 
 Beats come every 0.2 s, so a stalled or dead process is marked within ``STALE_S`` plus the
-reader's own period. ``clock_offset_ms`` is the receiver's wall clock minus the sender's stamp: the
-clock difference between the machines plus the transit (a fraction of a millisecond on one host).
+reader's own period. ``clock_offset_ms`` is the process's machine's clock minus the reader's,
+filtered over every beat of that machine (``core/clock_offset.py``: the largest stamp - received,
+so within the smallest transit, a fraction of a millisecond on a LAN); ``clock_flagged`` marks a
+machine off by more than ``FLAG_S`` (0.2 s).
 
     >>> from zenswarm.core.wire import ProcessStats
-    >>> sim = Heard(ProcessStats(role="sim", pid=7, machine="base", identity="sim", rate_hz=20.0), 9.9, 0.4)
-    >>> host = Heard(ProcessStats(role="host", pid=8, machine="base", identity="agents-0-3", ids=[0, 1, 2, 3],
-    ...                           rate_hz=19.5, age_p99_ms=4.2, drops=1), 9.0, 0.3)
-    >>> rows = fleet_rows({("sim", 7): sim, ("agents-0-3", 8): host}, {("sim", 7), ("agents-0-3", 8)}, now=10.0)
+    >>> sim = Heard(ProcessStats(role="sim", pid=7, machine="base", identity="sim", rate_hz=20.0), 9.9)
+    >>> host = Heard(ProcessStats(role="host", pid=8, machine="m3", identity="agents-0-3", ids=[0, 1, 2, 3],
+    ...                           rate_hz=19.5, age_p99_ms=4.2, drops=1), 9.0)
+    >>> rows = fleet_rows({("sim", 7): sim, ("agents-0-3", 8): host}, {("sim", 7), ("agents-0-3", 8)}, now=10.0,
+    ...                   clocks={"base": -0.0003, "m3": 1.9962})
     >>> [(r["role"], r["state"], r["alive"], r["ids"], r["beat_age_ms"]) for r in rows]
     [('sim', 'ok', True, [], 100.0), ('host', 'stalled', False, [0, 1, 2, 3], 1000.0)]
+    >>> [(r["machine"], r["clock_offset_ms"], r["clock_flagged"]) for r in rows]
+    [('base', -0.3, False), ('m3', 1996.2, True)]
+    >>> clock_notes(rows)
+    ['clock: m3 runs 1.996 s ahead of this machine (over 0.2 s: check its time sync, docs/deploy.md)']
     >>> fleet_rows({("sim", 7): sim}, set(), now=10.0)[0]["state"], fleet_rows({("sim", 7): sim}, set(), 99.0)
     ('dead', [])
     >>> r = fleet_rows({}, {("operator", 9)}, now=1.0)[0]; r["state"], r["identity"], r["role"], r["link"]
@@ -37,6 +44,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from zenswarm.core import keys, wire
+from zenswarm.core.clock_offset import FLAG_S, ClockOffsets
 from zenswarm.core.keys import id_chunks
 from zenswarm.core.wire import ProcessStats
 
@@ -51,15 +59,17 @@ Key = tuple[str, int]      # (identity, pid), as in keys.health and keys.process
 class Heard:
     msg: ProcessStats
     at_s: float              # the receiver's monotonic clock when the beat came
-    offset_ms: float         # receiver's wall clock minus the beat's stamp
 
 
 def ids_text(ids) -> str:
     return ",".join(f"{lo}" if lo == hi else f"{lo}-{hi}" for lo, hi in id_chunks(sorted(ids)))
 
 
-def fleet_rows(heard: Mapping[Key, Heard], tokens: set[Key], now: float) -> list[dict]:
-    """One row per process heard or alive, sorted by machine, role, first id and pid."""
+def fleet_rows(heard: Mapping[Key, Heard], tokens: set[Key], now: float,
+               clocks: Mapping[str, float] | None = None) -> list[dict]:
+    """One row per process heard or alive, sorted by machine, role, first id and pid; ``clocks``:
+    machine -> its clock minus the reader's (s)."""
+    clocks = clocks or {}
     rows = []
     for key in set(heard) | set(tokens):
         h = heard.get(key)
@@ -69,13 +79,15 @@ def fleet_rows(heard: Mapping[Key, Heard], tokens: set[Key], now: float) -> list
             continue
         state = "dead" if not up else "silent" if h is None else "stalled" if age > STALE_S else "ok"
         m = h.msg if h is not None else None
+        offset = clocks.get(m.machine) if m else None
         rows.append({
             "machine": m.machine if m else "", "role": m.role if m else "?", "ids": list(m.ids) if m else [],
             "identity": m.identity if m and m.identity else key[0], "pid": key[1],
             "rate_hz": _round(m.rate_hz if m else None, 2), "age_p99_ms": _round(m.age_p99_ms if m else None, 2),
             "drops": m.drops if m else None, "restarts": m.restarts if m else None,
             "alive": state == "ok", "state": state, "link": "up" if up else "down",
-            "clock_offset_ms": round(h.offset_ms, 1) if h is not None else None,
+            "clock_offset_ms": round(offset * 1000, 1) if offset is not None else None,
+            "clock_flagged": offset is not None and abs(offset) > FLAG_S,
             "beat_age_ms": round(age * 1000, 1) if h is not None else None,
         })
     order = {r: n for n, r in enumerate(ROLE_ORDER)}
@@ -96,12 +108,19 @@ def table_text(rows: list[dict]) -> str:
             "offset ms", "state")
     body = [(r["machine"], r["role"], ids_text(r["ids"]) or "-", r["identity"], str(r["pid"]),
              _num(r["rate_hz"], 1), _num(r["age_p99_ms"], 2), _num(r["drops"], 0), _num(r["restarts"], 0), r["link"],
-             _num(r["clock_offset_ms"], 1), r["state"]) for r in rows]
+             _num(r["clock_offset_ms"], 1) + (" !" if r.get("clock_flagged") else ""), r["state"]) for r in rows]
     widths = [max(len(c) for c in col) for col in zip(head, *body)]
     right = {5, 6, 7, 8, 10}
     lines = ["  ".join(c.rjust(w) if n in right else c.ljust(w) for n, (c, w) in enumerate(zip(row, widths)))
              for row in (head, *body)]
     return "\n".join(line.rstrip() for line in lines)
+
+
+def clock_notes(rows: list[dict]) -> list[str]:
+    """One line per machine whose clock is flagged (under the table of ``operator status``)."""
+    off = {r["machine"]: r["clock_offset_ms"] / 1000 for r in rows if r.get("clock_flagged")}
+    return [f"clock: {m} runs {abs(o):.3f} s {'ahead of' if o > 0 else 'behind'} this machine (over {FLAG_S:g} s: "
+            f"check its time sync, docs/deploy.md)" for m, o in sorted(off.items())]
 
 
 def _round(value, digits: int):
@@ -134,6 +153,7 @@ class FleetWatch:
     def __init__(self, session, swarm: str):
         self.session, self.swarm = session, swarm
         self.heard: dict[Key, Heard] = {}
+        self.clocks = ClockOffsets()      # per machine, from every beat's stamp
         self.tokens: set[Key] = set()
         self.agents: dict[int, object] = {}
         self._lock = threading.Lock()
@@ -157,7 +177,8 @@ class FleetWatch:
         if m is None or key is None or key != ((m.identity or m.role), m.pid):   # a beat must name its own key
             return
         with self._lock:
-            self.heard[key] = Heard(m, time.monotonic(), (time.time() - m.stamp) * 1000.0)
+            self.heard[key] = Heard(m, time.monotonic())
+            self.clocks.add(m.machine, m.stamp, time.time())
 
     def _on_agent(self, sample) -> None:
         m = wire.decode(sample.payload, wire.AgentStats)
@@ -175,7 +196,7 @@ class FleetWatch:
 
     def rows(self) -> list[dict]:
         with self._lock:
-            return fleet_rows(dict(self.heard), set(self.tokens), time.monotonic())
+            return fleet_rows(dict(self.heard), set(self.tokens), time.monotonic(), self.clocks.offsets())
 
     def robot(self, i: int) -> dict | None:
         with self._lock:

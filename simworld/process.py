@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from zenswarm.core import keys, running_scenario, wire
+from zenswarm.core.clock_offset import ClockOffsets
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.health import HealthBeat
 from zenswarm.core.presence import Presence, link_lease_s
@@ -30,6 +31,10 @@ from zenswarm.simworld.ros2_side import SimRos2
 from zenswarm.simworld.world import World
 
 log = logging.getLogger(__name__)
+
+#: the current density (once edited) is published again this often: a host that missed the edit and
+#: its repeat on rejoining (its routes to the sim not yet back) takes it then (agents take a version once)
+DENSITY_REPEAT_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -62,6 +67,7 @@ class Sim:
         self.stats = wire.WireStats()
         self.live: set[int] = set()
         self.presence = Presence(self.n, link_lease_s(opts.zenoh_cfg))
+        self.clocks = ClockOffsets()      # each commanding source's clock, for the ages
         self.tick, self.t = 0, 0.0
         self._lock = threading.Lock()
         self.ros2: SimRos2 | None = None
@@ -77,8 +83,9 @@ class Sim:
         if keys.agent_id_of(str(sample.key_expr)) != msg.id or msg.id >= self.n:
             self.stats.drop("unknown-id", f"{sample.key_expr}: id {msg.id}")
             return
-        if wire.age_s(msg) > self.scn.network.max_age_s:
-            self.stats.drop("stale", f"cmd from {msg.id} aged {wire.age_s(msg):.3f} s")
+        late_s = self.clocks.age_s(msg.id, msg.stamp, time.time())   # a skewed clock cancels (core/clock_offset.py)
+        if late_s > self.scn.network.max_age_s:
+            self.stats.drop("stale", f"cmd from {msg.id} late by {late_s:.3f} s")
             return
         v = (msg.vx_m_s, msg.vy_m_s)
         self.gate.command(msg.tick, msg.id, v)
@@ -92,8 +99,9 @@ class Sim:
             if rng is None:
                 self.stats.drop("unexpected-key", str(sample.key_expr))
             return
-        if wire.age_s(msg) > self.scn.network.max_age_s:
-            self.stats.drop("stale", f"cmds {rng[0]}-{rng[1]} aged {wire.age_s(msg):.3f} s")
+        late_s = self.clocks.age_s(rng, msg.stamp, time.time())
+        if late_s > self.scn.network.max_age_s:
+            self.stats.drop("stale", f"cmds {rng[0]}-{rng[1]} late by {late_s:.3f} s")
             return
         arr = wire.unpack(msg, rng, self.stats)
         if arr is None:
@@ -223,10 +231,13 @@ class Sim:
     def _loop(self, pose_pubs, frame_pub, clock_pub) -> dict:
         dt, lockstep = self.cfg.dt_s, self.cfg.mode == "lockstep"
         timeouts, started = 0, time.monotonic()
-        next_wall = time.monotonic()
+        next_wall = next_repeat = time.monotonic()
         while not self.stop.is_set():
             live = self._refresh_live()
             self.gate.begin(self.tick, live)
+            if self.keeper.current.version > 0 and time.monotonic() >= next_repeat:
+                next_repeat = time.monotonic() + DENSITY_REPEAT_S
+                self.session.put(keys.density_state(self.opts.swarm), wire.encode(self.keeper.current))
             self._publish(pose_pubs, frame_pub, clock_pub)
             if self.cfg.duration_s is not None and self.t >= self.cfg.duration_s - 1e-9:
                 break  # the final pose is published, so observers see t = duration

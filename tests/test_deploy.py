@@ -198,20 +198,37 @@ def test_credentials_and_the_dry_run_from_the_command_line(tmp_path):
 def test_a_clock_offset_is_recovered_to_within_the_smallest_transit_and_never_overestimated():
     import numpy as np
 
-    from zenswarm.runtime.clock_offset import ClockOffsets
+    from zenswarm.core.clock_offset import ClockOffsets
 
     rng = np.random.default_rng(4)
     truth = {"m1": 0.0, "m2": -0.35, "m3": 2.0}
-    c = ClockOffsets(window=100)
-    smallest = {}
+    c = ClockOffsets(window_s=60.0)
+    smallest, ages = {}, {}
     for machine, offset in truth.items():
         transits = rng.exponential(0.003, 300) + 0.0002
-        transits[rng.integers(0, 300, 10)] += 1.5                # a few badly delayed messages
+        late = rng.choice(np.arange(100, 300), 10, replace=False)
+        transits[late] += 1.5                                    # a few badly delayed messages
+        got = []
         for k, transit in enumerate(transits):
             received = 1000.0 + 0.05 * k
-            c.add(machine, stamp=received - transit + offset, received=received)
-        smallest[machine] = transits[-100:].min()
+            got.append(c.age_s(machine, stamp=received - transit + offset, received=received))
+        smallest[machine], ages[machine] = transits.min(), (np.array(got), transits, late)
     for machine, estimate in c.offsets().items():
         assert estimate <= truth[machine] + 1e-12                # a delay only ever lowers it
         assert truth[machine] - estimate == pytest.approx(smallest[machine], abs=1e-9)
+        got, transits, late = ages[machine]
+        # once the fastest message is in the window, an age is the delay beyond it, on any clock
+        fastest = int(np.argmin(transits))
+        assert got[fastest:] == pytest.approx(transits[fastest:] - transits.min(), abs=1e-9)
+        assert (got >= -1e-12).all() and (got[late] > 1.4).all() and (np.delete(got, late) < 0.1).all()
     assert c.flagged() == ["m2", "m3"] and c.flagged(limit_s=1.0) == ["m3"]
+
+
+def test_an_offset_is_forgotten_after_its_window():
+    from zenswarm.core.clock_offset import ClockOffsets
+
+    c = ClockOffsets(window_s=10.0, buckets=5)
+    c.add("m3", stamp=102.0, received=100.0)                     # 2 s ahead, then set right (chrony steps it)
+    for k in range(1, 30):
+        c.add("m3", stamp=100.0 + k - 0.001, received=100.0 + k)
+        assert c.offset("m3") == pytest.approx(2.0 if k < 10 else -0.001)

@@ -68,7 +68,7 @@ dt = 0.05
 mode = "{mode}"
 [network]
 swarm = "{swarm}"
-max_age_s = 5.0
+{max_age}
 [launch]
 sample_every_s = 0.1
 restart_hub = {restart}
@@ -101,12 +101,13 @@ class Swarm:
     launcher's own monitor does)."""
 
     def __init__(self, lab: Lab, tmp_path, name: str, n: int, mode="realtime", duration=None, solo=False,
-                 restart_router=True, machines=MACHINES, prefixes=None):
+                 restart_router=True, machines=MACHINES, prefixes=None, max_age_s=5.0, envs=None):
         self.lab, self.name = lab, name
         side = 1.0 if n <= 30 else 2.0
         self.path = tmp_path / f"{name}.toml"
         self.path.write_text(SCENARIO.format(n=n, side=side, mid=side / 2, sigma=0.15 * side, radius=0.2 * side,
-                                             mode=mode, swarm=name, restart="true" if restart_router else "false"))
+                                             mode=mode, swarm=name, restart="true" if restart_router else "false",
+                                             max_age="" if max_age_s is None else f"max_age_s = {max_age_s}"))
         self.dep = tmp_path / f"{name}-lab.toml"
         self.dep.write_text(deployment(lab, n // 3, solo=solo))
         self.creds = tmp_path / f"{name}-creds"
@@ -117,7 +118,7 @@ class Swarm:
         self.duration = duration
         self.launchers = {}
         for m in reversed([m for m in machines if m != "base" and not solo]):
-            self.launchers[m] = self.launch(m, prefix=(prefixes or {}).get(m, ()))
+            self.launchers[m] = self.launch(m, prefix=(prefixes or {}).get(m, ()), env=(envs or {}).get(m))
         self.observer = Lines(lab.start(0, OBSERVER, "--endpoint", f"tls/127.0.0.1:{PORT}", "--swarm", name,
                                         "--scenario", str(self.path), "--lease-ms", str(LEASE_MS), "--credentials",
                                         str(self.bundle("base") / "router-base"),
@@ -127,12 +128,12 @@ class Swarm:
     def bundle(self, machine):
         return self.creds / "bundles" / machine
 
-    def launch(self, machine, *extra, prefix=()):
+    def launch(self, machine, *extra, prefix=(), env=None):
         k = MACHINES.index(machine)
         dur = ["--duration", str(self.duration)] if self.duration else []
         return self.lab.start(k, "-m", "zenswarm.cli.main", "launch", str(self.path), "--deployment", str(self.dep),
                               "--machine", machine, "--credentials", str(self.bundle(machine)), "--headless",
-                              *dur, *extra, prefix=prefix)
+                              *dur, *extra, prefix=prefix, env=env)
 
     def samples(self, since=0.0):
         return self.observer.where("sample", since)
@@ -420,20 +421,39 @@ def test_another_machines_identity_cannot_command_a_robot_and_another_ca_is_refu
 
 # --- (f) -------------------------------------------------------------------------------------------------
 
+SKEWED = """
+import time
+_wall = time.time
+time.time = lambda: _wall() + 2.0      # this machine's wall clock runs 2 s ahead; its monotonic clock is right
+"""
+
+
 def test_a_machine_whose_clock_runs_two_seconds_ahead_is_measured_and_flagged(clean, tmp_path):
-    import shutil
+    from zenswarm.core.clock_offset import ClockOffsets
 
-    from zenswarm.runtime.clock_offset import ClockOffsets
-
-    if shutil.which("faketime") is None:
-        pytest.skip("needs Debian's faketime (.ci/run installs it)")
     n = 30
-    # m3's launcher and every process it starts see a wall clock 2 s ahead (libfaketime, LD_PRELOAD)
-    swarm = Swarm(clean, tmp_path, "skew", n, duration=600, prefixes={"m3": ("faketime", "-f", "+2s")})
+    # m3's launcher and every Python process it starts read a wall clock 2 s ahead (a sitecustomize
+    # on their PYTHONPATH; zenoh's own clock stays right). Not libfaketime: with the monotonic clock
+    # faked, Event.wait(0.2) never returned in a thread (m3's health beats never came); unfaked,
+    # time.sleep failed with EINVAL. The default max_age_s (1 s): ages are taken against each
+    # source's clock (core/clock_offset.py)
+    site = tmp_path / "skewed"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(SKEWED)
+    swarm = Swarm(clean, tmp_path, "skew", n, duration=600, envs={"m3": {"PYTHONPATH": str(site)}}, max_age_s=None)
     assert wait_until(lambda: swarm.ticking(4.0), 240), swarm.why()
     t0 = time.time()
-    assert wait_until(lambda: {r["id"] for _, r in swarm.stats(t0)} == set(range(n)), 60)
+    assert wait_until(lambda: {r["id"] for _, r in swarm.stats(t0)} == set(range(n)), 60), \
+        (sorted({r["id"] for _, r in swarm.stats(t0)}), swarm.samples()[-3:], swarm.why())
     time.sleep(4.0)
+    status = clean.start(0, "-m", "zenswarm.cli.main", "operator", "--swarm", "skew", "--endpoint",
+                         f"tls/{clean.addresses[0]}:{PORT}", "--credentials", str(swarm.bundle("base") / "operator"),
+                         "status", "--json", "--listen", "3")
+    out, err = status.communicate(timeout=120)
+    assert status.returncode == 0, err[-1500:]
+    rows = json.loads(out)["processes"]
+    shown = {r["machine"]: (r["clock_offset_ms"], r["clock_flagged"]) for r in rows if r["clock_offset_ms"] is not None}
+    t1 = time.time()
     machine = {i: MACHINES[1 + i // 10] for i in range(n)}
     clocks = ClockOffsets()
     for w, r in swarm.stats(t0):
@@ -442,10 +462,17 @@ def test_a_machine_whose_clock_runs_two_seconds_ahead_is_measured_and_flagged(cl
     alive = [s["alive"] for _, s in swarm.samples(t0)]
     rates = {m: statistics.median(r["rate_hz"] for _, r in swarm.stats(t0) if machine[r["id"]] == m) for m in offsets}
     stale = {m: max(r["dropped_stale"] for _, r in swarm.stats(t0) if machine[r["id"]] == m) for m in offsets}
-    print(f"\nm3 2 s ahead (faketime): clock offsets measured at base {({m: round(o, 3) for m, o in offsets.items()})}, "
-          f"flagged {clocks.flagged()}; robots alive in the frame {min(alive)}-{max(alive)}; rates "
-          f"{({m: round(r, 1) for m, r in rates.items()})} Hz; stale batches dropped {stale}; {_load()}")
+    err_start, err_end = (statistics.median(s["err"] for w, s in swarm.samples(a) if w < b) for a, b in
+                          ((t0, t0 + 2), (t1 - 2, t1)))
+    print(f"\nm3 2 s ahead, max_age_s 1 s: clock offsets measured at base "
+          f"{({m: round(o, 3) for m, o in offsets.items()})}, flagged {clocks.flagged()}; operator status shows "
+          f"{shown}; robots alive in the frame {min(alive)}-{max(alive)}; rates "
+          f"{({m: round(r, 1) for m, r in rates.items()})} Hz; stale batches dropped {stale}; centroid error "
+          f"{err_start:.4f} -> {err_end:.4f}; {_load()}")
     assert clocks.flagged() == ["m3"], offsets
     assert offsets["m3"] == pytest.approx(2.0, abs=0.2) and all(abs(offsets[m]) < 0.2 for m in ("m1", "m2"))
+    assert shown["m3"][1] and shown["m3"][0] == pytest.approx(2000, abs=200), shown      # shown and flagged
+    assert not any(flag for m, (_, flag) in shown.items() if m != "m3"), shown
     assert min(alive) == n                                       # its robots stay in the swarm (liveliness)
+    assert stale["m3"] == 0 and stale["m1"] == 0, stale           # nobody's messages are taken as old
     assert swarm.exits() == {}, swarm.why()

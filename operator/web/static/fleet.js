@@ -35,7 +35,7 @@ function row(p) {
               el("span", "machine", p.machine || "?"), el("span", "state", p.state));
   const figs = el("div", "figs", `${fmt(p.rate_hz, 1, " Hz")} · p99 ${fmt(p.age_p99_ms, 1, " ms")} · ` +
                   `drops ${p.drops ?? "-"} · restarts ${p.restarts ?? "-"}`);
-  const who = el("div", "who", `${p.identity} · pid ${p.pid} · link ${p.link} · clock ${fmt(p.clock_offset_ms, 1, " ms")}`);
+  const who = el("div", "who", `${p.identity} · pid ${p.pid} · link ${p.link} · clock ${fmt(p.clock_offset_ms, 1, " ms")}${p.clock_flagged ? " (flagged)" : ""}`);
   r.append(head, figs, who);
   return r;
 }
