@@ -10,7 +10,14 @@ within one machine for the reference, across machines for the deployment, where 
 host hears comes from another machine), each router's CPU (% of a core over the run), start-up
 (first launcher started -> the sim's clock), and the final centroid error.
 
-    sudo python benchmarks/multihost_scale.py --machines 4 --n 1000 --rate 20 --duration 10 --json
+Where the CPU goes: ``cpu_pct`` sums every process of the deployment by role (router, host, sim,
+launcher: the monitor and supervision of each machine) over the run (while the sim lives), in % of
+one core; ``cpu_pct_total`` is their sum, against the machine's ``cores``.
+
+``--rate 20,10,5`` tries each rate, highest first, and stops at the first at which the deployment
+holds (``holds``: both cases reach 90 % of it); the last line names the highest rate that held.
+
+    sudo python benchmarks/multihost_scale.py --machines 4 --n 1000 --rate 20,10,5 --duration 10 --json
 
 The load average is printed beside every row: on a shared machine the figures are upper bounds.
 """
@@ -69,17 +76,49 @@ def cpu_s(pid: int) -> float:
         return 0.0
 
 
-def routers(lab: Lab) -> dict[str, int]:
-    """machine -> pid of its router (the launcher's ``zenswarm.runtime.hub`` child)."""
+#: what a deployment's process is, from its command line: zenswarm.cli.main's subcommand, or the router
+ROLES = {"launch": "launcher", "host": "host", "sim": "sim", "coverage": "kernels"}
+HOLDS = 0.9       # a rate holds when both cases reach this share of it
+
+
+def role_of(cmdline: list[str]) -> str | None:
+    """``router``, ``host``, ``sim``, ``launcher``, ``kernels``, or None (not a zenswarm process).
+
+    >>> role_of(["python", "-m", "zenswarm.cli.main", "host", "--ids", "0-9"]), role_of(["python", "-m", "zenswarm.runtime.hub"])
+    ('host', 'router')
+    >>> role_of(["python", "-m", "zenswarm.cli.main", "-v", "launch", "x.toml"]), role_of(["ip", "netns"])
+    ('launcher', None)
+    """
+    if "zenswarm.runtime.hub" in cmdline:
+        return "router"
+    if "zenswarm.cli.main" not in cmdline:
+        return None
+    rest = [a for a in cmdline[cmdline.index("zenswarm.cli.main") + 1:] if not a.startswith("-")]
+    return ROLES.get(rest[0], rest[0]) if rest else None
+
+
+def processes(lab: Lab) -> dict[int, tuple[str, str]]:
+    """pid -> (machine, role) of every zenswarm process in the lab's namespaces."""
     out = {}
     for k, ns in enumerate(lab.names):
-        pids = os.popen(f"ip netns pids {ns}").read().split()
-        for pid in pids:
+        for pid in os.popen(f"ip netns pids {ns}").read().split():
             try:
-                if "zenswarm.runtime.hub" in Path(f"/proc/{pid}/cmdline").read_text():
-                    out["base" if k == 0 else f"m{k}"] = int(pid)
+                role = role_of(Path(f"/proc/{pid}/cmdline").read_text().split("\0"))
             except OSError:
-                pass
+                continue
+            if role is not None:
+                out[int(pid)] = ("base" if k == 0 else f"m{k}", role)
+    return out
+
+
+def cpu_shares(seen: dict, window: tuple[float, float]) -> dict[tuple[str, str], float]:
+    """(machine, role) -> % of one core over ``window`` (monotonic), from each pid's (time, CPU s) samples."""
+    out: dict[tuple[str, str], float] = {}
+    lo, hi = window
+    for (m, role, _), rows in seen.items():
+        inside = [r for r in rows if lo <= r[0] <= hi]
+        if len(inside) >= 2 and hi > lo:
+            out[(m, role)] = out.get((m, role), 0.0) + 100 * (inside[-1][1] - inside[0][1]) / (hi - lo)
     return out
 
 
@@ -100,13 +139,13 @@ def run_case(lab: Lab, tmp: Path, n: int, machines: int, rate: float, duration: 
                              m, "--credentials", str(creds / "bundles" / m), "--headless", "--quiet",
                              "--wait-robots", "300", *extra)
     t_base = time.monotonic() - t0
-    seen: dict[tuple[str, int], list[tuple[float, float]]] = {}   # (machine, pid) -> (wall, router CPU s)
+    seen: dict[tuple[str, str, int], list[tuple[float, float]]] = {}   # (machine, role, pid) -> (time, CPU s)
     done = threading.Event()
 
     def sample() -> None:
         while not done.wait(1.0):
-            for m, pid in routers(lab).items():
-                seen.setdefault((m, pid), []).append((time.monotonic(), cpu_s(pid)))
+            for pid, (m, role) in processes(lab).items():
+                seen.setdefault((m, role, pid), []).append((time.monotonic(), cpu_s(pid)))
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
@@ -120,25 +159,28 @@ def run_case(lab: Lab, tmp: Path, n: int, machines: int, rate: float, duration: 
     ages = [a["age_p99_ms"] for a in s["agents"] if "age_p99_ms" in a]
     p99 = max(ages) if ages else None
     startup = t_base + (s["wall_s"] - s["run_wall_s"])
-    # over the run's second half (start-up parses the access control): % of one core
-    cpu = {}
-    for (m, _), rows in sorted(seen.items(), key=lambda kv: len(kv[1])):   # a restarted router: its longest-lived
-        half = [r for r in rows if r[0] >= rows[0][0] + (rows[-1][0] - rows[0][0]) / 2]
-        if len(half) >= 2 and half[-1][0] > half[0][0]:
-            cpu[m] = round(100 * (half[-1][1] - half[0][1]) / (half[-1][0] - half[0][0]), 1)
+    # over the run: while the sim lives (before it, start-up parses the access control and compiles)
+    sim = [t for (_, role, _), rows in seen.items() if role == "sim" for t, _ in rows]
+    shares = cpu_shares(seen, (min(sim), max(sim)) if len(sim) >= 2 else (0.0, 0.0))
+    cpu = {m: round(v, 1) for (m, role), v in sorted(shares.items()) if role == "router"}
+    by_role: dict[str, float] = {}
+    for (_, role), v in shares.items():
+        by_role[role] = by_role.get(role, 0.0) + v
     lab.stop_all()
     return {"machines": 1 if solo else machines, "n": n, "rate_hz": round((s["ticks"] - 1) / s["run_wall_s"], 2),
             "target_hz": rate, "age_p99_ms_within": p99 if solo else None,
             "age_p99_ms_across": None if solo else p99, "centroid_error": round(s["centroid_error"][-1], 4),
             "centroid_error_start": round(s["centroid_error"][0], 4), "startup_s": round(startup, 1),
-            "router_cpu_pct": cpu, "router_restarts": s.get("router_restarts", 0), "load": [round(x, 1) for x in os.getloadavg()]}
+            "router_cpu_pct": cpu, "cpu_pct": {r: round(v, 1) for r, v in sorted(by_role.items())},
+            "cpu_pct_total": round(sum(by_role.values()), 1), "cores": os.cpu_count(),
+            "router_restarts": s.get("router_restarts", 0), "load": [round(x, 1) for x in os.getloadavg()]}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--machines", type=int, default=4)
     ap.add_argument("--n", type=int, default=1000)
-    ap.add_argument("--rate", type=float, default=20.0)
+    ap.add_argument("--rate", default="20", help="Hz, or a list (20,10,5): the highest that holds")
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
@@ -147,22 +189,41 @@ def main() -> None:
         raise SystemExit(why)
     if args.machines < 2:
         raise SystemExit("--machines must be >= 2 (base and at least one robot machine)")
+    try:
+        rates = sorted({float(r) for r in args.rate.split(",") if r.strip()}, reverse=True)
+    except ValueError:
+        raise SystemExit(f"--rate: Hz or a comma-separated list of Hz, got {args.rate!r}") from None
+    if not rates or min(rates) <= 0:
+        raise SystemExit(f"--rate: positive rates, got {args.rate!r}")
     lab = Lab(args.machines)
-    rows = []
+    rows, held = [], None
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            for solo in (True, False):
-                rows.append(run_case(lab, Path(tmp), args.n, args.machines, args.rate, args.duration, solo))
+            for rate in rates:
+                pair = []
+                for solo in (True, False):
+                    pair.append(run_case(lab, Path(tmp), args.n, args.machines, rate, args.duration, solo))
+                holds = all(r["rate_hz"] >= HOLDS * rate for r in pair)
+                for r in pair:
+                    r["holds"] = holds
+                    rows.append(r)
+                    if not args.json:
+                        print(r, flush=True)
                 if not args.json:
-                    print(rows[-1], flush=True)
+                    one, many = pair
+                    ratio = many["centroid_error"] / one["centroid_error"] if one["centroid_error"] else float("nan")
+                    print(f"{rate:g} Hz: centroid error over {args.machines} machines / on one: {ratio:.2f}; "
+                          f"{'holds' if holds else 'does not hold'}", flush=True)
+                if holds:
+                    held = rate
+                    break
     finally:
         lab.close()
     if args.json:
         print(json.dumps(rows))
     else:
-        one, many = rows
-        ratio = many["centroid_error"] / one["centroid_error"] if one["centroid_error"] else float("nan")
-        print(f"centroid error over {args.machines} machines / on one: {ratio:.2f}")
+        print(f"highest rate that holds for {args.n} robots over {args.machines} machines: "
+              + (f"{held:g} Hz" if held else f"none of {', '.join(f'{r:g}' for r in rates)} Hz"))
 
 
 if __name__ == "__main__":

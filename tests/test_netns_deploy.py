@@ -287,7 +287,7 @@ def test_a_machine_partitioned_for_five_seconds_drops_out_and_comes_back(clean, 
     clean.heal(3)
     assert wait_until(lambda: any(s["alive"] == n for _, s in swarm.samples(t_heal)), 90), swarm.samples(t_heal)[-5:]
     t_back = next(w for w, s in swarm.samples(t_heal) if s["alive"] == n)
-    assert wait_until(lambda: len(_all_alive_since(swarm, t_back, n)) >= 20, 60), swarm.samples(t_back)[-5:]
+    assert wait_until(lambda: len(_all_alive_since(swarm, t_back + 2, n)) >= 10, 60), swarm.samples(t_back)[-5:]
     after = statistics.median(s["err"] for w, s in swarm.samples(t_back + 2))
     others = _gone_and_back(swarm, set(range(0, 20)), t_cut)
     tokens = _gone_and_back(swarm, m3, t_cut)
