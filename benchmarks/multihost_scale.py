@@ -27,6 +27,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
+import subprocess
 import sys
 import tempfile
 import threading
@@ -79,6 +81,7 @@ def cpu_s(pid: int) -> float:
 #: what a deployment's process is, from its command line: zenswarm.cli.main's subcommand, or the router
 ROLES = {"launch": "launcher", "host": "host", "sim": "sim", "coverage": "kernels"}
 HOLDS = 0.9       # a rate holds when both cases reach this share of it
+STRAGGLER_S = 90.0   # a robot machine's launcher still running this long after base's is stopped (and named)
 
 
 def role_of(cmdline: list[str]) -> str | None:
@@ -149,12 +152,22 @@ def run_case(lab: Lab, tmp: Path, n: int, machines: int, rate: float, duration: 
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
-    outs = {m: p.communicate(timeout=duration * 20 + 600) for m, p in procs.items()}
+    outs = {"base": procs["base"].communicate(timeout=duration * 20 + 600)}
+    stragglers = []
+    for m, p in procs.items():     # the others end with the sim's clock; one that never heard it waits on
+        if m != "base":
+            try:
+                outs[m] = p.communicate(timeout=STRAGGLER_S)
+            except subprocess.TimeoutExpired:
+                stragglers.append(m)
+                lab.stop(p)
+                outs[m] = p.communicate()
     done.set()
     sampler.join()
-    bad = {m: err[-800:] for m, (_, err) in outs.items() if procs[m].returncode != 0}
-    if bad:
-        raise SystemExit(f"a launcher failed: {bad}")
+    bad = {m: err[-800:] for m, (_, err) in outs.items() if procs[m].returncode != 0 and m not in stragglers}
+    if bad or not summary.exists():
+        clean(lab)
+        raise SystemExit(f"a launcher failed: {bad or {m: e[-800:] for m, (_, e) in outs.items()}}")
     s = json.loads(summary.read_text())
     ages = [a["age_p99_ms"] for a in s["agents"] if "age_p99_ms" in a]
     p99 = max(ages) if ages else None
@@ -166,14 +179,26 @@ def run_case(lab: Lab, tmp: Path, n: int, machines: int, rate: float, duration: 
     by_role: dict[str, float] = {}
     for (_, role), v in shares.items():
         by_role[role] = by_role.get(role, 0.0) + v
-    lab.stop_all()
+    clean(lab)
     return {"machines": 1 if solo else machines, "n": n, "rate_hz": round((s["ticks"] - 1) / s["run_wall_s"], 2),
             "target_hz": rate, "age_p99_ms_within": p99 if solo else None,
             "age_p99_ms_across": None if solo else p99, "centroid_error": round(s["centroid_error"][-1], 4),
             "centroid_error_start": round(s["centroid_error"][0], 4), "startup_s": round(startup, 1),
             "router_cpu_pct": cpu, "cpu_pct": {r: round(v, 1) for r, v in sorted(by_role.items())},
             "cpu_pct_total": round(sum(by_role.values()), 1), "cores": os.cpu_count(),
-            "router_restarts": s.get("router_restarts", 0), "load": [round(x, 1) for x in os.getloadavg()]}
+            "router_restarts": s.get("router_restarts", 0), "stragglers": stragglers,
+            "load": [round(x, 1) for x in os.getloadavg()]}
+
+
+def clean(lab: Lab) -> None:
+    """Every launcher stopped, then whatever is left in the namespaces (a child that outlived its
+    launcher would hold a router's port in the next case) killed."""
+    lab.stop_all()
+    for pid in processes(lab):
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
 
 
 def main() -> None:
