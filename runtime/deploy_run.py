@@ -168,8 +168,7 @@ class MachineLauncher(Launcher):
         self._start_hub()
         session = open_session(self._opts(self.plan.router.identity), role="client", wait_s=60)
         monitor = Monitor(session, self.opts.swarm, self.scn.domain_polygon(), self.scn.density_field(),
-                          self.scn.launch.sample_every_s, self.n, silence_s=self.dep.lease_ms / 1000,
-                          metrics=self.plan.runs_sim)   # the summary's series: only the sim's machine writes it
+                          self.scn.launch.sample_every_s, self.n, silence_s=self.dep.lease_ms / 1000)
         monitor.start()
         clock = _ClockWatch(session, self.opts.swarm)
         sim_ok = False

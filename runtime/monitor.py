@@ -39,9 +39,8 @@ def coverage_metrics(domain, positions: np.ndarray, density: Density, t: float, 
 
 class Monitor:
     def __init__(self, session, swarm: str, domain, density: Density, sample_every_s: float, n: int = 0,
-                 silence_s: float = ZENOH_LEASE_S, metrics: bool = True):
+                 silence_s: float = ZENOH_LEASE_S):
         self.session, self.swarm, self.domain = session, swarm, domain
-        self.metrics = metrics          # False: follow the clock, stats and presence, sample nothing
         self.sample_every_s = sample_every_s
         self.stats = wire.WireStats()
         self.agent_stats: dict[int, wire.AgentStats] = {}
@@ -91,7 +90,7 @@ class Monitor:
             self.first_wall = self.first_wall or now
             self.last_wall = now
             self.last_frame, self.t, self.tick = f, f.t_s, f.tick
-            if self.metrics and f.t_s + 1e-9 >= self._next_sample:
+            if f.t_s + 1e-9 >= self._next_sample:
                 self._next_sample = f.t_s + self.sample_every_s
                 self.presence.grow(max(f.ids, default=-1) + 1)
                 self._frames.put((f, self._present(now)))
