@@ -42,6 +42,7 @@ from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.geometry import project_points
 from zenswarm.core.health import HealthBeat
+from zenswarm.core.presence import link_lease_s
 from zenswarm.core.session import SessionOptions, open_session
 
 log = logging.getLogger(__name__)
@@ -104,7 +105,7 @@ class Host:
         self.loop = AgeHistogram()      # frame stamp -> the tick's commands sent: the control loop's latency
         self.density = DensityFollower(scenario.density_field(), self.stats, f"host {os.getpid()}")
         self.exchange = Exchange(self.swarm, self.domain, self.n, cfg.ids, cfg.region_size_m, cfg.agent.max_age_s,
-                                 self.stats, self.ages)
+                                 self.stats, self.ages, silence_s=link_lease_s(opts.zenoh_cfg))
         self.chunks, self.live_remote = self.exchange.chunks, self.exchange.live_remote   # (n,) live on other hosts
         self._frame_cv = threading.Condition()
         self._frame: wire.Frame | None = None
