@@ -23,7 +23,9 @@ import numpy as np
 from zenswarm.agents.batchbox import BatchBox
 from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
+from zenswarm.core.clock_offset import ClockOffsets
 from zenswarm.core.geometry import REPORTED_POSITION_TOL_M
+from zenswarm.core.presence import ZENOH_LEASE_S, Presence
 
 log = logging.getLogger(__name__)
 
@@ -132,7 +134,7 @@ class Exchange:
     """The batched exchange of a host's agents ``ids`` among ``n`` robots (module docstring)."""
 
     def __init__(self, swarm: str, domain: np.ndarray, n: int, ids, region_size_m: float, max_age_s: float,
-                 stats: wire.WireStats, ages: AgeHistogram):
+                 stats: wire.WireStats, ages: AgeHistogram, silence_s: float = ZENOH_LEASE_S):
         self.swarm, self.domain, self.n, self.max_age_s = swarm, domain, n, max_age_s
         self.stats, self.ages = stats, ages
         self.grid = RegionGrid.for_domain(domain, region_size_m)
@@ -146,7 +148,9 @@ class Exchange:
         self.hosted[list(ids)] = True
         self._hosted_set = frozenset(int(i) for i in ids)
         self.box = BatchBox(n, self.pump)
-        self.alive = np.zeros(n, dtype=bool)     # remote agents' liveliness
+        # remote agents: a token and beats not silent for the link's lease (core/presence.py)
+        self.presence = Presence(n, silence_s)
+        self.clocks = ClockOffsets()             # each sending chunk's clock, for the ages (core/clock_offset.py)
         self._lock = threading.Lock()
         self._routes: dict[str, tuple] = {}
         self._pubs: dict[tuple, object] = {}
@@ -161,21 +165,21 @@ class Exchange:
         """Hear every region and the agents' liveliness; returns what the session must hold."""
         self.session = session
         self.set_regions(None)
-        return [session.liveliness().declare_subscriber(keys.alive(self.swarm, "agent"), self._on_alive, history=True)]
+        return [session.liveliness().declare_subscriber(keys.alive(self.swarm, "agent"), self._on_alive, history=True),
+                session.declare_subscriber(keys.health(self.swarm), self._on_beat)]
 
     def live_remote(self) -> np.ndarray:
         """(n,) the live agents of other hosts (whom an exchange round can wait for)."""
         with self._lock:
-            return self.alive & ~self.hosted
+            return self.presence.present(time.monotonic()) & ~self.hosted
 
     def _on_alive(self, sample) -> None:
-        import zenoh
-
-        kn = keys.alive_of(str(sample.key_expr))
-        if kn is None or not kn[1].isdigit() or int(kn[1]) >= self.n:
-            return
         with self._lock:
-            self.alive[int(kn[1])] = sample.kind == zenoh.SampleKind.PUT
+            self.presence.on_token(sample)
+
+    def _on_beat(self, sample) -> None:
+        with self._lock:
+            self.presence.on_beat(sample, time.monotonic(), self.stats)
 
     # what is heard ---------------------------------------------------------------------------------
     def pump(self) -> None:
@@ -207,9 +211,9 @@ class Exchange:
             if msg is None:
                 continue
             self.batches_received += 1
-            age = now - msg.stamp
-            if age > self.max_age_s:
-                self.stats.drop("stale", f"batch {route[1]}-{route[2]} aged {age:.3f} s")
+            age, late_s = now - msg.stamp, self.clocks.age_s(route[1:], msg.stamp, now)   # skew cancels in late_s
+            if late_s > self.max_age_s:
+                self.stats.drop("stale", f"batch {route[1]}-{route[2]} late by {late_s:.3f} s")
             elif msg.tick < self.tick_now:
                 self.late += 1
             elif (arr := wire.entries_of(msg, route[1:], self.stats)) is not None and len(arr):
@@ -280,7 +284,7 @@ class Exchange:
         self.box.wait_for(k, rnd, expected & self.live_remote(), budget)
         got = self.box.entries(k, rnd)
         with self._lock:
-            live = self.alive | self.hosted
+            live = self.presence.present(time.monotonic()) | self.hosted
         return got[live[got["id"]]]
 
     def _send(self, k: int, rnd: int, ids: np.ndarray, xy: np.ndarray, a, b, c) -> None:

@@ -2,7 +2,7 @@
 
 The plan (``runtime/deploy.py: plan``) says what this machine starts; this module starts it and
 supervises it, reusing the one-machine launcher's children, shutdown and summary
-(``runtime/launcher.py``). Order: this machine's router (identity ``router-<machine>``, the access
+(``runtime/launch_children.py``, ``runtime/launch_supervisor.py``). Order: this machine's router (identity ``router-<machine>``, the access
 control of the identities it enforces, less the revoked ones, connected to the routers in
 ``connect``), then its hosts; the machine with ``sim`` watches every robot of the swarm come alive
 (at most ``wait_s``, else one line naming the ids still missing and their machine, and exit), then
@@ -27,7 +27,8 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.identity import read_revoked
 from zenswarm.core.session import IDENTITY_FILES, SessionOptions, open_session
 from zenswarm.runtime.deploy import Deployment, MachinePlan, plan, ranges_text
-from zenswarm.runtime.launcher import Child, Launcher
+from zenswarm.runtime.launch_children import Child
+from zenswarm.runtime.launch_supervisor import Launcher
 from zenswarm.runtime.monitor import Monitor
 
 #: a non-sim machine ends its run when it has not heard the sim for this long (a partition is shorter)
@@ -168,7 +169,7 @@ class MachineLauncher(Launcher):
         self._start_hub()
         session = open_session(self._opts(self.plan.router.identity), role="client", wait_s=60)
         monitor = Monitor(session, self.opts.swarm, self.scn.domain_polygon(), self.scn.density_field(),
-                          self.scn.launch.sample_every_s)
+                          self.scn.launch.sample_every_s, self.n, silence_s=self.dep.lease_ms / 1000)
         monitor.start()
         clock = _ClockWatch(session, self.opts.swarm)
         sim_ok = False

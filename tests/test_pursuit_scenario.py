@@ -33,9 +33,9 @@ def copy_scenario(tmp_path, **replace):
     return path
 
 
-def test_relay_captures_and_beats_the_single_pursuer(tmp_path):
+def test_relay_captures_and_beats_the_single_pursuer(tmp_path, section_34_chase):
     path = copy_scenario(tmp_path)
-    relay = launch_pursuit(path, zenoh_port=free_port())
+    relay, _ = section_34_chase
     single = launch_pursuit(path, single_pursuer=relay["active_sequence"][0], zenoh_port=free_port())
     assert relay["captured"] and relay["vehicles_ready_at_start"] == 12
     assert relay["active_sequence"][0] == relay["offline"]["active_sequence"][0] == 11
