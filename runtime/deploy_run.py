@@ -33,6 +33,10 @@ from zenswarm.runtime.monitor import Monitor
 
 #: a non-sim machine ends its run when it has not heard the sim for this long (a partition is shorter)
 SIM_GONE_S = 60.0
+#: sim-time spacing of a robot machine's own centroid-error series (its result line; the sim's machine
+#: keeps [launch] sample_every_s and writes the swarm's summary): a sample of 1,000 robots is ~135 ms
+#: of CPU, and four a second on every machine took most of a four-machine deployment's two cores
+ROBOT_MACHINE_SAMPLE_S = 2.0
 #: clients retry their endpoint list this fast (zenoh's default starts at 1 s and doubles to 4 s)
 RETRY = "connect/retry:{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2}"
 
@@ -168,8 +172,11 @@ class MachineLauncher(Launcher):
         print(f"launch: machine {self.plan.machine}, credentials {self.bundle}", flush=True)
         self._start_hub()
         session = open_session(self._opts(self.plan.router.identity), role="client", wait_s=60)
+        every_s = self.scn.launch.sample_every_s
+        if not self.plan.runs_sim:
+            every_s = max(every_s, ROBOT_MACHINE_SAMPLE_S)
         monitor = Monitor(session, self.opts.swarm, self.scn.domain_polygon(), self.scn.density_field(),
-                          self.scn.launch.sample_every_s, self.n, silence_s=self.dep.lease_ms / 1000)
+                          every_s, self.n, silence_s=self.dep.lease_ms / 1000)
         monitor.start()
         clock = _ClockWatch(session, self.opts.swarm)
         sim_ok = False
