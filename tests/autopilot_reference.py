@@ -12,14 +12,8 @@ import math
 
 import numpy as np
 
-from zenswarm.simworld.autopilot import (
-    AUTO_DISARM_S,
-    GUIDED_TIMEOUT_S,
-    HOLD_GAIN,
-    LAND_SPEED_M_S,
-    MSG_IDS,
-    Autopilot,
-)
+from zenswarm.simworld.autopilot import Autopilot
+from zenswarm.simworld.flight_state import AUTO_DISARM_S, GUIDED_TIMEOUT_S, HOLD_GAIN, LAND_SPEED_M_S, MSG_IDS
 from zenswarm.simworld.vehicle import VehicleParams, VehicleState
 
 
