@@ -186,12 +186,11 @@ class MachineLauncher(Launcher):
             self._say(f"launch: {self.plan.machine}: router and {len(self.children)} hosts up "
                       f"(robots {ranges_text(i for g in self.groups for i in g) or 'none'}); logs in {self.logs}")
             self._await_kernels()
-            if self.plan.runs_sim:
-                if not self._wait_for_robots(monitor):
-                    return self._summary_all(monitor, self._shutdown(), False, time.monotonic() - t_wall)
-                self._start_sim()
-            sim_ok = self._supervise_machine(monitor, clock)
-            self.interrupted = self.stop.is_set()
+            if not self.plan.runs_sim or self._wait_for_robots(monitor):   # else: robots missing, said
+                if self.plan.runs_sim:
+                    self._start_sim()
+                sim_ok = self._supervise_machine(monitor, clock)
+                self.interrupted = self.stop.is_set()
         finally:
             finals = self._shutdown()
             monitor.process()
