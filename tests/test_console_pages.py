@@ -184,7 +184,11 @@ def test_a_tablet_taps_drags_pinches_and_pans_and_sees_another_consoles_edits(tm
             assert wait_until(lambda: "add op1" in edits() and "accepted: v1" in edits(), 20), edits()
             op1 = lambda: next((g for g in c.state()["density"] if g["name"] == "op1"), None)  # noqa: E731
             assert wait_until(lambda: op1() is not None, 20) and math.dist(op1()["mean_now"], TARGET) < 0.03
-            _gesture(browser, [page(*op1()["mean_now"])], [page(0.4, 0.6)])           # drag the ring: a move
+            # the ring is dragged where this page draws it, once the page has it (its scene lags the server's)
+            drawn = lambda: next((g for g in _js(browser, "window.zenswarmConsole.shown()")["density"]  # noqa: E731
+                                  if g["name"] == "op1"), None)
+            assert wait_until(lambda: drawn() is not None, 20)
+            _gesture(browser, [page(*drawn()["mean_now"])], [page(0.4, 0.6)])         # drag the ring: a move
             assert wait_until(lambda: "move op1" in edits() and "accepted: v2" in edits(), 20), edits()
             t_move = c.state()["t"]
             assert wait_until(lambda: c.state()["t"] > t_move + 1.5, 30)

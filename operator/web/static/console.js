@@ -85,7 +85,8 @@ window.zenswarmConsole = {
   playback: () => ({mode: playback.mode, t: playback.t, playing: playback.playing, speed: playback.speed,
                     from: playback.from, to: playback.to, replay: playback.replay}),
   shown: () => scene && {t: scene.state.t, version: scene.state.density_version,
-                          robots: scene.state.robots, timeline: scene.timeline},
+                          robots: scene.state.robots, timeline: scene.timeline,
+                          density: scene.state.density.map((c) => ({name: c.name, mean_now: c.mean_now}))},
 };
 
 // ---- colours ------------------------------------------------------------------------------------
