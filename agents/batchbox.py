@@ -35,7 +35,7 @@ POLL_S = 0.001
 
 
 class BatchBox:
-    def __init__(self, n: int, pump: Callable[[], object] = lambda: None, poll_s: float = POLL_S):
+    def __init__(self, n: int, pump: Callable[[], int | None] = lambda: None, poll_s: float = POLL_S):
         self.n, self.pump, self.poll_s = n, pump, poll_s
         self._batches: dict[tuple[int, int], list[np.ndarray]] = {}
         self._heard: dict[tuple[int, int], np.ndarray] = {}
@@ -46,17 +46,21 @@ class BatchBox:
         heard = self._heard.get(key)
         if heard is None:
             heard = self._heard[key] = np.zeros(self.n, dtype=bool)
-        heard[entries["id"][entries["id"] < self.n]] = True
+        ids = entries["id"]
+        heard[ids[ids < self.n]] = True
 
     def wait_for(self, tick: int, rnd: int, expected: np.ndarray, timeout: float) -> bool:
         """Until every id set in the mask ``expected`` is heard for (tick, round), or ``timeout``."""
         deadline = time.monotonic() + timeout
         want = np.flatnonzero(expected)          # once: a poll then tests only these ids
+        first = True
         while True:
-            self.pump()
-            heard = self._heard.get((tick, rnd))
-            if not len(want) or (heard is not None and heard[want].all()):
-                return True
+            filed = self.pump()                  # a count, or None when the pump cannot tell
+            if first or filed is None or filed:  # the test again only after something was filed
+                heard = self._heard.get((tick, rnd))
+                if not len(want) or (heard is not None and heard[want].all()):
+                    return True
+            first = False
             left = deadline - time.monotonic()
             if left <= 0:
                 return False

@@ -182,8 +182,8 @@ class Exchange:
             self.presence.on_beat(sample, time.monotonic(), self.stats)
 
     # what is heard ---------------------------------------------------------------------------------
-    def pump(self) -> None:
-        """Drain the ring buffers and file what they held."""
+    def pump(self) -> int:
+        """Drain the ring buffers and file what they held; how many samples that was."""
         samples = []
         for sub in self._rings:
             try:
@@ -193,6 +193,7 @@ class Exchange:
                 log.debug("batch drain: %s", exc)
         if samples:
             self.file(samples)
+        return len(samples)
 
     def file(self, samples) -> None:
         """Check the batches of one drain and file their entries (module docstring)."""

@@ -43,41 +43,44 @@ FLAG_S = 0.2
 
 
 class ClockOffsets:
-    """Per source: the largest (stamp - received) of each of the last ``buckets`` periods."""
+    """Per source: the largest (stamp - received) of each of the last ``buckets`` periods, and
+    their maximum, kept as messages come (the hosts call ``age_s`` for every batch they hear)."""
 
     def __init__(self, window_s: float = 30.0, buckets: int = 6):
         self.period_s, self.buckets = window_s / buckets, buckets
         self._terms: dict[Hashable, deque[list]] = {}     # source -> [[period index, largest term], ...]
+        self._offset: dict[Hashable, float] = {}          # source -> the max of its window's terms
 
     def add(self, source: Hashable, stamp: float, received: float) -> None:
         if stamp <= 0:   # 0: a message built without wire.stamped
             return
         term, k = stamp - received, int(received // self.period_s)
         terms = self._terms.get(source)
+        if terms is not None and terms[-1][0] >= k:       # the same period: O(1)
+            if term > terms[-1][1]:
+                terms[-1][1] = term
+                if term > self._offset[source]:
+                    self._offset[source] = term
+            return
         if terms is None:
             terms = self._terms[source] = deque(maxlen=self.buckets)
-        if terms and terms[-1][0] >= k:
-            terms[-1][1] = max(terms[-1][1], term)
-        else:
-            terms.append([k, term])
+        terms.append([k, term])                          # a new period: the window slides
+        oldest = k - self.buckets + 1
+        self._offset[source] = max(t for j, t in terms if j >= oldest)
 
     def offset(self, source: Hashable) -> float | None:
         """The source's clock minus ours (s), to within the smallest transit of the window."""
-        terms = self._terms.get(source)
-        if not terms:
-            return None
-        oldest = terms[-1][0] - self.buckets + 1
-        return max(t for k, t in terms if k >= oldest)
+        return self._offset.get(source)
 
     def age_s(self, source: Hashable, stamp: float, received: float) -> float:
         """The message's delay beyond its source's fastest in the window (>= 0); it joins the window."""
         self.add(source, stamp, received)
-        offset = self.offset(source)
+        offset = self._offset.get(source)
         return received - stamp + (offset if offset is not None else 0.0)
 
     def offsets(self) -> dict:
         """source -> its offset (s)."""
-        return {s: self.offset(s) for s in self._terms if self._terms[s]}
+        return dict(self._offset)
 
     def flagged(self, limit_s: float = FLAG_S) -> list:
         return sorted(s for s, o in self.offsets().items() if abs(o) > limit_s)
