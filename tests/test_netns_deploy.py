@@ -288,7 +288,12 @@ def test_a_machine_partitioned_for_five_seconds_drops_out_and_comes_back(clean, 
     assert wait_until(lambda: any(s["alive"] == n for _, s in swarm.samples(t_heal)), 90), swarm.samples(t_heal)[-5:]
     t_back = next(w for w, s in swarm.samples(t_heal) if s["alive"] == n)
     assert wait_until(lambda: len(_all_alive_since(swarm, t_back + 2, n)) >= 10, 60), swarm.samples(t_back)[-5:]
-    after = statistics.median(s["err"] for w, s in swarm.samples(t_back + 2))
+    # all re-tile after healing: m3's robots held still while the others took their ground, so the
+    # error climbs at healing and falls as the swarm re-tiles, at the pace the machine allows (on a
+    # busy machine 10 samples 2 s after healing were too early): its last 10 samples, within 90 s
+    recent = lambda: statistics.median(s["err"] for w, s in swarm.samples(t_back + 2)[-10:])  # noqa: E731
+    retiled = wait_until(lambda: recent() < 2 * before + 0.02, 90)
+    after, t_retiled = recent(), time.time()
     others = _gone_and_back(swarm, set(range(0, 20)), t_cut)
     tokens = _gone_and_back(swarm, m3, t_cut)
     token_gone = [g - t_cut for g, _ in tokens.values() if g]
@@ -299,12 +304,12 @@ def test_a_machine_partitioned_for_five_seconds_drops_out_and_comes_back(clean, 
           f"centroid error of the other 20 {during[0]['err'] if during else nan:.4f} -> "
           f"{during[-1]['err'] if during else nan:.4f} meanwhile; back "
           f"{t_back - t_heal:.2f} s after healing; longest gap between base's samples {stall:.2f} s; "
-          f"centroid error {before:.4f} before, {after:.4f} after; {_load()}")
+          f"centroid error {before:.4f} before, {after:.4f} {t_retiled - t_back:.1f} s after; {_load()}")
     assert t_gone - t_cut <= LEASE_MS / 1000 + 1.0, t_gone - t_cut     # the rest re-tile within the lease + 1 s
     assert {s["alive"] for s in during} == {n - len(m3)}, during        # and stay 20 while m3 is away
     assert swarm.exits() == {}, swarm.why()                       # every machine kept running
     assert not any(g for g, _ in others.values()), others         # the rest never lost a robot
-    assert after < 2 * before + 0.02, (before, after)             # and all re-tiled after healing
+    assert retiled, (before, after)                               # and all re-tiled after healing
 
 
 # --- (c) -------------------------------------------------------------------------------------------------
