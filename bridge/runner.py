@@ -1,8 +1,11 @@
 """The bridge's imperative shell: one UDP socket and one ``VehicleLink`` per UAV, one loop.
 
 Vehicle i is reached as PX4 SITL's offboard link expects: the bridge binds
-``127.0.0.1:send_base + i`` (where the vehicle sends, 14540 + i) and answers to the address the
-vehicle's datagrams come from (14580 + i for the simulated ones). Nothing here knows Zenoh:
+``host:send_base + i`` (where the vehicle sends, 14540 + i; ``host`` is 127.0.0.1 unless the
+vehicle's link comes from another machine) and answers to the address the vehicle's datagrams come
+from (14580 + i for the simulated ones). A runner links the vehicles ``ids`` (all of a fleet, or a
+companion computer's share of it: several bridges split one fleet by id); it reports and takes
+commands by vehicle id. Nothing here knows Zenoh:
 ``set_velocity`` takes the agents' setpoints, ``on_state(index, link, now)`` hands telemetry out,
 and ``on_alive(index, alive)`` reports link loss and recovery; bridge/zenoh_bridge.py wires them
 to the wire language.
@@ -45,25 +48,29 @@ class _Probe:
 
 
 class BridgeRunner:
-    def __init__(self, count: int, flavour: str = "px4", send_base: int = 14540, listen_base: int = 14580,
+    def __init__(self, ids, flavour: str = "px4", send_base: int = 14540, listen_base: int = 14580,
                  settings: LinkSettings = LinkSettings(), on_state=None, on_alive=None,
-                 probe_min_m_s: float = 0.2):
-        self.links = [VehicleLink(i + 1, flavour, settings) for i in range(count)]
-        self.remotes = [(HOST, listen_base + i) for i in range(count)]
+                 probe_min_m_s: float = 0.2, host: str = HOST):
+        # ids: the vehicle ids this bridge links (an int N: all of 0..N-1); internally row k is vehicle ids[k]
+        self.ids = list(range(ids)) if isinstance(ids, int) else list(ids)
+        count = len(self.ids)
+        self._row = {vid: k for k, vid in enumerate(self.ids)}
+        self.links = [VehicleLink(vid + 1, flavour, settings) for vid in self.ids]
+        self.remotes = [(HOST, listen_base + vid) for vid in self.ids]
         self.socks: list[socket.socket] = []
         self.selector = selectors.DefaultSelector()
-        for i in range(count):
+        for k, vid in enumerate(self.ids):
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             sock.setblocking(False)
             try:
-                sock.bind((HOST, send_base + i))
+                sock.bind((host, send_base + vid))
             except OSError as exc:
                 sock.close()
                 self.close()
-                raise ZenswarmError(f"bridge: cannot bind udp {HOST}:{send_base + i} for vehicle {i} "
+                raise ZenswarmError(f"bridge: cannot bind udp {host}:{send_base + vid} for vehicle {vid} "
                                     f"({exc.strerror}); is another bridge or ground station on it?") from None
             self.socks.append(sock)
-            self.selector.register(sock, selectors.EVENT_READ, i)
+            self.selector.register(sock, selectors.EVENT_READ, k)
         self.parsers = [VehicleLink(0).mav for _ in range(count)]
         for p in self.parsers:
             p.robust_parsing = True
@@ -80,7 +87,11 @@ class BridgeRunner:
         self._reported_errors: set[int] = set()
 
     # --------------------------------------------------------------- from agents (any thread)
-    def set_velocity(self, index: int, velocity_world_m_s, stamp_wall: float | None = None) -> None:
+    def links_vehicle(self, vehicle_id: int) -> bool:
+        return vehicle_id in self._row
+
+    def set_velocity(self, vehicle_id: int, velocity_world_m_s, stamp_wall: float | None = None) -> None:
+        index = self._row[vehicle_id]
         v = np.zeros(3)
         given = np.asarray(velocity_world_m_s, dtype=float).reshape(-1)
         v[: len(given)] = given
@@ -127,7 +138,7 @@ class BridgeRunner:
                     if msg.get_type() == "LOCAL_POSITION_NED":
                         self._close_probe(i, link)
                         if self.on_state is not None:
-                            self.on_state(i, link, now)
+                            self.on_state(self.ids[i], link, now)
 
     def _close_probe(self, i: int, link: VehicleLink) -> None:
         probe = self._probes[i]
@@ -155,7 +166,7 @@ class BridgeRunner:
                     self._alive[i] = link.alive
                     log.info("vehicle %d link %s", i + 1, "up" if link.alive else "lost")
                     if self.on_alive is not None:
-                        self.on_alive(i, link.alive)
+                        self.on_alive(self.ids[i], link.alive)
                 if link.error is not None and i not in self._reported_errors:
                     self._reported_errors.add(i)
                     log.error("%s", link.error)

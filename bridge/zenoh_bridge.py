@@ -23,6 +23,7 @@ from zenswarm.bridge.link import LinkSettings
 from zenswarm.bridge.runner import BridgeRunner
 from zenswarm.core import keys, running_scenario, wire
 from zenswarm.core.health import HealthBeat
+from zenswarm.core.mavlink_udp import HOST
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.core.signals import wait_for_signal
 from zenswarm.simworld.endpoint import ports_of
@@ -38,8 +39,11 @@ def percentiles(values, qs=(50, 90, 99)) -> dict:
 
 
 def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = "client",
-         stop: threading.Event | None = None, scenario_file=None) -> dict:
+         stop: threading.Event | None = None, scenario_file=None, ids=None, mavlink_host: str = HOST) -> dict:
+    """Bridge the vehicles ``ids`` (default: every UAV of the scenario; a companion computer's
+    share of them, whose MAVLink links arrive at ``mavlink_host``)."""
     n = len(scenario.initial_positions())
+    ids = list(range(n)) if ids is None else list(ids)
     u = scenario.uav
     ports = ports_of(scenario)
     settings = LinkSettings(takeoff_alt_m=u.takeoff_alt_m, stream_hz=u.stream_hz, telemetry_hz=u.telemetry_hz,
@@ -48,12 +52,12 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = 
     swarm = session_opts.swarm
     wire_stats = wire.WireStats()
     with open_session(session_opts, role) as session:
-        pubs = [session.declare_publisher(keys.uav_state(swarm, i)) for i in range(n)]
+        pubs = {i: session.declare_publisher(keys.uav_state(swarm, i)) for i in ids}
         # the swarm says what it runs (core/running_scenario.py), and the bridge is in its fleet's health
         held = [running_scenario.serve(session, swarm, scenario_file)] if scenario_file is not None else []
-        held.append(HealthBeat(session, session_opts, "bridge", range(n)).start())
+        held.append(HealthBeat(session, session_opts, "bridge", ids).start())
         tokens: dict[int, object] = {}
-        published = [0] * n
+        published = dict.fromkeys(ids, 0)
 
         def on_state(i, link, now):
             t = link.telemetry
@@ -72,26 +76,30 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = 
             elif not alive and i in tokens:
                 tokens.pop(i).undeclare()
 
-        runner = BridgeRunner(n, u.flavour, ports.send_base, ports.listen_base, settings, on_state, on_alive)
+        runner = BridgeRunner(ids, u.flavour, ports.send_base, ports.listen_base, settings, on_state, on_alive,
+                              host=mavlink_host)
         rejected = [0]
 
         def on_setpoint(sample):
             msg = wire.decode(sample.payload, wire.VehicleSetpoint, wire_stats)
-            if msg is None or not 0 <= msg.id < n:
+            if msg is None or not runner.links_vehicle(msg.id):   # another bridge's vehicle, or no vehicle
                 rejected[0] += 1
                 return
             runner.set_velocity(msg.id, (msg.vx_m_s, msg.vy_m_s, msg.vz_m_s), msg.stamp)
 
-        sub = session.declare_subscriber(keys.uav_setpoint(swarm), on_setpoint)
-        print(json.dumps({"ready": True, "vehicles": n, "send_base": ports.send_base}), flush=True)
+        # a share of the fleet hears only its own vehicles' setpoints (and its identity may hear no more)
+        subs = [session.declare_subscriber(keys.uav_setpoint(swarm, i if len(ids) < n else None), on_setpoint)
+                for i in (ids if len(ids) < n else [None])]
+        print(json.dumps({"ready": True, "vehicles": len(ids), "ids": ids, "send_base": ports.send_base}), flush=True)
         try:
             runner.run(stop)
         finally:
             stats = runner.stats()
             all_lat = [x for lat in runner.latencies_s for x in lat]
             summary = {
+                "ids": ids,
                 "vehicles": [s | {"states_published": published[i],
-                                  "latency": percentiles(runner.latencies_s[i])} for i, s in enumerate(stats)],
+                                  "latency": percentiles(runner.latencies_s[k])} for k, (i, s) in enumerate(zip(ids, stats))],
                 "latency_setpoint_to_motion": percentiles(all_lat),
                 "latency_agent_to_bridge": percentiles(runner.to_bridge_s),
                 "rejected_setpoints": rejected[0],
@@ -101,6 +109,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = 
             # flight, and closing the session drops every token (both, before printing, outlasted
             # the 10 s exit deadline at 200 vehicles on a loaded machine)
             print(json.dumps(summary), flush=True)
-            sub.undeclare()
+            for sub in subs:
+                sub.undeclare()
             runner.close()
     return summary

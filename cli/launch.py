@@ -51,6 +51,47 @@ def _machine_part(scn, deployment_path: Path, machine, dry_run: bool, as_json: b
     return dep
 
 
+def _pursuit_machine(ctx, scenario: Path, deployment_path: Path, machine, dry_run, as_json, session, summary_path,
+                     wait_sim_s: float) -> None:
+    """``launch PURSUIT --deployment F --machine M``: this machine's part of the chase (bridge/pursuit_machine.py)."""
+    import tempfile
+
+    from zenswarm.core.scenario import load_scenario
+    from zenswarm.core.signals import wait_for_signal
+    from zenswarm.runtime.deploy import load_deployment
+    from zenswarm.runtime.deploy_pursuit import describe_pursuit, pursuit_plan
+
+    scn = load_scenario(scenario)
+    dep = load_deployment(deployment_path)
+    if machine is None:
+        raise ZenswarmError(f"--deployment needs --machine NAME (one of {', '.join(m.name for m in dep.machine)})")
+    p = pursuit_plan(dep, machine, len(scn.initial_positions()))
+    if dry_run:
+        click.echo(json.dumps(p.to_json()) if as_json else "\n".join(describe_pursuit(p)))
+        return
+    _machine_part(scn, deployment_path, machine, False, as_json, session)   # the same refusals as coverage's
+    from zenswarm.bridge.pursuit_launch import Interrupted, result_line as chase_line
+    from zenswarm.bridge.pursuit_machine import companion_result_line, launch_pursuit_machine
+
+    swarm = session.swarm if "swarm" in session_given(ctx) else scn.network.swarm
+    logs = Path(tempfile.mkdtemp(prefix="zenswarm-launch-"))
+    try:
+        summary = launch_pursuit_machine(scenario, dep, machine, session.credentials, swarm,
+                                         wait_for_signal(exit_within_s=None), logs, wait_sim_s)
+    except Interrupted as exc:
+        click.echo(f"launch: {exc}", err=True)
+        raise SystemExit(130) from None
+    if summary_path:
+        write_summary(summary_path, summary)
+    click.echo(chase_line(summary) if p.runs_sim else companion_result_line(summary))
+    if summary_path:
+        click.echo(f"summary: {summary_path}")
+    if summary["interrupted"]:
+        raise SystemExit(130)
+    if not p.runs_sim and not summary["completed"]:
+        raise SystemExit(1)
+
+
 def write_summary(path: Path, summary: dict) -> None:
     """The summary JSON, replaced atomically: a crash leaves the previous checkpoint, never half a file."""
     from zenswarm.cli.common import to_jsonable
@@ -87,18 +128,24 @@ def write_summary(path: Path, summary: dict) -> None:
 @click.option("--dry-run", is_flag=True, help="With --deployment: print what this machine would start, start nothing.")
 @click.option("--wait-robots", "wait_robots_s", type=float, default=120.0, show_default=True,
               help="With --deployment, on the sim's machine: seconds to wait for every robot before giving up.")
+@click.option("--wait-sim", "wait_sim_s", type=float, default=None,
+              help="With --deployment, on a machine without the sim: seconds to wait for the sim's clock before "
+                   "giving up (default: --wait-robots + 60).")
 @json_option
 @session_options
 @click.pass_context
 def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, record, summary_path, quiet,
            single_pursuer, agents_per_process, ros2, console, console_port, deployment_path, machine, dry_run,
-           wait_robots_s, as_json, session: SessionOptions) -> None:
+           wait_robots_s, wait_sim_s, as_json, session: SessionOptions) -> None:
     """Start simworld, one agent per robot and the hub; supervise; stop everything at the end."""
     from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
 
     if deployment_path is None and (machine or dry_run):
         raise ZenswarmError("--machine and --dry-run go with --deployment FILE")
 
+    if is_pursuit_scenario(scenario) and deployment_path is not None:   # one machine's part of a chase
+        return _pursuit_machine(ctx, scenario, deployment_path, machine, dry_run, as_json, session, summary_path,
+                                wait_robots_s + 60.0 if wait_sim_s is None else wait_sim_s)   # deploy_run's SIM_GONE_S
     if is_pursuit_scenario(scenario):  # UAV pursuit: vehicles, bridge, pursuers, evader (bridge/pursuit_launch.py)
         from zenswarm.bridge.pursuit_launch import launch_and_report
 
@@ -149,7 +196,7 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
 
         summary = MachineLauncher(scn, session, cfg, wait_for_signal(exit_within_s=None), deployment, machine,
                                   session.credentials, wait_robots_s,
-                                  checkpoint=checkpoint if summary_path else None).run()
+                                  checkpoint=checkpoint if summary_path else None, wait_sim_s=wait_sim_s).run()
     else:
         summary = Launcher(scn, session, cfg, wait_for_signal(exit_within_s=None),
                            checkpoint=checkpoint if summary_path else None).run()

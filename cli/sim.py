@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.session import SessionOptions, session_options
 
 
@@ -18,8 +19,14 @@ from zenswarm.core.session import SessionOptions, session_options
 @click.option("--density-log", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Keep the density edit log here; a restart on the same log restores the latest version.")
 @click.option("--ros2", is_flag=True, help="Publish poses, /tf and the density in ROS 2 (as [ros2] enabled = true).")
+@click.option("--bridge-at", "bridge_at", multiple=True, metavar="IDS=ADDRESS",
+              help="UAV scenarios: these vehicles' MAVLink goes to a bridge at ADDRESS (a companion computer; "
+                   "repeatable), e.g. 3-5=10.231.0.2.")
+@click.option("--mavlink-address", default="127.0.0.1", show_default=True,
+              help="With --bridge-at: this machine's address those vehicles' links bind (the bridges answer it).")
 @session_options
-def sim(scenario: Path, lockstep, duration, client, no_wait, density_log, ros2, session: SessionOptions) -> None:
+def sim(scenario: Path, lockstep, duration, client, no_wait, density_log, ros2, bridge_at, mavlink_address,
+        session: SessionOptions) -> None:
     """Run the simulated world of SCENARIO.
 
     Ground robots: the pymunk world, motion capture, clock and density holder; alone it hosts the
@@ -40,7 +47,10 @@ def sim(scenario: Path, lockstep, duration, client, no_wait, density_log, ros2, 
 
     scn = with_ros2(load_scenario(scenario), ros2)
     if "uav" in tables_of(scenario):
-        return _uav_world(scn, duration, session, wait_for_signal())
+        routes = parse_routes(bridge_at, mavlink_address, len(scn.initial_positions()))
+        return _uav_world(scn, duration, session, wait_for_signal(), routes)
+    if bridge_at:
+        raise ZenswarmError("--bridge-at routes UAVs' MAVLink: this scenario has no [uav] table")
     explicit = client or session.connect or session.mode == "client"
     mode = None if lockstep is None else ("lockstep" if lockstep else "realtime")
     cfg = replace(settings_from(scn, mode, duration, "client" if explicit else "hub"), wait_for_agents=not no_wait,
@@ -59,12 +69,36 @@ def sim(scenario: Path, lockstep, duration, client, no_wait, density_log, ros2, 
                f"({result['wall_s']:.1f} s wall, {result['tick_timeouts']} tick timeouts)")
 
 
-def _uav_world(scn, duration, session: SessionOptions, stop) -> None:
+def parse_routes(texts, local: str, n: int) -> dict[int, tuple[str, str]]:
+    """``["3-5=10.0.0.2"]`` -> {3: (local, "10.0.0.2"), 4: ..., 5: ...} (simworld/endpoint.py's routes).
+
+    >>> parse_routes(["1-2=10.0.0.2"], "10.0.0.1", 4)
+    {1: ('10.0.0.1', '10.0.0.2'), 2: ('10.0.0.1', '10.0.0.2')}
+    >>> parse_routes(["1=10.0.0.2", "0-1=10.0.0.3"], "10.0.0.1", 4)
+    Traceback (most recent call last):
+    ...
+    zenswarm.core.errors.ZenswarmError: --bridge-at: vehicle 1 is routed twice
+    """
+    from zenswarm.cli.host import parse_ids
+
+    out: dict[int, tuple[str, str]] = {}
+    for text in texts:
+        ids, sep, address = text.partition("=")
+        if not sep or not address.strip():
+            raise ZenswarmError(f"--bridge-at takes IDS=ADDRESS (like 3-5=10.231.0.2), got {text!r}")
+        for i in parse_ids(ids, n):
+            if i in out:
+                raise ZenswarmError(f"--bridge-at: vehicle {i} is routed twice")
+            out[i] = (local, address.strip())
+    return out
+
+
+def _uav_world(scn, duration, session: SessionOptions, stop, routes=None) -> None:
     import json
 
     from zenswarm.simworld.uav_fleet import describe, serve, world_from_scenario
 
-    fleet, link = world_from_scenario(scn, session=session.as_identity("fleet"))
+    fleet, link = world_from_scenario(scn, session=session.as_identity("fleet"), routes=routes)
     click.echo(f"sim: {describe(fleet)}", err=True)
     click.echo(json.dumps({"ready": True, "count": len(fleet.links)}))
     click.echo(json.dumps(serve(fleet, link, stop, duration)))

@@ -69,6 +69,12 @@ def id_range(build: Callable[[str, int, int], str]) -> Keys:
     return lambda swarm, who: [build(swarm, min(who.ids), max(who.ids))]
 
 
+def own_or_all(build: Callable[[str, int | None], str]) -> Keys:
+    """One key per robot of an identity that speaks for some (a bridge of a share of the fleet),
+    else the whole swarm's (the fleet's one bridge)."""
+    return lambda swarm, who: [build(swarm, i) for i in who.ids] if who.ids else [build(swarm, None)]
+
+
 def one(build: Callable[[str], str]) -> Keys:
     """One key for the whole swarm."""
     return lambda swarm, who: [build(swarm)]
@@ -131,9 +137,9 @@ TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("subscribe", one(keys.sim_frame)),
         ("subscribe", one(keys.density_state)),
     ],
-    "bridge": [
-        ("publish", one(keys.uav_state)),
-        ("subscribe", one(keys.uav_setpoint)),
+    "bridge": [                                                   # "bridge", or "bridge-<lo>-<hi>": its UAVs only
+        ("publish", own_or_all(keys.uav_state)),
+        ("subscribe", own_or_all(keys.uav_setpoint)),
         ("token", one(lambda s: keys.alive(s, "bridge"))),
         ("serve", one(keys.scenario)),                            # pursuit runs: the bridge holds the scenario
     ],
@@ -160,7 +166,7 @@ UAV_TABLE: dict[str, list[tuple[str, Keys]]] = {
         ("token", each_id(lambda s, i: keys.alive(s, "pursuer", i))),
     ],
     "bridge": [
-        ("token", one(lambda s: keys.alive(s, "uav"))),           # a vehicle's heartbeat heard
+        ("token", own_or_all(lambda s, i: keys.alive(s, "uav", i))),  # a vehicle's heartbeat heard
     ],
     "fleet": [
         ("publish", one(keys.target_state)),                      # the target as sensed

@@ -4,8 +4,9 @@ An identity is a folder ``DIR/<name>/{ca.pem, cert.pem, key.pem}`` whose certifi
 is ``<name>``; the hub's access control (``core/acl.py``) gives each name its role's rights. Names:
 ``hub`` (the router), ``operator``, ``sim``, ``bridge``, ``viewer``, ``coordinator``, ``ros2`` (ROS 2
 machines and tools, ``core/ros2_acl.py``), ``replay``, ``fleet`` and ``evader`` (UAV pursuit), ``agent-<id>``
-for a process running one robot, ``agents-<lo>-<hi>`` for one process hosting robots lo..hi, and
-``router-<machine>`` for the router of one machine of a deployment (``runtime/deploy.py``).
+for a process running one robot, ``agents-<lo>-<hi>`` for one process hosting robots lo..hi, ``bridge-<id>`` / ``bridge-<lo>-<hi>``
+for a bridge linking only those UAVs (a companion computer's share of a fleet, ``zenswarm bridge
+--ids``), and ``router-<machine>`` for the router of one machine of a deployment (``runtime/deploy.py``).
 
     >>> [i.name for i in swarm_identities([[0], [1], [2, 3, 4]])]
     ['hub', 'operator', 'sim', 'bridge', 'viewer', 'coordinator', 'ros2', 'replay', 'agent-0', 'agent-1', 'agents-2-4']
@@ -15,6 +16,8 @@ for a process running one robot, ``agents-<lo>-<hi>`` for one process hosting ro
     ('7', '2-4')
     >>> parse_identity("viewer").ids, parse_identity("router-rack-a").role
     ((), 'router')
+    >>> parse_identity("bridge-3-5"), bridge_identity([7]).name
+    (Identity(name='bridge-3-5', role='bridge', ids=(3, 4, 5)), 'bridge-7')
     >>> agent_identity([4, 6])
     Traceback (most recent call last):
     ...
@@ -43,6 +46,7 @@ FIXED = ("hub", "operator", "sim", "bridge", "viewer", "coordinator", "ros2", "r
 UAV_ROLES = ("fleet", "evader")
 _AGENT = re.compile(r"^agent-(\d{1,6})$")
 _HOST = re.compile(r"^agents-(\d{1,6})-(\d{1,6})$")
+_BRIDGE = re.compile(r"^bridge-(\d{1,6})(?:-(\d{1,6}))?$")
 _ROUTER = re.compile(r"^router-[a-z0-9](?:[a-z0-9-]{0,30}[a-z0-9])?$")   # deploy.py's machine names
 
 
@@ -71,6 +75,12 @@ def agent_identity(ids: Iterable[int]) -> Identity:
     return Identity(name, "agent", tuple(ids))
 
 
+def bridge_identity(ids: Iterable[int]) -> Identity:
+    """The identity of a bridge linking exactly these UAVs (one id, or a contiguous range)."""
+    agent = agent_identity(ids)
+    return Identity(agent.name.replace("agents-", "bridge-").replace("agent-", "bridge-"), "bridge", agent.ids)
+
+
 def parse_identity(name: str) -> Identity:
     """The identity a folder or certificate name stands for; ZenswarmError for any other name."""
     if name in FIXED or name in UAV_ROLES:
@@ -79,10 +89,12 @@ def parse_identity(name: str) -> Identity:
         return agent_identity([int(m.group(1))])
     if (m := _HOST.match(name)) and int(m.group(1)) < int(m.group(2)):
         return agent_identity(range(int(m.group(1)), int(m.group(2)) + 1))
+    if (m := _BRIDGE.match(name)) and (m.group(2) is None or int(m.group(1)) < int(m.group(2))):
+        return bridge_identity(range(int(m.group(1)), int(m.group(2) or m.group(1)) + 1))
     if _ROUTER.match(name):
         return Identity(name, "router")
     raise ZenswarmError(f"not a zenswarm identity name: {name!r} (expected one of {', '.join(FIXED + UAV_ROLES)}, "
-                        f"agent-<id>, agents-<lo>-<hi> or router-<machine>)")
+                        f"agent-<id>, agents-<lo>-<hi>, bridge-<lo>-<hi> or router-<machine>)")
 
 
 def swarm_identities(groups: Iterable[Iterable[int]]) -> list[Identity]:

@@ -51,7 +51,7 @@ import msgspec
 
 from zenswarm.core.config import convert_toml_text, load_toml
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.identity import Identity, agent_identity
+from zenswarm.core.identity import UAV_ROLES, Identity, agent_identity, bridge_identity
 
 #: roles a machine may hold (each at most once in a swarm); robots are placed by ``ids`` instead
 ROLES = ("hub", "sim", "operator", "viewer", "bridge")
@@ -259,10 +259,14 @@ def router_identity(machine: str) -> Identity:
 
 
 def machine_identities(dep: Deployment, machine: str) -> list[Identity]:
-    """The identities a machine's bundle holds: its router's, its roles' and its hosts'."""
+    """The identities a machine's bundle holds: its router's, its roles' (the sim's machine also
+    holds UAV pursuit's fleet and evader), its hosts', and for a pursuit scenario the bridges of
+    the UAVs placed here, one per host chunk (``runtime/deploy_pursuit.py``)."""
     m = dep.by_name(machine)
-    return ([router_identity(m.name)] + [Identity(r, r) for r in m.roles if r != "hub"]
-            + [agent_identity(range(lo, hi + 1)) for lo, hi in host_groups(m)])
+    uav = [Identity(n, n) for n in UAV_ROLES] if "sim" in m.roles else []
+    groups = [range(lo, hi + 1) for lo, hi in host_groups(m)]
+    return ([router_identity(m.name)] + [Identity(r, r) for r in m.roles if r != "hub"] + uav
+            + [agent_identity(g) for g in groups] + [bridge_identity(g) for g in groups])
 
 
 def enforced_by(dep: Deployment, machine: str) -> list[Identity]:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import threading
 import time
 from pathlib import Path
@@ -50,13 +51,41 @@ def check_bundle(bundle: Path, p: MachinePlan) -> None:
                             f"zenswarm credentials init --deployment FILE makes DIR/bundles/{p.machine}")
 
 
+def router_command(r, bundle: Path, swarm: str, acl: Path, lease_ms: int) -> list[str]:
+    """The ``python -m`` arguments of a machine's router (``r``: its ``RouterPlan``) enforcing ``acl``."""
+    return ["zenswarm.runtime.hub", "--acl", str(acl), "--swarm", swarm, "--endpoint", r.listen[-1],
+            *[a for e in r.listen for a in ("--listen", e)], *[a for e in r.connect for a in ("--connect", e)],
+            "--credentials", str(Path(bundle) / r.identity),
+            "--zenoh-cfg", f"transport/link/tx/lease:{lease_ms}", "--zenoh-cfg", RETRY]
+
+
+def client_options(swarm: str, endpoints, bundle: Path, identity: str, lease_ms: int) -> SessionOptions:
+    """A client of a deployment's machine: its own router first, then the routers in its connect."""
+    return SessionOptions(swarm, endpoints[0], connect=tuple(endpoints), credentials=Path(bundle) / identity,
+                          zenoh_cfg=(f"transport/link/tx/lease:{lease_ms}", RETRY))
+
+
+def never_heard_sim(dep: Deployment, machine: str, waited_s: float) -> str:
+    """The one line of a robot machine whose launcher never heard the sim's clock.
+
+    >>> from zenswarm.runtime.deploy import EXAMPLE, parse_deployment
+    >>> never_heard_sim(parse_deployment(EXAMPLE), "rack-a", 30)
+    "launch: rack-a: no clock from the sim's machine base (tls/10.231.0.1:7447) in 30 s: is its launcher running, and its router reachable? stopping"
+    """
+    sim = dep.holder("sim")
+    return (f"launch: {machine}: no clock from the sim's machine {sim.name} ({sim.endpoint()}) in {waited_s:g} s: "
+            f"is its launcher running, and its router reachable? stopping")
+
+
 class MachineLauncher(Launcher):
     """One machine of a deployment: the plan's router and processes, supervised."""
 
     def __init__(self, scenario, opts: SessionOptions, cfg, stop: threading.Event, dep: Deployment, machine: str,
-                 bundle: Path, wait_s: float = 120.0, checkpoint=None):
+                 bundle: Path, wait_s: float = 120.0, checkpoint=None, wait_sim_s: float | None = None):
         super().__init__(scenario, opts, cfg, stop, checkpoint)
         self.dep, self.bundle, self.wait_s = dep, Path(bundle), wait_s
+        # a robot machine started long before the sim's still hears its clock: the sim waits wait_s for the robots
+        self.wait_sim_s = wait_s + SIM_GONE_S if wait_sim_s is None else wait_sim_s
         self.plan = plan(dep, machine, self.n)
         check_bundle(self.bundle, self.plan)
         # the fleet's health names the machine of the deployment file, in this launcher and every child
@@ -98,12 +127,8 @@ class MachineLauncher(Launcher):
         self.enforced = self.enforced_now()
         acl = self.logs / "acl.json"
         acl.write_text(json.dumps(acl_config(self.opts.swarm, [parse_identity(n) for n in self.enforced])))
-        r = self.plan.router
-        args = ["zenswarm.runtime.hub", "--acl", str(acl), "--swarm", self.opts.swarm, "--endpoint", r.listen[-1],
-                *[a for e in r.listen for a in ("--listen", e)], *[a for e in r.connect for a in ("--connect", e)],
-                "--credentials", str(self.bundle / r.identity),
-                "--zenoh-cfg", f"transport/link/tx/lease:{self.dep.lease_ms}", "--zenoh-cfg", RETRY]
-        self.hub = self._child("router", args)
+        self.hub = self._child("router", router_command(self.plan.router, self.bundle, self.opts.swarm, acl,
+                                                        self.dep.lease_ms))
         line = self.hub.proc.stdout.readline()
         if "hub listening" not in line:
             self._terminate([self.hub])
@@ -219,6 +244,7 @@ class MachineLauncher(Launcher):
         return False
 
     def _supervise_machine(self, monitor: Monitor, clock: _ClockWatch) -> bool:
+        started = time.monotonic()
         next_checkpoint = time.monotonic() + self.cfg.checkpoint_every_s
         last_progress = 0.0
         while not self.stop.wait(0.1):
@@ -237,6 +263,9 @@ class MachineLauncher(Launcher):
                     return True
                 if clock.heard and time.monotonic() - clock.last_heard > SIM_GONE_S:
                     self._say(f"launch: {self.plan.machine}: no sim clock for {SIM_GONE_S:g} s; stopping")
+                    return False
+                if not clock.heard and time.monotonic() - started > self.wait_sim_s:
+                    print(never_heard_sim(self.dep, self.plan.machine, self.wait_sim_s), file=sys.stderr, flush=True)
                     return False
             for name, c in self.children.items():
                 if name.startswith("host-") and not c.alive() and not c.reported:

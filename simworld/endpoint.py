@@ -9,7 +9,10 @@ Each vehicle has two links, as a PX4 SITL instance does:
   pymavlink station listening there sees the whole fleet and commands each vehicle by system id
   (its replies go back to the vehicle's own port, which the datagram's source address names).
 
-Each link also answers whichever address last wrote to it, so a client may connect from any port;
+A vehicle whose bridge runs on another machine (a companion computer of a deployment,
+``runtime/deploy_pursuit.py``) has a *route* (local address, bridge address): its onboard link
+binds the local address (this machine's, as the companion computer dials it) and sends to the
+bridge's. Each link also answers whichever address last wrote to it, so a client may connect from any port;
 a reply goes out on the link its request came in on. With more than 40 vehicles the default
 onboard bases overlap (14540 + 40 = 14580): pass other bases.
 
@@ -94,17 +97,19 @@ def ports_of(scenario) -> Ports:
 class _Channel:
     """One UDP link of a vehicle: its bound socket, where it sends, and who last wrote to it."""
 
-    def __init__(self, name: str, index: int, local_port: int, remote_port: int):
+    def __init__(self, name: str, index: int, local_port: int, remote_port: int,
+                 route: tuple[str, str] = (HOST, HOST)):
         self.name = name
+        local, remote = route
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
         try:
-            self.sock.bind((HOST, local_port))
+            self.sock.bind((local, local_port))
         except OSError as exc:
             self.sock.close()
-            raise ZenswarmError(f"vehicle {index}: cannot bind udp {HOST}:{local_port} for its {name} link "
+            raise ZenswarmError(f"vehicle {index}: cannot bind udp {local}:{local_port} for its {name} link "
                                 f"({exc.strerror}); another simulator running? choose another port base") from None
-        self.remote = (HOST, remote_port)
+        self.remote = (remote, remote_port)
         self.peer: tuple[str, int] | None = None
         self.sent = 0
         self.sent_to_peer = 0  # sent since a client first wrote to this link (loss figures)
@@ -126,9 +131,9 @@ class _Channel:
 class _Link:
     """One vehicle: its autopilot, its onboard and ground-station channels, parser and counters."""
 
-    def __init__(self, autopilot: Autopilot, index: int, ports: Ports):
+    def __init__(self, autopilot: Autopilot, index: int, ports: Ports, route: tuple[str, str] = (HOST, HOST)):
         self.autopilot = autopilot
-        self.onboard = _Channel("onboard", index, ports.listen_base + index, ports.send_base + index)
+        self.onboard = _Channel("onboard", index, ports.listen_base + index, ports.send_base + index, route)
         self.channels = [self.onboard]
         if ports.gcs_port:
             try:
@@ -184,7 +189,10 @@ class Fleet:
     """N simulated autopilots on real sockets, stepped in real time by one thread."""
 
     def __init__(self, configs: list[AutopilotConfig], wind, ports: Ports = Ports(), tick_hz: float = 50.0,
-                 clock=time.monotonic):
+                 clock=time.monotonic, routes: dict[int, tuple[str, str]] | None = None):
+        """``routes``: vehicle id -> (local address, bridge address) for the vehicles whose bridge
+        runs on another machine; the others stay on loopback."""
+        routes = routes or {}
         ports.check(len(configs))
         self.clock = clock
         self.t0 = clock()
@@ -194,7 +202,7 @@ class Fleet:
         self.state = members[0].state if members else None
         try:
             for config, autopilot in zip(configs, members):
-                self.links.append(_Link(autopilot, config.index, ports))
+                self.links.append(_Link(autopilot, config.index, ports, routes.get(config.index, (HOST, HOST))))
         except Exception:
             self.close()
             raise

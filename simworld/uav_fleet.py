@@ -32,11 +32,11 @@ from zenswarm.simworld.vehicle import VehicleParams
 
 
 def build_fleet(count: int, wind, ports: Ports, flavour: str = "px4", starts=None, params=None,
-                tick_hz: float = 50.0, **config) -> Fleet:
+                tick_hz: float = 50.0, routes=None, **config) -> Fleet:
     starts = starts or [(2.0 * i, 0.0) for i in range(count)]
     configs = [AutopilotConfig(index=i, flavour=flavour, start_m=tuple(starts[i]), params=params or VehicleParams(),
                                **config) for i in range(count)]
-    return Fleet(configs, wind, ports, tick_hz=tick_hz)
+    return Fleet(configs, wind, ports, tick_hz=tick_hz, routes=routes)
 
 
 class ChaseClockWind:
@@ -134,10 +134,11 @@ class ChaseLink:
 
 
 def world_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = None,
-                        swarm: str = "default", session=None) -> tuple[Fleet, ChaseLink]:
+                        swarm: str = "default", session=None, routes=None) -> tuple[Fleet, ChaseLink]:
     """All pursuers of a scenario as simulated vehicles (ids 0..n-1 at their initial positions),
     and the chase link owning the target at ``evader.start`` (joined to the hub of ``session``, a
-    ``SessionOptions``, or insecurely to ``endpoint``)."""
+    ``SessionOptions``, or insecurely to ``endpoint``); ``routes`` (``Fleet``) send some vehicles'
+    MAVLink to bridges on other machines."""
     u, e = scenario.uav, scenario.evader
     params = VehicleParams(airspeed_max_m_s=u.airspeed_max_m_s, climb_max_m_s=u.climb_max_m_s,
                            accel_max_m_s2=u.accel_max_m_s2, tau_s=u.tau_s)
@@ -145,7 +146,7 @@ def world_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = 
     fleet = build_fleet(len(scenario.initial_positions()), wind, ports_of(scenario), u.flavour,
                         starts=scenario.initial_positions().tolist(), params=params, tick_hz=tick_hz,
                         home_lat_deg=u.origin_lat_deg, home_lon_deg=u.origin_lon_deg, home_alt_m=u.origin_alt_m,
-                        takeoff_alt_m=u.takeoff_alt_m, failsafe=u.failsafe)
+                        takeoff_alt_m=u.takeoff_alt_m, failsafe=u.failsafe, routes=routes)
     top_speed = max(e.speed_m_s, math.hypot(*e.velocity))  # what the target can drive: faster commands are clamped
     link = ChaseLink(wind, GroundTarget(e.start, noise_m=e.sensor_noise_m, seed=e.sensor_seed, max_speed_m_s=top_speed),
                      e.rate_hz, fleet.now)

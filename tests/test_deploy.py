@@ -104,9 +104,10 @@ def test_each_router_enforces_its_own_clients_and_those_that_fail_over_to_it():
     names = {m.name: [i.name for i in enforced_by(dep, m.name)] for m in dep.machine}
     # base: its sim and operator, every machine's hosts (all connect to it), and the routers
     routers = ["router-base", "router-rack-a", "router-rack-b"]
-    assert names["base"] == ["sim", "operator", "agents-0-4", "agents-5-9", "agents-10-11", *routers]
-    assert names["rack-a"] == ["agents-0-4", "agents-5-9", "agents-10-11", *routers]
-    assert names["rack-b"] == ["agents-10-11", *routers]
+    rack_a = ["agents-0-4", "agents-5-9", "bridge-0-4", "bridge-5-9"]
+    assert names["base"] == ["sim", "operator", "fleet", "evader", *rack_a, "agents-10-11", "bridge-10-11", *routers]
+    assert names["rack-a"] == [*rack_a, "agents-10-11", "bridge-10-11", *routers]
+    assert names["rack-b"] == ["agents-10-11", "bridge-10-11", *routers]
     acl = acl_config("lab", [parse_identity(n) for n in names["rack-b"]])
     relay = allowed(acl, "router-base", "ingress", "put")
     # the relay of the whole swarm, beside its own health beat (which that relay covers already)
@@ -133,7 +134,8 @@ def test_bundles_hold_only_their_machines_identities_and_never_the_ca_key(tmp_pa
     assert "ca-key.pem" not in every and ".ca" not in every
     cert = x509.load_pem_x509_certificate((bundles["base"] / "router-base" / "cert.pem").read_bytes())
     assert set(san_of(cert)) == {"router-base", "10.231.0.1", "base.lab", "127.0.0.1", "localhost"}
-    assert sorted(p.name for p in bundles["base"].iterdir() if p.is_dir()) == ["operator", "router-base", "sim"]
+    assert sorted(p.name for p in bundles["base"].iterdir() if p.is_dir()) == ["evader", "fleet", "operator",
+                                                                               "router-base", "sim"]
     assert init_deployment(dep, tmp_path / "creds")[0] == []             # kept, bundles rebuilt
     rows = {r["identity"]: r for r in list_credentials(tmp_path / "creds")}
     assert rows["agents-10-11"]["machine"] == "rack-b" and rows["router-base"]["machine"] == "base"

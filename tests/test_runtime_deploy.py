@@ -140,3 +140,28 @@ def test_a_one_machine_launch_on_another_address_issues_its_hub_a_certificate_na
     assert p.returncode == 0 and "result: 6 agents" in out, err[-2000:]
     cert = x509.load_pem_x509_certificate((tmp_path / "creds" / "hub" / "cert.pem").read_bytes())
     assert {"127.0.0.1", "127.0.0.2"} <= set(san_of(cert))
+
+
+@pytest.mark.processes
+def test_a_robot_machine_that_never_hears_the_sims_clock_gives_up_naming_the_sims_machine(tmp_path):
+    (tmp_path / "s.toml").write_text(SCENARIO)
+    (tmp_path / "lab.toml").write_text(DEPLOYMENT.format(p0=free_port(), p1=free_port()))
+    p = zenswarm("credentials", "init", "--deployment", str(tmp_path / "lab.toml"), "--dir", str(tmp_path / "c"))
+    assert p.wait(60) == 0, p.stderr.read()
+    rack = zenswarm("launch", str(tmp_path / "s.toml"), "--deployment", str(tmp_path / "lab.toml"), "--machine",
+                    "rack-a", "--credentials", str(tmp_path / "c" / "bundles" / "rack-a"), "--wait-sim", "5",
+                    "--headless", "--quiet")                       # base never starts
+    try:
+        out, err = rack.communicate(timeout=300)
+    finally:
+        stop(rack)
+    assert rack.returncode == 1, err[-2000:]
+    said = [ln for ln in (out + err).splitlines() if "no clock" in ln]
+    assert said == [f"launch: rack-a: no clock from the sim's machine base (tls/127.0.0.1:{_port(tmp_path, 'base')}) "
+                    f"in 5 s: is its launcher running, and its router reachable? stopping"], out + err
+
+
+def _port(tmp_path, machine: str) -> int:
+    from zenswarm.runtime.deploy import load_deployment
+
+    return load_deployment(tmp_path / "lab.toml").by_name(machine).port
