@@ -127,8 +127,12 @@ def _run_sim_machine(p: PursuitPlan, scenario, children, procs, stop, started) -
         raise Interrupted("stopped by a signal before the chase started")
     if referee is None:
         raise ZenswarmError("the evader/referee ended without a summary (see its log)")
+    from zenswarm.agents.pursuit_offline import library_reference, offline_for_scenario
+
     fleet = summaries.get("fleet") or {}
-    return referee | {"interrupted": stop.is_set(), "machine": p.machine,
+    single = scenario.pursuit.single_pursuer
+    return referee | {"interrupted": stop.is_set(), "machine": p.machine, "evader_strategy": scenario.evader.strategy,
+                      "offline": offline_for_scenario(scenario, single), "library": library_reference(scenario, single),
                       "processes": _rows(p, summaries, cpu),
                       "vehicles_commanded": [{"id": i, "setpoints": v.get("setpoints"),
                                               "setpoint_rate_hz": v.get("setpoint_rate_hz")}
