@@ -24,22 +24,38 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.identity import parse_identity, read_revoked
 from zenswarm.runtime.deploy import Deployment
 from zenswarm.runtime.deploy_pursuit import PursuitPlan, pursuit_plan
-from zenswarm.runtime.deploy_run import (SIM_GONE_S, check_bundle, client_options, never_heard_sim,
-                                         router_command)
+from zenswarm.runtime.deploy_run import (
+    SIM_GONE_S,
+    check_bundle,
+    client_options,
+    never_heard_sim,
+    router_command,
+)
 
 
 class _WorldWatch:
-    """What a companion computer hears of the chase: the target (the world is up) and the end."""
+    """What a companion computer hears of the chase: the target (the world is up) and the end.
 
-    def __init__(self, session, swarm: str):
+    The referee announces the end once (a PursuitEvent); the world's target state repeats it at
+    its rate (``captured``, or a chase older than ``max_duration_s``: a timeout), so one lost
+    event does not keep the machine waiting."""
+
+    def __init__(self, session, swarm: str, max_duration_s: float):
         self.heard_at: float | None = None
         self.ended: str | None = None
+        self.max_duration_s = max_duration_s
         self._subs = [session.declare_subscriber(keys.target_state(swarm), self._on_target),
                       session.declare_subscriber(keys.pursuit_event(swarm), self._on_event)]
 
     def _on_target(self, sample) -> None:
-        if wire.decode(sample.payload, wire.TargetState) is not None:
-            self.heard_at = time.monotonic()
+        m = wire.decode(sample.payload, wire.TargetState)
+        if m is None:
+            return
+        self.heard_at = time.monotonic()
+        if m.captured:
+            self.ended = self.ended or "capture"
+        elif m.chase_start_s is not None and m.t_s - m.chase_start_s > self.max_duration_s:
+            self.ended = self.ended or "timeout"
 
     def _on_event(self, sample) -> None:
         m = wire.decode(sample.payload, wire.PursuitEvent)
@@ -56,7 +72,6 @@ def launch_pursuit_machine(scenario_path: Path, dep: Deployment, machine: str, b
     """Run this machine's part until the chase ends; its summary (the referee's on the sim's machine)."""
     from zenswarm.core.acl import acl_config
     from zenswarm.core.scenario import load_scenario
-    from zenswarm.core.session import open_session
 
     scenario = load_scenario(scenario_path)
     n = len(scenario.initial_positions())
@@ -77,7 +92,8 @@ def launch_pursuit_machine(scenario_path: Path, dep: Deployment, machine: str, b
         children = _start_children(p, scenario_path, swarm, bundle, dep.lease_ms, procs, log_dir, stop)
         if p.runs_sim:
             return _run_sim_machine(p, scenario, children, procs, stop, started)
-        return _run_companion(p, dep, swarm, bundle, children, procs, stop, started, wait_sim_s)
+        return _run_companion(p, dep, swarm, bundle, children, procs, stop, started, wait_sim_s,
+                              scenario.pursuit.max_duration_s)
     finally:
         _end_all(procs)
 
@@ -140,12 +156,13 @@ def _run_sim_machine(p: PursuitPlan, scenario, children, procs, stop, started) -
                       "wall_s": round(time.monotonic() - started, 1)}
 
 
-def _run_companion(p: PursuitPlan, dep, swarm, bundle, children, procs, stop, started, wait_sim_s) -> dict:
+def _run_companion(p: PursuitPlan, dep, swarm, bundle, children, procs, stop, started, wait_sim_s,
+                   max_duration_s: float) -> dict:
     from zenswarm.core.session import open_session
 
     session = open_session(client_options(swarm, p.base.processes[0].endpoints, bundle,
                                           p.base.router.identity, dep.lease_ms), role="client", wait_s=60)
-    watch = _WorldWatch(session, swarm)
+    watch = _WorldWatch(session, swarm, max_duration_s)
     waiting_since = time.monotonic()
     completed, why = False, ""
     try:

@@ -70,7 +70,8 @@ def _pursuit_machine(ctx, scenario: Path, deployment_path: Path, machine, dry_ru
         click.echo(json.dumps(p.to_json()) if as_json else "\n".join(describe_pursuit(p)))
         return
     _machine_part(scn, deployment_path, machine, False, as_json, session)   # the same refusals as coverage's
-    from zenswarm.bridge.pursuit_launch import Interrupted, result_line as chase_line
+    from zenswarm.bridge.pursuit_launch import Interrupted
+    from zenswarm.bridge.pursuit_launch import result_line as chase_line
     from zenswarm.bridge.pursuit_machine import companion_result_line, launch_pursuit_machine
 
     swarm = session.swarm if "swarm" in session_given(ctx) else scn.network.swarm
