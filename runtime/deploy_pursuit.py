@@ -33,7 +33,7 @@ MAVLink reaches its companion computer directly and the fleet is not needed.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.identity import agent_identity, bridge_identity
@@ -54,7 +54,7 @@ class PursuitProcess:
 @dataclass(frozen=True)
 class PursuitPlan:
     base: MachinePlan                   # the router, and which machine holds each UAV
-    processes: tuple[PursuitProcess, ...] = field(default=())
+    processes: tuple[PursuitProcess, ...]
 
     @property
     def machine(self) -> str:
@@ -89,7 +89,7 @@ def pursuit_plan(dep: Deployment, machine: str, n: int) -> PursuitPlan:
     sim = dep.holder("sim").name
     procs: list[PursuitProcess] = []
     if m.name == sim:
-        routes = [f"{ranges_text(range(lo, hi + 1)).replace(', ', ',')}={mavlink_address(dep, other.name)}"
+        routes = [f"{lo}-{hi}={mavlink_address(dep, other.name)}"
                   for other in dep.machine if other.name != sim for lo, hi in host_groups(other)]
         local = ("--mavlink-address", mavlink_address(dep, sim)) if routes else ()
         procs.append(PursuitProcess("fleet", "fleet", "fleet", (), endpoints,
