@@ -172,7 +172,7 @@ def _run_companion(p: PursuitPlan, dep, swarm, bundle, children, procs, stop, st
                 break
             now = time.monotonic()
             if watch.heard_at is None and now - waiting_since > wait_sim_s:
-                why = never_heard_sim(dep, p.machine, wait_sim_s).replace("no clock", "no word of the world")
+                why = never_heard_sim(dep, p.machine, wait_sim_s, "word of the world")
                 print(why, file=sys.stderr, flush=True)
                 break
             if watch.heard_at is not None and now - watch.heard_at > SIM_GONE_S:

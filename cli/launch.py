@@ -145,8 +145,10 @@ def launch(ctx, scenario: Path, headless, viewer_flag, duration, lockstep, recor
         raise ZenswarmError("--machine and --dry-run go with --deployment FILE")
 
     if is_pursuit_scenario(scenario) and deployment_path is not None:   # one machine's part of a chase
+        from zenswarm.runtime.deploy_run import SIM_GONE_S
+
         return _pursuit_machine(ctx, scenario, deployment_path, machine, dry_run, as_json, session, summary_path,
-                                wait_robots_s + 60.0 if wait_sim_s is None else wait_sim_s)   # deploy_run's SIM_GONE_S
+                                wait_robots_s + SIM_GONE_S if wait_sim_s is None else wait_sim_s)
     if is_pursuit_scenario(scenario):  # UAV pursuit: vehicles, bridge, pursuers, evader (bridge/pursuit_launch.py)
         from zenswarm.bridge.pursuit_launch import launch_and_report
 

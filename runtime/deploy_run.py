@@ -65,15 +65,16 @@ def client_options(swarm: str, endpoints, bundle: Path, identity: str, lease_ms:
                           zenoh_cfg=(f"transport/link/tx/lease:{lease_ms}", RETRY))
 
 
-def never_heard_sim(dep: Deployment, machine: str, waited_s: float) -> str:
-    """The one line of a robot machine whose launcher never heard the sim's clock.
+def never_heard_sim(dep: Deployment, machine: str, waited_s: float, what: str = "clock") -> str:
+    """The one line of a robot machine whose launcher never heard the sim's clock (a chase's
+    companion computer: its ``what``, the world).
 
     >>> from zenswarm.runtime.deploy import EXAMPLE, parse_deployment
     >>> never_heard_sim(parse_deployment(EXAMPLE), "rack-a", 30)
     "launch: rack-a: no clock from the sim's machine base (tls/10.231.0.1:7447) in 30 s: is its launcher running, and its router reachable? stopping"
     """
     sim = dep.holder("sim")
-    return (f"launch: {machine}: no clock from the sim's machine {sim.name} ({sim.endpoint()}) in {waited_s:g} s: "
+    return (f"launch: {machine}: no {what} from the sim's machine {sim.name} ({sim.endpoint()}) in {waited_s:g} s: "
             f"is its launcher running, and its router reachable? stopping")
 
 

@@ -126,3 +126,22 @@ def test_a_chase_over_two_machines_with_a_companion_computer(tmp_path):
     assert bridge["identity"] == "bridge-6-11" and len(bridge["setpoints_sent"]) == 6
     assert all(n > 0 for n in bridge["setpoints_sent"]), bridge
     assert "result: machine uav-a: 6 UAVs bridged" in c_out
+
+
+@pytest.mark.processes
+def test_a_companion_computer_that_hears_no_world_gives_up_naming_the_sims_machine(tmp_path):
+    path = copy_scenario(tmp_path)
+    p0 = free_port()
+    (tmp_path / "lab.toml").write_text(DEPLOYMENT.format(p0=p0, p1=free_port()))
+    p = zenswarm("credentials", "init", "--deployment", str(tmp_path / "lab.toml"), "--dir", str(tmp_path / "c"))
+    assert p.wait(300) == 0, p.stderr.read()
+    companion = zenswarm("launch", str(path), "--deployment", str(tmp_path / "lab.toml"), "--machine", "uav-a",
+                         "--credentials", str(tmp_path / "c" / "bundles" / "uav-a"), "--wait-sim", "5")  # no base
+    try:
+        out, err = companion.communicate(timeout=300)
+    finally:
+        stop(companion)
+    assert companion.returncode == 1, err[-3000:]
+    said = [ln for ln in err.splitlines() if "no word" in ln]
+    assert said == [f"launch: uav-a: no word of the world from the sim's machine base (tls/127.0.0.1:{p0}) in 5 s: "
+                    f"is its launcher running, and its router reachable? stopping"], err[-3000:]
