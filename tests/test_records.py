@@ -202,3 +202,22 @@ def test_the_replay_identity_may_publish_the_swarms_keys_and_tokens_and_nothing_
     assert not permits(acl, "replay", "ingress", "declare_queryable", keys.density_state("demo"))
     assert permits(acl, "replay", "ingress", "liveliness_token", keys.alive("demo", "agent", 1))   # as recorded
     assert not permits(acl, "replay", "ingress", "liveliness_token", keys.alive("other", "agent", 1))
+
+
+@settings(max_examples=400, deadline=None)
+@given(messages())
+def test_the_packed_cdr_of_fixed_size_types_is_rosbags_own(msg):
+    """The recorder's one-call CDR (``records.cdr_packer``) against rosbags serialising the same
+    values itself: every type whose fields all have a fixed size, every edge value."""
+    kind = type(msg)
+    if records.cdr_packer(kind) is None:
+        reject()
+    store, name = records.typestore(), records.ros_type(kind)
+    theirs = bytes(store.serialize_cdr(store.types[name](**msgspec.structs.asdict(msg)), name))
+    assert records.to_cdr(msg) == theirs
+
+
+def test_the_types_that_fill_a_recording_take_the_packed_cdr():
+    packed = {k.__name__ for k in wire.MESSAGES if records.cdr_packer(k) is not None}
+    assert {"Pose", "Command", "AgentState", "VehicleState", "HapticForce"} <= packed
+    assert not packed & {"Frame", "Clock", "ExchangeBatch", "PursuerClaim"}
