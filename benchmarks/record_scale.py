@@ -21,7 +21,8 @@ then reads the file back. Reports, per case:
   the rate, the recorder's cost per tick does not.
 
 ``--writer`` measures the file writer alone, without the swarm: a 1,000-robot run's messages (each
-tick N poses, the frame and the clock), made once, written R times through ``RecordWriter``, the
+tick N poses, the frame and the clock), made once, written R times through ``RecordWriter`` in the
+batches the recorder hands it (what arrives in ``PUMP_EVERY_S`` at 20 Hz), the
 CPU per message of each pass (process time, so the machine's load changes it little) and its
 median. ``--repeat R`` runs the launch cases R times and gives their medians too.
 
@@ -104,7 +105,7 @@ def run_case(n: int, rate: float, duration: float, workdir: Path) -> dict:
             t_first = f.t_s if t_first is None else t_first
             t_last = f.t_s
     hosts_ok = all(sum(c for k, c in by_key.items() if k.startswith(f"zenswarm/{sw}/batch/")
-                       and k.endswith(f"/{min(p['ids'])}-{max(p['ids'])}")) == p["sent"] for p in s["processes"])
+                       and k.endswith(f"/{min(p['ids'])}-{max(p['ids'])}")) == p.get("sent") for p in s["processes"])
     run_s = s["run_wall_s"]
     robot_s = n * max((t_last or 0.0) - (t_first or 0.0), 1e-9)
     rec = s.get("record", {})
@@ -158,6 +159,7 @@ def run_messages(n: int, ticks: int) -> list[tuple[str, bytes]]:
 
 def writer_case(n: int, ticks: int, workdir: Path) -> dict:
     """One pass of the writer over ``ticks`` ticks of n robots: CPU per message, bytes per robot-second."""
+    from zenswarm.runtime import recorder
     from zenswarm.runtime.recorder import RecordWriter
 
     msgs = run_messages(n, ticks)
@@ -166,10 +168,13 @@ def writer_case(n: int, ticks: int, workdir: Path) -> dict:
     for key, payload in msgs[:n + 2]:
         warm.write(key, payload, 1)
     warm.close()
+    rows = [(key, payload, 1_800_000_000_000_000_000 + k * 50_000_000 // (n + 2), None)
+            for k, (key, payload) in enumerate(msgs)]
+    step = max(1, round((n + 2) * 20 * recorder.PUMP_EVERY_S))      # what the recorder takes per look at 20 Hz
     c0 = time.process_time()
     w = RecordWriter(path, {"swarm": "bench"})
-    for k, (key, payload) in enumerate(msgs):
-        w.write(key, payload, 1_800_000_000_000_000_000 + k * 50_000_000 // (n + 2))
+    for k in range(0, len(rows), step):
+        w.write_many(rows[k:k + step])
     w.close()
     cpu = time.process_time() - c0
     return {"n": n, "ticks": ticks, "messages": len(msgs), "cpu_us_per_message": round(1e6 * cpu / len(msgs), 2),

@@ -8,7 +8,9 @@ to its last flush (``records.read_samples``; mcap's own stream reader stops ther
 where the footer would be).
 
 ``Recorder`` is the process shell: subscriptions on the swarm's keys (and the ROS 2 domain's)
-into Zenoh's FIFO channels, and one thread that takes, converts and writes. Nothing is dropped
+into Zenoh's FIFO channels, and one thread that, every ``PUMP_EVERY_S``, takes what they hold and
+writes it as one batch (``RecordWriter.write_many``: a message's own work is its decode and CDR,
+its MCAP record is made with the others', ``runtime/mcap_bulk.py``). Nothing is dropped
 on the way: a payload that is no wire message (or a ROS 2 type rosbags does not know) is counted
 by reason and left out, since it has no schema.
 """
@@ -24,19 +26,24 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+import msgspec
+
 from zenswarm.core import ros2
 from zenswarm.runtime import records
+from zenswarm.runtime.mcap_bulk import BulkWriter
 
 log = logging.getLogger(__name__)
 
 FLUSH_EVERY_S = 1.0            # what a kill may lose at most
 CHUNK_BYTES = 4 << 20
 FIFO_CAPACITY = 200_000        # samples held per subscription while the writer catches up (~10 s of 1,000 robots)
-IDLE_S = 0.002
+#: between looks at the channels: each look writes what came meanwhile as one batch (~400
+#: messages at 1,000 robots and 20 Hz), and the recorder wakes 50 times a second, not 500
+PUMP_EVERY_S = 0.02
 
 
 class _WholeWrites:
-    """A stream for mcap's Writer that reaches the file only on ``flush``, in one ``os.write``."""
+    """A stream for the MCAP writer that reaches the file only on ``flush``, in one ``os.write``."""
 
     def __init__(self, path: Path):
         self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
@@ -64,7 +71,7 @@ class _WholeWrites:
 
 
 class RecordWriter:
-    """An MCAP recording being written: ``write(key, payload, log_time_ns)``, then ``close()``.
+    """An MCAP recording being written: ``write_many(samples)`` (or ``write`` one), then ``close()``.
 
     >>> import tempfile
     >>> from zenswarm.core import wire
@@ -80,17 +87,17 @@ class RecordWriter:
     """
 
     def __init__(self, path: Path, metadata: dict[str, Any] | None = None):
-        from mcap.writer import CompressionType, Writer
-
         self.path = Path(path)
         self._stream = _WholeWrites(self.path)
-        self._mcap = Writer(self._stream, chunk_size=CHUNK_BYTES, compression=CompressionType.LZ4)
+        self._mcap = BulkWriter(self._stream, chunk_size=CHUNK_BYTES, compression="lz4")
         self._mcap.start(profile=records.PROFILE, library="zenswarm")
         if metadata:
             self._mcap.add_metadata(records.METADATA, {k: json.dumps(v) for k, v in metadata.items()})
         self._schemas: dict[str, int] = {}
         self._channels: dict[tuple[str, str], int] = {}
-        self._sequence: Counter[int] = Counter()
+        self._topics: dict[str, tuple[str, str | None]] = {}      # key -> (topic, ROS 2 type of a ROS 2 key)
+        self._kinds: dict[type, tuple[Any, str]] = {}              # wire type -> (CDR packer or None, ROS 2 type)
+        self._sequence: dict[int, int] = {}
         self._last_ns = 0
         self.written = 0
         self.bytes = 0
@@ -98,65 +105,103 @@ class RecordWriter:
         self._mcap.flush()
 
     def _channel(self, key: str, topic: str, ros_type: str) -> int:
-        cid = self._channels.get((key, ros_type))
-        if cid is None:
-            sid = self._schemas.get(ros_type)
-            if sid is None:
-                sid = self._schemas[ros_type] = self._mcap.register_schema(
-                    ros_type, records.SCHEMA_ENCODING, records.schema(ros_type).encode())
-            cid = self._channels[(key, ros_type)] = self._mcap.register_channel(
-                topic, records.MESSAGE_ENCODING, sid, {"key": key})
+        sid = self._schemas.get(ros_type)
+        if sid is None:
+            sid = self._schemas[ros_type] = self._mcap.register_schema(
+                ros_type, records.SCHEMA_ENCODING, records.schema(ros_type).encode())
+        cid = self._channels[(key, ros_type)] = self._mcap.register_channel(
+            topic, records.MESSAGE_ENCODING, sid, {"key": key})
         return cid
+
+    def _ros2(self, ros_type: str, payload: bytes, log_time_ns: int, attachment: bytes | None):
+        """(CDR, publish time, sequence) of a ROS 2 sample as it travelled, or None (counted) if it has no schema."""
+        store = records.typestore()
+        if ros_type not in store.types:
+            self.skipped[f"unknown ROS 2 type {ros_type}"] += 1
+            return None
+        try:    # a reader deserialises every message of a recording: so must each one here
+            store.deserialize_cdr(payload, ros_type)
+        except Exception:  # noqa: BLE001 - rosbags raises several kinds on bad bytes
+            self.skipped[f"not a CDR {ros_type}"] += 1
+            return None
+        meta = ros2.read_attachment(attachment)
+        return (payload, meta.source_timestamp_ns if meta else log_time_ns,
+                meta.sequence_number & 0xFFFF_FFFF if meta else None)      # MCAP's sequence is 32 bits
 
     def write(self, key: str, payload: bytes, log_time_ns: int, attachment: bytes | None = None) -> bool:
         """Record one bus message; False (and counted in ``skipped``) if it has no schema."""
-        topic, ros_type = records.topic_of(key)
-        if ros_type is None:
-            try:
-                msg = records.decode_any(payload)
-            except Exception:  # noqa: BLE001 - msgspec's errors: whatever was sent, it is no wire message
-                self.skipped["not a wire message"] += 1
-                return False
-            try:
-                data = records.to_cdr(msg)
-            except Exception:  # noqa: BLE001 - rosbags' struct.error, numpy's OverflowError: an int wider than int64
-                self.skipped["not representable in CDR"] += 1
-                return False
-            ros_type, seq = records.ros_type(type(msg)), None
-            publish_ns = int(msg.stamp * 1e9) if 0 <= msg.stamp < 1e11 else log_time_ns   # NaN fails both
-        else:
-            store = records.typestore()
-            if ros_type not in store.types:
-                self.skipped[f"unknown ROS 2 type {ros_type}"] += 1
-                return False
-            try:    # a reader deserialises every message of a recording: so must each one here
-                store.deserialize_cdr(payload, ros_type)
-            except Exception:  # noqa: BLE001 - rosbags raises several kinds on bad bytes
-                self.skipped[f"not a CDR {ros_type}"] += 1
-                return False
-            meta = ros2.read_attachment(attachment)
-            data, publish_ns = payload, meta.source_timestamp_ns if meta else log_time_ns
-            seq = meta.sequence_number & 0xFFFF_FFFF if meta else None      # MCAP's sequence is 32 bits
-        # one clock for the file: receive times never go back (the channels are drained in turn)
-        self._last_ns = log_time_ns = max(log_time_ns, self._last_ns)
-        cid = self._channel(key, topic, ros_type)
-        self._sequence[cid] += 1
-        self._mcap.add_message(cid, log_time=log_time_ns, data=data, publish_time=max(publish_ns, 0),
-                               sequence=self._sequence[cid] if seq is None else seq)
-        self.written += 1
-        self.bytes += len(data)
-        return True
+        return self.write_many([(key, payload, log_time_ns, attachment)]) == 1
+
+    def write_many(self, samples) -> int:
+        """Record bus messages in order, each ``(key, payload, log_time_ns, attachment or None)``;
+        how many were recorded (the others have no schema and are counted in ``skipped``).
+
+        One pass per message that does only what differs per message (decode, CDR, stamps), then
+        one call that makes their MCAP records: the recorder hands it what arrived since its last
+        look, a few thousand messages at 1,000 robots."""
+        cids, seqs, logs, pubs, datas, done = [], [], [], [], [], 0
+        topics, channels, sequence, kinds, last = self._topics, self._channels, self._sequence, self._kinds, self._last_ns
+        decode, astuple = records.decode_any, msgspec.structs.astuple
+        for key, payload, log_time_ns, attachment in samples:
+            route = topics.get(key)
+            if route is None:
+                route = topics[key] = records.topic_of(key)
+            topic, name = route
+            if name is None:
+                try:
+                    msg = decode(payload)
+                except Exception:  # noqa: BLE001 - msgspec's errors: whatever was sent, it is no wire message
+                    self.skipped["not a wire message"] += 1
+                    continue
+                kind = type(msg)
+                how = kinds.get(kind)
+                if how is None:
+                    how = kinds[kind] = (records.cdr_packer(kind), records.ros_type(kind))
+                pack, name = how
+                try:
+                    data = pack(*astuple(msg)) if pack is not None else records.to_cdr(msg)
+                except Exception:  # noqa: BLE001 - struct.error, rosbags', numpy's OverflowError: an int wider than int64
+                    self.skipped["not representable in CDR"] += 1
+                    continue
+                seq, stamp = None, msg.stamp
+                publish_ns = int(stamp * 1e9) if 0 <= stamp < 1e11 else log_time_ns   # NaN fails both
+            else:
+                got = self._ros2(name, payload, log_time_ns, attachment)
+                if got is None:
+                    continue
+                data, publish_ns, seq = got
+            # one clock for the file: receive times never go back (the channels are drained in turn)
+            last = log_time_ns = max(log_time_ns, last)
+            cid = channels.get((key, name))
+            if cid is None:     # its channel record goes after the messages before it, as mcap's Writer puts it
+                self._add(cids, seqs, logs, pubs, datas)
+                done += len(datas)
+                cids, seqs, logs, pubs, datas = [], [], [], [], []
+                cid = self._channel(key, topic, name)
+            n = sequence[cid] = sequence.get(cid, 0) + 1
+            cids.append(cid)
+            seqs.append(n if seq is None else seq)
+            logs.append(log_time_ns)
+            pubs.append(max(publish_ns, 0))
+            datas.append(data)
+        self._last_ns = last
+        self._add(cids, seqs, logs, pubs, datas)
+        return done + len(datas)
+
+    def _add(self, cids, seqs, logs, pubs, datas) -> None:
+        if not datas:
+            return
+        self._mcap.add_messages(cids, seqs, logs, pubs, datas)
+        self.written += len(datas)
+        self.bytes += sum(map(len, datas))
 
     def write_liveliness(self, key: str, alive: bool, log_time_ns: int) -> None:
         """Record a liveliness token appearing (``alive``) or going, on its own key."""
         self._last_ns = log_time_ns = max(log_time_ns, self._last_ns)
-        cid = self._channel(key, records.topic_of(key)[0], records.LIVELINESS)
-        self._sequence[cid] += 1
-        data = records.liveliness_cdr(alive)
-        self._mcap.add_message(cid, log_time=log_time_ns, data=data, publish_time=log_time_ns,
-                               sequence=self._sequence[cid])
-        self.written += 1
-        self.bytes += len(data)
+        cid = self._channels.get((key, records.LIVELINESS)) or self._channel(key, records.topic_of(key)[0],
+                                                                            records.LIVELINESS)
+        n = self._sequence[cid] = self._sequence.get(cid, 0) + 1
+        self._add([cid], [n], [log_time_ns], [log_time_ns], [records.liveliness_cdr(alive)])
 
     def flush(self) -> None:
         """Finish the chunk in progress and put everything so far in the file."""
@@ -201,18 +246,21 @@ class Recorder:
         self._thread.start()
 
     def _pump(self) -> int:
-        """Write what the channels hold now; how many samples that was."""
-        n = 0
+        """Write what the channels hold now, in one ``write_many``; how many samples that was."""
+        batch = []
+        take = batch.append
         for sub in self._subs:
-            while (sample := sub.try_recv()) is not None:
-                now = time.time_ns()
+            recv = sub.try_recv
+            while (sample := recv()) is not None:
                 ts = sample.timestamp       # NTP64 since the Unix epoch; as_nanos is a tenth of get_time's datetime
-                t_ns = ts.get_time_as_ntp64().as_nanos() if ts is not None else now
                 att = sample.attachment
-                self.writer.write(str(sample.key_expr), sample.payload.to_bytes(), t_ns,
-                                  att.to_bytes() if att is not None else None)
-                self.max_lag_s = max(self.max_lag_s, (now - t_ns) / 1e9)
-                n += 1
+                take((str(sample.key_expr), sample.payload.to_bytes(),
+                      ts.get_time_as_ntp64().as_nanos() if ts is not None else time.time_ns(),
+                      att.to_bytes() if att is not None else None))
+        if batch:
+            self.writer.write_many(batch)
+            self.max_lag_s = max(self.max_lag_s, (time.time_ns() - min(s[2] for s in batch)) / 1e9)
+        n = len(batch)
         for sub in self._tokens:
             while (sample := sub.try_recv()) is not None:
                 self.writer.write_liveliness(str(sample.key_expr), sample.kind == self._put, time.time_ns())
@@ -225,13 +273,12 @@ class Recorder:
     def _drain(self) -> None:
         next_flush = time.monotonic() + FLUSH_EVERY_S
         while True:
-            if not self._pump():
-                if self._done.is_set():
-                    return
-                time.sleep(IDLE_S)
+            if not self._pump() and self._done.is_set():
+                return
             if time.monotonic() >= next_flush:
                 next_flush = time.monotonic() + FLUSH_EVERY_S
                 self.writer.flush()
+            time.sleep(PUMP_EVERY_S)
 
     def stop(self, quiet_s: float = 0.5, within_s: float = 2.0) -> None:
         """Keep listening until nothing has arrived for ``quiet_s`` (at most ``within_s``): what the

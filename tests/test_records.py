@@ -221,3 +221,68 @@ def test_the_types_that_fill_a_recording_take_the_packed_cdr():
     packed = {k.__name__ for k in wire.MESSAGES if records.cdr_packer(k) is not None}
     assert {"Pose", "Command", "AgentState", "VehicleState", "HapticForce"} <= packed
     assert not packed & {"Frame", "Clock", "ExchangeBatch", "PursuerClaim"}
+
+
+def test_batches_make_the_file_mcaps_writer_makes_of_the_messages_one_by_one(tmp_path):
+    """The recorder's batched writer against the file mcap's own Writer makes when each message is
+    added as it comes (its channel registered at its first message): the same bytes, for batches
+    that open new channels mid-way, skip bad payloads, carry a ROS 2 sample and a clock that
+    steps back, across a flush and a token change."""
+    from mcap.writer import CompressionType, Writer
+
+    from zenswarm.runtime import recorder
+
+    ros = _sample_run(tmp_path / "sample.mcap")
+    ros_key, ros_payload = ros[4]
+    att = ros2.attachment(7, 1_700_000_000_000_000_000, bytes(16))
+    rows = []
+    for k in range(300):
+        pose = wire.Pose(stamp=1.8e9 + k, tick=k // 10, t_s=k * 0.1, id=k % 10, x_m=k * 0.5, y_m=-k * 0.5, theta_rad=0.1)
+        rows.append((keys_pose(k % 10), wire.encode(pose), 1_000_000 + k * 1_000 - (5_000 if k % 37 == 3 else 0), None))
+        if k % 50 == 7:
+            rows += [(ros_key, ros_payload, 1_000_000 + k * 1_000, att), ("zenswarm/demo/agent/1/cmd", b"bad", 1, None)]
+    path = tmp_path / "ours.mcap"
+    w = RecordWriter(path, {"swarm": "demo"})
+    for i in range(0, len(rows), 64):
+        if i == 128:
+            w.flush()
+            w.write_liveliness("zenswarm/demo/alive/agent/1", True, 0)
+        w.write_many(rows[i:i + 64])
+    w.close()
+
+    out = tmp_path / "theirs.mcap"
+    with out.open("wb") as f:
+        m = Writer(f, chunk_size=recorder.CHUNK_BYTES, compression=CompressionType.LZ4)
+        m.start(profile="ros2", library="zenswarm")
+        m.add_metadata("zenswarm", {"swarm": '"demo"'})
+        schemas, chans, seq, last = {}, {}, {}, 0
+
+        def add(key, name, data, log, pub, sequence=None):
+            nonlocal last
+            last = log = max(log, last)
+            if (key, name) not in chans:
+                if name not in schemas:
+                    schemas[name] = m.register_schema(name, "ros2msg", records.schema(name).encode())
+                chans[(key, name)] = m.register_channel(records.topic_of(key)[0], "cdr", schemas[name], {"key": key})
+            cid = chans[(key, name)]
+            seq[cid] = seq.get(cid, 0) + 1
+            m.add_message(cid, log_time=log, data=data, publish_time=pub, sequence=seq[cid] if sequence is None else sequence)
+
+        for i, (key, payload, log, _) in enumerate(rows):
+            if i == 128:
+                m.flush()
+                add("zenswarm/demo/alive/agent/1", records.LIVELINESS, records.liveliness_cdr(True), 0, max(0, last))
+            if key == ros_key:
+                add(key, "geometry_msgs/msg/PoseStamped", payload, log, 1_700_000_000_000_000_000, 7)
+            elif payload != b"bad":
+                msg = records.decode_any(payload)
+                add(key, records.ros_type(type(msg)), records.to_cdr(msg), log, int(msg.stamp * 1e9))
+        m.finish()
+    assert w.skipped == {"not a wire message": 6} and w.written == len(rows) - 6 + 1
+    assert path.read_bytes() == out.read_bytes()
+
+
+def keys_pose(i: int) -> str:
+    from zenswarm.core import keys
+
+    return keys.sim_pose("demo", i)
