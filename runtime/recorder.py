@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import logging
+import operator
 import os
 import threading
 import time
@@ -40,6 +41,10 @@ FIFO_CAPACITY = 200_000        # samples held per subscription while the writer 
 #: between looks at the channels: each look writes what came meanwhile as one batch (~400
 #: messages at 1,000 robots and 20 Hz), and the recorder wakes 50 times a second, not 500
 PUMP_EVERY_S = 0.02
+
+
+_TOKEN = object()                 # a batch row that is a liveliness token's change, not data
+_TIME = operator.itemgetter(2)
 
 
 class _WholeWrites:
@@ -246,9 +251,17 @@ class Recorder:
         self._thread.start()
 
     def _pump(self) -> int:
-        """Write what the channels hold now, in one ``write_many``; how many samples that was."""
+        """Write what the channels hold now; how many samples that was.
+
+        The channels' samples are merged in time order before they are written (the file's clock
+        never goes back, so a sample behind one of another channel would be stamped at that one's
+        time): token changes first, stamped as they are taken, then the data, whose router
+        timestamps place them before or after each change."""
         batch = []
         take = batch.append
+        for sub in self._tokens:
+            while (sample := sub.try_recv()) is not None:
+                take((str(sample.key_expr), sample.kind == self._put, time.time_ns(), _TOKEN))
         for sub in self._subs:
             recv = sub.try_recv
             while (sample := recv()) is not None:
@@ -257,18 +270,22 @@ class Recorder:
                 take((str(sample.key_expr), sample.payload.to_bytes(),
                       ts.get_time_as_ntp64().as_nanos() if ts is not None else time.time_ns(),
                       att.to_bytes() if att is not None else None))
-        if batch:
-            self.writer.write_many(batch)
-            self.max_lag_s = max(self.max_lag_s, (time.time_ns() - min(s[2] for s in batch)) / 1e9)
-        n = len(batch)
-        for sub in self._tokens:
-            while (sample := sub.try_recv()) is not None:
-                self.writer.write_liveliness(str(sample.key_expr), sample.kind == self._put, time.time_ns())
-                n += 1
-        self.received += n
-        if n:
-            self._last_arrival = time.monotonic()
-        return n
+        if not batch:
+            return 0
+        batch.sort(key=_TIME)       # stable: each channel's own order stays
+        run = []
+        for row in batch:
+            if row[3] is _TOKEN:
+                self.writer.write_many(run)
+                run = []
+                self.writer.write_liveliness(row[0], row[1], row[2])
+            else:
+                run.append(row)
+        self.writer.write_many(run)
+        self.max_lag_s = max(self.max_lag_s, (time.time_ns() - batch[0][2]) / 1e9)
+        self.received += len(batch)
+        self._last_arrival = time.monotonic()
+        return len(batch)
 
     def _drain(self) -> None:
         next_flush = time.monotonic() + FLUSH_EVERY_S
