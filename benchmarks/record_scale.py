@@ -20,6 +20,7 @@ then reads the file back. Reports, per case:
   the messages it wrote and the ticks the world made): on a loaded machine the world falls short of
   the rate, the recorder's cost per tick does not.
 
+``--no-record`` runs the same launches without the recorder (the world's rate it would have).
 ``--writer`` measures the file writer alone, without the swarm: a 1,000-robot run's messages (each
 tick N poses, the frame and the clock), made once, written R times through ``RecordWriter`` in the
 batches the recorder hands it (what arrives in ``PUMP_EVERY_S`` at 20 Hz), the
@@ -77,7 +78,7 @@ class ObservedLauncher(MonitoredLauncher):
         super()._start_recorder(monitor)
 
 
-def run_case(n: int, rate: float, duration: float, workdir: Path) -> dict:
+def run_case(n: int, rate: float, duration: float, workdir: Path, record: bool = True) -> dict:
     side = math.sqrt(n / 12)
     path = workdir / f"record_{n}.toml"
     path.write_text(TEMPLATE.format(
@@ -87,13 +88,18 @@ def run_case(n: int, rate: float, duration: float, workdir: Path) -> dict:
     scn = load_scenario(path)
     mcap = workdir / f"record_{n}.mcap"
     opts = SessionOptions(swarm=f"rec{n}", endpoint=f"tcp/127.0.0.1:{free_port()}", insecure=True)
-    cfg = replace(settings_from(scn, path, None, False, True, mcap, None, False), progress=False)
+    cfg = replace(settings_from(scn, path, None, False, True, mcap if record else None, None, False), progress=False)
     launcher = ObservedLauncher(scn, opts, cfg, threading.Event())
     sampler = Sampler(launcher)
     sampler.start()
     load_before = load()
     s = launcher.run()
     sampler.done.set()
+    run_s = s["run_wall_s"]
+    if not record:      # the same launch without the recorder: the world's rate it would have
+        return {"n": n, "rate": rate, "record": False, "ticks": s["ticks"], "world_hz": (s["ticks"] - 1) / run_s,
+                "sim_cpu_pct": 100 * sampler.cpu_s("sim") / max(run_s, 1e-9), "run_wall_s": run_s,
+                "load_before": load_before, "load_after": load()}
     launcher._observer.close()
     sw = opts.swarm
     frames, by_key, t_first, t_last = [], Counter(), None, None
@@ -106,7 +112,6 @@ def run_case(n: int, rate: float, duration: float, workdir: Path) -> dict:
             t_last = f.t_s
     hosts_ok = all(sum(c for k, c in by_key.items() if k.startswith(f"zenswarm/{sw}/batch/")
                        and k.endswith(f"/{min(p['ids'])}-{max(p['ids'])}")) == p.get("sent") for p in s["processes"])
-    run_s = s["run_wall_s"]
     robot_s = n * max((t_last or 0.0) - (t_first or 0.0), 1e-9)
     rec = s.get("record", {})
     return {"n": n, "rate": rate, "hosts": len(s["processes"]), "ticks": s["ticks"], "frames_recorded": len(frames),
@@ -206,6 +211,7 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=20.0)
     ap.add_argument("--duration", type=float, default=10.0, help="sim seconds per case")
     ap.add_argument("--repeat", type=int, default=1, help="run every case this many times; medians at the end")
+    ap.add_argument("--no-record", action="store_true", help="the same launches without the recorder (the world's rate)")
     ap.add_argument("--writer", action="store_true", help="the file writer alone, on a synthetic run (no swarm)")
     ap.add_argument("--writer-ticks", type=int, default=40, help="--writer: ticks per pass")
     args = ap.parse_args()
@@ -216,14 +222,15 @@ def main() -> None:
             for _ in range(args.repeat):
                 t0 = time.monotonic()
                 row = (writer_case(n, args.writer_ticks, Path(tmp)) if args.writer
-                       else run_case(n, args.rate, args.duration, Path(tmp)))
+                       else run_case(n, args.rate, args.duration, Path(tmp), not args.no_record))
                 rows.append(row | {"wall_s": round(time.monotonic() - t0, 1)})
                 print(json.dumps(rows[-1]), flush=True)
             keys_ = (("cpu_us_per_message", "cores_at_20hz", "bytes_per_robot_s") if args.writer else
+                     ("world_hz", "sim_cpu_pct") if args.no_record else
                      ("world_hz", "recorder_cpu_us_per_message", "recorder_cores_at_rate", "recorder_cpu_pct",
                       "bytes_per_robot_s", "recorder_max_lag_s"))
             print(f"N={n}{' writer only' if args.writer else ''}: " + "; ".join(_spread(rows, k) for k in keys_)
-                  + ("" if args.writer else f"; every tick recorded in {sum(r['no_tick_dropped'] for r in rows)} of {len(rows)} runs")
+                  + ("" if args.writer or args.no_record else f"; every tick recorded in {sum(r['no_tick_dropped'] for r in rows)} of {len(rows)} runs")
                   + "  [load %.1f %.1f %.1f]" % os.getloadavg(), flush=True)
 
 

@@ -132,6 +132,9 @@ def _tls(identity: Path) -> dict:
             "transport/link/tls/connect_private_key": files["key.pem"]}
 
 
+DATA_QUEUE_BATCHES = 16
+
+
 def config_dict(opts: SessionOptions, role: str) -> dict:
     """The configuration overrides (key path -> value) for ``role`` 'hub' or 'client'."""
     if role not in ("hub", "client"):
@@ -143,6 +146,11 @@ def config_dict(opts: SessionOptions, role: str) -> dict:
         # no shared-memory transport: messages are ~100 bytes over loopback TCP, and its timer thread
         # and per-message checks cost each of 50 processes ~0.1 % of a core (docs/runtime.md)
         out["transport/shared_memory/enabled"] = False
+        # a tick of 1,000 robots is ~130 KB on a link that carries every pose (the recorder's): Zenoh's
+        # default data queue of 2 batches (64 KB each) fills when the receiver is scheduled late, and a
+        # put then waits 1 ms and is dropped while the hub reads no other link, so the world stalls
+        # too. 16 batches hold about 8 such ticks; they are allocated only when used (docs/runtime.md)
+        out["transport/link/tx/queue/size/data"] = DATA_QUEUE_BATCHES
         if role == "hub":
             out["mode"] = "router"
             out["listen/endpoints"] = [opts.endpoint]

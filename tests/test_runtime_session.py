@@ -32,6 +32,18 @@ def test_overrides_and_bad_values():
         config_dict(SessionOptions(), "boss")
 
 
+def test_every_session_queues_16_data_batches_unless_told_otherwise():
+    """A tick of 1,000 robots overflows Zenoh's default 2-batch data queue (docs/runtime.md, Records)."""
+    import json
+
+    queue = "transport/link/tx/queue/size"
+    for role in ("hub", "client"):
+        assert json.loads(zenoh_config(SessionOptions(insecure=True), role).get_json(queue))["data"] == 16
+    told = SessionOptions(insecure=True, zenoh_cfg=("transport/link/tx/queue/size/data:4",))
+    assert json.loads(zenoh_config(told, "hub").get_json(queue))["data"] == 4
+    assert json.loads(zenoh_config(SessionOptions(insecure=True), "hub").get_json(queue))["real_time"] == 2
+
+
 def test_client_without_hub_fails_with_one_line():
     with pytest.raises(ZenswarmError, match="cannot open Zenoh session"):
         open_session(options(), role="client", wait_s=0.2)
