@@ -175,7 +175,8 @@ class RecordWriter:
                 if got is None:
                     continue
                 data, publish_ns, seq = got
-            # one clock for the file: receive times never go back (the channels are drained in turn)
+            # one clock for the file: receive times never go back (a sample routed just before the
+            # last look's newest arrives in this look: it is stamped at that one's time)
             last = log_time_ns = max(log_time_ns, last)
             cid = channels.get((key, name))
             if cid is None:     # its channel record goes after the messages before it, as mcap's Writer puts it

@@ -161,8 +161,8 @@ def schema(ros_type_name: str) -> str:
 @cache
 def _direct(kind: type[wire.Message]) -> bool:
     """Can rosbags serialise the Struct itself? Its generated serialisers only read each field as an
-    attribute, so a type of plain fields (numbers, bools, strings: a pose, a clock, a command) needs
-    no rosbags message built first: a third of the recorder's time per message at 1,000 robots."""
+    attribute, so a type of plain fields with a string (a clock; those of fixed-size fields alone
+    take ``cdr_packer``) needs no rosbags message built first."""
     return all(how == "plain" for _, _, how, _ in _fields(kind))
 
 
