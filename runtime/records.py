@@ -23,8 +23,11 @@ tests/test_records.py):
     bytes (packed batch entries)     uint8[]           the ``ENTRY`` records, as sent
     list[float], list[int]           float64[], int64[]
     float | None, int | None         float64[<=1] ...  ROS has no optional: empty is None
-    dict (a density)                 string            its JSON; floats round-trip exactly
+    dict (a density)                 string            its JSON; floats round-trip exactly (*)
     ===============================  ================  ====================================
+
+(*) but a NaN's sign: JSON has one NaN. No receiver takes such a message (``wire.decode`` refuses
+non-finite numbers), so its replay, +NaN where -NaN was sent, is refused alike.
 
 The Struct's tag (``type`` on the wire) is the ROS type's name; ``v`` and ``stamp`` are fields.
 

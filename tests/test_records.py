@@ -24,12 +24,22 @@ def field_values(t):
     return st.binary(max_size=3 * wire.ENTRY.itemsize) if base is bytes else value_for(t)
 
 
+def _has_nan(v) -> bool:
+    if isinstance(v, float):
+        return math.isnan(v)
+    if isinstance(v, dict):
+        return any(_has_nan(x) for x in v.values())
+    return isinstance(v, list | tuple) and any(_has_nan(x) for x in v)
+
+
 @st.composite
 def messages(draw):
     kind = draw(st.sampled_from(wire.MESSAGES))
     values = {f.name: draw(field_values(f.type)) for f in msgspec.structs.fields(kind)}
     if any(isinstance(v, int) and not -(2**63) <= v < 2**63 for v in values.values()):
         reject()   # msgpack carries wider ints than ROS 2's int64; no zenswarm field holds one
+    if any(isinstance(v, dict) and _has_nan(v) for v in values.values()):
+        reject()   # a density's JSON has one NaN, without sign (runtime/records.py, the table's note)
     try:
         return kind(**values)
     except ValueError:  # a frame's ragged lists: refused at construction as at decode
