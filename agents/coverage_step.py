@@ -107,7 +107,8 @@ class CoverageStepper(Stepper):
         self.last_step = None                          # the last tick's HostStep (neighbours for the stats)
 
     def start(self, host) -> list:
-        from scipy.spatial import cKDTree  # noqa: F401 - imported before the first tick, not during it
+        if len(host.agents) * self.n > DENSE_PAIRS:   # a tree will be built: import scipy before the first tick
+            from scipy.spatial import cKDTree  # noqa: F401 - not during it (small hosts never need it: 0.13 s of CPU)
 
         self.host = host
         return []

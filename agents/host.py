@@ -36,7 +36,6 @@ import numpy as np
 
 from zenswarm.agents.densities import DensityFollower
 from zenswarm.agents.host_exchange import Exchange
-from zenswarm.agents.ros2_commands import HostRos2, frame_headings
 from zenswarm.agents.stepper import HostedAgent, Step, Stepper, Tick
 from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
@@ -114,6 +113,7 @@ class Host:
         self._exchange_cpu_s = 0.0
         self.ticks = 0
         self.last_cmds: dict[int, tuple[float, float]] = {}   # each agent's last command (its stats)
+        self.ros2 = None              # a ROS 2 run: the agents' cmd_vel (agents/ros2_commands.py), made in run()
 
     def _on_frame(self, sample) -> None:
         f = wire.decode(sample.payload, wire.Frame, self.stats)
@@ -199,7 +199,10 @@ class Host:
             for a in self.agents.values():
                 a.stats_pub = session.declare_publisher(keys.agent_stats(sw, a.id))
                 self._declare(a)
-            self.ros2 = HostRos2(session, self.scn, self.cfg.ids, self.cfg.agent.dt_s) if self.scn.ros2.enabled else None
+            if self.scn.ros2.enabled:    # rosbags' types: 0.1-0.2 s of CPU to import, only in a ROS 2 run
+                from zenswarm.agents.ros2_commands import HostRos2
+
+                self.ros2 = HostRos2(session, self.scn, self.cfg.ids, self.cfg.agent.dt_s)
             log.info("host up (pid %d, %d %s agents %s, law %s)", os.getpid(), len(self.agents), self.stepper.role,
                      ",".join(f"{lo}-{hi}" for lo, hi in self.chunks), self.cfg.agent.law)
             last_stats = 0.0
@@ -277,8 +280,7 @@ class Host:
         if st.v is not None:
             self._send_commands(k, ids, np.asarray(st.v, dtype=float).reshape(-1, 2))
             if self.ros2 is not None and frame is not None:
-                self.ros2.publish(k, ids.tolist(), np.asarray(st.v, dtype=float).reshape(-1, 2),
-                                  frame_headings(frame, ids.tolist()))
+                self.ros2.publish(k, ids.tolist(), np.asarray(st.v, dtype=float).reshape(-1, 2), frame)
         if frame is not None:
             self.loop.add(wire.age_s(frame))
         self.exchange.box.prune(k)

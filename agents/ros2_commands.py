@@ -41,14 +41,14 @@ class HostRos2:
         #: its loop, measured within one run (benchmarks/runtime_scale.py --ros2)
         self.cpu_s = 0.0
 
-    def publish(self, tick: int, ids, v_xy: np.ndarray, theta: np.ndarray) -> None:
-        """The tick's commands (planar velocities ``v_xy`` (n, 2) of robots ``ids`` at headings
-        ``theta``) as Twist, on every k-th tick."""
+    def publish(self, tick: int, ids, v_xy: np.ndarray, frame) -> None:
+        """The tick's commands (planar velocities ``v_xy`` (n, 2) of robots ``ids`` at their headings
+        in ``frame``) as Twist, on every k-th tick."""
         if tick % self.every:
             return
         cpu0 = time.thread_time()
         try:
-            self._publish(ids, v_xy, theta)
+            self._publish(ids, v_xy, frame_headings(frame, ids))
         finally:
             self.cpu_s += time.thread_time() - cpu0
 

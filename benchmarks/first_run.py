@@ -30,6 +30,7 @@ import resource
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from statistics import median
@@ -39,20 +40,66 @@ from zenswarm.core.session import free_port
 HERE = Path(__file__).resolve().parents[1]
 
 
-def launch(tree: Path, scratch: Path, case: str) -> dict:
-    """One ``zenswarm launch`` of the main job from ``tree``, its caches in ``scratch``."""
+def role_of(cmdline: list[str]) -> str:
+    """A launch's process by what it runs: launch, hub, kernels (coverage warm), sim, host, agent, ...
+
+    >>> role_of(["python", "-m", "zenswarm.cli.main", "-v", "host", "--ids", "0-5"]), role_of(["python", "-m", "zenswarm.runtime.hub"])
+    ('host', 'hub')
+    >>> role_of([".venv/bin/zenswarm", "launch", "x.toml"]), role_of(["python", "-m", "zenswarm.cli.main", "coverage", "warm"])
+    ('launch', 'kernels')
+    """
+    words = [w for w in cmdline[1:] if not w.startswith("-") and w != "zenswarm.cli.main" and not w.endswith("zenswarm")]
+    first = words[0].rsplit(".", 1)[-1] if words else "?"
+    return "kernels" if first == "coverage" else first
+
+
+def _cpu_by_pid(root: int) -> dict[int, tuple[str, float]]:
+    """Every live process under ``root`` (itself included): its role and CPU seconds so far."""
+    tick, out, todo = os.sysconf("SC_CLK_TCK"), {}, [root]
+    while todo:
+        pid = todo.pop()
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            with open(f"/proc/{pid}/cmdline") as f:
+                cmdline = f.read().split("\0")
+            for task in os.listdir(f"/proc/{pid}/task"):
+                with open(f"/proc/{pid}/task/{task}/children") as f:
+                    todo += [int(c) for c in f.read().split()]
+        except OSError:
+            continue      # gone meanwhile
+        out[pid] = (role_of(cmdline), (int(fields[11]) + int(fields[12])) / tick)
+    return out
+
+
+def launch(tree: Path, scratch: Path, case: str, agents_per_process: str | None = None) -> dict:
+    """One ``zenswarm launch`` of the main job from ``tree``, its caches in ``scratch``; its processes'
+    CPU seconds by role (``cpu_by_role``: the sum over that role's processes, read from /proc every
+    0.1 s, so the last 0.1 s of each is missed)."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(scratch / "numba"), XDG_STATE_HOME=str(scratch / "state"))
     summary = scratch / f"{case}.json"
     exe = tree / ".venv" / "bin" / "zenswarm"
     cmd = [str(exe if exe.exists() else Path(sys.executable).with_name("zenswarm")), "launch",
            "scenarios/coverage.toml", "--headless", "--summary", str(summary),
-           "--endpoint", f"tls/127.0.0.1:{free_port()}"]
+           "--endpoint", f"tls/127.0.0.1:{free_port()}",
+           *(["--agents-per-process", agents_per_process] if agents_per_process else [])]
     load = os.getloadavg()[0]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
+    with subprocess.Popen(cmd, cwd=tree, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as child:
+        seen: dict[int, tuple[str, float]] = {}
+        reader = threading.Thread(target=lambda: setattr(child, "out", child.communicate()))
+        reader.start()
+        while reader.is_alive():
+            for pid, (role, cpu) in _cpu_by_pid(child.pid).items():   # an exited child's cmdline is empty: keep its role
+                seen[pid] = (seen[pid][0] if role == "?" and pid in seen else role, cpu)
+            reader.join(0.1)
+    proc = subprocess.CompletedProcess(cmd, child.returncode, *child.out)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    by_role: dict[str, float] = {}
+    for role, cpu in seen.values():
+        by_role[role] = round(by_role.get(role, 0.0) + cpu, 2)
     if proc.returncode != 0:
         raise SystemExit(f"{tree}: launch failed ({proc.returncode}): {proc.stderr[-800:]}")
     s = json.loads(summary.read_text())
@@ -62,7 +109,8 @@ def launch(tree: Path, scratch: Path, case: str) -> dict:
             "cpu_s": round(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime, 2),
             "compile_cpu_s": float(compile_cpu.group(1)) if compile_cpu else None,
             "completed": s["completed"], "final_centroid_error": s["centroid_error"][-1],
-            "compiling_line": "compiling the coverage kernels once" in proc.stdout, "load_1min": round(load, 2)}
+            "compiling_line": "compiling the coverage kernels once" in proc.stdout, "load_1min": round(load, 2),
+            "processes": len(seen), "cpu_by_role": by_role}
 
 
 KERNEL_LOAD = """
@@ -87,6 +135,8 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tree", type=Path, action="append", default=[], help="another checkout to run too (its .venv)")
     ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--agents-per-process", metavar="K|auto", default=None,
+                    help="pass --agents-per-process to every launch (default: the scenario's)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     trees = [HERE, *(t.resolve() for t in args.tree)]
@@ -95,7 +145,7 @@ def main(argv=None) -> None:
         for tree in trees:
             with tempfile.TemporaryDirectory(prefix="zenswarm-first-run-") as scratch:
                 for case in ("cold", "cached"):
-                    rows.append(launch(tree, Path(scratch), case))
+                    rows.append(launch(tree, Path(scratch), case, args.agents_per_process))
                     rows[-1]["kernel_load_cpu_s"] = kernel_load(tree, Path(scratch)) if case == "cached" else None
                     if not args.json:
                         r = rows[-1]
@@ -106,6 +156,8 @@ def main(argv=None) -> None:
                               f"run {r['run_wall_s']:5.1f} s  cpu {r['cpu_s']:6.1f} s{compile_cpu}  load {r['load_1min']:5.2f}  "
                               f"error {r['final_centroid_error']:.4f}{'  (compiled)' if r['compiling_line'] else ''}",
                               flush=True)
+                        print(f"{'':28s} {case:6s} cpu by role ({r['processes']} processes): "
+                              + ", ".join(f"{k} {v:.1f}" for k, v in sorted(r["cpu_by_role"].items())), flush=True)
     ratios = compare(rows, trees) if len(trees) > 1 else []
     if args.json:
         print(json.dumps({"rows": rows, "ratios": ratios, "cpu_count": os.cpu_count()}))

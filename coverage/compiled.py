@@ -12,7 +12,9 @@ is compiled on its own, at most once per machine, through ``ensure_compiled(name
   stamp again, compiles the kernel (``warm``: one call of its Python wrapper) if it is still
   missing, writes the stamp and lets go. Processes that waited find the stamp and load from the
   cache. A kernel that calls another (``DEPENDS``) has that one made first, under its own lock,
-  so no two processes ever compile the same code at once.
+  so no two processes ever compile the same code at once; and before it waits on any lock, a
+  process first compiles whatever no other is compiling (agent_step's callees are kernels of
+  their own for that), so processes that start together on a cold cache share the compile.
 
 Each kind of process names what it calls (``USES``) and loads just that before it goes live
 (``load_kernels``). ``zenswarm launch`` compiles the uses of its run in a child process while the
@@ -89,10 +91,13 @@ def cache_dir() -> Path:
     return Path(kernels.agent_step._cache.cache_path)
 
 
-#: the kernels called from Python, each compiled (and stamped) on its own
-KERNELS = ("clip_cell", "agent_step", "khop_row", "agents_among", "khop_among", "khop_all")
+#: the kernels compiled (and stamped) on their own: those called from Python, and agent_step's three
+#: largest callees (75 % of its compile), which processes waiting for it compile meanwhile (``ensure_compiled``)
+KERNELS = ("clip_cell", "area_integrals", "face_integrals", "agent_step", "khop_row", "agents_among", "khop_among",
+           "khop_all")
 #: the kernels whose own compile builds another's: that one is made first (then loaded, not compiled twice)
-DEPENDS = {"khop_row": ("agent_step",), "agents_among": ("agent_step",), "khop_all": ("agents_among",)}
+DEPENDS = {"agent_step": ("clip_cell", "area_integrals", "face_integrals"), "khop_row": ("agent_step",),
+           "agents_among": ("agent_step",), "khop_all": ("agents_among",)}
 #: what each kind of process calls, in the order it needs it (``load_kernels``)
 USES = {
     "host": ("agents_among", "khop_among"),     # a host's agents (K >= 1) among the positions heard (agents/host.py)
@@ -140,8 +145,9 @@ def _stamp_path(name: str) -> Path:
 def _warm_one(name: str) -> None:
     """One call of the Python wrapper of kernel ``name`` on a small case: it compiles the kernel (or
     loads it from the cache) with exactly the argument types of real calls (read-only domains, fresh
-    positions, the wrappers' own copies); a signature missed here would be compiled by every process
-    on first use."""
+    positions, the wrappers' own copies; agent_step's callees, which have none, are called with the
+    types agent_step passes them); a signature missed here would be compiled by every process on
+    first use."""
     from zenswarm.core.density import Density
     from zenswarm.coverage.cells import voronoi_cell
     from zenswarm.coverage.integrals import local_quantities, quantities_among, stacked_quantities
@@ -152,6 +158,15 @@ def _warm_one(name: str) -> None:
     pts = np.random.default_rng(0).uniform(0.05, 0.95, size=(5, 2))
     if name == "clip_cell":
         voronoi_cell(square, [0.2, 0.3], {1: [0.7, 0.4]})
+    elif name in ("area_integrals", "face_integrals"):     # the argument types agent_step passes them
+        dens, floor = pack_density(density, 0.0)
+        tri, tri_hi, tri2, tri_hi2, seg, seg_hi = RULES
+        if name == "area_integrals":
+            closed = np.array(square + square[:1])
+            kernels.area_integrals(closed, 4, 0.5, 0.5, dens, floor, tri, tri_hi, tri2, tri_hi2, 1e-6, np.empty(7))
+        else:
+            kernels.face_integrals(0.0, 0.0, 1.0, 0.0, 0.5, 0.5, 0.5, 0.25, dens, floor, seg, seg_hi, 1e-6, np.ones(6),
+                                   np.empty(6))
     elif name in ("agent_step", "khop_row"):
         q = local_quantities(square, [0.2, 0.3], {1: [0.7, 0.4], 2: [0.5, 0.8]}, density, 0.0)
         if name == "khop_row":
@@ -202,25 +217,31 @@ def ensure_compiled(*names: str) -> bool:
         return False
     compiled_here = False
     with _GUARD:
+        for name in wanted:     # first whatever no other process is compiling: processes that would wait share the work
+            compiled_here |= _ensure_one(name, block=False)
         for name in wanted:
             compiled_here |= _ensure_one(name)
     return compiled_here
 
 
-def _ensure_one(name: str) -> bool:
+def _ensure_one(name: str, block: bool = True) -> bool:
+    """Kernel ``name``, its DEPENDS first, stamped or compiled here; whether this call compiled any.
+    Without ``block``, what another process is compiling (and what depends on it) is left for later."""
     if name in _READY:
         return False
     if name not in KERNELS:
         raise ZenswarmError(f"unknown kernel {name!r} (expected one of {', '.join(KERNELS)})")
     compiled_here = False
     for dep in DEPENDS.get(name, ()):
-        compiled_here |= _ensure_one(dep)
+        compiled_here |= _ensure_one(dep, block)
+    if not all(dep in _READY for dep in DEPENDS.get(name, ())):
+        return compiled_here
     try:
         stamp = _stamp_path(name)
         if not stamp.exists():
             stamp.parent.mkdir(parents=True, exist_ok=True)
             with open(stamp.parent / f"zenswarm-kernels-{name}.lock", "a") as lock:
-                fcntl.flock(lock, fcntl.LOCK_EX)
+                fcntl.flock(lock, fcntl.LOCK_EX if block else fcntl.LOCK_EX | fcntl.LOCK_NB)
                 try:
                     if not stamp.exists():
                         warm((name,))
@@ -228,6 +249,8 @@ def _ensure_one(name: str) -> bool:
                         stamp.write_text(f"compiled by pid {os.getpid()}\n")
                 finally:
                     fcntl.flock(lock, fcntl.LOCK_UN)
+    except BlockingIOError:
+        return compiled_here      # another process is compiling it
     except OSError:
         pass        # an unwritable cache: numba compiles in memory on first call, as without a cache
     _READY.add(name)

@@ -212,6 +212,7 @@ class MachineLauncher(Launcher):
             self._say(f"launch: {self.plan.machine}: router and {len(self.children)} hosts up "
                       f"(robots {ranges_text(i for g in self.groups for i in g) or 'none'}); logs in {self.logs}")
             self._await_kernels()
+            self._load_monitor_kernels()
             if not self.plan.runs_sim or self._wait_for_robots(monitor):   # else: robots missing, said
                 if self.plan.runs_sim:
                     self._start_sim()

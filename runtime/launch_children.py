@@ -237,11 +237,7 @@ class LaunchChildren:
                                                                *(f"--use={u}" for u in uses)])
 
     def _await_kernels(self) -> None:
-        """Until the kernels are compiled (the sim's deadline for every agent to go live starts after),
-        then the monitor's into this process while the agents start: loaded at its first sample, they
-        held up the supervision loop (0.3-0.4 s of CPU, seconds under load)."""
-        from zenswarm.coverage.compiled import load_kernels
-
+        """Until the kernels are compiled (the sim's deadline for every agent to go live starts after)."""
         c = self.children.get("kernels")
         while c is not None and c.alive() and not self.stop.wait(0.1):
             pass
@@ -251,6 +247,13 @@ class LaunchChildren:
         elif c is not None and c.proc.poll() is not None:
             self._say(f"launch: compiling the kernels failed (code {c.proc.returncode}; see {c.log_path}); "
                       f"the agents compile them")
+
+    def _load_monitor_kernels(self) -> None:
+        """The monitor's kernels into this process, while the agents load theirs: loaded at its first
+        sample, they held up the supervision loop (0.3-0.4 s of CPU, seconds under load); the launcher
+        loads them after it has started the sim, which they held up as long."""
+        from zenswarm.coverage.compiled import load_kernels
+
         load_kernels("monitor")
 
     def _opts(self, identity: str) -> SessionOptions:

@@ -105,6 +105,7 @@ class Launcher(LaunchChildren):
                                                        "--duration", str(self.cfg.duration_s), "--client",
                                                        "--density-log", str(self.logs / "density-log.jsonl"),
                                                        *self._ros2_flag(), *self._args("sim")])
+            self._load_monitor_kernels()
             if self.cfg.console_port is not None:
                 self._start_console()
             mode_name = "lockstep" if self.cfg.lockstep else "real time"

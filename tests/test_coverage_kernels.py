@@ -128,7 +128,8 @@ def test_khop_row_is_the_block_sum():
 @pytest.mark.timeout(900)     # one cold compile: ~12 s of CPU, minutes of wall on a loaded machine
 def test_a_cold_cache_compiles_each_kernel_in_one_process_and_only_what_is_used(tmp_path):
     """Two hosts and a monitor start at once on an empty cache: each kernel they use is compiled by
-    one process, the others wait and load it; kernels nobody uses are not compiled."""
+    one process (what one compiles, the others compile another part or wait and load it); kernels
+    nobody uses are not compiled."""
     code = textwrap.dedent("""
         import json, sys
         import numpy as np
@@ -140,7 +141,8 @@ def test_a_cold_cache_compiles_each_kernel_in_one_process_and_only_what_is_used(
         use = sys.argv[1]
         load_kernels(use)
         misses = lambda: {k: sum(getattr(kernels, k).stats.cache_misses.values())
-                          for k in ("agent_step", "khop_row", "agents_among", "khop_among", "khop_all")}
+                          for k in ("clip_cell", "area_integrals", "face_integrals", "agent_step", "khop_row",
+                                    "agents_among", "khop_among", "khop_all")}
         before = misses()
         square, d = [[0, 0], [1, 0], [1, 1], [0, 1]], Density(1.0)
         pts = np.array([[0.25, 0.5], [0.75, 0.5]])
@@ -157,6 +159,8 @@ def test_a_cold_cache_compiles_each_kernel_in_one_process_and_only_what_is_used(
              for use in ("host", "host", "monitor")]
     outs = [json.loads(p.communicate(timeout=800)[0]) for p in procs]
     compiled = {k: [o["compiled"][k] for o in outs] for k in outs[0]["compiled"]}
+    for part in ("clip_cell", "area_integrals", "face_integrals"):   # agent_step's callees: each by one process
+        assert sum(compiled[part]) == 1, compiled
     assert sum(compiled["agent_step"]) == 1             # inside agents_among: made first, by one process
     assert sum(compiled["agents_among"]) == 1           # the hosts' and the monitor's, by one of them
     assert compiled["khop_among"][2] == 0 and sum(compiled["khop_among"]) == 1
@@ -164,5 +168,6 @@ def test_a_cold_cache_compiles_each_kernel_in_one_process_and_only_what_is_used(
     assert not any(o["recompiled"] for o in outs)       # the real calls have the warmed signatures
     assert all(o["mass"] == pytest.approx(0.5, rel=1e-9) for o in outs)
     stamps = sorted(p.name.rsplit("-", 1)[1] for p in tmp_path.rglob("zenswarm-kernels-*.ok"))
-    assert stamps == ["agent_step.ok", "agents_among.ok", "khop_among.ok"]   # not clip_cell, khop_row, khop_all
+    assert stamps == ["agent_step.ok", "agents_among.ok", "area_integrals.ok", "clip_cell.ok", "face_integrals.ok",
+                      "khop_among.ok"]   # not khop_row, khop_all
     assert str(cache_dir()) != str(tmp_path)          # this process's own cache was left alone
