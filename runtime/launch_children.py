@@ -7,7 +7,9 @@ endpoint; joined instead if a router already listens there, so a second swarm ca
 insecure), the monitor (a client session in the launcher), on a cold numba cache a child that
 compiles the kernels this run uses, the viewer if wanted, one agent process per robot or hosts of K
 agents each (``agents_per_process``; or the TVD-C coordinator), which import while the kernels
-compile, then simworld once they are compiled. The world starts ticking when every agent is alive.
+compile and then compile the parts no other process is compiling (``coverage.compiled``), then
+simworld once they are compiled, and only then the monitor's kernels into the launcher (loading
+them first held up the sim's start). The world starts ticking when every agent is alive.
 Every child runs in its own process group (Ctrl-C reaches only the launcher, which stops them in
 order) and gets PR_SET_PDEATHSIG (``core/signals``), so even a SIGKILLed launcher leaves no orphans.
 """
