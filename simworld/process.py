@@ -27,7 +27,6 @@ from zenswarm.core.presence import Presence, link_lease_s
 from zenswarm.core.session import SessionOptions, open_session
 from zenswarm.simworld.density_keeper import DensityKeeper
 from zenswarm.simworld.lockstep import Gate, Watchdog
-from zenswarm.simworld.ros2_side import SimRos2
 from zenswarm.simworld.world import World
 
 log = logging.getLogger(__name__)
@@ -70,7 +69,7 @@ class Sim:
         self.clocks = ClockOffsets()      # each commanding source's clock, for the ages
         self.tick, self.t = 0, 0.0
         self._lock = threading.Lock()
-        self.ros2: SimRos2 | None = None
+        self.ros2 = None      # a ROS 2 run: simworld/ros2_side.py's SimRos2, made in run()
         self.last_poses: np.ndarray | None = None   # the tick's (n, 3) poses, real robots' included
         if scenario.ros2.enabled and scenario.ros2.robot and settings.mode == "lockstep":
             raise ZenswarmError("[[ros2.robot]]: real robots run in real time; set sim.mode = \"realtime\" or pass --realtime")
@@ -179,7 +178,10 @@ class Sim:
                          for i in range(self.n)]
             frame_pub = session.declare_publisher(keys.sim_frame(swarm))
             clock_pub = session.declare_publisher(keys.sim_clock(swarm))
-            self.ros2 = SimRos2(session, self.scn, self.n, self.cfg.dt_s, self._apply_edit) if self.scn.ros2.enabled else None
+            if self.scn.ros2.enabled:   # rosbags' types: imported only by a ROS 2 run
+                from zenswarm.simworld.ros2_side import SimRos2
+
+                self.ros2 = SimRos2(session, self.scn, self.n, self.cfg.dt_s, self._apply_edit)
             print(f"sim: {self.n} robots, {self.cfg.mode}, dt {self.cfg.dt_s} s, pid {os.getpid()}", flush=True)
             if self.keeper.current.version > 0:
                 session.put(keys.density_state(swarm), wire.encode(self.keeper.current))
