@@ -24,6 +24,8 @@ def coverage_scenario(tmp_path: Path, count: int, duration: float, swarm: str,
     opts = SessionOptions(swarm=swarm, endpoint=f"tls/127.0.0.1:{free_port()}")  # secure, as by default
     text = (ROOT / "scenarios" / "coverage.toml").read_text()
     text = text.replace("count = 12", f"count = {count}").replace("duration = 10.0", f"duration = {duration}")
+    # one process per robot (the main job runs hosts of 6): the tests name, stop and kill robots' processes
+    text = text.replace("agents_per_process = 6", "agents_per_process = 1")
     text += (f'\n[sim]\nmode = "realtime"\n[network]\nswarm = "{opts.swarm}"\nendpoint = "{opts.endpoint}"\n'
              f"[launch]\nsample_every_s = {sample_every_s}\n")
     path = tmp_path / "coverage_rt.toml"
