@@ -11,8 +11,10 @@ the machine's load hits them all. Figures: wall seconds of the whole command, it
 less the summary's ``run_wall_s``, first frame to last), the CPU seconds of the launcher and
 every process it started, the CPU seconds of the compile (the launch's ``coverage warm`` child, as the launch
 prints it; cold launches only), the CPU seconds a fresh process then takes to load the kernels of
-a host and the monitor from that cache (``kernel load``, on the cached row), and the load average
-before each launch. The machine's load changes
+a host and the monitor from that cache (``kernel load``, on the cached row), the CPU seconds of
+the launch's processes summed by role (``cpu_by_role``: launch, hub, kernels, sim, host or agent,
+read from /proc while they run), and the load average before each launch. ``--agents-per-process``
+passes that option to every launch (e.g. 1: the old layout, one process per robot). The machine's load changes
 wall times a lot, CPU seconds much less; compare trees within a round. With ``--tree``, the last
 lines give each tree's medians and their ratio to this checkout's.
 
