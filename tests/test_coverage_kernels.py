@@ -171,3 +171,33 @@ def test_a_cold_cache_compiles_each_kernel_in_one_process_and_only_what_is_used(
     assert stamps == ["agent_step.ok", "agents_among.ok", "area_integrals.ok", "clip_cell.ok", "face_integrals.ok",
                       "khop_among.ok"]   # not khop_row, khop_all
     assert str(cache_dir()) != str(tmp_path)          # this process's own cache was left alone
+
+
+@pytest.mark.processes
+@pytest.mark.timeout(900)     # two of agent_step's callees compiled: ~4 s of CPU, minutes of wall on a loaded machine
+def test_a_process_that_would_wait_compiles_the_parts_no_one_holds(tmp_path):
+    """While another process holds clip_cell's lock, a process making agent_step compiles its other
+    callees (each stamped) and leaves clip_cell and agent_step, which it cannot make yet, alone."""
+    import fcntl
+    import time
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    where = subprocess.run([sys.executable, "-c", "from zenswarm.coverage.compiled import cache_dir; print(cache_dir())"],
+                           env=env, capture_output=True, text=True, check=True).stdout.strip()
+    lock_path = tmp_path / where / "zenswarm-kernels-clip_cell.lock"
+    lock_path.parent.mkdir(parents=True, exist_ok=True)
+    stamps = lambda: sorted(p.name.rsplit("-", 1)[1] for p in tmp_path.rglob("zenswarm-kernels-*.ok"))  # noqa: E731
+    with open(lock_path, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)       # "another process" is compiling clip_cell
+        child = subprocess.Popen([sys.executable, "-c", "from zenswarm.coverage.compiled import ensure_compiled; "
+                                  "ensure_compiled('agent_step')"], env=env)
+        try:
+            deadline = time.monotonic() + 800
+            while stamps() != ["area_integrals.ok", "face_integrals.ok"] and child.poll() is None \
+                    and time.monotonic() < deadline:
+                time.sleep(0.2)
+            assert stamps() == ["area_integrals.ok", "face_integrals.ok"]
+            assert child.poll() is None             # waiting for clip_cell, then agent_step
+        finally:
+            child.kill()
+            child.wait()
