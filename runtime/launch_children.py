@@ -7,7 +7,9 @@ endpoint; joined instead if a router already listens there, so a second swarm ca
 insecure), the monitor (a client session in the launcher), on a cold numba cache a child that
 compiles the kernels this run uses, the viewer if wanted, one agent process per robot or hosts of K
 agents each (``agents_per_process``; or the TVD-C coordinator), which import while the kernels
-compile, then simworld once they are compiled. The world starts ticking when every agent is alive.
+compile and then compile the parts no other process is compiling (``coverage.compiled``), then
+simworld once they are compiled, and only then the monitor's kernels into the launcher (loading
+them first held up the sim's start). The world starts ticking when every agent is alive.
 Every child runs in its own process group (Ctrl-C reaches only the launcher, which stops them in
 order) and gets PR_SET_PDEATHSIG (``core/signals``), so even a SIGKILLed launcher leaves no orphans.
 """
@@ -237,11 +239,7 @@ class LaunchChildren:
                                                                *(f"--use={u}" for u in uses)])
 
     def _await_kernels(self) -> None:
-        """Until the kernels are compiled (the sim's deadline for every agent to go live starts after),
-        then the monitor's into this process while the agents start: loaded at its first sample, they
-        held up the supervision loop (0.3-0.4 s of CPU, seconds under load)."""
-        from zenswarm.coverage.compiled import load_kernels
-
+        """Until the kernels are compiled (the sim's deadline for every agent to go live starts after)."""
         c = self.children.get("kernels")
         while c is not None and c.alive() and not self.stop.wait(0.1):
             pass
@@ -251,6 +249,13 @@ class LaunchChildren:
         elif c is not None and c.proc.poll() is not None:
             self._say(f"launch: compiling the kernels failed (code {c.proc.returncode}; see {c.log_path}); "
                       f"the agents compile them")
+
+    def _load_monitor_kernels(self) -> None:
+        """The monitor's kernels into this process, while the agents load theirs: loaded at its first
+        sample, they held up the supervision loop (0.3-0.4 s of CPU, seconds under load); the launcher
+        loads them after it has started the sim, which they held up as long."""
+        from zenswarm.coverage.compiled import load_kernels
+
         load_kernels("monitor")
 
     def _opts(self, identity: str) -> SessionOptions:

@@ -128,7 +128,8 @@ def test_khop_row_is_the_block_sum():
 @pytest.mark.timeout(900)     # one cold compile: ~12 s of CPU, minutes of wall on a loaded machine
 def test_a_cold_cache_compiles_each_kernel_in_one_process_and_only_what_is_used(tmp_path):
     """Two hosts and a monitor start at once on an empty cache: each kernel they use is compiled by
-    one process, the others wait and load it; kernels nobody uses are not compiled."""
+    one process (what one compiles, the others compile another part or wait and load it); kernels
+    nobody uses are not compiled."""
     code = textwrap.dedent("""
         import json, sys
         import numpy as np
@@ -140,7 +141,8 @@ def test_a_cold_cache_compiles_each_kernel_in_one_process_and_only_what_is_used(
         use = sys.argv[1]
         load_kernels(use)
         misses = lambda: {k: sum(getattr(kernels, k).stats.cache_misses.values())
-                          for k in ("agent_step", "khop_row", "agents_among", "khop_among", "khop_all")}
+                          for k in ("clip_cell", "area_integrals", "face_integrals", "agent_step", "khop_row",
+                                    "agents_among", "khop_among", "khop_all")}
         before = misses()
         square, d = [[0, 0], [1, 0], [1, 1], [0, 1]], Density(1.0)
         pts = np.array([[0.25, 0.5], [0.75, 0.5]])
@@ -157,6 +159,8 @@ def test_a_cold_cache_compiles_each_kernel_in_one_process_and_only_what_is_used(
              for use in ("host", "host", "monitor")]
     outs = [json.loads(p.communicate(timeout=800)[0]) for p in procs]
     compiled = {k: [o["compiled"][k] for o in outs] for k in outs[0]["compiled"]}
+    for part in ("clip_cell", "area_integrals", "face_integrals"):   # agent_step's callees: each by one process
+        assert sum(compiled[part]) == 1, compiled
     assert sum(compiled["agent_step"]) == 1             # inside agents_among: made first, by one process
     assert sum(compiled["agents_among"]) == 1           # the hosts' and the monitor's, by one of them
     assert compiled["khop_among"][2] == 0 and sum(compiled["khop_among"]) == 1
@@ -164,5 +168,36 @@ def test_a_cold_cache_compiles_each_kernel_in_one_process_and_only_what_is_used(
     assert not any(o["recompiled"] for o in outs)       # the real calls have the warmed signatures
     assert all(o["mass"] == pytest.approx(0.5, rel=1e-9) for o in outs)
     stamps = sorted(p.name.rsplit("-", 1)[1] for p in tmp_path.rglob("zenswarm-kernels-*.ok"))
-    assert stamps == ["agent_step.ok", "agents_among.ok", "khop_among.ok"]   # not clip_cell, khop_row, khop_all
+    assert stamps == ["agent_step.ok", "agents_among.ok", "area_integrals.ok", "clip_cell.ok", "face_integrals.ok",
+                      "khop_among.ok"]   # not khop_row, khop_all
     assert str(cache_dir()) != str(tmp_path)          # this process's own cache was left alone
+
+
+@pytest.mark.processes
+@pytest.mark.timeout(900)     # two of agent_step's callees compiled: ~4 s of CPU, minutes of wall on a loaded machine
+def test_a_process_that_would_wait_compiles_the_parts_no_one_holds(tmp_path):
+    """While another process holds clip_cell's lock, a process making agent_step compiles its other
+    callees (each stamped) and leaves clip_cell and agent_step, which it cannot make yet, alone."""
+    import fcntl
+    import time
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    where = subprocess.run([sys.executable, "-c", "from zenswarm.coverage.compiled import cache_dir; print(cache_dir())"],
+                           env=env, capture_output=True, text=True, check=True).stdout.strip()
+    lock_path = tmp_path / where / "zenswarm-kernels-clip_cell.lock"
+    lock_path.parent.mkdir(parents=True, exist_ok=True)
+    stamps = lambda: sorted(p.name.rsplit("-", 1)[1] for p in tmp_path.rglob("zenswarm-kernels-*.ok"))  # noqa: E731
+    with open(lock_path, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)       # "another process" is compiling clip_cell
+        child = subprocess.Popen([sys.executable, "-c", "from zenswarm.coverage.compiled import ensure_compiled; "
+                                  "ensure_compiled('agent_step')"], env=env)
+        try:
+            deadline = time.monotonic() + 800
+            while stamps() != ["area_integrals.ok", "face_integrals.ok"] and child.poll() is None \
+                    and time.monotonic() < deadline:
+                time.sleep(0.2)
+            assert stamps() == ["area_integrals.ok", "face_integrals.ok"]
+            assert child.poll() is None             # waiting for clip_cell, then agent_step
+        finally:
+            child.kill()
+            child.wait()
