@@ -1,0 +1,71 @@
+"""The bridge's two hot MAVLink frames, without building a pymavlink message object.
+
+At 200 vehicles the bridge parses ~4,000 LOCAL_POSITION_NED a second and sends ~2,000
+SET_POSITION_TARGET_LOCAL_NED; pymavlink's generic parse (29 us a datagram) and encode + pack
+(25 us a setpoint) were a third of its CPU. Both frames are laid out here as pymavlink lays them
+out (MAVLink 2, unsigned: header, payload with its trailing zero bytes cut, CRC-16/MCRF4XX over
+header and payload plus the message's CRC_EXTRA), with pymavlink's own CRC (``mav.x25crc``) and
+its own payload ``struct`` (the message class's ``unpacker``). tests/test_bridge_frames.py checks
+byte equality against pymavlink's encode + pack, and equal fields against its parser, on random
+values and frames.
+
+Anything else (MAVLink 1, signed frames, other messages, more than one frame in a datagram, a bad
+CRC) is not handled here: ``local_position_ned`` returns None and the caller hands the datagram to
+pymavlink (core/mavlink_udp.py), which also counts what is bad.
+"""
+
+from __future__ import annotations
+
+import struct
+
+from pymavlink.dialects.v20 import common as mav
+
+_HEADER = struct.Struct("<BBBBBBBHB")   # magic, len, incompat, compat, seq, sysid, compid, msgid (24 bit)
+_CRC = struct.Struct("<H")
+_MAGIC_V2 = 0xFD
+
+_SETPOINT = mav.MAVLink_set_position_target_local_ned_message
+_SETPOINT_EXTRA = bytes([_SETPOINT.crc_extra])
+_LOCAL = mav.MAVLink_local_position_ned_message
+_LOCAL_EXTRA = bytes([_LOCAL.crc_extra])
+_LOCAL_SIZE = _LOCAL.unpacker.size
+_LOCAL_ID = mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+
+
+def _frame(link_mav, msg_id: int, crc_extra: bytes, payload: bytes) -> bytes:
+    """One unsigned MAVLink 2 frame from ``link_mav``'s system, component and sequence number."""
+    body = payload.rstrip(b"\0") or payload[:1]   # MAVLink 2 cuts trailing zeros, keeps one byte
+    header = _HEADER.pack(_MAGIC_V2, len(body), 0, 0, link_mav.seq, link_mav.srcSystem, link_mav.srcComponent,
+                          msg_id & 0xFFFF, msg_id >> 16)
+    crc = mav.x25crc(header[1:] + body)
+    crc.accumulate(crc_extra)
+    return header + body + _CRC.pack(crc.crc)
+
+
+def velocity_setpoint(link_mav, time_boot_ms: int, target_system: int, target_component: int,
+                      coordinate_frame: int, type_mask: int, vx: float, vy: float, vz: float) -> bytes:
+    """SET_POSITION_TARGET_LOCAL_NED carrying a velocity only (position, acceleration, yaw zero),
+    as ``link_mav.set_position_target_local_ned_encode(...).pack(link_mav)`` packs it; a signing
+    link packs through pymavlink (the signature needs its state)."""
+    if link_mav.signing.sign_outgoing:
+        return link_mav.set_position_target_local_ned_encode(
+            time_boot_ms, target_system, target_component, coordinate_frame, type_mask,
+            0, 0, 0, vx, vy, vz, 0, 0, 0, 0, 0).pack(link_mav)
+    payload = _SETPOINT.unpacker.pack(time_boot_ms, 0, 0, 0, vx, vy, vz, 0, 0, 0, 0, 0, type_mask,
+                                      target_system, target_component, coordinate_frame)
+    return _frame(link_mav, mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED, _SETPOINT_EXTRA, payload)
+
+
+def local_position_ned(data: bytes) -> tuple | None:
+    """``(system, component, time_boot_ms, x, y, z, vx, vy, vz)`` of a datagram that is exactly one
+    valid unsigned MAVLink 2 LOCAL_POSITION_NED frame; None for anything else (pymavlink's turn)."""
+    if len(data) < 13 or data[0] != _MAGIC_V2 or data[2] != 0 or len(data) != 12 + data[1]:
+        return None
+    if data[7] | (data[8] << 8) | (data[9] << 16) != _LOCAL_ID or data[1] > _LOCAL_SIZE:
+        return None
+    crc = mav.x25crc(data[1:-2])
+    crc.accumulate(_LOCAL_EXTRA)
+    if crc.crc != data[-2] | (data[-1] << 8):
+        return None
+    payload = data[10:-2]
+    return (data[5], data[6], *_LOCAL.unpacker.unpack(payload + bytes(_LOCAL_SIZE - len(payload))))
