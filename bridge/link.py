@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
+from zenswarm.bridge.frames import velocity_setpoint
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.simworld.telemetry import global_to_local
 
@@ -84,6 +85,37 @@ class VehicleTelemetry:
     received_at: float = -math.inf
 
 
+def vector3(values) -> tuple[float, float, float]:
+    """1-3 numbers as plain floats (x, y, z), the missing ones 0.
+
+    >>> vector3([0.5, -1]), vector3(np.array([1.0, 2.0, 3.0])), vector3([])
+    ((0.5, -1.0, 0.0), (1.0, 2.0, 3.0), (0.0, 0.0, 0.0))
+    """
+    v = tuple(float(x) for x in (values.ravel().tolist() if isinstance(values, np.ndarray) else values))
+    if len(v) > 3:
+        raise ValueError(f"a velocity has at most 3 components, got {len(v)}")
+    return v + (0.0,) * (3 - len(v))
+
+
+class VelocitySetpoint:
+    """A SET_POSITION_TARGET_LOCAL_NED (velocity only, NED) that ``poll`` puts out: it reads like
+    pymavlink's message (``get_type``, ``vx``, ``vy``, ``vz``) and packs to the same bytes
+    (bridge/frames.py), without pymavlink's encode + pack (25 us, 2,000 a second at 200 vehicles)."""
+
+    __slots__ = ("time_boot_ms", "target_system", "vx", "vy", "vz")
+
+    def __init__(self, time_boot_ms: int, target_system: int, vx: float, vy: float, vz: float):
+        self.time_boot_ms, self.target_system, self.vx, self.vy, self.vz = time_boot_ms, target_system, vx, vy, vz
+
+    @staticmethod
+    def get_type() -> str:
+        return "SET_POSITION_TARGET_LOCAL_NED"
+
+    def pack(self, link_mav) -> bytes:
+        return velocity_setpoint(link_mav, self.time_boot_ms, self.target_system, 1, mav.MAV_FRAME_LOCAL_NED,
+                                 VELOCITY_MASK, self.vx, self.vy, self.vz)
+
+
 class VehicleLink:
     STEPS = ("heartbeat", "rates", "home", "guided", "arm", "takeoff", "climb", "stream", "offboard", "ready")
 
@@ -106,7 +138,7 @@ class VehicleLink:
         self._rates_left: list[tuple[int, float]] = []
         self.home_world: np.ndarray | None = None
         self._offboard_accepted_at = -math.inf
-        self.setpoint_world: np.ndarray | None = None
+        self.setpoint_world: tuple[float, float, float] | None = None
         self.setpoint_stamp = -math.inf
         self.counters = {"received": 0, "setpoints_sent": 0, "heartbeats": 0, "acks": 0, "unexpected": 0,
                          "link_losses": 0, "retries": 0, "refused_setpoints": 0}
@@ -114,13 +146,13 @@ class VehicleLink:
 
     # ------------------------------------------------------------------ input from the agent
     def set_velocity(self, velocity_world_m_s, now: float) -> None:
-        """Take the agent's setpoint; a non-finite or absurd one (beyond ``max_setpoint_m_s``) is
-        refused and counted, and the vehicle keeps the last good one until it goes stale."""
-        v = np.zeros(3)
-        given = np.asarray(velocity_world_m_s, dtype=float).reshape(-1)
-        v[: len(given)] = given
-        if np.all(np.isfinite(v)) and np.max(np.abs(v)) <= self.settings.max_setpoint_m_s:
-            self._new_setpoint |= self.setpoint_world is None or not np.array_equal(v, self.setpoint_world)
+        """Take the agent's setpoint (1-3 components, the rest 0); a non-finite or absurd one
+        (beyond ``max_setpoint_m_s``) is refused and counted, and the vehicle keeps the last good
+        one until it goes stale. Plain floats: at 200 vehicles numpy's per-call cost on 3-vectors
+        made this a quarter of the bridge's CPU."""
+        v = vector3(velocity_world_m_s)
+        if all(abs(x) <= self.settings.max_setpoint_m_s for x in v):   # NaN compares False
+            self._new_setpoint |= v != self.setpoint_world
             self.setpoint_world, self.setpoint_stamp = v, now
         else:
             self.counters["refused_setpoints"] += 1
@@ -146,11 +178,7 @@ class VehicleLink:
             if self.step == "heartbeat":
                 self._begin_rates()
         elif kind == "LOCAL_POSITION_NED":
-            home = self.home_world if self.home_world is not None else np.zeros(3)
-            t.position_m = home + np.array([msg.y, msg.x, -msg.z])
-            t.velocity_m_s = np.array([msg.vy, msg.vx, -msg.vz])
-            t.vehicle_time_s = msg.time_boot_ms / 1000.0
-            t.received_at = now
+            self._local_position(msg.time_boot_ms, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, now)
         elif kind == "EXTENDED_SYS_STATE":
             t.landed_state = msg.landed_state
         elif kind == "COMMAND_ACK":
@@ -167,6 +195,22 @@ class VehicleLink:
             pass
         else:
             self.counters["unexpected"] += 1
+
+    def on_local_position(self, system: int, component: int, time_boot_ms: int, x: float, y: float, z: float,
+                          vx: float, vy: float, vz: float, now: float) -> None:
+        """``on_message`` for a LOCAL_POSITION_NED read without pymavlink (bridge/frames.py)."""
+        if system != self.system_id:
+            return
+        self.counters["received"] += 1
+        self._local_position(time_boot_ms, x, y, z, vx, vy, vz, now)
+
+    def _local_position(self, time_boot_ms, x, y, z, vx, vy, vz, now: float) -> None:
+        t, home = self.telemetry, self.home_world
+        hx, hy, hz = (0.0, 0.0, 0.0) if home is None else home
+        t.position_m = np.array([hx + y, hy + x, hz - z])
+        t.velocity_m_s = np.array([vy, vx, -vz])
+        t.vehicle_time_s = time_boot_ms / 1000.0
+        t.received_at = now
 
     @property
     def in_offboard(self) -> bool:
@@ -298,14 +342,25 @@ class VehicleLink:
         if streaming and (now >= self._next_setpoint or self._new_setpoint):
             v = self.setpoint_world if self._fresh_setpoint(now) else None
             if v is None and (self.step in ("stream", "offboard") or self.setpoint_world is None):
-                v = np.zeros(3)  # hold while entering offboard and until the agent's first setpoint
+                v = (0.0, 0.0, 0.0)  # hold while entering offboard and until the agent's first setpoint
             if v is not None:
-                out.append(self.mav.set_position_target_local_ned_encode(
-                    int(now * 1000) & 0xFFFFFFFF, self.system_id, 1, mav.MAV_FRAME_LOCAL_NED, VELOCITY_MASK,
-                    0, 0, 0, float(v[1]), float(v[0]), float(-v[2]), 0, 0, 0, 0, 0))
+                out.append(VelocitySetpoint(int(now * 1000) & 0xFFFFFFFF, self.system_id, v[1], v[0], -v[2]))
                 self.counters["setpoints_sent"] += 1
             period = 1.0 / self.settings.stream_hz
             # the stream keeps its phase, or starts a new one from a forwarded new setpoint
             self._next_setpoint = now + period if self._new_setpoint else max(self._next_setpoint, now - period) + period
             self._new_setpoint = False
         return out
+
+    def next_poll_at(self, now: float) -> float:
+        """When ``poll`` next has anything to do, if no message and no setpoint arrive before (either
+        makes it due at once, except a LOCAL_POSITION_NED while ready: nothing the steady stream
+        decides reads it). ``now`` during bring-up, with a command pending or a new setpoint to
+        forward; streaming, the next of the ground-station heartbeat, the link timeout and the
+        stream's slot; without a link, its heartbeat. The runner polls only the links that are due:
+        at 200 vehicles, 2,200 polls a second instead of 20,000 (bridge/runner.py)."""
+        if not self.alive or self.step == "failed":
+            return self._next_gcs_heartbeat
+        if self.step != "ready" or self._pending is not None or self._new_setpoint:
+            return now
+        return min(self._next_gcs_heartbeat, self.last_heartbeat + self.settings.link_timeout_s, self._next_setpoint)

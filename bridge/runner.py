@@ -10,6 +10,12 @@ commands by vehicle id. Nothing here knows Zenoh:
 and ``on_alive(index, alive)`` reports link loss and recovery; bridge/zenoh_bridge.py wires them
 to the wire language.
 
+One loop, batched where 200 vehicles made it count (measured at 200, docs/uav.md): the agents'
+setpoints are queued by ``set_velocity`` (any thread, no lock) and taken by the loop before its
+poll; a link is polled only when it is due (``VehicleLink.next_poll_at``: every 10 ms tick during
+bring-up, about 11 times a second streaming); LOCAL_POSITION_NED, most of what arrives, and the
+setpoints sent are read and packed by bridge/frames.py, the rest by pymavlink.
+
 Errors are counted, never fatal: a malformed datagram (``bad_datagrams``), a send that fails
 (``send_errors``), a vehicle that refuses its bring-up (``link.error``, logged once).
 
@@ -25,15 +31,18 @@ is the MAVLink side's share.
 from __future__ import annotations
 
 import logging
+import math
 import selectors
 import socket
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
-from zenswarm.bridge.link import LinkSettings, VehicleLink
+from zenswarm.bridge.frames import local_position_ned
+from zenswarm.bridge.link import LinkSettings, VehicleLink, vector3
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.mavlink_udp import HOST, parse_datagram
 
@@ -43,8 +52,8 @@ log = logging.getLogger(__name__)
 @dataclass
 class _Probe:
     stamp_wall: float
-    v0: np.ndarray
-    dv: np.ndarray
+    v0: tuple[float, float, float]
+    dv: tuple[float, float, float]
 
 
 class BridgeRunner:
@@ -75,11 +84,12 @@ class BridgeRunner:
         for p in self.parsers:
             p.robust_parsing = True
         self.on_state, self.on_alive = on_state, on_alive
-        self.lock = threading.Lock()
         self.bad_datagrams = [0] * count
         self.send_errors = [0] * count
         self.probe_min = probe_min_m_s
-        self._last_cmd = [np.zeros(3) for _ in range(count)]
+        self._inbox: deque = deque()   # (index, velocity, agent stamp, monotonic, wall) from the agents' thread
+        self._due = np.zeros(count)    # when each link's poll next has work (VehicleLink.next_poll_at)
+        self._last_cmd = [(0.0, 0.0, 0.0)] * count
         self._probes: list[_Probe | None] = [None] * count
         self.latencies_s: list[list[float]] = [[] for _ in range(count)]
         self.to_bridge_s: list[float] = []  # agent stamp -> bridge, of every probe opened
@@ -91,20 +101,23 @@ class BridgeRunner:
         return vehicle_id in self._row
 
     def set_velocity(self, vehicle_id: int, velocity_world_m_s, stamp_wall: float | None = None) -> None:
-        index = self._row[vehicle_id]
-        v = np.zeros(3)
-        given = np.asarray(velocity_world_m_s, dtype=float).reshape(-1)
-        v[: len(given)] = given
-        now = time.monotonic()
-        with self.lock:
-            link = self.links[index]
-            link.set_velocity(v, now)
-            dv = v - self._last_cmd[index]
-            if (self._probes[index] is None and link.ready and stamp_wall is not None
-                    and float(np.linalg.norm(dv)) > self.probe_min):
-                self._probes[index] = _Probe(stamp_wall, link.telemetry.velocity_m_s.copy(), dv)
-                self.to_bridge_s.append(time.time() - stamp_wall)
-            self._last_cmd[index] = v
+        """Queue an agent's setpoint; the loop forwards it at its next poll (within one tick)."""
+        self._inbox.append((self._row[vehicle_id], velocity_world_m_s, stamp_wall, time.monotonic(), time.time()))
+
+    def _take_setpoints(self) -> None:
+        inbox = self._inbox
+        for _ in range(len(inbox)):    # deque.popleft is atomic: appends meanwhile wait for the next tick
+            i, velocity, stamp_wall, now, wall = inbox.popleft()
+            link = self.links[i]
+            link.set_velocity(velocity, now)
+            v, last = vector3(velocity), self._last_cmd[i]
+            dv = (v[0] - last[0], v[1] - last[1], v[2] - last[2])
+            if (self._probes[i] is None and link.ready and stamp_wall is not None
+                    and math.hypot(*dv) > self.probe_min):
+                self._probes[i] = _Probe(stamp_wall, tuple(link.telemetry.velocity_m_s.tolist()), dv)
+                self.to_bridge_s.append(wall - stamp_wall)
+            self._last_cmd[i] = v
+            self._due[i] = 0.0
 
     # --------------------------------------------------------------- loop
     def run(self, stop: threading.Event, tick_s: float = 0.01) -> None:
@@ -114,11 +127,12 @@ class BridgeRunner:
                 self._receive(key.data)
             now = time.monotonic()
             if now >= next_tick:
+                self._take_setpoints()
                 self._poll(now)
                 next_tick = max(next_tick + tick_s, now)
 
     def _receive(self, i: int) -> None:
-        sock = self.socks[i]
+        sock, link = self.socks[i], self.links[i]
         while True:
             try:
                 data, addr = sock.recvfrom(4096)
@@ -128,56 +142,65 @@ class BridgeRunner:
                 self.bad_datagrams[i] += 1
                 return
             self.remotes[i] = addr
+            now = time.monotonic()
+            position = local_position_ned(data)
+            if position is not None:   # most datagrams; poll needs nothing from them while ready
+                link.on_local_position(*position, now)
+                self._on_position(i, link, now)
+                continue
             messages, bad = parse_datagram(self.parsers[i], data)
             self.bad_datagrams[i] += bad
-            now = time.monotonic()
-            with self.lock:
-                link = self.links[i]
-                for msg in messages:
-                    link.on_message(msg, now)
-                    if msg.get_type() == "LOCAL_POSITION_NED":
-                        self._close_probe(i, link)
-                        if self.on_state is not None:
-                            self.on_state(self.ids[i], link, now)
+            for msg in messages:
+                link.on_message(msg, now)
+                if msg.get_type() == "LOCAL_POSITION_NED":
+                    self._on_position(i, link, now)
+            if messages:
+                self._due[i] = 0.0
+
+    def _on_position(self, i: int, link: VehicleLink, now: float) -> None:
+        self._close_probe(i, link)
+        if self.on_state is not None:
+            self.on_state(self.ids[i], link, now)
 
     def _close_probe(self, i: int, link: VehicleLink) -> None:
         probe = self._probes[i]
         if probe is None:
             return
-        moved = link.telemetry.velocity_m_s - probe.v0
-        if float(moved @ probe.dv) >= 0.1 * float(probe.dv @ probe.dv):
+        v, v0, dv = link.telemetry.velocity_m_s, probe.v0, probe.dv
+        moved = (float(v[0]) - v0[0]) * dv[0] + (float(v[1]) - v0[1]) * dv[1] + (float(v[2]) - v0[2]) * dv[2]
+        if moved >= 0.1 * (dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]):
             self.latencies_s[i].append(time.time() - probe.stamp_wall)
             self._probes[i] = None
         elif time.time() - probe.stamp_wall > 5.0:
             self._probes[i] = None  # never reached (saturated by wind, or overridden): drop it
 
     def _poll(self, now: float) -> None:
-        with self.lock:
-            for i, link in enumerate(self.links):
-                out = link.poll(now)
-                for msg in out:
-                    data = msg.pack(link.mav)
-                    link.mav.seq = (link.mav.seq + 1) % 256
-                    try:
-                        self.socks[i].sendto(data, self.remotes[i])
-                    except OSError:
-                        self.send_errors[i] += 1
-                if link.alive != self._alive[i]:
-                    self._alive[i] = link.alive
-                    log.info("vehicle %d link %s", i + 1, "up" if link.alive else "lost")
-                    if self.on_alive is not None:
-                        self.on_alive(self.ids[i], link.alive)
-                if link.error is not None and i not in self._reported_errors:
-                    self._reported_errors.add(i)
-                    log.error("%s", link.error)
+        for i in np.flatnonzero(self._due <= now).tolist():
+            link = self.links[i]
+            for msg in link.poll(now):
+                data = msg.pack(link.mav)
+                link.mav.seq = (link.mav.seq + 1) % 256
+                try:
+                    self.socks[i].sendto(data, self.remotes[i])
+                except OSError:
+                    self.send_errors[i] += 1
+            if link.alive != self._alive[i]:
+                self._alive[i] = link.alive
+                log.info("vehicle %d link %s", i + 1, "up" if link.alive else "lost")
+                if self.on_alive is not None:
+                    self.on_alive(self.ids[i], link.alive)
+            if link.error is not None and i not in self._reported_errors:
+                self._reported_errors.add(i)
+                log.error("%s", link.error)
+            self._due[i] = link.next_poll_at(now)
 
     def stats(self) -> list[dict]:
-        with self.lock:
-            return [{"system_id": link.system_id, "step": link.step, "alive": link.alive,
-                     "bad_datagrams": self.bad_datagrams[i], "send_errors": self.send_errors[i],
-                     "error": str(link.error) if link.error else None,
-                     "loss_vehicle_times_s": list(link.loss_vehicle_times_s), **link.counters}
-                    for i, link in enumerate(self.links)]
+        """Per-vehicle counters; call it from the loop's thread (or once the loop has returned)."""
+        return [{"system_id": link.system_id, "step": link.step, "alive": link.alive,
+                 "bad_datagrams": self.bad_datagrams[i], "send_errors": self.send_errors[i],
+                 "error": str(link.error) if link.error else None,
+                 "loss_vehicle_times_s": list(link.loss_vehicle_times_s), **link.counters}
+                for i, link in enumerate(self.links)]
 
     def close(self) -> None:
         for sock in self.socks:

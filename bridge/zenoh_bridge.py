@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import threading
 import time
 
@@ -61,11 +62,11 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = 
 
         def on_state(i, link, now):
             t = link.telemetry
-            if np.isnan(t.position_m).any() or link.home_world is None:
+            p, v = t.position_m.tolist(), t.velocity_m_s.tolist()
+            if link.home_world is None or any(map(math.isnan, p)):
                 return
-            p, v = t.position_m, t.velocity_m_s
-            msg = wire.VehicleState(id=i, t_s=t.vehicle_time_s, x_m=float(p[0]), y_m=float(p[1]), z_m=float(p[2]),
-                                    vx_m_s=float(v[0]), vy_m_s=float(v[1]), vz_m_s=float(v[2]), armed=t.armed,
+            msg = wire.VehicleState(id=i, t_s=t.vehicle_time_s, x_m=p[0], y_m=p[1], z_m=p[2],
+                                    vx_m_s=v[0], vy_m_s=v[1], vz_m_s=v[2], armed=t.armed,
                                     mode=t.custom_mode, ready=link.ready, stamp=time.time())
             pubs[i].put(wire.encode(msg))
             published[i] += 1

@@ -116,3 +116,41 @@ def test_a_new_setpoint_goes_out_at_the_next_poll_and_a_repeated_one_waits_for_i
     link.set_velocity([0.4, 0.0], t + 0.003)  # the same again: the stream's 10 Hz carries it
     assert not setpoints(t + 0.004) and not setpoints(t + 0.1)
     assert setpoints(t + 0.102)
+
+
+def test_polling_only_when_due_sends_what_polling_every_tick_sends():
+    """The runner polls a link only at ``next_poll_at`` or after a message or setpoint (not after a
+    LOCAL_POSITION_NED while ready); that must send the same frames at the same times as polling
+    every 10 ms tick, through bring-up, the stream, a stale agent (failsafe, re-entry) and a lost link."""
+
+    def fly(every_tick):
+        ap = Autopilot(AutopilotConfig(), UniformWind((0.2, 0.1)))
+        link = VehicleLink(1)
+        sent, due = [], 0.0
+        for k in range(1, 3600):                          # 36 s on the 10 ms tick
+            t = round(k * 0.01, 6)
+            if k % 10 == 3 and not (20.0 <= t < 22.0 or 26.0 <= t < 29.5):   # a 10 Hz agent, now and then stale
+                link.set_velocity([0.3 * ((k // 20) % 3 - 1), 0.2], t)     # a new command every other round
+                due = min(due, t)
+            if every_tick or t >= due:
+                replied = False
+                for msg in link.poll(t):
+                    data = msg.pack(link.mav)
+                    link.mav.seq = (link.mav.seq + 1) % 256
+                    sent.append((t, data))
+                    for m in PARSER.parse_buffer(data) or []:
+                        for reply in ap.handle(m, t):
+                            link.on_message(PARSER.parse_buffer(reply.pack(ap.encoder.mav))[0], t)
+                            replied = True
+                due = t if replied else link.next_poll_at(t)   # a reply: due at the next tick
+            if k % 2 == 0 and not 26.0 <= t < 29.5:           # the vehicle's 50 Hz tick; silent 3.5 s
+                for msg in ap.tick(t):
+                    link.on_message(PARSER.parse_buffer(msg.pack(ap.encoder.mav))[0], t)
+                    if msg.get_type() != "LOCAL_POSITION_NED" or link.step != "ready":
+                        due = min(due, t)
+        return sent, link.counters, ap.counters
+
+    every, due_only = fly(True), fly(False)
+    assert every[1]["link_losses"] == 1 and every[2]["failsafes"] >= 1 and every[1]["setpoints_sent"] > 200
+    assert due_only[1] == every[1] and due_only[2] == every[2]
+    assert due_only[0] == every[0]
