@@ -9,9 +9,12 @@ its own payload ``struct`` (the message class's ``unpacker``). tests/test_bridge
 byte equality against pymavlink's encode + pack, and equal fields against its parser, on random
 values and frames.
 
-Anything else (MAVLink 1, signed frames, other messages, more than one frame in a datagram, a bad
-CRC) is not handled here: ``local_position_ned`` returns None and the caller hands the datagram to
-pymavlink (core/mavlink_udp.py), which also counts what is bad.
+``frame_id`` reads which message a datagram carries, so that the bridge counts the ones it
+ignores (ATTITUDE at 10 Hz and GLOBAL_POSITION_INT at 5 Hz from every vehicle: two in five of all
+datagrams) without decoding them. Anything else (MAVLink 1, signed frames, more than one frame in
+a datagram, a bad CRC, a message pymavlink's dialect does not know) is not handled here: both
+return None and the caller hands the datagram to pymavlink (core/mavlink_udp.py), which also
+counts what is bad.
 """
 
 from __future__ import annotations
@@ -27,7 +30,6 @@ _MAGIC_V2 = 0xFD
 _SETPOINT = mav.MAVLink_set_position_target_local_ned_message
 _SETPOINT_EXTRA = bytes([_SETPOINT.crc_extra])
 _LOCAL = mav.MAVLink_local_position_ned_message
-_LOCAL_EXTRA = bytes([_LOCAL.crc_extra])
 _LOCAL_SIZE = _LOCAL.unpacker.size
 _LOCAL_ID = mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 
@@ -56,16 +58,33 @@ def velocity_setpoint(link_mav, time_boot_ms: int, target_system: int, target_co
     return _frame(link_mav, mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED, _SETPOINT_EXTRA, payload)
 
 
+def frame_id(data: bytes) -> tuple[int, int, int] | None:
+    """``(system, component, message id)`` of a datagram that is exactly one unsigned MAVLink 2
+    frame, of a message the dialect knows, with a valid CRC; None for anything else."""
+    if len(data) < 13 or data[0] != _MAGIC_V2 or data[2] != 0 or len(data) != 12 + data[1]:
+        return None
+    msg_id = data[7] | (data[8] << 8) | (data[9] << 16)
+    kind = mav.mavlink_map.get(msg_id)
+    if kind is None or data[1] > kind.unpacker.size:
+        return None
+    crc = mav.x25crc(data[1:-2])
+    crc.accumulate(bytes([kind.crc_extra]))
+    if crc.crc != data[-2] | (data[-1] << 8):
+        return None
+    return data[5], data[6], msg_id
+
+
 def local_position_ned(data: bytes) -> tuple | None:
     """``(system, component, time_boot_ms, x, y, z, vx, vy, vz)`` of a datagram that is exactly one
     valid unsigned MAVLink 2 LOCAL_POSITION_NED frame; None for anything else (pymavlink's turn)."""
-    if len(data) < 13 or data[0] != _MAGIC_V2 or data[2] != 0 or len(data) != 12 + data[1]:
+    head = frame_id(data)
+    if head is None or head[2] != _LOCAL_ID:
         return None
-    if data[7] | (data[8] << 8) | (data[9] << 16) != _LOCAL_ID or data[1] > _LOCAL_SIZE:
-        return None
-    crc = mav.x25crc(data[1:-2])
-    crc.accumulate(_LOCAL_EXTRA)
-    if crc.crc != data[-2] | (data[-1] << 8):
-        return None
+    return (head[0], head[1], *unpack_local_position_ned(data))
+
+
+def unpack_local_position_ned(data: bytes) -> tuple:
+    """The fields of a LOCAL_POSITION_NED frame ``frame_id`` has checked (MAVLink 2 cut its
+    trailing zero bytes: they are put back)."""
     payload = data[10:-2]
-    return (data[5], data[6], *_LOCAL.unpacker.unpack(payload + bytes(_LOCAL_SIZE - len(payload))))
+    return _LOCAL.unpacker.unpack(payload + bytes(_LOCAL_SIZE - len(payload)))

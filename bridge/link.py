@@ -46,6 +46,10 @@ VELOCITY_MASK = 0b0000_1101_1100_0111  # use vx, vy, vz only (MAVSDK's velocity-
 PX4_OFFBOARD = 6
 ARDUPILOT_GUIDED = 4
 RESULT_NAMES = {v.name: k for k, v in mav.enums["MAV_RESULT"].items()}
+#: what a vehicle sends that the link reads nothing from (counted as received, nothing else)
+IGNORED = ("SYS_STATUS", "ATTITUDE", "GLOBAL_POSITION_INT", "PARAM_VALUE", "AUTOPILOT_VERSION", "STATUSTEXT",
+           "TIMESYNC")
+IGNORED_IDS = frozenset(getattr(mav, f"MAVLINK_MSG_ID_{name}") for name in IGNORED)
 
 
 class LinkError(ZenswarmError):
@@ -190,8 +194,7 @@ class VehicleLink:
             self.home_world = np.array([east, north, 0.0])
             if self.step == "home":
                 self._advance(now)
-        elif kind in ("SYS_STATUS", "ATTITUDE", "GLOBAL_POSITION_INT", "PARAM_VALUE",
-                      "AUTOPILOT_VERSION", "STATUSTEXT", "TIMESYNC"):
+        elif kind in IGNORED:
             pass
         else:
             self.counters["unexpected"] += 1
@@ -203,6 +206,11 @@ class VehicleLink:
             return
         self.counters["received"] += 1
         self._local_position(time_boot_ms, x, y, z, vx, vy, vz, now)
+
+    def on_ignored(self, system: int) -> None:
+        """``on_message`` for one of the ``IGNORED`` kinds, known only by its id (bridge/frames.py)."""
+        if system == self.system_id:
+            self.counters["received"] += 1
 
     def _local_position(self, time_boot_ms, x, y, z, vx, vy, vz, now: float) -> None:
         t, home = self.telemetry, self.home_world

@@ -13,8 +13,9 @@ to the wire language.
 One loop, batched where 200 vehicles made it count (measured at 200, docs/uav.md): the agents'
 setpoints are queued by ``set_velocity`` (any thread, no lock) and taken by the loop before its
 poll; a link is polled only when it is due (``VehicleLink.next_poll_at``: every 10 ms tick during
-bring-up, about 11 times a second streaming); LOCAL_POSITION_NED, most of what arrives, and the
-setpoints sent are read and packed by bridge/frames.py, the rest by pymavlink.
+bring-up, about 11 times a second streaming); LOCAL_POSITION_NED (half of what arrives) and the
+setpoints sent are read and packed by bridge/frames.py, the messages the link ignores (two in
+five) only counted, the rest parsed by pymavlink.
 
 Errors are counted, never fatal: a malformed datagram (``bad_datagrams``), a send that fails
 (``send_errors``), a vehicle that refuses its bring-up (``link.error``, logged once).
@@ -40,13 +41,15 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mav
 
-from zenswarm.bridge.frames import local_position_ned
-from zenswarm.bridge.link import LinkSettings, VehicleLink, vector3
+from zenswarm.bridge.frames import frame_id, unpack_local_position_ned
+from zenswarm.bridge.link import IGNORED_IDS, LinkSettings, VehicleLink, vector3
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.mavlink_udp import HOST, parse_datagram
 
 log = logging.getLogger(__name__)
+LOCAL_POSITION_NED = mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 
 
 @dataclass
@@ -143,10 +146,13 @@ class BridgeRunner:
                 return
             self.remotes[i] = addr
             now = time.monotonic()
-            position = local_position_ned(data)
-            if position is not None:   # most datagrams; poll needs nothing from them while ready
-                link.on_local_position(*position, now)
+            head = frame_id(data)     # one valid MAVLink 2 frame: most datagrams
+            if head is not None and head[2] == LOCAL_POSITION_NED:   # poll needs nothing from it while ready
+                link.on_local_position(head[0], head[1], *unpack_local_position_ned(data), now)
                 self._on_position(i, link, now)
+                continue
+            if head is not None and head[2] in IGNORED_IDS:
+                link.on_ignored(head[0])
                 continue
             messages, bad = parse_datagram(self.parsers[i], data)
             self.bad_datagrams[i] += bad

@@ -7,7 +7,7 @@ import struct
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
-from zenswarm.bridge.frames import local_position_ned, velocity_setpoint
+from zenswarm.bridge.frames import frame_id, local_position_ned, velocity_setpoint
 from zenswarm.core.mavlink_udp import parse_datagram
 
 F32_SPECIAL = [0.0, -0.0, 1e-40, -3.4e38, 3.4e38, math.inf, -math.inf, math.nan]
@@ -93,3 +93,30 @@ def test_local_position_ned_of_a_signed_frame_is_left_to_pymavlink():
     src.signing.secret_key, src.signing.link_id, src.signing.sign_outgoing = bytes(32), 1, True
     src.signing.timestamp = 10
     assert local_position_ned(src.local_position_ned_encode(1, 1, 2, 3, 4, 5, 6).pack(src)) is None
+
+
+def test_frame_id_names_the_one_message_pymavlink_reads():
+    rng = random.Random(5)
+    read = 0
+    for i in range(2000):
+        src = mav.MAVLink(None, srcSystem=rng.randrange(256), srcComponent=rng.randrange(256))
+        msg = rng.choice([src.attitude_encode(rng.randrange(2**32), *(f32(rng) for _ in range(6))),
+                          src.global_position_int_encode(rng.randrange(2**32), *(rng.randrange(-2**31, 2**31)
+                                                         for _ in range(3)), 0, 0, 0, 0, rng.randrange(36000)),
+                          src.sys_status_encode(*(rng.randrange(100) for _ in range(13))),
+                          src.heartbeat_encode(2, 12, 0, rng.randrange(2**32), 3, 3)])
+        data = bytearray(msg.pack(src))
+        if rng.random() < 0.3:
+            data[rng.randrange(len(data))] ^= 1 << rng.randrange(8)
+        parser = mav.MAVLink(None)
+        parser.robust_parsing = True
+        messages, bad = parse_datagram(parser, bytes(data))
+        got = frame_id(bytes(data))
+        if got is not None:
+            assert not bad and len(messages) == 1, (i, got)
+            m = messages[0]
+            assert got == (m.get_srcSystem(), m.get_srcComponent(), m.get_msgId()), (i, got)
+            read += 1
+        else:
+            assert bad or not messages or messages[0].get_srcSystem() != src.srcSystem or data[0] != 0xFD, i
+    assert read > 1000
