@@ -26,9 +26,10 @@ from pymavlink.dialects.v20 import common as mav
 _HEADER = struct.Struct("<BBBBBBBHB")   # magic, len, incompat, compat, seq, sysid, compid, msgid (24 bit)
 _CRC = struct.Struct("<H")
 _MAGIC_V2 = 0xFD
+_EXTRA = [bytes([b]) for b in range(256)]
 
 _SETPOINT = mav.MAVLink_set_position_target_local_ned_message
-_SETPOINT_EXTRA = bytes([_SETPOINT.crc_extra])
+_SETPOINT_EXTRA = _EXTRA[_SETPOINT.crc_extra]
 _LOCAL = mav.MAVLink_local_position_ned_message
 _LOCAL_SIZE = _LOCAL.unpacker.size
 _LOCAL_ID = mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED
@@ -39,9 +40,7 @@ def _frame(link_mav, msg_id: int, crc_extra: bytes, payload: bytes) -> bytes:
     body = payload.rstrip(b"\0") or payload[:1]   # MAVLink 2 cuts trailing zeros, keeps one byte
     header = _HEADER.pack(_MAGIC_V2, len(body), 0, 0, link_mav.seq, link_mav.srcSystem, link_mav.srcComponent,
                           msg_id & 0xFFFF, msg_id >> 16)
-    crc = mav.x25crc(header[1:] + body)
-    crc.accumulate(crc_extra)
-    return header + body + _CRC.pack(crc.crc)
+    return header + body + _CRC.pack(mav.x25crc(header[1:] + body + crc_extra).crc)
 
 
 def velocity_setpoint(link_mav, time_boot_ms: int, target_system: int, target_component: int,
@@ -67,9 +66,7 @@ def frame_id(data: bytes) -> tuple[int, int, int] | None:
     kind = mav.mavlink_map.get(msg_id)
     if kind is None or data[1] > kind.unpacker.size:
         return None
-    crc = mav.x25crc(data[1:-2])
-    crc.accumulate(bytes([kind.crc_extra]))
-    if crc.crc != data[-2] | (data[-1] << 8):
+    if mav.x25crc(data[1:-2] + _EXTRA[kind.crc_extra]).crc != data[-2] | (data[-1] << 8):   # CRC over all in one call
         return None
     return data[5], data[6], msg_id
 
