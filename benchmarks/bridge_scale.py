@@ -10,7 +10,8 @@ chasing pursuer's does, and every ``--switch-s`` seconds each vehicle's flips di
 at its own phase: a timed setpoint-to-motion probe in the bridge), and counts the telemetry it hears.
 After every vehicle is ready it runs ``--duration`` seconds more and reports the bridge's and the
 fleet's CPU over those seconds (share of a core) and, over the whole run, the setpoint rate each
-vehicle saw (its own count over its own span, as mavlink_pursuit.py), link losses, failsafes and
+vehicle saw (its own count over its own span, as mavlink_pursuit.py), link losses, failsafes (until
+the setpoints stop; ``failsafes_total`` adds those at teardown) and
 the bridge's setpoint-to-motion latency over every probe. The pursuers' law,
 the claims and the referee are left out on purpose: what is left is the bridge's cost for N
 vehicles, to compare two versions of it on the same machine (run this file with each version's
@@ -101,6 +102,7 @@ def run(n: int, duration_s: float, switch_s: float, warmup_timeout_s: float, log
         bridge = None
         try:
             _line(fleet, "the fleet")
+            fleet_t0 = time.monotonic()   # about the fleet's clock zero (its failsafe times)
             bridge = subprocess.Popen(PY + ["zenswarm.cli.main", "bridge", str(path), "--hub", *endpoint],
                                       stdout=subprocess.PIPE, stderr=open(log_dir / f"bridge_{n}.log", "w"), text=True)
             _line(bridge, "the bridge")
@@ -139,6 +141,7 @@ def run(n: int, duration_s: float, switch_s: float, warmup_timeout_s: float, log
                         pubs[i].put(wire.encode(wire.VehicleSetpoint(id=i, vx_m_s=vx, vy_m_s=vy, stamp=stamp)))
                     next_round += 0.1
                     time.sleep(max(0.0, next_round - time.monotonic()))
+                t_end = time.monotonic() - fleet_t0
                 measured = (time.monotonic() - t_start) if t_start is not None else None
                 cpu = (cpu_seconds(bridge.pid) - cpu0) if cpu0 is not None else None
                 fleet_cpu = (cpu_seconds(fleet.pid) - fleet0) if fleet0 is not None else None
@@ -164,7 +167,9 @@ def run(n: int, duration_s: float, switch_s: float, warmup_timeout_s: float, log
         "setpoint_hz_min": min(rates) if rates else None,
         "setpoint_hz_median": sorted(rates)[len(rates) // 2] if rates else None,
         "link_losses": sum(x["link_losses"] for x in links),
-        "failsafes": sum(v["failsafes"] for v in vehicles),
+        # the vehicles fail safe at teardown (the setpoints stop first): those in the run are the figure
+        "failsafes": sum(1 for v in vehicles for t in v["failsafe_times_s"] if t < t_end),
+        "failsafes_total": sum(v["failsafes"] for v in vehicles),
         "latency_p50_ms": lat.get("p50_ms"), "latency_p99_ms": lat.get("p99_ms"), "activations": lat.get("n", 0),
         "latency_agent_to_bridge": b.get("latency_agent_to_bridge"),
         "load_before": [round(x, 2) for x in load_before], "load_after": [round(x, 2) for x in os.getloadavg()],
