@@ -371,15 +371,17 @@ class Autopilot:
         use_vel = not mask & 0b111000
         use_yaw = not mask & (1 << 10)
         velocity = position = None
+        # finiteness on the plain floats: numpy's per-call cost on 3-vectors, 2,000 setpoints a second at 200
         if use_vel:
             v = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
             if frame == mav.MAV_FRAME_BODY_NED:
                 c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
                 v[:2] = [c * v[0] - s * v[1], s * v[0] + c * v[1]]
-            velocity = ned_to_world(v) if np.all(np.isfinite(v)) else None
+            velocity = ned_to_world(v) if all(map(math.isfinite, v.tolist())) else None
         if use_pos:
-            p = np.array([msg.x, msg.y, msg.z], dtype=float)
-            position = ned_to_world(p) + np.array([*self.home_m[:2], 0.0]) if np.all(np.isfinite(p)) else None
+            p = (msg.x, msg.y, msg.z)
+            position = (ned_to_world(np.array(p, dtype=float)) + np.array([*self.home_m[:2], 0.0])
+                        if all(map(math.isfinite, p)) else None)
         if velocity is None and position is None:
             self.counters["ignored_setpoints"] += 1  # acceleration-only, or NaN in used fields
             return
