@@ -88,7 +88,8 @@ def test_warm_json_keys(capsys):
     out = run_json(capsys, "coverage", "warm", "--json")
     assert set(out) == {"compiled", "seconds", "cpu_s", "cache_dir", "kernels"} and isinstance(out["compiled"], bool)
     assert Path(out["cache_dir"]).is_dir() and out["seconds"] >= 0 and out["cpu_s"] >= 0
-    assert out["kernels"] == ["clip_cell", "agent_step", "khop_row", "agents_among", "khop_among", "khop_all"]
+    assert out["kernels"] == ["clip_cell", "area_integrals", "face_integrals", "agent_step", "khop_row", "agents_among",
+                              "khop_among", "khop_all"]   # a kernel's callees before it (compiled.DEPENDS)
     host = run_json(capsys, "coverage", "warm", "--use", "host", "--use", "monitor", "--json")
     assert host["kernels"] == ["agents_among", "khop_among"] and host["compiled"] is False   # cached above
 
