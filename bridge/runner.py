@@ -192,7 +192,7 @@ class BridgeRunner:
                     self.send_errors[i] += 1
             if link.alive != self._alive[i]:
                 self._alive[i] = link.alive
-                log.info("vehicle %d link %s", i + 1, "up" if link.alive else "lost")
+                log.info("vehicle %d link %s", link.system_id, "up" if link.alive else "lost")   # as its errors name it
                 if self.on_alive is not None:
                     self.on_alive(self.ids[i], link.alive)
             if link.error is not None and i not in self._reported_errors:
