@@ -22,8 +22,12 @@ Reported per N (``--json``: one object per N with at least ``n``, ``setpoint_hz_
 max), setpoint and telemetry loss (MAVLink over loopback UDP), link losses (in all and in the
 chase) and failsafes in the chase (``failsafes``; ``failsafes_total`` adds those at teardown,
 where every vehicle fails safe to Hold once its agent has stopped), setpoint-to-motion latency (agent stamp to the first telemetry showing 10 % of
-the commanded change; includes the vehicle's 0.3 s first-order lag, about 30 ms, and up to 50 ms
-of 20 Hz telemetry; ``--telemetry-hz``) over ``activations`` probes, of which ``latency_agent_to_bridge``
+the commanded change, measured from the vehicle's velocity then: bridge/motion_probe.py; includes
+the vehicle's own response and up to 50 ms of 20 Hz telemetry; ``--telemetry-hz``) over
+``activations`` probes (``activations_dropped``: never reached in 5 s), beside it each probe's
+floor (``floor_*``: the time the vehicle model itself needs for that 10 %, 32-67 ms with tau
+0.3 s and 3 m/s^2) and the latency in excess of it (``excess_*``: network, scheduling, the
+simulator's 50 Hz step and the telemetry's period), of which ``latency_agent_to_bridge``
 is the first leg (agent stamp to the bridge), start-up (launch to the chase start: every
 vehicle ready and every pursuer heard), CPU seconds per process, the pursuer hosts' round cost,
 and the load average before and after (the machine may be shared). The vehicles' ground-station
@@ -131,6 +135,7 @@ def run(n: int, chase_s: float, port: int, kind: str = "circuit", slow_claim_hz:
     sp_loss = [x["setpoint_loss"] for x in v if x["setpoint_loss"] is not None]
     tl_loss = [x["telemetry_loss"] for x in v if x["telemetry_loss"] is not None]
     lat = s["latency_setpoint_to_motion"] or {}
+    floor, excess = s.get("latency_floor") or {}, s.get("latency_excess") or {}
     end = s["capture_time_s"] or chase_s
     return {
         "n": n, "scenario": kind, "setpoint_hz_min": min(rates) if rates else None,
@@ -139,6 +144,11 @@ def run(n: int, chase_s: float, port: int, kind: str = "circuit", slow_claim_hz:
         "failsafes": s["failsafes_in_chase"] if rates else None,
         "failsafes_total": sum(x["failsafes"] for x in v) if rates else None,
         "latency_p50_ms": lat.get("p50_ms"), "latency_p99_ms": lat.get("p99_ms"), "activations": lat.get("n", 0),
+        "latency_p90_ms": lat.get("p90_ms"),
+        # per probe: the vehicle model's own time for the 10 % (lag and acceleration cap), and the latency beyond it
+        "floor_p50_ms": floor.get("p50_ms"), "floor_p99_ms": floor.get("p99_ms"),
+        "excess_p50_ms": excess.get("p50_ms"), "excess_p90_ms": excess.get("p90_ms"), "excess_p99_ms": excess.get("p99_ms"),
+        "activations_dropped": s.get("probes_dropped"),
         # None unless every vehicle was ready when the chase started (else the referee gave up waiting)
         "startup_s": (round(s["conditions"]["fleet_up_s"] + s["chase_start_s"], 1)
                       if s["chase_start_s"] is not None and s["vehicles_ready_at_start"] == n else None),

@@ -356,6 +356,9 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
                                      else scenario.pursuit.single_pursuer),
         "latency_setpoint_to_motion": bridge_summary.get("latency_setpoint_to_motion"),
         "latency_agent_to_bridge": bridge_summary.get("latency_agent_to_bridge"),  # its first leg
+        "latency_floor": bridge_summary.get("latency_floor"),     # the vehicle model's own share (bridge/motion_probe.py)
+        "latency_excess": bridge_summary.get("latency_excess"),   # each probe's latency beyond its floor
+        "probes_dropped": bridge_summary.get("probes_dropped"),
         "failsafes_in_chase": in_chase,
         "target_world": fleet_summary.get("target"),  # the target as simworld integrated it
         "claims": {"sent": sum(sent), "per_s": round(claim_rate, 1), "every_round_per_s": n * scenario.pursuit.round_hz,

@@ -20,31 +20,33 @@ five) only counted, the rest parsed by pymavlink.
 Errors are counted, never fatal: a malformed datagram (``bad_datagrams``), a send that fails
 (``send_errors``), a vehicle that refuses its bring-up (``link.error``, logged once).
 
-Latency probe (setpoint-to-motion): when an agent's command changes by more than
-``probe_min_m_s``, the runner remembers the agent's wall-clock stamp and the vehicle's velocity;
-the first LOCAL_POSITION_NED whose velocity has moved 10 % of the way towards the change closes
-the probe. This is what the summary reports as setpoint-to-motion latency: agent -> Zenoh ->
-bridge -> MAVLink -> vehicle dynamics (tau = 0.3 s lag included) -> telemetry. Its first leg,
-agent stamp to the bridge's receipt, is kept beside it (``to_bridge_s``): what the rest leaves
-is the MAVLink side's share.
+Latency probe (setpoint-to-motion, bridge/motion_probe.py): when an agent's command changes by
+more than ``probe_min_m_s``, the runner remembers the agent's wall-clock stamp and the vehicle's
+velocity; the first LOCAL_POSITION_NED whose velocity has covered 10 % of the change from that
+velocity to the command closes the probe. This is what the summary reports as setpoint-to-motion
+latency: agent -> Zenoh -> bridge -> MAVLink -> vehicle dynamics -> telemetry; beside it, each
+probe's floor (the vehicle model's own time for that 10 %, ``floors_s``) and its first leg, agent
+stamp to the bridge's receipt (``to_bridge_s``).
+
+A setpoint wakes the loop (a byte on a socket pair, once per batch) and goes out at once, not at
+the next 10 ms tick: forwarding waited 5 ms on average for the tick, 10 at worst.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 import selectors
 import socket
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
 from zenswarm.bridge.frames import frame_id, unpack_local_position_ned
 from zenswarm.bridge.link import IGNORED_IDS, LinkSettings, VehicleLink, vector3
+from zenswarm.bridge.motion_probe import MotionProbes
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.mavlink_udp import HOST, parse_datagram
 
@@ -52,18 +54,12 @@ log = logging.getLogger(__name__)
 LOCAL_POSITION_NED = mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 
 
-@dataclass
-class _Probe:
-    stamp_wall: float
-    v0: tuple[float, float, float]
-    dv: tuple[float, float, float]
-
-
 class BridgeRunner:
     def __init__(self, ids, flavour: str = "px4", send_base: int = 14540, listen_base: int = 14580,
                  settings: LinkSettings = LinkSettings(), on_state=None, on_alive=None,
-                 probe_min_m_s: float = 0.2, host: str = HOST):
-        # ids: the vehicle ids this bridge links (an int N: all of 0..N-1); internally row k is vehicle ids[k]
+                 probe_min_m_s: float = 0.2, host: str = HOST, tau_s: float = 0.3, accel_max_m_s2: float = 3.0):
+        # ids: the vehicle ids this bridge links (an int N: all of 0..N-1); internally row k is vehicle ids[k];
+        # tau_s, accel_max_m_s2: the airframe's velocity lag and acceleration cap, for each probe's floor
         self.ids = list(range(ids)) if isinstance(ids, int) else list(ids)
         count = len(self.ids)
         self._row = {vid: k for k, vid in enumerate(self.ids)}
@@ -71,6 +67,11 @@ class BridgeRunner:
         self.remotes = [(HOST, listen_base + vid) for vid in self.ids]
         self.socks: list[socket.socket] = []
         self.selector = selectors.DefaultSelector()
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._wake_w.setblocking(False)
+        self._woken = False   # a wake-up byte is on its way: one per batch of setpoints
+        self.selector.register(self._wake_r, selectors.EVENT_READ, None)
         for k, vid in enumerate(self.ids):
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             sock.setblocking(False)
@@ -89,12 +90,11 @@ class BridgeRunner:
         self.on_state, self.on_alive = on_state, on_alive
         self.bad_datagrams = [0] * count
         self.send_errors = [0] * count
-        self.probe_min = probe_min_m_s
         self._inbox: deque = deque()   # (index, velocity, agent stamp, monotonic, wall) from the agents' thread
         self._due = np.zeros(count)    # when each link's poll next has work (VehicleLink.next_poll_at)
         self._last_cmd = [(0.0, 0.0, 0.0)] * count
-        self._probes: list[_Probe | None] = [None] * count
-        self.latencies_s: list[list[float]] = [[] for _ in range(count)]
+        self.probes = MotionProbes(count, tau_s, accel_max_m_s2, probe_min_m_s)
+        self.latencies_s = self.probes.latencies_s   # per vehicle, of every closed probe
         self.to_bridge_s: list[float] = []  # agent stamp -> bridge, of every probe opened
         self._alive = [False] * count
         self._reported_errors: set[int] = set()
@@ -104,20 +104,24 @@ class BridgeRunner:
         return vehicle_id in self._row
 
     def set_velocity(self, vehicle_id: int, velocity_world_m_s, stamp_wall: float | None = None) -> None:
-        """Queue an agent's setpoint; the loop forwards it at its next poll (within one tick)."""
+        """Queue an agent's setpoint and wake the loop, which forwards it at once."""
         self._inbox.append((self._row[vehicle_id], velocity_world_m_s, stamp_wall, time.monotonic(), time.time()))
+        if not self._woken:   # the loop clears it before it takes the inbox: nothing appended after waits
+            self._woken = True
+            try:
+                self._wake_w.send(b"\0")
+            except OSError:   # full (the loop is stalled: it takes everything when it runs) or closed
+                pass
 
     def _take_setpoints(self) -> None:
         inbox = self._inbox
-        for _ in range(len(inbox)):    # deque.popleft is atomic: appends meanwhile wait for the next tick
+        for _ in range(len(inbox)):    # deque.popleft is atomic: appends meanwhile wake the loop again
             i, velocity, stamp_wall, now, wall = inbox.popleft()
             link = self.links[i]
             link.set_velocity(velocity, now)
             v, last = vector3(velocity), self._last_cmd[i]
-            dv = (v[0] - last[0], v[1] - last[1], v[2] - last[2])
-            if (self._probes[i] is None and link.ready and stamp_wall is not None
-                    and math.hypot(*dv) > self.probe_min):
-                self._probes[i] = _Probe(stamp_wall, tuple(link.telemetry.velocity_m_s.tolist()), dv)
+            if (link.ready and stamp_wall is not None
+                    and self.probes.on_setpoint(i, stamp_wall, v, last, link.telemetry.velocity_m_s.tolist())):
                 self.to_bridge_s.append(wall - stamp_wall)
             self._last_cmd[i] = v
             self._due[i] = 0.0
@@ -126,13 +130,27 @@ class BridgeRunner:
     def run(self, stop: threading.Event, tick_s: float = 0.01) -> None:
         next_tick = time.monotonic()
         while not stop.is_set():
+            woken = False
             for key, _ in self.selector.select(max(0.0, next_tick - time.monotonic())):
-                self._receive(key.data)
+                if key.data is None:
+                    woken = self._drain_wake()
+                else:
+                    self._receive(key.data)
             now = time.monotonic()
-            if now >= next_tick:
+            if now >= next_tick or woken:
                 self._take_setpoints()
-                self._poll(now)
+                self._poll(now)    # only the links due: those with a new setpoint, between ticks
+            if now >= next_tick:
                 next_tick = max(next_tick + tick_s, now)
+
+    def _drain_wake(self) -> bool:
+        try:
+            while self._wake_r.recv(4096):
+                pass
+        except (BlockingIOError, InterruptedError):
+            pass
+        self._woken = False
+        return True
 
     def _receive(self, i: int) -> None:
         sock, link = self.socks[i], self.links[i]
@@ -164,21 +182,9 @@ class BridgeRunner:
                 self._due[i] = 0.0
 
     def _on_position(self, i: int, link: VehicleLink, now: float) -> None:
-        self._close_probe(i, link)
+        self.probes.on_velocity(i, link.telemetry.velocity_m_s.tolist(), time.time())
         if self.on_state is not None:
             self.on_state(self.ids[i], link, now)
-
-    def _close_probe(self, i: int, link: VehicleLink) -> None:
-        probe = self._probes[i]
-        if probe is None:
-            return
-        v, v0, dv = link.telemetry.velocity_m_s, probe.v0, probe.dv
-        moved = (float(v[0]) - v0[0]) * dv[0] + (float(v[1]) - v0[1]) * dv[1] + (float(v[2]) - v0[2]) * dv[2]
-        if moved >= 0.1 * (dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]):
-            self.latencies_s[i].append(time.time() - probe.stamp_wall)
-            self._probes[i] = None
-        elif time.time() - probe.stamp_wall > 5.0:
-            self._probes[i] = None  # never reached (saturated by wind, or overridden): drop it
 
     def _poll(self, now: float) -> None:
         for i in np.flatnonzero(self._due <= now).tolist():
@@ -209,6 +215,6 @@ class BridgeRunner:
                 for i, link in enumerate(self.links)]
 
     def close(self) -> None:
-        for sock in self.socks:
+        for sock in (*self.socks, self._wake_r, self._wake_w):
             sock.close()
         self.selector.close()

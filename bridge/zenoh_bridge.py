@@ -78,7 +78,7 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = 
                 tokens.pop(i).undeclare()
 
         runner = BridgeRunner(ids, u.flavour, ports.send_base, ports.listen_base, settings, on_state, on_alive,
-                              host=mavlink_host)
+                              host=mavlink_host, tau_s=u.tau_s, accel_max_m_s2=u.accel_max_m_s2)
         rejected = [0]
 
         def on_setpoint(sample):
@@ -103,6 +103,10 @@ def main(scenario, session_opts: SessionOptions = SessionOptions(), role: str = 
                                   "latency": percentiles(runner.latencies_s[k])} for k, (i, s) in enumerate(zip(ids, stats))],
                 "latency_setpoint_to_motion": percentiles(all_lat),
                 "latency_agent_to_bridge": percentiles(runner.to_bridge_s),
+                # the vehicle model's own time for each probe's 10 %, and the latency beyond it (bridge/motion_probe.py)
+                "latency_floor": percentiles([x for f in runner.probes.floors_s for x in f]),
+                "latency_excess": percentiles(runner.probes.excess_s()),
+                "probes_dropped": runner.probes.dropped,
                 "rejected_setpoints": rejected[0],
                 "dropped_messages": dict(wire_stats.by_reason),
             }
