@@ -46,6 +46,12 @@ DEFAULT_SEND_BASE = 14540
 DEFAULT_LISTEN_BASE = 14580
 DEFAULT_GCS_PORT = 14550  # the ground station's port: every vehicle's telemetry goes there
 DEFAULT_GCS_LOCAL_BASE = 18570  # vehicle i's own end of its ground-station link (PX4 SITL's layout)
+#: The simulated autopilots' loop (physics, rules, telemetry) rate. At 50 Hz a setpoint waited up
+#: to 20 ms for the step that flies it, motion showed in 20 ms quanta and 20 Hz telemetry went out
+#: 40 and 60 ms apart; at 100 Hz (PX4's controllers run at 250 Hz and more) setpoint-to-motion's
+#: p99 fell from 116 to 94 ms at 50 UAVs (probes the machine's load did not delay, docs/uav.md) for
+#: 20-45 % more fleet CPU.
+TICK_HZ = 100.0
 
 
 @dataclass(frozen=True)
@@ -188,7 +194,7 @@ class _Link:
 class Fleet:
     """N simulated autopilots on real sockets, stepped in real time by one thread."""
 
-    def __init__(self, configs: list[AutopilotConfig], wind, ports: Ports = Ports(), tick_hz: float = 50.0,
+    def __init__(self, configs: list[AutopilotConfig], wind, ports: Ports = Ports(), tick_hz: float = TICK_HZ,
                  clock=time.monotonic, routes: dict[int, tuple[str, str]] | None = None):
         """``routes``: vehicle id -> (local address, bridge address) for the vehicles whose bridge
         runs on another machine; the others stay on loopback."""

@@ -26,13 +26,13 @@ from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.signals import wait_for_signal
 from zenswarm.core.wind import wind_from_dict
 from zenswarm.simworld.autopilot import AutopilotConfig
-from zenswarm.simworld.endpoint import DEFAULT_GCS_PORT, Fleet, Ports, ports_of
+from zenswarm.simworld.endpoint import DEFAULT_GCS_PORT, TICK_HZ, Fleet, Ports, ports_of
 from zenswarm.simworld.target import GroundTarget
 from zenswarm.simworld.vehicle import VehicleParams
 
 
 def build_fleet(count: int, wind, ports: Ports, flavour: str = "px4", starts=None, params=None,
-                tick_hz: float = 50.0, routes=None, **config) -> Fleet:
+                tick_hz: float = TICK_HZ, routes=None, **config) -> Fleet:
     starts = starts or [(2.0 * i, 0.0) for i in range(count)]
     configs = [AutopilotConfig(index=i, flavour=flavour, start_m=tuple(starts[i]), params=params or VehicleParams(),
                                **config) for i in range(count)]
@@ -133,7 +133,7 @@ class ChaseLink:
         threading.Thread(target=run, name="chase-link", daemon=True).start()
 
 
-def world_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = None,
+def world_from_scenario(scenario, tick_hz: float = TICK_HZ, endpoint: str | None = None,
                         swarm: str = "default", session=None, routes=None) -> tuple[Fleet, ChaseLink]:
     """All pursuers of a scenario as simulated vehicles (ids 0..n-1 at their initial positions),
     and the chase link owning the target at ``evader.start`` (joined to the hub of ``session``, a
@@ -160,7 +160,7 @@ def world_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = 
     return fleet, link
 
 
-def fleet_from_scenario(scenario, tick_hz: float = 50.0, endpoint: str | None = None, swarm: str = "default") -> Fleet:
+def fleet_from_scenario(scenario, tick_hz: float = TICK_HZ, endpoint: str | None = None, swarm: str = "default") -> Fleet:
     return world_from_scenario(scenario, tick_hz, endpoint, swarm)[0]
 
 
