@@ -49,8 +49,8 @@ DEFAULT_GCS_LOCAL_BASE = 18570  # vehicle i's own end of its ground-station link
 #: The simulated autopilots' loop (physics, rules, telemetry) rate. At 50 Hz a setpoint waited up
 #: to 20 ms for the step that flies it, motion showed in 20 ms quanta and 20 Hz telemetry went out
 #: 40 and 60 ms apart; at 100 Hz (PX4's controllers run at 250 Hz and more) setpoint-to-motion's
-#: p99 fell from 116 to 94 ms at 50 UAVs (probes the machine's load did not delay, docs/uav.md) for
-#: 20-45 % more fleet CPU.
+#: p99 fell from 116 to 94 ms at 50 UAVs (probes the machine's load did not delay, docs/uav.md), at
+#: about the same fleet CPU (the step is one array operation; the telemetry, per message, is most of it).
 TICK_HZ = 100.0
 
 
