@@ -142,8 +142,13 @@ class Ros2Publisher:
         self.wanted = status.matching
 
     def publish(self, message) -> None:
+        """A rosbags message, encoded by rosbags."""
+        if self.wanted:
+            self.publish_cdr(self.types.encode(message))
+
+    def publish_cdr(self, payload: bytes) -> None:
+        """A message already CDR (``core/ros2_cdr.py``'s layouts: a topic's samples without rosbags)."""
         if not self.wanted:
             return
         self.sequence_number += 1
-        attachment = ros2.attachment(self.sequence_number, time.time_ns(), self.gid)
-        self.publisher.put(self.types.encode(message), attachment=attachment)
+        self.publisher.put(payload, attachment=ros2.attachment(self.sequence_number, time.time_ns(), self.gid))

@@ -27,7 +27,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from zenswarm.core.ros2 import HUMBLE_TYPE_HASH
 
-__all__ = ["DISTROS", "USED_TYPES", "Ros2Types"]
+__all__ = ["DISTROS", "USED_TYPES", "Ros2Types", "stamp"]
 
 DISTROS = {"jazzy": Stores.ROS2_JAZZY, "humble": Stores.ROS2_HUMBLE}
 
@@ -89,7 +89,16 @@ class Ros2Types:
                         w=math.cos(theta_rad / 2))
 
     def header(self, stamp_s: float, frame_id: str):
-        sec = math.floor(stamp_s)
-        nsec = min(int(round((stamp_s - sec) * 1e9)), 999_999_999)
-        stamp = self.new("builtin_interfaces/msg/Time", sec=int(sec), nanosec=nsec)
-        return self.new("std_msgs/msg/Header", stamp=stamp, frame_id=frame_id)
+        sec, nsec = stamp(stamp_s)
+        return self.new("std_msgs/msg/Header", stamp=self.new("builtin_interfaces/msg/Time", sec=sec, nanosec=nsec),
+                        frame_id=frame_id)
+
+
+def stamp(stamp_s: float) -> tuple[int, int]:
+    """(sec, nanosec) of a time in seconds, as builtin_interfaces/msg/Time holds it.
+
+    >>> stamp(12.5), stamp(-0.25), stamp(3.9999999999)
+    ((12, 500000000), (-1, 750000000), (3, 999999999))
+    """
+    sec = math.floor(stamp_s)
+    return int(sec), min(int(round((stamp_s - sec) * 1e9)), 999_999_999)
