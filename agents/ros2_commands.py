@@ -5,6 +5,8 @@ one publisher per hosted agent. The Twist is the command the agent sends, as the
 simulated robot drives (``simworld/drive.py``: linear.x forward, angular.z turn rate, at the
 robot's heading in the tick's frame). At most ``MAX_RATE_HZ``, like the sim's poses; a ROS 2
 robot's own Twist comes from the sim, which holds its freshest pose (``simworld/ros2_side.py``).
+Every Twist has one layout (six float64), so it is packed in one ``struct`` call (``core/ros2_cdr.py``)
+rather than built and serialised by rosbags.
 
     >>> node_name([3]), node_name(range(0, 50))
     ('agent_3', 'host_0_49')
@@ -17,6 +19,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from zenswarm.core.ros2_cdr import CdrLayout
 from zenswarm.core.ros2_msgs import twist
 from zenswarm.core.ros2_node import Ros2Participant, Ros2Settings
 from zenswarm.simworld.drive import unicycles_from_velocities
@@ -37,6 +40,7 @@ class HostRos2:
         node = self.p.node(node_name(ids))
         real = {r.id for r in scenario.ros2.robot}
         self.pubs = {i: node.publisher(s.topic(f"robot_{i}", "cmd_vel"), TWIST) for i in ids if i not in real}
+        self.twist = CdrLayout(self.p.types.store, twist(self.p.types, 0.0, 0.0))
         #: the host thread's CPU in publishing (the host's summary ``ros2_cpu_s``): what ROS 2 costs
         #: its loop, measured within one run (benchmarks/runtime_scale.py --ros2)
         self.cpu_s = 0.0
@@ -60,8 +64,9 @@ class HostRos2:
         s = self.sim
         v, w = unicycles_from_velocities(np.asarray(v_xy, dtype=float)[wanted], np.asarray(theta, dtype=float)[wanted],
                                          s.lookahead_m, s.wheel_base_m, s.max_wheel_speed_m_s)
+        pack = self.twist.pack
         for n, vi, wi in zip(wanted, v.tolist(), w.tolist()):
-            pubs[n].publish(twist(self.p.types, vi, wi))
+            pubs[n].publish_cdr(pack(vi, 0.0, 0.0, 0.0, 0.0, wi))     # linear (v, 0, 0), angular (0, 0, w)
 
 
 def frame_headings(frame, ids) -> np.ndarray:
