@@ -196,13 +196,15 @@ class Host:
             self._held += self.stepper.start(self) or []
             role = "agent" if len(self.agents) == 1 else "host"          # the fleet's health: one robot's agent, or a host
             self._held.append(HealthBeat(session, self.opts, role, self.cfg.ids, self._health).start())
-            for a in self.agents.values():
-                a.stats_pub = session.declare_publisher(keys.agent_stats(sw, a.id))
-                self._declare(a)
             if self.scn.ros2.enabled:    # rosbags' types: 0.1-0.2 s of CPU to import, only in a ROS 2 run
                 from zenswarm.agents.ros2_commands import HostRos2
 
+                # before the agents say they are alive: the sim starts the world once all are, and
+                # an import within the first ticks would make them late (and miss their cmd_vel)
                 self.ros2 = HostRos2(session, self.scn, self.cfg.ids, self.cfg.agent.dt_s)
+            for a in self.agents.values():
+                a.stats_pub = session.declare_publisher(keys.agent_stats(sw, a.id))
+                self._declare(a)
             log.info("host up (pid %d, %d %s agents %s, law %s)", os.getpid(), len(self.agents), self.stepper.role,
                      ",".join(f"{lo}-{hi}" for lo, hi in self.chunks), self.cfg.agent.law)
             last_stats = 0.0
