@@ -11,7 +11,9 @@ Two nodes in the sim's one session (composition, as rmw_zenoh maps a process to 
   (version up, state published) exactly like an operator's.
 
 Poses and /tf go out at most ``MAX_RATE_HZ`` (every k-th tick, k from dt, so lockstep runs stay
-deterministic); a real robot's Twist goes out every tick it is present.
+deterministic); a real robot's Twist goes out every tick it is present. Poses and /tf are packed
+into their CDR layouts (``core/ros2_cdr.py``: the frame ids fixed, one /tf layout per set of robots
+present), not built and serialised by rosbags: 2.4 ms a publication at 200 robots, now a tenth of it.
 """
 
 from __future__ import annotations
@@ -25,8 +27,10 @@ from collections.abc import Callable
 import numpy as np
 
 from zenswarm.core import wire
+from zenswarm.core.ros2_cdr import CdrLayout
 from zenswarm.core.ros2_msgs import density_markers, point_of, pose_of, pose_stamped, tf_message, twist
 from zenswarm.core.ros2_node import Ros2Participant, Ros2Settings
+from zenswarm.core.ros2_types import stamp
 from zenswarm.simworld.drive import unicycles_from_velocities
 from zenswarm.simworld.ros2_robots import RealRobots
 
@@ -59,6 +63,8 @@ class SimRos2:
         sim, density = self.p.node("sim"), self.p.node("density")
         self.pose_pubs = [sim.publisher(s.topic(f"robot_{i}", "pose"), POSE) for i in range(n)]
         self.tf_pub = sim.publisher("/tf", TF)
+        self.pose_layout = CdrLayout(self.t.store, pose_stamped(self.t, 0.0, 0.0, 0.0, 0.0))
+        self._tf_layout: tuple[tuple[int, ...], CdrLayout] | None = None     # (ids, their /tf's layout)
         self.density_pub = density.publisher(s.topic("density"), MARKERS)
         self._density_sent = (-1, -math.inf)       # (version, monotonic time) of the last MarkerArray
         self._clicks = 0
@@ -106,12 +112,28 @@ class SimRos2:
         if tick % self.every:
             return
         real = set(self.real.ids)
-        for i, p, th in zip(ids, xy.tolist(), theta.tolist()):
+        sec, nsec = stamp(stamp_s)
+        # the heading as a quaternion about z, by math as Ros2Types.yaw (numpy's sin may differ in the last bit)
+        qz, qw = [math.sin(th / 2) for th in theta.tolist()], [math.cos(th / 2) for th in theta.tolist()]
+        pack = self.pose_layout.pack
+        for i, p, z, w in zip(ids, xy.tolist(), qz, qw):
             # a real robot's own pose topic is its truth; it is not echoed. Unheard topics cost nothing.
             if i not in real and self.pose_pubs[i].wanted:
-                self.pose_pubs[i].publish(pose_stamped(self.t, stamp_s, p[0], p[1], th))
+                self.pose_pubs[i].publish_cdr(pack(sec, nsec, p[0], p[1], 0.0, 0.0, 0.0, z, w))
         if self.tf_pub.wanted:
-            self.tf_pub.publish(tf_message(self.t, stamp_s, self.settings.namespace, ids, xy, theta))
+            numbers = []
+            for p, z, w in zip(xy.tolist(), qz, qw):
+                numbers += (sec, nsec, p[0], p[1], 0.0, 0.0, 0.0, z, w)
+            self.tf_pub.publish_cdr(self._tf_layout_of(ids).pack(*numbers))
+
+    def _tf_layout_of(self, ids: list[int]) -> CdrLayout:
+        """The /tf layout of these robots (their child frames fix it), rebuilt when the set changes."""
+        key = tuple(ids)
+        if self._tf_layout is None or self._tf_layout[0] != key:
+            zero = np.zeros(len(ids))
+            example = tf_message(self.t, 0.0, self.settings.namespace, ids, np.zeros((len(ids), 2)), zero)
+            self._tf_layout = (key, CdrLayout(self.t.store, example))
+        return self._tf_layout[1]
 
     def publish_density(self, state: wire.DensityState, density, t_s: float) -> None:
         """The density's markers on a new version, and once a second (a late RViz2 sees it)."""
