@@ -117,8 +117,16 @@ def cmd_echo(session, args) -> dict:
     got, done = [], threading.Event()
 
     def on(msg, att):
-        got.append({"x": msg.pose.position.x, "y": msg.pose.position.y, "frame": msg.header.frame_id,
-                    "attachment_bytes": len(att), "seq": struct.unpack_from("<q", att)[0] if len(att) >= 8 else None})
+        if msg.__msgtype__ == "geometry_msgs/msg/Twist":
+            fields = {"linear": [msg.linear.x, msg.linear.y, msg.linear.z],
+                      "angular": [msg.angular.x, msg.angular.y, msg.angular.z]}
+        elif msg.__msgtype__ == "tf2_msgs/msg/TFMessage":
+            fields = {"frames": [[t.header.frame_id, t.child_frame_id] for t in msg.transforms],
+                      "xy": [[t.transform.translation.x, t.transform.translation.y] for t in msg.transforms]}
+        else:
+            fields = {"x": msg.pose.position.x, "y": msg.pose.position.y, "frame": msg.header.frame_id}
+        got.append({**fields, "attachment_bytes": len(att),
+                    "seq": struct.unpack_from("<q", att)[0] if len(att) >= 8 else None})
         if len(got) >= args.count:
             done.set()
 

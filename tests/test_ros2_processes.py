@@ -120,6 +120,19 @@ def test_it_receives_robot_3s_pose(swarm):
     assert [s["seq"] for s in samples] == sorted(s["seq"] for s in samples)
 
 
+def test_it_receives_a_hosted_robots_twist_and_the_tf_of_all(swarm):
+    """The hosts' Twist and the sim's /tf, packed without rosbags, decode by rosbags in the peer."""
+    samples = peer(swarm, "echo", "/zenswarm/robot_3/cmd_vel", "--count", "3")["samples"]
+    assert len(samples) == 3
+    for s in samples:     # a unicycle command: forward speed and turn rate, nothing else
+        assert s["linear"][1:] == [0.0, 0.0] and s["angular"][:2] == [0.0, 0.0] and s["attachment_bytes"] == 33
+        assert all(math.isfinite(v) for v in s["linear"] + s["angular"])
+    assert [s["seq"] for s in samples] == sorted(s["seq"] for s in samples)
+    tf = peer(swarm, "echo", "/tf", "--count", "1")["samples"][0]
+    assert {tuple(f) for f in tf["frames"]} >= {("map", f"zenswarm/robot_{i}") for i in range(1, 6)}
+    assert all(0 <= x <= 1 and 0 <= y <= 1 for x, y in tf["xy"])
+
+
 def test_a_clicked_point_raises_the_density_version(swarm):
     r = peer(swarm, "click", "0.8", "0.2")
     assert r["after"] == r["before"] + 1
