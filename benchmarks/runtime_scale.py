@@ -1,19 +1,20 @@
 """N = 50 ... 1000 robots in real time: one process per robot against hosts of K agents.
 
-Runs the real launcher (hub, simworld, agent processes or hosts) on loopback and reports, per
-case: achieved control rate (Hz: mean and minimum over agents); message age p50 / p99 (ms:
-median of the agents' p50, worst agent's p99; the exchange between processes, so zero with one
-host); the control loop's latency p50 / p99 (hosts: ms from the sim's frame stamp to that tick's
-commands sent, rounds and law included); CPU per agent-tick (us: all agent-carrying processes'
-CPU over the run divided by the agent-ticks they made); RSS per robot (MB: their RSS summed over
-N; PSS beside it, shared library pages divided among the processes that map them); start-up
-time (s: launch to the first frame, which simworld sends once every agent is alive); messages
-received per agent-tick; and the final centroid error beside the offline ``coverage run``
+Runs the real launcher (hub, simworld, agent processes or hosts) on loopback and reports, per case:
+achieved control rate (Hz: mean and minimum over agents); message age p50 / p99 (ms: median of the
+agents' p50, worst agent's p99; the exchange between processes, so zero with one host); the control
+loop's latency p50 / p99 (hosts: ms from the sim's frame stamp to that tick's commands sent, rounds
+and law included); CPU per agent-tick (us: all agent-carrying processes' CPU between the sampler's
+first and last reading, once a second, divided by the agent-ticks of that window: the run's
+agent-ticks times the share of the sim's ticks it spans); RSS per robot (MB: their RSS summed over
+N; PSS beside it, shared library pages divided among the processes that map them); start-up time
+(s: launch to the first frame, which simworld sends once every agent is alive); messages received
+per agent-tick; and the final centroid error beside the offline ``coverage run``
 (``coverage.simulate``, Euler at the same dt) of the same scenario and seed, and beside the same
 law driving the same pymunk robots offline (exact neighbours, no middleware: what separates the
-robots' dynamics from the exchange). The domain grows with N at the main scenario's robot
-density (side sqrt(N / 12) m); robots are numbered along a Hilbert curve so that a host's
-contiguous ids are neighbours in space (the batch keys' regions then localise).
+robots' dynamics from the exchange). The domain grows with N at the main scenario's robot density
+(side sqrt(N / 12) m); robots are numbered along a Hilbert curve so that a host's contiguous ids
+are neighbours in space (the batch keys' regions then localise).
 
 Modes: ``process`` (one process per robot, ``zenswarm agent``: a host of one), ``host1`` (one
 ``zenswarm host`` per robot: the same code by the other command), ``legacy`` (one ``zenswarm
@@ -143,12 +144,14 @@ class Sampler(threading.Thread):
         self.first: dict[int, float] = {}
         self.last: dict[int, tuple[float, float, float]] = {}
         self.role: dict[int, str] = {}
+        self.ticks: tuple[int, int] | None = None    # the sim's tick at the first and the last reading
 
     def run(self) -> None:
         while not self.done.wait(1.0):
             mon = getattr(self.launcher, "monitor", None)
             if mon is None or mon.tick < 0:
                 continue
+            tick = mon.tick
             hub = getattr(self.launcher, "hub", None)
             for name, c in [*list(self.launcher.children.items()), *([("hub", hub)] if hub is not None else [])]:
                 if c.proc is None or (s := proc_sample(c.proc.pid)) is None:
@@ -156,6 +159,13 @@ class Sampler(threading.Thread):
                 self.role[c.proc.pid] = "agents" if name.startswith(("agent-", "host-")) else name
                 self.first.setdefault(c.proc.pid, s[0])
                 self.last[c.proc.pid] = s
+            self.ticks = (tick if self.ticks is None else self.ticks[0], tick)
+
+    def window_share(self, last_tick: int) -> float:
+        """The share of the run's ticks (0 .. ``last_tick``) between the first and the last reading:
+        CPU over that window is compared with as many agent-ticks (against all of the run's, a
+        window up to 2 s short of a 10 s run read 0-20 % too little, a different share each run)."""
+        return math.nan if self.ticks is None else (self.ticks[1] - self.ticks[0]) / max(last_tick + 1, 1)
 
     def cpu_s(self, role: str) -> float:
         return sum(self.last[p][0] - self.first[p] for p in self.last if self.role.get(p) == role)
@@ -297,19 +307,21 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
         big = n > offline.get("max_n", 200)
         offline[n] = (math.nan, math.nan) if big else (offline_error(path), offline_robots_error(path))
     run_s = s["run_wall_s"]
+    share = sampler.window_share(launcher.monitor.tick)
+    window_ticks, window_s = max(ticks * share, 1), max(run_s * share, 1e-9)     # what the CPU readings span
     return {"n": n, "mode": str(mode) + ("+ros2" if ros2 else ""), "ros2": ros2, "k": cfg.agents_per_process, "rate": rate, "hosts": len(s["processes"]),
             "rate_hz_mean": float(np.mean(rates)), "rate_hz_min": float(np.min(rates)),
             "age_p50_ms": s["age_ms"]["p50"], "age_p99_ms": s["age_ms"]["p99"],
             # hosts: frame stamp -> that tick's commands sent (median of the hosts' p50, worst p99)
             "loop_p50_ms": _stat([p.get("loop_p50_ms") for p in s["processes"]], np.median),
             "loop_p99_ms": _stat([p.get("loop_p99_ms") for p in s["processes"]], np.max),
-            "cpu_us_per_agent_tick": 1e6 * sampler.cpu_s("agents") / max(ticks, 1),
+            "cpu_us_per_agent_tick": 1e6 * sampler.cpu_s("agents") / window_ticks,
             # hosts: what is not the law (exchange, Zenoh's threads, stats), from the hosts' own law timer
-            "nonlaw_us_per_agent_tick": (1e6 * (sampler.cpu_s("agents") - sum(p.get("law_cpu_s", math.nan)
-                                                                               for p in s["processes"])) / max(ticks, 1)),
+            "nonlaw_us_per_agent_tick": 1e6 * sampler.cpu_s("agents") / window_ticks
+                                        - 1e6 * sum(p.get("law_cpu_s", math.nan) for p in s["processes"]) / max(ticks, 1),
             "rss_mb_per_robot": sampler.rss_mb("agents") / n, "pss_mb_per_robot": sampler.pss_mb("agents") / n,
-            "hub_cpu_pct": 100 * sampler.cpu_s("hub") / max(run_s, 1e-9),
-            "sim_cpu_pct": 100 * sampler.cpu_s("sim") / max(run_s, 1e-9),
+            "hub_cpu_pct": 100 * sampler.cpu_s("hub") / window_s,
+            "sim_cpu_pct": 100 * sampler.cpu_s("sim") / window_s,
             # launch to the first frame (the world starts once every agent is alive)
             "startup_s": (launcher.monitor.first_wall or math.nan) - t0, "messages_per_agent_tick": received / max(ticks, 1),
             "centroid_error_first": s["centroid_error"][0] if s["centroid_error"] else math.nan,
