@@ -36,8 +36,8 @@ from zenswarm.simworld.ros2_robots import RealRobots
 
 log = logging.getLogger(__name__)
 
-#: what a viewer needs, not the control rate: at 200 robots one /tf message costs the sim
-#: milliseconds to build and encode, and each cmd_vel a host tens of microseconds
+#: what a viewer needs, not the control rate: every sample is a Zenoh put (about 1 us of the
+#: publisher's thread, and its I/O threads' share), 200 poses and a /tf per publication at 200 robots
 MAX_RATE_HZ = 10.0
 POSE, TF, TWIST = "geometry_msgs/msg/PoseStamped", "tf2_msgs/msg/TFMessage", "geometry_msgs/msg/Twist"
 MARKERS, POINT, ODOM = "visualization_msgs/msg/MarkerArray", "geometry_msgs/msg/PointStamped", "nav_msgs/msg/Odometry"
