@@ -217,6 +217,8 @@ class Host:
                     frame = self._next_frame(0.2)
                     if frame is not None:
                         self._tick(frame.tick, frame.t_s, frame)
+                    else:
+                        self.exchange.pump()     # the beats heard while no frame comes (presence's clock)
                 else:   # clock-driven: ticks at the stepper's period, none skipped to catch up
                     self.stop.wait(max(0.0, next_tick - time.monotonic()))
                     next_tick = max(next_tick + period, time.monotonic())

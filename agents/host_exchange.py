@@ -157,16 +157,21 @@ class Exchange:
         self._rings: list = []
         self._subs: dict[object, object] = {}          # region (None: all) -> subscriber
         self._resubscribing = threading.Event()
-        self.session = None
+        self.session = self._beats = None
         self.tick_now = -1             # the tick in progress: a batch of an earlier one is late
         self.batches_sent = self.batches_received = self.late = 0
 
     def open(self, session) -> list:
-        """Hear every region and the agents' liveliness; returns what the session must hold."""
+        """Hear every region, the agents' liveliness and the beats; returns what the session must hold."""
+        import zenoh
+
         self.session = session
         self.set_regions(None)
+        # beats wait in a ring for the pump: a callback per beat (each process's, 5 a second) woke a
+        # thread and took the GIL from the loop, ~50 us each, a tenth of a host of one's CPU at N = 25
+        self._beats = session.declare_subscriber(keys.health(self.swarm), zenoh.handlers.RingChannel(1024))
         return [session.liveliness().declare_subscriber(keys.alive(self.swarm, "agent"), self._on_alive, history=True),
-                session.declare_subscriber(keys.health(self.swarm), self._on_beat)]
+                self._beats]
 
     def live_remote(self) -> np.ndarray:
         """(n,) the live agents of other hosts (whom an exchange round can wait for)."""
@@ -177,13 +182,13 @@ class Exchange:
         with self._lock:
             self.presence.on_token(sample)
 
-    def _on_beat(self, sample) -> None:
-        with self._lock:
-            self.presence.on_beat(sample, time.monotonic(), self.stats)
-
     # what is heard ---------------------------------------------------------------------------------
     def pump(self) -> int:
-        """Drain the ring buffers and file what they held; how many samples that was."""
+        """Drain the ring buffers and file what they held; how many exchange samples that was. A beat
+        counts as heard when drained: at every poll, and at least every 0.2 s while idle (``Host.run``)."""
+        while self._beats is not None and (beat := self._beats.try_recv()) is not None:
+            with self._lock:
+                self.presence.on_beat(beat, time.monotonic(), self.stats)
         samples = []
         for sub in self._rings:
             try:

@@ -5,6 +5,8 @@ forged ranges and a phantom position), and in this process a ``Host`` of robot 0
 subscription is drained only while it waits.
 """
 
+import time
+
 import numpy as np
 import pytest
 from runtime_helpers import host_for, hub, options, scenario, spawn, stop, wait_until
@@ -65,3 +67,32 @@ def test_the_batch_box_drains_the_ring_buffers_and_counts_late_and_bad_messages(
     assert host.stats.by_reason["out-of-domain"] == 3
     assert host.stats.malformed == 9                  # those six and three payloads that are not msgpack maps
     assert host.ages.count == 6                       # only what the law could use is aged
+
+
+@pytest.mark.processes
+def test_beats_wait_in_a_ring_until_the_pump_and_their_silence_takes_a_robot_out(tmp_path):
+    from zenswarm.core import keys
+    from zenswarm.core.health import HealthBeat
+
+    opts = options("beats")
+    path, _ = scenario(tmp_path, swarm="beats", endpoint=opts.endpoint, exchange="all", insecure=True)
+    host = host_for(path, ids=(0,), opts=opts)
+    ex = host.exchange
+    with hub(opts):
+        host.session, peer = open_session(opts), open_session(opts)
+        try:
+            ex.open(host.session)
+            ex.presence.silence_s = 1.0
+            token = peer.liveliness().declare_token(keys.alive(opts.swarm, "agent", 3))
+            beat = HealthBeat(peer, opts, "agent", ids=[3]).start()       # as robot 3's host of one
+            assert wait_until(lambda: ex.live_remote()[3], 15.0)         # its token
+            time.sleep(0.5)
+            assert ex.presence.heard[3] == -np.inf                        # beats arrived, none drained yet
+            assert wait_until(lambda: ex.pump() == 0 and ex.presence.heard[3] > -np.inf, 15.0)
+            beat.close()                                                  # the token stays, the beats stop
+            assert wait_until(lambda: ex.pump() == 0 and not ex.live_remote()[3], 15.0)
+            assert ex.presence.tokens[3]
+            token.undeclare()
+        finally:
+            peer.close()
+            host.session.close()
