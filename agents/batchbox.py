@@ -26,7 +26,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from zenswarm.core.wire import ENTRY
+from zenswarm.core.wire import ENTRY, joined
 
 #: how often an incomplete round looks at the ring buffers again (s): measured at 50 agents on 2
 #: cores, a Python callback per message cost two thread wake-ups and a GIL hand-over each, more than
@@ -71,7 +71,7 @@ class BatchBox:
         parts = self._batches.get((tick, rnd))
         if not parts:
             return np.empty(0, dtype=ENTRY)
-        arr = parts[0] if len(parts) == 1 else np.concatenate(parts)
+        arr = parts[0] if len(parts) == 1 else joined(parts)
         ids = arr["id"][::-1]
         _, first = np.unique(ids, return_index=True)   # the last heard of each id
         return arr[len(arr) - 1 - first]

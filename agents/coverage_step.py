@@ -34,7 +34,7 @@ import numpy as np
 from zenswarm.agents.host_step import DENSE_PAIRS, host_step
 from zenswarm.agents.stepper import HostedAgent, Step, Stepper, Tick
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.wire import ENTRY
+from zenswarm.core.wire import ENTRY, joined
 from zenswarm.coverage.laws import saturate, saturate_rows
 
 log = logging.getLogger(__name__)
@@ -162,7 +162,7 @@ class CoverageStepper(Stepper):
             return got
         extra = np.zeros(len(stand), dtype=ENTRY)
         extra["id"], extra["a"], extra["b"] = stand, self.last_pos[stand, 0], self.last_pos[stand, 1]
-        return np.concatenate([got, extra])
+        return joined([got, extra])
 
     def row(self, agent: HostedAgent) -> dict:
         return {"centroid_error_m": agent.law.centroid_error, "neighbors": self._neighbours(agent),

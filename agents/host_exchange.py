@@ -226,7 +226,7 @@ class Exchange:
                 parts.append(arr)
                 heads.append((msg.tick, msg.round, route[1], route[2], age, len(arr)))
         if sum(h[5] for h in heads) > FEW_ENTRIES:
-            self._file_entries(np.concatenate(parts), np.array(heads))
+            self._file_entries(wire.joined(parts), np.array(heads))
         elif parts:
             self._file_few(parts, heads)
 

@@ -380,6 +380,12 @@ def pack(ids, a, b, c) -> bytes:
     return out.tobytes()
 
 
+def joined(parts) -> np.ndarray:
+    """``ENTRY`` arrays end to end, through their bytes: ``np.concatenate`` promotes a structured
+    dtype array by array (73 us for 25 one-robot batches on this machine, against 1.6 us so)."""
+    return np.frombuffer(b"".join([p.tobytes() for p in parts]), dtype=ENTRY)
+
+
 def unpack(batch: ExchangeBatch | CommandBatch, key_range: tuple[int, int], stats: WireStats) -> np.ndarray | None:
     """The batch's entries whose id lies in the range its key names and whose numbers are finite.
 
