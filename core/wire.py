@@ -481,29 +481,41 @@ def _finite(value: Any) -> bool:
     return True
 
 
-_float_fields: dict[type, tuple[Any, tuple[str, ...]]] = {}
+_float_fields: dict[type, tuple[Any, Any, tuple[str, ...]]] = {}
+
+
+def _plain(t: Any) -> Any:
+    return get_args(t)[0] if get_origin(t) is Annotated else t
 
 
 def _floatless(t: Any) -> bool:
-    """An int, str or bool field (constrained or not): it cannot hold a NaN."""
-    if get_origin(t) is Annotated:
-        t = get_args(t)[0]
-    return t in (int, str, bool, bytes)
+    """An int, str or bool field, or a list of them (constrained or not): it cannot hold a NaN."""
+    t = _plain(t)
+    return t in (int, str, bool, bytes) or (get_origin(t) is list and _floatless(get_args(t)[0]))
+
+
+def _getter(names: list[str]):
+    """A function of a message: the tuple of its fields ``names``."""
+    if len(names) > 1:
+        return operator.attrgetter(*names)
+    return (lambda m, n=names[0]: (getattr(m, n),)) if names else (lambda m: ())
 
 
 def _all_finite(msg: Message) -> bool:
-    """Every float in ``msg`` finite. The plain float fields (all the hot messages have) are summed:
-    NaN and inf propagate through a sum, and a sum of finite floats overflows only past 1e307,
-    which no field of ours can mean. Fields that can hold floats (lists, dicts, optionals) are
-    checked one by one."""
+    """Every float in ``msg`` finite. The plain float fields and lists of floats (all the hot
+    messages have) are summed: NaN and inf propagate through a sum, and a sum of finite floats
+    overflows only past 1e307, which no field of ours can mean. Fields that can hold floats
+    otherwise (dicts, optionals) are checked one by one."""
     fields = _float_fields.get(type(msg))
     if fields is None:
         hints = msgspec.structs.fields(type(msg))
-        flat = [f.name for f in hints if f.type is float]
-        get = operator.attrgetter(*flat) if len(flat) > 1 else (lambda m, n=flat[0]: (getattr(m, n),)) if flat else (lambda m: ())
-        fields = _float_fields[type(msg)] = (get, tuple(f.name for f in hints if f.type is not float and not _floatless(f.type)))
-    get, nested = fields
-    return math.isfinite(sum(get(msg))) and all(_finite(getattr(msg, name)) for name in nested)
+        lists = [f.name for f in hints if _plain(f.type) == list[float]]
+        fields = _float_fields[type(msg)] = (
+            _getter([f.name for f in hints if f.type is float]), _getter(lists),
+            tuple(f.name for f in hints if f.type is not float and f.name not in lists and not _floatless(f.type)))
+    flat, lists, nested = fields
+    return (math.isfinite(sum(flat(msg)) + sum(map(sum, lists(msg))))
+            and (not nested or all(_finite(getattr(msg, name)) for name in nested)))
 
 
 def decode(payload: Any, kind: type[M], stats: WireStats | None = None) -> M | None:
