@@ -248,7 +248,7 @@ class Host:
         else:
             where = {j: n for n, j in enumerate(f.ids)}
             idx = [where[i] for i in ids]
-        return project_points(self.domain, np.stack([np.asarray(f.x_m)[idx], np.asarray(f.y_m)[idx]], axis=1))
+        return project_points(self.domain, [(f.x_m[i], f.y_m[i]) for i in idx])
 
     def _tick(self, k: int, t: float, frame: wire.Frame | None) -> None:
         cfg = self.cfg.agent

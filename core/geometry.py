@@ -49,11 +49,10 @@ def convex_polygon(points, where: str = "domain.polygon") -> np.ndarray:
 def inside_convex(poly: np.ndarray, q, tol: float = 0.0) -> np.ndarray:
     """Whether points q (..., 2) lie in the CCW convex polygon (within ``tol`` of its edges)."""
     q = np.asarray(q, dtype=float)
-    e = np.roll(poly, -1, axis=0) - poly                       # (m, 2)
+    e = np.concatenate((poly[1:], poly[:1])) - poly           # (m, 2); np.roll costs 5x (every host's tick)
     d = q[..., None, :] - poly                                 # (..., m, 2)
     cross = e[:, 0] * d[..., 1] - e[:, 1] * d[..., 0]
-    norms = np.hypot(e[:, 0], e[:, 1])
-    return np.all(cross >= -tol * norms, axis=-1)
+    return (cross >= (-tol * np.hypot(e[:, 0], e[:, 1]) if tol else 0.0)).all(axis=-1)
 
 
 #: how far outside the domain a reported robot position may be (rounding of a projection): m
