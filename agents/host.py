@@ -218,7 +218,7 @@ class Host:
                     if frame is not None:
                         self._tick(frame.tick, frame.t_s, frame)
                     else:
-                        self.exchange.pump()     # the beats heard while no frame comes (presence's clock)
+                        self.exchange.hear_beats()      # presence's clock runs while no frame comes
                 else:   # clock-driven: ticks at the stepper's period, none skipped to catch up
                     self.stop.wait(max(0.0, next_tick - time.monotonic()))
                     next_tick = max(next_tick + period, time.monotonic())
@@ -255,6 +255,7 @@ class Host:
         self.exchange.tick_now = k
         t0 = time.monotonic()
         self.exchange.pump()
+        self.exchange.hear_beats()
         self._revive(k)
         # a ROS 2 robot without a recent pose is out of the frame: its agent sits out (docs/ros2.md)
         present = set(frame.ids) if frame is not None and len(frame.ids) < self.n else None

@@ -157,7 +157,7 @@ class Exchange:
         self._rings: list = []
         self._subs: dict[object, object] = {}          # region (None: all) -> subscriber
         self._resubscribing = threading.Event()
-        self.session = self._beats = None
+        self.session = None
         self.tick_now = -1             # the tick in progress: a batch of an earlier one is late
         self.batches_sent = self.batches_received = self.late = 0
 
@@ -182,13 +182,18 @@ class Exchange:
         with self._lock:
             self.presence.on_token(sample)
 
+    def hear_beats(self) -> None:
+        """The beats waiting in their ring, heard now: at each tick's start and every 0.2 s while idle
+        (``Host.run``), against a lease of seconds; one presence update for them all."""
+        beats = []
+        while (beat := self._beats.try_recv()) is not None:
+            beats.append(beat)
+        with self._lock:
+            self.presence.on_beats(beats, time.monotonic(), self.stats)
+
     # what is heard ---------------------------------------------------------------------------------
     def pump(self) -> int:
-        """Drain the ring buffers and file what they held; how many exchange samples that was. A beat
-        counts as heard when drained: at every poll, and at least every 0.2 s while idle (``Host.run``)."""
-        while self._beats is not None and (beat := self._beats.try_recv()) is not None:
-            with self._lock:
-                self.presence.on_beat(beat, time.monotonic(), self.stats)
+        """Drain the ring buffers and file what they held; how many samples that was."""
         samples = []
         for sub in self._rings:
             try:

@@ -70,7 +70,7 @@ def test_the_batch_box_drains_the_ring_buffers_and_counts_late_and_bad_messages(
 
 
 @pytest.mark.processes
-def test_beats_wait_in_a_ring_until_the_pump_and_their_silence_takes_a_robot_out(tmp_path):
+def test_beats_wait_in_a_ring_until_heard_and_their_silence_takes_a_robot_out(tmp_path):
     from zenswarm.core import keys
     from zenswarm.core.health import HealthBeat
 
@@ -88,9 +88,10 @@ def test_beats_wait_in_a_ring_until_the_pump_and_their_silence_takes_a_robot_out
             assert wait_until(lambda: ex.live_remote()[3], 15.0)         # its token
             time.sleep(0.5)
             assert ex.presence.heard[3] == -np.inf                        # beats arrived, none drained yet
-            assert wait_until(lambda: ex.pump() == 0 and ex.presence.heard[3] > -np.inf, 15.0)
+            assert ex.pump() == 0 and ex.presence.heard[3] == -np.inf      # nor by the exchange's drain
+            assert wait_until(lambda: ex.hear_beats() or ex.presence.heard[3] > -np.inf, 15.0)
             beat.close()                                                  # the token stays, the beats stop
-            assert wait_until(lambda: ex.pump() == 0 and not ex.live_remote()[3], 15.0)
+            assert wait_until(lambda: ex.hear_beats() or not ex.live_remote()[3], 15.0)
             assert ex.presence.tokens[3]
             token.undeclare()
         finally:
