@@ -141,8 +141,8 @@ class Host:
         now = time.time()
         self.last_cmds.update(zip(ids.tolist(), map(tuple, v.tolist())))
         for lo, hi in self.chunks:
-            pick = (ids >= lo) & (ids <= hi)
-            if pick.any():
+            pick = slice(None) if len(self.chunks) == 1 else (ids >= lo) & (ids <= hi)   # one chunk: all
+            if len(self.chunks) == 1 or pick.any():
                 payload = wire.CommandBatch(stamp=now, tick=k, lo=lo, hi=hi,
                                             entries=wire.pack(ids[pick], v[pick, 0], v[pick, 1], 0.0))
                 self._cmd_pubs[(lo, hi)].put(wire.encode(payload))

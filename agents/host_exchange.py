@@ -292,10 +292,10 @@ class Exchange:
               budget: float) -> np.ndarray:
         """Send one round of the agents' entries, wait for ``expected`` up to ``budget``; the round's live entries."""
         self._send(k, rnd, ids, xy, a, b, c)
-        self.box.wait_for(k, rnd, expected & self.live_remote(), budget)
-        got = self.box.entries(k, rnd)
-        with self._lock:
+        with self._lock:      # who is live, once a round
             live = self.presence.present(time.monotonic()) | self.hosted
+        self.box.wait_for(k, rnd, expected & live & ~self.hosted, budget)
+        got = self.box.entries(k, rnd)
         return got[live[got["id"]]]
 
     def _send(self, k: int, rnd: int, ids: np.ndarray, xy: np.ndarray, a, b, c) -> None:
