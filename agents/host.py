@@ -32,6 +32,7 @@ import traceback
 from dataclasses import dataclass
 from functools import partial
 
+import msgspec
 import numpy as np
 
 from zenswarm.agents.densities import DensityFollower
@@ -106,18 +107,15 @@ class Host:
         self.exchange = Exchange(self.swarm, self.domain, self.n, cfg.ids, cfg.region_size_m, cfg.agent.max_age_s,
                                  self.stats, self.ages, silence_s=link_lease_s(opts.zenoh_cfg))
         self.chunks, self.live_remote = self.exchange.chunks, self.exchange.live_remote   # (n,) live on other hosts
-        self._frame_cv = threading.Condition()
-        self._frame: wire.Frame | None = None
-        self._last_tick = -1
+        self._frame_cv, self._frame, self._last_tick = threading.Condition(), None, -1   # the newest wire.Frame
         self.law_cpu_s = 0.0          # thread CPU in the steppers' laws, not the exchange (sampled: LAW_CPU_EVERY)
-        self._exchange_cpu_s = 0.0
-        self.ticks = 0
+        self._exchange_cpu_s, self.ticks = 0.0, 0
         self.last_cmds: dict[int, tuple[float, float]] = {}   # each agent's last command (its stats)
         self.ros2 = None              # a ROS 2 run: the agents' cmd_vel (agents/ros2_commands.py), made in run()
 
     def _on_frame(self, sample) -> None:
         f = wire.decode(sample.payload, wire.Frame, self.stats)
-        if f is None or len(f.ids) != len(f.x_m) or len(f.ids) != len(f.y_m):
+        if f is None:       # a frame of ragged lists is refused by its decoding (wire.Frame)
             return
         with self._frame_cv:
             if self._frame is None or f.tick > self._frame.tick:
@@ -322,20 +320,14 @@ class Host:
                 "dropped": dict(self.stats.by_reason), "agents": [self.agent_row(a) for a in self.agents.values()]}
 
     def _publish_stats(self) -> None:
-        now = time.time()
+        now, fields = time.time(), msgspec.structs.fields(wire.AgentStats)
         for a in self.agents.values():
             if a.failed is not None:
                 continue
-            s = self.agent_row(a)
-            msg = wire.AgentStats(stamp=now, id=a.id, pid=s["pid"], ticks=s["ticks"], sent=s["sent"],
-                                  received=s["received"], dropped_malformed=s["dropped_malformed"],
-                                  dropped_stale=s["dropped_stale"], age_p50_ms=s["age_p50_ms"],
-                                  age_p99_ms=s["age_p99_ms"], rate_hz=s["rate_hz"],
-                                  centroid_error_m=s["centroid_error_m"], neighbors=s["neighbors"][:64],
-                                  density_version=s["density_version"], density_updates=s["density_updates"],
-                                  cell_mass=s.get("cell_mass", 0.0), cmd_vx_m_s=self.last_cmds.get(a.id, (0.0, 0.0))[0],
-                                  cmd_vy_m_s=self.last_cmds.get(a.id, (0.0, 0.0))[1])
-            a.stats_pub.put(wire.encode(msg))
+            vx, vy = self.last_cmds.get(a.id, (0.0, 0.0))
+            row = {**self.agent_row(a), "cmd_vx_m_s": vx, "cmd_vy_m_s": vy}
+            row["neighbors"] = row["neighbors"][:64]
+            a.stats_pub.put(wire.encode(wire.AgentStats(stamp=now, **{f.name: row[f.name] for f in fields if f.name in row})))
 
 
 def stepper_for(role: str, scenario, cfg: AgentSettings, scenario_path=None) -> Stepper:

@@ -167,8 +167,7 @@ class Exchange:
 
         self.session = session
         self.set_regions(None)
-        # beats wait in a ring for the pump: a callback per beat (each process's, 5 a second) woke a
-        # thread and took the GIL from the loop, ~50 us each, a tenth of a host of one's CPU at N = 25
+        # beats wait in a ring: a callback each (every process's, 5 a second) cost a host of one ~50 us
         self._beats = session.declare_subscriber(keys.health(self.swarm), zenoh.handlers.RingChannel(1024))
         return [session.liveliness().declare_subscriber(keys.alive(self.swarm, "agent"), self._on_alive, history=True),
                 self._beats]
@@ -183,11 +182,8 @@ class Exchange:
             self.presence.on_token(sample)
 
     def hear_beats(self) -> None:
-        """The beats waiting in their ring, heard now: at each tick's start and every 0.2 s while idle
-        (``Host.run``), against a lease of seconds; one presence update for them all."""
-        beats = []
-        while (beat := self._beats.try_recv()) is not None:
-            beats.append(beat)
+        """The beats in their ring, heard now (every tick, every 0.2 s idle: ``Host.run``; a lease is seconds)."""
+        beats = list(iter(self._beats.try_recv, None))
         with self._lock:
             self.presence.on_beats(beats, time.monotonic(), self.stats)
 
@@ -241,8 +237,7 @@ class Exchange:
         bad = dict.fromkeys(("out-of-range", "non-finite", "unknown-id", "out-of-domain"), 0)
         for arr, (tick, rnd, lo, hi, age, _) in zip(parts, heads):
             used = False
-            for entry in arr.tolist():
-                i, a, b, c = entry
+            for i, a, b, c in arr.tolist():
                 out, nonfinite = not lo <= i <= hi, not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c))
                 bad["out-of-range"] += out
                 bad["non-finite"] += nonfinite
@@ -253,7 +248,7 @@ class Exchange:
                 elif rnd == 0 and any(nx * a + ny * b < off for nx, ny, off in self._planes):
                     bad["out-of-domain"] += 1
                 else:
-                    kept.setdefault((tick, rnd), []).append(entry)
+                    kept.setdefault((tick, rnd), []).append((i, a, b, c))
                     used = True
             if used:
                 self.ages.add(age)
