@@ -238,6 +238,7 @@ class Recorder:
         self.received = 0
         self.max_lag_s = 0.0          # the longest a sample waited between the router and the file
         self._last_arrival = time.monotonic()
+        self._look_ns = time.time_ns()    # the last look at the channels
 
     def start(self) -> None:
         import zenoh
@@ -256,13 +257,16 @@ class Recorder:
 
         The channels' samples are merged in time order before they are written (the file's clock
         never goes back, so a sample behind one of another channel would be stamped at that one's
-        time): token changes first, stamped as they are taken, then the data, whose router
+        time): token changes first, stamped at the look before they came, then the data, whose router
         timestamps place them before or after each change."""
         batch = []
         take = batch.append
+        # a token change taken now came after the last look: stamped then, it sorts before the data the
+        # router stamped after it (the sim's first frame, sent once it saw the token), not after
+        since, self._look_ns = self._look_ns, time.time_ns()
         for sub in self._tokens:
             while (sample := sub.try_recv()) is not None:
-                take((str(sample.key_expr), sample.kind == self._put, time.time_ns(), _TOKEN))
+                take((str(sample.key_expr), sample.kind == self._put, since, _TOKEN))
         for sub in self._subs:
             recv = sub.try_recv
             while (sample := recv()) is not None:
