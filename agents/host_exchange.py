@@ -162,11 +162,15 @@ class Exchange:
         self.batches_sent = self.batches_received = self.late = 0
 
     def open(self, session) -> list:
-        """Hear every region and the agents' liveliness; returns what the session must hold."""
+        """Hear every region, the agents' liveliness and the beats; returns what the session must hold."""
+        import zenoh
+
         self.session = session
         self.set_regions(None)
+        # beats wait in a ring: a callback each (every process's, 5 a second) cost a host of one ~50 us
+        self._beats = session.declare_subscriber(keys.health(self.swarm), zenoh.handlers.RingChannel(1024))
         return [session.liveliness().declare_subscriber(keys.alive(self.swarm, "agent"), self._on_alive, history=True),
-                session.declare_subscriber(keys.health(self.swarm), self._on_beat)]
+                self._beats]
 
     def live_remote(self) -> np.ndarray:
         """(n,) the live agents of other hosts (whom an exchange round can wait for)."""
@@ -177,9 +181,11 @@ class Exchange:
         with self._lock:
             self.presence.on_token(sample)
 
-    def _on_beat(self, sample) -> None:
+    def hear_beats(self) -> None:
+        """The beats in their ring, heard now (every tick, every 0.2 s idle: ``Host.run``; a lease is seconds)."""
+        beats = list(iter(self._beats.try_recv, None))
         with self._lock:
-            self.presence.on_beat(sample, time.monotonic(), self.stats)
+            self.presence.on_beats(beats, time.monotonic(), self.stats)
 
     # what is heard ---------------------------------------------------------------------------------
     def pump(self) -> int:
@@ -221,7 +227,7 @@ class Exchange:
                 parts.append(arr)
                 heads.append((msg.tick, msg.round, route[1], route[2], age, len(arr)))
         if sum(h[5] for h in heads) > FEW_ENTRIES:
-            self._file_entries(np.concatenate(parts), np.array(heads))
+            self._file_entries(wire.joined(parts), np.array(heads))
         elif parts:
             self._file_few(parts, heads)
 
@@ -231,8 +237,7 @@ class Exchange:
         bad = dict.fromkeys(("out-of-range", "non-finite", "unknown-id", "out-of-domain"), 0)
         for arr, (tick, rnd, lo, hi, age, _) in zip(parts, heads):
             used = False
-            for entry in arr.tolist():
-                i, a, b, c = entry
+            for i, a, b, c in arr.tolist():
                 out, nonfinite = not lo <= i <= hi, not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c))
                 bad["out-of-range"] += out
                 bad["non-finite"] += nonfinite
@@ -243,7 +248,7 @@ class Exchange:
                 elif rnd == 0 and any(nx * a + ny * b < off for nx, ny, off in self._planes):
                     bad["out-of-domain"] += 1
                 else:
-                    kept.setdefault((tick, rnd), []).append(entry)
+                    kept.setdefault((tick, rnd), []).append((i, a, b, c))
                     used = True
             if used:
                 self.ages.add(age)
@@ -282,10 +287,10 @@ class Exchange:
               budget: float) -> np.ndarray:
         """Send one round of the agents' entries, wait for ``expected`` up to ``budget``; the round's live entries."""
         self._send(k, rnd, ids, xy, a, b, c)
-        self.box.wait_for(k, rnd, expected & self.live_remote(), budget)
-        got = self.box.entries(k, rnd)
-        with self._lock:
+        with self._lock:      # who is live, once a round
             live = self.presence.present(time.monotonic()) | self.hosted
+        self.box.wait_for(k, rnd, expected & live & ~self.hosted, budget)
+        got = self.box.entries(k, rnd)
         return got[live[got["id"]]]
 
     def _send(self, k: int, rnd: int, ids: np.ndarray, xy: np.ndarray, a, b, c) -> None:
