@@ -39,7 +39,6 @@ from zenswarm.coverage.laws import saturate, saturate_rows
 
 log = logging.getLogger(__name__)
 
-AGENT_LAWS = ("lloyd", "tvd-d1", "khop")
 #: an awaited neighbour whose position missed this tick's round stands in with the one it sent up
 #: to this many ticks ago (it moved at most that many steps since) rather than vanish from the cell
 STAND_IN_TICKS = 3

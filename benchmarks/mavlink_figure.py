@@ -1,5 +1,5 @@
 """Figure for docs/uav.md: the section-3.4 scenario's offline relay and single-pursuer runs with the
-Zermelo-Voronoi cells at t = 0 (agents/pursuit_offline.py, games/zvd.py).
+Zermelo-Voronoi cells at t = 0 (bridge/pursuit_offline.py, games/zvd.py).
 
     python benchmarks/mavlink_figure.py docs/img/pursuit_wind.png
 """
@@ -17,7 +17,7 @@ def main(out: str) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from zenswarm.agents.pursuit_offline import relay_pursuit
+    from zenswarm.bridge.pursuit_offline import relay_pursuit
     from zenswarm.bridge.pursuit_view import pursuit_frame
     from zenswarm.core.scenario import load_scenario
     from zenswarm.core.wind import wind_from_dict

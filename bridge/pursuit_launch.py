@@ -235,7 +235,7 @@ def launch_pursuit(scenario_path, single_pursuer: int | None = None, zenoh_port:
     ``ros2`` (``launch --ros2``): the fleet publishes the UAVs' and target's poses in ROS 2, as with
     ``[ros2] enabled = true`` in the file; the hub grants the run's ROS 2 side either way.
     ``stop`` (set by SIGTERM and SIGINT while it runs: ``stopped_by_signals``) ends the chase early."""
-    from zenswarm.agents.pursuit_offline import library_reference, offline_for_scenario
+    from zenswarm.bridge.pursuit_offline import library_reference, offline_for_scenario
     from zenswarm.core.scenario import load_scenario
     from zenswarm.core.scenario_ros2 import domain_id, with_ros2
 

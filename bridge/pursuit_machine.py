@@ -143,7 +143,7 @@ def _run_sim_machine(p: PursuitPlan, scenario, children, procs, stop, started) -
         raise Interrupted("stopped by a signal before the chase started")
     if referee is None:
         raise ZenswarmError("the evader/referee ended without a summary (see its log)")
-    from zenswarm.agents.pursuit_offline import library_reference, offline_for_scenario
+    from zenswarm.bridge.pursuit_offline import library_reference, offline_for_scenario
 
     fleet = summaries.get("fleet") or {}
     single = scenario.pursuit.single_pursuer

@@ -5,7 +5,7 @@ import pytest
 
 from zenswarm.agents.evader import Referee
 from zenswarm.agents.evader_laws import straight_line
-from zenswarm.agents.pursuit_offline import offline_for_scenario, relay_pursuit
+from zenswarm.bridge.pursuit_offline import offline_for_scenario, relay_pursuit
 from zenswarm.core.config import convert_toml_text
 from zenswarm.core.errors import ZenswarmError
 from zenswarm.core.scenario import Scenario, load_scenario
@@ -95,7 +95,7 @@ def test_pursuit_view_frame_puts_the_target_in_the_zvd_cell_of_the_zermelo_faste
 
 
 def test_offline_reference_agrees_with_the_pursuit_library():
-    from zenswarm.agents.pursuit_offline import library_reference
+    from zenswarm.bridge.pursuit_offline import library_reference
 
     s = load_scenario("scenarios/pursuit_wind.toml")
     for single in (None, 11):
