@@ -96,9 +96,11 @@ def run_case(n: int, rate: float, duration: float, workdir: Path, record: bool =
     s = launcher.run()
     sampler.done.set()
     run_s = s["run_wall_s"]
+    # the sampler's CPU spans its readings inside the run (runtime_scale.Sampler), not all of it
+    window_s = max(run_s * sampler.window_share(max(s["ticks"] - 1, 0)), 1e-9)
     if not record:      # the same launch without the recorder: the world's rate it would have
         return {"n": n, "rate": rate, "record": False, "ticks": s["ticks"], "world_hz": (s["ticks"] - 1) / run_s,
-                "sim_cpu_pct": 100 * sampler.cpu_s("sim") / max(run_s, 1e-9), "run_wall_s": run_s,
+                "sim_cpu_pct": 100 * sampler.cpu_s("sim") / window_s, "run_wall_s": run_s,
                 "load_before": load_before, "load_after": load()}
     launcher._observer.close()
     sw = opts.swarm
@@ -121,10 +123,10 @@ def run_case(n: int, rate: float, duration: float, workdir: Path, record: bool =
             "world_hz": (s["ticks"] - 1) / run_s if run_s > 0 else math.nan,
             "messages": rec.get("messages"), "messages_per_s": (rec.get("messages") or 0) / max(run_s, 1e-9),
             "bytes": os.path.getsize(mcap), "bytes_per_robot_s": os.path.getsize(mcap) / robot_s,
-            "recorder_cpu_pct": 100 * sampler.cpu_s("record") / max(run_s, 1e-9),
+            "recorder_cpu_pct": 100 * sampler.cpu_s("record") / window_s,
             "recorder_process_cpu_s": rec.get("cpu_s"), "recorder_max_lag_s": rec.get("max_lag_s"),
             **recorder_cost(rec.get("cpu_s"), rec.get("messages"), s["ticks"], rate),
-            "skipped": rec.get("skipped"), "sim_cpu_pct": 100 * sampler.cpu_s("sim") / max(run_s, 1e-9),
+            "skipped": rec.get("skipped"), "sim_cpu_pct": 100 * sampler.cpu_s("sim") / window_s,
             "run_wall_s": run_s, "completed": s["completed"], "load_before": load_before, "load_after": load()}
 
 

@@ -135,46 +135,59 @@ def proc_sample(pid: int) -> tuple[float, float, float] | None:
 
 
 class Sampler(threading.Thread):
-    """CPU seconds and RSS of the launcher's children, once a second, from the first tick on."""
+    """CPU seconds and RSS of the launcher's children, once a second, from the first tick on.
+
+    Only readings taken while the run still ticked count: a reading at the run's final tick (the
+    sim stopped, the processes tearing down) adds the teardown's CPU with no tick for it. With ROS 2
+    on, a host's teardown (100 publishers, their tokens and matching listeners) took 0.1-0.15 s of
+    CPU, which read as +9 us an agent-tick at 200 robots in the runs whose last reading fell after it."""
 
     def __init__(self, launcher: Launcher):
         super().__init__(daemon=True)
         self.launcher = launcher
         self.done = threading.Event()
-        self.first: dict[int, float] = {}
-        self.last: dict[int, tuple[float, float, float]] = {}
         self.role: dict[int, str] = {}
-        self.ticks: tuple[int, int] | None = None    # the sim's tick at the first and the last reading
+        self.readings: list[tuple[int, dict[int, tuple[float, float, float]]]] = []   # (sim tick, pid -> sample)
 
     def run(self) -> None:
         while not self.done.wait(1.0):
             mon = getattr(self.launcher, "monitor", None)
             if mon is None or mon.tick < 0:
                 continue
-            tick = mon.tick
+            tick, reading = mon.tick, {}
             hub = getattr(self.launcher, "hub", None)
             for name, c in [*list(self.launcher.children.items()), *([("hub", hub)] if hub is not None else [])]:
                 if c.proc is None or (s := proc_sample(c.proc.pid)) is None:
                     continue
                 self.role[c.proc.pid] = "agents" if name.startswith(("agent-", "host-")) else name
-                self.first.setdefault(c.proc.pid, s[0])
-                self.last[c.proc.pid] = s
-            self.ticks = (tick if self.ticks is None else self.ticks[0], tick)
+                reading[c.proc.pid] = s
+            self.readings.append((tick, reading))
+
+    def _span(self) -> list:
+        """The readings taken before the run's final tick (all of them if none was)."""
+        final = self.readings[-1][0] if self.readings else 0
+        return [r for r in self.readings if r[0] < final] or self.readings
+
+    def _ends(self, pid: int) -> tuple | None:
+        mine = [r[pid] for _, r in self._span() if pid in r]
+        return (mine[0], mine[-1]) if mine else None
 
     def window_share(self, last_tick: int) -> float:
         """The share of the run's ticks (0 .. ``last_tick``) between the first and the last reading:
         CPU over that window is compared with as many agent-ticks (against all of the run's, a
         window up to 2 s short of a 10 s run read 0-20 % too little, a different share each run)."""
-        return math.nan if self.ticks is None else (self.ticks[1] - self.ticks[0]) / max(last_tick + 1, 1)
+        span = self._span()
+        return math.nan if not span else (span[-1][0] - span[0][0]) / max(last_tick + 1, 1)
 
     def cpu_s(self, role: str) -> float:
-        return sum(self.last[p][0] - self.first[p] for p in self.last if self.role.get(p) == role)
+        return sum(last[0] - first[0] for p in self.role if self.role[p] == role and (ends := self._ends(p))
+                   for first, last in [ends])
 
     def rss_mb(self, role: str) -> float:
-        return sum(self.last[p][1] for p in self.last if self.role.get(p) == role)
+        return sum(ends[1][1] for p in self.role if self.role[p] == role and (ends := self._ends(p)))
 
     def pss_mb(self, role: str) -> float:
-        return sum(self.last[p][2] for p in self.last if self.role.get(p) == role)
+        return sum(ends[1][2] for p in self.role if self.role[p] == role and (ends := self._ends(p)))
 
 
 class OtherPython(Child):
