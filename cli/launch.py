@@ -31,15 +31,20 @@ def result_line(summary: dict) -> str:
             f"{len(summary['events'])} process exits")
 
 
-def _machine_part(scn, deployment_path: Path, machine, dry_run: bool, as_json: bool, session: SessionOptions):
+def _machine_part(scn, deployment_path: Path, machine, dry_run: bool, as_json: bool, session: SessionOptions,
+                  pursuit: bool = False):
     """The deployment, checked against the scenario and this machine; a dry run prints the plan
-    and returns None."""
+    (a chase's with ``pursuit``) and returns None."""
     from zenswarm.runtime.deploy import describe, load_deployment, plan
 
     dep = load_deployment(deployment_path)
     if machine is None:
         raise ZenswarmError(f"--deployment needs --machine NAME (one of {', '.join(m.name for m in dep.machine)})")
-    p = plan(dep, machine, len(scn.initial_positions()))
+    p = plan(dep, machine, len(scn.initial_positions()))    # a chase is refused for what a coverage run is
+    if pursuit:
+        from zenswarm.runtime.deploy_pursuit import describe_pursuit, pursuit_plan
+
+        p, describe = pursuit_plan(dep, machine, len(scn.initial_positions())), describe_pursuit
     if dry_run:
         click.echo(json.dumps(p.to_json()) if as_json else "\n".join(describe(p)))
         return None
@@ -58,18 +63,14 @@ def _pursuit_machine(ctx, scenario: Path, deployment_path: Path, machine, dry_ru
 
     from zenswarm.core.scenario import load_scenario
     from zenswarm.core.signals import wait_for_signal
-    from zenswarm.runtime.deploy import load_deployment
-    from zenswarm.runtime.deploy_pursuit import describe_pursuit, pursuit_plan
 
     scn = load_scenario(scenario)
-    dep = load_deployment(deployment_path)
-    if machine is None:
-        raise ZenswarmError(f"--deployment needs --machine NAME (one of {', '.join(m.name for m in dep.machine)})")
-    p = pursuit_plan(dep, machine, len(scn.initial_positions()))
-    if dry_run:
-        click.echo(json.dumps(p.to_json()) if as_json else "\n".join(describe_pursuit(p)))
+    dep = _machine_part(scn, deployment_path, machine, dry_run, as_json, session, pursuit=True)
+    if dep is None:
         return
-    _machine_part(scn, deployment_path, machine, False, as_json, session)   # the same refusals as coverage's
+    from zenswarm.runtime.deploy_pursuit import pursuit_plan
+
+    p = pursuit_plan(dep, machine, len(scn.initial_positions()))    # pure: what this machine runs
     from zenswarm.bridge.pursuit_launch import Interrupted
     from zenswarm.bridge.pursuit_launch import result_line as chase_line
     from zenswarm.bridge.pursuit_machine import companion_result_line, launch_pursuit_machine

@@ -41,12 +41,17 @@ port = {p1}
 """
 
 
-@pytest.mark.processes
-def test_two_machines_run_one_swarm_and_the_sims_machine_writes_the_whole_summary(tmp_path):
+def _provision(tmp_path) -> None:
+    """The scenario, the two-machine deployment on free ports and its credentials in ``tmp_path``."""
     (tmp_path / "s.toml").write_text(SCENARIO)
     (tmp_path / "lab.toml").write_text(DEPLOYMENT.format(p0=free_port(), p1=free_port()))
     p = zenswarm("credentials", "init", "--deployment", str(tmp_path / "lab.toml"), "--dir", str(tmp_path / "c"))
     assert p.wait(60) == 0, p.stderr.read()
+
+
+@pytest.mark.processes
+def test_two_machines_run_one_swarm_and_the_sims_machine_writes_the_whole_summary(tmp_path):
+    _provision(tmp_path)
 
     def machine(name, *extra):
         return zenswarm("launch", str(tmp_path / "s.toml"), "--deployment", str(tmp_path / "lab.toml"), "--machine",
@@ -105,10 +110,7 @@ def test_the_hub_answers_at_every_address_in_its_certificate_and_a_name_it_lacks
 
 @pytest.mark.processes
 def test_the_sims_machine_names_the_robots_still_missing_and_their_machine(tmp_path):
-    (tmp_path / "s.toml").write_text(SCENARIO)
-    (tmp_path / "lab.toml").write_text(DEPLOYMENT.format(p0=free_port(), p1=free_port()))
-    p = zenswarm("credentials", "init", "--deployment", str(tmp_path / "lab.toml"), "--dir", str(tmp_path / "c"))
-    assert p.wait(60) == 0, p.stderr.read()
+    _provision(tmp_path)
     base = zenswarm("launch", str(tmp_path / "s.toml"), "--deployment", str(tmp_path / "lab.toml"), "--machine",
                     "base", "--credentials", str(tmp_path / "c" / "bundles" / "base"), "--wait-robots", "30",
                     "--headless")                                  # rack-a never starts
@@ -144,10 +146,7 @@ def test_a_one_machine_launch_on_another_address_issues_its_hub_a_certificate_na
 
 @pytest.mark.processes
 def test_a_robot_machine_that_never_hears_the_sims_clock_gives_up_naming_the_sims_machine(tmp_path):
-    (tmp_path / "s.toml").write_text(SCENARIO)
-    (tmp_path / "lab.toml").write_text(DEPLOYMENT.format(p0=free_port(), p1=free_port()))
-    p = zenswarm("credentials", "init", "--deployment", str(tmp_path / "lab.toml"), "--dir", str(tmp_path / "c"))
-    assert p.wait(60) == 0, p.stderr.read()
+    _provision(tmp_path)
     rack = zenswarm("launch", str(tmp_path / "s.toml"), "--deployment", str(tmp_path / "lab.toml"), "--machine",
                     "rack-a", "--credentials", str(tmp_path / "c" / "bundles" / "rack-a"), "--wait-sim", "5",
                     "--headless", "--quiet")                       # base never starts
