@@ -71,11 +71,10 @@ A recording cut by a kill is read up to its last flushed chunk.
 from __future__ import annotations
 
 import json
-import struct
 import types
 from collections.abc import Iterator
 from dataclasses import dataclass
-from functools import cache, lru_cache, partial
+from functools import cache, lru_cache
 from pathlib import Path
 from typing import Annotated, Any, Union, get_args, get_origin
 
@@ -169,30 +168,26 @@ def _direct(kind: type[wire.Message]) -> bool:
     return all(how == "plain" for _, _, how, _ in _fields(kind))
 
 
-_FIXED = {"int64": ("q", 8), "float64": ("d", 8), "bool": ("?", 1)}
-
-
 @cache
 def cdr_packer(kind: type[wire.Message]):
     """``pack(*msgspec.structs.astuple(msg))`` -> the CDR rosbags writes, for a type whose fields
-    all have a fixed size (a pose, a command, a vehicle's state: the bulk of a recording); None
-    for others. CDR aligns each number to its size counted from after the 4-byte encapsulation
-    header, so the layout is one ``struct`` format: one C call a message instead of rosbags'
-    generated Python (tests/test_records.py checks the bytes against rosbags' for every such type).
+    are all numbers (a pose, a command, a vehicle's state: the bulk of a recording); None for
+    others. The layout is ``core/ros2_cdr.CdrLayout``'s, walked once from rosbags' definition of
+    the type: one C call a message instead of rosbags' generated Python (tests/test_records.py
+    checks the bytes against rosbags' for every such type).
 
     >>> cdr_packer(wire.Command)(*msgspec.structs.astuple(wire.Command(tick=1, id=2, vx_m_s=0.5, vy_m_s=0.0)))[:12].hex()
     '000100000100000000000000'
     >>> cdr_packer(wire.Frame) is None
     True
     """
-    fmt, at = "<4B", 0
-    for _, ros, _, _ in _fields(kind):
-        if ros not in _FIXED:
-            return None
-        code, size = _FIXED[ros]
-        fmt += "x" * (-at % size) + code
-        at += -at % size + size
-    return partial(struct.Struct(fmt).pack, 0, 1, 0, 0)
+    from zenswarm.core.ros2_cdr import NUMBERS, CdrLayout
+
+    fields = _fields(kind)
+    if not all(ros in NUMBERS for _, ros, _, _ in fields):
+        return None
+    store, name = typestore(), ros_type(kind)
+    return CdrLayout(store, store.types[name](**{f: 0 for f, _, _, _ in fields})).pack    # numbers: any example
 
 
 def to_cdr(msg: wire.Message) -> bytes:
