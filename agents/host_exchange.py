@@ -25,7 +25,7 @@ from zenswarm.core import keys, wire
 from zenswarm.core.ages import AgeHistogram
 from zenswarm.core.clock_offset import ClockOffsets
 from zenswarm.core.geometry import REPORTED_POSITION_TOL_M
-from zenswarm.core.presence import ZENOH_LEASE_S, Presence
+from zenswarm.core.presence import ZENOH_LEASE_S, Presence, RunningClock
 
 log = logging.getLogger(__name__)
 
@@ -37,6 +37,8 @@ LOCALISE_ABOVE_HOSTS = 50
 #: measured on this machine, a drain of one-robot batches cost a host of one more in numpy calls
 #: than the old per-agent loop spent on the same messages (docs/runtime.md, "Hosting")
 FEW_ENTRIES = 64
+#: a pause of the host (no tick) counts at most this much of a robot's silence (``RunningClock``)
+PAUSE_COUNTS_S = 0.5
 
 
 def batch_region_side(setting, domain, n: int, k: int) -> float:
@@ -148,8 +150,10 @@ class Exchange:
         self.hosted[list(ids)] = True
         self._hosted_set = frozenset(int(i) for i in ids)
         self.box = BatchBox(n, self.pump)
-        # remote agents: a token and beats not silent for the link's lease (core/presence.py)
+        # remote agents: a token, and batches not silent for the link's lease while the host runs
+        # (core/presence.py: the batches are the beats)
         self.presence = Presence(n, silence_s)
+        self.clock = RunningClock(min(PAUSE_COUNTS_S, silence_s / 2))
         self.clocks = ClockOffsets()             # each sending chunk's clock, for the ages (core/clock_offset.py)
         self._lock = threading.Lock()
         self._routes: dict[str, tuple] = {}
@@ -162,30 +166,19 @@ class Exchange:
         self.batches_sent = self.batches_received = self.late = 0
 
     def open(self, session) -> list:
-        """Hear every region, the agents' liveliness and the beats; returns what the session must hold."""
-        import zenoh
-
+        """Hear every region and the agents' liveliness; returns what the session must hold."""
         self.session = session
         self.set_regions(None)
-        # beats wait in a ring: a callback each (every process's, 5 a second) cost a host of one ~50 us
-        self._beats = session.declare_subscriber(keys.health(self.swarm), zenoh.handlers.RingChannel(1024))
-        return [session.liveliness().declare_subscriber(keys.alive(self.swarm, "agent"), self._on_alive, history=True),
-                self._beats]
+        return [session.liveliness().declare_subscriber(keys.alive(self.swarm, "agent"), self._on_alive, history=True)]
 
     def live_remote(self) -> np.ndarray:
         """(n,) the live agents of other hosts (whom an exchange round can wait for)."""
         with self._lock:
-            return self.presence.present(time.monotonic()) & ~self.hosted
+            return self.presence.present(self.clock.read()) & ~self.hosted
 
     def _on_alive(self, sample) -> None:
         with self._lock:
             self.presence.on_token(sample)
-
-    def hear_beats(self) -> None:
-        """The beats in their ring, heard now (every tick, every 0.2 s idle: ``Host.run``; a lease is seconds)."""
-        beats = list(iter(self._beats.try_recv, None))
-        with self._lock:
-            self.presence.on_beats(beats, time.monotonic(), self.stats)
 
     # what is heard ---------------------------------------------------------------------------------
     def pump(self) -> int:
@@ -219,43 +212,55 @@ class Exchange:
                 continue
             self.batches_received += 1
             age, late_s = now - msg.stamp, self.clocks.age_s(route[1:], msg.stamp, now)   # skew cancels in late_s
-            if late_s > self.max_age_s:
-                self.stats.drop("stale", f"batch {route[1]}-{route[2]} late by {late_s:.3f} s")
-            elif msg.tick < self.tick_now:
-                self.late += 1
-            elif (arr := wire.entries_of(msg, route[1:], self.stats)) is not None and len(arr):
-                parts.append(arr)
-                heads.append((msg.tick, msg.round, route[1], route[2], age, len(arr)))
+            if late_s > self.max_age_s or msg.tick < self.tick_now:
+                if late_s > self.max_age_s:
+                    self.stats.drop("stale", f"batch {route[1]}-{route[2]} late by {late_s:.3f} s")
+                else:
+                    self.late += 1
+                self._heard(np.arange(route[1], route[2] + 1))   # too late to use: its host is alive all the same
+            elif (data := wire.entry_bytes(msg, route[1:], self.stats)) is not None and data:
+                parts.append(data)
+                heads.append((msg.tick, msg.round, route[1], route[2], age, len(data) // wire.ENTRY.itemsize))
         if sum(h[5] for h in heads) > FEW_ENTRIES:
-            self._file_entries(wire.joined(parts), np.array(heads))
+            self._file_entries(np.frombuffer(b"".join(parts), dtype=wire.ENTRY), np.array(heads))
         elif parts:
             self._file_few(parts, heads)
 
-    def _file_few(self, parts: list[np.ndarray], heads: list[tuple]) -> None:
-        """``_file_entries``'s checks and counts, entry by entry (tests/test_host_exchange.py: the same result)."""
-        kept: dict[tuple[int, int], list] = {}
+    def _file_few(self, parts: list[bytes], heads: list[tuple]) -> None:
+        """``_file_entries``'s checks and counts, entry by entry (tests/test_host_exchange.py: the same
+        result); a batch whose entries all pass is filed as the bytes it came in."""
+        kept: dict[tuple[int, int], tuple[list, list]] = {}
         bad = dict.fromkeys(("out-of-range", "non-finite", "unknown-id", "out-of-domain"), 0)
-        for arr, (tick, rnd, lo, hi, age, _) in zip(parts, heads):
-            used = False
-            for i, a, b, c in arr.tolist():
-                out, nonfinite = not lo <= i <= hi, not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c))
-                bad["out-of-range"] += out
-                bad["non-finite"] += nonfinite
+        planes, hosted, n, finite = self._planes, self._hosted_set, self.n, math.isfinite
+        for data, (tick, rnd, lo, hi, age, count) in zip(parts, heads):
+            good = []
+            for entry in wire.ENTRY_STRUCT.iter_unpack(data):
+                i, a, b, c = entry
+                out, nonfinite = not lo <= i <= hi, not (finite(a) and finite(b) and finite(c))
                 if out or nonfinite:
-                    continue
-                if i >= self.n or i in self._hosted_set:
+                    bad["out-of-range"] += out
+                    bad["non-finite"] += nonfinite
+                elif i >= n or i in hosted:
                     bad["unknown-id"] += 1
-                elif rnd == 0 and any(nx * a + ny * b < off for nx, ny, off in self._planes):
+                elif rnd == 0 and any(nx * a + ny * b < off for nx, ny, off in planes):
                     bad["out-of-domain"] += 1
                 else:
-                    kept.setdefault((tick, rnd), []).append((i, a, b, c))
-                    used = True
-            if used:
+                    good.append(entry)
+            if good:
                 self.ages.add(age)
+                chunks, ids = kept.setdefault((tick, rnd), ([], []))
+                chunks.append(data if len(good) == count else b"".join(wire.ENTRY_STRUCT.pack(*e) for e in good))
+                ids += [e[0] for e in good]
         for reason, count in bad.items():
             self._drop(reason, count)
-        for (tick, rnd), rows in kept.items():
-            self.box.put(tick, rnd, np.array(rows, dtype=wire.ENTRY))
+        for (tick, rnd), (chunks, ids) in kept.items():
+            self.box.put_bytes(tick, rnd, b"".join(chunks), ids)
+            self._heard(ids)
+
+    def _heard(self, ids) -> None:
+        """Robots ``ids`` sent a batch: they are not silent (core/presence.py, the batches are the beats)."""
+        with self._lock:
+            self.presence.beat(ids, self.clock.read())
 
     def _file_entries(self, arr: np.ndarray, heads: np.ndarray) -> None:
         """``arr``: the entries of the messages ``heads`` (tick, round, lo, hi, age, count), in order."""
@@ -276,6 +281,7 @@ class Exchange:
         tick_round = heads[msg, 0] * 1024 + heads[msg, 1]
         for key in np.unique(tick_round[ok]).tolist():
             self.box.put(int(key // 1024), int(key % 1024), arr[ok & (tick_round == key)])
+        self._heard(ids[ok])
 
     def _drop(self, reason: str, count: int) -> None:
         if count:
@@ -288,10 +294,11 @@ class Exchange:
         """Send one round of the agents' entries, wait for ``expected`` up to ``budget``; the round's live entries."""
         self._send(k, rnd, ids, xy, a, b, c)
         with self._lock:      # who is live, once a round
-            live = self.presence.present(time.monotonic()) | self.hosted
+            live = self.presence.present(self.clock.read()) | self.hosted
         self.box.wait_for(k, rnd, expected & live & ~self.hosted, budget)
         got = self.box.entries(k, rnd)
-        return got[live[got["id"]]]
+        # a robot heard in this round is not silent: only its token (gone: its process died) counts
+        return got[(self.presence.tokens | self.hosted)[got["id"]]]
 
     def _send(self, k: int, rnd: int, ids: np.ndarray, xy: np.ndarray, a, b, c) -> None:
         """One batch per (region, id chunk) of the agents at ``xy``; also filed for the host's own agents."""

@@ -50,6 +50,7 @@ from __future__ import annotations
 import logging
 import math
 import operator
+import struct
 import time
 from collections import Counter
 from typing import Annotated, Any, TypeVar, get_args, get_origin
@@ -348,6 +349,9 @@ class PursuitEvent(Message, tag="pursuit_event"):
 
 #: one entry of a batch: a robot id and three numbers, whose meaning the batch type gives
 ENTRY = np.dtype([("id", "<u4"), ("a", "<f8"), ("b", "<f8"), ("c", "<f8")])
+#: one ``ENTRY`` record for ``struct`` (a batch of a few entries is read in Python, not numpy)
+ENTRY_STRUCT = struct.Struct("<Iddd")
+assert ENTRY_STRUCT.size == ENTRY.itemsize
 Entries = Annotated[bytes, msgspec.Meta(max_length=MAX_LIST * ENTRY.itemsize)]
 
 
@@ -401,6 +405,12 @@ def unpack(batch: ExchangeBatch | CommandBatch, key_range: tuple[int, int], stat
 def entries_of(batch: ExchangeBatch | CommandBatch, key_range: tuple[int, int], stats: WireStats) -> np.ndarray | None:
     """The batch's entries, not yet checked one by one (``valid_entries``); None (counted) if the
     batch's own range differs from its key's or its bytes are not whole entries."""
+    data = entry_bytes(batch, key_range, stats)
+    return None if data is None else np.frombuffer(data, dtype=ENTRY)
+
+
+def entry_bytes(batch: ExchangeBatch | CommandBatch, key_range: tuple[int, int], stats: WireStats) -> bytes | None:
+    """``entries_of``, as the packed records (``ENTRY``, ``ENTRY_STRUCT``)."""
     lo, hi = key_range
     if (batch.lo, batch.hi) != (lo, hi):
         stats.drop("key-mismatch", f"key names {lo}-{hi}, the batch {batch.lo}-{batch.hi}")
@@ -408,7 +418,7 @@ def entries_of(batch: ExchangeBatch | CommandBatch, key_range: tuple[int, int], 
     if len(batch.entries) % ENTRY.itemsize:
         stats.drop("malformed", f"{len(batch.entries)} bytes are not whole {ENTRY.itemsize}-byte entries")
         return None
-    return np.frombuffer(batch.entries, dtype=ENTRY)
+    return batch.entries
 
 
 def valid_entries(arr: np.ndarray, lo, hi, stats: WireStats) -> np.ndarray:
