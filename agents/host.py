@@ -215,8 +215,6 @@ class Host:
                     frame = self._next_frame(0.2)
                     if frame is not None:
                         self._tick(frame.tick, frame.t_s, frame)
-                    else:
-                        self.exchange.hear_beats()      # presence's clock runs while no frame comes
                 else:   # clock-driven: ticks at the stepper's period, none skipped to catch up
                     self.stop.wait(max(0.0, next_tick - time.monotonic()))
                     next_tick = max(next_tick + period, time.monotonic())
@@ -253,7 +251,6 @@ class Host:
         self.exchange.tick_now = k
         t0 = time.monotonic()
         self.exchange.pump()
-        self.exchange.hear_beats()
         self._revive(k)
         # a ROS 2 robot without a recent pose is out of the frame: its agent sits out (docs/ros2.md)
         present = set(frame.ids) if frame is not None and len(frame.ids) < self.n else None

@@ -11,6 +11,12 @@ receiver's monotonic clock when a beat arrives: no other machine's clock enters.
 A robot whose process has not beaten yet (a process without beats, or before its first) counts
 on its token alone.
 
+A host (``agents/host_exchange.py``) hears no health beats: the exchange batches each robot sends
+every tick are its beats, fresher than any, and free. Their silence is measured on a
+``RunningClock``, which skips the host's own pauses (no frame, no tick: a sim restarting), so a
+pause takes nobody out while a partition, with the others still ticking, does. Hearing every
+process's beats cost each host of one O(processes) a tick, the swarm O(processes squared).
+
     >>> p = Presence(4, silence_s=2.0)
     >>> for i in range(4):
     ...     p.token(i, True)
@@ -33,6 +39,8 @@ on its token alone.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from zenswarm.core import keys, wire
@@ -43,6 +51,26 @@ _LEASE = "transport/link/tx/lease:"
 _NEVER = -np.inf
 #: the roles whose beats name the robots of ``alive/agent/<id>`` tokens (a bridge's name its UAVs)
 AGENT_ROLES = frozenset({"host", "agent", "coordinator"})
+
+
+class RunningClock:
+    """Monotonic seconds that skip pauses: a gap between two readings counts at most ``max_gap_s``.
+
+        >>> c = RunningClock(max_gap_s=0.5, now=100.0)
+        >>> [round(c.read(t), 9) for t in (100.2, 130.0, 130.1)]     # 29.8 s without a reading count 0.5
+        [0.2, 0.7, 0.8]
+    """
+
+    def __init__(self, max_gap_s: float, now: float | None = None):
+        self.max_gap_s = max_gap_s
+        self._last = time.monotonic() if now is None else now
+        self._t = 0.0
+
+    def read(self, now: float | None = None) -> float:
+        now = time.monotonic() if now is None else now
+        self._t += min(max(0.0, now - self._last), self.max_gap_s)
+        self._last = now
+        return self._t
 
 
 def link_lease_s(zenoh_cfg) -> float:

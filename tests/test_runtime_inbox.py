@@ -70,9 +70,10 @@ def test_the_batch_box_drains_the_ring_buffers_and_counts_late_and_bad_messages(
 
 
 @pytest.mark.processes
-def test_beats_wait_in_a_ring_until_heard_and_their_silence_takes_a_robot_out(tmp_path):
-    from zenswarm.core import keys
-    from zenswarm.core.health import HealthBeat
+def test_a_robots_batches_are_its_beats_their_silence_takes_it_out_and_a_pause_does_not(tmp_path):
+    import threading
+
+    from zenswarm.core import keys, wire
 
     opts = options("beats")
     path, _ = scenario(tmp_path, swarm="beats", endpoint=opts.endpoint, exchange="all", insecure=True)
@@ -80,20 +81,38 @@ def test_beats_wait_in_a_ring_until_heard_and_their_silence_takes_a_robot_out(tm
     ex = host.exchange
     with hub(opts):
         host.session, peer = open_session(opts), open_session(opts)
+        sending, stop_sending = threading.Event(), threading.Event()
+
+        def send():   # as robot 3's host of one, a tick every 0.1 s while ``sending``
+            key, tick = keys.batch(opts.swarm, (0, 0), 3, 3), 100
+            while not stop_sending.wait(0.1):
+                if sending.is_set():
+                    tick += 1
+                    peer.put(key, wire.encode(wire.ExchangeBatch(stamp=time.time(), tick=tick, round=0, lo=3, hi=3,
+                                                                 entries=wire.pack([3], [0.2], [0.3], 0.1))))
+
+        sender = threading.Thread(target=send, daemon=True)
         try:
             ex.open(host.session)
             ex.presence.silence_s = 1.0
+            sender.start()
             token = peer.liveliness().declare_token(keys.alive(opts.swarm, "agent", 3))
-            beat = HealthBeat(peer, opts, "agent", ids=[3]).start()       # as robot 3's host of one
-            assert wait_until(lambda: ex.live_remote()[3], 15.0)         # its token
-            time.sleep(0.5)
-            assert ex.presence.heard[3] == -np.inf                        # beats arrived, none drained yet
-            assert ex.pump() == 0 and ex.presence.heard[3] == -np.inf      # nor by the exchange's drain
-            assert wait_until(lambda: ex.hear_beats() or ex.presence.heard[3] > -np.inf, 15.0)
-            beat.close()                                                  # the token stays, the beats stop
-            assert wait_until(lambda: ex.hear_beats() or not ex.live_remote()[3], 15.0)
+            assert wait_until(lambda: ex.live_remote()[3], 15.0)         # its token: never heard yet
+            assert ex.presence.heard[3] == -np.inf
+            sending.set()
+            assert wait_until(lambda: ex.pump() is None or ex.presence.heard[3] > -np.inf, 15.0)
+            sending.clear()                                              # the token stays, the batches stop
+            time.sleep(3.0)                                              # the host pauses: nothing read
+            assert ex.live_remote()[3]                                   # the pause counted at most 0.5 s
+            t_read = time.monotonic()
+            assert wait_until(lambda: ex.pump() is None or not ex.live_remote()[3], 15.0)
+            assert time.monotonic() - t_read >= 0.4                      # 1 s of silence, at most 0.5 s of it the pause
             assert ex.presence.tokens[3]
+            sending.set()                                                # back with its next batch
+            assert wait_until(lambda: ex.pump() is None or ex.live_remote()[3], 15.0)
             token.undeclare()
         finally:
+            stop_sending.set()
+            sender.join(5.0)
             peer.close()
             host.session.close()
