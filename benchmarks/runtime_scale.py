@@ -19,10 +19,12 @@ are neighbours in space (the batch keys' regions then localise).
 Modes: ``process`` (one process per robot, ``zenswarm agent``: a host of one), ``host1`` (one
 ``zenswarm host`` per robot: the same code by the other command), ``legacy`` (one ``zenswarm
 agent`` per robot run by ``--legacy-python``, the Python of another checkout: e.g. one before the
-one runtime, whose agents ran their own per-agent loop), ``auto`` (``agents_per_process =
-"auto"``: one host per core) and ``K`` (an integer: hosts of K agents). ``--repeat R`` runs the
-whole list R times, interleaved, so that modes compared share the machine's load; the last table
-gives each mode's median over the repeats.
+one runtime, whose agents ran their own per-agent loop; ``--other-python NAME=PYTHON`` adds a mode
+NAME the same way, for a third checkout), ``auto`` (``agents_per_process = "auto"``: one host per
+core) and ``K`` (an integer: hosts of K agents). ``--repeat R`` runs the whole list R times,
+interleaved, every other repeat in the reverse order (a trend in the load then favours no mode);
+the last tables give each mode's median over the repeats and each mode's CPU over the first
+mode's, repeat by repeat.
 
     python benchmarks/runtime_scale.py --n 50 200 --modes process auto 25
     python benchmarks/runtime_scale.py --n 1000 --modes auto --rate 5 --duration 10
@@ -208,7 +210,7 @@ class MonitoredLauncher(Launcher):
     ``hosts_of_one`` runs ``zenswarm host`` per robot, ``legacy_python`` runs the agents by that Python."""
 
     hosts_of_one = False
-    legacy_python: str | None = None
+    legacy_python: str | None = None     # the agents' Python (modes legacy and --other-python)
     ros2_heard = 0      # --ros2: samples a ROS 2 viewer on every topic received (so every publisher has a subscriber)
 
     @property
@@ -274,11 +276,11 @@ def _stat(values, f) -> float:
     return float(f(vals)) if vals else math.nan
 
 
-ONE_PER_ROBOT = ("process", "host1", "legacy")
+ONE_PER_ROBOT = ["process", "host1", "legacy"]     # and the modes of --other-python
 
 
 def run_case(n: int, mode: str, rate: float, duration: float, region: float, workdir: Path,
-             offline: dict, secure: bool = False, legacy_python: str | None = None, ros2: bool = False) -> dict:
+             offline: dict, secure: bool = False, pythons: dict | None = None, ros2: bool = False) -> dict:
     side = math.sqrt(n / 12)
     dt = 1.0 / rate
     k = 1 if mode in ONE_PER_ROBOT else mode
@@ -299,10 +301,10 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
     cfg = replace(settings_from(scn, path, None, False, True, None, None, False), progress=False)
     launcher = MonitoredLauncher(scn, opts, cfg, threading.Event())
     launcher.hosts_of_one = mode == "host1"
-    if mode == "legacy":
-        if legacy_python is None:
+    if mode in ONE_PER_ROBOT[2:]:
+        if (pythons or {}).get(mode) is None:
             raise SystemExit("mode legacy needs --legacy-python (the Python of the checkout to compare with)")
-        launcher.legacy_python = legacy_python
+        launcher.legacy_python = pythons[mode]
     sampler = Sampler(launcher)
     sampler.start()
     load_before = load()
@@ -343,6 +345,7 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
             "ros2_samples_heard": launcher.ros2_heard,
             # --ros2: the hosts' own thread CPU in ROS 2 publishing (within this run, so the load cancels)
             "ros2_us_per_agent_tick": 1e6 * sum(p.get("ros2_cpu_s", 0.0) for p in s["processes"]) / max(ticks, 1),
+            "agent_ticks": ticks, "window_share": share, "agents_cpu_s": sampler.cpu_s("agents"),
             "wall_s": time.monotonic() - t0, "load_before": load_before, "load_after": load()}
 
 
@@ -353,6 +356,8 @@ def main() -> None:
                     help="process, host1 or legacy (one per robot, N <= 50), auto, or an integer K")
     ap.add_argument("--repeat", type=int, default=1, help="run the cases this many times, interleaved")
     ap.add_argument("--legacy-python", default=None, help="mode legacy: the Python of the checkout to compare with")
+    ap.add_argument("--other-python", action="append", default=[], metavar="NAME=PYTHON",
+                    help="a mode NAME (one agent per robot) run by that Python (repeatable)")
     ap.add_argument("--rate", type=float, default=20.0, help="control rate (Hz): the sim's dt is 1 / rate")
     ap.add_argument("--duration", type=float, default=10.0, help="sim seconds per case (real time)")
     ap.add_argument("--region-size", default="auto", help="side of the batch keys' regions (m), or auto")
@@ -369,13 +374,23 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         # --ros2: without and with back to back, the order swapped every other repeat (a trend in the load then
         # favours neither)
-        for n, mode, ros2 in [(n, mode, ros2) for r in range(args.repeat) for n in args.n for mode in args.modes
-                              for ros2 in (((False, True) if r % 2 == 0 else (True, False)) if args.ros2 else (False,))]:
+        # and the modes in the reverse order every other repeat, for the same reason
+        pythons = {"legacy": args.legacy_python}
+        for other in args.other_python:
+            name, _, python = other.partition("=")
+            if not python:
+                raise SystemExit(f"--other-python takes NAME=PYTHON, got {other!r}")
+            pythons[name] = python
+            ONE_PER_ROBOT.append(name)
+        for r, n, mode, ros2 in [(r, n, mode, ros2) for r in range(args.repeat) for n in args.n
+                                 for mode in (args.modes if r % 2 == 0 else args.modes[::-1])
+                                 for ros2 in (((False, True) if r % 2 == 0 else (True, False)) if args.ros2 else (False,))]:
             if mode in ONE_PER_ROBOT and n > 50:
                 continue
             m = mode if mode in (*ONE_PER_ROBOT, "auto") else int(mode)
             row = run_case(n, m, args.rate, args.duration, args.region_size, Path(tmp), offline,
-                           secure=args.security == "secure", legacy_python=args.legacy_python, ros2=ros2)
+                           secure=args.security == "secure", pythons=pythons, ros2=ros2)
+            row["repeat"] = r
             rows.append(row)
             print(f"N={n:4d} {row['mode']:7s} K={row['k']:4d} hosts={row['hosts']:4d} rate {row['rate_hz_mean']:5.1f} "
                   f"(min {row['rate_hz_min']:5.1f}) Hz  age p50 {row['age_p50_ms']:6.1f} p99 {row['age_p99_ms']:7.1f} ms  "
@@ -419,6 +434,14 @@ def main() -> None:
                    for key in ("cpu_us_per_agent_tick", "rate_hz_mean", "centroid_error_last")}
             print(f"| {n} | {mode} | {len(same)} | {med['cpu_us_per_agent_tick']:.0f} | {med['rate_hz_mean']:.1f} | "
                   f"{med['centroid_error_last']:.3f} |")
+        print(f"\nCPU per agent-tick over {args.modes[0]}'s in the same repeat:\n| N | mode | repeat by repeat | median |")
+        print("|---|---|---|---|")
+        cpu = {(r["n"], r["mode"], r["repeat"]): r["cpu_us_per_agent_tick"] for r in rows if not r["ros2"]}
+        for n, mode in dict.fromkeys((n, m) for n, m, _ in cpu if m != str(args.modes[0])):
+            ratios = [cpu[(n, mode, r)] / cpu[(n, str(args.modes[0]), r)] for r in range(args.repeat)
+                      if (n, mode, r) in cpu and (n, str(args.modes[0]), r) in cpu]
+            if ratios:
+                print(f"| {n} | {mode} | {', '.join(f'{x:.2f}' for x in ratios)} | {np.median(ratios):.2f} |")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
 
