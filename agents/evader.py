@@ -23,13 +23,17 @@ in a PursuitEvent; the simulated world and the pursuers run the wind on the chas
 max(t - t0, 0), so the report's w(t) has its t = 0 at the chase start whatever the delay.
 
 As referee it watches every VehicleState and PursuerClaim: capture is the first moment the active
-pursuer (by its last claim) is within ``capture_radius_m`` of the target in the plane; it records the active sequence and its
-switch times from the claims, then prints one JSON summary and exits (also on max_duration_s).
+pursuer (by its last claim) is within ``capture_radius_m`` of the target in the plane; it records
+the active sequence and its switch times from the claims, then prints one JSON summary and exits
+(also on max_duration_s).
+
+Like every role it is a stepper of the one host loop (``agents/host.py``): ``EvaderStepper``, the
+shell around the pure ``EvaderStep`` (when the chase starts and ends, what the target is
+commanded) and ``Referee`` (the bookkeeping).
 """
 
 from __future__ import annotations
 
-import logging
 import math
 import threading
 import time
@@ -38,15 +42,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from zenswarm.agents.evader_laws import opponent, strategy_function
+from zenswarm.agents.stepper import Step, Stepper, Tick
 from zenswarm.core import keys, wire
-from zenswarm.core.health import HealthBeat
-from zenswarm.core.session import SessionOptions, open_session
-from zenswarm.core.signals import wait_for_signal
 
-log = logging.getLogger(__name__)
 #: longest wait past start_s for every vehicle and pursuer (a dead one must not hold the chase
 #: forever); bring-up of 12 vehicles, the bridge and 12 agents took over 30 s at load ~54
 START_WAIT_S = 60.0
+#: how long the referee goes on ticking after the chase ends, so the pursuers hear "captured"
+LINGER_S = 0.5
 
 
 def _react(law, referee, xy, t, last_t) -> np.ndarray:
@@ -70,11 +73,11 @@ class EvaderCommand:
 
 
 class EvaderStep:
-    """The evader's tick without its clock or its session (the agent's loop is only the shell):
+    """The evader's tick without its clock or its session (``EvaderStepper`` is only the shell):
     when the chase starts, what the target is commanded, when the chase ends.
 
     The chase starts at the first tick with t >= ``pursuit.start_s`` at which every vehicle is
-    ready and every pursuer has claimed for at least one claim timeout (the shell counts them: a
+    ready and every pursuer has claimed for at least one claim timeout (the stepper counts them: a
     pursuer that just joined only listens that long), or ``START_WAIT_S`` after start_s at the latest. Before
     it and after capture the command is zero; then ``evader.velocity`` (straight) or the law's
     reaction to the referee's view. It ends at capture (the referee's) or past ``max_duration_s``.
@@ -194,109 +197,115 @@ class Referee:
         }
 
 
-def main(scenario, session_opts: SessionOptions = SessionOptions(), stop: threading.Event | None = None) -> dict:
-    e, p = scenario.evader, scenario.pursuit
-    law = strategy_function(e, p)
-    n = len(scenario.initial_positions())
-    stop = wait_for_signal(stop)
-    swarm = session_opts.swarm
-    stats = wire.WireStats()
-    lock = threading.Lock()
-    clock = {"t": None, "at": None}
-    referee = Referee(p.capture_radius_m, n)
-    ready: set[int] = set()
-    first_claim: dict[int, float] = {}   # pursuer -> sim time of its first claim
-    target_now = {"xy": np.asarray(e.start, dtype=float)}
-    chase = {"t0": None}
+class EvaderStepper(Stepper):
+    """The evader/referee in the host loop, clock-driven at ``evader.rate_hz``, no robot's agent.
+    Callbacks store what is heard (the sim clock: the latest vehicle ``t_s`` plus the monotonic
+    time since); each tick runs ``EvaderStep`` and puts a ``TargetCommand`` (and a ``PursuitEvent``
+    on an event); after capture or timeout it ticks ``LINGER_S`` more, then is ``done``."""
 
-    def sim_time():
-        return None if clock["t"] is None else clock["t"] + (time.monotonic() - clock["at"])
+    role = health_role = "evader"
+    agent_keys = False
 
-    def on_state(sample):
-        msg = wire.decode(sample.payload, wire.VehicleState, stats)
+    def __init__(self, scenario):
+        e, self.p = scenario.evader, scenario.pursuit
+        self.n, self.period_s = len(scenario.initial_positions()), 1.0 / e.rate_hz
+        self.referee = Referee(self.p.capture_radius_m, self.n)
+        self.chase = EvaderStep(e, self.p, self.n, strategy_function(e, self.p), self.referee)
+        self.lock = threading.Lock()
+        self.clock: tuple[float, float] | None = None   # (latest vehicle time, monotonic time it came)
+        self.ready: set[int] = set()
+        self.first_claim: dict[int, float] = {}         # pursuer -> sim time of its first claim
+        self.target_xy = np.asarray(e.start, dtype=float)
+        self.end, self.linger_until = "stopped", None
+
+    def start(self, host) -> list:
+        s, sw = host.session, host.swarm
+        self.stats = host.stats
+        self.cmd_pub = s.declare_publisher(keys.target_command(sw))
+        self.event_pub = s.declare_publisher(keys.pursuit_event(sw))
+        return [s.declare_subscriber(keys.uav_state(sw), self._on_state),
+                s.declare_subscriber(keys.pursuit_claim(sw), self._on_claim),
+                s.declare_subscriber(keys.target_state(sw), self._on_target),
+                s.liveliness().declare_subscriber(keys.alive(sw, "pursuer"), self._on_alive),
+                self.cmd_pub, self.event_pub]
+
+    def _sim_time(self) -> float | None:
+        return None if self.clock is None else self.clock[0] + (time.monotonic() - self.clock[1])
+
+    def _tau(self) -> float:
+        t, t0 = self._sim_time(), self.chase.t0
+        return (t - t0) if t is not None and t0 is not None else -math.inf
+
+    def _on_state(self, sample) -> None:
+        msg = wire.decode(sample.payload, wire.VehicleState, self.stats)
         if msg is None:
             return
-        with lock:
-            if clock["t"] is None or msg.t_s > clock["t"]:
-                clock["t"], clock["at"] = msg.t_s, time.monotonic()
+        with self.lock:
+            if self.clock is None or msg.t_s > self.clock[0]:
+                self.clock = (msg.t_s, time.monotonic())
             if msg.ready:
-                ready.add(msg.id)
-            if chase["t0"] is not None:
-                referee.on_position(msg.id, (msg.x_m, msg.y_m), target_now["xy"], sim_time() - chase["t0"])
+                self.ready.add(msg.id)
+            if self.chase.t0 is not None:
+                self.referee.on_position(msg.id, (msg.x_m, msg.y_m), self.target_xy, self._tau())
 
-    def on_target(sample):
-        msg = wire.decode(sample.payload, wire.TargetState, stats)
+    def _on_target(self, sample) -> None:
+        msg = wire.decode(sample.payload, wire.TargetState, self.stats)
         if msg is not None:
-            with lock:
-                target_now["xy"] = np.array([msg.x_m, msg.y_m])
+            with self.lock:
+                self.target_xy = np.array([msg.x_m, msg.y_m])
 
-    def on_claim(sample):
-        msg = wire.decode(sample.payload, wire.PursuerClaim, stats)
+    def _on_claim(self, sample) -> None:
+        msg = wire.decode(sample.payload, wire.PursuerClaim, self.stats)
         if msg is not None:
-            with lock:
-                first_claim.setdefault(msg.id, msg.t_s)
-                t0 = chase["t0"] if chase["t0"] is not None else math.inf
-                referee.on_claim(msg.id, msg.active, msg.t_s - t0)
+            with self.lock:
+                self.first_claim.setdefault(msg.id, msg.t_s)
+                t0 = math.inf if self.chase.t0 is None else self.chase.t0
+                self.referee.on_claim(msg.id, msg.active, msg.t_s - t0)
 
-    def on_alive(sample):
+    def _on_alive(self, sample) -> None:
         import zenoh
 
         who = keys.alive_of(str(sample.key_expr))
         if sample.kind == zenoh.SampleKind.DELETE and who is not None and who[1].isdigit():
-            gone = int(who[1])
-            with lock:
-                t, t0 = sim_time(), chase["t0"]
-                referee.on_gone(gone, (t - t0) if t is not None and t0 is not None else -math.inf)
+            with self.lock:
+                self.referee.on_gone(int(who[1]), self._tau())
 
-    with open_session(session_opts, "client") as session:
-        subs = [session.declare_subscriber(keys.uav_state(swarm), on_state),
-                session.declare_subscriber(keys.pursuit_claim(swarm), on_claim),
-                session.declare_subscriber(keys.target_state(swarm), on_target),
-                session.liveliness().declare_subscriber(keys.alive(swarm, "pursuer"), on_alive),
-                HealthBeat(session, session_opts, "evader").start()]      # its row of the fleet's health
-        pub = session.declare_publisher(keys.target_command(swarm))
-        events = session.declare_publisher(keys.pursuit_event(swarm))
-        chase_step = EvaderStep(e, p, n, law, referee)
-        end_reason = "stopped"
-        period = 1.0 / e.rate_hz
-        next_tick = time.monotonic()
-        linger_until = None
-        while not stop.is_set():
-            stop.wait(max(0.0, next_tick - time.monotonic()))
-            next_tick += period
-            with lock:
-                t = sim_time()
-                if t is None:
-                    continue
-                # a pursuer counts once it has listened one claim timeout (agents/relay.py): one that
-                # just joined claims nothing yet, and a chase started then begins with the wrong holder
-                settled = sum(1 for at in first_claim.values() if t - at >= p.claim_timeout_s)
-                cmd = chase_step.step(t, target_now["xy"], len(ready), settled)
-                chase["t0"] = chase_step.t0
-            pub.put(wire.encode(wire.TargetCommand(vx_m_s=float(cmd.v[0]), vy_m_s=float(cmd.v[1]), moving=cmd.moving,
-                                                   captured=cmd.captured, chase_start_s=chase_step.t0,
-                                                   stamp=time.time())))
-            if cmd.event is not None:
-                events.put(wire.encode(wire.PursuitEvent(
-                    kind=cmd.event, t_s=t, pursuer=referee.capture[1] if cmd.event == "capture" else None,
-                    stamp=time.time())))
-            if cmd.event in ("capture", "timeout"):
-                end_reason = cmd.event
-                linger_until = time.monotonic() + 0.5  # let the pursuers hear "captured"
-            if linger_until is not None and time.monotonic() >= linger_until:
-                break
-        for s in subs:
-            s.undeclare()
-    with lock:
-        summary = referee.summary(referee.capture[0] if referee.capture else None) | {
-            "end": end_reason,
-            "vehicles_ready_at_start": chase_step.ready_at_start,
-            "chase_start_s": None if chase["t0"] is None else round(chase["t0"], 3),
-            "start_delay_s": None if chase["t0"] is None else round(chase["t0"] - p.start_s, 3),
-            "pursuers": n,
-            "single_pursuer": p.single_pursuer,
-            "target_final_m": [round(float(x), 3) for x in target_now["xy"]],
-            "dropped_messages": dict(stats.by_reason),
-            "cpu_s": round(time.process_time(), 2),  # own CPU (the launcher cannot read it after exit)
-        }
-    return summary
+    def step(self, tick: Tick, agents) -> Step:
+        try:
+            self._referee_tick()
+        except Exception:
+            self.end, self.done = "failed", True      # the host logs why; a referee that cannot go on ends
+            raise
+        return Step(None)
+
+    def _referee_tick(self) -> None:
+        with self.lock:
+            t = self._sim_time()
+            if t is None:       # no vehicle heard yet: no clock
+                return
+            # a pursuer counts once it has listened one claim timeout (agents/relay.py): one that
+            # just joined claims nothing yet, and a chase started then begins with the wrong holder
+            settled = sum(1 for at in self.first_claim.values() if t - at >= self.p.claim_timeout_s)
+            cmd = self.chase.step(t, self.target_xy, len(self.ready), settled)
+        self.cmd_pub.put(wire.encode(wire.TargetCommand(
+            vx_m_s=float(cmd.v[0]), vy_m_s=float(cmd.v[1]), moving=cmd.moving, captured=cmd.captured,
+            chase_start_s=self.chase.t0, stamp=time.time())))
+        if cmd.event is not None:
+            self.event_pub.put(wire.encode(wire.PursuitEvent(
+                kind=cmd.event, t_s=t, pursuer=self.referee.capture[1] if cmd.event == "capture" else None,
+                stamp=time.time())))
+        if cmd.event in ("capture", "timeout"):
+            self.end, self.linger_until = cmd.event, time.monotonic() + LINGER_S
+        self.done = self.linger_until is not None and time.monotonic() >= self.linger_until
+
+    def summary(self) -> dict:
+        r, t0, p = self.referee, self.chase.t0, self.p
+        with self.lock:
+            return r.summary(r.capture[0] if r.capture else None) | {
+                "end": self.end, "vehicles_ready_at_start": self.chase.ready_at_start,
+                "chase_start_s": None if t0 is None else round(t0, 3),
+                "start_delay_s": None if t0 is None else round(t0 - p.start_s, 3),
+                "pursuers": self.n, "single_pursuer": p.single_pursuer,
+                "target_final_m": [round(float(x), 3) for x in self.target_xy],
+                "dropped_messages": dict(self.stats.by_reason),
+                "cpu_s": round(time.process_time(), 2)}  # own CPU (the launcher cannot read it after exit)

@@ -186,21 +186,23 @@ class Host:
         sw = self.swarm
         self.session = session = open_session(self.opts, role="client")
         try:
+            robots = self.stepper.agent_keys     # False: no robot's keys at all (the evader: stepper.py)
             self._held = [session.declare_subscriber(keys.sim_frame(sw), self._on_frame),   # closed with the session
-                          *self.exchange.open(session), self.density.follow(session, sw)]
+                          *self.exchange.open(session), self.density.follow(session, sw)] if robots else []
             self._cmd_pubs = {c: session.declare_publisher(keys.cmd_batch(sw, *c),
                                                            congestion_control=zenoh.CongestionControl.DROP)
-                              for c in self.chunks}
+                              for c in self.chunks} if robots else {}
             self._held += self.stepper.start(self) or []
-            role = "agent" if len(self.agents) == 1 else "host"          # the fleet's health: one robot's agent, or a host
-            self._held.append(HealthBeat(session, self.opts, role, self.cfg.ids, self._health).start())
-            if self.scn.ros2.enabled:    # rosbags' types: 0.1-0.2 s of CPU to import, only in a ROS 2 run
+            # the fleet's health: one robot's agent, a host, or the stepper's own role
+            role = self.stepper.health_role or ("agent" if len(self.agents) == 1 else "host")
+            self._held.append(HealthBeat(session, self.opts, role, self.cfg.ids if robots else (), self._health).start())
+            if self.scn.ros2.enabled and robots:   # rosbags' types: 0.1-0.2 s of CPU to import, only in a ROS 2 run
                 from zenswarm.agents.ros2_commands import HostRos2
 
                 # before the agents say they are alive: the sim starts the world once all are, and
                 # an import within the first ticks would make them late (and miss their cmd_vel)
                 self.ros2 = HostRos2(session, self.scn, self.cfg.ids, self.cfg.agent.dt_s)
-            for a in self.agents.values():
+            for a in self.agents.values() if robots else ():
                 a.stats_pub = session.declare_publisher(keys.agent_stats(sw, a.id))
                 self._declare(a)
             log.info("host up (pid %d, %d %s agents %s, law %s)", os.getpid(), len(self.agents), self.stepper.role,
@@ -210,7 +212,7 @@ class Host:
             # 0.1-0.5 ms here, and 500 a second would be a quarter of its core)
             stats_every = max(1.0, len(self.agents) / 50)
             period, next_tick = self.stepper.period_s, time.monotonic()
-            while not self.stop.is_set():
+            while not self.stop.is_set() and not self.stepper.done:
                 if period is None:
                     frame = self._next_frame(0.2)
                     if frame is not None:
@@ -312,17 +314,21 @@ class Host:
                 "drops": self.stats.malformed + self.stats.stale, "restarts": sum(a.restarts for a in live)}
 
     def summary(self) -> dict:
+        if not self.stepper.agent_keys:      # no robot's: its role's keys, and the loop's own counters
+            return {"pid": os.getpid(), "role": self.stepper.role, "ticks": self.ticks, "law_cpu_s": self.law_cpu_s,
+                    **self.stepper.summary()}
         return {"pid": os.getpid(), "ids": list(self.cfg.ids), "role": self.stepper.role, "ticks": self.ticks,
                 "batches_sent": self.exchange.batches_sent, "batches_received": self.exchange.batches_received, "late": self.exchange.late,
                 "law_cpu_s": self.law_cpu_s, "ros2_cpu_s": getattr(self.ros2, "cpu_s", 0.0),
                 "loop_p50_ms": self.loop.percentile_ms(50), "loop_p99_ms": self.loop.percentile_ms(99),
                 "regions_heard": self.exchange.regions_heard(),
-                "dropped": dict(self.stats.by_reason), "agents": [self.agent_row(a) for a in self.agents.values()]}
+                "dropped": dict(self.stats.by_reason), "agents": [self.agent_row(a) for a in self.agents.values()],
+                **self.stepper.summary()}
 
     def _publish_stats(self) -> None:
         now, fields = time.time(), msgspec.structs.fields(wire.AgentStats)
         for a in self.agents.values():
-            if a.failed is not None:
+            if a.failed is not None or a.stats_pub is None:
                 continue
             vx, vy = self.last_cmds.get(a.id, (0.0, 0.0))
             row = {**self.agent_row(a), "cmd_vx_m_s": vx, "cmd_vy_m_s": vy}

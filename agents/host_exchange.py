@@ -157,7 +157,7 @@ class Exchange:
         self._rings: list = []
         self._subs: dict[object, object] = {}          # region (None: all) -> subscriber
         self._resubscribing = threading.Event()
-        self.session = None
+        self.session = self._beats = None      # set by open() (a host of no robot never opens it)
         self.tick_now = -1             # the tick in progress: a batch of an earlier one is late
         self.batches_sent = self.batches_received = self.late = 0
 
@@ -183,6 +183,8 @@ class Exchange:
 
     def hear_beats(self) -> None:
         """The beats in their ring, heard now (every tick, every 0.2 s idle: ``Host.run``; a lease is seconds)."""
+        if self._beats is None:
+            return
         beats = list(iter(self._beats.try_recv, None))
         with self._lock:
             self.presence.on_beats(beats, time.monotonic(), self.stats)

@@ -6,7 +6,8 @@ token and stats key, the batched exchange, the tick loop, counters, fault contai
 restarts. A role brings a ``Stepper``: the host calls ``step`` once per tick with ALL its running
 agents and gets their commands back. Each role's stepper lives in its own file (coverage laws:
 ``agents/coverage_step.py``; user-written laws: ``agents/user_law.py``; leader-follower:
-``agents/leader_follower.py``).
+``agents/leader_follower.py``; pursuers: ``agents/pursuer.py``; the evader/referee:
+``agents/evader.py``).
 
 What a stepper declares (class attributes, read once):
 
@@ -18,7 +19,13 @@ What a stepper declares (class attributes, read once):
   ``Tick.xy`` are then None: e.g. pursuers, which hear their vehicles' own states);
 - ``rounds``: how many exchange rounds it makes per tick after the first: in real time each round
   may wait ``0.6 dt / (rounds + 1)`` (in lockstep ``network.round_timeout_s``);
-- ``kernels``: True if ``coverage.compiled.load_kernels`` must run before the first tick.
+- ``kernels``: True if ``coverage.compiled.load_kernels`` must run before the first tick;
+- ``agent_keys``: False for a role that is no robot's agent (the evader/referee): the host declares
+  none of a robot's keys (token, stats, frame, exchange, density, command batches) and sums up no
+  robots' counters; such a stepper is clock-driven, publishes its own outputs, and its one agent
+  (id 0) only runs the loop;
+- ``health_role``: its health beat's role (None: "agent" for a host of one, else "host");
+- ``done``: the host ends its loop after a tick that leaves it True (the referee, after the chase).
 
 What it gets:
 
@@ -51,7 +58,8 @@ of that call. ``listen`` (optional, (K,) metres, inf: everything) says how far a
 the host must hear other hosts' entries; it subscribes to the batch regions that meet those disks.
 
 ``row(agent)`` adds the role's fields to the agent's summary row and stats message
-(``centroid_error_m`` and ``neighbors`` go into ``AgentStats``).
+(``centroid_error_m`` and ``neighbors`` go into ``AgentStats``), ``summary()`` the role's own keys
+to the host's summary.
 
     >>> class Still(Stepper):
     ...     role = "still"
@@ -125,6 +133,9 @@ class Stepper:
     period_s: float | None = None
     rounds = 0
     kernels = False
+    agent_keys = True
+    health_role: str | None = None
+    done = False
 
     def start(self, host) -> list:
         """Declare the role's own subscriptions and publishers on ``host.session``; returns them."""
@@ -139,6 +150,10 @@ class Stepper:
 
     def row(self, agent: HostedAgent) -> dict:
         """The role's fields of this agent's summary row (``centroid_error_m``, ``neighbors``, ...)."""
+        return {}
+
+    def summary(self) -> dict:
+        """The role's own keys in the host's summary (the referee's outcome)."""
         return {}
 
 

@@ -1,7 +1,8 @@
 """``zenswarm host --ids 0-49``: K agents in one process over one Zenoh session (agents/host.py).
 
-Coverage (the scenario's law or a user-written one), the leader-follower team and the pursuers
-(``agents/pursuer.py``) run as steppers in the one host loop (``agents/host.py``).
+Coverage (the scenario's law or a user-written one), the leader-follower team, the pursuers
+(``agents/pursuer.py``) and the evader/referee (``agents/evader.py``, ``zenswarm agent --role
+evader``) run as steppers in the one host loop (``agents/host.py``).
 ``zenswarm agent --id 3`` is a host of one (``serve``). Prints the host's summary (its agents' counters) as JSON on exit.
 """
 
@@ -64,8 +65,9 @@ def serve(scenario: Path, ids, role, law, lockstep, restart_agents, region_size,
         scn = msgspec.structs.replace(scn, pursuit=msgspec.structs.replace(scn.pursuit, single_pursuer=single_pursuer))
     n = len(scn.initial_positions())
     ids = parse_ids(ids, n) if isinstance(ids, str) else parse_ids(",".join(map(str, ids)), n)
-    # secure: the identity covering exactly these ids (agent-<id>, agents-<lo>-<hi>, issued by `zenswarm launch`)
-    session = session.as_identity(agent_identity(ids).name)
+    # secure: the identity covering exactly these ids (agent-<id>, agents-<lo>-<hi>, issued by `zenswarm launch`);
+    # the evader's is its own (a host of no robot: its one agent's id 0 only runs the loop)
+    session = session.as_identity("evader" if role == "evader" else agent_identity(ids).name)
     if role is None:
         from zenswarm.bridge.pursuit_launch import is_pursuit_scenario
 
@@ -82,6 +84,10 @@ def serve(scenario: Path, ids, role, law, lockstep, restart_agents, region_size,
         from zenswarm.agents.pursuer import PursuerStepper
 
         stepper = PursuerStepper(scn, ids)
+    elif role == "evader":
+        from zenswarm.agents.evader import EvaderStepper
+
+        stepper = EvaderStepper(scn)
     else:
         stepper = stepper_for(role, scn, cfg, scenario)
     return Host(scn, session, host_cfg, stepper, wait_for_signal()).run()
