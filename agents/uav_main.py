@@ -1,18 +1,9 @@
-"""Entry point of the UAV agent roles: ``python -m zenswarm.agents.uav_main --role pursuer --id 3 SCENARIO``.
-
-``zenswarm agent --role pursuer|evader`` calls ``run_role`` (the same options); this module also
-runs on its own so the roles can be started before the shared ``zenswarm agent`` command exists.
-"""
+"""The UAV agent roles of ``zenswarm agent --role pursuer|evader`` (``run_role``)."""
 
 from __future__ import annotations
 
-import argparse
-import json
-import logging
-import sys
-
 from zenswarm.core.errors import ZenswarmError
-from zenswarm.core.session import INSECURE_ENDPOINT, SessionOptions
+from zenswarm.core.session import SessionOptions
 
 ROLES = ("pursuer", "evader")
 
@@ -33,26 +24,3 @@ def run_role(role: str, scenario_path, pursuer_id: int | None = None, session: S
         return serve(scenario_path, (0,), "evader", None, None, False, None, single_pursuer, (), session)
     raise ZenswarmError(f"unknown role {role!r} (expected one of: {', '.join(ROLES)})")
 
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m zenswarm.agents.uav_main")
-    ap.add_argument("scenario")
-    ap.add_argument("--role", required=True, choices=ROLES)
-    ap.add_argument("--id", type=int, default=None)
-    ap.add_argument("--swarm", default="default")
-    ap.add_argument("--endpoint", default=INSECURE_ENDPOINT, help="the hub's endpoint (plain tcp here; `zenswarm agent --role` runs secure)")
-    ap.add_argument("--single-pursuer", type=int, default=None)
-    args = ap.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s: %(message)s")
-    try:
-        summary = run_role(args.role, args.scenario, args.id, SessionOptions(args.swarm, args.endpoint, insecure=True),
-                           args.single_pursuer)
-        print(json.dumps(summary), flush=True)
-    except ZenswarmError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
