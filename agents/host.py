@@ -52,6 +52,10 @@ log = logging.getLogger(__name__)
 LAW_CPU_EVERY = 16
 
 
+#: the roles whose law is their own (``settings_from``'s law is then the role's name)
+NOT_COVERAGE = ("leader-follower", "pursuer", "evader")
+
+
 @dataclass(frozen=True)
 class AgentSettings:
     """The agents' settings (the same for every agent of a host), from the scenario (``settings_from``)."""
@@ -70,12 +74,13 @@ class AgentSettings:
 
 
 def settings_from(scenario, law: str | None = None, lockstep: bool | None = None, scenario_path=None) -> AgentSettings:
-    from zenswarm.agents.coverage_step import rounds_for
     from zenswarm.agents.user_law import is_user_law
 
     c, n, s = scenario.control, scenario.network, scenario.sim
     law = law or c.law
-    if not is_user_law(law) and law != "leader-follower":
+    if not is_user_law(law) and law not in NOT_COVERAGE:   # a coverage law: checked (importing its kernels)
+        from zenswarm.agents.coverage_step import rounds_for
+
         rounds_for(law, c.hops)
     return AgentSettings(law, c.kappa, c.hops, c.vmax, max(c.tol, 1e-6), s.dt_s or c.dt,
                          (s.mode == "lockstep") if lockstep is None else lockstep, n.max_age_s,

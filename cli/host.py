@@ -73,10 +73,10 @@ def serve(scenario: Path, ids, role, law, lockstep, restart_agents, region_size,
 
         role = ("pursuer" if is_pursuit_scenario(scenario) else
                 "leader-follower" if scn.leader_follower is not None else "coverage")
-    from zenswarm.agents.host import Host, HostSettings, settings_from, stepper_for
+    from zenswarm.agents.host import NOT_COVERAGE, Host, HostSettings, settings_from, stepper_for
     from zenswarm.agents.host_exchange import batch_region_side
 
-    cfg = settings_from(scn, "leader-follower" if role == "leader-follower" else law, lockstep, scenario_path=scenario)
+    cfg = settings_from(scn, role if role in NOT_COVERAGE else law, lockstep, scenario_path=scenario)
     side = batch_region_side(float(region_size) if region_size else scn.runtime.batch_region_m, scn.domain_polygon(),
                              n, len(ids))
     host_cfg = HostSettings(ids, cfg, side, restart_agents, tuple(faults))
