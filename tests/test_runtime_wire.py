@@ -99,6 +99,22 @@ def test_age_histogram_percentiles_match_numpy_within_one_bin():
         assert abs(h.percentile_ms(p) - np.percentile(ages * 1e3, p, method="inverted_cdf")) <= 0.1, p
 
 
+def test_age_histogram_blocks_give_the_bin_a_cumsum_over_every_bin_gives():
+    """The block counts only speed the search up: across block edges, an empty block, the overflow
+    bin and short histograms, the bin found is the one a cumsum over all bins finds."""
+    from zenswarm.core.ages import AgeHistogram
+
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        h = AgeHistogram(max_s=float(rng.choice([0.5, 1.0, 2.0])))
+        for a in rng.exponential(rng.choice([0.001, 0.01, 0.3]), size=int(rng.integers(1, 2000))):
+            h.add(float(a))
+        cum = np.cumsum(h.counts)
+        for p in (0, 1, 50, 90, 99, 99.9, 100):
+            i = int(np.searchsorted(cum, max(1.0, p / 100 * h.count) - 1e-9))
+            assert h.percentile_ms(p) == (i if i == h.last else i + 0.5) * h.BIN_S * 1e3, (p, h.count)
+
+
 def _float_slots(raw: dict):
     """(field, setter) for every float a message carries: plain fields and list elements."""
     for name, value in raw.items():
