@@ -173,13 +173,15 @@ class UserLawStepper(Stepper):
         self.cfg, self.fn, self.domain = cfg, load_law(cfg.law, cfg.law_folder), scenario.domain_polygon()
 
     def start(self, host) -> list:
-        self.host = host
+        # the saturation lives beside the coverage laws, whose import (numba's, 0.1-0.3 s) must come
+        # before the first tick: within it, a lockstep swarm's first tick waited for it
+        from zenswarm.agents.coverage_step import command
+
+        self.host, self.command = host, command
         return []
 
     def step(self, tick: Tick, agents: list[HostedAgent]) -> Step:
-        from zenswarm.agents.coverage_step import command
-
-        cfg, xy = self.cfg, tick.xy
+        cfg, xy, command = self.cfg, tick.xy, self.command
         heard = tick.exchange(0, xy[:, 0], xy[:, 1], 0.0, self.host.live_remote())
         hid, pts = heard["id"], np.stack([heard["a"], heard["b"]], axis=1)
         density = self.host.density.at(tick.t)
