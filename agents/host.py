@@ -52,6 +52,8 @@ log = logging.getLogger(__name__)
 LAW_CPU_EVERY = 16
 
 
+#: an agent's stats message is its summary row's fields of these
+STATS_FIELDS = tuple(f.name for f in msgspec.structs.fields(wire.AgentStats))
 #: the roles whose law is their own (``settings_from``'s law is then the role's name)
 NOT_COVERAGE = ("leader-follower", "pursuer", "evader")
 
@@ -328,18 +330,27 @@ class Host:
                 **self.stepper.summary()}
 
     def _publish_stats(self) -> None:
-        now, fields = time.time(), msgspec.structs.fields(wire.AgentStats)
+        now = time.time()
         for a in self.agents.values():
             if a.failed is not None or a.stats_pub is None:
                 continue
             vx, vy = self.last_cmds.get(a.id, (0.0, 0.0))
             row = {**self.agent_row(a), "cmd_vx_m_s": vx, "cmd_vy_m_s": vy}
             row["neighbors"] = row["neighbors"][:64]
-            a.stats_pub.put(wire.encode(wire.AgentStats(stamp=now, **{f.name: row[f.name] for f in fields if f.name in row})))
+            a.stats_pub.put(wire.encode(wire.AgentStats(stamp=now, **{f: row[f] for f in STATS_FIELDS if f in row})))
 
 
-def stepper_for(role: str, scenario, cfg: AgentSettings, scenario_path=None) -> Stepper:
-    """The stepper of a role: coverage (the scenario's law, or a user-written one) or leader-follower."""
+def stepper_for(role: str, scenario, cfg: AgentSettings, scenario_path=None, ids=()) -> Stepper:
+    """The stepper of a role: coverage (the scenario's law, or a user-written one), leader-follower,
+    the pursuers ``ids`` or the evader/referee."""
+    if role == "pursuer":
+        from zenswarm.agents.pursuer import PursuerStepper
+
+        return PursuerStepper(scenario, ids)
+    if role == "evader":
+        from zenswarm.agents.evader import EvaderStepper
+
+        return EvaderStepper(scenario)
     if role == "leader-follower":
         from zenswarm.agents.leader_follower import LeaderFollowerStepper
         from zenswarm.hsi.settings import load_leader_follower

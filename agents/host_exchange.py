@@ -293,9 +293,7 @@ class Exchange:
               budget: float) -> np.ndarray:
         """Send one round of the agents' entries, wait for ``expected`` up to ``budget``; the round's live entries."""
         self._send(k, rnd, ids, xy, a, b, c)
-        with self._lock:      # who is live, once a round
-            live = self.presence.present(self.clock.read()) | self.hosted
-        self.box.wait_for(k, rnd, expected & live & ~self.hosted, budget)
+        self.box.wait_for(k, rnd, expected & self.live_remote(), budget)
         got = self.box.entries(k, rnd)
         # a robot heard in this round is not silent: only its token (gone: its process died) counts
         return got[(self.presence.tokens | self.hosted)[got["id"]]]

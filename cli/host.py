@@ -80,17 +80,7 @@ def serve(scenario: Path, ids, role, law, lockstep, restart_agents, region_size,
     side = batch_region_side(float(region_size) if region_size else scn.runtime.batch_region_m, scn.domain_polygon(),
                              n, len(ids))
     host_cfg = HostSettings(ids, cfg, side, restart_agents, tuple(faults))
-    if role == "pursuer":
-        from zenswarm.agents.pursuer import PursuerStepper
-
-        stepper = PursuerStepper(scn, ids)
-    elif role == "evader":
-        from zenswarm.agents.evader import EvaderStepper
-
-        stepper = EvaderStepper(scn)
-    else:
-        stepper = stepper_for(role, scn, cfg, scenario)
-    return Host(scn, session, host_cfg, stepper, wait_for_signal()).run()
+    return Host(scn, session, host_cfg, stepper_for(role, scn, cfg, scenario, ids), wait_for_signal()).run()
 
 
 @click.command("host")

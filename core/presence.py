@@ -112,15 +112,11 @@ class Presence:
         return self.tokens & ((self.heard == _NEVER) | (now - self.heard <= self.silence_s))
 
     # the shell: the callbacks of a process that follows the swarm --------------------------------------
-    def on_beats(self, samples, now: float, stats: wire.WireStats | None = None) -> None:
-        """``ProcessStats`` samples: the robots of agents' processes were heard at ``now``."""
-        ids = []
-        for sample in samples:
-            m = wire.decode(sample.payload, wire.ProcessStats, stats)
-            if m is not None and m.role in AGENT_ROLES:
-                ids += m.ids
-        if ids:
-            self.beat(ids, now)
+    def on_beat(self, sample, now: float, stats: wire.WireStats | None = None) -> None:
+        """A ``ProcessStats`` sample: the robots of an agents' process were heard at ``now``."""
+        m = wire.decode(sample.payload, wire.ProcessStats, stats)
+        if m is not None and m.ids and m.role in AGENT_ROLES:
+            self.beat(m.ids, now)
 
     def on_token(self, sample) -> int | None:
         """A liveliness sample of ``alive/agent/<id>``: the robot's id (None for anything else)."""

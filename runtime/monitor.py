@@ -131,7 +131,7 @@ class Monitor:
 
     def _on_beat(self, sample) -> None:
         with self._lock:
-            self.presence.on_beats((sample,), time.monotonic(), self.stats)
+            self.presence.on_beat(sample, time.monotonic(), self.stats)
 
     def _present(self, now: float) -> set[int]:
         self.alive = set(np.flatnonzero(self.presence.present(now)).tolist())

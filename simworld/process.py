@@ -119,7 +119,7 @@ class Sim:
 
     def _on_beat(self, sample) -> None:
         with self._lock:
-            self.presence.on_beats((sample,), time.monotonic(), self.stats)
+            self.presence.on_beat(sample, time.monotonic(), self.stats)
 
     def _refresh_live(self) -> set[int]:
         """The robots in the swarm now: a token, and beats not silent for the lease (core/presence.py)."""
