@@ -276,14 +276,15 @@ def _stat(values, f) -> float:
     return float(f(vals)) if vals else math.nan
 
 
-ONE_PER_ROBOT = ["process", "host1", "legacy"]     # and the modes of --other-python
+ONE_PER_ROBOT = ("process", "host1", "legacy")     # and the modes of --other-python (run_case's ``pythons``)
 
 
 def run_case(n: int, mode: str, rate: float, duration: float, region: float, workdir: Path,
              offline: dict, secure: bool = False, pythons: dict | None = None, ros2: bool = False) -> dict:
     side = math.sqrt(n / 12)
     dt = 1.0 / rate
-    k = 1 if mode in ONE_PER_ROBOT else mode
+    pythons = pythons or {}
+    k = 1 if mode in ONE_PER_ROBOT or mode in pythons else mode
     path = workdir / f"scale_{n}_{mode}{'_ros2' if ros2 else ''}.toml"
     path.write_text(ROS2_TABLE * ros2 + TEMPLATE.format(
         L=round(side, 4), positions=json.dumps(np.round(positions(n, side), 5).tolist()), sigma=round(0.15 * side, 4),
@@ -301,8 +302,8 @@ def run_case(n: int, mode: str, rate: float, duration: float, region: float, wor
     cfg = replace(settings_from(scn, path, None, False, True, None, None, False), progress=False)
     launcher = MonitoredLauncher(scn, opts, cfg, threading.Event())
     launcher.hosts_of_one = mode == "host1"
-    if mode in ONE_PER_ROBOT[2:]:
-        if (pythons or {}).get(mode) is None:
+    if mode == "legacy" or mode in pythons:
+        if pythons.get(mode) is None:
             raise SystemExit("mode legacy needs --legacy-python (the Python of the checkout to compare with)")
         launcher.legacy_python = pythons[mode]
     sampler = Sampler(launcher)
@@ -381,13 +382,14 @@ def main() -> None:
             if not python:
                 raise SystemExit(f"--other-python takes NAME=PYTHON, got {other!r}")
             pythons[name] = python
-            ONE_PER_ROBOT.append(name)
-        for r, n, mode, ros2 in [(r, n, mode, ros2) for r in range(args.repeat) for n in args.n
-                                 for mode in (args.modes if r % 2 == 0 else args.modes[::-1])
-                                 for ros2 in (((False, True) if r % 2 == 0 else (True, False)) if args.ros2 else (False,))]:
-            if mode in ONE_PER_ROBOT and n > 50:
+        one_per_robot = (*ONE_PER_ROBOT, *pythons)
+        cases = [(rep, n, mode, ros2) for rep in range(args.repeat) for n in args.n
+                 for mode in (args.modes if rep % 2 == 0 else args.modes[::-1])
+                 for ros2 in (((False, True) if rep % 2 == 0 else (True, False)) if args.ros2 else (False,))]
+        for r, n, mode, ros2 in cases:
+            if mode in one_per_robot and n > 50:
                 continue
-            m = mode if mode in (*ONE_PER_ROBOT, "auto") else int(mode)
+            m = mode if mode in (*one_per_robot, "auto") else int(mode)
             row = run_case(n, m, args.rate, args.duration, args.region_size, Path(tmp), offline,
                            secure=args.security == "secure", pythons=pythons, ros2=ros2)
             row["repeat"] = r
